@@ -1,0 +1,37 @@
+"""tethercontrol: control design for N-body tethered satellite systems.
+
+The plant follows the general formulation of the reference paper (N point bodies joined by elastic,
+massive tethers; 3-D librations; assumed-mode vibration; variable length; Keplerian orbit).
+"""
+
+from . import presets
+from .config import load_system, loads_system
+from .model import Model
+from .system import (
+    Body,
+    InitialConditions,
+    Modes,
+    Orbit,
+    SystemDefinitionError,
+    Tether,
+    TetheredSystem,
+    chain,
+    segmented,
+)
+
+__all__ = [
+    "Body",
+    "InitialConditions",
+    "Model",
+    "Modes",
+    "Orbit",
+    "SystemDefinitionError",
+    "Tether",
+    "TetheredSystem",
+    "chain",
+    "load_system",
+    "loads_system",
+    "presets",
+    "segmented",
+]
+__version__ = "0.1.0"

@@ -1,0 +1,71 @@
+"""Names and index layout of the generalised coordinates q, Eqs. (17)-(18).
+
+Per tether j (1-based), in this order: ``theta_j``, ``phi_j``, ``length_j`` (only when the length is a
+degree of freedom, ``length_control = "tension"``), ``xi_j_1..``, ``eta_j_1..``, ``nu_j_1..``.
+Velocities append ``_dot``. theta_j rotates tether j's chord about the orbit normal (towards +Y_c),
+phi_j lifts it out of the orbital plane; xi are longitudinal, eta in-plane and nu out-of-plane modal
+amplitudes [m] (absolute: the stretch of tether j is sum_k xi_j_k).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .system import TetheredSystem
+
+
+@dataclass(frozen=True)
+class TetherSlice:
+    """Indices of one tether's coordinates inside q (``length`` is None for a length that is not a DOF)."""
+
+    theta: int
+    phi: int
+    length: int | None
+    xi: tuple[int, ...]
+    eta: tuple[int, ...]
+    nu: tuple[int, ...]
+
+    @property
+    def all(self) -> tuple[int, ...]:
+        length = () if self.length is None else (self.length,)
+        return (self.theta, self.phi) + length + self.xi + self.eta + self.nu
+
+
+class Coordinates:
+    """The layout of q for a system: ``names``, ``index(name)`` and one :class:`TetherSlice` per tether."""
+
+    def __init__(self, system: TetheredSystem):
+        names: list[str] = []
+        slices: list[TetherSlice] = []
+        for j, tether in enumerate(system.tethers, start=1):
+
+            def add(name: str) -> int:
+                names.append(name)
+                return len(names) - 1
+
+            theta = add(f"theta_{j}")
+            phi = add(f"phi_{j}")
+            length = add(f"length_{j}") if tether.length_is_dof else None
+            xi = tuple(add(f"xi_{j}_{k}") for k in range(1, tether.modes.longitudinal + 1))
+            eta = tuple(add(f"eta_{j}_{k}") for k in range(1, tether.modes.in_plane + 1))
+            nu = tuple(add(f"nu_{j}_{k}") for k in range(1, tether.modes.out_of_plane + 1))
+            slices.append(TetherSlice(theta, phi, length, xi, eta, nu))
+        self.names: tuple[str, ...] = tuple(names)
+        self.velocity_names: tuple[str, ...] = tuple(f"{n}_dot" for n in names)
+        self.tethers: tuple[TetherSlice, ...] = tuple(slices)
+        self._index = {name: i for i, name in enumerate(names)}
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def index(self, name: str) -> int:
+        try:
+            return self._index[name]
+        except KeyError:
+            raise KeyError(f"unknown coordinate {name!r}; known: {', '.join(self.names)}") from None
+
+    def kind_of(self, position: int) -> tuple[str, int]:
+        """(``theta`` | ``phi`` | ``length`` | ``xi`` | ``eta`` | ``nu``, 1-based tether) of q[position]."""
+        name = self.names[position]
+        prefix, tether = name.split("_")[:2]
+        return prefix, int(tether)

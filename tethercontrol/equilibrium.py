@@ -1,0 +1,142 @@
+"""Stationkeeping equilibrium on a circular orbit: every chord along the local vertical, static stretches
+balancing the gravity-gradient tension, and the nominal reel tension of tension-controlled tethers.
+
+Solved by Newton's method on the exact (CasADi) Jacobian of f(q, 0, u, t) = 0 from a rigid-chain
+initial guess. The unknowns are q, except that a tension-controlled tether keeps its nominal length and
+its reel tension u_j is solved for instead.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from .model import Model
+from .system import TetheredSystem
+
+
+class EquilibriumError(RuntimeError):
+    """Newton did not converge; ``last`` holds the last iterate of q (named)."""
+
+    def __init__(self, message: str, last: dict[str, float]):
+        super().__init__(message)
+        self.last = last
+
+
+@dataclass(frozen=True)
+class Equilibrium:
+    """q [SI] at equilibrium (``q`` by name, ``vector`` in model order), per-tether ``stretch`` [m],
+    ``tension`` [N] at the lower end (s = 0) and ``tension_upper`` at s = 1, and ``inputs`` (the nominal
+    u: reel tensions, zero thrusts)."""
+
+    system: TetheredSystem
+    vector: np.ndarray
+    inputs: np.ndarray
+    names: tuple[str, ...]
+    stretch: np.ndarray
+    tension: np.ndarray
+    tension_upper: np.ndarray
+    residual: float
+
+    @property
+    def q(self) -> dict[str, float]:
+        return dict(zip(self.names, self.vector.tolist()))
+
+
+def _initial_guess(model: Model) -> np.ndarray:
+    """Rigid vertical chain: tension at mid-tether = 3 Omega^2 (first moment of the mass above), stretch T l / EA."""
+    system = model.system
+    n = system.orbit.mean_motion
+    heights = [0.0]
+    for tether in system.tethers:
+        heights.append(heights[-1] + tether.length)
+    masses = [b.mass for b in system.bodies]
+    held = system.infinite_body
+    if held is not None:
+        origin = heights[held - 1]
+    else:
+        moment = sum(m * h for m, h in zip(masses, heights)) + sum(
+            t.density * t.length * (heights[j] + t.length / 2) for j, t in enumerate(system.tethers)
+        )
+        origin = moment / system.total_mass
+    x = np.array(heights) - origin
+    guess = np.zeros(model.n_q)
+    for j, tether in enumerate(system.tethers):
+        mid = 0.5 * (x[j] + x[j + 1])
+        if mid >= 0:  # tension from everything above the tether's middle
+            load = sum(m * x[i] for i, m in enumerate(masses) if i > j and np.isfinite(m))
+            load += sum(t.density * t.length * 0.5 * (x[k] + x[k + 1]) for k, t in enumerate(system.tethers) if k > j)
+        else:  # everything below pulls down
+            load = -sum(m * x[i] for i, m in enumerate(masses) if i <= j and np.isfinite(m))
+            load -= sum(t.density * t.length * 0.5 * (x[k] + x[k + 1]) for k, t in enumerate(system.tethers) if k < j)
+        load += tether.density * tether.length / 2 * abs(mid)
+        tension = 3.0 * n * n * max(load, 0.0)
+        sl = model.coordinates.tethers[j]
+        if sl.xi:
+            guess[sl.xi[0]] = tension * tether.length / tether.axial_stiffness
+        if sl.length is not None:
+            guess[sl.length] = tether.length
+    return guess
+
+
+def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max_iterations: int = 50) -> Equilibrium:
+    """The stationkeeping equilibrium of a system on a circular orbit (see module docstring)."""
+    model = system if isinstance(system, Model) else Model(system)
+    system = model.system
+    if not system.orbit.is_circular:
+        raise ValueError("orbit.eccentricity: a stationkeeping equilibrium exists only on a circular orbit")
+    if any(t.length_control == "prescribed" for t in system.tethers):
+        raise ValueError("tethers.length_control: a prescribed length law has no equilibrium; use 'fixed' or 'tension'")
+    q0 = _initial_guess(model)
+    length_index = [model.coordinates.tethers[j - 1].length for j in model.tension_tethers]
+    nominal_lengths = np.array([system.tethers[j - 1].length for j in model.tension_tethers])
+
+    z = ca.SX.sym("z", model.n_q)
+    q = z
+    u = ca.SX.zeros(model.n_u)
+    if length_index:
+        q = ca.SX(z)
+        for k, idx in enumerate(length_index):
+            q[idx] = nominal_lengths[k]
+            u[k] = z[idx]
+    residual = model.forces(q, ca.SX.zeros(model.n_q), u, 0.0, 0.0)
+    # Scale rows by the diagonal of M so the tolerance is on accelerations [SI].
+    scale = 1.0 / np.diag(np.array(model.mass_matrix(q0, 0.0)))
+    equations = ca.Function("equilibrium", [z], [residual * ca.DM(scale)])
+    jac = ca.Function("jacobian", [z], [ca.jacobian(residual * ca.DM(scale), z)])
+
+    start = q0.copy()
+    for k, idx in enumerate(length_index):
+        start[idx] = 0.0  # reel tension guess refined by Newton
+    iterate = start
+    norm = np.inf
+    for _ in range(max_iterations):
+        value = np.array(equations(iterate)).ravel()
+        norm = float(np.max(np.abs(value)))
+        if norm < tolerance:
+            break
+        step = np.linalg.solve(np.array(jac(iterate)), -value)
+        iterate = iterate + step
+    else:
+        raise EquilibriumError(
+            f"equilibrium: Newton did not converge in {max_iterations} iterations (residual {norm:.3e} m/s^2)",
+            dict(zip(model.names, iterate.tolist())),
+        )
+    q_eq = iterate.copy()
+    inputs = np.zeros(model.n_u)
+    for k, idx in enumerate(length_index):
+        inputs[k] = iterate[idx]
+        q_eq[idx] = nominal_lengths[k]
+    tension = np.array(model.tension(q_eq, 0.0))
+    return Equilibrium(
+        system=system,
+        vector=q_eq,
+        inputs=inputs,
+        names=model.names,
+        stretch=np.array(model.stretches(q_eq)).ravel(),
+        tension=tension[:, 0],
+        tension_upper=tension[:, -1],
+        residual=norm,
+    )

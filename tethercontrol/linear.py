@@ -1,0 +1,124 @@
+"""Eq. (30)/(31): the linearised equations of motion as a state-space model.
+
+x = [q; qdot] (names ``theta_1``, ..., ``theta_1_dot``, ...), dx/dt = A dx + B du, y = C dx + D du.
+A and B are exact Jacobians of [qdot; M(q,t)^-1 f(q,qdot,u,t)] by automatic differentiation, so the
+(dM/dq dq) qddot term of Eq. (30) is included at operating points that are not equilibria; at an
+equilibrium (qddot = 0) this is Eq. (31). Outputs default to the full state (C = I, D = 0).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import casadi as ca
+import control
+import numpy as np
+import scipy.io
+
+from .equilibrium import Equilibrium, equilibrium
+from .model import Model
+from .system import TetheredSystem
+
+
+@dataclass
+class LinearModel:
+    """A, B, C, D about an operating point, with names; ``ss`` is the python-control StateSpace."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+    orbital_rate: float
+    x0: np.ndarray
+    u0: np.ndarray
+    t0: float
+    damping_coefficient: float
+    model: Model = field(repr=False)
+    equilibrium: Equilibrium | None = field(default=None, repr=False)
+
+    @property
+    def ss(self) -> control.StateSpace:
+        return control.ss(
+            self.A, self.B, self.C, self.D, states=list(self.state_names), inputs=list(self.input_names), outputs=list(self.output_names)
+        )
+
+    def select_inputs(self, names: Sequence[str]) -> "LinearModel":
+        """The same model keeping only the inputs ``names`` (e.g. ``["tension_2", "thrust_1_x"]``)."""
+        missing = [n for n in names if n not in self.input_names]
+        if missing:
+            raise KeyError(f"unknown inputs {missing}; available: {', '.join(self.input_names)}")
+        idx = [self.input_names.index(n) for n in names]
+        return LinearModel(
+            self.A, self.B[:, idx], self.C, self.D[:, idx], self.state_names, tuple(names), self.output_names,
+            self.orbital_rate, self.x0, self.u0[idx], self.t0, self.damping_coefficient, self.model, self.equilibrium,
+        )  # fmt: skip
+
+    def _named_arrays(self) -> dict[str, np.ndarray]:
+        return {
+            "A": self.A, "B": self.B, "C": self.C, "D": self.D, "x0": self.x0, "u0": self.u0,
+            "state_names": np.array(self.state_names, dtype=object), "input_names": np.array(self.input_names, dtype=object),
+            "output_names": np.array(self.output_names, dtype=object), "orbital_rate": np.array(self.orbital_rate),
+        }  # fmt: skip
+
+    def to_npz(self, path: str | Path) -> None:
+        arrays = self._named_arrays()
+        for key in ("state_names", "input_names", "output_names"):
+            arrays[key] = arrays[key].astype(str)
+        np.savez(path, **arrays)
+
+    def to_mat(self, path: str | Path) -> None:
+        scipy.io.savemat(str(path), self._named_arrays())
+
+
+def _jacobians(model: Model) -> ca.Function:
+    x = ca.MX.sym("x", 2 * model.n_q)
+    u = ca.MX.sym("u", model.n_u)
+    t = ca.MX.sym("t")
+    c = ca.MX.sym("c")
+    xdot = model.state_derivative(x, u, t, c)
+    return ca.Function("AB", [x, u, t, c], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
+
+
+def linearize_at(
+    model: Model, q: np.ndarray, qdot: np.ndarray | None = None, u: np.ndarray | None = None, t: float = 0.0, damping_coefficient: float = 0.0
+) -> LinearModel:
+    """Linearise about any operating point (q, qdot, u, t) [SI]; the Eq. (30) form."""
+    qdot = np.zeros(model.n_q) if qdot is None else np.asarray(qdot, float)
+    u = np.zeros(model.n_u) if u is None else np.asarray(u, float)
+    x0 = np.concatenate([np.asarray(q, float), qdot])
+    a, b = (np.array(m) for m in _jacobians(model)(x0, u, t, damping_coefficient))
+    n = 2 * model.n_q
+    rate = float(model.orbit(t)[0])
+    names = model.state_names
+    return LinearModel(a, b, np.eye(n), np.zeros((n, model.n_u)), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model)
+
+
+def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, damped: bool | None = None) -> LinearModel:
+    """Eq. (31) at the stationkeeping equilibrium. ``damped`` defaults to the system's damping ratio > 0."""
+    model = system if isinstance(system, Model) else Model(system)
+    eq = equilibrium(model) if eq is None else eq
+    use_damping = model.system.structural_damping_ratio > 0.0 if damped is None else damped
+    coefficient = damping_coefficient(model, eq) if use_damping else 0.0
+    lin = linearize_at(model, eq.vector, None, eq.inputs, 0.0, coefficient)
+    lin.equilibrium = eq
+    return lin
+
+
+def damping_coefficient(model: Model, eq: Equilibrium, ratio: float | None = None) -> float:
+    """c of Eq. (21) [s]: c = 2 zeta / omega_L1, omega_L1 the lowest longitudinal frequency [rad/s]."""
+    from .modal import modal_analysis  # modal depends on linear; imported here to keep the layering
+
+    zeta = model.system.structural_damping_ratio if ratio is None else ratio
+    if zeta == 0.0:
+        return 0.0
+    undamped = linearize_at(model, eq.vector, None, eq.inputs, 0.0, 0.0)
+    undamped.equilibrium = eq
+    longitudinal = [m.frequency for m in modal_analysis(undamped) if m.kind == "longitudinal"]
+    if not longitudinal:
+        raise ValueError("structural_damping_ratio: the system has no longitudinal mode to base the damping on")
+    return 2.0 * zeta / min(longitudinal)

@@ -1,0 +1,159 @@
+"""Eigen-analysis of a :class:`LinearModel`: eigenvalues / Omega_c, frequency and damping ratios, mode
+kinds from the eigenvectors, and the controllability of each mode for the model's inputs.
+
+One entry per conjugate pair (the one with positive imaginary part), sorted by imaginary part.
+Kinds (fixed vocabulary, DESIGN.md): ``in-plane libration``, ``out-of-plane libration``,
+``longitudinal``, ``in-plane transverse``, ``out-of-plane transverse``, ``length``.
+A mode's kind and tether are those of the coordinate group holding most of the eigenvector's
+displacement, angles converted to metres by the tether length.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Iterator, Sequence
+
+import numpy as np
+import scipy.linalg
+
+from .linear import LinearModel
+
+KINDS = {
+    "theta": "in-plane libration",
+    "phi": "out-of-plane libration",
+    "length": "length",
+    "xi": "longitudinal",
+    "eta": "in-plane transverse",
+    "nu": "out-of-plane transverse",
+}
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue lambda: ``eigenvalue`` = lambda / Omega_c, ``frequency`` = |Im lambda| [rad/s],
+    ``frequency_ratio`` = |Im lambda| / Omega_c, ``damping_ratio`` = -Re lambda / |lambda|.
+    ``controllability`` = |w^H B| / (|w| |B|) for the left eigenvector w (0: unreachable)."""
+
+    index: int
+    eigenvalue: complex
+    frequency: float
+    frequency_ratio: float
+    damping_ratio: float
+    kind: str
+    tether: int
+    vector: np.ndarray
+    controllability: float | None
+    controllable: bool | None
+
+    def as_dict(self) -> dict:
+        return {
+            "index": self.index,
+            "real": float(self.eigenvalue.real),
+            "imag": float(self.eigenvalue.imag),
+            "frequency_ratio": self.frequency_ratio,
+            "damping_ratio": self.damping_ratio,
+            "kind": self.kind,
+            "tether": self.tether,
+        }
+
+
+class ModalResult(Sequence[Mode]):
+    """The modes of a linear model; indexable, iterable, printable (``str``), ``.to_dataframe()``."""
+
+    def __init__(self, modes: list[Mode], orbital_rate: float, input_names: tuple[str, ...]):
+        self._modes = modes
+        self.orbital_rate = orbital_rate
+        self.input_names = input_names
+
+    def __getitem__(self, item):  # type: ignore[override]
+        return self._modes[item]
+
+    def __len__(self) -> int:
+        return len(self._modes)
+
+    def __iter__(self) -> Iterator[Mode]:
+        return iter(self._modes)
+
+    def of_kind(self, kind: str) -> list[Mode]:
+        if kind not in KINDS.values():
+            raise ValueError(f"unknown mode kind {kind!r}; one of {sorted(KINDS.values())}")
+        return [m for m in self._modes if m.kind == kind]
+
+    @property
+    def eigenvalues(self) -> np.ndarray:
+        return np.array([m.eigenvalue for m in self._modes])
+
+    def to_dataframe(self):
+        import pandas as pd
+
+        rows = []
+        for m in self._modes:
+            row = m.as_dict()
+            row["controllable"] = m.controllable
+            rows.append(row)
+        return pd.DataFrame(rows).set_index("index")
+
+    def __str__(self) -> str:
+        show_ctrl = bool(self.input_names)
+        head = f"{'mode':>4} {'Re/Omega':>12} {'Im/Omega':>12} {'zeta':>10}  {'kind':<24} {'tether':>6}"
+        head += "  reachable" if show_ctrl else ""
+        lines = [head]
+        for m in self._modes:
+            line = f"{m.index:>4} {m.eigenvalue.real:>12.5f} {m.eigenvalue.imag:>12.4f} {m.damping_ratio:>10.2e}  {m.kind:<24} {m.tether:>6}"
+            if show_ctrl:
+                line += f"  {'yes' if m.controllable else 'NO':>9}"
+            lines.append(line)
+        return "\n".join(lines)
+
+
+def _classify(lin: LinearModel, vector: np.ndarray) -> tuple[str, int]:
+    coords = lin.model.coordinates
+    system = lin.model.system
+    n_q = lin.model.n_q
+    displacement = np.abs(vector[:n_q])
+    weights: dict[tuple[str, int], float] = {}
+    for position in range(n_q):
+        prefix, tether = coords.kind_of(position)
+        scale = system.tethers[tether - 1].length if prefix in ("theta", "phi") else 1.0
+        key = (prefix, tether)
+        weights[key] = weights.get(key, 0.0) + (scale * displacement[position]) ** 2
+    prefix, tether = max(weights, key=weights.get)  # type: ignore[arg-type]
+    return KINDS[prefix], tether
+
+
+def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-8) -> ModalResult:
+    """Eigen-analysis of ``lin.A`` (see module docstring); controllability for ``lin.B``'s inputs."""
+    eigenvalues, left, right = scipy.linalg.eig(lin.A, left=True, right=True)
+    rate = lin.orbital_rate
+    scale = max(np.abs(eigenvalues).max(), rate)
+    keep = [k for k, lam in enumerate(eigenvalues) if lam.imag > 1e-12 * scale or abs(lam.imag) <= 1e-12 * scale]
+    keep.sort(key=lambda k: (eigenvalues[k].imag, eigenvalues[k].real))
+    b_norm = np.linalg.norm(lin.B) if lin.B.size else 0.0
+    modes = []
+    for index, k in enumerate(keep, start=1):
+        lam = eigenvalues[k]
+        kind, tether = _classify(lin, right[:, k])
+        if b_norm > 0.0:
+            w = left[:, k]
+            # Scale-free reachability: |w^H B| relative to |w| |B| (B columns differ in units).
+            reach = float(np.linalg.norm(w.conj() @ (lin.B / np.linalg.norm(lin.B, axis=0, keepdims=True).clip(1e-300))))
+            reach /= float(np.linalg.norm(w)) * np.sqrt(lin.B.shape[1])
+            controllable: bool | None = reach > controllability_tolerance
+        else:
+            reach, controllable = None, None
+        magnitude = abs(lam)
+        modes.append(
+            Mode(
+                index=index,
+                eigenvalue=complex(lam) / rate,
+                frequency=float(abs(lam.imag)),
+                frequency_ratio=float(abs(lam.imag) / rate),
+                damping_ratio=float(-lam.real / magnitude) if magnitude > 0 else 0.0,
+                kind=kind,
+                tether=tether,
+                vector=right[:, k],
+                controllability=reach,
+                controllable=controllable,
+            )
+        )
+    return ModalResult(modes, rate, lin.input_names)

@@ -1,0 +1,319 @@
+"""System definition: bodies, tethers, orbit, and the N-body chain they form.
+
+Conventions (DESIGN.md section 2): SI units; bodies are numbered from the lowest (body 1) upwards and
+tether j joins body j and body j+1. A body mass of ``math.inf`` marks a body held at the centre of mass
+(the paper's Table 2, m1 = infinity); at most one body may have it.
+
+Every check raises :class:`SystemDefinitionError` naming the offending field, e.g.
+``tethers[2].density: must be >= 0 (got -1.0)``; the TOML loader prefixes the file name.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal, Sequence
+
+MU_EARTH = 3.986004418e14  # m^3/s^2
+
+LengthControl = Literal["fixed", "prescribed", "tension"]
+Deployer = Literal["lower", "upper"]
+
+
+class SystemDefinitionError(ValueError):
+    """A system definition is invalid; ``field`` names the offending key (e.g. ``bodies[1].mass``)."""
+
+    def __init__(self, field_name: str, message: str):
+        self.field = field_name
+        self.reason = message
+        super().__init__(f"{field_name}: {message}")
+
+
+def _require(condition: bool, field_name: str, message: str) -> None:
+    if not condition:
+        raise SystemDefinitionError(field_name, message)
+
+
+def _finite_number(value: object, field_name: str, *, allow_inf: bool = False) -> float:
+    _require(
+        isinstance(value, (int, float)) and not isinstance(value, bool),
+        field_name,
+        f"must be a number (got {value!r})",
+    )
+    number = float(value)  # type: ignore[arg-type]
+    _require(not math.isnan(number), field_name, "must not be NaN")
+    _require(allow_inf or math.isfinite(number), field_name, f"must be finite (got {number})")
+    return number
+
+
+@dataclass(frozen=True)
+class Body:
+    """A point body. ``mass`` in kg; ``math.inf`` holds the body at the system's centre of mass."""
+
+    mass: float
+    name: str = ""
+
+    def validate(self, where: str) -> None:
+        mass = _finite_number(self.mass, f"{where}.mass", allow_inf=True)
+        _require(mass > 0.0, f"{where}.mass", f"must be positive (got {mass})")
+
+
+@dataclass(frozen=True)
+class Modes:
+    """Number of assumed modes (Eq. 16) per direction of one tether."""
+
+    longitudinal: int = 1
+    in_plane: int = 1
+    out_of_plane: int = 1
+
+    def validate(self, where: str) -> None:
+        for name in ("longitudinal", "in_plane", "out_of_plane"):
+            value = getattr(self, name)
+            _require(
+                isinstance(value, int) and not isinstance(value, bool),
+                f"{where}.{name}",
+                f"must be an integer (got {value!r})",
+            )
+            _require(value >= 0, f"{where}.{name}", f"must be >= 0 (got {value})")
+
+
+@dataclass(frozen=True)
+class Tether:
+    """An elastic, massive tether (unstretched ``length`` [m] at t = 0, ``density`` [kg/m], EA [N]).
+
+    ``length_control``: ``fixed`` (constant length), ``prescribed`` (``profile`` gives l(t)),
+    ``tension`` (the length is a degree of freedom driven by the reel-tension input).
+    ``deployer``: the end body that pays the tether out and loses the mass the tether gains (Eq. 1);
+    ``lower`` is the paper's choice (alpha = 1 in Eq. 1), ``upper`` reels at body j+1 (alpha = 0).
+    """
+
+    length: float
+    density: float
+    axial_stiffness: float
+    modes: Modes = field(default_factory=Modes)
+    length_control: LengthControl = "fixed"
+    profile: object | None = None  # a profiles.LengthProfile for "prescribed"
+    deployer: Deployer = "lower"
+
+    def validate(self, where: str) -> None:
+        length = _finite_number(self.length, f"{where}.length")
+        _require(length > 0.0, f"{where}.length", f"must be positive (got {length})")
+        density = _finite_number(self.density, f"{where}.density")
+        _require(density >= 0.0, f"{where}.density", f"must be >= 0 (got {density})")
+        stiffness = _finite_number(self.axial_stiffness, f"{where}.axial_stiffness")
+        _require(stiffness > 0.0, f"{where}.axial_stiffness", f"must be positive (got {stiffness})")
+        _require(isinstance(self.modes, Modes), f"{where}.modes", "must be a Modes")
+        self.modes.validate(f"{where}.modes")
+        _require(
+            self.length_control in ("fixed", "prescribed", "tension"),
+            f"{where}.length_control",
+            f"must be 'fixed', 'prescribed' or 'tension' (got {self.length_control!r})",
+        )
+        _require(
+            self.deployer in ("lower", "upper"),
+            f"{where}.deployer",
+            f"must be 'lower' or 'upper' (got {self.deployer!r})",
+        )
+        if self.length_control == "prescribed":
+            _require(self.profile is not None, f"{where}.profile", "required when length_control = 'prescribed'")
+            self.profile.validate(f"{where}.profile", initial_length=length)  # type: ignore[attr-defined]
+        else:
+            _require(
+                self.profile is None,
+                f"{where}.profile",
+                f"only allowed with length_control = 'prescribed' (got {self.length_control!r})",
+            )
+
+    @property
+    def varies_in_length(self) -> bool:
+        return self.length_control != "fixed"
+
+    @property
+    def length_is_dof(self) -> bool:
+        return self.length_control == "tension"
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """Keplerian orbit of the system's centre of mass.
+
+    Circular: give ``radius`` [m]. Elliptic: ``semi_major_axis`` [m] and ``eccentricity``, with the
+    ``true_anomaly`` [rad] at t = 0 (default 0 = perigee). ``mu`` [m^3/s^2] defaults to Earth's.
+    """
+
+    radius: float | None = None
+    semi_major_axis: float | None = None
+    eccentricity: float = 0.0
+    true_anomaly: float = 0.0
+    mu: float = MU_EARTH
+
+    def validate(self, where: str = "orbit") -> None:
+        mu = _finite_number(self.mu, f"{where}.mu")
+        _require(mu > 0.0, f"{where}.mu", f"must be positive (got {mu})")
+        if self.radius is not None:
+            _require(
+                self.semi_major_axis is None,
+                f"{where}.semi_major_axis",
+                "give either radius (circular) or semi_major_axis + eccentricity, not both",
+            )
+            radius = _finite_number(self.radius, f"{where}.radius")
+            _require(radius > 0.0, f"{where}.radius", f"must be positive (got {radius})")
+            _require(self.eccentricity == 0.0, f"{where}.eccentricity", "a circular orbit (radius) has none")
+        else:
+            _require(self.semi_major_axis is not None, f"{where}.radius", "give radius or semi_major_axis")
+            sma = _finite_number(self.semi_major_axis, f"{where}.semi_major_axis")
+            _require(sma > 0.0, f"{where}.semi_major_axis", f"must be positive (got {sma})")
+        ecc = _finite_number(self.eccentricity, f"{where}.eccentricity")
+        _require(0.0 <= ecc < 0.9, f"{where}.eccentricity", f"must be in [0, 0.9) (got {ecc})")
+        _finite_number(self.true_anomaly, f"{where}.true_anomaly")
+
+    @property
+    def a(self) -> float:
+        return float(self.radius if self.radius is not None else self.semi_major_axis)  # type: ignore[arg-type]
+
+    @property
+    def is_circular(self) -> bool:
+        return self.eccentricity == 0.0
+
+    @property
+    def mean_motion(self) -> float:
+        """Mean motion n = sqrt(mu/a^3) [rad/s]; the orbital rate Omega_c of a circular orbit."""
+        return math.sqrt(self.mu / self.a**3)
+
+
+@dataclass(frozen=True)
+class InitialConditions:
+    """Absolute initial values by coordinate name (e.g. ``{"theta_1": 0.07, "xi_1_1": 64.0}``).
+
+    Coordinates not given start at their stationkeeping-equilibrium value; velocities default to 0.
+    """
+
+    q: dict[str, float] = field(default_factory=dict)
+    qdot: dict[str, float] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class TetheredSystem:
+    """N point bodies joined in a chain by N-1 tethers on a Keplerian orbit.
+
+    ``structural_damping_ratio`` zeta sets the Rayleigh coefficient of Eq. (21) as c = 2 zeta / omega_L1,
+    omega_L1 being the lowest longitudinal frequency [rad/s] at the stationkeeping equilibrium.
+    """
+
+    bodies: tuple[Body, ...]
+    tethers: tuple[Tether, ...]
+    orbit: Orbit
+    name: str = "system"
+    structural_damping_ratio: float = 0.0
+    initial: InitialConditions = field(default_factory=InitialConditions)
+    simulation_duration: float | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "bodies", tuple(self.bodies))
+        object.__setattr__(self, "tethers", tuple(self.tethers))
+        self.validate()
+
+    def validate(self) -> None:
+        _require(len(self.bodies) >= 2, "bodies", f"need at least 2 bodies (got {len(self.bodies)})")
+        _require(
+            len(self.tethers) == len(self.bodies) - 1,
+            "tethers",
+            f"need exactly bodies-1 = {len(self.bodies) - 1} tethers (got {len(self.tethers)})",
+        )
+        for i, body in enumerate(self.bodies, start=1):
+            body.validate(f"bodies[{i}]")
+        for j, tether in enumerate(self.tethers, start=1):
+            tether.validate(f"tethers[{j}]")
+        infinite = [i for i, b in enumerate(self.bodies, start=1) if math.isinf(b.mass)]
+        _require(len(infinite) <= 1, "bodies", f"at most one body may have infinite mass (got {infinite})")
+        self.orbit.validate("orbit")
+        zeta = _finite_number(self.structural_damping_ratio, "structural_damping_ratio")
+        _require(0.0 <= zeta < 1.0, "structural_damping_ratio", f"must be in [0, 1) (got {zeta})")
+        self._validate_deployer_masses()
+        if self.simulation_duration is not None:
+            duration = _finite_number(self.simulation_duration, "simulation.duration")
+            _require(duration > 0.0, "simulation.duration", f"must be positive (got {duration})")
+
+    def _validate_deployer_masses(self) -> None:
+        """A deployer must hold the tether it pays out over the whole prescribed profile."""
+        for j, tether in enumerate(self.tethers, start=1):
+            if tether.length_control != "prescribed":
+                continue
+            index = self.deployer_index(j)
+            mass = self.bodies[index - 1].mass
+            paid_out = tether.density * (tether.profile.max_length - tether.length)  # type: ignore[union-attr]
+            _require(
+                mass - paid_out > 0.0,
+                f"tethers[{j}].profile",
+                f"deploying {paid_out:.6g} kg of tether empties body {index} (mass {mass:.6g} kg)",
+            )
+
+    @property
+    def n_bodies(self) -> int:
+        return len(self.bodies)
+
+    @property
+    def n_tethers(self) -> int:
+        return len(self.tethers)
+
+    @property
+    def infinite_body(self) -> int | None:
+        """1-based index of the body with infinite mass, or None."""
+        for i, body in enumerate(self.bodies, start=1):
+            if math.isinf(body.mass):
+                return i
+        return None
+
+    def deployer_index(self, tether: int) -> int:
+        """1-based index of the body that pays tether ``tether`` (1-based) out."""
+        return tether if self.tethers[tether - 1].deployer == "lower" else tether + 1
+
+    @property
+    def total_mass(self) -> float:
+        """Bodies plus tethers [kg] (constant: mass only moves between deployers and tethers)."""
+        return sum(b.mass for b in self.bodies) + sum(t.density * t.length for t in self.tethers)
+
+    def with_damping(self, ratio: float) -> "TetheredSystem":
+        return replace(self, structural_damping_ratio=ratio)
+
+    def with_initial(self, initial: InitialConditions) -> "TetheredSystem":
+        return replace(self, initial=initial)
+
+
+def segmented(
+    system: TetheredSystem,
+    tether: int,
+    segments: int,
+    joint_mass: float = 1.0e-3,
+) -> TetheredSystem:
+    """Split tether ``tether`` (1-based) into ``segments`` equal sub-tethers joined by ``joint_mass`` [kg].
+
+    This is the paper's segmented-tether model (Tables 2-3): higher tether frequencies appear as the
+    modes of a chain of short tethers, each with the mode counts of the original.
+    """
+    _require(isinstance(segments, int) and segments >= 1, "segments", f"must be an integer >= 1 (got {segments!r})")
+    _require(1 <= tether <= system.n_tethers, "tether", f"must be in 1..{system.n_tethers} (got {tether})")
+    _require(joint_mass > 0.0, "joint_mass", f"must be positive (got {joint_mass})")
+    original = system.tethers[tether - 1]
+    _require(original.length_control == "fixed", f"tethers[{tether}].length_control", "only fixed tethers can be segmented")
+    piece = replace(original, length=original.length / segments)
+    joints = tuple(Body(joint_mass, f"joint {tether}.{k}") for k in range(1, segments))
+    bodies = system.bodies[:tether] + joints + system.bodies[tether:]
+    tethers = system.tethers[: tether - 1] + (piece,) * segments + system.tethers[tether:]
+    return replace(system, bodies=bodies, tethers=tethers, initial=InitialConditions())
+
+
+def chain(
+    masses: Sequence[float],
+    lengths: Sequence[float],
+    density: float,
+    axial_stiffness: float,
+    orbit: Orbit,
+    modes: Modes = Modes(),
+    name: str = "system",
+    structural_damping_ratio: float = 0.0,
+) -> TetheredSystem:
+    """A chain of bodies with identical tethers (a convenience for presets and tests)."""
+    bodies = tuple(Body(m, f"body {i}") for i, m in enumerate(masses, start=1))
+    tethers = tuple(Tether(length, density, axial_stiffness, modes) for length in lengths)
+    return TetheredSystem(bodies, tethers, orbit, name=name, structural_damping_ratio=structural_damping_ratio)
