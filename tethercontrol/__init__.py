@@ -5,7 +5,10 @@ massive tethers; 3-D librations; assumed-mode vibration; variable length; Kepler
 """
 
 from . import presets
-from .config import load_system, loads_system
+from .config import ConfigError, load_system, loads_system
+from .equilibrium import Equilibrium, EquilibriumError, equilibrium
+from .linear import LinearModel, linearize, linearize_at
+from .modal import ModalResult, Mode, modal_analysis
 from .model import Model
 from .system import (
     Body,
@@ -20,6 +23,16 @@ from .system import (
 )
 
 __all__ = [
+    "ConfigError",
+    "Equilibrium",
+    "EquilibriumError",
+    "LinearModel",
+    "ModalResult",
+    "Mode",
+    "equilibrium",
+    "linearize",
+    "linearize_at",
+    "modal_analysis",
     "Body",
     "InitialConditions",
     "Model",

@@ -90,7 +90,7 @@ def _integer(data: dict, key: str, where: str, default: int) -> int:
 def _array_of_tables(data: dict, key: str) -> list[dict]:
     value = data.get(key)
     if value is None:
-        raise SystemDefinitionError(key, "required (an array of tables [[%s]])" % key)
+        raise SystemDefinitionError(key, f"required (an array of tables [[{key}]])")
     if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
         raise SystemDefinitionError(key, f"must be an array of tables [[{key}]]")
     return value
@@ -160,7 +160,9 @@ def _initial(raw: dict, system: TetheredSystem) -> InitialConditions:
                 if isinstance(entry, bool) or not isinstance(entry, (int, float)):
                     raise SystemDefinitionError(f"{where}[{j}]", f"must be a number (got {entry!r})")
                 if base == "length" and not tether.length_is_dof:
-                    raise SystemDefinitionError(f"{where}[{j}]", "tether length is not a degree of freedom (length_control != 'tension')")
+                    raise SystemDefinitionError(
+                        f"{where}[{j}]", "tether length is not a degree of freedom (length_control != 'tension')"
+                    )
                 target[f"{base}_{j}"] = float(entry)
                 continue
             count = {"xi": tether.modes.longitudinal, "eta": tether.modes.in_plane, "nu": tether.modes.out_of_plane}[base]

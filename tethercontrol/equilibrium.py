@@ -42,7 +42,7 @@ class Equilibrium:
 
     @property
     def q(self) -> dict[str, float]:
-        return dict(zip(self.names, self.vector.tolist()))
+        return dict(zip(self.names, self.vector.tolist(), strict=False))
 
 
 def _initial_guess(model: Model) -> np.ndarray:
@@ -57,7 +57,7 @@ def _initial_guess(model: Model) -> np.ndarray:
     if held is not None:
         origin = heights[held - 1]
     else:
-        moment = sum(m * h for m, h in zip(masses, heights)) + sum(
+        moment = sum(m * h for m, h in zip(masses, heights, strict=False)) + sum(
             t.density * t.length * (heights[j] + t.length / 2) for j, t in enumerate(system.tethers)
         )
         origin = moment / system.total_mass
@@ -108,7 +108,7 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     jac = ca.Function("jacobian", [z], [ca.jacobian(residual * ca.DM(scale), z)])
 
     start = q0.copy()
-    for k, idx in enumerate(length_index):
+    for idx in length_index:
         start[idx] = 0.0  # reel tension guess refined by Newton
     iterate = start
     norm = np.inf
@@ -122,7 +122,7 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     else:
         raise EquilibriumError(
             f"equilibrium: Newton did not converge in {max_iterations} iterations (residual {norm:.3e} m/s^2)",
-            dict(zip(model.names, iterate.tolist())),
+            dict(zip(model.names, iterate.tolist(), strict=False)),
         )
     q_eq = iterate.copy()
     inputs = np.zeros(model.n_u)

@@ -8,9 +8,9 @@ equilibrium (qddot = 0) this is Eq. (31). Outputs default to the full state (C =
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
 
 import casadi as ca
 import control
@@ -44,10 +44,16 @@ class LinearModel:
     @property
     def ss(self) -> control.StateSpace:
         return control.ss(
-            self.A, self.B, self.C, self.D, states=list(self.state_names), inputs=list(self.input_names), outputs=list(self.output_names)
+            self.A,
+            self.B,
+            self.C,
+            self.D,
+            states=list(self.state_names),
+            inputs=list(self.input_names),
+            outputs=list(self.output_names),
         )
 
-    def select_inputs(self, names: Sequence[str]) -> "LinearModel":
+    def select_inputs(self, names: Sequence[str]) -> LinearModel:
         """The same model keeping only the inputs ``names`` (e.g. ``["tension_2", "thrust_1_x"]``)."""
         missing = [n for n in names if n not in self.input_names]
         if missing:
@@ -85,7 +91,12 @@ def _jacobians(model: Model) -> ca.Function:
 
 
 def linearize_at(
-    model: Model, q: np.ndarray, qdot: np.ndarray | None = None, u: np.ndarray | None = None, t: float = 0.0, damping_coefficient: float = 0.0
+    model: Model,
+    q: np.ndarray,
+    qdot: np.ndarray | None = None,
+    u: np.ndarray | None = None,
+    t: float = 0.0,
+    damping_coefficient: float = 0.0,
 ) -> LinearModel:
     """Linearise about any operating point (q, qdot, u, t) [SI]; the Eq. (30) form."""
     qdot = np.zeros(model.n_q) if qdot is None else np.asarray(qdot, float)
@@ -95,7 +106,9 @@ def linearize_at(
     n = 2 * model.n_q
     rate = float(model.orbit(t)[0])
     names = model.state_names
-    return LinearModel(a, b, np.eye(n), np.zeros((n, model.n_u)), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model)
+    return LinearModel(
+        a, b, np.eye(n), np.zeros((n, model.n_u)), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model
+    )
 
 
 def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, damped: bool | None = None) -> LinearModel:

@@ -10,8 +10,8 @@ displacement, angles converted to metres by the tether length.
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
-from typing import Iterator, Sequence
 
 import numpy as np
 import scipy.linalg

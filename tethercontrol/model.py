@@ -79,9 +79,7 @@ def orbit_terms(system: TetheredSystem, t: ca.SX) -> OrbitTerms:
     mean_anomaly = n * t + (e0 - e * math.sin(e0))
     ecc_anomaly = mean_anomaly + e * ca.sin(mean_anomaly)
     for _ in range(KEPLER_ITERATIONS):
-        ecc_anomaly = ecc_anomaly - (ecc_anomaly - e * ca.sin(ecc_anomaly) - mean_anomaly) / (
-            1.0 - e * ca.cos(ecc_anomaly)
-        )
+        ecc_anomaly = ecc_anomaly - (ecc_anomaly - e * ca.sin(ecc_anomaly) - mean_anomaly) / (1.0 - e * ca.cos(ecc_anomaly))
     true_anomaly = 2.0 * ca.atan2(math.sqrt(1 + e) * ca.sin(ecc_anomaly / 2), math.sqrt(1 - e) * ca.cos(ecc_anomaly / 2))
     one_plus = 1.0 + e * ca.cos(true_anomaly)
     semi_latus = orbit.a * (1.0 - e * e)
@@ -205,7 +203,7 @@ class Model:
         geometry = [self._tether_geometry(j, q, lengths[j - 1], data[j - 1]) for j in range(1, system.n_tethers + 1)]
         positions = self._body_positions(geometry, lengths)
         velocities = [rate(r) for r in positions]
-        inertial = [v + _cross_z(orbit.rate, r) for v, r in zip(velocities, positions)]
+        inertial = [v + _cross_z(orbit.rate, r) for v, r in zip(velocities, positions, strict=False)]
 
         kinetic = ca.SX(0.0)
         gravity = ca.SX(0.0)
@@ -215,7 +213,7 @@ class Model:
             kinetic += 0.5 * mass * ca.dot(inertial[i], inertial[i])
             gravity += 0.5 * orbit.alpha0 * mass * _gravity_form(positions[i], positions[i])
         elastic = ca.SX(0.0)
-        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data)):
+        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data, strict=False)):
             kinetic += self._tether_kinetic(tether.density, geo, shape, inertial[j], orbit.rate, rate)
             gravity += self._tether_gravity(tether.density, geo, shape, positions[j], orbit.alpha0)
             elastic += self._tether_elastic(tether.axial_stiffness, q, coords.tethers[j], geo.length, shape)
@@ -224,7 +222,7 @@ class Model:
         momentum = ca.gradient(kinetic, qdot)
         mass_matrix = ca.jacobian(momentum, qdot)
         dissipation = ca.SX(0.0)
-        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data)):
+        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data, strict=False)):
             dissipation += self._strain_rate_dissipation(tether.axial_stiffness, q, qdot, coords.tethers[j], geo.length, shape)
         damping = -c * ca.gradient(dissipation, qdot)
         generalised = self._input_forces(q, u, positions) + damping
@@ -250,19 +248,35 @@ class Model:
         self.body_velocities = ca.Function("V", [q, qdot, t], [ca.horzcat(*velocities)], ["q", "qdot", "t"], ["V"])
         self.lengths = ca.Function("lengths", [q, t], [ca.vertcat(*lengths)], ["q", "t"], ["l"])
         self.masses = ca.Function("masses", [q, t], [ca.vertcat(*[ca.fmin(m, 1e300) for m in masses])], ["q", "t"], ["m"])
-        self.orbit = ca.Function("orbit", [t], [orbit.rate, orbit.alpha0, orbit.true_anomaly], ["t"], ["rate", "alpha0", "true_anomaly"])
+        self.orbit = ca.Function(
+            "orbit", [t], [orbit.rate, orbit.alpha0, orbit.true_anomaly], ["t"], ["rate", "alpha0", "true_anomaly"]
+        )
         self.tension = ca.Function(
             "tension",
             [q, t],
-            [ca.vertcat(*[self._tension_along(tt.axial_stiffness, q, coords.tethers[j], geometry[j].length, data[j]) for j, tt in enumerate(system.tethers)])],
+            [
+                ca.vertcat(
+                    *[
+                        self._tension_along(tt.axial_stiffness, q, coords.tethers[j], geometry[j].length, data[j])
+                        for j, tt in enumerate(system.tethers)
+                    ]
+                )
+            ],
             ["q", "t"],
             ["tension"],
         )
         s = ca.SX.sym("s")
-        points = [positions[j] + self._point_on_tether(geo, shape_counts(tt), s) for j, (geo, tt) in enumerate(zip(geometry, system.tethers))]
+        points = [
+            positions[j] + self._point_on_tether(geo, shape_counts(tt), s)
+            for j, (geo, tt) in enumerate(zip(geometry, system.tethers, strict=False))
+        ]
         self.tether_point = ca.Function("tether_point", [q, t, s], [ca.horzcat(*points)], ["q", "t", "s"], ["r"])
         self.stretches = ca.Function(
-            "stretches", [q], [ca.vertcat(*[ca.sum1(q[list(sl.xi)]) if sl.xi else ca.SX(0.0) for sl in coords.tethers])], ["q"], ["stretch"]
+            "stretches",
+            [q],
+            [ca.vertcat(*[ca.sum1(q[list(sl.xi)]) if sl.xi else ca.SX(0.0) for sl in coords.tethers])],
+            ["q"],
+            ["stretch"],
         )
         self.state_derivative = self._state_derivative_function()
 
@@ -304,7 +318,10 @@ class Model:
             first = -sum((geometry[j].chord for j in range(held - 1)), ca.SX.zeros(3))
         else:
             masses = self._body_masses(lengths)
-            parts = [masses[i] + (system.tethers[i].density * lengths[i] if i < system.n_tethers else 0.0) for i in range(system.n_bodies)]
+            parts = [
+                masses[i] + (system.tethers[i].density * lengths[i] if i < system.n_tethers else 0.0)
+                for i in range(system.n_bodies)
+            ]
             total = system.total_mass
             first = ca.SX.zeros(3)
             cumulative = ca.SX(0.0)
@@ -337,7 +354,11 @@ class Model:
         p = geo.coeffs
         gram = ca.DM(shape.position_gram)
         quadratic = ca.sum1(ca.sum2(p * ca.mtimes(p, gram))) - 3.0 * ca.mtimes([p[0, :], gram, p[0, :].T])
-        total = geo.length * _gravity_form(body_position, body_position) + 2.0 * _gravity_form(body_position, geo.first_moment) + geo.length * quadratic
+        total = (
+            geo.length * _gravity_form(body_position, body_position)
+            + 2.0 * _gravity_form(body_position, geo.first_moment)
+            + geo.length * quadratic
+        )
         return 0.5 * alpha0 * density * total
 
     @staticmethod

@@ -19,8 +19,20 @@ TABLE2_ORBIT_RADIUS = 6657.0e3  # m
 # Table 1 does not state its orbit; we use Table 2's radius (docs/validation.md discusses the choice).
 TABLE1_ORBIT_RADIUS = TABLE2_ORBIT_RADIUS
 
-FIG3_INITIAL = {"theta": [0.07, 0.04, 0.04], "phi": [0.05, 0.03, 0.03], "xi": [64.0, 6.0, 52.0], "eta": [10.0, 0.0, 0.0], "nu": [0.0, 0.0, 5.0]}
-FIG4_INITIAL = {"theta": [0.07, 0.04, 0.04], "phi": [0.05, 0.03, 0.03], "xi": [64.0, 6.0, 52.0], "eta": [50.0, 10.0, 50.0], "nu": [10.0, 5.0, 10.0]}
+FIG3_INITIAL = {
+    "theta": [0.07, 0.04, 0.04],
+    "phi": [0.05, 0.03, 0.03],
+    "xi": [64.0, 6.0, 52.0],
+    "eta": [10.0, 0.0, 0.0],
+    "nu": [0.0, 0.0, 5.0],
+}
+FIG4_INITIAL = {
+    "theta": [0.07, 0.04, 0.04],
+    "phi": [0.05, 0.03, 0.03],
+    "xi": [64.0, 6.0, 52.0],
+    "eta": [50.0, 10.0, 50.0],
+    "nu": [10.0, 5.0, 10.0],
+}
 
 
 def _one_mode_initial(values: dict[str, list[float]]) -> InitialConditions:
@@ -50,7 +62,7 @@ def tecs(structural_damping_ratio: float = 0.0, initial: str | None = "fig3") ->
         structural_damping_ratio=structural_damping_ratio,
     )
     names = ["lower platform", "station", "elevator", "upper platform"]
-    bodies = tuple(Body(b.mass, n) for b, n in zip(system.bodies, names))
+    bodies = tuple(Body(b.mass, n) for b, n in zip(system.bodies, names, strict=False))
     init = _one_mode_initial(FIG3_INITIAL) if initial == "fig3" else InitialConditions()
     return TetheredSystem(bodies, system.tethers, system.orbit, "TECS", structural_damping_ratio, init, 17000.0)
 
@@ -68,7 +80,15 @@ def tecs_deployment(initial: str | None = "fig4") -> TetheredSystem:
 def table1_three_body(ratio: float = 1.0 / 5.0, modes: Modes = Modes(1, 2, 2)) -> TetheredSystem:
     """Table 1: masses 1e5, 5000, 1e4 kg; l1/l2 = ``ratio`` with l1 + l2 = 10 km; rho 6 kg/km, EA 61,645 N."""
     l1 = 1.0e4 * ratio / (1.0 + ratio)
-    return chain([1.0e5, 5000.0, 1.0e4], [l1, 1.0e4 - l1], 6.0e-3, 61645.0, Orbit(radius=TABLE1_ORBIT_RADIUS), modes, name=f"Table 1, l1/l2 = {ratio:.4g}")
+    return chain(
+        [1.0e5, 5000.0, 1.0e4],
+        [l1, 1.0e4 - l1],
+        6.0e-3,
+        61645.0,
+        Orbit(radius=TABLE1_ORBIT_RADIUS),
+        modes,
+        name=f"Table 1, l1/l2 = {ratio:.4g}",
+    )
 
 
 def table2_two_body(case: int = 1, segments: int = 20, modes: Modes = Modes(1, 1, 1)) -> TetheredSystem:
@@ -84,7 +104,15 @@ def table2_two_body(case: int = 1, segments: int = 20, modes: Modes = Modes(1, 1
 
 def table3_ten_probe(modes: Modes = Modes(1, 1, 1)) -> TetheredSystem:
     """Table 3 case 2: m1 = 1e5 kg and ten 500 kg probes; l1 = 55 km, l2..l10 = 5 km."""
-    return chain([1.0e5] + [500.0] * 10, [5.5e4] + [5.0e3] * 9, 5.76e-3, 2.8e5, Orbit(radius=TABLE2_ORBIT_RADIUS), modes, name="Table 3 ten-probe")
+    return chain(
+        [1.0e5] + [500.0] * 10,
+        [5.5e4] + [5.0e3] * 9,
+        5.76e-3,
+        2.8e5,
+        Orbit(radius=TABLE2_ORBIT_RADIUS),
+        modes,
+        name="Table 3 ten-probe",
+    )
 
 
 PRESETS = {

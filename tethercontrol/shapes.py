@@ -8,14 +8,14 @@ count with Gauss-Legendre quadrature (exact for the polynomial parts, to round-o
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 
 import numpy as np
 
 QUADRATURE_POINTS = 160
 
 
-@lru_cache(maxsize=None)
+@cache
 def gauss_legendre_01(n: int = QUADRATURE_POINTS) -> tuple[np.ndarray, np.ndarray]:
     """Nodes and weights of n-point Gauss-Legendre quadrature on [0, 1]."""
     x, w = np.polynomial.legendre.leggauss(n)

@@ -11,8 +11,9 @@ Every check raises :class:`SystemDefinitionError` naming the offending field, e.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Literal, Sequence
+from typing import Literal
 
 MU_EARTH = 3.986004418e14  # m^3/s^2
 
@@ -273,10 +274,10 @@ class TetheredSystem:
         """Bodies plus tethers [kg] (constant: mass only moves between deployers and tethers)."""
         return sum(b.mass for b in self.bodies) + sum(t.density * t.length for t in self.tethers)
 
-    def with_damping(self, ratio: float) -> "TetheredSystem":
+    def with_damping(self, ratio: float) -> TetheredSystem:
         return replace(self, structural_damping_ratio=ratio)
 
-    def with_initial(self, initial: InitialConditions) -> "TetheredSystem":
+    def with_initial(self, initial: InitialConditions) -> TetheredSystem:
         return replace(self, initial=initial)
 
 

@@ -1,0 +1,34 @@
+"""Shared fixtures: models are built once per session (CasADi construction is the slow part)."""
+
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+
+
+@pytest.fixture(scope="session")
+def tecs_model() -> tc.Model:
+    return tc.Model(tc.presets.tecs(initial=None))
+
+
+@pytest.fixture(scope="session")
+def tecs_equilibrium(tecs_model):
+    return tc.equilibrium(tecs_model)
+
+
+def random_state(model: tc.Model, rng: np.random.Generator, eq_vector=None, angle=0.3, elastic=5.0, rate=1e-3):
+    """A state near (or around) a reference q: angles ~ angle rad, elastic amplitudes ~ elastic m."""
+    base = np.zeros(model.n_q) if eq_vector is None else np.asarray(eq_vector, float)
+    q = base.copy()
+    qdot = np.zeros(model.n_q)
+    for position, name in enumerate(model.names):
+        kind = name.split("_")[0]
+        if kind in ("theta", "phi"):
+            q[position] += rng.uniform(-angle, angle)
+            qdot[position] = rng.uniform(-rate, rate)
+        elif kind == "length":
+            qdot[position] = rng.uniform(-1.0, 1.0)
+        else:
+            q[position] += rng.uniform(-elastic, elastic)
+            qdot[position] = rng.uniform(-elastic, elastic) * 1e-2
+    return q, qdot

@@ -1,0 +1,137 @@
+"""The ``tethercontrol`` command (DESIGN.md section 5).
+
+Every subcommand takes an optional system FILE (TOML); without one it uses the built-in TECS.
+A bad system file prints one line on stderr naming the file and the key, and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from . import presets
+from .config import load_system
+from .equilibrium import EquilibriumError, equilibrium
+from .linear import linearize
+from .modal import modal_analysis
+from .model import Model
+from .system import SystemDefinitionError, TetheredSystem
+
+EXIT_BAD_INPUT = 2
+EXIT_FAILED = 1
+
+
+def _system(path: str | None) -> TetheredSystem:
+    return presets.tecs() if path is None else load_system(path)
+
+
+def _info(args: argparse.Namespace) -> int:
+    system = _system(args.file)
+    model = Model(system)
+    print(f"system: {system.name}  ({system.n_bodies} bodies, {system.n_tethers} tethers, {model.n_q} DOF)")
+    orbit = system.orbit
+    print(f"orbit: a = {orbit.a:.6g} m, e = {orbit.eccentricity:g}, Omega = {orbit.mean_motion:.6e} rad/s")
+    for i, body in enumerate(system.bodies, start=1):
+        print(f"  body {i:>2}: {body.mass:>12.6g} kg  {body.name}")
+    for j, tether in enumerate(system.tethers, start=1):
+        m = tether.modes
+        print(
+            f"  tether {j:>2}: l = {tether.length:.6g} m, rho = {tether.density:.4g} kg/m, EA = {tether.axial_stiffness:.6g} N, "
+            f"modes {m.longitudinal}/{m.in_plane}/{m.out_of_plane}, {tether.length_control}"
+        )
+    print("coordinates: " + ", ".join(model.names))
+    print("inputs: " + ", ".join(model.input_names))
+    return 0
+
+
+def _equilibrium(args: argparse.Namespace) -> int:
+    system = _system(args.file)
+    model = Model(system)
+    eq = equilibrium(model)
+    hamiltonian = float(model.hamiltonian(eq.vector, np.zeros(model.n_q), 0.0))
+    rate = system.orbit.mean_motion
+    if args.json:
+        payload = {
+            "system": system.name,
+            "orbital_rate": rate,
+            "q": eq.q,
+            "stretch": eq.stretch.tolist(),
+            "tension": eq.tension.tolist(),
+            "hamiltonian": hamiltonian,
+        }
+        print(json.dumps(payload, indent=2))
+        return 0
+    print(f"{system.name}: stationkeeping equilibrium (Omega = {rate:.6e} rad/s, residual {eq.residual:.1e} m/s^2)")
+    print(f"{'tether':>6} {'stretch [m]':>14} {'tension s=0 [N]':>16} {'tension s=1 [N]':>16}")
+    for j, (stretch, lower, upper) in enumerate(zip(eq.stretch, eq.tension, eq.tension_upper, strict=False), start=1):
+        print(f"{j:>6} {stretch:>14.6f} {lower:>16.6f} {upper:>16.6f}")
+    for name, value in zip(model.input_names, eq.inputs, strict=False):
+        if name.startswith("tension_"):
+            print(f"nominal reel {name}: {value:.6f} N")
+    print(f"Hamiltonian at equilibrium: {hamiltonian:.9e} J")
+    return 0
+
+
+def _modes(args: argparse.Namespace) -> int:
+    system = _system(args.file)
+    model = Model(system)
+    eq = equilibrium(model)
+    lin = linearize(model, eq, damped=args.damped)
+    modes = modal_analysis(lin)
+    if args.json:
+        payload = {
+            "system": system.name,
+            "orbital_rate": lin.orbital_rate,
+            "equilibrium": {"stretch": eq.stretch.tolist(), "tension": eq.tension.tolist()},
+            "modes": [m.as_dict() for m in modes],
+        }
+        print(json.dumps(payload, indent=2))
+        return 0
+    label = f"damped, c = {lin.damping_coefficient:.6g} s" if lin.damping_coefficient else "undamped"
+    print(f"{system.name}: eigenvalues / Omega_c at the stationkeeping equilibrium ({label})")
+    print(modes)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="tethercontrol", description="Control design for N-body tethered satellite systems.")
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    def add(name: str, handler: Callable[[argparse.Namespace], int], help_text: str) -> argparse.ArgumentParser:
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.add_argument("file", nargs="?", help="system file (TOML); default: the built-in TECS")
+        p.set_defaults(handler=handler)
+        return p
+
+    add("info", _info, "summarise a system: bodies, tethers, coordinates, inputs")
+    p = add("equilibrium", _equilibrium, "stationkeeping equilibrium: stretches, tensions, Hamiltonian")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p = add("modes", _modes, "eigenvalues, frequency and damping ratios, mode kinds (Eq. 31)")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.add_argument(
+        "--damped",
+        action="store_true",
+        default=None,
+        help="include structural damping (default: if the system has a damping ratio)",
+    )
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.handler(args)
+    except SystemDefinitionError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except (EquilibriumError, ValueError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
