@@ -98,6 +98,17 @@ class _TetherGeometry:
     first_moment: ca.SX  # b_j = integral over x of r_t  [m^2]
 
 
+@dataclass(frozen=True)
+class _MassCoefficients:
+    """Mass coefficients of the chain: ``fractions`` B_j, ``F`` F_jk [kg], ``moment_weights`` rho_j/m
+    [1/m], ``total`` m [kg] (None when a body is held at the centre of mass)."""
+
+    fractions: list
+    F: list
+    moment_weights: list
+    total: float | None
+
+
 class _ShapeData:
     """Shape-function integrals of one tether's mode counts and deployer side."""
 
@@ -201,19 +212,31 @@ class Model:
             for tt in system.tethers
         ]
         geometry = [self._tether_geometry(j, q, lengths[j - 1], data[j - 1]) for j in range(1, system.n_tethers + 1)]
-        positions = self._body_positions(geometry, lengths)
+        coeff = self._mass_coefficients(lengths, masses)
+        offset = -sum((c_j * geo.first_moment for c_j, geo in zip(coeff.moment_weights, geometry)), ca.SX.zeros(3))
+        positions = [offset - sum(((1.0 - b) * geo.chord for b, geo in zip(coeff.fractions, geometry)), ca.SX.zeros(3))]
+        for geo in geometry:
+            positions.append(positions[-1] + geo.chord)  # R_{k+1} = R_k + r_k
         velocities = [rate(r) for r in positions]
-        inertial = [v + _cross_z(orbit.rate, r) for v, r in zip(velocities, positions, strict=False)]
-
-        kinetic = ca.SX(0.0)
-        gravity = ca.SX(0.0)
-        for i, mass in enumerate(masses):
-            if math.isinf(system.bodies[i].mass):
-                continue  # held at the centre of mass: R_i = 0 identically
-            kinetic += 0.5 * mass * ca.dot(inertial[i], inertial[i])
-            gravity += 0.5 * orbit.alpha0 * mass * _gravity_form(positions[i], positions[i])
+        inertial = [v + _cross_z(orbit.rate, r) for v, r in zip(velocities, positions)]
+        chords = [geo.chord for geo in geometry]
+        chord_rates = [rate(r) + _cross_z(orbit.rate, r) for r in chords]
+        # Every body moves with sum_j A_ij w_j + g (w_j: inertial rate of chord j). The body and
+        # tether-as-point-mass terms then reduce to the mass coefficients F_jk of Eq. (24), which keeps
+        # each entry of M O(1) (a sum over bodies would make it O(N)). g and the offset h vanish
+        # when a body is held at the centre of mass.
+        common = sum((rate(b) * r for b, r in zip(coeff.fractions, chords)), ca.SX.zeros(3))
+        common += rate(offset) + _cross_z(orbit.rate, offset)
+        kinetic = 0.5 * coeff.total * ca.dot(common, common) if coeff.total is not None else ca.SX(0.0)
+        gravity = 0.5 * coeff.total * _gravity_form(offset, offset) if coeff.total is not None else ca.SX(0.0)
+        for j in range(system.n_tethers):
+            weighted_w = sum((coeff.F[j][k] * chord_rates[k] for k in range(system.n_tethers)), ca.SX.zeros(3))
+            weighted_r = sum((coeff.F[j][k] * chords[k] for k in range(system.n_tethers)), ca.SX.zeros(3))
+            kinetic += 0.5 * ca.dot(chord_rates[j], weighted_w)
+            gravity += 0.5 * _gravity_form(chords[j], weighted_r)
+        gravity *= orbit.alpha0
         elastic = ca.SX(0.0)
-        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data, strict=False)):
+        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data)):
             kinetic += self._tether_kinetic(tether.density, geo, shape, inertial[j], orbit.rate, rate)
             gravity += self._tether_gravity(tether.density, geo, shape, positions[j], orbit.alpha0)
             elastic += self._tether_elastic(tether.axial_stiffness, q, coords.tethers[j], geo.length, shape)
@@ -310,32 +333,50 @@ class Model:
         first_moment = length * ca.mtimes(coeffs, ca.DM(shape.position_integral))
         return _TetherGeometry(length, coeffs, chord, first_moment)
 
-    def _body_positions(self, geometry: list[_TetherGeometry], lengths: list[ca.SX]) -> list[ca.SX]:
-        """Eq. (4): body positions from the centre of mass of bodies and tethers (O(N) expressions)."""
+    def _mass_coefficients(self, lengths: list[ca.SX], masses: list[ca.SX]) -> "_MassCoefficients":
+        """B_j (Eq. 6), F_jk = m B_min (1 - B_max) (Eq. 24, closed form) and rho_j/m, with their limits
+        when one body is held at the centre of mass (its mass -> infinity)."""
         system = self.system
+        n = system.n_tethers
+        parts = [masses[i] + (system.tethers[i].density * lengths[i] if i < n else 0.0) for i in range(system.n_bodies)]
         held = system.infinite_body
-        if held is not None:
-            first = -sum((geometry[j].chord for j in range(held - 1)), ca.SX.zeros(3))
-        else:
-            masses = self._body_masses(lengths)
-            parts = [
-                masses[i] + (system.tethers[i].density * lengths[i] if i < system.n_tethers else 0.0)
-                for i in range(system.n_bodies)
-            ]
+        if held is None:
             total = system.total_mass
-            first = ca.SX.zeros(3)
-            cumulative = ca.SX(0.0)
-            for j, geo in enumerate(geometry):
-                cumulative = cumulative + parts[j]
-                first -= (1.0 - cumulative / total) * geo.chord + system.tethers[j].density / total * geo.first_moment
-        positions = [first]
-        for geo in geometry:
-            positions.append(positions[-1] + geo.chord)
-        return positions
+            below = []
+            running = ca.SX(0.0)
+            for j in range(n):
+                running = running + parts[j]
+                below.append(running)
+            fractions = [b / total for b in below]
+
+            def f_entry(j: int, k: int) -> ca.SX:
+                low, high = min(j, k), max(j, k)
+                return below[low] * (total - below[high]) / total
+
+            weights = [t.density / total for t in system.tethers]
+        else:
+            p = held - 1  # 0-based index of the held body; tethers j < p lie below it
+            fractions = [ca.SX(0.0) if j < p else ca.SX(1.0) for j in range(n)]
+            below = [sum(parts[: j + 1], ca.SX(0.0)) if j < p else None for j in range(n)]
+            above = [sum(parts[j + 1 :], ca.SX(0.0)) if j >= p else None for j in range(n)]
+
+            def f_entry(j: int, k: int) -> ca.SX:
+                low, high = min(j, k), max(j, k)
+                if high < p:
+                    return below[low]
+                if low >= p:
+                    return above[high]
+                return ca.SX(0.0)
+
+            weights = [0.0] * n
+            total = None
+        matrix = [[f_entry(j, k) for k in range(n)] for j in range(n)]
+        return _MassCoefficients(fractions, matrix, weights, total)
 
     @staticmethod
     def _tether_kinetic(density, geo: _TetherGeometry, shape: _ShapeData, body_velocity, orbit_rate, rate) -> ca.SX:
-        """(rho/2) integral over x of |V_body + material velocity|^2, the inertial velocity."""
+        """(rho/2) integral over x of |V_body + v(s)|^2 less its (rho l/2)|V_body|^2 part (in the F_jk form),
+        v(s) the material velocity relative to body j, inertial."""
         if density == 0.0:
             return ca.SX(0.0)
         coeff_rate = rate(geo.coeffs) + _cross_z(orbit_rate, geo.coeffs)
@@ -344,21 +385,18 @@ class Model:
         weighted = ca.mtimes(velocity_coeffs, ca.DM(shape.velocity_gram))
         quadratic = ca.sum1(ca.sum2(velocity_coeffs * weighted))
         mean = ca.mtimes(velocity_coeffs, ca.DM(shape.velocity_integral))
-        return 0.5 * density * geo.length * (ca.dot(body_velocity, body_velocity) + 2.0 * ca.dot(body_velocity, mean) + quadratic)
+        return density * geo.length * (ca.dot(body_velocity, mean) + 0.5 * quadratic)
 
     @staticmethod
     def _tether_gravity(density, geo: _TetherGeometry, shape: _ShapeData, body_position, alpha0) -> ca.SX:
-        """(alpha_0 rho/2) integral over x of (|R_t|^2 - 3 X_t^2) for R_t = R_j + r_t(s)."""
+        """(alpha_0 rho/2) integral over x of (|R_t|^2 - 3 X_t^2), R_t = R_j + r_t(s), less its R_j-only part
+        (in the F_jk form)."""
         if density == 0.0:
             return ca.SX(0.0)
         p = geo.coeffs
         gram = ca.DM(shape.position_gram)
         quadratic = ca.sum1(ca.sum2(p * ca.mtimes(p, gram))) - 3.0 * ca.mtimes([p[0, :], gram, p[0, :].T])
-        total = (
-            geo.length * _gravity_form(body_position, body_position)
-            + 2.0 * _gravity_form(body_position, geo.first_moment)
-            + geo.length * quadratic
-        )
+        total = 2.0 * _gravity_form(body_position, geo.first_moment) + geo.length * quadratic
         return 0.5 * alpha0 * density * total
 
     @staticmethod
