@@ -213,19 +213,19 @@ class Model:
         ]
         geometry = [self._tether_geometry(j, q, lengths[j - 1], data[j - 1]) for j in range(1, system.n_tethers + 1)]
         coeff = self._mass_coefficients(lengths, masses)
-        offset = -sum((c_j * geo.first_moment for c_j, geo in zip(coeff.moment_weights, geometry)), ca.SX.zeros(3))
-        positions = [offset - sum(((1.0 - b) * geo.chord for b, geo in zip(coeff.fractions, geometry)), ca.SX.zeros(3))]
+        offset = -sum((c_j * geo.first_moment for c_j, geo in zip(coeff.moment_weights, geometry, strict=False)), ca.SX.zeros(3))
+        positions = [offset - sum(((1.0 - b) * geo.chord for b, geo in zip(coeff.fractions, geometry, strict=False)), ca.SX.zeros(3))]
         for geo in geometry:
             positions.append(positions[-1] + geo.chord)  # R_{k+1} = R_k + r_k
         velocities = [rate(r) for r in positions]
-        inertial = [v + _cross_z(orbit.rate, r) for v, r in zip(velocities, positions)]
+        inertial = [v + _cross_z(orbit.rate, r) for v, r in zip(velocities, positions, strict=False)]
         chords = [geo.chord for geo in geometry]
         chord_rates = [rate(r) + _cross_z(orbit.rate, r) for r in chords]
         # Every body moves with sum_j A_ij w_j + g (w_j: inertial rate of chord j). The body and
         # tether-as-point-mass terms then reduce to the mass coefficients F_jk of Eq. (24), which keeps
         # each entry of M O(1) (a sum over bodies would make it O(N)). g and the offset h vanish
         # when a body is held at the centre of mass.
-        common = sum((rate(b) * r for b, r in zip(coeff.fractions, chords)), ca.SX.zeros(3))
+        common = sum((rate(b) * r for b, r in zip(coeff.fractions, chords, strict=False)), ca.SX.zeros(3))
         common += rate(offset) + _cross_z(orbit.rate, offset)
         kinetic = 0.5 * coeff.total * ca.dot(common, common) if coeff.total is not None else ca.SX(0.0)
         gravity = 0.5 * coeff.total * _gravity_form(offset, offset) if coeff.total is not None else ca.SX(0.0)
@@ -236,7 +236,7 @@ class Model:
             gravity += 0.5 * _gravity_form(chords[j], weighted_r)
         gravity *= orbit.alpha0
         elastic = ca.SX(0.0)
-        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data)):
+        for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data, strict=False)):
             kinetic += self._tether_kinetic(tether.density, geo, shape, inertial[j], orbit.rate, rate)
             gravity += self._tether_gravity(tether.density, geo, shape, positions[j], orbit.alpha0)
             elastic += self._tether_elastic(tether.axial_stiffness, q, coords.tethers[j], geo.length, shape)
@@ -333,7 +333,7 @@ class Model:
         first_moment = length * ca.mtimes(coeffs, ca.DM(shape.position_integral))
         return _TetherGeometry(length, coeffs, chord, first_moment)
 
-    def _mass_coefficients(self, lengths: list[ca.SX], masses: list[ca.SX]) -> "_MassCoefficients":
+    def _mass_coefficients(self, lengths: list[ca.SX], masses: list[ca.SX]) -> _MassCoefficients:
         """B_j (Eq. 6), F_jk = m B_min (1 - B_max) (Eq. 24, closed form) and rho_j/m, with their limits
         when one body is held at the centre of mass (its mass -> infinity)."""
         system = self.system
