@@ -1,7 +1,7 @@
 """Stationkeeping equilibrium on a circular orbit: every chord along the local vertical, static stretches
 balancing the gravity-gradient tension, and the nominal reel tension of tension-controlled tethers.
 
-Solved by Newton's method on the exact (CasADi) Jacobian of f(q, 0, u, t) = 0 from a rigid-chain
+Solved by Newton's method on the exact (CasADi) Jacobian of f(q, 0, u) = 0 from a rigid-chain
 initial guess. The unknowns are q, except that a tension-controlled tether keeps its nominal length and
 its reel tension u_j is solved for instead.
 """
@@ -10,7 +10,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
 from .model import Model
@@ -93,19 +92,24 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     length_index = [model.coordinates.tethers[j - 1].length for j in model.tension_tethers]
     nominal_lengths = np.array([system.tethers[j - 1].length for j in model.tension_tethers])
 
-    z = ca.SX.sym("z", model.n_q)
-    q = z
-    u = ca.SX.zeros(model.n_u)
-    if length_index:
-        q = ca.SX(z)
+    static = model.static_jacobians
+
+    def unpack(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q, u = z.copy(), np.zeros(model.n_u)
         for k, idx in enumerate(length_index):
-            q[idx] = nominal_lengths[k]
-            u[k] = z[idx]
-    residual = model.forces(q, ca.SX.zeros(model.n_q), u, 0.0, 0.0)
-    # Scale rows by the diagonal of M so the tolerance is on accelerations [SI].
+            q[idx], u[k] = nominal_lengths[k], z[idx]
+        return q, u
+
+    # Residual rows scaled by 1/diag(M): the tolerance is on accelerations [SI].
     scale = 1.0 / np.diag(np.array(model.mass_matrix(q0, 0.0)))
-    equations = ca.Function("equilibrium", [z], [residual * ca.DM(scale)])
-    jac = ca.Function("jacobian", [z], [ca.jacobian(residual * ca.DM(scale), z)])
+
+    def equations(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        q, u = unpack(z)
+        force, stiffness, _, inputs, _ = (np.array(v) for v in static(q, u, 0.0))
+        jacobian = stiffness.copy()
+        for k, idx in enumerate(length_index):
+            jacobian[:, idx] = inputs[:, k]  # the unknown in the length slot is the reel tension
+        return scale * force.ravel(), scale[:, None] * jacobian
 
     start = q0.copy()
     for idx in length_index:
@@ -113,12 +117,11 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     iterate = start
     norm = np.inf
     for _ in range(max_iterations):
-        value = np.array(equations(iterate)).ravel()
+        value, jacobian = equations(iterate)
         norm = float(np.max(np.abs(value)))
         if norm < tolerance:
             break
-        step = np.linalg.solve(np.array(jac(iterate)), -value)
-        iterate = iterate + step
+        iterate = iterate + np.linalg.solve(jacobian, -value)
     else:
         raise EquilibriumError(
             f"equilibrium: Newton did not converge in {max_iterations} iterations (residual {norm:.3e} m/s^2)",

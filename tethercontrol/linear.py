@@ -12,10 +12,10 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import casadi as ca
 import control
 import numpy as np
 import scipy.io
+import scipy.linalg
 
 from .equilibrium import Equilibrium, equilibrium
 from .model import Model
@@ -81,13 +81,17 @@ class LinearModel:
         scipy.io.savemat(str(path), self._named_arrays())
 
 
-def _jacobians(model: Model) -> ca.Function:
-    x = ca.MX.sym("x", 2 * model.n_q)
-    u = ca.MX.sym("u", model.n_u)
-    t = ca.MX.sym("t")
-    c = ca.MX.sym("c")
-    xdot = model.state_derivative(x, u, t, c)
-    return ca.Function("AB", [x, u, t, c], [ca.jacobian(xdot, x), ca.jacobian(xdot, u)])
+def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact A = d xdot/dx and B = d xdot/du at (x, u, t): Eq. (30) assembled from the AD Jacobians of
+    f and M q'' (the (dM/dq dq) q'' term vanishes at an equilibrium, giving Eq. 31)."""
+    n = model.n_q
+    q, qdot = x[:n], x[n:]
+    qddot = model.acceleration(q, qdot, u, t, c)
+    dfdq, dfdqdot, dfdu, mass = (np.array(v) for v in model.equation_jacobians(q, qdot, u, t, c, qddot))
+    factor = scipy.linalg.cho_factor(mass)
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [scipy.linalg.cho_solve(factor, dfdq), scipy.linalg.cho_solve(factor, dfdqdot)]])
+    b = np.vstack([np.zeros((n, model.n_u)), scipy.linalg.cho_solve(factor, dfdu)])
+    return a, b
 
 
 def linearize_at(
@@ -102,7 +106,7 @@ def linearize_at(
     qdot = np.zeros(model.n_q) if qdot is None else np.asarray(qdot, float)
     u = np.zeros(model.n_u) if u is None else np.asarray(u, float)
     x0 = np.concatenate([np.asarray(q, float), qdot])
-    a, b = (np.array(m) for m in _jacobians(model)(x0, u, t, damping_coefficient))
+    a, b = state_jacobians(model, x0, u, t, damping_coefficient)
     n = 2 * model.n_q
     rate = float(model.orbit(t)[0])
     names = model.state_names
@@ -117,9 +121,38 @@ def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, 
     eq = equilibrium(model) if eq is None else eq
     use_damping = model.system.structural_damping_ratio > 0.0 if damped is None else damped
     coefficient = damping_coefficient(model, eq) if use_damping else 0.0
-    lin = linearize_at(model, eq.vector, None, eq.inputs, 0.0, coefficient)
-    lin.equilibrium = eq
-    return lin
+    return _linearize_at_equilibrium(model, eq, coefficient)
+
+
+def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float) -> LinearModel:
+    """Eq. (31): M dq'' = K dq + C dq' + B du from the static Jacobians (qdot = qddot = 0)."""
+    n = model.n_q
+    _, stiffness, coupling, inputs, mass = (np.array(v) for v in model.static_jacobians(eq.vector, eq.inputs, coefficient))
+    factor = scipy.linalg.cho_factor(mass)
+    a = np.block(
+        [[np.zeros((n, n)), np.eye(n)], [scipy.linalg.cho_solve(factor, stiffness), scipy.linalg.cho_solve(factor, coupling)]]
+    )
+    b = np.vstack([np.zeros((n, model.n_u)), scipy.linalg.cho_solve(factor, inputs)])
+    x0 = np.concatenate([eq.vector, np.zeros(n)])
+    names = model.state_names
+    rate = model.system.orbit.mean_motion
+    size = 2 * n
+    return LinearModel(
+        a,
+        b,
+        np.eye(size),
+        np.zeros((size, model.n_u)),
+        names,
+        model.input_names,
+        names,
+        rate,
+        x0,
+        eq.inputs,
+        0.0,
+        coefficient,
+        model,
+        eq,
+    )
 
 
 def damping_coefficient(model: Model, eq: Equilibrium, ratio: float | None = None) -> float:
@@ -129,8 +162,7 @@ def damping_coefficient(model: Model, eq: Equilibrium, ratio: float | None = Non
     zeta = model.system.structural_damping_ratio if ratio is None else ratio
     if zeta == 0.0:
         return 0.0
-    undamped = linearize_at(model, eq.vector, None, eq.inputs, 0.0, 0.0)
-    undamped.equilibrium = eq
+    undamped = _linearize_at_equilibrium(model, eq, 0.0)
     longitudinal = [m.frequency for m in modal_analysis(undamped) if m.kind == "longitudinal"]
     if not longitudinal:
         raise ValueError("structural_damping_ratio: the system has no longitudinal mode to base the damping on")

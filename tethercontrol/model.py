@@ -214,7 +214,9 @@ class Model:
         geometry = [self._tether_geometry(j, q, lengths[j - 1], data[j - 1]) for j in range(1, system.n_tethers + 1)]
         coeff = self._mass_coefficients(lengths, masses)
         offset = -sum((c_j * geo.first_moment for c_j, geo in zip(coeff.moment_weights, geometry, strict=False)), ca.SX.zeros(3))
-        positions = [offset - sum(((1.0 - b) * geo.chord for b, geo in zip(coeff.fractions, geometry, strict=False)), ca.SX.zeros(3))]
+        positions = [
+            offset - sum(((1.0 - b) * geo.chord for b, geo in zip(coeff.fractions, geometry, strict=False)), ca.SX.zeros(3))
+        ]
         for geo in geometry:
             positions.append(positions[-1] + geo.chord)  # R_{k+1} = R_k + r_k
         velocities = [rate(r) for r in positions]
@@ -248,7 +250,9 @@ class Model:
         for j, (tether, geo, shape) in enumerate(zip(system.tethers, geometry, data, strict=False)):
             dissipation += self._strain_rate_dissipation(tether.axial_stiffness, q, qdot, coords.tethers[j], geo.length, shape)
         damping = -c * ca.gradient(dissipation, qdot)
-        generalised = self._input_forces(q, u, positions) + damping
+        input_matrix = self._input_matrix(q, positions)
+        input_forces = ca.mtimes(input_matrix, u)
+        generalised = input_forces + damping
         forces = ca.gradient(lagrangian, q) - ca.jtimes(momentum, q_t, qdot_t) + generalised
         hamiltonian = ca.dot(qdot, momentum) - lagrangian
 
@@ -260,6 +264,9 @@ class Model:
             "gravity": gravity,
             "elastic": elastic,
             "hamiltonian": hamiltonian,
+            "dissipation": dissipation,
+            "input_forces": input_forces,
+            "input_matrix": input_matrix,
         }
         self.mass_matrix = ca.Function("M", [q, t], [mass_matrix], ["q", "t"], ["M"])
         self.forces = ca.Function("f", [q, qdot, u, t, c], [forces], ["q", "qdot", "u", "t", "c"], ["f"])
@@ -302,6 +309,8 @@ class Model:
             ["stretch"],
         )
         self.state_derivative = self._state_derivative_function()
+        self._equation_jacobians: ca.Function | None = None
+        self._static_jacobians: ca.Function | None = None
 
     def _length_expression(self, j: int, q: ca.SX, t: ca.SX) -> ca.SX:
         tether = self.system.tethers[j - 1]
@@ -446,17 +455,17 @@ class Model:
         basis += [math.sqrt(2.0) * ca.sin(k * math.pi * s) for k in range(1, n_out + 1)]
         return ca.mtimes(geo.coeffs, ca.vertcat(*basis))
 
-    def _input_forces(self, q: ca.SX, u: ca.SX, positions: list[ca.SX]) -> ca.SX:
-        """Generalised forces of the reel tensions (Q_l = -u) and body thrusts (orbital frame)."""
-        generalised = ca.SX.zeros(self.n_q)
-        for k, j in enumerate(self.tension_tethers):
-            index = self.coordinates.tethers[j - 1].length
-            generalised[index] = generalised[index] - u[k]
-        offset = len(self.tension_tethers)
-        for i, position in enumerate(positions):
-            thrust = u[offset + 3 * i : offset + 3 * i + 3]
-            generalised += ca.mtimes(ca.jacobian(position, q).T, thrust)
-        return generalised
+    def _input_matrix(self, q: ca.SX, positions: list[ca.SX]) -> ca.SX:
+        """dQ/du: the generalised forces are linear in u, Q = B(q) u. Reel tensions act on their
+        length (Q_l = -u_j); a thrust on body i acts through (dR_i/dq)^T (orbital-frame components)."""
+        columns = []
+        for j in self.tension_tethers:
+            column = ca.SX.zeros(self.n_q)
+            column[self.coordinates.tethers[j - 1].length] = -1.0
+            columns.append(column)
+        for position in positions:
+            columns.append(ca.jacobian(position, q).T)
+        return ca.horzcat(*columns)
 
     def _state_derivative_function(self) -> ca.Function:
         x = ca.MX.sym("x", 2 * self.n_q)
@@ -466,6 +475,63 @@ class Model:
         q, qdot = x[: self.n_q], x[self.n_q :]
         acceleration = ca.solve(self.mass_matrix(q, t), self.forces(q, qdot, u, t, c))
         return ca.Function("xdot", [x, u, t, c], [ca.vertcat(qdot, acceleration)], ["x", "u", "t", "c"], ["xdot"])
+
+    @property
+    def equation_jacobians(self) -> ca.Function:
+        """``jacobians(q, qdot, u, t, c, qddot)`` -> (df/dq - d(M qddot)/dq, df/dqdot, df/du, M).
+
+        The exact pieces of Eq. (30); built on first use (SX, so cheap to evaluate) and cached.
+        """
+        if self._equation_jacobians is None:
+            sym = self.symbols
+            qddot = ca.SX.sym("qddot", self.n_q)
+            forces, mass = self.expressions["f"], self.expressions["M"]
+            stiffness = ca.jacobian(forces, sym["q"]) - ca.jacobian(ca.mtimes(mass, qddot), sym["q"])
+            self._equation_jacobians = ca.Function(
+                "equation_jacobians",
+                [sym["q"], sym["qdot"], sym["u"], sym["t"], sym["c"], qddot],
+                [stiffness, ca.jacobian(forces, sym["qdot"]), ca.jacobian(forces, sym["u"]), mass],
+                ["q", "qdot", "u", "t", "c", "qddot"],
+                ["dfdq", "dfdqdot", "dfdu", "M"],
+            )
+        return self._equation_jacobians
+
+    @property
+    def time_invariant(self) -> bool:
+        """True on a circular orbit with no prescribed length law (equilibria exist only then)."""
+        return self.system.orbit.is_circular and all(t.length_control != "prescribed" for t in self.system.tethers)
+
+    @property
+    def static_jacobians(self) -> ca.Function:
+        """``static(q, u, c)`` -> (f, K, C, B, M) at rest (qdot = 0) for a time-invariant system.
+
+        With T0 = T(q, 0) and p0 = dT/dqdot at qdot = 0: f = d(T0 - U)/dq + Q(q, u); K = df/dq =
+        Hessian of T0 - U plus dQ/dq; C = df/dqdot = p0_q^T - p0_q (gyroscopic) - c d^2D/dqdot^2;
+        B = dQ/du. Only second derivatives of scalars, so much cheaper than differentiating f.
+        """
+        if not self.time_invariant:
+            raise ValueError("orbit/tethers: static Jacobians need a circular orbit and no prescribed length")
+        if self._static_jacobians is None:
+            sym = self.symbols
+            q, qdot, u, c = sym["q"], sym["qdot"], sym["u"], sym["c"]
+            zero = ca.DM.zeros(self.n_q)
+            rest = ca.substitute(self.expressions["kinetic"], qdot, zero)
+            potential = self.expressions["gravity"] + self.expressions["elastic"]
+            inputs = self.expressions["input_forces"]
+            force = ca.gradient(rest - potential, q) + inputs
+            stiffness = ca.hessian(rest - potential, q)[0] + ca.jacobian(inputs, q)
+            momentum = ca.substitute(ca.gradient(self.expressions["kinetic"], qdot), qdot, zero)
+            coupling = ca.jacobian(momentum, q)
+            damping = ca.hessian(self.expressions["dissipation"], qdot)[0]
+            mass = self.expressions["M"]  # independent of qdot
+            self._static_jacobians = ca.Function(
+                "static_jacobians",
+                [q, u, c],
+                [force, stiffness, coupling.T - coupling - c * damping, self.expressions["input_matrix"], mass],
+                ["q", "u", "c"],
+                ["f", "K", "C", "B", "M"],
+            )
+        return self._static_jacobians
 
     # ---------------------------------------------------------------- conveniences
     @property
