@@ -10,6 +10,7 @@ displacement, angles converted to metres by the tether length.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
@@ -32,7 +33,8 @@ KINDS = {
 class Mode:
     """One eigenvalue lambda: ``eigenvalue`` = lambda / Omega_c, ``frequency`` = |Im lambda| [rad/s],
     ``frequency_ratio`` = |Im lambda| / Omega_c, ``damping_ratio`` = -Re lambda / |lambda|.
-    ``controllability`` = |w^H B| / (|w| |B|) for the left eigenvector w (0: unreachable)."""
+    ``controllability`` = |w^H B| / |w| for the left eigenvector w and unit-norm input columns, in a
+    balanced state (0: the inputs cannot reach the mode)."""
 
     index: int
     eigenvalue: complex
@@ -121,24 +123,40 @@ def _classify(lin: LinearModel, vector: np.ndarray) -> tuple[str, int]:
     return KINDS[prefix], tether
 
 
-def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-8) -> ModalResult:
-    """Eigen-analysis of ``lin.A`` (see module docstring); controllability for ``lin.B``'s inputs."""
+def _state_scale(lin: LinearModel) -> np.ndarray:
+    """Scale of each state to metres: angles by the tether length, rates additionally by 1/Omega."""
+    coords, system = lin.model.coordinates, lin.model.system
+    position = np.ones(lin.model.n_q)
+    for k in range(lin.model.n_q):
+        prefix, tether = coords.kind_of(k)
+        if prefix in ("theta", "phi"):
+            position[k] = system.tethers[tether - 1].length
+    return np.concatenate([position, position / lin.orbital_rate])
+
+
+def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9) -> ModalResult:
+    """Eigen-analysis of ``lin.A`` (module docstring). A mode counts as reachable by ``lin.B`` when its
+    reachability exceeds ``controllability_tolerance`` times that of the best-reached mode
+    (unreachable modes sit at round-off, ~1e-12 of it; weakly reachable ones at 1e-7 and above)."""
     eigenvalues, left, right = scipy.linalg.eig(lin.A, left=True, right=True)
     rate = lin.orbital_rate
     scale = max(np.abs(eigenvalues).max(), rate)
     keep = [k for k, lam in enumerate(eigenvalues) if lam.imag > 1e-12 * scale or abs(lam.imag) <= 1e-12 * scale]
     keep.sort(key=lambda k: (eigenvalues[k].imag, eigenvalues[k].real))
-    b_norm = np.linalg.norm(lin.B) if lin.B.size else 0.0
+    scale = _state_scale(lin)
+    scaled_b = lin.B * scale[:, None]
+    if scaled_b.size:
+        scaled_b = scaled_b / np.linalg.norm(scaled_b, axis=0, keepdims=True).clip(1e-300)
     modes = []
     for index, k in enumerate(keep, start=1):
         lam = eigenvalues[k]
         kind, tether = _classify(lin, right[:, k])
-        if b_norm > 0.0:
-            w = left[:, k]
-            # Scale-free reachability: |w^H B| relative to |w| |B| (B columns differ in units).
-            reach = float(np.linalg.norm(w.conj() @ (lin.B / np.linalg.norm(lin.B, axis=0, keepdims=True).clip(1e-300))))
-            reach /= float(np.linalg.norm(w)) * np.sqrt(lin.B.shape[1])
-            controllable: bool | None = reach > controllability_tolerance
+        if scaled_b.size:
+            # Reachability in a balanced state (angles as arc lengths, rates over Omega): a mode the
+            # inputs cannot move has w^H B = 0 to round-off, a reachable one is many decades larger.
+            w = left[:, k] / scale
+            reach: float | None = float(np.linalg.norm(w.conj() @ scaled_b) / np.linalg.norm(w))
+            controllable: bool | None = None  # decided below, relative to the best-reached mode
         else:
             reach, controllable = None, None
         magnitude = abs(lam)
@@ -156,4 +174,8 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-8)
                 controllable=controllable,
             )
         )
+    reaches = [m.controllability for m in modes if m.controllability is not None]
+    if reaches:
+        threshold = controllability_tolerance * max(reaches)
+        modes = [dataclasses.replace(m, controllable=m.controllability > threshold) for m in modes]
     return ModalResult(modes, rate, lin.input_names)
