@@ -10,6 +10,7 @@ from .equilibrium import Equilibrium, EquilibriumError, equilibrium
 from .linear import LinearModel, linearize, linearize_at
 from .modal import ModalResult, Mode, modal_analysis
 from .model import Model
+from .simulate import ContinuousController, SampledController, SimulationError, SimulationResult, SlackTetherError, simulate
 from .system import (
     Body,
     InitialConditions,
@@ -23,6 +24,12 @@ from .system import (
 )
 
 __all__ = [
+    "ContinuousController",
+    "SampledController",
+    "SimulationError",
+    "SimulationResult",
+    "SlackTetherError",
+    "simulate",
     "ConfigError",
     "Equilibrium",
     "EquilibriumError",

@@ -1,0 +1,476 @@
+"""Nonlinear simulation of a tethered system: ``tc.simulate(system, duration, ...)``.
+
+Method (chosen by measurement, benchmarks/simulate.py): the equations M(q,t) q'' = f are integrated
+as the index-1 DAE  q' = v,  v' = a,  0 = M(q,t) a - f(q,v,u,t)  with SUNDIALS IDAS (variable-order
+BDF, the Gear method of the paper) through CasADi. The residual and its exact Jacobian are compiled to
+C once per model and cached (``compiled.py``). Writing the DAE instead of the ODE a = M^-1 f keeps
+the Jacobian small (no symbolic inverse of M).
+
+Physical guard: a tether can only pull. After every integrator call the tension along every tether
+(21 points) is checked at the output times; a negative value is located by bisection in time and
+reported with the tether and the time (``on_slack``: "stop", "warn" or "raise").
+
+Controllers: a :class:`ContinuousController` gives u(x, t) as CasADi expressions, integrated inside
+the same DAE; a :class:`SampledController` is called every ``sample_time`` seconds with the state
+and its output is held (zero-order hold) until the next sample.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+import warnings
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+from tqdm.auto import tqdm
+
+from .compiled import compile_with_jacobian
+from .equilibrium import equilibrium
+from .linear import damping_coefficient
+from .model import Model
+from .system import InitialConditions, Orbit, TetheredSystem
+
+SLACK_BISECTIONS = 40
+DEFAULT_OUTPUTS = 4001
+
+
+class ContinuousController:
+    """A feedback law u = law(x, t) written as CasADi expressions (integrated inside the DAE).
+
+    ``law`` returns the full input vector (length ``model.n_u``, order ``model.input_names``).
+    """
+
+    sample_time: float | None = None
+
+    def law(self, model: Model, x: ca.SX, t: ca.SX) -> ca.SX:
+        raise NotImplementedError
+
+
+class SampledController:
+    """A sampled-data law: ``compute(t, x)`` every ``sample_time`` s, held constant in between."""
+
+    sample_time: float = 1.0
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class SimulationError(RuntimeError):
+    """The integrator could not proceed; ``result`` holds everything computed up to ``result.t[-1]``."""
+
+    def __init__(self, message: str, result: SimulationResult):
+        super().__init__(message)
+        self.result = result
+
+
+class SlackTetherError(SimulationError):
+    """A tether's tension went negative (``on_slack="raise"``)."""
+
+
+@dataclass
+class SimulationResult:
+    """Time histories [SI, orbital frame]. Arrays have time along axis 0.
+
+    ``q``, ``qdot`` (n_t x n_q, columns ``names``), ``lengths`` and ``stretch`` (n_t x tethers),
+    ``tension`` (n_t x tethers x 21 points s = 0..1), ``hamiltonian`` (n_t; None on an elliptic orbit),
+    ``inputs`` (n_t x n_u, columns ``input_names``), ``status`` ("completed" | "slack" | "failed"),
+    ``events`` [(t, description)], ``stats`` (integrator steps, residual evaluations, wall time).
+    """
+
+    system: TetheredSystem
+    t: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    names: tuple[str, ...]
+    lengths: np.ndarray
+    stretch: np.ndarray
+    tension: np.ndarray
+    hamiltonian: np.ndarray | None
+    inputs: np.ndarray
+    input_names: tuple[str, ...]
+    status: str = "completed"
+    message: str = ""
+    events: list[tuple[float, str]] = field(default_factory=list)
+    stats: dict = field(default_factory=dict)
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """Time history of a coordinate (``theta_1``), velocity (``theta_1_dot``) or input by name."""
+        if name in self.names:
+            return self.q[:, self.names.index(name)]
+        if name.endswith("_dot") and name[:-4] in self.names:
+            return self.qdot[:, self.names.index(name[:-4])]
+        if name in self.input_names:
+            return self.inputs[:, self.input_names.index(name)]
+        raise KeyError(f"unknown signal {name!r}")
+
+    @property
+    def x(self) -> np.ndarray:
+        return np.hstack([self.q, self.qdot])
+
+    @property
+    def tension_lower(self) -> np.ndarray:
+        """Tension at s = 0 (body j end) of every tether [N], n_t x tethers."""
+        return self.tension[:, :, 0]
+
+    @property
+    def tension_upper(self) -> np.ndarray:
+        return self.tension[:, :, -1]
+
+    @property
+    def tension_min(self) -> np.ndarray:
+        """Smallest tension along each tether [N], n_t x tethers."""
+        return self.tension.min(axis=2)
+
+    def deployer_tension(self) -> np.ndarray:
+        """Tension at each tether's deployer end [N] (the CSV's ``tension_j``)."""
+        ends = [0 if t.deployer == "lower" else -1 for t in self.system.tethers]
+        return np.column_stack([self.tension[:, j, end] for j, end in enumerate(ends)])
+
+    def columns(self) -> dict[str, np.ndarray]:
+        data: dict[str, np.ndarray] = {"t": self.t}
+        for k, name in enumerate(self.names):
+            data[name] = self.q[:, k]
+        for k, name in enumerate(self.names):
+            data[f"{name}_dot"] = self.qdot[:, k]
+        tensions = self.deployer_tension()
+        for j in range(self.system.n_tethers):
+            data.setdefault(f"length_{j + 1}", self.lengths[:, j])
+            data[f"stretch_{j + 1}"] = self.stretch[:, j]
+            data[f"tension_{j + 1}"] = tensions[:, j]
+        for k, name in enumerate(self.input_names):
+            if np.any(self.inputs[:, k] != 0.0):
+                data[f"u_{name}"] = self.inputs[:, k]
+        data["hamiltonian"] = self.hamiltonian if self.hamiltonian is not None else np.full_like(self.t, np.nan)
+        return data
+
+    def to_dataframe(self):
+        import pandas as pd
+
+        return pd.DataFrame(self.columns())
+
+    def to_csv(self, path: str | Path) -> None:
+        data = self.columns()
+        header = ",".join(data)
+        np.savetxt(path, np.column_stack(list(data.values())), delimiter=",", header=header, comments="", fmt="%.12g")
+
+
+def reference_system(system: TetheredSystem) -> TetheredSystem:
+    """The stationkeeping version of a system: prescribed lengths frozen at their initial value and an
+    elliptic orbit replaced by the circular one of the same semi-major axis (for initial states)."""
+    tethers = tuple(
+        dataclasses.replace(t, length_control="fixed", profile=None) if t.length_control == "prescribed" else t
+        for t in system.tethers
+    )
+    orbit = system.orbit if system.orbit.is_circular else Orbit(radius=system.orbit.a, mu=system.orbit.mu)
+    return dataclasses.replace(system, tethers=tethers, orbit=orbit, initial=InitialConditions())
+
+
+@dataclass(frozen=True)
+class _Setup:
+    x0: np.ndarray
+    inputs: np.ndarray
+    damping: float
+
+
+def _setup(model: Model, initial, inputs, damped: bool | None) -> _Setup:
+    system = model.system
+    reference = Model(reference_system(system))
+    eq = equilibrium(reference)
+    q = eq.vector.copy()
+    qdot = np.zeros(model.n_q)
+    if initial is None:
+        initial = system.initial
+    if isinstance(initial, np.ndarray) or (isinstance(initial, (list, tuple)) and len(initial) == 2 * model.n_q):
+        x0 = np.asarray(initial, float)
+        if x0.shape != (2 * model.n_q,):
+            raise ValueError(f"initial: expected a state of length {2 * model.n_q} (got {x0.shape})")
+    else:
+        values = initial.q if isinstance(initial, InitialConditions) else dict(initial)
+        rates = initial.qdot if isinstance(initial, InitialConditions) else {}
+        for name, value in values.items():
+            if name.endswith("_dot"):
+                qdot[model.coordinates.index(name[:-4])] = value
+            else:
+                q[model.coordinates.index(name)] = value
+        for name, value in rates.items():
+            qdot[model.coordinates.index(name.removesuffix("_dot"))] = value
+        x0 = np.concatenate([q, qdot])
+    u = eq.inputs.copy() if inputs is None else _input_vector(model, inputs)
+    use_damping = system.structural_damping_ratio > 0.0 if damped is None else damped
+    c = damping_coefficient(reference, eq, system.structural_damping_ratio or None) if use_damping else 0.0
+    return _Setup(x0, u, c)
+
+
+def _input_vector(model: Model, inputs) -> np.ndarray:
+    if isinstance(inputs, Mapping):
+        u = np.zeros(model.n_u)
+        for name, value in inputs.items():
+            if name not in model.input_names:
+                raise KeyError(f"inputs: unknown input {name!r}; available: {', '.join(model.input_names)}")
+            u[model.input_names.index(name)] = value
+        return u
+    u = np.asarray(inputs, float)
+    if u.shape != (model.n_u,):
+        raise ValueError(f"inputs: expected {model.n_u} values (got {u.shape})")
+    return u
+
+
+def _dae_function(model: Model, controller: ContinuousController | None) -> ca.Function:
+    """The DAE (t, x, z, p, u) -> (ode, alg): x = [q; v], z = a, p = damping c, u = additive input."""
+    key = id(controller)
+    cache = model.__dict__.setdefault("_dae_cache", {})
+    if key in cache:
+        return cache[key][1]
+    sym = model.symbols
+    q, v, u, t, c = sym["q"], sym["qdot"], sym["u"], sym["t"], sym["c"]
+    x = ca.vertcat(q, v)
+    a = ca.SX.sym("a", model.n_q)
+    forces = model.expressions["f"]
+    if controller is not None:
+        law = controller.law(model, x, t)
+        if law.shape != (model.n_u, 1):
+            raise ValueError(f"controller.law: must return {model.n_u} inputs (got shape {law.shape})")
+        forces = ca.substitute(forces, u, u + law)
+    residual = ca.mtimes(model.expressions["M"], a) - forces
+    empty = ca.SX(0, 1)
+    dae = ca.Function(
+        "tc_dae",
+        [t, x, a, c, u],
+        [ca.vertcat(v, a), residual, empty, empty],
+        ["t", "x", "z", "p", "u"],
+        ["ode", "alg", "quad", "zero"],
+    )
+    law_fn = ca.Function("law", [x, t], [controller.law(model, x, t) if controller is not None else ca.SX.zeros(model.n_u)])
+    compiled = compile_with_jacobian(dae)
+    cache[key] = (controller, compiled, law_fn)  # keep the controller alive so id() stays unique
+    return compiled
+
+
+def _output_times(duration: float, t_eval) -> np.ndarray:
+    if t_eval is None:
+        return np.linspace(0.0, duration, DEFAULT_OUTPUTS)
+    times = np.asarray(t_eval, float)
+    if times.ndim != 1 or np.any(np.diff(times) <= 0) or times[0] < 0 or times[-1] > duration + 1e-9:
+        raise ValueError("t_eval: must be increasing times in [0, duration]")
+    return times if times[0] == 0.0 else np.concatenate([[0.0], times])
+
+
+class _Integrator:
+    """Integrates the DAE between given times from a consistent (x, z)."""
+
+    def __init__(self, model: Model, dae: ca.Function, setup: _Setup, rtol: float, atol: float):
+        self.model, self.dae, self.setup = model, dae, setup
+        self.options = {"abstol": atol, "reltol": rtol, "max_num_steps": 500000, "calc_ic": False}
+        self.stats = {"steps": 0, "residual_evaluations": 0, "jacobian_evaluations": 0, "integrator_calls": 0}
+
+    def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray, law: ca.Function) -> np.ndarray:
+        n = self.model.n_q
+        total = u + np.array(law(x, t)).ravel()
+        return self.model.acceleration(x[:n], x[n:], total, t, self.setup.damping)
+
+    def run(self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        integrator = ca.integrator("tc_sim", "idas", self.dae, t0, list(times), self.options)
+        out = integrator(x0=x, z0=z, p=self.setup.damping, u=np.tile(u[:, None], (1, len(times))))
+        stats = integrator.stats()
+        self.stats["steps"] += int(stats.get("nsteps", 0))
+        self.stats["residual_evaluations"] += int(stats.get("nfevals", 0))
+        self.stats["jacobian_evaluations"] += int(stats.get("nlinsetups", 0))
+        self.stats["integrator_calls"] += 1
+        return np.array(out["xf"]).T, np.array(out["zf"]).T
+
+
+def simulate(
+    system: TetheredSystem | Model,
+    duration: float,
+    initial=None,
+    controller: ContinuousController | SampledController | None = None,
+    t_eval=None,
+    rtol: float = 1e-8,
+    atol: float = 1e-8,
+    progress: bool = True,
+    *,
+    inputs=None,
+    damped: bool | None = None,
+    on_slack: str = "stop",
+    chunk: int = 400,
+) -> SimulationResult:
+    """Integrate the full nonlinear model for ``duration`` seconds from t = 0.
+
+    ``initial``: None (the system file's [initial] over the stationkeeping equilibrium), a mapping of
+    coordinate names to absolute values, an InitialConditions, or a full state [q; qdot].
+    ``inputs``: constant open-loop input (array or mapping by input name; default: the equilibrium's
+    nominal reel tensions, zero thrust); a controller's output adds to it.
+    ``damped``: structural damping on/off (default: on when the system has a damping ratio).
+    ``on_slack``: "stop" (return the partial result, status "slack"), "warn" (continue) or "raise".
+    """
+    if on_slack not in ("stop", "warn", "raise"):
+        raise ValueError(f"on_slack: must be 'stop', 'warn' or 'raise' (got {on_slack!r})")
+    if not duration > 0:
+        raise ValueError(f"duration: must be positive (got {duration})")
+    model = system if isinstance(system, Model) else Model(system)
+    system = model.system
+    setup = _setup(model, initial, inputs, damped)
+    continuous = controller if isinstance(controller, ContinuousController) else None
+    sampled = controller if isinstance(controller, SampledController) else None
+    if controller is not None and continuous is None and sampled is None:
+        raise TypeError("controller: must be a ContinuousController or a SampledController")
+    dae = _dae_function(model, continuous)
+    law = model.__dict__["_dae_cache"][id(continuous)][2]
+    integ = _Integrator(model, dae, setup, rtol, atol)
+    outputs = _output_times(duration, t_eval)
+    boundaries = _segment_boundaries(outputs, duration, sampled, chunk)
+
+    start = time.perf_counter()
+    x = setup.x0.copy()
+    u_held = setup.inputs + (sampled.compute(0.0, x) if sampled is not None else 0.0)
+    z = integ.consistent_z(0.0, x, u_held, law)
+    record = _Recorder(model, law, setup)
+    record.add([0.0], x[None, :], u_held)
+    status, message = "completed", ""
+    bar = tqdm(total=duration, unit="s", desc=system.name, delay=2.0, disable=not progress, leave=False)
+    try:
+        for t_a, t_b in zip(boundaries[:-1], boundaries[1:], strict=False):
+            if sampled is not None:
+                u_held = setup.inputs + _checked_input(model, sampled.compute(t_a, x), t_a)
+                z = integ.consistent_z(t_a, x, u_held, law)
+            times = np.concatenate([outputs[(outputs > t_a) & (outputs < t_b)], [t_b]])
+            try:
+                xs, zs = integ.run(t_a, times, x, z, u_held)
+            except RuntimeError as exc:
+                status, message = (
+                    "failed",
+                    f"integrator failed between t = {t_a:.6g} s and {t_b:.6g} s: {str(exc).splitlines()[-1]}",
+                )
+                break
+            slack = record.first_slack(times, xs)
+            if slack is not None:
+                k, tether = slack
+                t_lo, x_lo, z_lo = (t_a, x, z) if k == 0 else (times[k - 1], xs[k - 1], zs[k - 1])
+                t_s, x_s, z_s = _bisect_slack(integ, record, t_lo, times[k], x_lo, z_lo, u_held)
+                keep = times[:k] <= t_s
+                record.add(times[:k][keep], xs[:k][keep], u_held)
+                record.add([t_s], x_s[None, :], u_held)
+                event = f"tether {tether} went slack (negative tension) at t = {t_s:.6g} s"
+                record.events.append((t_s, event))
+                if on_slack == "raise":
+                    raise SlackTetherError(event, record.result(system, "slack", event, integ.stats, start))
+                warnings.warn(event, RuntimeWarning, stacklevel=2)
+                if on_slack == "stop":
+                    status, message = "slack", event
+                    break
+                record.add(times[k:], xs[k:], u_held)
+            else:
+                record.add(times, xs, u_held)
+            x, z = xs[-1], zs[-1]
+            bar.update(t_b - t_a)
+    finally:
+        bar.close()
+    result = record.result(system, status, message, integ.stats, start, outputs)
+    if status == "failed":
+        raise SimulationError(f"{system.name}: {message}; the partial result reaches t = {result.t[-1]:.6g} s", result)
+    return result
+
+
+def _checked_input(model: Model, value, t: float) -> np.ndarray:
+    u = np.asarray(value, float).ravel()
+    if u.shape != (model.n_u,):
+        raise ValueError(f"controller.compute: must return {model.n_u} inputs at t = {t} (got shape {u.shape})")
+    if not np.all(np.isfinite(u)):
+        raise ValueError(f"controller.compute: returned a non-finite input at t = {t}")
+    return u
+
+
+def _segment_boundaries(outputs: np.ndarray, duration: float, sampled: SampledController | None, chunk: int) -> np.ndarray:
+    if sampled is not None:
+        if not sampled.sample_time > 0:
+            raise ValueError(f"controller.sample_time: must be positive (got {sampled.sample_time})")
+        steps = np.arange(0.0, duration, sampled.sample_time)
+        return np.unique(np.concatenate([steps, [duration]]))
+    return np.unique(np.concatenate([outputs[::chunk], [duration]]))
+
+
+def _bisect_slack(integ: _Integrator, record: _Recorder, t_lo, t_hi, x_lo, z_lo, u):
+    """Locate the first time the smallest tension crosses zero in (t_lo, t_hi]."""
+    best = (t_hi, None, None)
+    for _ in range(SLACK_BISECTIONS):
+        if t_hi - t_lo <= 1e-9 * max(1.0, t_hi):
+            break
+        mid = 0.5 * (t_lo + t_hi)
+        xs, zs = integ.run(t_lo, np.array([mid]), x_lo, z_lo, u)
+        if record.first_slack(np.array([mid]), xs) is not None:
+            t_hi, best = mid, (mid, xs[0], zs[0])
+        else:
+            t_lo, x_lo, z_lo = mid, xs[0], zs[0]
+    if best[1] is None:
+        xs, zs = integ.run(t_lo, np.array([t_hi]), x_lo, z_lo, u)
+        best = (t_hi, xs[0], zs[0])
+    return best
+
+
+class _Recorder:
+    """Accumulates samples and derives the tether quantities of the result."""
+
+    def __init__(self, model: Model, law: ca.Function, setup: _Setup):
+        self.model, self.law, self.setup = model, law, setup
+        self.times: list[float] = []
+        self.states: list[np.ndarray] = []
+        self.held: list[np.ndarray] = []
+        self.events: list[tuple[float, str]] = []
+
+    def add(self, times, states, u) -> None:
+        for t, x in zip(times, states, strict=False):
+            self.times.append(float(t))
+            self.states.append(np.asarray(x, float))
+            self.held.append(np.asarray(u, float))
+
+    def first_slack(self, times: np.ndarray, states: np.ndarray) -> tuple[int, int] | None:
+        n = self.model.n_q
+        for k, (t, x) in enumerate(zip(times, states, strict=False)):
+            tension = np.array(self.model.tension(x[:n], t))
+            if tension.min() < 0.0:
+                return k, int(np.argmin(tension.min(axis=1))) + 1
+        return None
+
+    def result(self, system, status, message, stats, start, outputs=None) -> SimulationResult:
+        model = self.model
+        n = model.n_q
+        t = np.array(self.times)
+        x = np.array(self.states)
+        if outputs is not None and status == "completed":
+            keep = np.isin(t, outputs)
+            t, x = t[keep], x[keep]
+            held = np.array(self.held)[keep]
+        else:
+            held = np.array(self.held)
+        count = len(t)
+        q, qdot = x[:, :n], x[:, n:]
+        lengths = np.array(model.lengths.map(count)(q.T, t)).T
+        stretch = np.array(model.stretches.map(count)(q.T)).T
+        tension_fn = model.tension.map(count)
+        tension = np.array(tension_fn(q.T, t)).reshape(system.n_tethers, count, -1).transpose(1, 0, 2)
+        laws = np.array(self.law.map(count)(x.T, t)).T
+        hamiltonian = None
+        if system.orbit.is_circular:
+            hamiltonian = np.array(model.hamiltonian.map(count)(q.T, qdot.T, t)).ravel()
+        stats = dict(stats, wall_time=time.perf_counter() - start)
+        return SimulationResult(
+            system,
+            t,
+            q,
+            qdot,
+            model.names,
+            lengths,
+            stretch,
+            tension,
+            hamiltonian,
+            held + laws,
+            model.input_names,
+            status,
+            message,
+            list(self.events),
+            stats,
+        )
