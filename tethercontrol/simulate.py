@@ -262,9 +262,9 @@ def _output_times(duration: float, t_eval) -> np.ndarray:
 class _Integrator:
     """Integrates the DAE between given times from a consistent (x, z)."""
 
-    def __init__(self, model: Model, dae: ca.Function, setup: _Setup, rtol: float, atol: float):
+    def __init__(self, model: Model, dae: ca.Function, setup: _Setup, rtol: float, atol: float, max_steps: int):
         self.model, self.dae, self.setup = model, dae, setup
-        self.options = {"abstol": atol, "reltol": rtol, "max_num_steps": 500000, "calc_ic": False}
+        self.options = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "calc_ic": False}
         self.stats = {"steps": 0, "residual_evaluations": 0, "jacobian_evaluations": 0, "integrator_calls": 0}
 
     def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray, law: ca.Function) -> np.ndarray:
@@ -297,6 +297,7 @@ def simulate(
     damped: bool | None = None,
     on_slack: str = "stop",
     chunk: int = 400,
+    max_steps: int = 500000,
 ) -> SimulationResult:
     """Integrate the full nonlinear model for ``duration`` seconds from t = 0.
 
@@ -306,6 +307,7 @@ def simulate(
     nominal reel tensions, zero thrust); a controller's output adds to it.
     ``damped``: structural damping on/off (default: on when the system has a damping ratio).
     ``on_slack``: "stop" (return the partial result, status "slack"), "warn" (continue) or "raise".
+    ``chunk``: output times per integrator call; ``max_steps``: integrator steps allowed per call.
     """
     if on_slack not in ("stop", "warn", "raise"):
         raise ValueError(f"on_slack: must be 'stop', 'warn' or 'raise' (got {on_slack!r})")
@@ -320,7 +322,7 @@ def simulate(
         raise TypeError("controller: must be a ContinuousController or a SampledController")
     dae = _dae_function(model, continuous)
     law = model.__dict__["_dae_cache"][id(continuous)][2]
-    integ = _Integrator(model, dae, setup, rtol, atol)
+    integ = _Integrator(model, dae, setup, rtol, atol, max_steps)
     outputs = _output_times(duration, t_eval)
     boundaries = _segment_boundaries(outputs, duration, sampled, chunk)
 

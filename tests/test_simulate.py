@@ -1,0 +1,160 @@
+"""Nonlinear simulation: conservation, dissipation, independent deployment and elliptic-orbit
+derivations, linear vs nonlinear, slack detection and failure reporting."""
+
+import math
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.linalg
+
+import tethercontrol as tc
+from tethercontrol.profiles import PaperEq32
+
+ORBIT_RADIUS = 6.9e6
+
+
+@pytest.fixture(scope="module")
+def tecs_run(tecs_model):
+    fig3 = tc.presets.tecs().initial
+    return tc.simulate(tecs_model, 17000.0, fig3, progress=False, rtol=1e-9, atol=1e-9, t_eval=np.linspace(0, 17000, 3401))
+
+
+def test_hamiltonian_is_conserved_over_three_orbits(tecs_run, tecs_model, tecs_equilibrium):
+    """Fig. 3 initial conditions, fixed lengths, undamped: |H(t) - H(0)| < 1e-6 (H(0) - H_eq)."""
+    h = tecs_run.hamiltonian
+    h_eq = float(tecs_model.hamiltonian(tecs_equilibrium.vector, np.zeros(tecs_model.n_q), 0.0))
+    assert tecs_run.status == "completed"
+    assert np.abs(h - h[0]).max() < 1e-6 * (h[0] - h_eq)
+
+
+def test_hamiltonian_never_increases_with_damping():
+    model = tc.Model(tc.presets.tecs(0.012))
+    run = tc.simulate(model, 6000.0, progress=False, rtol=1e-9, atol=1e-9, t_eval=np.linspace(0, 6000, 1201))
+    h = run.hamiltonian
+    eq = tc.equilibrium(tc.Model(tc.presets.tecs(0.012, initial=None)))
+    perturbation = h[0] - float(model.hamiltonian(eq.vector, np.zeros(model.n_q), 0.0))
+    # Integration noise is ~1e-8 of the perturbation energy (see the undamped test); damping removes
+    # a finite fraction, so every step must go down or stay within that noise.
+    assert np.diff(h).max() < 1e-7 * perturbation
+    # The longitudinal part of the perturbation, sum (EA/2l)(xi0 - xi_eq)^2, decays as
+    # exp(-2 zeta omega t) with zeta omega ~ 3e-4 1/s (Table 4): over 6000 s well over half of it goes.
+    longitudinal = sum(
+        0.5 * t.axial_stiffness / t.length * (run[f"xi_{j}_1"][0] - eq.stretch[j - 1]) ** 2
+        for j, t in enumerate(model.system.tethers, start=1)
+    )
+    assert h[0] - h[-1] > 0.5 * longitudinal
+
+
+def test_linear_and_nonlinear_responses_agree_to_first_order(tecs_model, tecs_equilibrium):
+    """For a perturbation eps, |x_nl - x_lin| = O(eps^2): halving eps divides the error by ~4, i.e. the
+    error relative to the response (itself O(eps)) by ~2."""
+    lin = tc.linearize(tecs_model, tecs_equilibrium, damped=False)
+    period = 2 * math.pi / lin.orbital_rate
+    times = np.linspace(0.0, period, 201)
+    direction = np.zeros(2 * tecs_model.n_q)
+    for name, value in {"theta_1": 1.0, "phi_2": 0.6, "theta_3": -0.8, "xi_1_1": 20.0, "eta_3_1": 5.0}.items():
+        direction[tecs_model.coordinates.index(name)] = value
+    errors = []
+    for eps in (1e-3, 5e-4):
+        dx0 = eps * direction
+        run = tc.simulate(tecs_model, period, initial=lin.x0 + dx0, t_eval=times, progress=False, rtol=1e-11, atol=1e-11)
+        linear = np.array([scipy.linalg.expm(lin.A * t) @ dx0 for t in times])
+        deviation = run.x - lin.x0
+        errors.append(np.abs(deviation - linear).max(axis=0) / np.abs(linear).max(axis=0).clip(1e-300))
+        worst_angle = np.abs(deviation[:, [0, 5, 10]] - linear[:, [0, 5, 10]]).max() / eps
+        assert worst_angle < 5e-2  # first order: relative error ~ eps * O(1)
+    ratio = np.max(errors[0][:15]) / np.max(errors[1][:15])
+    assert 1.8 < ratio < 2.2
+
+
+def test_deployment_libration_follows_angular_momentum_balance():
+    """Rigid, light tether paid out by a held body: d/dt[m2 l^2 (Omega + theta')] = -3 Omega^2 m2 l^2 s c."""
+    profile = PaperEq32(final_length=6.0e3, duration=3000.0)
+    tether = tc.Tether(1.0e3, 0.0, 1.0e9, tc.Modes(0, 0, 0), "prescribed", profile, "lower")
+    system = tc.TetheredSystem((tc.Body(math.inf), tc.Body(500.0)), (tether,), tc.Orbit(radius=ORBIT_RADIUS))
+    model = tc.Model(system)
+    omega = system.orbit.mean_motion
+    times = np.linspace(0.0, 4000.0, 401)
+    run = tc.simulate(model, 4000.0, initial={"theta_1": 0.1, "phi_1": 0.0}, t_eval=times, progress=False, rtol=1e-10, atol=1e-12)
+
+    def rhs(t, y):
+        length, rate, _ = profile.evaluate(t, 1.0e3)
+        theta, theta_dot = y
+        return [theta_dot, -2.0 * rate[0] / length[0] * (omega + theta_dot) - 3.0 * omega**2 * math.sin(theta) * math.cos(theta)]
+
+    reference = scipy.integrate.solve_ivp(rhs, (0, 4000.0), [0.1, 0.0], t_eval=times, rtol=1e-11, atol=1e-13, method="DOP853")
+    np.testing.assert_allclose(run["theta_1"], reference.y[0], atol=1e-6)
+    assert np.abs(run["phi_1"]).max() < 1e-12
+
+
+def test_elliptic_orbit_dumbbell_follows_independent_pitch_equation():
+    """Rigid massless dumbbell on an elliptic orbit: d^2(nu + theta)/dt^2 = -3 (mu/R^3) sin(theta) cos(theta)."""
+    orbit = tc.Orbit(semi_major_axis=7.5e6, eccentricity=0.1, true_anomaly=0.3)
+    system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0))
+    model = tc.Model(system)
+    n, e, mu = orbit.mean_motion, orbit.eccentricity, orbit.mu
+    duration = 2.0 * 2 * math.pi / n
+    times = np.linspace(0.0, duration, 301)
+    run = tc.simulate(model, duration, initial={"theta_1": 0.2}, t_eval=times, progress=False, rtol=1e-10, atol=1e-12)
+
+    e0 = 2 * math.atan(math.sqrt((1 - e) / (1 + e)) * math.tan(orbit.true_anomaly / 2))
+    m0 = e0 - e * math.sin(e0)
+
+    def anomaly(t):
+        mean = m0 + n * t
+        ecc = mean
+        for _ in range(50):
+            ecc -= (ecc - e * math.sin(ecc) - mean) / (1 - e * math.cos(ecc))
+        nu = 2 * math.atan2(math.sqrt(1 + e) * math.sin(ecc / 2), math.sqrt(1 - e) * math.cos(ecc / 2))
+        radius = orbit.a * (1 - e * math.cos(ecc))
+        return nu, radius
+
+    def rhs(t, y):
+        # y = [psi, psi'] with psi = nu + theta the inertial pitch angle.
+        nu, radius = anomaly(t)
+        theta = y[0] - nu
+        return [y[1], -3.0 * mu / radius**3 * math.sin(theta) * math.cos(theta)]
+
+    nu0, r0 = anomaly(0.0)
+    nu_rate0 = math.sqrt(mu * orbit.a * (1 - e * e)) / r0**2
+    reference = scipy.integrate.solve_ivp(
+        rhs, (0, duration), [nu0 + 0.2, nu_rate0], t_eval=times, rtol=1e-12, atol=1e-12, method="DOP853"
+    )
+    theta_ref = reference.y[0] - np.array([anomaly(t)[0] for t in times])
+    theta_ref = (theta_ref + math.pi) % (2 * math.pi) - math.pi
+    np.testing.assert_allclose(run["theta_1"], theta_ref, atol=1e-6)
+    assert run.hamiltonian is None  # no Jacobi integral on an elliptic orbit
+
+
+def test_slack_tether_is_reported_not_integrated(tecs_model):
+    """Tether 2 starts stretched 20 m (static 6.5 m): it rebounds through zero tension."""
+    with pytest.warns(RuntimeWarning, match="tether 2 went slack"):
+        run = tc.simulate(tecs_model, 2000.0, initial={"xi_2_1": 20.0}, progress=False)
+    assert run.status == "slack"
+    t_slack, message = run.events[0]
+    assert "tether 2" in message
+    assert 0.0 < t_slack < 2000.0 and run.t[-1] == pytest.approx(t_slack)
+    assert run.tension_min[-1, 1] == pytest.approx(0.0, abs=1e-3)
+    assert np.all(run.tension_min[:-1, 1] > 0.0)
+    with pytest.raises(tc.SlackTetherError) as info:
+        tc.simulate(tecs_model, 2000.0, initial={"xi_2_1": 20.0}, progress=False, on_slack="raise")
+    assert info.value.result.t[-1] == pytest.approx(t_slack, rel=1e-6)
+
+
+def test_integrator_failure_raises_with_partial_result(tecs_model):
+    times = np.concatenate([np.linspace(0.0, 1.0, 11), [5000.0]])
+    with pytest.raises(tc.SimulationError, match="integrator failed") as info:
+        tc.simulate(tecs_model, 5000.0, tc.presets.tecs().initial, t_eval=times, progress=False, chunk=1, max_steps=200)
+    partial = info.value.result
+    assert partial.status == "failed"
+    assert partial.t[-1] == pytest.approx(1.0)
+
+
+def test_result_exports(tecs_run, tmp_path):
+    frame = tecs_run.to_dataframe()
+    for column in ("t", "theta_1", "xi_3_1", "length_2", "stretch_1", "tension_3", "hamiltonian"):
+        assert column in frame.columns
+    tecs_run.to_csv(tmp_path / "run.csv")
+    data = np.genfromtxt(tmp_path / "run.csv", delimiter=",", names=True)
+    np.testing.assert_allclose(data["theta_1"], tecs_run["theta_1"], rtol=1e-11)
