@@ -77,7 +77,7 @@ def tecs_deployment(initial: str | None = "fig4") -> TetheredSystem:
     return TetheredSystem(base.bodies, tuple(tethers), base.orbit, "TECS deployment", 0.0, init, 5600.0 + 2 * 5800.0)
 
 
-def table1_three_body(ratio: float = 1.0 / 5.0, modes: Modes = Modes(1, 2, 2)) -> TetheredSystem:
+def table1_three_body(ratio: float = 1.0 / 5.0, modes: Modes = Modes(1, 4, 4)) -> TetheredSystem:
     """Table 1: masses 1e5, 5000, 1e4 kg; l1/l2 = ``ratio`` with l1 + l2 = 10 km; rho 6 kg/km, EA 61,645 N."""
     l1 = 1.0e4 * ratio / (1.0 + ratio)
     return chain(
@@ -102,7 +102,7 @@ def table2_two_body(case: int = 1, segments: int = 20, modes: Modes = Modes(1, 1
     return segmented(base, 1, segments) if segments > 1 else base
 
 
-def table3_ten_probe(modes: Modes = Modes(1, 1, 1)) -> TetheredSystem:
+def table3_ten_probe(modes: Modes = Modes(2, 2, 2)) -> TetheredSystem:
     """Table 3 case 2: m1 = 1e5 kg and ten 500 kg probes; l1 = 55 km, l2..l10 = 5 km."""
     return chain(
         [1.0e5] + [500.0] * 10,
