@@ -119,3 +119,23 @@ def test_missing_file_is_reported(tmp_path):
 def test_good_file_loads():
     system = tc.loads_system(GOOD, "good.toml")
     assert system.n_bodies == 2 and system.tethers[0].modes == tc.Modes(1, 1, 1)
+
+
+def test_cli_simulate_writes_csv_and_plot(tmp_path, capsys):
+    out, plot = tmp_path / "run.csv", tmp_path / "run.png"
+    status = main(
+        ["simulate", str(SYSTEMS / "tecs.toml"), "--duration", "600", "--out", str(out), "--plot", str(plot), "--no-progress"]
+    )
+    assert status == 0
+    header = out.read_text().splitlines()[0].split(",")
+    for column in ("t", "theta_1", "nu_3_1", "length_1", "stretch_3", "tension_2", "hamiltonian"):
+        assert column in header
+    assert plot.stat().st_size > 10_000
+    assert "600 s simulated" in capsys.readouterr().out
+
+
+def test_cli_simulate_without_duration_names_the_field(tmp_path, capsys):
+    path = tmp_path / "nodur.toml"
+    path.write_text(GOOD)
+    assert main(["simulate", str(path)]) == 2
+    assert "simulation.duration" in capsys.readouterr().err

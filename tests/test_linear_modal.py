@@ -133,3 +133,19 @@ def test_out_of_plane_squared_exceeds_in_plane_squared_by_one(single_probe_modes
     difference = out_of_plane[:10] ** 2 - in_plane[:10] ** 2
     # The paper prints 1.002; the relation is approximate (tether mass, stretch): 1 % band.
     np.testing.assert_allclose(difference, 1.0, atol=1e-2)
+
+
+def test_mode_kinds_are_counted_right_with_many_modes():
+    """With 8 modes per direction each direction's modes keep their kind (the polynomial basis
+    s^(2k-1) is far from orthogonal: raw amplitudes would mislabel transverse modes)."""
+    system = tc.presets.table2_two_body(1, segments=1, modes=tc.Modes(8, 8, 8))
+    modes = tc.modal_analysis(tc.linearize(tc.Model(system)))
+    counts = {kind: len(modes.of_kind(kind)) for kind in tc.modal.KINDS.values()}
+    assert counts == {
+        "in-plane libration": 1,
+        "out-of-plane libration": 1,
+        "length": 0,
+        "longitudinal": 8,
+        "in-plane transverse": 8,
+        "out-of-plane transverse": 8,
+    }

@@ -97,6 +97,44 @@ def _modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _simulate(args: argparse.Namespace) -> int:
+    from . import plotting
+    from .simulate import SimulationError, simulate
+
+    system = _system(args.file)
+    duration = args.duration if args.duration is not None else system.simulation_duration
+    if duration is None:
+        raise SystemDefinitionError("simulation.duration", "not set in the file; pass --duration S")
+    if duration <= 0:
+        raise SystemDefinitionError("--duration", f"must be positive (got {duration})")
+    try:
+        result = simulate(system, duration, progress=not args.no_progress)
+    except SimulationError as exc:
+        result = exc.result
+        print(f"error: {exc}", file=sys.stderr)
+        status = EXIT_FAILED
+    else:
+        status = 0
+    if result.status == "slack":
+        print(f"warning: {result.message}; results end there", file=sys.stderr)
+    stats = result.stats
+    print(
+        f"{system.name}: {result.t[-1]:.6g} s simulated in {stats['wall_time']:.2f} s wall "
+        f"({stats['steps']} steps, {stats['residual_evaluations']} residual evaluations), status {result.status}"
+    )
+    if result.hamiltonian is not None:
+        drift = np.abs(result.hamiltonian - result.hamiltonian[0]).max()
+        print(f"Hamiltonian: H(0) = {result.hamiltonian[0]:.9e} J, max |H - H(0)| = {drift:.3e} J")
+    print("min tension along each tether [N]: " + ", ".join(f"{v:.3f}" for v in result.tension_min.min(axis=0)))
+    if args.out:
+        result.to_csv(args.out)
+        print(f"wrote {args.out}")
+    if args.plot:
+        plotting.save(plotting.stationkeeping_figure(result), args.plot)
+        print(f"wrote {args.plot}")
+    return status
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tethercontrol", description="Control design for N-body tethered satellite systems.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -118,6 +156,11 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="include structural damping (default: if the system has a damping ratio)",
     )
+    p = add("simulate", _simulate, "nonlinear simulation from the file's [initial] state")
+    p.add_argument("--duration", type=float, help="simulated time [s] (default: the file's [simulation] duration)")
+    p.add_argument("--out", help="write the time histories to this CSV file")
+    p.add_argument("--plot", help="write a figure (PNG) of librations and tether oscillations")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 
 

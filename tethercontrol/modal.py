@@ -4,19 +4,21 @@ kinds from the eigenvectors, and the controllability of each mode for the model'
 One entry per conjugate pair (the one with positive imaginary part), sorted by imaginary part.
 Kinds (fixed vocabulary, DESIGN.md): ``in-plane libration``, ``out-of-plane libration``,
 ``longitudinal``, ``in-plane transverse``, ``out-of-plane transverse``, ``length``.
-A mode's kind and tether are those of the coordinate group holding most of the eigenvector's
-displacement, angles converted to metres by the tether length.
+A mode's kind and tether are those of the coordinate group whose displacement field along its tether
+has the largest mean square (angles as arc lengths s l theta).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg
 
+from . import shapes
 from .linear import LinearModel
 
 KINDS = {
@@ -109,18 +111,32 @@ class ModalResult(Sequence[Mode]):
 
 
 def _classify(lin: LinearModel, vector: np.ndarray) -> tuple[str, int]:
+    """Kind and tether of the coordinate group carrying the largest mean-square displacement along
+    its tether: angles as s l theta, a length as s dl, xi through the Gram matrix of X_k (the
+    polynomials s^(2k-1) are far from orthogonal, so raw amplitudes would mislead), eta and nu
+    directly (the sine modes are orthonormal)."""
     coords = lin.model.coordinates
     system = lin.model.system
-    n_q = lin.model.n_q
-    displacement = np.abs(vector[:n_q])
+    displacement = vector[: lin.model.n_q]
     weights: dict[tuple[str, int], float] = {}
-    for position in range(n_q):
-        prefix, tether = coords.kind_of(position)
-        scale = system.tethers[tether - 1].length if prefix in ("theta", "phi") else 1.0
-        key = (prefix, tether)
-        weights[key] = weights.get(key, 0.0) + (scale * displacement[position]) ** 2
+    for j, (sl, tether) in enumerate(zip(coords.tethers, system.tethers, strict=False), start=1):
+        weights[("theta", j)] = tether.length**2 * abs(displacement[sl.theta]) ** 2 / 3.0
+        weights[("phi", j)] = tether.length**2 * abs(displacement[sl.phi]) ** 2 / 3.0
+        if sl.length is not None:
+            weights[("length", j)] = abs(displacement[sl.length]) ** 2 / 3.0
+        if sl.xi:
+            xi = displacement[list(sl.xi)]
+            weights[("xi", j)] = float(np.real(xi.conj() @ _longitudinal_gram(len(sl.xi)) @ xi))
+        weights[("eta", j)] = float(np.sum(np.abs(displacement[list(sl.eta)]) ** 2))
+        weights[("nu", j)] = float(np.sum(np.abs(displacement[list(sl.nu)]) ** 2))
     prefix, tether = max(weights, key=weights.get)  # type: ignore[arg-type]
     return KINDS[prefix], tether
+
+
+@functools.cache
+def _longitudinal_gram(count: int) -> np.ndarray:
+    values = shapes.longitudinal(shapes.gauss_legendre_01()[0], count)
+    return shapes.gram(values, values)
 
 
 def _state_scale(lin: LinearModel) -> np.ndarray:

@@ -273,7 +273,10 @@ class _Integrator:
         return self.model.acceleration(x[:n], x[n:], total, t, self.setup.damping)
 
     def run(self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        integrator = ca.integrator("tc_sim", "idas", self.dae, t0, list(times), self.options)
+        # Consistent initial derivatives [v; a]: IDAS would otherwise start from zero and can exhaust its
+        # error-test failures at t0 when the accelerations are large.
+        options = dict(self.options, init_xdot=np.concatenate([x[self.model.n_q :], z]).tolist())
+        integrator = ca.integrator("tc_sim", "idas", self.dae, t0, list(times), options)
         out = integrator(x0=x, z0=z, p=self.setup.damping, u=np.tile(u[:, None], (1, len(times))))
         stats = integrator.stats()
         self.stats["steps"] += int(stats.get("nsteps", 0))

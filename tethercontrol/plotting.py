@@ -1,0 +1,106 @@
+"""Matplotlib figures of simulation results, laid out like the paper's Figs. 3-5.
+
+All functions return the Figure; time axes in s, angles in degrees (the paper's rad values are also
+given in its text), elastic coordinates in m.
+"""
+
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")  # files, not windows: the toolkit runs in scripts and CI
+
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .simulate import SimulationResult  # noqa: E402
+
+
+def _panel(ax, result: SimulationResult, names: list[str], ylabel: str, degrees: bool = False, labels: list[str] | None = None):
+    scale = 180.0 / np.pi if degrees else 1.0
+    for name, label in zip(names, labels or names, strict=False):
+        if name in result.names:
+            ax.plot(result.t, scale * result[name], lw=0.8, label=label)
+    ax.set_ylabel(ylabel)
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=7, ncol=min(len(names), 3))
+
+
+def _kind_names(result: SimulationResult, prefix: str, mode: int = 1) -> list[str]:
+    if prefix in ("theta", "phi"):
+        return [f"{prefix}_{j}" for j in range(1, result.system.n_tethers + 1)]
+    return [f"{prefix}_{j}_{mode}" for j in range(1, result.system.n_tethers + 1)]
+
+
+def stationkeeping_figure(result: SimulationResult, title: str = "") -> plt.Figure:
+    """Fig. 3 panels: in-plane and out-of-plane librations, longitudinal, in-plane and out-of-plane
+    transverse oscillations (first mode of every tether)."""
+    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    _panel(axes[0], result, _kind_names(result, "theta"), "theta [deg]", degrees=True)
+    _panel(axes[1], result, _kind_names(result, "phi"), "phi [deg]", degrees=True)
+    _panel(axes[2], result, _kind_names(result, "xi"), "xi [m]")
+    _panel(axes[3], result, _kind_names(result, "eta"), "eta [m]")
+    _panel(axes[4], result, _kind_names(result, "nu"), "nu [m]")
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title or result.system.name)
+    fig.tight_layout()
+    return fig
+
+
+def deployment_figure(result: SimulationResult, tether: int, title: str = "") -> plt.Figure:
+    """Fig. 4 panels: length and rate of the deployed tether, Hamiltonian, in-plane librations."""
+    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    length = result.lengths[:, tether - 1]
+    axes[0].plot(result.t, length / 1e3, lw=0.9)
+    axes[0].set_ylabel(f"l_{tether} [km]")
+    axes[1].plot(result.t, np.gradient(length, result.t), lw=0.9)
+    axes[1].set_ylabel(f"dl_{tether}/dt [m/s]")
+    if result.hamiltonian is not None:
+        axes[2].plot(result.t, result.hamiltonian, lw=0.9)
+    axes[2].set_ylabel("H [J]")
+    for ax in axes[:3]:
+        ax.grid(alpha=0.3)
+    n = result.system.n_tethers
+    _panel(axes[3], result, ["theta_1"], "theta_1 [deg]", degrees=True)
+    _panel(axes[4], result, [f"theta_{j}" for j in range(2, n + 1)], "theta [deg]", degrees=True)
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title or result.system.name)
+    fig.tight_layout()
+    return fig
+
+
+def vibration_figure(result: SimulationResult, tether: int, title: str = "") -> plt.Figure:
+    """Fig. 5 panels: longitudinal oscillation (stretch) of every tether and the in-plane transverse
+    oscillation of tether ``tether``."""
+    fig, axes = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for j in range(result.system.n_tethers):
+        axes[0].plot(result.t, result.stretch[:, j], lw=0.8, label=f"u_l{j + 1}")
+    axes[0].set_ylabel("stretch [m]")
+    axes[0].legend(loc="upper right", fontsize=7, ncol=3)
+    axes[0].grid(alpha=0.3)
+    _panel(axes[1], result, [f"eta_{tether}_1"], f"eta_{tether}_1 [m]")
+    axes[-1].set_xlabel("t [s]")
+    fig.suptitle(title or result.system.name)
+    fig.tight_layout()
+    return fig
+
+
+def tension_figure(result: SimulationResult, title: str = "") -> plt.Figure:
+    """Smallest tension along each tether and the tension at both ends [N]."""
+    fig, ax = plt.subplots(figsize=(8, 3.5))
+    for j in range(result.system.n_tethers):
+        (line,) = ax.plot(result.t, result.tension_min[:, j], lw=0.9, label=f"tether {j + 1} (min)")
+        ax.plot(result.t, result.tension_upper[:, j], lw=0.5, ls="--", color=line.get_color())
+    ax.axhline(0.0, color="k", lw=0.6)
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("tension [N]")
+    ax.legend(loc="upper right", fontsize=7, ncol=3)
+    ax.grid(alpha=0.3)
+    fig.suptitle(title or f"{result.system.name}: tensions (dashed: s = 1)")
+    fig.tight_layout()
+    return fig
+
+
+def save(fig: plt.Figure, path) -> None:
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
