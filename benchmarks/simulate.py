@@ -158,12 +158,13 @@ def main() -> None:
     print(f"   agreement with tc.simulate at t = {scipy_duration:g} s: max |d angle| over theta/phi [rad], max |d stretch| [m]")
     print(
         f"{'method':<12} {'wall [s]':>9} {'nfev':>8} {'njev':>6} {'nlu':>6} {'|d angle|':>10} {'|d stretch|':>12} "
-        f"{'H drift':>9} {'/tc warm':>9} {'/tc cold':>9}"
+        f"{'H drift':>9} {'/ tc warm':>9} {'/ tc cold':>9}"
     )
-    print(
-        f"{'tc.simulate':<12} {warm:>9.3f} {stats['residual_evaluations']:>8} {stats['jacobian_evaluations']:>6} {'':>6} "
-        f"{'-':>10} {'-':>12} {h_tc:>9.2e} {1.0:>9.2f} {warm / cold:>9.2f}"
-    )
+    for label, wall in (("tc warm", warm), ("tc cold", cold)):
+        print(
+            f"{label:<12} {wall:>9.3f} {stats['residual_evaluations']:>8} {stats['jacobian_evaluations']:>6} {'-':>6} "
+            f"{'-':>10} {'-':>12} {h_tc:>9.2e} {'-':>9} {'-':>9}"
+        )
     for method, wall, sol, d_angle, d_stretch, h in rows:
         if d_angle is None:
             print(f"{method:<12} {wall:>9.3f} failed: {sol.message}")
@@ -173,7 +174,9 @@ def main() -> None:
             f"{method:<12} {wall:>9.3f} {sol.nfev:>8} {sol.njev:>6} {sol.nlu:>6} {d_angle:>10.2e} {d_stretch:>12.2e} "
             f"{h:>9.2e} {full / warm:>9.1f} {full / cold:>9.1f}"
         )
-    print("   tc.simulate row: nfev = DAE residual evaluations, njev = IDAS linear-solver setups (Jacobian evaluations)")
+    print("   tc rows: nfev = DAE residual evaluations, njev = IDAS linear-solver setups (Jacobian evaluations),")
+    print("   counts of the tc.simulate integration over the full duration; scipy: LSODA's njev = nlu = 0 means it never")
+    print("   left its non-stiff (Adams) mode")
     print(
         "   ratios: scipy wall time over tc.simulate wall time at equal simulated time"
         + (" (scipy extrapolated)" if extrapolated else "")
