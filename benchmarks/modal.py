@@ -138,7 +138,7 @@ def child(bodies: int, repeats: int) -> None:
 
 
 def detailed(repeats: int) -> dict[int, tuple]:
-    print("1. Pipeline steps, wall time [s] (median of %d fresh runs in this process)" % repeats)
+    print(f"1. Pipeline steps, wall time [s] (median of {repeats} fresh runs in this process)")
     print(
         f"{'system':<22} {'N':>3} {'DOF':>4} {'build':>8} {'equilib.':>9} {'linearize':>10} {'modal':>8} {'total':>8} {'peak RSS [MiB]':>15}"
     )

@@ -174,7 +174,7 @@ def main() -> None:
             f"{method:<12} {wall:>9.3f} {sol.nfev:>8} {sol.njev:>6} {sol.nlu:>6} {d_angle:>10.2e} {d_stretch:>12.2e} "
             f"{h:>9.2e} {full / warm:>9.1f} {full / cold:>9.1f}"
         )
-    print("   tc rows: nfev = DAE residual evaluations, njev = IDAS linear-solver setups (Jacobian evaluations),")
+    print("   tc rows (full duration): nfev = DAE residual evaluations, njev = IDAS linear-solver setups (Jacobian evaluations),")
     print("   counts of the tc.simulate integration over the full duration; scipy: LSODA's njev = nlu = 0 means it never")
     print("   left its non-stiff (Adams) mode")
     print(
