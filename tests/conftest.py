@@ -1,9 +1,15 @@
 """Shared fixtures: models are built once per session (CasADi construction is the slow part)."""
 
-import numpy as np
-import pytest
+import os
 
-import tethercontrol as tc
+# Tests compile each simulated model's DAE once; -O0 compiles ~4x faster than the default -O1 (and
+# runs ~2x slower), which is the better trade for a test suite on a clean machine.
+os.environ.setdefault("TETHERCONTROL_OPT", "-O0")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+import tethercontrol as tc  # noqa: E402
 
 
 @pytest.fixture(scope="session")

@@ -3,7 +3,8 @@
 Long simulations spend their time in the DAE residual; interpreted CasADi runs it ~10x slower than
 compiled C. The generated source is hashed, so a library is compiled once per model (and controller)
 and reused across processes. Cache folder: ``$TETHERCONTROL_CACHE`` or ``~/.cache/tethercontrol``.
-Set ``TETHERCONTROL_COMPILE=0`` (or have no C compiler) to run interpreted instead.
+Set ``TETHERCONTROL_COMPILE=0`` (or have no C compiler) to run interpreted instead, and
+``TETHERCONTROL_OPT`` to change the optimisation flag (default -O1).
 """
 
 from __future__ import annotations
@@ -17,7 +18,11 @@ from pathlib import Path
 
 import casadi as ca
 
-COMPILER_FLAGS = ("-O1", "-fPIC", "-shared")
+DEFAULT_OPTIMISATION = "-O1"  # TECS: -O1 compiles in ~28 s and runs 17,000 s in 0.75 s; -O0: ~7 s and 1.4 s
+
+
+def compiler_flags() -> tuple[str, ...]:
+    return (os.environ.get("TETHERCONTROL_OPT", DEFAULT_OPTIMISATION), "-fPIC", "-shared")
 
 
 def cache_dir() -> Path:
@@ -54,11 +59,12 @@ def compile_with_jacobian(function: ca.Function) -> ca.Function:
         finally:
             os.chdir(cwd)
         text = source.read_bytes()
-        digest = hashlib.sha256(text + " ".join(COMPILER_FLAGS).encode() + ca.__version__.encode()).hexdigest()[:20]
+        flags = compiler_flags()
+        digest = hashlib.sha256(text + " ".join(flags).encode() + ca.__version__.encode()).hexdigest()[:20]
         library = cache_dir() / f"{function.name()}_{digest}.so"
         if not library.exists():
             partial = library.with_suffix(f".{os.getpid()}.tmp")
-            result = subprocess.run([cc, *COMPILER_FLAGS, str(source), "-o", str(partial), "-lm"], capture_output=True, text=True)
+            result = subprocess.run([cc, *flags, str(source), "-o", str(partial), "-lm"], capture_output=True, text=True)
             if result.returncode != 0:
                 raise RuntimeError(f"compiling {function.name()} failed: {result.stderr.strip()[:2000]}")
             partial.replace(library)  # atomic: concurrent processes never load a half-written file

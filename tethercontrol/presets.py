@@ -2,6 +2,7 @@
 
 * :func:`tecs` — the tether elevator/crawler system of Fig. 2 / Table 4 (4 bodies, 15 DOF).
 * :func:`tecs_deployment` — TECS with tether 2 deployed from 1 km to 10 km by Eq. (32) (Figs. 4-5).
+* :func:`tecs_reeled` — TECS with all three lengths reel-controlled (inputs for tension control).
 * :func:`table1_three_body` — the three-body system of Table 1 (three length ratios).
 * :func:`table2_two_body` — the two-body systems of Table 2 (segmented-tether model).
 * :func:`table3_ten_probe` — the 10-probe system of Table 3; the single probe is Table 2's first case.
@@ -9,6 +10,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 from .profiles import PaperEq32
@@ -77,6 +79,14 @@ def tecs_deployment(initial: str | None = "fig4") -> TetheredSystem:
     return TetheredSystem(base.bodies, tuple(tethers), base.orbit, "TECS deployment", 0.0, init, 5600.0 + 2 * 5800.0)
 
 
+def tecs_reeled(initial: str | None = "fig3") -> TetheredSystem:
+    """TECS with every tether on a reel at its lower body (``length_control = "tension"``): the reel
+    tensions are control inputs and the lengths degrees of freedom (for tension control and LQR)."""
+    base = tecs(initial=initial)
+    tethers = tuple(dataclasses.replace(t, length_control="tension") for t in base.tethers)
+    return dataclasses.replace(base, tethers=tethers, name="TECS (reeled)")
+
+
 def table1_three_body(ratio: float = 1.0 / 5.0, modes: Modes = Modes(1, 4, 4)) -> TetheredSystem:
     """Table 1: masses 1e5, 5000, 1e4 kg; l1/l2 = ``ratio`` with l1 + l2 = 10 km; rho 6 kg/km, EA 61,645 N."""
     l1 = 1.0e4 * ratio / (1.0 + ratio)
@@ -119,6 +129,7 @@ PRESETS = {
     "tecs": tecs,
     "tecs-damped": lambda: tecs(0.012),
     "tecs-deployment": tecs_deployment,
+    "tecs-reeled": tecs_reeled,
     "table1-case1": lambda: table1_three_body(1 / 5),
     "table1-case2": lambda: table1_three_body(1 / 3),
     "table1-case3": lambda: table1_three_body(1.0),

@@ -39,14 +39,23 @@ DEFAULT_OUTPUTS = 4001
 
 
 class ContinuousController:
-    """A feedback law u = law(x, t) written as CasADi expressions (integrated inside the DAE).
+    """A feedback law u = law(x, t, p) written as CasADi expressions (integrated inside the DAE).
 
-    ``law`` returns the full input vector (length ``model.n_u``, order ``model.input_names``).
+    ``law`` returns the full input vector (length ``model.n_u``, order ``model.input_names``), added to
+    the nominal input. Numbers that change between designs (gains, set points, limits) belong in
+    ``parameters()``: the compiled DAE depends only on ``structure()``, so a new gain reuses it.
     """
 
     sample_time: float | None = None
 
-    def law(self, model: Model, x: ca.SX, t: ca.SX) -> ca.SX:
+    def parameters(self) -> np.ndarray:
+        return np.zeros(0)
+
+    def structure(self) -> tuple:
+        """Hashable description of the law's form; equal structures share one compiled DAE."""
+        return (type(self).__name__, id(self))
+
+    def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
         raise NotImplementedError
 
 
@@ -219,35 +228,36 @@ def _input_vector(model: Model, inputs) -> np.ndarray:
     return u
 
 
-def _dae_function(model: Model, controller: ContinuousController | None) -> ca.Function:
-    """The DAE (t, x, z, p, u) -> (ode, alg): x = [q; v], z = a, p = damping c, u = additive input."""
-    key = id(controller)
+@dataclass(frozen=True)
+class _Dae:
+    compiled: ca.Function  # (t, x, z, p, u) -> (ode, alg, quad, zero); p = [c; controller parameters]
+    law: ca.Function  # (x, t, p) -> controller's input contribution
+    parameters: np.ndarray  # the controller's parameter values
+
+
+def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae:
+    """The DAE x = [q; v], z = a: q' = v, v' = a, 0 = M a - f(q, v, u + law(x, t, p), t, c)."""
+    values = np.zeros(0) if controller is None else np.asarray(controller.parameters(), float).ravel()
+    key = None if controller is None else controller.structure()
     cache = model.__dict__.setdefault("_dae_cache", {})
-    if key in cache:
-        return cache[key][1]
-    sym = model.symbols
-    q, v, u, t, c = sym["q"], sym["qdot"], sym["u"], sym["t"], sym["c"]
-    x = ca.vertcat(q, v)
-    a = ca.SX.sym("a", model.n_q)
-    forces = model.expressions["f"]
-    if controller is not None:
-        law = controller.law(model, x, t)
+    if key not in cache:
+        sym = model.symbols
+        q, v, u, t, c = sym["q"], sym["qdot"], sym["u"], sym["t"], sym["c"]
+        x = ca.vertcat(q, v)
+        a = ca.SX.sym("a", model.n_q)
+        p = ca.SX.sym("p", values.size)
+        law = ca.SX.zeros(model.n_u) if controller is None else controller.law(model, x, t, p)
         if law.shape != (model.n_u, 1):
             raise ValueError(f"controller.law: must return {model.n_u} inputs (got shape {law.shape})")
-        forces = ca.substitute(forces, u, u + law)
-    residual = ca.mtimes(model.expressions["M"], a) - forces
-    empty = ca.SX(0, 1)
-    dae = ca.Function(
-        "tc_dae",
-        [t, x, a, c, u],
-        [ca.vertcat(v, a), residual, empty, empty],
-        ["t", "x", "z", "p", "u"],
-        ["ode", "alg", "quad", "zero"],
-    )
-    law_fn = ca.Function("law", [x, t], [controller.law(model, x, t) if controller is not None else ca.SX.zeros(model.n_u)])
-    compiled = compile_with_jacobian(dae)
-    cache[key] = (controller, compiled, law_fn)  # keep the controller alive so id() stays unique
-    return compiled
+        forces = ca.substitute(model.expressions["f"], u, u + law)
+        residual = ca.mtimes(model.expressions["M"], a) - forces
+        empty = ca.SX(0, 1)
+        dae = ca.Function(
+            "tc_dae", [t, x, a, ca.vertcat(c, p), u], [ca.vertcat(v, a), residual, empty, empty], ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"]
+        )
+        cache[key] = (compile_with_jacobian(dae), ca.Function("law", [x, t, p], [law]))
+    compiled, law_fn = cache[key]
+    return _Dae(compiled, law_fn, values)
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:
@@ -262,22 +272,26 @@ def _output_times(duration: float, t_eval) -> np.ndarray:
 class _Integrator:
     """Integrates the DAE between given times from a consistent (x, z)."""
 
-    def __init__(self, model: Model, dae: ca.Function, setup: _Setup, rtol: float, atol: float, max_steps: int):
+    def __init__(self, model: Model, dae: _Dae, setup: _Setup, rtol: float, atol: float, max_steps: int):
         self.model, self.dae, self.setup = model, dae, setup
+        self.parameters = np.concatenate([[setup.damping], dae.parameters])
         self.options = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "calc_ic": False}
         self.stats = {"steps": 0, "residual_evaluations": 0, "jacobian_evaluations": 0, "integrator_calls": 0}
 
-    def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray, law: ca.Function) -> np.ndarray:
+    def law(self, x: np.ndarray, t: float) -> np.ndarray:
+        return np.array(self.dae.law(x, t, self.dae.parameters)).ravel()
+
+    def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         n = self.model.n_q
-        total = u + np.array(law(x, t)).ravel()
+        total = u + self.law(x, t)
         return self.model.acceleration(x[:n], x[n:], total, t, self.setup.damping)
 
     def run(self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # Consistent initial derivatives [v; a]: IDAS would otherwise start from zero and can exhaust its
         # error-test failures at t0 when the accelerations are large.
         options = dict(self.options, init_xdot=np.concatenate([x[self.model.n_q :], z]).tolist())
-        integrator = ca.integrator("tc_sim", "idas", self.dae, t0, list(times), options)
-        out = integrator(x0=x, z0=z, p=self.setup.damping, u=np.tile(u[:, None], (1, len(times))))
+        integrator = ca.integrator("tc_sim", "idas", self.dae.compiled, t0, list(times), options)
+        out = integrator(x0=x, z0=z, p=self.parameters, u=np.tile(u[:, None], (1, len(times))))
         stats = integrator.stats()
         self.stats["steps"] += int(stats.get("nsteps", 0))
         self.stats["residual_evaluations"] += int(stats.get("nfevals", 0))
@@ -324,7 +338,6 @@ def simulate(
     if controller is not None and continuous is None and sampled is None:
         raise TypeError("controller: must be a ContinuousController or a SampledController")
     dae = _dae_function(model, continuous)
-    law = model.__dict__["_dae_cache"][id(continuous)][2]
     integ = _Integrator(model, dae, setup, rtol, atol, max_steps)
     outputs = _output_times(duration, t_eval)
     boundaries = _segment_boundaries(outputs, duration, sampled, chunk)
@@ -332,8 +345,8 @@ def simulate(
     start = time.perf_counter()
     x = setup.x0.copy()
     u_held = setup.inputs + (sampled.compute(0.0, x) if sampled is not None else 0.0)
-    z = integ.consistent_z(0.0, x, u_held, law)
-    record = _Recorder(model, law, setup)
+    z = integ.consistent_z(0.0, x, u_held)
+    record = _Recorder(model, integ)
     record.add([0.0], x[None, :], u_held)
     status, message = "completed", ""
     bar = tqdm(total=duration, unit="s", desc=system.name, delay=2.0, disable=not progress, leave=False)
@@ -341,7 +354,7 @@ def simulate(
         for t_a, t_b in zip(boundaries[:-1], boundaries[1:], strict=False):
             if sampled is not None:
                 u_held = setup.inputs + _checked_input(model, sampled.compute(t_a, x), t_a)
-                z = integ.consistent_z(t_a, x, u_held, law)
+                z = integ.consistent_z(t_a, x, u_held)
             times = np.concatenate([outputs[(outputs > t_a) & (outputs < t_b)], [t_b]])
             try:
                 xs, zs = integ.run(t_a, times, x, z, u_held)
@@ -419,8 +432,8 @@ def _bisect_slack(integ: _Integrator, record: _Recorder, t_lo, t_hi, x_lo, z_lo,
 class _Recorder:
     """Accumulates samples and derives the tether quantities of the result."""
 
-    def __init__(self, model: Model, law: ca.Function, setup: _Setup):
-        self.model, self.law, self.setup = model, law, setup
+    def __init__(self, model: Model, integ: _Integrator):
+        self.model, self.integ = model, integ
         self.times: list[float] = []
         self.states: list[np.ndarray] = []
         self.held: list[np.ndarray] = []
@@ -457,7 +470,8 @@ class _Recorder:
         stretch = np.array(model.stretches.map(count)(q.T)).T
         tension_fn = model.tension.map(count)
         tension = np.array(tension_fn(q.T, t)).reshape(system.n_tethers, count, -1).transpose(1, 0, 2)
-        laws = np.array(self.law.map(count)(x.T, t)).T
+        dae = self.integ.dae
+        laws = np.array(dae.law.map(count)(x.T, t, np.tile(dae.parameters[:, None], (1, count)))).T
         hamiltonian = None
         if system.orbit.is_circular:
             hamiltonian = np.array(model.hamiltonian.map(count)(q.T, qdot.T, t)).ravel()
