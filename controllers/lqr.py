@@ -14,8 +14,8 @@ component within +/- ``thrust_limit`` [N].
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
 
 import casadi as ca
 import control

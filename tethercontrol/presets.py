@@ -87,6 +87,15 @@ def tecs_reeled(initial: str | None = "fig3") -> TetheredSystem:
     return dataclasses.replace(base, tethers=tethers, name="TECS (reeled)")
 
 
+def retrieval_two_body(initial_length: float = 2.0e4) -> TetheredSystem:
+    """Table 2's first-case bodies and tether (1e5 kg + 500 kg, 5.76 kg/km, EA 2.8e5 N, 6657 km) at
+    ``initial_length`` on a reel at the lower body: the retrieval scenario of examples/retrieval.py."""
+    tether = Tether(initial_length, 5.76e-3, 2.8e5, Modes(1, 1, 1), "tension", None, "lower")
+    return TetheredSystem(
+        (Body(1.0e5, "station"), Body(500.0, "subsatellite")), (tether,), Orbit(radius=TABLE2_ORBIT_RADIUS), "retrieval"
+    )
+
+
 def table1_three_body(ratio: float = 1.0 / 5.0, modes: Modes = Modes(1, 4, 4)) -> TetheredSystem:
     """Table 1: masses 1e5, 5000, 1e4 kg; l1/l2 = ``ratio`` with l1 + l2 = 10 km; rho 6 kg/km, EA 61,645 N."""
     l1 = 1.0e4 * ratio / (1.0 + ratio)
@@ -130,6 +139,7 @@ PRESETS = {
     "tecs-damped": lambda: tecs(0.012),
     "tecs-deployment": tecs_deployment,
     "tecs-reeled": tecs_reeled,
+    "retrieval": retrieval_two_body,
     "table1-case1": lambda: table1_three_body(1 / 5),
     "table1-case2": lambda: table1_three_body(1 / 3),
     "table1-case3": lambda: table1_three_body(1.0),

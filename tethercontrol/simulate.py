@@ -253,7 +253,11 @@ def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae
         residual = ca.mtimes(model.expressions["M"], a) - forces
         empty = ca.SX(0, 1)
         dae = ca.Function(
-            "tc_dae", [t, x, a, ca.vertcat(c, p), u], [ca.vertcat(v, a), residual, empty, empty], ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"]
+            "tc_dae",
+            [t, x, a, ca.vertcat(c, p), u],
+            [ca.vertcat(v, a), residual, empty, empty],
+            ["t", "x", "z", "p", "u"],
+            ["ode", "alg", "quad", "zero"],
         )
         cache[key] = (compile_with_jacobian(dae), ca.Function("law", [x, t, p], [law]))
     compiled, law_fn = cache[key]

@@ -1,0 +1,126 @@
+"""Canonical closed-loop scenarios and their key figures (examples, regression baselines and tests).
+
+Each scenario is a nonlinear simulation of a controller in the full model:
+
+* ``tecs_lqr_tensions`` — TECS with all three reels, Fig. 3 initial conditions, LQR on the three reel
+  tensions only, two orbits;
+* ``tecs_lqr_tensions_thrusters`` — the same with 3-axis thrusters on both end platforms;
+* ``retrieval_prescribed`` — the 500 kg subsatellite retrieved from 20 km to 2 km in six orbits by a
+  prescribed Eq. (32) length law (no feedback), then one orbit of stationkeeping;
+* ``retrieval_rupp`` / ``retrieval_libration`` — the same retrieval commanded to the reel through
+  Rupp's length/rate law and through the law with libration feedback (controllers/tension.py).
+
+:func:`key_figures` reduces a result to the numbers the regression tests compare: settling time of
+each libration angle (last time |angle| exceeds 10 % of its initial value), peak and minimum tension,
+and control energy (integral of the squared input deviation, per input kind).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+import tethercontrol as tc
+from tethercontrol.profiles import PaperEq32
+from tethercontrol.simulate import reference_system
+
+from .lqr import LQRDesign, Saturation, design_lqr
+from .tension import LibrationTensionLaw, RuppTensionLaw
+
+TECS_SATURATION = Saturation(tension_floor=1.0, tension_ceiling=2000.0, thrust_limit=20.0)
+TENSIONS = ["tension_1", "tension_2", "tension_3"]
+END_THRUSTERS = [f"thrust_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
+RETRIEVAL_ORBITS = 6.0
+OUTPUTS = 2001
+RTOL = ATOL = 1e-7
+
+
+@dataclass
+class Scenario:
+    name: str
+    result: tc.SimulationResult
+    design: LQRDesign | None = None
+
+
+def _orbit(system: tc.TetheredSystem) -> float:
+    return 2.0 * math.pi / system.orbit.mean_motion
+
+
+def tecs_lqr(inputs: list[str], name: str, orbits: float = 2.0) -> Scenario:
+    system = tc.presets.tecs_reeled()
+    model = tc.Model(system)
+    lin = tc.linearize(model)
+    design = design_lqr(lin, inputs, saturation=TECS_SATURATION)
+    duration = orbits * _orbit(system)
+    result = tc.simulate(
+        model,
+        duration,
+        controller=design.controller(),
+        t_eval=np.linspace(0.0, duration, OUTPUTS),
+        rtol=RTOL,
+        atol=ATOL,
+        progress=False,
+    )
+    return Scenario(name, result, design)
+
+
+def retrieval_profile(system: tc.TetheredSystem) -> PaperEq32:
+    return PaperEq32(final_length=2.0e3, duration=RETRIEVAL_ORBITS * _orbit(system))
+
+
+def retrieval(law: str) -> Scenario:
+    """``law``: "prescribed", "rupp" or "libration"."""
+    system = tc.presets.retrieval_two_body()
+    profile = retrieval_profile(system)
+    duration = (RETRIEVAL_ORBITS + 1.0) * _orbit(system)
+    times = np.linspace(0.0, duration, OUTPUTS)
+    initial = {"theta_1": 0.05}
+    if law == "prescribed":
+        tether = dataclasses.replace(system.tethers[0], length_control="prescribed", profile=profile)
+        prescribed = dataclasses.replace(system, tethers=(tether,))
+        result = tc.simulate(prescribed, duration, initial, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+        return Scenario("retrieval_prescribed", result)
+    model = tc.Model(system)
+    laws = {"rupp": RuppTensionLaw, "libration": LibrationTensionLaw}
+    controller = laws[law].for_model(model, 1, profile)
+    result = tc.simulate(model, duration, initial, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    return Scenario(f"retrieval_{law}", result)
+
+
+SCENARIOS: dict[str, Callable[[], Scenario]] = {
+    "tecs_lqr_tensions": lambda: tecs_lqr(TENSIONS, "tecs_lqr_tensions"),
+    "tecs_lqr_tensions_thrusters": lambda: tecs_lqr(TENSIONS + END_THRUSTERS, "tecs_lqr_tensions_thrusters"),
+    "retrieval_prescribed": lambda: retrieval("prescribed"),
+    "retrieval_rupp": lambda: retrieval("rupp"),
+    "retrieval_libration": lambda: retrieval("libration"),
+}
+
+
+def settling_time(t: np.ndarray, signal: np.ndarray, fraction: float = 0.1) -> float:
+    """Last time |signal| exceeds ``fraction`` of its initial magnitude [s] (0 if it never does)."""
+    threshold = fraction * abs(signal[0])
+    outside = np.flatnonzero(np.abs(signal) > threshold)
+    return float(t[outside[-1]]) if outside.size else 0.0
+
+
+def key_figures(result: tc.SimulationResult) -> dict[str, float]:
+    """Settling times [s], peak/minimum tension [N] and control energy [N^2 s]: the integral of the
+    squared deviation of the inputs from the stationkeeping equilibrium's nominal inputs."""
+    figures: dict[str, float] = {}
+    for name in result.names:
+        if name.split("_")[0] in ("theta", "phi") and abs(result[name][0]) > 0:
+            figures[f"settling_{name}"] = settling_time(result.t, result[name])
+    figures["peak_tension"] = float(result.tension.max())
+    figures["min_tension"] = float(result.tension_min.min())
+    nominal = tc.equilibrium(reference_system(result.system)).inputs
+    for kind in ("tension", "thrust"):
+        columns = [k for k, n in enumerate(result.input_names) if n.startswith(kind)]
+        if columns:
+            squared = ((result.inputs[:, columns] - nominal[columns]) ** 2).sum(axis=1)
+            figures[f"control_energy_{kind}"] = float(np.trapezoid(squared, result.t))
+    figures["final_time"] = float(result.t[-1])
+    return figures

@@ -1,0 +1,119 @@
+"""Closed-loop behaviour in the nonlinear model: acceptance checks and regression against baselines.
+
+The baselines (baselines.json) are written by ``python -m tests.closed_loop.make_baselines``.
+Tolerances: the runs use rtol = atol = 1e-7, so reruns agree to ~1e-6 relative (compiler flags and
+BLAS differ between machines); settling times are quantised by the output step (duration / 2000),
+so they get three output steps. Anything beyond that is a change of closed-loop behaviour.
+"""
+
+import json
+import math
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.linalg
+
+import tethercontrol as tc
+from controllers.analysis import closed_loop_linear, closed_loop_table, decay_rate
+from controllers.lqr import NotStabilizableError, design_lqr
+from controllers.scenarios import END_THRUSTERS, SCENARIOS, TECS_SATURATION, TENSIONS, key_figures
+
+BASELINES = json.loads((Path(__file__).with_name("baselines.json")).read_text())
+RELATIVE = 1e-4
+SETTLING_STEPS = 3
+
+
+@cache
+def run(name):
+    return SCENARIOS[name]()
+
+
+def _tolerance(name: str, result) -> float:
+    if name.startswith("settling") or name == "final_time":
+        return SETTLING_STEPS * result.t[-1] / (len(result.t) - 1)
+    return 0.0
+
+
+@pytest.mark.parametrize("scenario", sorted(SCENARIOS))
+def test_key_figures_match_baselines(scenario):
+    result = run(scenario).result
+    figures = key_figures(result)
+    expected = BASELINES[scenario]
+    assert set(figures) == set(expected), f"{scenario}: figures changed: {sorted(set(figures) ^ set(expected))}"
+    problems = []
+    for name, value in sorted(expected.items()):
+        got = figures[name]
+        allowed = max(_tolerance(name, result), RELATIVE * abs(value), 1e-6)
+        if abs(got - value) > allowed:
+            problems.append(f"  {name}: baseline {value:.8g}, now {got:.8g} (diff {got - value:+.3g}, allowed {allowed:.3g})")
+    assert not problems, f"{scenario} closed-loop figures changed:\n" + "\n".join(problems)
+
+
+def test_lqr_with_thrusters_settles_every_libration_within_two_orbits():
+    scenario = run("tecs_lqr_tensions_thrusters")
+    result = scenario.result
+    assert result.status == "completed" and result.tension_min.min() > 0.0
+    for name in ("theta_1", "theta_2", "theta_3", "phi_1", "phi_2", "phi_3"):
+        initial = abs(result[name][0])
+        tail = np.abs(result[name][result.t > result.t[-1] - 1000.0]).max()
+        assert tail < 0.1 * initial, name
+    low, high = TECS_SATURATION.bounds(result.input_names)
+    assert np.all(result.inputs >= low - 1e-9) and np.all(result.inputs <= high + 1e-9)
+    assert np.abs(result.inputs[:, [result.input_names.index(n) for n in END_THRUSTERS]]).max() <= 20.0 + 1e-9
+
+
+def test_tension_only_lqr_damps_in_plane_and_reports_out_of_plane_unreachable():
+    scenario = run("tecs_lqr_tensions")
+    kinds = {m.kind for m in scenario.design.unreachable}
+    assert kinds == {"out-of-plane libration", "out-of-plane transverse"}
+    result = scenario.result
+    late = result.t > result.t[-1] - 0.5 * 2 * math.pi / result.system.orbit.mean_motion
+    for name in ("theta_1", "theta_2", "theta_3"):
+        assert np.abs(result[name][late]).max() < 0.85 * abs(result[name][0]), name
+    for name in ("phi_1", "phi_2", "phi_3"):  # untouched: within 10 % of the open-loop amplitude
+        assert np.abs(result[name][late]).max() > 0.9 * abs(result[name][0]), name
+    open_modes = tc.modal_analysis(scenario.design.lin)
+    print(closed_loop_table(open_modes, scenario.design.closed_loop_modes()))
+
+
+def test_unreachable_unstable_mode_is_named_not_sent_to_the_riccati_solver():
+    lin = tc.linearize(tc.Model(tc.presets.tecs_reeled(initial=None)))
+    with pytest.raises(NotStabilizableError, match="length"):
+        design_lqr(lin, ["thrust_1_z"])
+
+
+def test_retrieval_instability_and_its_suppression():
+    initial = 0.05
+    prescribed = run("retrieval_prescribed").result
+    rupp = run("retrieval_rupp").result
+    libration = run("retrieval_libration").result
+    assert np.abs(prescribed["theta_1"]).max() > 5 * initial  # Coriolis pumping during retrieval
+    for result in (rupp, libration):
+        assert result.status == "completed" and result.tension_min.min() > 0.0
+        assert np.abs(result["theta_1"]).max() < 2.5 * initial
+        assert result.lengths[-1, 0] < 2.0e3 * 1.2  # retrieved (a proportional law leaves an offset)
+
+
+def test_linear_closed_loop_predicts_nonlinear_decay():
+    """Start on the slowest closed-loop in-plane libration mode with a small amplitude; the nonlinear
+    response decays at the linear rate -Re(lambda) within 20 %."""
+    model = tc.Model(tc.presets.tecs_reeled(initial=None))
+    lin = tc.linearize(model)
+    design = design_lqr(lin, TENSIONS + END_THRUSTERS, saturation=TECS_SATURATION)
+    controller = design.controller()
+    closed = closed_loop_linear(lin, controller)
+    np.testing.assert_allclose(closed.A, design.closed_loop.A, rtol=1e-9, atol=1e-12 * np.abs(closed.A).max())
+    modes = tc.modal_analysis(closed)
+    mode = min(modes.of_kind("in-plane libration"), key=lambda m: -m.eigenvalue.real)
+    vector = np.real(mode.vector * np.exp(1j * np.angle(mode.vector[0])).conj())
+    dx0 = 1e-3 * vector / np.abs(vector[0])
+    duration = 3.0 / (-mode.eigenvalue.real * lin.orbital_rate)
+    times = np.linspace(0.0, duration, 3001)
+    result = tc.simulate(model, duration, lin.x0 + dx0, controller, t_eval=times, progress=False, rtol=1e-9, atol=1e-10)
+    measured = decay_rate(result.t, result["theta_1"] - lin.x0[0])
+    predicted = -mode.eigenvalue.real * lin.orbital_rate
+    assert measured == pytest.approx(predicted, rel=0.2)
+    linear = np.array([(scipy.linalg.expm(closed.A * t) @ dx0)[0] for t in times[::100]])
+    assert np.abs(result["theta_1"][::100] - lin.x0[0] - linear).max() < 0.05 * 1e-3
