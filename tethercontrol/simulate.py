@@ -107,13 +107,17 @@ class SimulationResult:
     stats: dict = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
-        """Time history of a coordinate (``theta_1``), velocity (``theta_1_dot``) or input by name."""
+        """Time history by name: coordinate (``theta_1``), velocity (``theta_1_dot``), input
+        (``tension_2``, ``thrust_1_x``), ``length_j`` or ``stretch_j``."""
         if name in self.names:
             return self.q[:, self.names.index(name)]
         if name.endswith("_dot") and name[:-4] in self.names:
             return self.qdot[:, self.names.index(name[:-4])]
         if name in self.input_names:
             return self.inputs[:, self.input_names.index(name)]
+        prefix, _, number = name.rpartition("_")
+        if prefix in ("length", "stretch") and number.isdigit() and 1 <= int(number) <= self.system.n_tethers:
+            return (self.lengths if prefix == "length" else self.stretch)[:, int(number) - 1]
         raise KeyError(f"unknown signal {name!r}")
 
     @property
