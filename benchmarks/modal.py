@@ -1,6 +1,6 @@
 """Eigen-analysis pipeline: build + equilibrium + linearise + modal analysis, and how it grows with N.
 
-Run: python benchmarks/modal.py [--max-bodies 81] [--repeats 3]
+Run: python benchmarks/modal.py [--max-bodies 81] [--repeats 3] [--blas-threads 1]
 Systems: TECS (4 bodies, 15 DOF) and the Table 2 first-case tether (100 km, 1e5 kg + 500 kg) split
 into N-1 segments, one mode per direction each; N = 21 is the paper's 21-body model, for which the
 paper needed 80 s on a 486/66. Goals: 21 bodies under 2 s, 81 bodies under 30 s on a 2-core machine.
@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import resource
 import subprocess
 import sys
@@ -122,7 +123,13 @@ def median_time(fn, repeats: int) -> tuple[float, object]:
 def child(bodies: int, repeats: int) -> None:
     """Growth-table worker (runs in its own process): prints one JSON line."""
     baseline = peak_rss_mib()
-    times, (_, model, _, _, modes) = median_pipeline(bodies, repeats)
+    runs = max(1, repeats) if bodies <= 21 else 1
+    times, (_, model, eq, lin, modes) = median_pipeline(bodies, runs)
+    if runs < repeats:  # big N: one build, but the cheap steps still get a median (they are noise-prone)
+        lin_time, lin = median_time(lambda: tc.linearize(model, eq), repeats)
+        modal_time, modes = median_time(lambda: tc.modal_analysis(lin), repeats)
+        times.update(linearize=lin_time, modal=modal_time)
+        times["total"] = sum(times[s] for s in STEPS)
     print(
         json.dumps(
             {
@@ -171,14 +178,14 @@ def growth(max_bodies: int, repeats: int) -> None:
     bodies_list = [b for b in GROWTH_BODIES if b <= max_bodies]
     print()
     print("2. Growth with N (Table 2 case 1 tether in N-1 segments; each N in a fresh process; wall time [s])")
-    print(f"   median of {repeats} run(s) for N <= 21, one run above; p = local exponent of total time vs N")
+    print(f"   median of {repeats} fresh runs for N <= 21; above, one build + equilibrium and the median of {repeats} for")
+    print("   linearize and modal; p = local exponent of total time vs N; peak RSS = that process's high-water mark")
     header = f"{'N':>4} {'DOF':>5} {'build':>9} {'equilib.':>9} {'linearize':>10} {'modal':>8} {'total':>9} {'p':>5} {'peak RSS [MiB]':>15} {'goal':>14}"
     print(header)
     previous = None
     for bodies in bodies_list:
-        reps = repeats if bodies <= 21 else 1
         out = subprocess.run(
-            [sys.executable, __file__, "--child", str(bodies), "--repeats", str(reps)],
+            [sys.executable, __file__, "--child", str(bodies), "--repeats", str(repeats)],
             capture_output=True,
             text=True,
             check=False,
@@ -239,11 +246,26 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--max-bodies", type=int, default=81, help="largest N in the growth table (default 81)")
     parser.add_argument("--repeats", type=int, default=3, help="repeats of the cheap timings (median)")
+    parser.add_argument(
+        "--blas-threads",
+        type=int,
+        default=1,
+        help="BLAS/LAPACK threads (default 1; 0 keeps the library default, whose spin-waiting makes eig 10x slower "
+        "at random when another process shares the cores)",
+    )
     parser.add_argument("--child", type=int, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args()
+    threads = str(args.blas_threads)
+    if args.blas_threads > 0 and os.environ.get("OPENBLAS_NUM_THREADS") != threads:
+        # numpy is already imported, so the thread count only takes effect in a fresh interpreter
+        os.environ.update(OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads)
+        os.execv(sys.executable, [sys.executable, *sys.argv])
     if args.child is not None:
         child(args.child, args.repeats)
         return
+    blas = os.environ.get("OPENBLAS_NUM_THREADS", "library default") if args.blas_threads > 0 else "library default"
+    print(f"BLAS/LAPACK threads: {blas}; {os.cpu_count()} CPUs; timings are wall clock")
+    print()
     kept = detailed(args.repeats)
     growth(args.max_bodies, args.repeats)
     finite_differences(kept, args.repeats)

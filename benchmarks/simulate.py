@@ -1,6 +1,7 @@
 """TECS 17,000 s (Fig. 3 initial conditions): tc.simulate against scipy's solve_ivp on the same model.
 
 Run: python benchmarks/simulate.py [--duration 17000] [--scipy-duration S] [--methods BDF Radau LSODA]
+     [--repeats 3] [--cache temp|user] [--blas-threads 1]
 tc.simulate integrates the index-1 DAE with IDAS through CasADi, its residual and Jacobian compiled
 to C and cached on disk (``compiled.py``). The first call in a process generates the C code, and
 compiles it unless the cache already holds the library; by default this benchmark points the cache
@@ -21,6 +22,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -70,7 +72,15 @@ def main() -> None:
         default="temp",
         help="compiled-code cache: a fresh temporary folder (default) or the user's",
     )
+    parser.add_argument(
+        "--blas-threads", type=int, default=1, help="BLAS/LAPACK threads (default 1; 0 keeps the library default)"
+    )
     args = parser.parse_args()
+    threads = str(args.blas_threads)
+    if args.blas_threads > 0 and os.environ.get("OPENBLAS_NUM_THREADS") != threads:
+        # numpy is already imported, so the thread count only takes effect in a fresh interpreter
+        os.environ.update(OPENBLAS_NUM_THREADS=threads, OMP_NUM_THREADS=threads, MKL_NUM_THREADS=threads)
+        os.execv(sys.executable, [sys.executable, *sys.argv])
     duration = args.duration
     scipy_duration = duration if args.scipy_duration is None else min(args.scipy_duration, duration)
     tmp = None
@@ -87,6 +97,10 @@ def main() -> None:
     t_eval = np.unique(np.concatenate([np.linspace(0.0, duration, 4001), [scipy_duration]]))
     print(f"TECS: N = {system.n_bodies} bodies, {model.n_q} DOF, {2 * model.n_q} states; Model build {build:.3f} s")
     print(f"simulated time {duration:g} s, rtol = {args.rtol:g}, atol = {args.atol:g}, {len(t_eval)} output times")
+    blas = os.environ.get("OPENBLAS_NUM_THREADS", "library default") if args.blas_threads > 0 else "library default"
+    print(
+        f"BLAS/LAPACK threads: {blas}; {os.cpu_count()} CPUs; compiled-code cache: {'fresh temporary folder' if tmp else 'user (~/.cache/tethercontrol)'}"
+    )
     print()
 
     def run_tc():

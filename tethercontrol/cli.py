@@ -1,6 +1,7 @@
 """The ``tethercontrol`` command (DESIGN.md section 5).
 
-Every subcommand takes an optional system FILE (TOML); without one it uses the built-in TECS.
+Every subcommand takes an optional system FILE (TOML); without one it uses the built-in TECS (for
+``design``: TECS with all three tethers on reels, so that reel tensions are inputs).
 A bad system file prints one line on stderr naming the file and the key, and exits with status 2.
 """
 
@@ -135,6 +136,70 @@ def _simulate(args: argparse.Namespace) -> int:
     return status
 
 
+def _design(args: argparse.Namespace) -> int:
+    import math
+    import warnings
+    from pathlib import Path
+
+    from controllers.analysis import closed_loop_table, comparison_figure
+    from controllers.lqr import NotStabilizableError, Saturation, design_lqr
+    from controllers.scenarios import key_figures
+
+    from . import plotting
+    from .simulate import SimulationError, simulate
+
+    system = presets.tecs_reeled() if args.file is None else load_system(args.file)
+    model = Model(system)
+    eq = equilibrium(model)
+    lin = linearize(model, eq)
+    print(f"{system.name}: {system.n_bodies} bodies, {model.n_q} DOF, Omega = {lin.orbital_rate:.6e} rad/s")
+    print(
+        "equilibrium: stretch [m] "
+        + ", ".join(f"{v:.4f}" for v in eq.stretch)
+        + "; tension [N] "
+        + ", ".join(f"{v:.3f}" for v in eq.tension)
+    )
+    inputs = args.inputs or [n for n in model.input_names if n.startswith("tension_")] + [
+        f"thrust_{i}_{axis}" for i in (1, system.n_bodies) for axis in "xyz" if not math.isinf(system.bodies[i - 1].mass)
+    ]
+    saturation = Saturation(
+        tension_floor=args.tension_floor, tension_ceiling=args.tension_ceiling, thrust_limit=args.thrust_limit
+    )
+    try:
+        design = design_lqr(lin, inputs, saturation=saturation)
+    except (KeyError, NotStabilizableError) as exc:
+        raise SystemDefinitionError("--inputs", str(exc).strip('"')) from None
+    print(f"\nopen-loop modes (reachability for inputs {', '.join(inputs)}):")
+    print(modal_analysis(design.lin))
+    print("\nLQR closed loop:")
+    print(design.closed_loop_modes())
+    print("\n" + closed_loop_table(modal_analysis(design.lin), design.closed_loop_modes()))
+    duration = args.duration or 2.0 * 2.0 * math.pi / lin.orbital_rate
+    times = np.linspace(0.0, duration, 2001)
+    runs = {}
+    for label, controller in (("open loop", None), ("LQR", design.controller())):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # an open loop that goes slack is reported below
+            try:
+                runs[label] = simulate(model, duration, controller=controller, t_eval=times, progress=not args.no_progress)
+            except SimulationError as exc:  # e.g. the unstable open loop of free reels: keep what was computed
+                runs[label] = exc.result
+    print()
+    for label, result in runs.items():
+        note = f" ({result.message})" if result.status != "completed" else ""
+        if label == "open loop" and result.status != "completed" and model.tension_tethers:
+            note += " [reels held at constant nominal tension are unstable: see the 'length' modes above]"
+        print(f"{label}: {result.status}{note}; " + ", ".join(f"{k} {v:.5g}" for k, v in key_figures(result).items()))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    angles = [f"{kind}_{j}" for kind in ("theta", "phi") for j in range(1, system.n_tethers + 1)]
+    plotting.save(comparison_figure(runs, angles, f"{system.name}: librations, open loop vs LQR"), out / "librations.png")
+    plotting.save(comparison_figure({"LQR": runs["LQR"]}, list(design.lin.input_names), "LQR inputs [N]"), out / "inputs.png")
+    plotting.save(plotting.tension_figure(runs["LQR"]), out / "tensions.png")
+    print(f"wrote {out}/librations.png, inputs.png, tensions.png")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tethercontrol", description="Control design for N-body tethered satellite systems.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -160,6 +225,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=float, help="simulated time [s] (default: the file's [simulation] duration)")
     p.add_argument("--out", help="write the time histories to this CSV file")
     p.add_argument("--plot", help="write a figure (PNG) of librations and tether oscillations")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p = add("design", _design, "LQR design on Eq. (31) and open vs closed loop in the nonlinear model (default: TECS with reels)")
+    p.add_argument("--inputs", nargs="+", help="input names (default: every reel tension and 3-axis thrust on the end bodies)")
+    p.add_argument("--duration", type=float, help="simulated time [s] (default: two orbits)")
+    p.add_argument("--out", default="tethercontrol-design", help="folder for the plots")
+    p.add_argument("--tension-floor", type=float, default=1.0, help="reel tension floor [N]")
+    p.add_argument("--tension-ceiling", type=float, default=2000.0, help="reel tension ceiling [N]")
+    p.add_argument("--thrust-limit", type=float, default=20.0, help="thrust limit per axis [N]")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     return parser
 

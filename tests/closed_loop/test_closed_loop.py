@@ -117,3 +117,13 @@ def test_linear_closed_loop_predicts_nonlinear_decay():
     assert measured == pytest.approx(predicted, rel=0.2)
     linear = np.array([(scipy.linalg.expm(closed.A * t) @ dx0)[0] for t in times[::100]])
     assert np.abs(result["theta_1"][::100] - lin.x0[0] - linear).max() < 0.05 * 1e-3
+
+
+def test_cli_design_runs_on_the_built_in_system(tmp_path, capsys):
+    from tethercontrol.cli import main
+
+    assert main(["design", "--no-progress", "--duration", "3000", "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    assert "LQR closed loop" in out and "LQR: completed" in out
+    for name in ("librations.png", "inputs.png", "tensions.png"):
+        assert (tmp_path / name).stat().st_size > 10_000
