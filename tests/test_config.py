@@ -139,3 +139,18 @@ def test_cli_simulate_without_duration_names_the_field(tmp_path, capsys):
     path.write_text(GOOD)
     assert main(["simulate", str(path)]) == 2
     assert "simulation.duration" in capsys.readouterr().err
+
+
+def test_cli_json_outputs(capsys):
+    import json
+
+    assert main(["modes", str(SYSTEMS / "tecs.toml"), "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert payload["system"] == "TECS" and len(payload["modes"]) == 15
+    assert set(payload["modes"][0]) == {"index", "real", "imag", "frequency_ratio", "damping_ratio", "kind", "tether"}
+    assert [m["imag"] for m in payload["modes"]] == sorted(m["imag"] for m in payload["modes"])
+    assert payload["equilibrium"]["stretch"][0] == pytest.approx(67.835, rel=1e-4)
+    assert main(["equilibrium", str(SYSTEMS / "tecs.toml"), "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert set(payload) == {"system", "orbital_rate", "q", "stretch", "tension", "hamiltonian"}
+    assert payload["q"]["theta_1"] == 0.0 and payload["q"]["xi_1_1"] == pytest.approx(67.835, rel=1e-4)

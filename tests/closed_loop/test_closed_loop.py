@@ -127,3 +127,24 @@ def test_cli_design_runs_on_the_built_in_system(tmp_path, capsys):
     assert "LQR closed loop" in out and "LQR: completed" in out
     for name in ("librations.png", "inputs.png", "tensions.png"):
         assert (tmp_path / name).stat().st_size > 10_000
+
+
+def test_sampled_lqr_from_dlqr_damps_like_the_continuous_design():
+    """control.dlqr on the zero-order-hold model, run as a sampled-data controller (20 s hold)."""
+    model = tc.Model(tc.presets.tecs_reeled())
+    lin = tc.linearize(model)
+    discrete = design_lqr(lin, TENSIONS + END_THRUSTERS, sample_time=20.0, saturation=TECS_SATURATION)
+    controller = discrete.controller()
+    assert controller.sample_time == 20.0
+    duration = 2 * 2 * math.pi / lin.orbital_rate
+    result = tc.simulate(model, duration, controller=controller, t_eval=np.linspace(0, duration, 1001), progress=False, rtol=1e-7, atol=1e-7)
+    assert result.status == "completed"
+    for name in ("theta_1", "phi_1", "theta_3", "phi_3"):
+        assert np.abs(result[name][result.t > duration - 1000.0]).max() < 0.1 * abs(result[name][0]), name
+    # Zero-order hold: outputs in (k Ts, (k+1) Ts] carry the input computed at k Ts.
+    thrust = result["thrust_1_y"][1:]
+    interval = np.ceil(result.t[1:] / 20.0 - 1e-9).astype(int) - 1
+    for k in np.unique(interval):
+        values = thrust[interval == k]
+        assert np.all(values == values[0]), k
+    assert np.unique(thrust).size > 10  # and it does change from sample to sample
