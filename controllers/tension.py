@@ -32,15 +32,14 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from tethercontrol.equilibrium import equilibrium
 from tethercontrol.model import Model
 from tethercontrol.profiles import LengthProfile
-from tethercontrol.simulate import ContinuousController, reference_system
+from tethercontrol.simulate import ContinuousController, reference_equilibrium
 
 
 def effective_mass(model: Model, tether: int) -> float:
     """m* = T_eq / (3 Omega^2 l) [kg] for tether ``tether`` (1-based) at the stationkeeping equilibrium."""
-    eq = equilibrium(Model(reference_system(model.system)))
+    _, eq = reference_equilibrium(model)
     omega = model.system.orbit.mean_motion
     return float(eq.tension[tether - 1] / (3.0 * omega**2 * model.system.tethers[tether - 1].length))
 
@@ -119,5 +118,5 @@ class LibrationTensionLaw(RuppTensionLaw):
 
 
 def _nominal_tension(model: Model, tether: int) -> float:
-    eq = equilibrium(Model(reference_system(model.system)))
+    _, eq = reference_equilibrium(model)
     return float(eq.inputs[model.input_names.index(f"tension_{tether}")])

@@ -29,7 +29,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from .compiled import compile_with_jacobian
-from .equilibrium import equilibrium
+from .equilibrium import Equilibrium, equilibrium
 from .linear import damping_coefficient
 from .model import Model
 from .system import InitialConditions, Orbit, TetheredSystem
@@ -182,6 +182,19 @@ def reference_system(system: TetheredSystem) -> TetheredSystem:
     return dataclasses.replace(system, tethers=tethers, orbit=orbit, initial=InitialConditions())
 
 
+def reference_equilibrium(model: Model) -> tuple[Model, Equilibrium]:
+    """The stationkeeping model (``model`` itself when it already is one) and its equilibrium, cached
+    on ``model`` so that repeated simulations and controller set-ups do not rebuild them."""
+    cached = model.__dict__.get("_reference")
+    if cached is None:
+        reference_spec = reference_system(model.system)
+        same = dataclasses.replace(model.system, initial=InitialConditions()) == reference_spec
+        reference = model if same else Model(reference_spec)
+        cached = (reference, equilibrium(reference))
+        model.__dict__["_reference"] = cached
+    return cached
+
+
 @dataclass(frozen=True)
 class _Setup:
     x0: np.ndarray
@@ -191,8 +204,7 @@ class _Setup:
 
 def _setup(model: Model, initial, inputs, damped: bool | None) -> _Setup:
     system = model.system
-    reference = Model(reference_system(system))
-    eq = equilibrium(reference)
+    reference, eq = reference_equilibrium(model)
     q = eq.vector.copy()
     qdot = np.zeros(model.n_q)
     if initial is None:
@@ -303,7 +315,7 @@ class _Integrator:
         stats = integrator.stats()
         self.stats["steps"] += int(stats.get("nsteps", 0))
         self.stats["residual_evaluations"] += int(stats.get("nfevals", 0))
-        self.stats["jacobian_evaluations"] += int(stats.get("nlinsetups", 0))
+        self.stats["jacobian_evaluations"] += int(stats.get("nlinsetups", 0))  # IDAS linear-solver setups
         self.stats["integrator_calls"] += 1
         return np.array(out["xf"]).T, np.array(out["zf"]).T
 

@@ -137,7 +137,9 @@ def test_sampled_lqr_from_dlqr_damps_like_the_continuous_design():
     controller = discrete.controller()
     assert controller.sample_time == 20.0
     duration = 2 * 2 * math.pi / lin.orbital_rate
-    result = tc.simulate(model, duration, controller=controller, t_eval=np.linspace(0, duration, 1001), progress=False, rtol=1e-7, atol=1e-7)
+    result = tc.simulate(
+        model, duration, controller=controller, t_eval=np.linspace(0, duration, 1001), progress=False, rtol=1e-7, atol=1e-7
+    )
     assert result.status == "completed"
     for name in ("theta_1", "phi_1", "theta_3", "phi_3"):
         assert np.abs(result[name][result.t > duration - 1000.0]).max() < 0.1 * abs(result[name][0]), name
