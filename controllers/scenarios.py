@@ -8,7 +8,10 @@ Each scenario is a nonlinear simulation of a controller in the full model:
 * ``retrieval_prescribed`` — the 500 kg subsatellite retrieved from 20 km to 2 km in six orbits by a
   prescribed Eq. (32) length law (no feedback), then one orbit of stationkeeping;
 * ``retrieval_rupp`` / ``retrieval_libration`` — the same retrieval commanded to the reel through
-  Rupp's length/rate law and through the law with libration feedback (controllers/tension.py).
+  Rupp's length/rate law and through the law with libration feedback (controllers/tension.py);
+* ``tecs_window_lqr`` / ``tecs_window_mpc`` — TECS with reels and the paper's 1.2 % structural
+  damping, one orbit from the Fig. 3 initial conditions, under a tension window of
+  [350, 410] N: saturated LQR, and linear MPC holding the window (3 N margin inside it).
 
 :func:`key_figures` reduces a result to the numbers the regression tests compare: settling time of
 each libration angle (last time |angle| exceeds 10 % of its initial value), peak and minimum tension,
@@ -29,6 +32,7 @@ from tethercontrol.profiles import PaperEq32
 from tethercontrol.simulate import reference_system
 
 from .lqr import LQRDesign, Saturation, design_lqr
+from .mpc import MPCController, TensionWindow
 from .tension import LibrationTensionLaw, RuppTensionLaw
 
 TECS_SATURATION = Saturation(tension_floor=1.0, tension_ceiling=2000.0, thrust_limit=20.0)
@@ -37,6 +41,10 @@ END_THRUSTERS = [f"thrust_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
 RETRIEVAL_ORBITS = 6.0
 OUTPUTS = 2001
 RTOL = ATOL = 1e-7
+WINDOW = (350.0, 410.0)  # N, tension window of the MPC scenario
+WINDOW_MARGIN = 3.0  # N, how far inside the window the MPC constrains its linear prediction
+MPC_SAMPLE_TIME = 30.0  # s
+MPC_HORIZON = 20
 
 
 @dataclass
@@ -44,6 +52,7 @@ class Scenario:
     name: str
     result: tc.SimulationResult
     design: LQRDesign | None = None
+    mpc: MPCController | None = None
 
 
 def _orbit(system: tc.TetheredSystem) -> float:
@@ -66,6 +75,24 @@ def tecs_lqr(inputs: list[str], name: str, orbits: float = 2.0) -> Scenario:
         progress=False,
     )
     return Scenario(name, result, design)
+
+
+def tecs_window(controller: str) -> Scenario:
+    """``controller``: "lqr" (saturated LQR) or "mpc", on the damped reeled TECS (module docstring)."""
+    system = dataclasses.replace(tc.presets.tecs_reeled(), structural_damping_ratio=0.012)
+    model = tc.Model(system)
+    lin = tc.linearize(model)
+    duration = _orbit(system)
+    times = np.linspace(0.0, duration, OUTPUTS)
+    inputs = TENSIONS + END_THRUSTERS
+    if controller == "lqr":
+        design = design_lqr(lin, inputs, saturation=TECS_SATURATION)
+        result = tc.simulate(model, duration, controller=design.controller(), t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+        return Scenario("tecs_window_lqr", result, design)
+    window = TensionWindow(WINDOW[0] + WINDOW_MARGIN, WINDOW[1] - WINDOW_MARGIN)
+    mpc = MPCController(lin, inputs, sample_time=MPC_SAMPLE_TIME, horizon=MPC_HORIZON, window=window, saturation=TECS_SATURATION)
+    result = tc.simulate(model, duration, controller=mpc, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    return Scenario("tecs_window_mpc", result, mpc=mpc)
 
 
 def retrieval_profile(system: tc.TetheredSystem) -> PaperEq32:
@@ -97,6 +124,8 @@ SCENARIOS: dict[str, Callable[[], Scenario]] = {
     "retrieval_prescribed": lambda: retrieval("prescribed"),
     "retrieval_rupp": lambda: retrieval("rupp"),
     "retrieval_libration": lambda: retrieval("libration"),
+    "tecs_window_lqr": lambda: tecs_window("lqr"),
+    "tecs_window_mpc": lambda: tecs_window("mpc"),
 }
 
 

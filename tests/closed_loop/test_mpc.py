@@ -1,0 +1,67 @@
+"""Linear MPC (controllers/mpc.py): a DPP problem built once, its own constraints respected, the
+nonlinear loop stabilised, and a tension window held where saturated LQR leaves it."""
+
+import math
+
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+from controllers.mpc import MPCController, TensionWindow
+from controllers.scenarios import END_THRUSTERS, SCENARIOS, TECS_SATURATION, TENSIONS, WINDOW
+
+
+@pytest.fixture(scope="module")
+def mpc_setup():
+    model = tc.Model(tc.presets.tecs_reeled())
+    lin = tc.linearize(model)
+    mpc = MPCController(
+        lin,
+        TENSIONS + END_THRUSTERS,
+        sample_time=30.0,
+        horizon=20,
+        window=TensionWindow(353.0, 407.0),
+        saturation=TECS_SATURATION,
+    )
+    return model, lin, mpc
+
+
+def test_mpc_problem_is_dpp_and_respects_its_constraints(mpc_setup):
+    _, lin, mpc = mpc_setup
+    assert mpc.problem.is_dpp()
+    x = lin.x0.copy()
+    x[0] += 0.05
+    u = mpc.compute(0.0, x)
+    assert mpc.problem.status == "optimal"
+    low, high = TECS_SATURATION.bounds(mpc.sub.input_names)
+    applied = mpc.sub.u0 + u[mpc._rows]
+    assert np.all(applied >= low - 1e-9) and np.all(applied <= high + 1e-9)
+    rows, nominal = mpc._tension_rows()
+    predicted = nominal[:, None] + rows @ mpc.problem.var_dict["dx"].value[:, 1:]
+    # Soft window: slack stays at solver precision when the window can be held.
+    assert predicted.min() > 353.0 - 1e-3 and predicted.max() < 407.0 + 1e-3
+    assert mpc.violations[-1] < 1e-6
+
+
+def test_mpc_stabilises_the_nonlinear_loop(mpc_setup):
+    model, lin, mpc = mpc_setup
+    duration = 2 * math.pi / lin.orbital_rate
+    result = tc.simulate(
+        model, duration, controller=mpc, t_eval=np.linspace(0.0, duration, 1001), progress=False, rtol=1e-7, atol=1e-7
+    )
+    assert result.status == "completed" and mpc.failures == 0
+    for name in ("theta_1", "phi_1", "theta_3", "phi_3"):
+        assert np.abs(result[name][result.t > duration - 600.0]).max() < 0.25 * abs(result[name][0]), name
+
+
+def test_mpc_holds_the_tension_window_where_saturated_lqr_leaves_it():
+    lqr = SCENARIOS["tecs_window_lqr"]().result
+    scenario = SCENARIOS["tecs_window_mpc"]()
+    mpc = scenario.result
+    low, high = WINDOW
+    assert lqr.tension.max() > high or lqr.tension_min.min() < low  # LQR leaves the window
+    assert mpc.status == "completed" and scenario.mpc.failures == 0
+    assert mpc.tension_min.min() >= low and mpc.tension.max() <= high  # every point of every tether
+    for name in ("theta_1", "theta_3"):
+        assert np.abs(mpc[name][mpc.t > mpc.t[-1] - 600.0]).max() < 0.5 * abs(mpc[name][0]), name
+    print(f"MPC solve time per sample: median {1e3 * np.median(scenario.mpc.solve_times):.1f} ms")
