@@ -1,6 +1,7 @@
 """Nonlinear simulation: conservation, dissipation, independent deployment and elliptic-orbit
 derivations, linear vs nonlinear, slack detection and failure reporting."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -158,3 +159,64 @@ def test_result_exports(tecs_run, tmp_path):
     tecs_run.to_csv(tmp_path / "run.csv")
     data = np.genfromtxt(tmp_path / "run.csv", delimiter=",", names=True)
     np.testing.assert_allclose(data["theta_1"], tecs_run["theta_1"], rtol=1e-11)
+
+
+def test_tabulated_profile_replays_eq32(tmp_path):
+    """Eq. (32) sampled at 41 points and replayed as a C2 spline from a CSV file: the deployment
+    dynamics agree with the analytic law (spline error ~1e-4 m in l, ~1e-7 m/s^2 in l'')."""
+    from tethercontrol.profiles import TabulatedProfile
+
+    analytic = PaperEq32(final_length=6.0e3, duration=3000.0)
+    times = np.linspace(0.0, 3000.0, 41)
+    lengths, _, _ = analytic.evaluate(times, 1.0e3)
+    TabulatedProfile(tuple(times), tuple(lengths)).to_csv(tmp_path / "profile.csv")
+    text = f"""
+[orbit]
+radius = {ORBIT_RADIUS}
+[[bodies]]
+mass = inf
+[[bodies]]
+mass = 500.0
+[[tethers]]
+length = 1.0e3
+density = 0.0
+axial_stiffness = 1.0e9
+modes = {{ longitudinal = 0, in_plane = 0, out_of_plane = 0 }}
+length_control = "prescribed"
+profile = {{ kind = "table", file = "profile.csv" }}
+"""
+    (tmp_path / "deploy.toml").write_text(text)
+    tabulated = tc.load_system(tmp_path / "deploy.toml")
+    assert isinstance(tabulated.tethers[0].profile, TabulatedProfile)
+    exact = dataclasses.replace(tabulated, tethers=(dataclasses.replace(tabulated.tethers[0], profile=analytic),))
+    out = np.linspace(0.0, 4000.0, 201)
+    runs = [
+        tc.simulate(s, 4000.0, {"theta_1": 0.1}, t_eval=out, progress=False, rtol=1e-10, atol=1e-12) for s in (tabulated, exact)
+    ]
+    np.testing.assert_allclose(runs[0].lengths, runs[1].lengths, atol=1e-2)
+    np.testing.assert_allclose(runs[0]["theta_1"], runs[1]["theta_1"], atol=1e-5)
+    assert runs[0].lengths[-1, 0] == pytest.approx(6.0e3, abs=1e-6)  # holds the last length
+
+
+def test_bad_profile_table_names_the_field(tmp_path):
+    (tmp_path / "p.csv").write_text("t,length\n0,1000\n10,900\n5,800\n20,700\n")
+    text = GOOD_PRESCRIBED.replace("PROFILE", 'profile = { kind = "table", file = "p.csv" }')
+    (tmp_path / "s.toml").write_text(text)
+    with pytest.raises(tc.ConfigError, match=r"tethers\[1\]\.profile\.file: times must increase strictly"):
+        tc.load_system(tmp_path / "s.toml")
+
+
+GOOD_PRESCRIBED = """
+[orbit]
+radius = 6.9e6
+[[bodies]]
+mass = 1000.0
+[[bodies]]
+mass = 100.0
+[[tethers]]
+length = 1.0e3
+density = 1.0e-3
+axial_stiffness = 1.0e5
+length_control = "prescribed"
+PROFILE
+"""

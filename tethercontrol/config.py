@@ -121,12 +121,12 @@ def _bodies(data: dict) -> tuple[Body, ...]:
     return tuple(bodies)
 
 
-def _tether(raw: dict, where: str) -> tuple[Tether, int]:
+def _tether(raw: dict, where: str, base: Path | None) -> tuple[Tether, int]:
     _check_keys(raw, TETHER_KEYS, where)
     modes_raw = _table(raw.get("modes", {}), f"{where}.modes")
     _check_keys(modes_raw, MODE_KEYS, f"{where}.modes")
     modes = Modes(*(_integer(modes_raw, k, f"{where}.modes", 1) for k in ("longitudinal", "in_plane", "out_of_plane")))
-    profile = profile_from_mapping(raw["profile"], f"{where}.profile") if "profile" in raw else None
+    profile = profile_from_mapping(raw["profile"], f"{where}.profile", base) if "profile" in raw else None
     tether = Tether(
         length=_number(raw, "length", where, required=True),
         density=_number(raw, "density", where, required=True),
@@ -175,12 +175,13 @@ def _initial(raw: dict, system: TetheredSystem) -> InitialConditions:
     return InitialConditions(q=q, qdot=qdot)
 
 
-def system_from_mapping(data: dict) -> TetheredSystem:
-    """Build and validate a system from a parsed TOML document (raises SystemDefinitionError)."""
+def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
+    """Build and validate a system from a parsed TOML document (raises SystemDefinitionError);
+    ``base`` is the folder relative file names (profile tables) are read from."""
     _check_keys(data, TOP_KEYS, "")
     orbit = _orbit(data)
     bodies = _bodies(data)
-    parsed = [_tether(raw, f"tethers[{j}]") for j, raw in enumerate(_array_of_tables(data, "tethers"), start=1)]
+    parsed = [_tether(raw, f"tethers[{j}]", base) for j, raw in enumerate(_array_of_tables(data, "tethers"), start=1)]
     system = TetheredSystem(
         bodies=bodies,
         tethers=tuple(t for t, _ in parsed),
@@ -204,14 +205,14 @@ def system_from_mapping(data: dict) -> TetheredSystem:
     return system
 
 
-def loads_system(text: str, source: str = "<string>") -> TetheredSystem:
+def loads_system(text: str, source: str = "<string>", base: Path | None = None) -> TetheredSystem:
     """Parse a system from TOML text; errors name ``source`` and the key."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(source, "toml", f"not valid TOML ({exc})") from None
     try:
-        return system_from_mapping(data)
+        return system_from_mapping(data, base)
     except ConfigError:
         raise
     except SystemDefinitionError as exc:
@@ -225,4 +226,4 @@ def load_system(path: str | Path) -> TetheredSystem:
         text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(str(path), "file", f"cannot be read ({exc.strerror})") from None
-    return loads_system(text, str(path))
+    return loads_system(text, str(path), path.parent)

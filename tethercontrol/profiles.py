@@ -9,9 +9,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import casadi as ca
 import numpy as np
+import scipy.interpolate
 
 from .system import SystemDefinitionError, _finite_number, _require
 
@@ -26,6 +28,10 @@ class LengthProfile:
 
     def validate(self, where: str, initial_length: float) -> None:
         raise NotImplementedError
+
+    def breakpoints(self, initial_length: float) -> tuple[float, ...]:
+        """Times [s] where the law is not smooth (the simulator restarts its integrator there)."""
+        return ()
 
     @property
     def max_length(self) -> float:
@@ -71,6 +77,9 @@ class PaperEq32(LengthProfile):
         _require(start >= 0.0, f"{where}.start", f"must be >= 0 (got {start})")
         del initial_length
 
+    def breakpoints(self, initial_length: float) -> tuple[float, ...]:
+        return (self.start, self.start + self.duration)
+
     @property
     def max_length(self) -> float:
         return float(self.final_length)
@@ -80,21 +89,100 @@ class PaperEq32(LengthProfile):
         return 2.0 * abs(self.final_length - initial_length) / self.duration
 
 
-PROFILE_KINDS: dict[str, type[LengthProfile]] = {"paper-eq32": PaperEq32}
+@dataclass(frozen=True)
+class TabulatedProfile(LengthProfile):
+    """A length table l(t_k) replayed as a C2 cubic spline (scipy ``CubicSpline``, not-a-knot).
+
+    ``times`` [s] strictly increasing from 0, ``lengths`` [m] positive, the first equal to the tether's
+    unstretched length. After the last time the last length holds (rate and acceleration jump to 0
+    there unless the table ends at rest). The spline is written as a sum of
+    interval indicators times local cubics, plain SX, so the model differentiates it exactly and it
+    compiles with the rest (a CasADi interpolant call would leave call nodes in the expressions).
+    ``source`` names the file it came from.
+    """
+
+    times: tuple[float, ...]
+    lengths: tuple[float, ...]
+    source: str = ""
+    kind: str = "table"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "times", tuple(float(v) for v in self.times))
+        object.__setattr__(self, "lengths", tuple(float(v) for v in self.lengths))
+
+    def expression(self, t: ca.SX, initial_length: float) -> ca.SX:
+        spline = scipy.interpolate.CubicSpline(self.times, self.lengths)
+        knots = spline.x
+        # Comparisons have zero derivative, so no kink from clipping enters l' or l'' at the knots.
+        value = (t >= knots[-1]) * float(self.lengths[-1])
+        for k in range(len(knots) - 1):
+            inside = (t < knots[1]) if k == 0 else (t >= knots[k]) * (t < knots[k + 1])
+            tau = t - knots[k]
+            a3, a2, a1, a0 = (float(c) for c in spline.c[:, k])
+            value += inside * (((a3 * tau + a2) * tau + a1) * tau + a0)
+        return value
+
+    def validate(self, where: str, initial_length: float) -> None:
+        _require(len(self.times) == len(self.lengths), f"{where}.file", "times and lengths differ in number")
+        _require(len(self.times) >= 4, f"{where}.file", f"needs at least 4 rows (got {len(self.times)})")
+        times, lengths = np.array(self.times), np.array(self.lengths)
+        _require(bool(np.all(np.isfinite(times)) and np.all(np.isfinite(lengths))), f"{where}.file", "has non-finite values")
+        _require(bool(np.all(np.diff(times) > 0)), f"{where}.file", "times must increase strictly")
+        _require(times[0] == 0.0, f"{where}.file", f"times must start at 0 (got {times[0]})")
+        _require(bool(np.all(lengths > 0)), f"{where}.file", "lengths must be positive")
+        _require(
+            abs(lengths[0] - initial_length) <= 1e-6 * initial_length,
+            f"{where}.file",
+            f"first length {lengths[0]} differs from the tether's length {initial_length}",
+        )
+
+    def breakpoints(self, initial_length: float) -> tuple[float, ...]:
+        return (self.times[-1],)
+
+    @property
+    def max_length(self) -> float:
+        return float(max(self.lengths))
+
+    @classmethod
+    def from_csv(cls, path: str | Path) -> TabulatedProfile:
+        """Read columns ``t`` and ``length`` (header row) from a CSV file, e.g. one written by
+        ``tethercontrol optimize-deployment`` or :meth:`to_csv`."""
+        path = Path(path)
+        try:
+            data = np.genfromtxt(path, delimiter=",", names=True)
+        except OSError as exc:
+            raise SystemDefinitionError("file", f"{path}: cannot be read ({exc})") from None
+        names = data.dtype.names or ()
+        if "t" not in names or "length" not in names:
+            raise SystemDefinitionError("file", f"{path}: needs columns 't' and 'length' (got {names})")
+        return cls(tuple(np.atleast_1d(data["t"])), tuple(np.atleast_1d(data["length"])), str(path))
+
+    def to_csv(self, path: str | Path) -> None:
+        np.savetxt(path, np.column_stack([self.times, self.lengths]), delimiter=",", header="t,length", comments="", fmt="%.12g")
 
 
-def profile_from_mapping(data: dict, where: str) -> LengthProfile:
-    """Build a profile from its system-file table, e.g. ``{kind = "paper-eq32", final_length = ...}``."""
+PROFILE_KINDS: dict[str, type[LengthProfile]] = {"paper-eq32": PaperEq32, "table": TabulatedProfile}
+
+
+def profile_from_mapping(data: dict, where: str, base: Path | None = None) -> LengthProfile:
+    """Build a profile from its system-file table, e.g. ``{kind = "paper-eq32", final_length = ...}`` or
+    ``{kind = "table", file = "profile.csv"}`` (a relative file is read beside the system file)."""
     _require(isinstance(data, dict), where, f"must be a table (got {type(data).__name__})")
     kind = data.get("kind")
     _require(kind in PROFILE_KINDS, f"{where}.kind", f"must be one of {sorted(PROFILE_KINDS)} (got {kind!r})")
-    cls = PROFILE_KINDS[kind]
-    allowed = {"final_length", "duration", "start"}
+    allowed = {"file"} if kind == "table" else {"final_length", "duration", "start"}
+    required = {"file"} if kind == "table" else {"final_length", "duration"}
     unknown = set(data) - allowed - {"kind"}
     _require(not unknown, f"{where}.{sorted(unknown)[0]}" if unknown else where, "unknown key")
-    missing = {"final_length", "duration"} - set(data)
+    missing = required - set(data)
     _require(not missing, f"{where}.{sorted(missing)[0]}" if missing else where, "required")
-    try:
-        return cls(**{k: v for k, v in data.items() if k != "kind"})
-    except TypeError as exc:  # pragma: no cover - guarded by the key checks above
-        raise SystemDefinitionError(where, str(exc)) from exc
+    if kind == "table":
+        _require(isinstance(data["file"], str), f"{where}.file", f"must be a file name (got {data['file']!r})")
+        path = Path(data["file"])
+        if not path.is_absolute() and base is not None:
+            path = base / path
+        try:
+            return TabulatedProfile.from_csv(path)
+        except SystemDefinitionError as exc:
+            raise SystemDefinitionError(f"{where}.file", exc.reason) from None
+    return PaperEq32(**{k: v for k, v in data.items() if k != "kind"})

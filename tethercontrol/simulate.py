@@ -360,7 +360,8 @@ def simulate(
     dae = _dae_function(model, continuous)
     integ = _Integrator(model, dae, setup, rtol, atol, max_steps)
     outputs = _output_times(duration, t_eval)
-    boundaries = _segment_boundaries(outputs, duration, sampled, chunk)
+    breaks = [b for t in system.tethers if t.profile is not None for b in t.profile.breakpoints(t.length)]
+    boundaries = _segment_boundaries(outputs, duration, sampled, chunk, breaks)
 
     start = time.perf_counter()
     x = setup.x0.copy()
@@ -374,7 +375,8 @@ def simulate(
         for t_a, t_b in zip(boundaries[:-1], boundaries[1:], strict=False):
             if sampled is not None:
                 u_held = setup.inputs + _checked_input(model, sampled.compute(t_a, x), t_a)
-                z = integ.consistent_z(t_a, x, u_held)
+            # Restart consistently: the held input or a length law's acceleration may jump here.
+            z = integ.consistent_z(t_a, x, u_held)
             times = np.concatenate([outputs[(outputs > t_a) & (outputs < t_b)], [t_b]])
             try:
                 xs, zs = integ.run(t_a, times, x, z, u_held)
@@ -422,7 +424,16 @@ def _checked_input(model: Model, value, t: float) -> np.ndarray:
     return u
 
 
-def _segment_boundaries(outputs: np.ndarray, duration: float, sampled: SampledController | None, chunk: int) -> np.ndarray:
+def _segment_boundaries(
+    outputs: np.ndarray, duration: float, sampled: SampledController | None, chunk: int, breaks=()
+) -> np.ndarray:
+    """Integrator restart times: output chunks (or samples), and the breakpoints of length laws,
+    where a rate or acceleration jumps and BDF must not step across."""
+    inner = [b for b in breaks if 0.0 < b < duration]
+    return np.unique(np.concatenate([_base_boundaries(outputs, duration, sampled, chunk), inner]))
+
+
+def _base_boundaries(outputs: np.ndarray, duration: float, sampled: SampledController | None, chunk: int) -> np.ndarray:
     if sampled is not None:
         if not sampled.sample_time > 0:
             raise ValueError(f"controller.sample_time: must be positive (got {sampled.sample_time})")
