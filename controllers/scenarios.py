@@ -41,6 +41,9 @@ END_THRUSTERS = [f"thrust_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
 RETRIEVAL_ORBITS = 6.0
 OUTPUTS = 2001
 RTOL = ATOL = 1e-7
+# The retrievals end near slack with lightly damped tether oscillations: their minimum tension
+# converges only below rtol 1e-9 (1.2 % apart between 1e-7 and 1e-9, 6e-4 between 1e-10 and 1e-11).
+RETRIEVAL_TOL = 1e-10
 WINDOW = (350.0, 410.0)  # N, tension window of the MPC scenario
 WINDOW_MARGIN = 3.0  # N, how far inside the window the MPC constrains its linear prediction
 MPC_SAMPLE_TIME = 30.0  # s
@@ -109,12 +112,12 @@ def retrieval(law: str) -> Scenario:
     if law == "prescribed":
         tether = dataclasses.replace(system.tethers[0], length_control="prescribed", profile=profile)
         prescribed = dataclasses.replace(system, tethers=(tether,))
-        result = tc.simulate(prescribed, duration, initial, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+        result = tc.simulate(prescribed, duration, initial, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False)
         return Scenario("retrieval_prescribed", result)
     model = tc.Model(system)
     laws = {"rupp": RuppTensionLaw, "libration": LibrationTensionLaw}
     controller = laws[law].for_model(model, 1, profile)
-    result = tc.simulate(model, duration, initial, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    result = tc.simulate(model, duration, initial, controller, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False)
     return Scenario(f"retrieval_{law}", result)
 
 

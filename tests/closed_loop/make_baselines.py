@@ -8,9 +8,13 @@ the tests then compare every scenario's key figures with these numbers.
 from __future__ import annotations
 
 import json
+import os
 from pathlib import Path
 
-from controllers.scenarios import SCENARIOS, key_figures
+# The same compiled code as the test suite (tests/conftest.py), so reruns here reproduce exactly.
+os.environ.setdefault("TETHERCONTROL_OPT", "-O0")
+
+from controllers.scenarios import SCENARIOS, key_figures  # noqa: E402
 
 BASELINES = Path(__file__).with_name("baselines.json")
 
