@@ -117,7 +117,9 @@ def retrieval(law: str) -> Scenario:
     model = tc.Model(system)
     laws = {"rupp": RuppTensionLaw, "libration": LibrationTensionLaw}
     controller = laws[law].for_model(model, 1, profile)
-    result = tc.simulate(model, duration, initial, controller, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False)
+    result = tc.simulate(
+        model, duration, initial, controller, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False
+    )
     return Scenario(f"retrieval_{law}", result)
 
 

@@ -12,6 +12,8 @@ import scipy.linalg
 import tethercontrol as tc
 from tethercontrol.profiles import PaperEq32
 
+from .test_config import GOOD
+
 ORBIT_RADIUS = 6.9e6
 
 
@@ -206,17 +208,4 @@ def test_bad_profile_table_names_the_field(tmp_path):
         tc.load_system(tmp_path / "s.toml")
 
 
-GOOD_PRESCRIBED = """
-[orbit]
-radius = 6.9e6
-[[bodies]]
-mass = 1000.0
-[[bodies]]
-mass = 100.0
-[[tethers]]
-length = 1.0e3
-density = 1.0e-3
-axial_stiffness = 1.0e5
-length_control = "prescribed"
-PROFILE
-"""
+GOOD_PRESCRIBED = GOOD + 'length_control = "prescribed"\nPROFILE\n'
