@@ -98,6 +98,29 @@ def tecs_window(controller: str) -> Scenario:
     return Scenario("tecs_window_mpc", result, mpc=mpc)
 
 
+def tecs_one_km() -> tc.TetheredSystem:
+    """TECS with tether 2 at 1 km and fixed lengths: the start of the paper's deployment, at rest."""
+    base = tc.presets.tecs(initial=None)
+    tethers = (base.tethers[0], dataclasses.replace(base.tethers[1], length=1.0e3), base.tethers[2])
+    return dataclasses.replace(base, tethers=tethers, name="TECS, tether 2 at 1 km")
+
+
+def deployment_replays(solution) -> dict[str, tc.SimulationResult]:
+    """Eq. (32) and an optimal profile (a DeploymentSolution) replayed in the flexible TECS from the
+    equilibrium at 1 km: 5,600 s of deployment, then two orbits of stationkeeping."""
+    system = tc.presets.tecs_deployment(initial=None)
+    duration = 5600.0 + 2.0 * _orbit(system)
+    times = np.linspace(0.0, duration, 4001)
+    optimal = dataclasses.replace(system.tethers[1], profile=solution.profile(2))
+    runs = {}
+    for label, spec in (
+        ("Eq. (32)", system),
+        ("optimal", dataclasses.replace(system, tethers=(system.tethers[0], optimal, system.tethers[2]))),
+    ):
+        runs[label] = tc.simulate(spec, duration, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    return runs
+
+
 def retrieval_profile(system: tc.TetheredSystem) -> PaperEq32:
     return PaperEq32(final_length=2.0e3, duration=RETRIEVAL_ORBITS * _orbit(system))
 

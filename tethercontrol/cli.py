@@ -200,6 +200,33 @@ def _design(args: argparse.Namespace) -> int:
     return 0
 
 
+def _optimize_deployment(args: argparse.Namespace) -> int:
+    from controllers.deployment import DeploymentError, optimize_deployment
+
+    system = _system(args.file)
+    try:
+        solution = optimize_deployment(
+            system, args.tether, args.final_length, args.duration, intervals=args.intervals, progress=not args.no_progress
+        )
+    except DeploymentError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        solution, status = exc.last, EXIT_FAILED
+    else:
+        status = 0
+    columns = [solution.times, solution.length, solution.rate, np.append(solution.acceleration, 0.0)]
+    header = "t,length,rate,acceleration"
+    for name in solution.state_names:
+        if name.split("_")[0] in ("theta", "phi"):
+            columns.append(solution.predicted(name))
+            header += f",predicted_{name}"
+    np.savetxt(args.out, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.12g")
+    print(
+        f"{solution.status} after {solution.iterations} iterations ({solution.solve_time:.1f} s); peak rate {np.abs(solution.rate).max():.4f} m/s"
+    )
+    print(f'wrote {args.out} (replay it with profile = {{ kind = "table", file = "{args.out}" }})')
+    return status
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="tethercontrol", description="Control design for N-body tethered satellite systems.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -226,6 +253,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", help="write the time histories to this CSV file")
     p.add_argument("--plot", help="write a figure (PNG) of librations and tether oscillations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p = add(
+        "optimize-deployment",
+        _optimize_deployment,
+        "optimal length profile for deploying one tether (CasADi/IPOPT, rigid reduced model)",
+    )
+    p.add_argument("--tether", type=int, required=True, help="tether number (1-based)")
+    p.add_argument("--final-length", type=float, required=True, help="final unstretched length [m]")
+    p.add_argument("--duration", type=float, required=True, help="deployment time [s]")
+    p.add_argument("--intervals", type=int, default=28, help="piecewise-constant acceleration intervals")
+    p.add_argument("--out", default="profile.csv", help="CSV with t, length, rate, acceleration and predicted librations")
+    p.add_argument("--no-progress", action="store_true", help="no IPOPT iteration log")
     p = add("design", _design, "LQR design on Eq. (31) and open vs closed loop in the nonlinear model (default: TECS with reels)")
     p.add_argument("--inputs", nargs="+", help="input names (default: every reel tension and 3-axis thrust on the end bodies)")
     p.add_argument("--duration", type=float, help="simulated time [s] (default: two orbits)")
