@@ -1,0 +1,41 @@
+"""The paper's TECS deployment (tether 2 from 1 km to 10 km in 5,600 s, then stationkeeping), started
+from the stationkeeping equilibrium at 1 km: the optimal length profile (CasADi/IPOPT on the rigid
+reduced model) against Eq. (32), both replayed in the full nonlinear flexible model.
+
+Run: python examples/optimal_deployment.py [--out out/]
+Writes optimal_deployment.png (length, rate, tensions, librations) and prints the residual
+librations after deployment.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+
+from controllers.analysis import comparison_figure
+from controllers.deployment import optimize_deployment
+from controllers.scenarios import deployment_replays, tecs_one_km
+from tethercontrol import plotting
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", type=Path, default=Path("out"))
+    args = parser.parse_args()
+    args.out.mkdir(parents=True, exist_ok=True)
+    solution = optimize_deployment(tecs_one_km(), 2, 10.0e3, 5600.0, progress=False)
+    print(f"OCP: {solution.status}, {solution.iterations} iterations, {solution.solve_time:.1f} s; peak rate {np.abs(solution.rate).max():.3f} m/s")
+    runs = deployment_replays(solution)
+    for label, run in runs.items():
+        after = run.t > 5600.0
+        residual = ", ".join(f"theta_{j} {np.degrees(np.abs(run[f'theta_{j}'][after]).max()):.4f}" for j in (1, 2, 3))
+        print(f"{label}: residual libration after deployment [deg]: {residual}; min tension {run.tension_min.min():.1f} N")
+    names = ["length_2", "theta_1", "theta_2", "theta_3", "stretch_2"]
+    plotting.save(comparison_figure(runs, names, "TECS deployment: optimal profile vs Eq. (32)"), args.out / "optimal_deployment.png")
+    print(f"wrote {args.out}/optimal_deployment.png")
+
+
+if __name__ == "__main__":
+    main()
