@@ -26,14 +26,18 @@ def main() -> None:
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     solution = optimize_deployment(tecs_one_km(), 2, 10.0e3, 5600.0, progress=False)
-    print(f"OCP: {solution.status}, {solution.iterations} iterations, {solution.solve_time:.1f} s; peak rate {np.abs(solution.rate).max():.3f} m/s")
+    print(
+        f"OCP: {solution.status}, {solution.iterations} iterations, {solution.solve_time:.1f} s; peak rate {np.abs(solution.rate).max():.3f} m/s"
+    )
     runs = deployment_replays(solution)
     for label, run in runs.items():
         after = run.t > 5600.0
         residual = ", ".join(f"theta_{j} {np.degrees(np.abs(run[f'theta_{j}'][after]).max()):.4f}" for j in (1, 2, 3))
         print(f"{label}: residual libration after deployment [deg]: {residual}; min tension {run.tension_min.min():.1f} N")
     names = ["length_2", "theta_1", "theta_2", "theta_3", "stretch_2"]
-    plotting.save(comparison_figure(runs, names, "TECS deployment: optimal profile vs Eq. (32)"), args.out / "optimal_deployment.png")
+    plotting.save(
+        comparison_figure(runs, names, "TECS deployment: optimal profile vs Eq. (32)"), args.out / "optimal_deployment.png"
+    )
     print(f"wrote {args.out}/optimal_deployment.png")
 
 

@@ -206,7 +206,14 @@ def _optimize_deployment(args: argparse.Namespace) -> int:
     system = _system(args.file)
     try:
         solution = optimize_deployment(
-            system, args.tether, args.final_length, args.duration, intervals=args.intervals, progress=not args.no_progress
+            system,
+            args.tether,
+            args.final_length,
+            args.duration,
+            intervals=args.intervals,
+            tension_floor=args.tension_floor,
+            free_final_time=args.free_final_time,
+            progress=not args.no_progress,
         )
     except DeploymentError as exc:
         print(f"error: {exc}", file=sys.stderr)
@@ -219,6 +226,9 @@ def _optimize_deployment(args: argparse.Namespace) -> int:
         if name.split("_")[0] in ("theta", "phi"):
             columns.append(solution.predicted(name))
             header += f",predicted_{name}"
+    for name, column in zip(solution.tension_names, solution.knot_tensions().T, strict=True):
+        columns.append(column)
+        header += f",predicted_{name}"
     np.savetxt(args.out, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.12g")
     print(
         f"{solution.status} after {solution.iterations} iterations ({solution.solve_time:.1f} s); peak rate {np.abs(solution.rate).max():.4f} m/s"
@@ -262,7 +272,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--final-length", type=float, required=True, help="final unstretched length [m]")
     p.add_argument("--duration", type=float, required=True, help="deployment time [s]")
     p.add_argument("--intervals", type=int, default=28, help="piecewise-constant acceleration intervals")
-    p.add_argument("--out", default="profile.csv", help="CSV with t, length, rate, acceleration and predicted librations")
+    p.add_argument("--tension-floor", type=float, help="least reel tension along the trajectory [N] (default: none)")
+    p.add_argument("--free-final-time", action="store_true", help="let the duration shrink to half of --duration")
+    p.add_argument("--out", default="profile.csv", help="CSV: t, length, rate, acceleration, predicted librations and tensions")
     p.add_argument("--no-progress", action="store_true", help="no IPOPT iteration log")
     p = add("design", _design, "LQR design on Eq. (31) and open vs closed loop in the nonlinear model (default: TECS with reels)")
     p.add_argument("--inputs", nargs="+", help="input names (default: every reel tension and 3-axis thrust on the end bodies)")

@@ -5,7 +5,8 @@ flexible model against Eq. (32)."""
 import numpy as np
 import pytest
 
-from controllers.deployment import optimize_deployment
+import tethercontrol as tc
+from controllers.deployment import Objective, optimize_deployment
 from controllers.scenarios import deployment_replays, tecs_one_km
 
 
@@ -42,3 +43,62 @@ def test_reduced_model_prediction_agrees_with_the_flexible_replay(optimal):
     k = np.argmin(np.abs(replay.t - 5600.0))
     for name in ("theta_1", "theta_2", "theta_3", "phi_1", "phi_2", "phi_3"):
         assert abs(replay[name][k] - solution.predicted(name)[-1]) < 1e-3, name
+
+
+def _dumbbell() -> tc.TetheredSystem:
+    """Table 2's end bodies on a near-massless 2 km tether (1e-9 kg/m): the rigid model is then the
+    classical dumbbell, whose reel tension has a closed form."""
+    tether = tc.Tether(2.0e3, 1e-9, 2.8e5, tc.Modes(1, 1, 1), "fixed", None, "lower")
+    bodies = (tc.Body(1.0e5, "station"), tc.Body(500.0, "subsatellite"))
+    return tc.TetheredSystem(bodies, (tether,), tc.Orbit(radius=6657.0e3), "dumbbell")
+
+
+DUMBBELL = dict(tether=1, final_length=6.0e3, duration=3000.0, intervals=8, progress=False)
+
+
+@pytest.fixture(scope="module")
+def dumbbell_free():
+    return optimize_deployment(_dumbbell(), **DUMBBELL)
+
+
+def test_reel_tension_is_the_dumbbell_closed_form(dumbbell_free):
+    """Planar dumbbell, massless tether: T = m* (l (Omega + theta')^2 + Omega^2 l (3 cos^2 theta - 1) - l''),
+    m* = m1 m2 / (m1 + m2). The OCP gets T from the length row of M q'' = f: an independent route."""
+    solution = dumbbell_free
+    omega = _dumbbell().orbit.mean_motion
+    reduced_mass = 1.0e5 * 500.0 / (1.0e5 + 500.0)
+    theta, rate, length = solution.predicted("theta_1"), solution.predicted("theta_1_dot"), solution.length
+    accel = np.concatenate([solution.acceleration[:1], solution.acceleration])  # left limits at the knots
+    closed = reduced_mass * (length * (omega + rate) ** 2 + omega**2 * length * (3 * np.cos(theta) ** 2 - 1) - accel)
+    # 1e-6 relative: the tether's 6e-6 kg against the 497.5 kg reduced mass, and solver round-off.
+    np.testing.assert_allclose(solution.knot_tensions()[:, 0], closed, rtol=1e-6)
+
+
+def test_tension_floor_holds_where_the_unconstrained_optimum_goes_below(dumbbell_free):
+    lowest = dumbbell_free.tensions.min()
+    equilibrium = 3.0 * _dumbbell().orbit.mean_motion ** 2 * 2.0e3 * 1.0e5 * 500.0 / 1.005e5
+    floor = 0.5 * (lowest + equilibrium)
+    assert lowest < floor  # so the floor binds
+    constrained = optimize_deployment(_dumbbell(), **DUMBBELL, tension_floor=floor)
+    assert constrained.tensions.min() >= floor  # the smooth minimum is conservative
+    assert constrained.length[-1] == pytest.approx(6.0e3, abs=1e-3) and constrained.rate[-1] == pytest.approx(0.0, abs=1e-6)
+
+
+def test_free_final_time_trades_duration_against_libration():
+    objective = Objective(terminal_libration=1.0, final_time=1.0)
+    solution = optimize_deployment(
+        _dumbbell(), **DUMBBELL, objective=objective, free_final_time=True, time_bounds=(1500.0, 3000.0)
+    )
+    assert 1500.0 <= solution.duration < 3000.0 - 1.0
+    assert solution.times[-1] == pytest.approx(solution.duration)
+    assert solution.length[-1] == pytest.approx(6.0e3, abs=1e-3)
+    assert np.abs(solution.rate).max() <= 2 * 4.0e3 / 3000.0 + 1e-9
+
+
+def test_bad_arguments_name_the_field():
+    with pytest.raises(ValueError, match="tether"):
+        optimize_deployment(_dumbbell(), 2, 6.0e3, 3000.0)
+    with pytest.raises(ValueError, match="final_length"):
+        optimize_deployment(_dumbbell(), 1, 2.0e3, 3000.0)
+    with pytest.raises(ValueError, match="objective.effort"):
+        Objective(effort=-1.0)
