@@ -54,7 +54,7 @@ def solve(label: str, **options):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--floor", type=float, default=360.0, help="tension floor for the constrained cases [N]")
+    parser.add_argument("--floor", type=float, default=350.0, help="tension floor for the constrained cases [N]")
     args = parser.parse_args()
     derivative_costs()
     print("TECS deployment OCP (build + solve):")
