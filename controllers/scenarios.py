@@ -121,6 +121,20 @@ def deployment_replays(solution) -> dict[str, tc.SimulationResult]:
     return runs
 
 
+def deployment_figures(solution, runs: dict[str, tc.SimulationResult]) -> dict[str, float]:
+    """Key figures of an optimal deployment (a DeploymentSolution) and its replays
+    (:func:`deployment_replays`): the largest |theta_j| after deployment per replay [rad], the least
+    tension of each replay [N] and the optimal profile's peak rate [m/s]."""
+    figures = {"peak_rate": float(np.abs(solution.rate).max())}
+    for label, run in runs.items():
+        key = "optimal" if label == "optimal" else "eq32"
+        after = run.t > solution.duration
+        for j in range(1, run.system.n_tethers + 1):
+            figures[f"{key}_residual_theta_{j}"] = float(np.abs(run[f"theta_{j}"][after]).max())
+        figures[f"{key}_min_tension"] = float(run.tension_min.min())
+    return figures
+
+
 def retrieval_profile(system: tc.TetheredSystem) -> PaperEq32:
     return PaperEq32(final_length=2.0e3, duration=RETRIEVAL_ORBITS * _orbit(system))
 

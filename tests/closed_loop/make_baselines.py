@@ -1,6 +1,7 @@
 """Regenerate the closed-loop regression baselines (tests/closed_loop/baselines.json).
 
-Run from the repository root:  python -m tests.closed_loop.make_baselines
+Run from the repository root:  python -m tests.closed_loop.make_baselines [NAME ...]
+(names: the scenarios of controllers.scenarios.SCENARIOS and ``tecs_optimal_deployment``; none: all).
 Run it only when a change of closed-loop behaviour is intended, and say why in the commit message;
 the tests then compare every scenario's key figures with these numbers.
 """
@@ -9,25 +10,37 @@ from __future__ import annotations
 
 import json
 import os
+import sys
 from pathlib import Path
 
 # The same compiled code as the test suite (tests/conftest.py), so reruns here reproduce exactly.
 os.environ.setdefault("TETHERCONTROL_OPT", "-O0")
 
-from controllers.scenarios import SCENARIOS, key_figures  # noqa: E402
+from controllers.deployment import optimize_deployment  # noqa: E402
+from controllers.scenarios import SCENARIOS, deployment_figures, deployment_replays, key_figures, tecs_one_km  # noqa: E402
 
 BASELINES = Path(__file__).with_name("baselines.json")
+DEPLOYMENT = "tecs_optimal_deployment"
 
 
-def main() -> None:
-    baselines = {}
-    for name, build in SCENARIOS.items():
-        scenario = build()
-        baselines[name] = key_figures(scenario.result)
+def optimal_deployment_figures() -> dict[str, float]:
+    """The scenario of tests/closed_loop/test_deployment.py."""
+    solution = optimize_deployment(tecs_one_km(), 2, 10.0e3, 5600.0, progress=False)
+    return deployment_figures(solution, deployment_replays(solution))
+
+
+def main(names: list[str]) -> None:
+    known = [*SCENARIOS, DEPLOYMENT]
+    unknown = sorted(set(names) - set(known))
+    if unknown:
+        raise SystemExit(f"unknown baseline {', '.join(unknown)}; known: {', '.join(known)}")
+    baselines = json.loads(BASELINES.read_text()) if names else {}
+    for name in names or known:
+        baselines[name] = optimal_deployment_figures() if name == DEPLOYMENT else key_figures(SCENARIOS[name]().result)
         print(name, baselines[name])
     BASELINES.write_text(json.dumps(baselines, indent=2, sort_keys=True) + "\n")
     print(f"wrote {BASELINES}")
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

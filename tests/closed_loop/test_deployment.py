@@ -2,12 +2,15 @@
 5,600 s) from the equilibrium at 1 km, optimised on the rigid reduced model and replayed in the full
 flexible model against Eq. (32)."""
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 import tethercontrol as tc
 from controllers.deployment import Objective, optimize_deployment
-from controllers.scenarios import deployment_replays, tecs_one_km
+from controllers.scenarios import deployment_figures, deployment_replays, tecs_one_km
 
 
 @pytest.fixture(scope="module")
@@ -43,6 +46,26 @@ def test_reduced_model_prediction_agrees_with_the_flexible_replay(optimal):
     k = np.argmin(np.abs(replay.t - 5600.0))
     for name in ("theta_1", "theta_2", "theta_3", "phi_1", "phi_2", "phi_3"):
         assert abs(replay[name][k] - solution.predicted(name)[-1]) < 1e-3, name
+
+
+# Regression against baselines.json (python -m tests.closed_loop.make_baselines tecs_optimal_deployment).
+# Eq. (32)'s replay is a fixed simulation: 1e-4 as for every closed-loop figure. The optimal profile
+# is where IPOPT stops (acceptable level, 1e-4 on the scaled KKT error), and its residual libration
+# is 1/75 of Eq. (32)'s: a small remainder that a neighbouring iterate changes at the 1e-3 level, so
+# its figures get 1e-2.
+OPTIMAL_RELATIVE, FIXED_RELATIVE = 1e-2, 1e-4
+
+
+def test_deployment_figures_match_baselines(optimal):
+    expected = json.loads(Path(__file__).with_name("baselines.json").read_text())["tecs_optimal_deployment"]
+    figures = deployment_figures(*optimal)
+    assert set(figures) == set(expected)
+    problems = []
+    for name, value in sorted(expected.items()):
+        relative = FIXED_RELATIVE if name.startswith("eq32") else OPTIMAL_RELATIVE
+        if abs(figures[name] - value) > relative * abs(value):
+            problems.append(f"  {name}: baseline {value:.8g}, now {figures[name]:.8g} (allowed {relative:g} relative)")
+    assert not problems, "optimal deployment differs from its baseline:\n" + "\n".join(problems)
 
 
 def _dumbbell() -> tc.TetheredSystem:
