@@ -11,6 +11,8 @@ import pytest
 import tethercontrol as tc
 from controllers.deployment import Objective, optimize_deployment
 from controllers.scenarios import deployment_figures, deployment_replays, tecs_one_km
+from tethercontrol.cli import main
+from tethercontrol.profiles import TabulatedProfile
 
 
 @pytest.fixture(scope="module")
@@ -125,3 +127,33 @@ def test_bad_arguments_name_the_field():
         optimize_deployment(_dumbbell(), 1, 2.0e3, 3000.0)
     with pytest.raises(ValueError, match="objective.effort"):
         Objective(effort=-1.0)
+
+
+DUMBBELL_FILE = """
+name = "dumbbell"
+[orbit]
+radius = 6657.0e3
+[[bodies]]
+mass = 1.0e5
+[[bodies]]
+mass = 500.0
+[[tethers]]
+length = 2000.0
+density = 1.0e-9
+axial_stiffness = 2.8e5
+"""
+
+
+def test_cli_writes_the_profile_with_predicted_tensions(tmp_path, capsys):
+    system, out = tmp_path / "dumbbell.toml", tmp_path / "profile.csv"
+    system.write_text(DUMBBELL_FILE)
+    argv = ["optimize-deployment", str(system), "--tether", "1", "--final-length", "6000", "--duration", "3000"]
+    assert main([*argv, "--intervals", "8", "--tension-floor", "2.0", "--out", str(out), "--no-progress"]) == 0
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "length", "rate", "acceleration"] and "predicted_tension_1_lower" in header
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert table[-1, 1] == pytest.approx(6000.0, abs=1e-3) and table[:, header.index("predicted_tension_1_lower")].min() >= 2.0
+    # The CSV is a valid tabulated profile for the tether (profile = { kind = "table", file = ... }).
+    profile = TabulatedProfile.from_csv(out)
+    profile.validate("tethers[1].profile", 2000.0)
+    assert profile.max_length == pytest.approx(6000.0, abs=1e-3)
