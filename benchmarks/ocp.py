@@ -3,7 +3,7 @@ build + solve time and IPOPT iterations, with and without the tension floor, and
 warm start; beside them, the derivative costs that chose the transcription (one 200 s interval of
 the reduced model: integration, adjoint gradient, forward sensitivities in all directions).
 
-Run: python benchmarks/ocp.py [--floor 360]   (goal: under 60 s for the TECS scenario)
+Run: python benchmarks/ocp.py [--floor 300]   (goal: under 60 s for the TECS scenario)
 """
 
 from __future__ import annotations
@@ -54,7 +54,7 @@ def solve(label: str, **options):
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--floor", type=float, default=350.0, help="tension floor for the constrained cases [N]")
+    parser.add_argument("--floor", type=float, default=300.0, help="tension floor for the constrained cases [N]")
     args = parser.parse_args()
     derivative_costs()
     print("TECS deployment OCP (build + solve):")
