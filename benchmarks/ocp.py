@@ -4,6 +4,8 @@ warm start; beside them, the derivative costs that chose the transcription (one 
 the reduced model: integration, adjoint gradient, forward sensitivities in all directions).
 
 Run: python benchmarks/ocp.py [--floor 300]   (goal: under 60 s for the TECS scenario)
+The floor adds one adjoint per tether to every iteration, so each floor case takes several times the
+no-floor solve; a floor that binds (above ~350 N here) has not converged within 15 minutes.
 """
 
 from __future__ import annotations
