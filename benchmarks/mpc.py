@@ -1,5 +1,6 @@
 """MPC solve time per sample for TECS (reels + end thrusters, 42 states, 9 inputs) vs horizon, beside
-the obvious alternative: rebuilding the cvxpy problem every sample instead of re-solving the DPP one.
+the obvious alternatives: rebuilding the cvxpy problem every sample instead of re-solving the DPP one,
+and the solver/scaling choices (scaled OSQP, the default, against scaled and unscaled Clarabel).
 
 Run: python benchmarks/mpc.py   (goal: under 20 ms per sample for a 20-step horizon)
 """
@@ -16,12 +17,29 @@ from controllers.mpc import MPCController, TensionWindow
 from controllers.scenarios import END_THRUSTERS, TECS_SATURATION, TENSIONS
 
 
+def solver_choices(lin, window, x) -> None:
+    print(f"{'horizon 20':<28} {'re-solve median [ms]':>21} {'max |du - du_default|':>22}")
+    reference = None
+    for label, options in (
+        ("scaled, OSQP (default)", {}),
+        ("scaled, Clarabel", {"solver": "CLARABEL"}),
+        ("unscaled, Clarabel", {"solver": "CLARABEL", "scaled": False}),
+    ):
+        mpc = MPCController(
+            lin, TENSIONS + END_THRUSTERS, sample_time=30.0, horizon=20, window=window, saturation=TECS_SATURATION, **options
+        )
+        du = [mpc.compute(0.0, x) for _ in range(6)][-1]
+        reference = du if reference is None else reference
+        print(f"{label:<28} {1e3 * float(np.median(mpc.solve_times[1:])):>21.1f} {np.abs(du - reference).max():>22.3g}")
+
+
 def main() -> None:
     system = dataclasses.replace(tc.presets.tecs_reeled(), structural_damping_ratio=0.012)
     lin = tc.linearize(tc.Model(system))
     window = TensionWindow(353.0, 407.0)
     x = lin.x0.copy()
     x[0] += 0.05
+    solver_choices(lin, window, x)
     print(f"{'horizon':>7} {'build [s]':>10} {'re-solve median [ms]':>21} {'rebuild+solve [ms]':>19} {'ratio':>6}")
     for horizon in (5, 10, 20, 40):
         start = time.perf_counter()

@@ -8,8 +8,11 @@ The model is discretised exactly with a zero-order hold (``control.c2d``). Each 
          tension window on T0 + C_T dx_k and length excursion |dl_k| (soft: slack >= 0)
 
 with P from the discrete Riccati equation of the same weights (the LQR cost-to-go). Only dx_0 is a
-cvxpy Parameter, so the problem is DPP and is compiled once; every sample re-solves it (warm
-started; Clarabel by default: OSQP, first order, stalls on this badly scaled problem). The tension rows C_T are the exact Jacobian of the tension at both ends of every tether.
+cvxpy Parameter, so the problem is DPP and is compiled once; every sample re-solves it, warm
+started, with OSQP by default. The variables are scaled (dx = S z, du = T w, S = diag(P)^-1/2,
+T = diag(R)^-1/2): unscaled, the problem spans ~10 orders of magnitude, OSQP stalls on it and
+Clarabel returns a slightly suboptimal input (``benchmarks/mpc.py`` measures both). The tension rows
+C_T are the exact Jacobian of the tension at both ends of every tether.
 Soft constraints keep the problem feasible; the largest slack of each solve is recorded in
 ``violations`` so a run can report by how much the window could not be held. If the solver fails,
 the controller falls back to the LQR gain of the same weights, and the failure is counted.
@@ -30,6 +33,9 @@ from tethercontrol.linear import LinearModel
 from tethercontrol.simulate import SampledController
 
 from .lqr import Saturation, _diagonal, default_weights
+
+# OSQP to 1e-7 with solution polishing (an active-set refinement): slacks then sit at ~1e-9 N.
+SOLVER_OPTIONS = {"OSQP": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000}}
 
 
 @dataclass(frozen=True)
@@ -54,7 +60,8 @@ class MPCController(SampledController):
     weights: dict | None = None
     input_weights: dict | None = None
     slack_weight: float = 1e6
-    solver: str = "CLARABEL"  # OSQP (first order) stalls on this badly scaled problem; measured
+    solver: str = "OSQP"  # warm-started first-order QP: 5.8 ms per solve against Clarabel's 32 ms (scaled)
+    scaled: bool = True  # solve in scaled variables (see _build); False only to measure the difference
     solve_times: list = field(default_factory=list, init=False, repr=False)
     violations: list = field(default_factory=list, init=False, repr=False)
     failures: int = field(default=0, init=False)
@@ -92,17 +99,25 @@ class MPCController(SampledController):
         self.gain, terminal, _ = control.dlqr(ad, bd, qd, rd)
         terminal = 0.5 * (terminal + terminal.T)
         self.dx0 = cp.Parameter(n, name="dx0")
-        dx = cp.Variable((n, horizon + 1), name="dx")
-        du = cp.Variable((m, horizon), name="du")
-        constraints = [dx[:, 0] == self.dx0, dx[:, 1:] == ad @ dx[:, :-1] + bd @ du]
+        # Solve in scaled variables dx = S z, du = T w with S = diag(P)^-1/2 and T = diag(R)^-1/2, so
+        # that every cost term is O(1) per unit: the raw problem mixes radians, metres and newtons
+        # over ~10 orders of magnitude (benchmarks/mpc.py compares).
+        s_x = 1.0 / np.sqrt(np.diag(terminal)) if self.scaled else np.ones(n)
+        s_u = 1.0 / np.sqrt(np.diag(rd)) if self.scaled else np.ones(m)
+        z = cp.Variable((n, horizon + 1), name="z")
+        w = cp.Variable((m, horizon), name="w")
+        dx, du = np.diag(s_x) @ z, np.diag(s_u) @ w
+        a_z, b_z = ad * s_x[None, :] / s_x[:, None], bd * s_u[None, :] / s_x[:, None]
+        constraints = [z[:, 0] == cp.multiply(1.0 / s_x, self.dx0), z[:, 1:] == a_z @ z[:, :-1] + b_z @ w]
         low, high = self.saturation.bounds(sub.input_names)
         for k in range(m):
             if np.isfinite(low[k]):
                 constraints.append(du[k, :] >= low[k] - sub.u0[k])
             if np.isfinite(high[k]):
                 constraints.append(du[k, :] <= high[k] - sub.u0[k])
-        cost = sum(cp.quad_form(dx[:, k], qd) + cp.quad_form(du[:, k], rd) for k in range(horizon))
-        cost += cp.quad_form(dx[:, horizon], cp.psd_wrap(terminal))  # PSD by construction (DARE)
+        q_z, r_w, p_z = (np.outer(v, v) * matrix for v, matrix in ((s_x, qd), (s_u, rd), (s_x, terminal)))
+        cost = sum(cp.quad_form(z[:, k], q_z) + cp.quad_form(w[:, k], r_w) for k in range(horizon))
+        cost += cp.quad_form(z[:, horizon], cp.psd_wrap(p_z))  # PSD by construction (DARE)
         slacks = []
         rows, nominal = self._tension_rows()
         predicted = nominal[:, None] + rows @ dx[:, 1:]
@@ -122,16 +137,21 @@ class MPCController(SampledController):
         if slacks:
             cost += self.slack_weight * sum(cp.sum(s) for s in slacks)
         self.problem = cp.Problem(cp.Minimize(cost), constraints)
-        self._du, self._slacks = du, slacks
+        self._dx, self._du, self._slacks = dx, du, slacks
         self._rows = np.array([sub.model.input_names.index(name) for name in sub.input_names])
         self._low, self._high = low, high
+
+    @property
+    def predicted_states(self) -> np.ndarray:
+        """The last solve's predicted dx_0..dx_N (columns) in SI units, relative to the operating point."""
+        return np.asarray(self._dx.value)
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
         sub = self.sub
         self.dx0.value = x - sub.x0
         start = time.perf_counter()
         try:
-            self.problem.solve(solver=self.solver, warm_start=True)
+            self.problem.solve(solver=self.solver, warm_start=True, **SOLVER_OPTIONS.get(self.solver, {}))
             ok = self.problem.status in ("optimal", "optimal_inaccurate")
         except cp.error.SolverError:
             ok = False

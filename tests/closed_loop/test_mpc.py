@@ -37,7 +37,7 @@ def test_mpc_problem_is_dpp_and_respects_its_constraints(mpc_setup):
     applied = mpc.sub.u0 + u[mpc._rows]
     assert np.all(applied >= low - 1e-9) and np.all(applied <= high + 1e-9)
     rows, nominal = mpc._tension_rows()
-    predicted = nominal[:, None] + rows @ mpc.problem.var_dict["dx"].value[:, 1:]
+    predicted = nominal[:, None] + rows @ mpc.predicted_states[:, 1:]
     # Soft window: slack stays at solver precision when the window can be held.
     assert predicted.min() > 353.0 - 1e-3 and predicted.max() < 407.0 + 1e-3
     assert mpc.violations[-1] < 1e-6
