@@ -9,9 +9,9 @@ The model is discretised exactly with a zero-order hold (``control.c2d``). Each 
 
 with P from the discrete Riccati equation of the same weights (the LQR cost-to-go). Only dx_0 is a
 cvxpy Parameter, so the problem is DPP and is compiled once; every sample re-solves it, warm
-started, with OSQP by default. The variables are scaled (dx = S z, du = T w, S = diag(P)^-1/2,
+started, with Clarabel by default. The variables are scaled (dx = S z, du = T w, S = diag(P)^-1/2,
 T = diag(R)^-1/2): unscaled, the problem spans ~10 orders of magnitude, OSQP stalls on it and
-Clarabel returns a slightly suboptimal input (``benchmarks/mpc.py`` measures both). The tension rows
+Clarabel is slower and returns a slightly suboptimal input (``benchmarks/mpc.py`` measures both). The tension rows
 C_T are the exact Jacobian of the tension at both ends of every tether.
 Soft constraints keep the problem feasible; the largest slack of each solve is recorded in
 ``violations`` so a run can report by how much the window could not be held. If the solver fails,
@@ -60,7 +60,7 @@ class MPCController(SampledController):
     weights: dict | None = None
     input_weights: dict | None = None
     slack_weight: float = 1e6
-    solver: str = "OSQP"  # warm-started first-order QP: 5.8 ms per solve against Clarabel's 32 ms (scaled)
+    solver: str = "CLARABEL"  # 32 ms per sample in a closed loop against OSQP's 39 ms (benchmarks/mpc.py)
     scaled: bool = True  # solve in scaled variables (see _build); False only to measure the difference
     solve_times: list = field(default_factory=list, init=False, repr=False)
     violations: list = field(default_factory=list, init=False, repr=False)
