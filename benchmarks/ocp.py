@@ -3,9 +3,10 @@ build + solve time and IPOPT iterations, with and without the tension floor, and
 warm start; beside them, the derivative costs that chose the transcription (one 200 s interval of
 the reduced model: integration, adjoint gradient, forward sensitivities in all directions).
 
-Run: python benchmarks/ocp.py [--floor 300]   (goal: under 60 s for the TECS scenario)
-The floor adds one adjoint per tether to every iteration, so each floor case takes several times the
-no-floor solve; a floor that binds (above ~350 N here) has not converged within 15 minutes.
+Run: python benchmarks/ocp.py [--floor 300 [--max-iterations 40]]   (goal: under 60 s for TECS)
+The floor cases run only with --floor: each iteration then costs one adjoint more per tether (about
+9 s against 3.5 s here), and on TECS L-BFGS makes erratic progress with the floor (a 300 N floor,
+inactive, had not converged after 23 minutes), so they stop at --max-iterations and say so.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from controllers.deployment import _OcpModel, optimize_deployment
+from controllers.deployment import DeploymentError, _OcpModel, optimize_deployment
 from controllers.scenarios import tecs_one_km
 
 
@@ -44,25 +45,31 @@ def derivative_costs() -> None:
 
 def solve(label: str, **options):
     began = time.perf_counter()
-    solution = optimize_deployment(tecs_one_km(), 2, 10.0e3, 5600.0, progress=False, **options)
+    try:
+        solution = optimize_deployment(tecs_one_km(), 2, 10.0e3, 5600.0, progress=False, **options)
+    except DeploymentError as exc:
+        solution = exc.last
     elapsed = time.perf_counter() - began
     terminal = max(abs(solution.predicted(f"theta_{j}")[-1]) for j in (1, 2, 3))
     print(
         f"  {label:<44} {elapsed:7.1f} s  {solution.iterations:4d} iterations  "
-        f"min reel tension {solution.tensions.min():7.1f} N  terminal |theta| {terminal:.1e} rad"
+        f"min reel tension {solution.tensions.min():7.1f} N  terminal |theta| {terminal:.1e} rad  {solution.status}"
     )
     return solution
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--floor", type=float, default=300.0, help="tension floor for the constrained cases [N]")
+    parser.add_argument("--floor", type=float, help="also solve with this tension floor [N], cold and warm started")
+    parser.add_argument("--max-iterations", type=int, default=40, help="IPOPT iteration cap for the floor cases")
     args = parser.parse_args()
     derivative_costs()
     print("TECS deployment OCP (build + solve):")
     free = solve("no floor, from Eq. (32)")
-    solve(f"floor {args.floor:g} N, from Eq. (32)", tension_floor=args.floor)
-    solve(f"floor {args.floor:g} N, warm start from the no-floor optimum", tension_floor=args.floor, warm_start=free)
+    if args.floor is not None:
+        capped = {"tension_floor": args.floor, "max_iterations": args.max_iterations}
+        solve(f"floor {args.floor:g} N, from Eq. (32)", **capped)
+        solve(f"floor {args.floor:g} N, warm start from the no-floor optimum", warm_start=free, **capped)
 
 
 if __name__ == "__main__":
