@@ -6,7 +6,7 @@ the reduced model: integration, adjoint gradient, forward sensitivities in all d
 Run: python benchmarks/ocp.py [--floor 300 [--max-iterations 40]]   (goal: under 60 s for TECS)
 The floor cases run only with --floor: each iteration then costs one adjoint more per tether (about
 9 s against 3.5 s here), and on TECS L-BFGS makes erratic progress with the floor (a 300 N floor,
-inactive, had not converged after 23 minutes), so they stop at --max-iterations and say so.
+inactive, had not converged after 23 minutes; cause not yet diagnosed), so they stop at --max-iterations and say so.
 """
 
 from __future__ import annotations
