@@ -150,8 +150,8 @@ class _OcpModel:
         self.angles = [i for i, name in enumerate(model.names) if name.split("_")[0] in ("theta", "phi")]
         x, a, t = ca.SX.sym("x", 2 * self.n), ca.SX.sym("a"), ca.SX.sym("t")
         q, v = x[: self.n], x[self.n :]
-        driven = self.length_index
-        rest = [i for i in range(self.n) if i not in driven]
+        lengths = self.length_index
+        rest = [i for i in range(self.n) if i not in lengths]
         imposed = ca.SX.zeros(self.n_reel)
         imposed[self.driven] = a
         mass = model.mass_matrix(q, t)
@@ -159,9 +159,9 @@ class _OcpModel:
         # Lengths follow the imposed accelerations; the rest, the rows of Eq. (26) without the
         # length rows (SX: CVODES' sensitivities stay cheap); the length rows give the reel forces.
         accel = ca.SX.zeros(self.n)
-        accel[driven] = imposed
-        accel[rest] = ca.solve(mass[rest, rest], forces[rest] - ca.mtimes(mass[rest, driven], imposed))
-        reel = forces[driven] - ca.mtimes(mass[driven, :], accel)
+        accel[lengths] = imposed
+        accel[rest] = ca.solve(mass[rest, rest], forces[rest] - ca.mtimes(mass[rest, lengths], imposed))
+        reel = forces[lengths] - ca.mtimes(mass[lengths, :], accel)
         self.rhs = ca.Function("rhs", [x, a, t], [ca.vertcat(v, accel)])
         self.tension_names = tuple(f"tension_{j}_{self.system.tethers[j - 1].deployer}" for j in model.tension_tethers)
         self.tension = ca.Function("tension", [x, a, t], [reel])
@@ -199,8 +199,9 @@ def optimize_deployment(
     ``rate_limit`` [m/s] defaults to Eq. (32)'s peak, 2 |dl| / T; ``acceleration_limit`` [m/s^2] to
     pi times Eq. (32)'s peak; ``tension_floor`` [N] (None: no floor) applies to every reel tension
     at ``samples`` points per interval. ``warm_start`` (a previous solution, e.g. of a neighbouring
-    problem) supplies the initial acceleration profile and final time (default: Eq. 32). ``progress`` prints IPOPT's iteration log. Raises
-    :class:`DeploymentError` (with the last iterate) when IPOPT fails.
+    problem) supplies the initial acceleration profile and final time (default: Eq. 32).
+    ``progress`` prints IPOPT's iteration log. Raises :class:`DeploymentError` (with the last
+    iterate) when IPOPT fails.
     """
     _check(system, tether, final_length, duration, intervals, samples, tension_floor, time_bounds)
     began = time.perf_counter()
@@ -267,7 +268,7 @@ def optimize_deployment(
         "print_level": 5 if progress else 0, "max_iter": max_iterations, "tol": 1e-6, "acceptable_tol": 1e-4,
         "acceptable_iter": 5, "hessian_approximation": "limited-memory",
     }  # fmt: skip
-    # Reverse mode for every derivative: CVODES adjoints (measured 14x cheaper than the forward
+    # Reverse mode for every derivative: CVODES adjoints (measured 10x cheaper than the forward
     # sensitivities CasADi would otherwise pick for the constraint Jacobian).
     opti.solver("ipopt", {"print_time": False, "oracle_options": {"ad_weight": 1.0, "ad_weight_sp": 1.0}}, ipopt)
     try:
@@ -277,12 +278,11 @@ def optimize_deployment(
     status, iterations = opti.return_status(), int(opti.stats().get("iter_count", -1))
     final_time = float(value(total))
     x = np.array(value(states)).reshape(2 * n, -1)
-    l_row = ocp.length_index[ocp.driven]
     knots = x[:, ::samples]
     solution = DeploymentSolution(
         times=np.linspace(0.0, final_time, intervals + 1),
-        length=knots[l_row],
-        rate=knots[n + l_row],
+        length=np.array(value(ca.vertcat(*lengths))).ravel(),  # the exact piecewise quadratic
+        rate=np.array(value(ca.vertcat(*rates))).ravel(),
         acceleration=np.array(value(accel)).ravel(),
         states=knots.T,
         state_names=ocp.model.state_names,
