@@ -3,32 +3,41 @@ expressions, replayed in the full flexible model as a tabulated profile.
 
 Problem (``optimize_deployment``): tether j's unstretched length is driven kinematically, l'' = a(t)
 with a piecewise constant on ``intervals`` control intervals; every other coordinate follows Eq. (26)
-of the reduced model: rigid tethers (mode counts 0), every tether length a coordinate, held by
-l'' = 0 except tether j's. The rows of M q'' = f without the length rows give the other
-accelerations, q_r'' = M_rr^-1 (f_r - M_rl l''), and the length rows give each reel force
-u = f_l - M_l q'': the tension where each tether leaves its deployer, bounded below by
-``tension_floor``. A rigid tether has no strain, so the tension at its far end is not part of this
-model; the nonlinear replay in the flexible model checks both ends (``deployment_replays``).
+with every tether length a coordinate, held by l'' = 0 except tether j's. The rows of M q'' = f
+without the length rows give the other accelerations, and the length rows give each reel force
+u = f_l - M_l q''. Two models (:func:`ocp_system`):
+
+* reduced (default): rigid tethers (mode counts 0), no damping. The floor applies to the reel
+  forces, the tension where each tether leaves its deployer; a rigid tether has no strain, so its
+  far end is not part of this model (the nonlinear replay checks both ends, ``deployment_replays``);
+* ``flexible``: the system's own modes and structural damping, the same equations that
+  ``tc.simulate`` replays (agreement to the integrator tolerance, tested). The floor applies to the
+  strain tension at both ends of every tether. Warm-start it from the reduced optimum
+  (``warm_start=optimize_deployment(system, ...)``).
 
 Transcription: single shooting, each control interval integrated by CVODES in normalised time (so the
-final time can be a variable); IPOPT with L-BFGS; derivatives in reverse mode (CVODES adjoints).
-Chosen by measurement on TECS (``benchmarks/ocp.py`` and docs/validation.md):
+final time can be a variable); IPOPT with a full-memory L-BFGS; derivatives in reverse mode (CVODES
+adjoints). Chosen by measurement on TECS (``benchmarks/ocp.py`` and docs/validation.md):
 
-* one 200 s interval: 18 ms to integrate, 84 ms for an adjoint gradient, 1.18 s for the forward
+* 200 s of the reduced model: 12 ms to integrate, 75 ms for an adjoint gradient, 1.4 s for forward
   sensitivities in all 19 directions; so every integrated quantity in a constraint costs adjoints,
-  and the tension floor enters as one smooth minimum per tether (Kreisselmeier-Steinhauser),
+  and the tension floor enters as one smooth minimum per tether end (Kreisselmeier-Steinhauser),
   conservative: ks >= 0 implies every sample is at or above the floor;
 * direct collocation (Radau, 112 subintervals, exact Hessian): 2.1 s per constraint Jacobian and 6.5 s
-  per Hessian in CasADi's MX AD, and 0.5 GB of generated C code; a first multiple-shooting/RK4
-  version ran out of memory with exact Hessians;
-* the flexible model (mode counts 1, 16 coordinates): 0.66 s to integrate one interval and 159 s for
-  its forward sensitivities, so no flexible OCP is offered: the reduced model's profile is replayed
-  in the flexible model instead.
+  per Hessian in CasADi's MX AD, and 0.5 GB of generated C code;
+* IDAS on the implicit DAE, compiled: 5x faster, but its adjoint gradients were 0.1-1 % off and
+  stalled L-BFGS; CVODES with a numeric QR solve on the reduced TECS model: its backward problem
+  fails (CV_TOO_MUCH_WORK). The flexible model uses that QR form, compiled (its symbolic solve would
+  be too large); on the flexible dumbbell its adjoint gradient matches central differences to 1e-7.
+  Its generated C grows fast with the coordinates: 60 MB for the flexible TECS model, which gcc
+  did not compile in 5 minutes, so the flexible OCP serves small systems.
 
 Length and rate are polynomial in the controls, so their limits need no integration. Constraints:
 start at rest at the stationkeeping equilibrium of the initial length; end at ``final_length`` with
 l' = 0; |l'| <= ``rate_limit`` at the knots (where a piecewise-linear rate peaks); |a| <=
-``acceleration_limit``; reel tensions >= ``tension_floor`` at ``samples`` points per interval.
+``acceleration_limit``; tensions >= ``tension_floor`` at ``samples`` points per interval and on both
+sides of every knot (a flexible tether's longitudinal oscillation between samples is not bounded:
+the replay checks it).
 Objective (:class:`Objective`, weighted, scale-free): the libration energy left at the end,
 sum_j (theta_j^2 + phi_j^2 + (theta_j'^2 + phi_j'^2)/Omega^2) / (0.01 rad)^2; the time average of
 sum_j (theta_j^2 + phi_j^2) / (0.01 rad)^2; effort, the mean of (a T^2/dl)^2; the final time
@@ -47,11 +56,16 @@ import casadi as ca
 import numpy as np
 
 import tethercontrol as tc
+from tethercontrol.compiled import compile_with_jacobian
+from tethercontrol.linear import damping_coefficient
 from tethercontrol.profiles import TabulatedProfile
+from tethercontrol.simulate import reference_system
 
 LIBRATION_SCALE = 0.01  # rad: the objective's unit of libration amplitude
 KS_SHARPNESS = 400.0  # smooth-minimum sharpness per tension scale: margin <= 1.2 % of it at 113 samples
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
+REDUCED_TOLERANCE = 1e-10  # IDAS rtol = atol of the reduced model
+FLEXIBLE_TOLERANCE = 1e-10  # 1e-8 stalls L-BFGS on gradient noise (flexible dumbbell: KKT error stuck at 5e-3)
 
 
 class DeploymentError(RuntimeError):
@@ -109,15 +123,10 @@ class DeploymentSolution:
     def duration(self) -> float:
         return float(self.times[-1] - self.times[0])
 
-    def profile(self, samples_per_interval: int = 1) -> TabulatedProfile:
-        """The optimal l(t) as a tabulated profile (C2 spline through the exact piecewise quadratic)."""
-        times, lengths = [self.times[0]], [self.length[0]]
-        for k in range(len(self.times) - 1):
-            for i in range(1, samples_per_interval + 1):
-                tau = (self.times[k + 1] - self.times[k]) * i / samples_per_interval
-                times.append(self.times[k] + tau)
-                lengths.append(self.length[k] + self.rate[k] * tau + 0.5 * self.acceleration[k] * tau**2)
-        return TabulatedProfile(tuple(times), tuple(lengths), "optimize_deployment")
+    def profile(self) -> TabulatedProfile:
+        """The optimal l(t) as a tabulated profile: lengths and rates at the knots, replayed as the
+        C1 cubic Hermite interpolant, which is the exact piecewise quadratic."""
+        return TabulatedProfile(tuple(self.times), tuple(self.length), "optimize_deployment", rates=tuple(self.rate))
 
     def predicted(self, name: str) -> np.ndarray:
         """One predicted state at the knots, by name (e.g. ``theta_2``, ``length_2_dot``)."""
@@ -129,50 +138,92 @@ class DeploymentSolution:
         return self.tensions[::per]
 
 
-def reduced_system(system: tc.TetheredSystem) -> tc.TetheredSystem:
-    """The OCP's reduced model: rigid tethers (mode counts 0), every length a coordinate, no damping."""
+def ocp_system(system: tc.TetheredSystem, flexible: bool = False) -> tc.TetheredSystem:
+    """The OCP's model of ``system``: every tether length a coordinate, no initial conditions.
+    Reduced (default): rigid tethers (mode counts 0), no damping; ``flexible``: the system's own
+    modes and structural damping."""
     tethers = tuple(
-        dataclasses.replace(spec, modes=tc.Modes(0, 0, 0), length_control="tension", profile=None) for spec in system.tethers
+        dataclasses.replace(spec, length_control="tension", profile=None, modes=spec.modes if flexible else tc.Modes(0, 0, 0))
+        for spec in system.tethers
     )
-    return dataclasses.replace(system, tethers=tethers, initial=tc.InitialConditions(), structural_damping_ratio=0.0)
+    damping = system.structural_damping_ratio if flexible else 0.0
+    return dataclasses.replace(system, tethers=tethers, initial=tc.InitialConditions(), structural_damping_ratio=damping)
+
+
+def replay_damping(system: tc.TetheredSystem, tether: int) -> float:
+    """The damping coefficient c [s] of Eq. (21) that ``tc.simulate`` uses when it replays a profile
+    of tether ``tether`` in ``system`` (its stationkeeping model, the driven tether at fixed length)."""
+    if system.structural_damping_ratio == 0.0:
+        return 0.0
+    tethers = list(system.tethers)
+    tethers[tether - 1] = dataclasses.replace(tethers[tether - 1], length_control="fixed", profile=None)
+    reference = tc.Model(reference_system(dataclasses.replace(system, tethers=tuple(tethers))))
+    return damping_coefficient(reference, tc.equilibrium(reference))
 
 
 class _OcpModel:
-    """The reduced model's right-hand side and reel tensions with tether ``tether`` driven."""
+    """The OCP's model (:func:`ocp_system`) with tether ``tether`` driven: x = [q; v], x' = [v; w],
+    where w = q'' solves A w = b: the rows of M w = f of the non-length coordinates and, in the
+    length rows, w_l = the imposed l'' (a for the driven tether, 0 for the others); and its tensions.
 
-    def __init__(self, system: tc.TetheredSystem, tether: int):
-        self.system = reduced_system(system)
+    Reduced model: the right-hand side with w from a symbolic solve of the small non-length block
+    (plain SX, interpreted). Flexible model: a numeric QR solve inside the right-hand side, compiled
+    with its Jacobian and reverse derivative (a symbolic solve of 18 coordinates is too large).
+    """
+
+    def __init__(self, system: tc.TetheredSystem, tether: int, flexible: bool = False):
+        self.flexible = flexible
+        self.system = ocp_system(system, flexible)
         self.model = model = tc.Model(self.system)
         self.n, self.n_reel = model.n_q, len(model.tension_tethers)
-        self.length_index = [model.coordinates.tethers[j - 1].length for j in model.tension_tethers]
+        self.length_index = lengths = [model.coordinates.tethers[j - 1].length for j in model.tension_tethers]
         self.driven = model.tension_tethers.index(tether)
         self.equilibrium = tc.equilibrium(model)
         self.angles = [i for i, name in enumerate(model.names) if name.split("_")[0] in ("theta", "phi")]
-        x, a, t = ca.SX.sym("x", 2 * self.n), ca.SX.sym("a"), ca.SX.sym("t")
+        damping = replay_damping(system, tether) if flexible else 0.0
+        x, w, a, t = ca.SX.sym("x", 2 * self.n), ca.SX.sym("w", self.n), ca.SX.sym("a"), ca.SX.sym("t")
         q, v = x[: self.n], x[self.n :]
-        lengths = self.length_index
-        rest = [i for i in range(self.n) if i not in lengths]
+        mass = model.mass_matrix(q, t)
+        forces = model.forces(q, v, ca.DM.zeros(model.n_u), t, damping)
         imposed = ca.SX.zeros(self.n_reel)
         imposed[self.driven] = a
-        mass = model.mass_matrix(q, t)
-        forces = model.forces(q, v, ca.DM.zeros(model.n_u), t, 0.0)
-        # Lengths follow the imposed accelerations; the rest, the rows of Eq. (26) without the
-        # length rows (SX: CVODES' sensitivities stay cheap); the length rows give the reel forces.
-        accel = ca.SX.zeros(self.n)
-        accel[lengths] = imposed
-        accel[rest] = ca.solve(mass[rest, rest], forces[rest] - ca.mtimes(mass[rest, lengths], imposed))
-        reel = forces[lengths] - ca.mtimes(mass[lengths, :], accel)
-        self.rhs = ca.Function("rhs", [x, a, t], [ca.vertcat(v, accel)])
-        self.tension_names = tuple(f"tension_{j}_{self.system.tethers[j - 1].deployer}" for j in model.tension_tethers)
-        self.tension = ca.Function("tension", [x, a, t], [reel])
+        residual = ca.mtimes(mass, w) - forces
+        residual[lengths] = w[lengths] - imposed
+        linear = ca.Function("linear", [x, a, t], [ca.jacobian(residual, w), -ca.substitute(residual, w, ca.DM.zeros(self.n))])
+        if flexible:  # the tension from the strain at both ends of every tether
+            self.tension_names = tuple(
+                f"tension_{j}_{end}" for end in ("lower", "upper") for j in range(1, self.system.n_tethers + 1)
+            )
+            tensions = ca.vec(model.tension(q, t)[:, [0, -1]])
+        else:  # a rigid tether has no strain: the reel force where it leaves its deployer
+            self.tension_names = tuple(f"tension_{j}_{self.system.tethers[j - 1].deployer}" for j in model.tension_tethers)
+            tensions = forces[lengths] - ca.mtimes(mass[lengths, :], w)
+        tension_of_w = ca.Function("tension_of_w", [x, w, t], [tensions])
+        xm, am, tm = ca.MX.sym("x", 2 * self.n), ca.MX.sym("a"), ca.MX.sym("t")
+        matrix, rhs = linear(xm, am, tm)
+        numeric = ca.Function("accelerations", [xm, am, tm], [ca.solve(matrix, rhs, "qr")])
+        self.tension = ca.Function("tension", [xm, am, tm], [tension_of_w(xm, numeric(xm, am, tm), tm)])
+        if flexible:
+            self.rhs = self._ode(numeric, ca.MX)
+        else:
+            rest = [i for i in range(self.n) if i not in lengths]
+            accel = ca.SX.zeros(self.n)
+            accel[lengths] = imposed
+            accel[rest] = ca.solve(mass[rest, rest], forces[rest] - ca.mtimes(mass[rest, lengths], imposed))
+            self.rhs = self._ode(ca.Function("accelerations", [x, a, t], [accel]), ca.SX)
 
-    def flow(self, samples: int) -> ca.Function:
-        """One control interval in normalised time tau in [0, 1]: x' = h rhs(x, a, t0 + tau h),
-        parameters (a, h, t0), outputs at tau = 1/samples, ..., 1."""
-        x, tau, p = ca.MX.sym("x", 2 * self.n), ca.MX.sym("tau"), ca.MX.sym("p", 3)
-        dae = {"x": x, "t": tau, "p": p, "ode": p[1] * self.rhs(x, p[0], p[2] + tau * p[1])}
+    def _ode(self, accelerations: ca.Function, kind) -> ca.Function:
+        """The ODE in normalised time tau in [0, 1] over a stretch of duration h from t0, p = (a, h, t0)."""
+        x, tau, p, empty = kind.sym("x", 2 * self.n), kind.sym("tau"), kind.sym("p", 3), kind(0, 1)
+        velocity = p[1] * ca.vertcat(x[self.n :], accelerations(x, p[0], p[2] + tau * p[1]))
+        ode = ca.Function("tc_ocp_ode", [tau, x, empty, p, empty], [velocity, empty, empty, empty], ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"])  # fmt: skip
+        return compile_with_jacobian(ode, reverse=True) if kind is ca.MX else ode
+
+    def flow(self, samples: int, tolerance: float) -> ca.Function:
+        """One control interval in normalised time, parameters (a, h, t0): the state at
+        tau = 1/samples, ..., 1."""
         grid = [i / samples for i in range(1, samples + 1)]
-        return ca.integrator("interval", "cvodes", dae, 0.0, grid, {"abstol": 1e-10, "reltol": 1e-10})
+        return ca.integrator("interval", "cvodes", self.rhs, 0.0, grid, {"abstol": tolerance, "reltol": tolerance})
 
 
 def optimize_deployment(
@@ -190,6 +241,7 @@ def optimize_deployment(
     acceleration_limit: float | None = None,
     tension_floor: float | None = None,
     warm_start: DeploymentSolution | None = None,
+    flexible: bool = False,
     max_iterations: int = 300,
     progress: bool = True,
 ) -> DeploymentSolution:
@@ -200,8 +252,9 @@ def optimize_deployment(
     pi times Eq. (32)'s peak; ``tension_floor`` [N] (None: no floor) applies to every reel tension
     at ``samples`` points per interval. ``warm_start`` (a previous solution, e.g. of a neighbouring
     problem) supplies the initial acceleration profile and final time (default: Eq. 32).
-    ``progress`` prints IPOPT's iteration log. Raises :class:`DeploymentError` (with the last
-    iterate) when IPOPT fails.
+    ``flexible`` optimises on the flexible model (module docstring), best warm-started from the
+    reduced optimum. ``progress`` prints IPOPT's iteration log. Raises :class:`DeploymentError`
+    (with the last iterate) when IPOPT fails.
     """
     _check(system, tether, final_length, duration, intervals, samples, tension_floor, time_bounds)
     began = time.perf_counter()
@@ -209,10 +262,10 @@ def optimize_deployment(
     rate_limit = 2.0 * abs(delta) / duration if rate_limit is None else rate_limit
     acceleration_limit = 4.0 * math.pi * abs(delta) / duration**2 if acceleration_limit is None else acceleration_limit
     lower_time, upper_time = (time_bounds or (0.5 * duration, duration)) if free_final_time else (duration, duration)
-    ocp = _OcpModel(system, tether)
+    ocp = _OcpModel(system, tether, flexible)
     n, omega = ocp.n, system.orbit.mean_motion
     start = np.concatenate([ocp.equilibrium.vector, np.zeros(n)])
-    flow = ocp.flow(samples)
+    flow = ocp.flow(samples, FLEXIBLE_TOLERANCE if flexible else REDUCED_TOLERANCE)
 
     opti = ca.Opti()
     accel = opti.variable(1, intervals)
@@ -223,15 +276,20 @@ def optimize_deployment(
     for k in range(intervals):  # l and l' are polynomial in the controls: no integration needed
         lengths.append(lengths[-1] + rates[-1] * h + 0.5 * accel[k] * h**2)
         rates.append(rates[-1] + accel[k] * h)
-    sample_states, sample_accel, state = [ca.MX(start)], [accel[0]], ca.MX(start)
+    state, x_samples, tension_samples = ca.MX(start), [ca.MX(start)], []
+    offsets = ca.DM(np.arange(1, samples + 1) / samples).T
     for k in range(intervals):  # single shooting through CVODES (exact adjoint sensitivities)
+        tension_samples.append(ocp.tension(state, accel[k], k * h))  # right limit at the knot
         out = flow(x0=state, p=ca.vertcat(accel[k], h, k * h))["xf"]
-        sample_states.append(out)
-        sample_accel += [accel[k]] * samples
+        x_samples.append(out)
+        tension_samples.append(ocp.tension.map(samples)(out, accel[k], (k + offsets) * h))
         state = out[:, -1]
-    states = ca.horzcat(*sample_states)
-    sample_times = ca.DM(np.arange(intervals * samples + 1)).T * (h / samples)
-    tensions = ocp.tension.map(intervals * samples + 1)(states, ca.horzcat(*sample_accel), sample_times)
+    # Reported samples: t = 0, then the end of every 1/samples of an interval (left limits at knots);
+    # the floor also holds the right limits at the knots, where a jump in l'' changes the tension.
+    states = ca.horzcat(*x_samples)
+    reported = [0] + [k * (samples + 1) + i for k in range(intervals) for i in range(1, samples + 1)]
+    all_tensions = ca.horzcat(*tension_samples)
+    tensions = all_tensions[:, reported]
 
     opti.subject_to(lengths[-1] == final_length)
     opti.subject_to(rates[-1] == 0.0)
@@ -243,8 +301,8 @@ def optimize_deployment(
         # ks >= 0 implies every sample at or above the floor, with a margin of at most
         # log(samples) / KS_SHARPNESS tension scales.
         scale_t = float(np.max(np.abs(ocp.equilibrium.inputs[: ocp.n_reel])))
-        margin = (tensions - tension_floor) / scale_t
-        for row in range(ocp.n_reel):
+        margin = (all_tensions - tension_floor) / scale_t
+        for row in range(len(ocp.tension_names)):
             opti.subject_to(-ca.logsumexp(-KS_SHARPNESS * margin[row, :].T) / KS_SHARPNESS >= 0)
     if free_final_time:
         opti.subject_to(opti.bounded(lower_time, total, upper_time))
@@ -267,6 +325,9 @@ def optimize_deployment(
     ipopt = {
         "print_level": 5 if progress else 0, "max_iter": max_iterations, "tol": 1e-6, "acceptable_tol": 1e-4,
         "acceptable_iter": 5, "hessian_approximation": "limited-memory",
+        # A memory as long as the decision vector makes L-BFGS full BFGS here (measured on TECS:
+        # 18 iterations and 21 objective evaluations against 39 and 132 with IPOPT's default of 6).
+        "limited_memory_max_history": max(6, intervals + int(free_final_time)),
     }  # fmt: skip
     # Reverse mode for every derivative: CVODES adjoints (measured 10x cheaper than the forward
     # sensitivities CasADi would otherwise pick for the constraint Jacobian).

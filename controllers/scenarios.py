@@ -111,7 +111,7 @@ def deployment_replays(solution) -> dict[str, tc.SimulationResult]:
     system = tc.presets.tecs_deployment(initial=None)
     duration = 5600.0 + 2.0 * _orbit(system)
     times = np.linspace(0.0, duration, 4001)
-    optimal = dataclasses.replace(system.tethers[1], profile=solution.profile(2))
+    optimal = dataclasses.replace(system.tethers[1], profile=solution.profile())
     runs = {}
     for label, spec in (
         ("Eq. (32)", system),

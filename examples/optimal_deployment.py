@@ -2,9 +2,10 @@
 from the stationkeeping equilibrium at 1 km: the optimal length profile (CasADi/IPOPT on the rigid
 reduced model) against Eq. (32), both replayed in the full nonlinear flexible model.
 
-Run: python examples/optimal_deployment.py [--out out/]
+Run: python examples/optimal_deployment.py [--out out/] [--flexible]
 Writes optimal_deployment.png (length, rate, tensions, librations) and prints the residual
-librations after deployment.
+librations after deployment. ``--flexible`` re-optimises on the flexible model, warm-started from
+the reduced optimum (the first run compiles the flexible model, ~90 s), and replays that profile.
 """
 
 from __future__ import annotations
@@ -23,9 +24,12 @@ from tethercontrol import plotting
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out"))
+    parser.add_argument("--flexible", action="store_true", help="refine on the flexible model")
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     solution = optimize_deployment(tecs_one_km(), 2, 10.0e3, 5600.0, progress=False)
+    if args.flexible:
+        solution = optimize_deployment(tecs_one_km(), 2, 10.0e3, 5600.0, flexible=True, warm_start=solution, progress=False)
     print(
         f"OCP: {solution.status}, {solution.iterations} iterations, {solution.solve_time:.1f} s; peak rate {np.abs(solution.rate).max():.3f} m/s"
     )

@@ -4,6 +4,7 @@ derivations, linear vs nonlinear, slack detection and failure reporting."""
 import dataclasses
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 import scipy.integrate
@@ -198,6 +199,32 @@ profile = {{ kind = "table", file = "profile.csv" }}
     np.testing.assert_allclose(runs[0].lengths, runs[1].lengths, atol=1e-2)
     np.testing.assert_allclose(runs[0]["theta_1"], runs[1]["theta_1"], atol=1e-5)
     assert runs[0].lengths[-1, 0] == pytest.approx(6.0e3, abs=1e-6)  # holds the last length
+
+
+def test_tabulated_rates_reproduce_a_piecewise_quadratic_exactly(tmp_path):
+    """With a rate column the table is the C1 cubic Hermite interpolant through lengths and rates,
+    which is a piecewise quadratic itself where the data come from one: l, l' and the jumping l''
+    are reproduced to round-off between and at the knots (the C2 spline cannot follow the jumps)."""
+    from tethercontrol.profiles import TabulatedProfile
+
+    times, accel = np.array([0.0, 100.0, 250.0, 400.0]), np.array([2e-3, -1e-3, -0.5e-3])
+    lengths, rates = [1.0e3], [0.0]
+    for k, a in enumerate(accel):
+        tau = times[k + 1] - times[k]
+        lengths.append(lengths[-1] + rates[-1] * tau + 0.5 * a * tau**2)
+        rates.append(rates[-1] + a * tau)
+    TabulatedProfile(tuple(times), tuple(lengths), rates=tuple(rates)).to_csv(tmp_path / "p.csv")
+    profile = TabulatedProfile.from_csv(tmp_path / "p.csv")
+    assert profile.rates is not None and profile.breakpoints(1.0e3) == tuple(times[1:])
+    t = ca.SX.sym("t")
+    expression = profile.expression(t, 1.0e3)
+    law = ca.Function("law", [t], [expression, ca.jacobian(expression, t), ca.hessian(expression, t)[0]])
+    for k, a in enumerate(accel):
+        for tau in np.linspace(0.0, times[k + 1] - times[k], 7)[:-1]:
+            length, rate, second = (float(v) for v in law(times[k] + tau))
+            assert length == pytest.approx(lengths[k] + rates[k] * tau + 0.5 * a * tau**2, abs=1e-9)
+            assert rate == pytest.approx(rates[k] + a * tau, abs=1e-12)
+            assert second == pytest.approx(a, abs=1e-12)
 
 
 def test_bad_profile_table_names_the_field(tmp_path):

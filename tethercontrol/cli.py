@@ -204,17 +204,18 @@ def _optimize_deployment(args: argparse.Namespace) -> int:
     from controllers.deployment import DeploymentError, optimize_deployment
 
     system = _system(args.file)
+    options = dict(
+        intervals=args.intervals,
+        tension_floor=args.tension_floor,
+        free_final_time=args.free_final_time,
+        progress=not args.no_progress,
+    )
     try:
-        solution = optimize_deployment(
-            system,
-            args.tether,
-            args.final_length,
-            args.duration,
-            intervals=args.intervals,
-            tension_floor=args.tension_floor,
-            free_final_time=args.free_final_time,
-            progress=not args.no_progress,
-        )
+        solution = optimize_deployment(system, args.tether, args.final_length, args.duration, **options)
+        if args.flexible:  # refine on the flexible model from the reduced optimum
+            solution = optimize_deployment(
+                system, args.tether, args.final_length, args.duration, flexible=True, warm_start=solution, **options
+            )
     except DeploymentError as exc:
         print(f"error: {exc}", file=sys.stderr)
         solution, status = exc.last, EXIT_FAILED
@@ -274,6 +275,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--intervals", type=int, default=28, help="piecewise-constant acceleration intervals")
     p.add_argument("--tension-floor", type=float, help="least reel tension along the trajectory [N] (default: none)")
     p.add_argument("--free-final-time", action="store_true", help="let the duration shrink to half of --duration")
+    p.add_argument(
+        "--flexible", action="store_true", help="then re-optimise on the flexible model, warm-started from the reduced optimum"
+    )
     p.add_argument("--out", default="profile.csv", help="CSV: t, length, rate, acceleration, predicted librations and tensions")
     p.add_argument("--no-progress", action="store_true", help="no IPOPT iteration log")
     p = add("design", _design, "LQR design on Eq. (31) and open vs closed loop in the nonlinear model (default: TECS with reels)")

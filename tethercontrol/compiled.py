@@ -39,8 +39,10 @@ def compiler() -> str | None:
     return shutil.which(os.environ.get("CC", "gcc")) or shutil.which("cc")
 
 
-def compile_with_jacobian(function: ca.Function) -> ca.Function:
-    """``function`` as a compiled external that also provides its Jacobian (``jac_<name>``).
+def compile_with_jacobian(function: ca.Function, reverse: bool = False) -> ca.Function:
+    """``function`` as a compiled external that also provides its Jacobian (``jac_<name>``) and, with
+    ``reverse``, its first reverse derivative (``adj1_<name>``), which SUNDIALS adjoint sensitivities
+    of an integrator built on it need.
 
     Returns ``function`` itself when no compiler is available.
     """
@@ -52,6 +54,8 @@ def compile_with_jacobian(function: ca.Function) -> ca.Function:
         generator = ca.CodeGenerator(source.name)
         generator.add(function)
         generator.add(function.jacobian())
+        if reverse:
+            generator.add(function.reverse(1))
         cwd = os.getcwd()
         try:
             os.chdir(tmp)

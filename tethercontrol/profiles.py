@@ -91,11 +91,14 @@ class PaperEq32(LengthProfile):
 
 @dataclass(frozen=True)
 class TabulatedProfile(LengthProfile):
-    """A length table l(t_k) replayed as a C2 cubic spline (scipy ``CubicSpline``, not-a-knot).
+    """A length table l(t_k) replayed as a C2 cubic spline (scipy ``CubicSpline``, not-a-knot), or,
+    when the table also gives the rates l'(t_k) [m/s], as the C1 cubic Hermite interpolant through
+    lengths and rates, which reproduces a piecewise-quadratic l(t) (piecewise-constant l'', as
+    ``optimize_deployment`` writes) exactly; its knots are then integrator restart times.
 
     ``times`` [s] strictly increasing from 0, ``lengths`` [m] positive, the first equal to the tether's
     unstretched length. After the last time the last length holds (rate and acceleration jump to 0
-    there unless the table ends at rest). The spline is written as a sum of
+    there unless the table ends at rest). The interpolant is written as a sum of
     interval indicators times local cubics, plain SX, so the model differentiates it exactly and it
     compiles with the rest (a CasADi interpolant call would leave call nodes in the expressions).
     ``source`` names the file it came from.
@@ -105,13 +108,19 @@ class TabulatedProfile(LengthProfile):
     lengths: tuple[float, ...]
     source: str = ""
     kind: str = "table"
+    rates: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "times", tuple(float(v) for v in self.times))
         object.__setattr__(self, "lengths", tuple(float(v) for v in self.lengths))
+        if self.rates is not None:
+            object.__setattr__(self, "rates", tuple(float(v) for v in self.rates))
 
     def expression(self, t: ca.SX, initial_length: float) -> ca.SX:
-        spline = scipy.interpolate.CubicSpline(self.times, self.lengths)
+        if self.rates is None:
+            spline = scipy.interpolate.CubicSpline(self.times, self.lengths)
+        else:
+            spline = scipy.interpolate.CubicHermiteSpline(self.times, self.lengths, self.rates)
         knots = spline.x
         # Comparisons have zero derivative, so no kink from clipping enters l' or l'' at the knots.
         value = (t >= knots[-1]) * float(self.lengths[-1])
@@ -124,6 +133,9 @@ class TabulatedProfile(LengthProfile):
 
     def validate(self, where: str, initial_length: float) -> None:
         _require(len(self.times) == len(self.lengths), f"{where}.file", "times and lengths differ in number")
+        if self.rates is not None:
+            _require(len(self.rates) == len(self.times), f"{where}.file", "times and rates differ in number")
+            _require(bool(np.all(np.isfinite(self.rates))), f"{where}.file", "has non-finite rates")
         _require(len(self.times) >= 4, f"{where}.file", f"needs at least 4 rows (got {len(self.times)})")
         times, lengths = np.array(self.times), np.array(self.lengths)
         _require(bool(np.all(np.isfinite(times)) and np.all(np.isfinite(lengths))), f"{where}.file", "has non-finite values")
@@ -137,7 +149,7 @@ class TabulatedProfile(LengthProfile):
         )
 
     def breakpoints(self, initial_length: float) -> tuple[float, ...]:
-        return (self.times[-1],)
+        return self.times[1:] if self.rates is not None else (self.times[-1],)
 
     @property
     def max_length(self) -> float:
@@ -145,8 +157,8 @@ class TabulatedProfile(LengthProfile):
 
     @classmethod
     def from_csv(cls, path: str | Path) -> TabulatedProfile:
-        """Read columns ``t`` and ``length`` (header row) from a CSV file, e.g. one written by
-        ``tethercontrol optimize-deployment`` or :meth:`to_csv`."""
+        """Read columns ``t``, ``length`` and, if present, ``rate`` (header row) from a CSV file, e.g.
+        one written by ``tethercontrol optimize-deployment`` or :meth:`to_csv`."""
         path = Path(path)
         try:
             data = np.genfromtxt(path, delimiter=",", names=True)
@@ -155,10 +167,14 @@ class TabulatedProfile(LengthProfile):
         names = data.dtype.names or ()
         if "t" not in names or "length" not in names:
             raise SystemDefinitionError("file", f"{path}: needs columns 't' and 'length' (got {names})")
-        return cls(tuple(np.atleast_1d(data["t"])), tuple(np.atleast_1d(data["length"])), str(path))
+        rates = tuple(np.atleast_1d(data["rate"])) if "rate" in names else None
+        return cls(tuple(np.atleast_1d(data["t"])), tuple(np.atleast_1d(data["length"])), str(path), rates=rates)
 
     def to_csv(self, path: str | Path) -> None:
-        np.savetxt(path, np.column_stack([self.times, self.lengths]), delimiter=",", header="t,length", comments="", fmt="%.12g")
+        columns, header = [self.times, self.lengths], "t,length"
+        if self.rates is not None:
+            columns, header = [*columns, self.rates], header + ",rate"
+        np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.12g")
 
 
 PROFILE_KINDS: dict[str, type[LengthProfile]] = {"paper-eq32": PaperEq32, "table": TabulatedProfile}

@@ -2,6 +2,7 @@
 5,600 s) from the equilibrium at 1 km, optimised on the rigid reduced model and replayed in the full
 flexible model against Eq. (32)."""
 
+import dataclasses
 import json
 from pathlib import Path
 
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
-from controllers.deployment import Objective, optimize_deployment
+from controllers.deployment import DeploymentError, Objective, optimize_deployment
 from controllers.scenarios import deployment_figures, deployment_replays, tecs_one_km
 from tethercontrol.cli import main
 from tethercontrol.profiles import TabulatedProfile
@@ -118,6 +119,55 @@ def test_free_final_time_trades_duration_against_libration():
     assert solution.times[-1] == pytest.approx(solution.duration)
     assert solution.length[-1] == pytest.approx(6.0e3, abs=1e-3)
     assert np.abs(solution.rate).max() <= 2 * 4.0e3 / 3000.0 + 1e-9
+
+
+def _flexible_dumbbell() -> tc.TetheredSystem:
+    """Table 2's end bodies on a 2 km, 10 kg tether (5 g/m) with one mode of each kind."""
+    tether = tc.Tether(2.0e3, 5e-3, 2.8e5, tc.Modes(1, 1, 1), "fixed", None, "lower")
+    return dataclasses.replace(_dumbbell(), tethers=(tether,), name="flexible dumbbell")
+
+
+FLEXIBLE = dict(tether=1, final_length=4.0e3, duration=3000.0, intervals=8, progress=False)
+
+
+@pytest.fixture(scope="module")
+def flexible_pair():
+    """The reduced optimum and 5 flexible iterations from it. Converging takes 116 iterations
+    (220 s): the flexible objective is flat near its optimum (4.658e-3 for the last 60). The replay
+    test holds for any iterate, so the last one serves."""
+    reduced = optimize_deployment(_flexible_dumbbell(), **FLEXIBLE)
+    try:
+        flexible = optimize_deployment(_flexible_dumbbell(), **FLEXIBLE, flexible=True, warm_start=reduced, max_iterations=5)
+    except DeploymentError as exc:
+        assert "Maximum_Iterations_Exceeded" in str(exc)
+        flexible = exc.last
+    return reduced, flexible
+
+
+def _replay(solution) -> tc.SimulationResult:
+    system = _flexible_dumbbell()
+    tether = dataclasses.replace(system.tethers[0], length_control="prescribed", profile=solution.profile())
+    spec = dataclasses.replace(system, tethers=(tether,))
+    return tc.simulate(spec, solution.duration, t_eval=solution.sample_times, rtol=1e-10, atol=1e-10, progress=False)
+
+
+def test_flexible_prediction_is_its_nonlinear_replay(flexible_pair):
+    """Two routes through the same equations: the OCP's length coordinate with l'' imposed (CVODES)
+    and tc.simulate's prescribed length (IDAS), both at tolerance 1e-10, the profile's Hermite table
+    being the OCP's exact piecewise quadratic. Measured: 6e-10 rad in theta, 3e-7 m / 6e-7 m in the
+    stretch and bending coordinates, 1e-4 N in tension; asserted with a factor of ten or more."""
+    _, solution = flexible_pair
+    assert solution.tension_names == ("tension_1_lower", "tension_1_upper")
+    run = _replay(solution)
+    assert run.status == "completed"
+    for name in solution.state_names:
+        if name.startswith("length"):
+            continue
+        allowed = 1e-8 if name.split("_")[0] in ("theta", "phi") else 1e-5
+        assert abs(run[name][-1] - solution.predicted(name)[-1]) < allowed, name
+    # Samples after t = 0 (the first reported sample is the right limit of l'' at the start).
+    np.testing.assert_allclose(run.tension_lower[1:, 0], solution.tensions[1:, 0], atol=1e-3)
+    np.testing.assert_allclose(run.tension_upper[1:, 0], solution.tensions[1:, 1], atol=1e-3)
 
 
 def test_bad_arguments_name_the_field():
