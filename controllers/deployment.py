@@ -64,8 +64,8 @@ from tethercontrol.simulate import reference_system
 LIBRATION_SCALE = 0.01  # rad: the objective's unit of libration amplitude
 KS_SHARPNESS = 400.0  # smooth-minimum sharpness per tension scale: margin <= 1.2 % of it at 113 samples
 SUCCESS = ("Solve_Succeeded", "Solved_To_Acceptable_Level")
-REDUCED_TOLERANCE = 1e-10  # IDAS rtol = atol of the reduced model
-FLEXIBLE_TOLERANCE = 1e-10  # 1e-8 stalls L-BFGS on gradient noise (flexible dumbbell: KKT error stuck at 5e-3)
+REDUCED_TOLERANCE = 1e-10  # CVODES rtol = atol of the reduced model
+FLEXIBLE_TOLERANCE = 1e-10  # the flexible dumbbell's adjoint gradient then matches central differences to 1e-7
 
 
 class DeploymentError(RuntimeError):
@@ -172,7 +172,6 @@ class _OcpModel:
     """
 
     def __init__(self, system: tc.TetheredSystem, tether: int, flexible: bool = False):
-        self.flexible = flexible
         self.system = ocp_system(system, flexible)
         self.model = model = tc.Model(self.system)
         self.n, self.n_reel = model.n_q, len(model.tension_tethers)
