@@ -186,9 +186,6 @@ class _OcpModel:
         forces = model.forces(q, v, ca.DM.zeros(model.n_u), t, damping)
         imposed = ca.SX.zeros(self.n_reel)
         imposed[self.driven] = a
-        residual = ca.mtimes(mass, w) - forces
-        residual[lengths] = w[lengths] - imposed
-        linear = ca.Function("linear", [x, a, t], [ca.jacobian(residual, w), -ca.substitute(residual, w, ca.DM.zeros(self.n))])
         if flexible:  # the tension from the strain at both ends of every tether
             self.tension_names = tuple(
                 f"tension_{j}_{end}" for end in ("lower", "upper") for j in range(1, self.system.n_tethers + 1)
@@ -197,26 +194,28 @@ class _OcpModel:
         else:  # a rigid tether has no strain: the reel force where it leaves its deployer
             self.tension_names = tuple(f"tension_{j}_{self.system.tethers[j - 1].deployer}" for j in model.tension_tethers)
             tensions = forces[lengths] - ca.mtimes(mass[lengths, :], w)
-        tension_of_w = ca.Function("tension_of_w", [x, w, t], [tensions])
-        xm, am, tm = ca.MX.sym("x", 2 * self.n), ca.MX.sym("a"), ca.MX.sym("t")
-        matrix, rhs = linear(xm, am, tm)
-        numeric = ca.Function("accelerations", [xm, am, tm], [ca.solve(matrix, rhs, "qr")])
-        self.tension = ca.Function("tension", [xm, am, tm], [tension_of_w(xm, numeric(xm, am, tm), tm)])
-        if flexible:
-            self.rhs = self._ode(numeric, ca.MX)
-        else:
+        kind = ca.MX if flexible else ca.SX
+        xk, ak, tk = kind.sym("x", 2 * self.n), kind.sym("a"), kind.sym("t")
+        if flexible:  # numeric QR solve of A w = b (a symbolic solve of 18 coordinates is too large)
+            residual = ca.mtimes(mass, w) - forces
+            residual[lengths] = w[lengths] - imposed
+            matrix, rhs = ca.Function(
+                "linear", [x, a, t], [ca.jacobian(residual, w), -ca.substitute(residual, w, ca.DM.zeros(self.n))]
+            )(xk, ak, tk)
+            accelerations = ca.Function("accelerations", [xk, ak, tk], [ca.solve(matrix, rhs, "qr")])
+        else:  # symbolic solve of the small non-length block
             rest = [i for i in range(self.n) if i not in lengths]
             accel = ca.SX.zeros(self.n)
             accel[lengths] = imposed
             accel[rest] = ca.solve(mass[rest, rest], forces[rest] - ca.mtimes(mass[rest, lengths], imposed))
-            self.rhs = self._ode(ca.Function("accelerations", [x, a, t], [accel]), ca.SX)
-
-    def _ode(self, accelerations: ca.Function, kind) -> ca.Function:
-        """The ODE in normalised time tau in [0, 1] over a stretch of duration h from t0, p = (a, h, t0)."""
-        x, tau, p, empty = kind.sym("x", 2 * self.n), kind.sym("tau"), kind.sym("p", 3), kind(0, 1)
-        velocity = p[1] * ca.vertcat(x[self.n :], accelerations(x, p[0], p[2] + tau * p[1]))
-        ode = ca.Function("tc_ocp_ode", [tau, x, empty, p, empty], [velocity, empty, empty, empty], ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"])  # fmt: skip
-        return compile_with_jacobian(ode, reverse=True) if kind is ca.MX else ode
+            accelerations = ca.Function("accelerations", [x, a, t], [accel])
+        tension_of_w = ca.Function("tension_of_w", [x, w, t], [tensions])
+        self.tension = ca.Function("tension", [xk, ak, tk], [tension_of_w(xk, accelerations(xk, ak, tk), tk)])
+        # The ODE in normalised time tau in [0, 1] over a stretch of duration h from t0, p = (a, h, t0).
+        tau, p, empty = kind.sym("tau"), kind.sym("p", 3), kind(0, 1)
+        velocity = p[1] * ca.vertcat(xk[self.n :], accelerations(xk, p[0], p[2] + tau * p[1]))
+        ode = ca.Function("tc_ocp_ode", [tau, xk, empty, p, empty], [velocity, empty, empty, empty], ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"])  # fmt: skip
+        self.rhs = compile_with_jacobian(ode, reverse=True) if flexible else ode
 
     def flow(self, samples: int, tolerance: float) -> ca.Function:
         """One control interval in normalised time, parameters (a, h, t0): the state at
