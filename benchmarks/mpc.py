@@ -1,8 +1,16 @@
-"""MPC solve time per sample for TECS (reels + end thrusters, 42 states, 9 inputs) vs horizon, beside
-the obvious alternatives: rebuilding the cvxpy problem every sample instead of re-solving the DPP one,
-and the solver/scaling choices (scaled Clarabel, the default, against scaled OSQP and unscaled
-Clarabel). Solve times are medians over 30 samples of the linear closed loop, so warm starts see a
-moving state as in a simulation (re-solving one state is not representative for OSQP: 9 ms there).
+"""MPC solve time per sample for TECS (reels + end thrusters, 36 states, 9 inputs) beside the obvious
+alternatives, all solving the same states:
+
+* the default: stacked block-sparse problem, scaled variables, Clarabel without iterative refinement;
+* the same with Clarabel's iterative refinement (its default), with OSQP, and unscaled (both solvers);
+* the per-stage cvxpy writing (matrix variables, one quad_form per stage slice), which makes cvxpy
+  add an auxiliary copy of every slice;
+* rebuilding the cvxpy problem every sample instead of re-solving the DPP one (horizon sweep).
+
+Times are medians over the samples of a linear ZOH closed loop driven by the default controller, so
+warm starts see a moving state as in a simulation; the loop runs three times and the best and worst
+medians are shown (the machine is shared). Every variant is compared with the default's input at
+every sample.
 
 Run: python benchmarks/mpc.py   (goal: under 20 ms per sample for a 20-step horizon)
 """
@@ -13,67 +21,110 @@ import dataclasses
 import time
 
 import control
+import cvxpy as cp
 import numpy as np
 
 import tethercontrol as tc
 from controllers.mpc import MPCController, TensionWindow
 from controllers.scenarios import END_THRUSTERS, TECS_SATURATION, TENSIONS
 
+INPUTS = TENSIONS + END_THRUSTERS
+WINDOW = TensionWindow(353.0, 407.0)
+SAMPLES = 40
+REPEATS = 3
 
-def closed_loop_solves(mpc: MPCController, lin, x: np.ndarray, samples: int = 30) -> tuple[float, np.ndarray]:
-    """Median solve time [s] over ``samples`` samples of the linear ZOH closed loop from x (each solve
-    warm-started from the previous sample's, as in a simulation), and the first input."""
-    discrete = control.c2d(control.ss(lin.A, lin.B, np.eye(lin.A.shape[0]), 0), mpc.sample_time, method="zoh")
+
+class SlicedMPC(MPCController):
+    """The same QP written per stage, as cvxpy invites: matrix variables z (n x N+1), w (m x N)."""
+
+    def _build(self) -> None:
+        stage = self._scaled_stage()
+        n, m, horizon = self.sub.A.shape[0], self.sub.B.shape[1], self.horizon
+        self.dx0 = cp.Parameter(n)
+        z, w = cp.Variable((n, horizon + 1)), cp.Variable((m, horizon))
+        slack = cp.Variable((stage.soft_rows.shape[0], horizon), nonneg=True)
+        constraints = [
+            z[:, 0] == cp.multiply(1.0 / stage.s_x, self.dx0),
+            z[:, 1:] == stage.a_z @ z[:, :-1] + stage.b_z @ w,
+            stage.soft_rows @ z[:, 1:] - slack <= stage.soft_bounds[:, None],
+        ]
+        for k in range(m):
+            if np.isfinite(stage.w_low[k]):
+                constraints.append(w[k, :] >= stage.w_low[k])
+            if np.isfinite(stage.w_high[k]):
+                constraints.append(w[k, :] <= stage.w_high[k])
+        q_z, r_w = np.diag(stage.q_z), np.diag(stage.r_w)
+        cost = sum(cp.quad_form(z[:, k], q_z) for k in range(1, horizon))
+        cost += sum(cp.quad_form(w[:, k], r_w) for k in range(horizon))
+        cost += cp.quad_form(z[:, horizon], cp.psd_wrap(stage.p_z)) + self.slack_weight * cp.sum(slack)
+        self.problem = cp.Problem(cp.Minimize(cost), constraints)
+        self._w, self._slack, self._s_u = cp.vec(w, order="F"), cp.vec(slack, order="F"), stage.s_u
+
+
+def drive(lin, x: np.ndarray, variants: dict[str, MPCController]) -> dict[str, float]:
+    """Run the linear ZOH closed loop driven by the first variant for SAMPLES samples; every variant
+    solves each state. Returns each variant's largest input deviation from the first [N]."""
+    first = next(iter(variants.values()))
+    discrete = control.c2d(control.ss(lin.A, lin.B, np.eye(lin.A.shape[0]), 0), first.sample_time, method="zoh")
     ad, bd = np.asarray(discrete.A), np.asarray(discrete.B)
-    first = mpc.compute(0.0, x)
-    u = first
-    for k in range(1, samples):
-        x = lin.x0 + ad @ (x - lin.x0) + bd @ u
-        u = mpc.compute(k * mpc.sample_time, x)
-    return float(np.median(mpc.solve_times[1:])), first
+    deviation = dict.fromkeys(variants, 0.0)
+    for k in range(SAMPLES):
+        inputs = {label: mpc.compute(k * first.sample_time, x) for label, mpc in variants.items()}
+        reference = next(iter(inputs.values()))
+        for label, u in inputs.items():
+            deviation[label] = max(deviation[label], float(np.abs(u - reference).max()))
+        x = lin.x0 + ad @ (x - lin.x0) + bd @ reference
+    return deviation
 
 
-def solver_choices(lin, window, x) -> None:
-    print(f"{'horizon 20':<28} {'closed-loop median [ms]':>24} {'max |du - du_default| [N]':>26}")
-    reference = None
-    for label, options in (
-        ("scaled, Clarabel (default)", {}),
-        ("scaled, OSQP", {"solver": "OSQP"}),
-        ("unscaled, Clarabel", {"scaled": False}),
-    ):
-        mpc = MPCController(
-            lin, TENSIONS + END_THRUSTERS, sample_time=30.0, horizon=20, window=window, saturation=TECS_SATURATION, **options
-        )
-        median, du = closed_loop_solves(mpc, lin, x)
-        reference = du if reference is None else reference
-        print(f"{label:<28} {1e3 * median:>24.1f} {np.abs(du - reference).max():>26.3g}")
+def repeat_medians(mpc: MPCController) -> np.ndarray:
+    """Median solve time [s] of each repeat of ``drive`` (the very first solve, which also compiles
+    the problem, left out). The shared machine only ever adds time, so the best repeat is the cost."""
+    times = np.asarray(mpc.solve_times, dtype=float).reshape(-1, SAMPLES)
+    return np.array([np.median(chunk[1:] if k == 0 else chunk) for k, chunk in enumerate(times)])
 
 
 def main() -> None:
     system = dataclasses.replace(tc.presets.tecs_reeled(), structural_damping_ratio=0.012)
     lin = tc.linearize(tc.Model(system))
-    window = TensionWindow(353.0, 407.0)
     x = lin.x0.copy()
     x[0] += 0.05
-    solver_choices(lin, window, x)
-    print(f"{'horizon':>7} {'build [s]':>10} {'closed-loop median [ms]':>24} {'rebuild+solve [ms]':>19} {'ratio':>6}")
+
+    def mpc(cls=MPCController, horizon: int = 20, **options) -> MPCController:
+        return cls(lin, INPUTS, sample_time=30.0, horizon=horizon, window=WINDOW, saturation=TECS_SATURATION, **options)
+
+    variants = {
+        "stacked, scaled, Clarabel (default)": mpc(),
+        "  with iterative refinement": mpc(solver_options={}),
+        "  OSQP": mpc(solver="OSQP"),
+        "  unscaled": mpc(scaled=False),
+        "  OSQP, unscaled": mpc(solver="OSQP", scaled=False),
+        "per-stage slices, Clarabel": mpc(SlicedMPC),
+    }
+    runs = [drive(lin, x, variants) for _ in range(REPEATS)]
+    deviation = {label: max(run[label] for run in runs) for label in variants}
+    medians = {label: repeat_medians(controller) for label, controller in variants.items()}
+    base = medians["stacked, scaled, Clarabel (default)"].min()
+    print(f"median solve time over {SAMPLES} samples, best and worst of {REPEATS} repeats of the loop")
+    print(f"{'horizon 20':<36} {'best [ms]':>9} {'worst [ms]':>10} {'ratio':>6} {'max |du - du_default| [N]':>26}")
+    for label, median in medians.items():
+        best, worst = 1e3 * median.min(), 1e3 * median.max()
+        print(f"{label:<36} {best:>9.1f} {worst:>10.1f} {median.min() / base:>6.2f} {deviation[label]:>26.3g}")
+    print(f"{'horizon':>7} {'build [s]':>10} {'re-solve median [ms]':>21} {'rebuild+solve [ms]':>19} {'ratio':>6}")
     for horizon in (5, 10, 20, 40):
         start = time.perf_counter()
-        mpc = MPCController(
-            lin, TENSIONS + END_THRUSTERS, sample_time=30.0, horizon=horizon, window=window, saturation=TECS_SATURATION
-        )
+        controller = mpc(horizon=horizon)
         build = time.perf_counter() - start
-        resolve, _ = closed_loop_solves(mpc, lin, x)
+        for _ in range(REPEATS):
+            drive(lin, x, {"default": controller})
+        resolve = repeat_medians(controller).min()
         rebuild = []
         for _ in range(3):
             start = time.perf_counter()
-            fresh = MPCController(
-                lin, TENSIONS + END_THRUSTERS, sample_time=30.0, horizon=horizon, window=window, saturation=TECS_SATURATION
-            )
-            fresh.compute(0.0, x)
+            mpc(horizon=horizon).compute(0.0, x)
             rebuild.append(time.perf_counter() - start)
         rebuilt = float(np.median(rebuild))
-        print(f"{horizon:>7} {build:>10.3f} {1e3 * resolve:>24.1f} {1e3 * rebuilt:>19.1f} {rebuilt / resolve:>6.1f}")
+        print(f"{horizon:>7} {build:>10.3f} {1e3 * resolve:>21.1f} {1e3 * rebuilt:>19.1f} {rebuilt / resolve:>6.1f}")
 
 
 if __name__ == "__main__":

@@ -8,11 +8,13 @@ The model is discretised exactly with a zero-order hold (``control.c2d``). Each 
          tension window on T0 + C_T dx_k and length excursion |dl_k| (soft: slack >= 0)
 
 with P from the discrete Riccati equation of the same weights (the LQR cost-to-go). Only dx_0 is a
-cvxpy Parameter, so the problem is DPP and is compiled once; every sample re-solves it, warm
-started, with Clarabel by default. The variables are scaled (dx = S z, du = T w, S = diag(P)^-1/2,
-T = diag(R)^-1/2): unscaled, the problem spans ~10 orders of magnitude, OSQP stalls on it and
-Clarabel is slower and returns a slightly suboptimal input (``benchmarks/mpc.py`` measures both). The tension rows
-C_T are the exact Jacobian of the tension at both ends of every tether.
+cvxpy Parameter, so the problem is DPP and is compiled once; every sample re-solves it with Clarabel
+by default. The problem is written stacked over the horizon with block-sparse constant matrices
+(one state and one input vector variable), in scaled variables (dx = S z, du = T w, S = diag(P)^-1/2,
+T = diag(R)^-1/2); ``benchmarks/mpc.py`` measures each choice against its alternative: the
+per-stage writing with matrix-variable slices is 1.2x slower, Clarabel's iterative refinement 1.4x,
+and OSQP needs the scaling (27x slower without it). The tension rows C_T are the exact Jacobian of
+the tension at both ends of every tether.
 Soft constraints keep the problem feasible; the largest slack of each solve is recorded in
 ``violations`` so a run can report by how much the window could not be held. If the solver fails,
 the controller falls back to the LQR gain of the same weights, and the failure is counted.
@@ -28,14 +30,40 @@ import casadi as ca
 import control
 import cvxpy as cp
 import numpy as np
+import scipy.sparse as sp
 
 from tethercontrol.linear import LinearModel
 from tethercontrol.simulate import SampledController
 
 from .lqr import Saturation, _diagonal, default_weights
 
-# OSQP to 1e-7 with solution polishing (an active-set refinement): slacks then sit at ~1e-9 N.
-SOLVER_OPTIONS = {"OSQP": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000}}
+# Clarabel without iterative refinement of its KKT solves: in the scaled problem the refined and
+# unrefined inputs agree to 1e-9 N while the solve takes 0.7x the time (benchmarks/mpc.py); its
+# termination test still uses the true residuals. OSQP to 1e-7, polishing attempted (on TECS it does
+# not succeed, and OSQP's inputs differ from Clarabel's by ~0.01 N).
+SOLVER_OPTIONS = {
+    "CLARABEL": {"iterative_refinement_enable": False},
+    "OSQP": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000},
+}
+
+
+@dataclass(frozen=True)
+class ScaledStage:
+    """One stage of the MPC QP in scaled variables z = S^-1 dx, w = T^-1 du: dynamics z' = a_z z + b_z w,
+    diagonal running costs q_z, r_w, terminal cost p_z, input bounds w_low <= w <= w_high, soft rows
+    soft_rows z <= soft_bounds; s_x = diag(S), s_u = diag(T)."""
+
+    a_z: np.ndarray
+    b_z: np.ndarray
+    q_z: np.ndarray
+    r_w: np.ndarray
+    p_z: np.ndarray
+    w_low: np.ndarray
+    w_high: np.ndarray
+    soft_rows: np.ndarray
+    soft_bounds: np.ndarray
+    s_x: np.ndarray
+    s_u: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -60,7 +88,8 @@ class MPCController(SampledController):
     weights: dict | None = None
     input_weights: dict | None = None
     slack_weight: float = 1e6
-    solver: str = "CLARABEL"  # 32 ms per sample in a closed loop against OSQP's 39 ms (benchmarks/mpc.py)
+    solver: str = "CLARABEL"
+    solver_options: dict | None = None  # passed to the solver; None: SOLVER_OPTIONS[solver]
     scaled: bool = True  # solve in scaled variables (see _build); False only to measure the difference
     solve_times: list = field(default_factory=list, init=False, repr=False)
     violations: list = field(default_factory=list, init=False, repr=False)
@@ -72,6 +101,9 @@ class MPCController(SampledController):
         if not self.sample_time > 0:
             raise ValueError(f"sample_time: must be positive (got {self.sample_time})")
         self.sub = self.lin.select_inputs(list(self.inputs))
+        self._options = SOLVER_OPTIONS.get(self.solver, {}) if self.solver_options is None else self.solver_options
+        self._rows = np.array([self.sub.model.input_names.index(name) for name in self.sub.input_names])
+        self._low, self._high = self.saturation.bounds(self.sub.input_names)
         self._build()
 
     def _tension_rows(self) -> tuple[np.ndarray, np.ndarray]:
@@ -83,9 +115,10 @@ class MPCController(SampledController):
         nominal = np.array(ca.Function("T", [q], [ends])(self.sub.x0[: model.n_q])).ravel()
         return np.hstack([rows, np.zeros_like(rows)]), nominal
 
-    def _build(self) -> None:
+    def _scaled_stage(self) -> ScaledStage:
+        """One stage of the QP in scaled variables; also sets ``gain`` (the LQR fallback)."""
         sub = self.sub
-        n, m, horizon = sub.A.shape[0], sub.B.shape[1], self.horizon
+        n, m = sub.A.shape[0], sub.B.shape[1]
         discrete = control.c2d(control.ss(sub.A, sub.B, np.eye(n), 0), self.sample_time, method="zoh")
         ad, bd = np.asarray(discrete.A), np.asarray(discrete.B)
         q = _diagonal(sub.state_names, default_weights(sub, sub.state_names), self.weights, "weights")
@@ -98,67 +131,105 @@ class MPCController(SampledController):
         qd, rd = q * self.sample_time, r * self.sample_time
         self.gain, terminal, _ = control.dlqr(ad, bd, qd, rd)
         terminal = 0.5 * (terminal + terminal.T)
-        self.dx0 = cp.Parameter(n, name="dx0")
-        # Solve in scaled variables dx = S z, du = T w with S = diag(P)^-1/2 and T = diag(R)^-1/2, so
-        # that every cost term is O(1) per unit: the raw problem mixes radians, metres and newtons
-        # over ~10 orders of magnitude (benchmarks/mpc.py compares).
+        # Scaled variables dx = S z, du = T w with S = diag(P)^-1/2 and T = diag(R)^-1/2, so that every
+        # cost term is O(1) per unit: the raw problem mixes radians, metres and newtons over ~10 orders
+        # of magnitude (benchmarks/mpc.py compares).
         s_x = 1.0 / np.sqrt(np.diag(terminal)) if self.scaled else np.ones(n)
         s_u = 1.0 / np.sqrt(np.diag(rd)) if self.scaled else np.ones(m)
-        z = cp.Variable((n, horizon + 1), name="z")
-        w = cp.Variable((m, horizon), name="w")
-        dx, du = np.diag(s_x) @ z, np.diag(s_u) @ w
-        a_z, b_z = ad * s_x[None, :] / s_x[:, None], bd * s_u[None, :] / s_x[:, None]
-        constraints = [z[:, 0] == cp.multiply(1.0 / s_x, self.dx0), z[:, 1:] == a_z @ z[:, :-1] + b_z @ w]
         low, high = self.saturation.bounds(sub.input_names)
-        for k in range(m):
-            if np.isfinite(low[k]):
-                constraints.append(du[k, :] >= low[k] - sub.u0[k])
-            if np.isfinite(high[k]):
-                constraints.append(du[k, :] <= high[k] - sub.u0[k])
-        q_z, r_w, p_z = (np.outer(v, v) * matrix for v, matrix in ((s_x, qd), (s_u, rd), (s_x, terminal)))
-        cost = sum(cp.quad_form(z[:, k], q_z) + cp.quad_form(w[:, k], r_w) for k in range(horizon))
-        cost += cp.quad_form(z[:, horizon], cp.psd_wrap(p_z))  # PSD by construction (DARE)
-        slacks = []
-        rows, nominal = self._tension_rows()
-        predicted = nominal[:, None] + rows @ dx[:, 1:]
-        if self.window.low is not None:
-            slack = cp.Variable((rows.shape[0], horizon), nonneg=True)
-            constraints.append(predicted >= self.window.low - slack)
-            slacks.append(slack)
-        if self.window.high is not None:
-            slack = cp.Variable((rows.shape[0], horizon), nonneg=True)
-            constraints.append(predicted <= self.window.high + slack)
-            slacks.append(slack)
-        lengths = [k for k, name in enumerate(sub.state_names) if name.startswith("length_") and not name.endswith("_dot")]
-        if self.length_excursion is not None and lengths:
-            slack = cp.Variable((len(lengths), horizon), nonneg=True)
-            constraints += [cp.abs(dx[lengths, 1:]) <= self.length_excursion + slack]
-            slacks.append(slack)
-        if slacks:
-            cost += self.slack_weight * sum(cp.sum(s) for s in slacks)
+        soft_rows, soft_bounds = self._soft_rows(sub.state_names)
+        return ScaledStage(
+            a_z=ad * s_x[None, :] / s_x[:, None],
+            b_z=bd * s_u[None, :] / s_x[:, None],
+            q_z=np.diag(qd) * s_x**2,
+            r_w=np.diag(rd) * s_u**2,
+            p_z=np.outer(s_x, s_x) * terminal,
+            w_low=(low - sub.u0) / s_u,
+            w_high=(high - sub.u0) / s_u,
+            soft_rows=soft_rows * s_x[None, :],
+            soft_bounds=soft_bounds,
+            s_x=s_x,
+            s_u=s_u,
+        )
+
+    def _build(self) -> None:
+        stage = self._scaled_stage()
+        n, m, horizon = self.sub.A.shape[0], self.sub.B.shape[1], self.horizon
+        # Stacked z = (z_1..z_N), w = (w_0..w_{N-1}) with block-sparse constant matrices: cvxpy passes
+        # quad_form(Variable, constant) and sparse products straight to the solver, where slices of a
+        # matrix variable cost an auxiliary copy each (benchmarks/mpc.py: 1.4x the solve time).
+        self.dx0 = cp.Parameter(n, name="dx0")
+        z = cp.Variable(n * horizon, name="z")
+        w = cp.Variable(m * horizon, name="w")
+        stages = sp.eye(horizon, format="csr")
+        first = np.zeros((n * horizon, n))
+        first[:n] = stage.a_z / stage.s_x[None, :]  # z_1 = a_z z_0 + b_z w_0 with z_0 = dx0 / s_x
+        transition = sp.eye(n * horizon) - sp.kron(sp.eye(horizon, k=-1), stage.a_z)
+        constraints = [transition @ z - sp.kron(stages, stage.b_z) @ w == first @ self.dx0]
+        w_low, w_high = np.tile(stage.w_low, horizon), np.tile(stage.w_high, horizon)
+        if np.isfinite(w_low).any():
+            constraints.append(w[np.isfinite(w_low)] >= w_low[np.isfinite(w_low)])
+        if np.isfinite(w_high).any():
+            constraints.append(w[np.isfinite(w_high)] <= w_high[np.isfinite(w_high)])
+        state_cost = sp.block_diag([sp.diags(np.tile(stage.q_z, horizon - 1)), stage.p_z], format="csc")
+        cost = cp.quad_form(z, cp.psd_wrap(state_cost))  # PSD by construction (Q diagonal >= 0, P from the DARE)
+        cost += cp.quad_form(w, sp.diags(np.tile(stage.r_w, horizon)))
+        # Soft rows C dx_k <= d (k = 1..N), each with its own slack (an exact L1 penalty).
+        self._slack = None
+        if stage.soft_rows.shape[0]:
+            self._slack = cp.Variable(stage.soft_rows.shape[0] * horizon, nonneg=True, name="slack")
+            soft = sp.kron(stages, stage.soft_rows) @ z - self._slack <= np.tile(stage.soft_bounds, horizon)
+            constraints.append(soft)
+            cost += self.slack_weight * cp.sum(self._slack)
         self.problem = cp.Problem(cp.Minimize(cost), constraints)
-        self._dx, self._du, self._slacks = dx, du, slacks
-        self._rows = np.array([sub.model.input_names.index(name) for name in sub.input_names])
-        self._low, self._high = low, high
+        self._z, self._w, self._s_x, self._s_u = z, w, stage.s_x, stage.s_u
+
+    def _soft_rows(self, state_names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
+        """Rows C [per SI state unit] and bounds d of the soft constraints C dx <= d: tension window
+        (T0 + C_T dx within [low, high]) and length excursion |dl| <= e."""
+        rows, nominal = self._tension_rows()
+        blocks, bounds = [], []
+        if self.window.low is not None:
+            blocks.append(-rows)
+            bounds.append(nominal - self.window.low)
+        if self.window.high is not None:
+            blocks.append(rows)
+            bounds.append(self.window.high - nominal)
+        lengths = [k for k, name in enumerate(state_names) if name.startswith("length_") and not name.endswith("_dot")]
+        if self.length_excursion is not None and lengths:
+            pick = np.eye(len(state_names))[lengths]
+            blocks += [pick, -pick]
+            bounds += [np.full(len(lengths), self.length_excursion)] * 2
+        if not blocks:
+            return np.zeros((0, len(state_names))), np.zeros(0)
+        return np.vstack(blocks), np.concatenate(bounds)
 
     @property
     def predicted_states(self) -> np.ndarray:
         """The last solve's predicted dx_0..dx_N (columns) in SI units, relative to the operating point."""
-        return np.asarray(self._dx.value)
+        n, horizon = self.sub.A.shape[0], self.horizon
+        later = self._s_x[:, None] * np.asarray(self._z.value).reshape(horizon, n).T
+        return np.hstack([np.asarray(self.dx0.value)[:, None], later])
+
+    @property
+    def predicted_inputs(self) -> np.ndarray:
+        """The last solve's planned du_0..du_{N-1} (columns) in SI units, relative to the operating point."""
+        m = self.sub.B.shape[1]
+        return self._s_u[:, None] * np.asarray(self._w.value).reshape(self.horizon, m).T
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
         sub = self.sub
         self.dx0.value = x - sub.x0
         start = time.perf_counter()
         try:
-            self.problem.solve(solver=self.solver, warm_start=True, **SOLVER_OPTIONS.get(self.solver, {}))
+            self.problem.solve(solver=self.solver, warm_start=True, **self._options)
             ok = self.problem.status in ("optimal", "optimal_inaccurate")
         except cp.error.SolverError:
             ok = False
         self.solve_times.append(time.perf_counter() - start)
         if ok:
-            du = self._du.value[:, 0]
-            self.violations.append(max((float(s.value.max()) for s in self._slacks), default=0.0))
+            du = self.predicted_inputs[:, 0]
+            self.violations.append(0.0 if self._slack is None else float(self._slack.value.max()))
         else:
             self.failures += 1
             du = -self.gain @ (x - sub.x0)

@@ -3,6 +3,7 @@ nonlinear loop stabilised, and a tension window held where saturated LQR leaves 
 
 import math
 
+import control
 import numpy as np
 import pytest
 
@@ -41,6 +42,27 @@ def test_mpc_problem_is_dpp_and_respects_its_constraints(mpc_setup):
     # Soft window: slack stays at solver precision when the window can be held.
     assert predicted.min() > 353.0 - 1e-3 and predicted.max() < 407.0 + 1e-3
     assert mpc.violations[-1] < 1e-6
+
+
+def test_mpc_plan_follows_the_zoh_model_and_is_lqr_when_no_limit_binds(mpc_setup):
+    """Two independent routes: the plan against control.c2d's model, and the planned inputs against
+    control.dlqr's gain (with the DARE terminal cost and no active constraint, MPC is exactly LQR)."""
+    _, lin, mpc = mpc_setup
+    x = lin.x0.copy()
+    x[0] += 1e-3  # 0.06 deg: every tension stays well inside the window, thrusts far below 20 N
+    mpc.compute(0.0, x)
+    sub = mpc.sub
+    discrete = control.c2d(control.ss(sub.A, sub.B, np.eye(sub.A.shape[0]), 0), mpc.sample_time, method="zoh")
+    dx, du = mpc.predicted_states, mpc.predicted_inputs
+    step = np.asarray(discrete.A) @ dx[:, :-1] + np.asarray(discrete.B) @ du
+    # Equality constraints are satisfied by the KKT solve itself: to rounding (1.6e-15 measured).
+    assert np.abs(step - dx[:, 1:]).max() <= 1e-12 * np.abs(dx).max()
+    # The whole plan is the LQR recursion du_k = -K dx_k, up to the interior point's 1e-8 relative
+    # gap (3e-9 for du_0 and 5e-8 over the plan, measured).
+    scale = np.abs(mpc.gain @ (x - sub.x0)).max()
+    assert np.abs(du[:, 0] + mpc.gain @ (x - sub.x0)).max() <= 1e-7 * scale
+    assert np.abs(du + mpc.gain @ dx[:, :-1]).max() <= 1e-6 * scale
+    assert mpc.violations[-1] < 1e-9
 
 
 def test_mpc_stabilises_the_nonlinear_loop(mpc_setup):
