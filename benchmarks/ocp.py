@@ -7,8 +7,8 @@ from the reduced optimum against the same started from Eq. (32), on a flexible d
 
 Run: python benchmarks/ocp.py [--flexible] [--floor 300 [--max-iterations 40]]   (goal: under 60 s)
 The first flexible run compiles the dumbbell's right-hand side (~16 s, cached afterwards).
-The floor cases run only with --floor: on TECS L-BFGS has made erratic progress with the floor, so
-they stop at --max-iterations and say so.
+The floor cases run only with --floor (2-6 minutes each): an inactive floor converges, a binding one
+progresses slowly under L-BFGS (docs/validation.md), so they stop at --max-iterations and say so.
 """
 
 from __future__ import annotations

@@ -254,7 +254,7 @@ def optimize_deployment(
     reduced optimum. ``progress`` prints IPOPT's iteration log. Raises :class:`DeploymentError`
     (with the last iterate) when IPOPT fails.
     """
-    _check(system, tether, final_length, duration, intervals, samples, tension_floor, time_bounds)
+    _check(system, tether, final_length, duration, intervals, samples, tension_floor, time_bounds, max_iterations)
     began = time.perf_counter()
     delta = final_length - system.tethers[tether - 1].length
     rate_limit = 2.0 * abs(delta) / duration if rate_limit is None else rate_limit
@@ -357,7 +357,7 @@ def optimize_deployment(
     return solution
 
 
-def _check(system, tether, final_length, duration, intervals, samples, tension_floor, time_bounds) -> None:
+def _check(system, tether, final_length, duration, intervals, samples, tension_floor, time_bounds, max_iterations) -> None:
     if not 1 <= tether <= system.n_tethers:
         raise ValueError(f"tether: must be in 1..{system.n_tethers} (got {tether})")
     if not final_length > 0:
@@ -372,6 +372,8 @@ def _check(system, tether, final_length, duration, intervals, samples, tension_f
         raise ValueError(f"tension_floor: must be finite (got {tension_floor})")
     if time_bounds is not None and not 0 < time_bounds[0] <= time_bounds[1]:
         raise ValueError(f"time_bounds: need 0 < lower <= upper (got {time_bounds})")
+    if max_iterations < 0:
+        raise ValueError(f"max_iterations: must be >= 0 (got {max_iterations})")
 
 
 def _eq32_accelerations(delta: float, duration: float, intervals: int) -> np.ndarray:

@@ -208,6 +208,7 @@ def _optimize_deployment(args: argparse.Namespace) -> int:
         intervals=args.intervals,
         tension_floor=args.tension_floor,
         free_final_time=args.free_final_time,
+        max_iterations=args.max_iterations,
         progress=not args.no_progress,
     )
     try:
@@ -275,6 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--intervals", type=int, default=28, help="piecewise-constant acceleration intervals")
     p.add_argument("--tension-floor", type=float, help="least reel tension along the trajectory [N] (default: none)")
     p.add_argument("--free-final-time", action="store_true", help="let the duration shrink to half of --duration")
+    p.add_argument("--max-iterations", type=int, default=300, help="IPOPT iteration cap (the last iterate is written)")
     p.add_argument(
         "--flexible", action="store_true", help="then re-optimise on the flexible model, warm-started from the reduced optimum"
     )

@@ -175,6 +175,8 @@ def test_bad_arguments_name_the_field():
         optimize_deployment(_dumbbell(), 2, 6.0e3, 3000.0)
     with pytest.raises(ValueError, match="final_length"):
         optimize_deployment(_dumbbell(), 1, 2.0e3, 3000.0)
+    with pytest.raises(ValueError, match="max_iterations"):
+        optimize_deployment(_dumbbell(), 1, 6.0e3, 3000.0, max_iterations=-1)
     with pytest.raises(ValueError, match="objective.effort"):
         Objective(effort=-1.0)
 
@@ -198,7 +200,8 @@ def test_cli_writes_the_profile_with_predicted_tensions(tmp_path, capsys):
     system, out = tmp_path / "dumbbell.toml", tmp_path / "profile.csv"
     system.write_text(DUMBBELL_FILE)
     argv = ["optimize-deployment", str(system), "--tether", "1", "--final-length", "6000", "--duration", "3000"]
-    assert main([*argv, "--intervals", "8", "--tension-floor", "2.0", "--out", str(out), "--no-progress"]) == 0
+    options = ["--intervals", "8", "--tension-floor", "2.0", "--max-iterations", "100", "--out", str(out), "--no-progress"]
+    assert main([*argv, *options]) == 0
     header = out.read_text().splitlines()[0].split(",")
     assert header[:4] == ["t", "length", "rate", "acceleration"] and "predicted_tension_1_lower" in header
     table = np.loadtxt(out, delimiter=",", skiprows=1)
