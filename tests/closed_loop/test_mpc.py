@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
+from controllers.lqr import Saturation
 from controllers.mpc import MPCController, TensionWindow
 from controllers.scenarios import END_THRUSTERS, SCENARIOS, TECS_SATURATION, TENSIONS, WINDOW
 
@@ -63,6 +64,27 @@ def test_mpc_plan_follows_the_zoh_model_and_is_lqr_when_no_limit_binds(mpc_setup
     assert np.abs(du[:, 0] + mpc.gain @ (x - sub.x0)).max() <= 1e-7 * scale
     assert np.abs(du + mpc.gain @ dx[:, :-1]).max() <= 1e-6 * scale
     assert mpc.violations[-1] < 1e-9
+
+
+def test_unattainable_window_is_reported_and_solver_failure_falls_back_to_lqr(mpc_setup):
+    _, lin, _ = mpc_setup
+    x = lin.x0.copy()
+    x[0] += 0.05
+    # Reels capped at 420 N cannot hold a 450-460 N window: the soft rows give way and the largest
+    # slack is exactly how far the prediction falls short of the window.
+    capped = Saturation(tension_floor=1.0, tension_ceiling=420.0, thrust_limit=20.0)
+    mpc = MPCController(lin, TENSIONS + END_THRUSTERS, sample_time=30.0, window=TensionWindow(450.0, 460.0), saturation=capped)
+    mpc.compute(0.0, x)
+    assert mpc.problem.status == "optimal" and mpc.failures == 0
+    rows, nominal = mpc._tension_rows()
+    shortfall = 450.0 - (nominal[:, None] + rows @ mpc.predicted_states[:, 1:]).min()
+    assert shortfall > 10.0 and mpc.violations[-1] == pytest.approx(shortfall, rel=1e-6)
+    # One interior-point iteration cannot solve it: the sample uses the LQR gain and is counted.
+    stopped = MPCController(lin, TENSIONS + END_THRUSTERS, sample_time=30.0, solver_options={"max_iter": 1})
+    with pytest.warns(UserWarning, match="inaccurate"):
+        u = stopped.compute(0.0, x)
+    assert stopped.failures == 1 and np.isnan(stopped.violations[-1])
+    np.testing.assert_allclose(u[stopped._rows], -stopped.gain @ (x - lin.x0), rtol=0, atol=1e-12)
 
 
 def test_mpc_stabilises_the_nonlinear_loop(mpc_setup):
