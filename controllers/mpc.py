@@ -90,7 +90,7 @@ class MPCController(SampledController):
     slack_weight: float = 1e6
     solver: str = "CLARABEL"
     solver_options: dict | None = None  # passed to the solver; None: SOLVER_OPTIONS[solver]
-    scaled: bool = True  # solve in scaled variables (see _build); False only to measure the difference
+    scaled: bool = True  # solve in scaled variables (see _scaled_stage); False only to measure the difference
     solve_times: list = field(default_factory=list, init=False, repr=False)
     violations: list = field(default_factory=list, init=False, repr=False)
     failures: int = field(default=0, init=False)
@@ -222,6 +222,7 @@ class MPCController(SampledController):
         self.dx0.value = x - sub.x0
         start = time.perf_counter()
         try:
+            # warm_start: OSQP starts from the last solution; Clarabel's solver object is updated, not rebuilt
             self.problem.solve(solver=self.solver, warm_start=True, **self._options)
             ok = self.problem.status in ("optimal", "optimal_inaccurate")
         except cp.error.SolverError:
