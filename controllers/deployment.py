@@ -247,8 +247,9 @@ def optimize_deployment(
     its equilibrium at the tether's current length to ``final_length`` [m] in ``duration`` [s].
 
     ``rate_limit`` [m/s] defaults to Eq. (32)'s peak, 2 |dl| / T; ``acceleration_limit`` [m/s^2] to
-    pi times Eq. (32)'s peak; ``tension_floor`` [N] (None: no floor) applies to every reel tension
-    at ``samples`` points per interval. ``warm_start`` (a previous solution, e.g. of a neighbouring
+    pi times Eq. (32)'s peak; ``tension_floor`` [N] (None: no floor) applies to every tension the
+    model reports (``tension_names``: reel forces, or with ``flexible`` both ends of every tether)
+    at ``samples`` points per interval and on both sides of every knot. ``warm_start`` (a previous solution, e.g. of a neighbouring
     problem) supplies the initial acceleration profile and final time (default: Eq. 32).
     ``flexible`` optimises on the flexible model (module docstring), best warm-started from the
     reduced optimum. ``progress`` prints IPOPT's iteration log. Raises :class:`DeploymentError`

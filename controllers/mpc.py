@@ -12,7 +12,7 @@ cvxpy Parameter, so the problem is DPP and is compiled once; every sample re-sol
 by default. The problem is written stacked over the horizon with block-sparse constant matrices
 (one state and one input vector variable), in scaled variables (dx = S z, du = T w, S = diag(P)^-1/2,
 T = diag(R)^-1/2); ``benchmarks/mpc.py`` measures each choice against its alternative: the
-per-stage writing with matrix-variable slices is 1.2x slower, Clarabel's iterative refinement 1.4x,
+per-stage writing with matrix-variable slices is 1.24x slower, Clarabel's iterative refinement 1.38x,
 and OSQP needs the scaling (27x slower without it). The tension rows C_T are the exact Jacobian of
 the tension at both ends of every tether.
 Soft constraints keep the problem feasible; the largest slack of each solve is recorded in
@@ -136,7 +136,6 @@ class MPCController(SampledController):
         # of magnitude (benchmarks/mpc.py compares).
         s_x = 1.0 / np.sqrt(np.diag(terminal)) if self.scaled else np.ones(n)
         s_u = 1.0 / np.sqrt(np.diag(rd)) if self.scaled else np.ones(m)
-        low, high = self.saturation.bounds(sub.input_names)
         soft_rows, soft_bounds = self._soft_rows(sub.state_names)
         return ScaledStage(
             a_z=ad * s_x[None, :] / s_x[:, None],
@@ -144,8 +143,8 @@ class MPCController(SampledController):
             q_z=np.diag(qd) * s_x**2,
             r_w=np.diag(rd) * s_u**2,
             p_z=np.outer(s_x, s_x) * terminal,
-            w_low=(low - sub.u0) / s_u,
-            w_high=(high - sub.u0) / s_u,
+            w_low=(self._low - sub.u0) / s_u,
+            w_high=(self._high - sub.u0) / s_u,
             soft_rows=soft_rows * s_x[None, :],
             soft_bounds=soft_bounds,
             s_x=s_x,
@@ -157,7 +156,7 @@ class MPCController(SampledController):
         n, m, horizon = self.sub.A.shape[0], self.sub.B.shape[1], self.horizon
         # Stacked z = (z_1..z_N), w = (w_0..w_{N-1}) with block-sparse constant matrices: cvxpy passes
         # quad_form(Variable, constant) and sparse products straight to the solver, where slices of a
-        # matrix variable cost an auxiliary copy each (benchmarks/mpc.py: 1.4x the solve time).
+        # matrix variable cost an auxiliary copy each (benchmarks/mpc.py: 1.24x the solve time).
         self.dx0 = cp.Parameter(n, name="dx0")
         z = cp.Variable(n * horizon, name="z")
         w = cp.Variable(m * horizon, name="w")
