@@ -21,12 +21,12 @@ import numpy as np
 
 import tethercontrol as tc
 from tethercontrol.controllers import Limits
-from tethercontrol.controllers.deployment import REDUCED_TOLERANCE, DeploymentError, _OcpModel, optimal_deployment
+from tethercontrol.controllers.deployment import REDUCED_TOLERANCE, DeploymentError, OcpModel, optimal_deployment
 from tethercontrol.controllers.scenarios import tecs_one_km
 
 
 def derivative_costs() -> None:
-    ocp = _OcpModel(tecs_one_km(), 2)
+    ocp = OcpModel(tecs_one_km(), {2: 1.0})
     flow = ocp.flow(4, REDUCED_TOLERANCE)
     start = np.concatenate([ocp.equilibrium.vector, np.zeros(ocp.n)])
     x0, a = ca.MX.sym("x0", 2 * ocp.n), ca.MX.sym("a")

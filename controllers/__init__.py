@@ -17,10 +17,14 @@ Every family is built the same way: from the linear model or the system, the ``i
     tc.controllers.libration_feedback(system, ["tension_1"], profile=..., weights=..., limits=...)
     tc.controllers.optimal_deployment(system, ["tension_2"], final_length=..., duration=...,
                                       weights=..., limits=...)                         # deployment.py
+    tc.controllers.optimal_transfer(system, ["drive_3"], distance=..., duration=...,
+                                    weights=..., limits=...)                           # transfer.py
 
 The first four return controllers for ``tc.simulate(..., controller=...)``; the deployment OCP
 returns a :class:`~tethercontrol.controllers.deployment.DeploymentSolution` whose ``profile()`` is
-replayed as a prescribed length, or through a reel by ``rupp(..., profile=solution.profile())``.
+replayed as a prescribed length, or through a reel by ``rupp(..., profile=solution.profile())``; the
+transfer OCP a :class:`~tethercontrol.controllers.transfer.TransferSolution`, a crawler's law
+(``solution.system(system)`` replays it).
 Closed-loop analysis (``analysis.py``): :func:`passive_system` (the open-loop reference, reels
 locked), :class:`ClosedLoopComparison`, :func:`closed_loop_linear`, :func:`key_figures`.
 
@@ -46,6 +50,9 @@ _EXPORTS = {
     "optimal_deployment": "deployment",
     "DeploymentError": "deployment",
     "DeploymentSolution": "deployment",
+    "optimal_transfer": "transfer",
+    "TransferSolution": "transfer",
+    "transfer_lqr": "transfer",
     "ClosedLoopComparison": "analysis",
     "closed_loop_linear": "analysis",
     "key_figures": "analysis",

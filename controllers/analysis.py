@@ -156,9 +156,9 @@ def key_figures(result: SimulationResult) -> dict[str, float]:
     dict of str to float
         ``settling_<angle>`` [s] of every libration angle that starts away from zero
         (:func:`settling_time`, 10 %), ``peak_tension`` and ``min_tension`` [N] over every tether
-        and point, ``control_energy_tension`` and ``control_energy_thrust`` [N^2 s] (the integral of
-        the squared deviation of the inputs from the stationkeeping equilibrium's nominal inputs)
-        and ``final_time`` [s].
+        and point, ``control_energy_<kind>`` [N^2 s] for each kind of input the model has (tension,
+        drive, thrust: the integral of the squared deviation of the inputs from the stationkeeping
+        equilibrium's nominal inputs) and ``final_time`` [s].
     """
     figures: dict[str, float] = {}
     for name in result.names:
@@ -167,7 +167,7 @@ def key_figures(result: SimulationResult) -> dict[str, float]:
     figures["peak_tension"] = float(result.tension.max())
     figures["min_tension"] = float(result.tension_min.min())
     nominal = equilibrium(reference_system(result.system)).inputs
-    for kind in ("tension", "thrust"):
+    for kind in ("tension", "drive", "thrust"):
         columns = [k for k, n in enumerate(result.input_names) if n.startswith(kind)]
         if columns:
             squared = ((result.inputs[:, columns] - nominal[columns]) ** 2).sum(axis=1)

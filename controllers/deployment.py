@@ -234,42 +234,58 @@ def ocp_system(system: tc.TetheredSystem, flexible: bool = False) -> tc.Tethered
     return dataclasses.replace(system, tethers=tethers, initial=tc.InitialConditions(), structural_damping_ratio=damping)
 
 
-def replay_damping(system: tc.TetheredSystem, tether: int) -> float:
+def replay_damping(system: tc.TetheredSystem, moved: Sequence[int]) -> float:
     """The damping coefficient c [s] of Eq. (21) that ``tc.simulate`` uses when it replays a profile
-    of tether ``tether`` in ``system`` (its stationkeeping model, the driven tether at fixed length)."""
+    of the tethers ``moved`` in ``system`` (its stationkeeping model, those tethers at fixed length)."""
     if system.structural_damping_ratio == 0.0:
         return 0.0
     tethers = list(system.tethers)
-    tethers[tether - 1] = dataclasses.replace(tethers[tether - 1], length_control="fixed", profile=None)
+    for tether in moved:
+        tethers[tether - 1] = dataclasses.replace(tethers[tether - 1], length_control="fixed", profile=None)
     reference = tc.Model(reference_system(dataclasses.replace(system, tethers=tuple(tethers))))
     return damping_coefficient(reference, tc.equilibrium(reference))
 
 
-class _OcpModel:
-    """The OCP's model (:func:`ocp_system`) with tether ``tether`` driven: x = [q; v], x' = [v; w],
+class OcpModel:
+    """The OCP's model (:func:`ocp_system`) with one kinematic control a: x = [q; v], x' = [v; w],
     where w = q'' solves A w = b: the rows of M w = f of the non-length coordinates and, in the
-    length rows, w_l = the imposed l'' (a for the driven tether, 0 for the others); and its tensions.
+    length rows, w_l = the imposed l'' (``motion[j] * a`` for the tethers j that ``motion`` names: a
+    deployed tether {j: 1}, a crawler {j: 1, j + 1: -1}; 0 for the others); its tensions, and the drive
+    force of each body in ``crawlers``.
 
     Reduced model: the right-hand side with w from a symbolic solve of the small non-length block
     (plain SX, interpreted). Flexible model: a numeric QR solve inside the right-hand side, compiled
     with its Jacobian and reverse derivative (a symbolic solve of 18 coordinates is too large).
     """
 
-    def __init__(self, system: tc.TetheredSystem, tether: int, flexible: bool = False):
-        self.system = ocp_system(system, flexible)
+    def __init__(
+        self,
+        system: tc.TetheredSystem,
+        motion: Mapping[int, float],
+        flexible: bool = False,
+        crawlers: Sequence[int] = (),
+    ):
+        self.system, self.flexible = ocp_system(system, flexible), flexible
         self.model = model = tc.Model(self.system)
         self.n, self.n_reel = model.n_q, len(model.tension_tethers)
         self.length_index = lengths = [model.coordinates.tethers[j - 1].length for j in model.tension_tethers]
-        self.driven = model.tension_tethers.index(tether)
+        self.motion = {model.tension_tethers.index(j): sign for j, sign in motion.items()}
         self.equilibrium = tc.equilibrium(model)
         self.angles = [i for i, name in enumerate(model.names) if name.split("_")[0] in ("theta", "phi")]
-        damping = replay_damping(system, tether) if flexible else 0.0
+        damping = replay_damping(system, tuple(motion)) if flexible else 0.0
         x, w, a, t = ca.SX.sym("x", 2 * self.n), ca.SX.sym("w", self.n), ca.SX.sym("a"), ca.SX.sym("t")
         q, v = x[: self.n], x[self.n :]
         mass = model.mass_matrix(q, t)
         forces = model.forces(q, v, ca.DM.zeros(model.n_u), t, damping)
         imposed = ca.SX.zeros(self.n_reel)
-        imposed[self.driven] = a
+        for row, sign in self.motion.items():
+            imposed[row] = sign * a
+        # The force each length row needs, its reel force [N]; a crawler's drive along +s (towards the
+        # body above) is the difference of the reel forces of its tethers above and below.
+        reel = forces[lengths] - ca.mtimes(mass[lengths, :], w)
+        index = model.tension_tethers.index
+        drives = [reel[index(body)] - reel[index(body - 1)] for body in crawlers]
+        self.drive_names = tuple(f"drive_{body}" for body in crawlers)
         if flexible:  # the tension from the strain at both ends of every tether
             self.tension_names = tuple(
                 f"tension_{j}_{end}" for end in ("lower", "upper") for j in range(1, self.system.n_tethers + 1)
@@ -277,7 +293,7 @@ class _OcpModel:
             tensions = ca.vec(model.tension(q, t)[:, [0, -1]])
         else:  # a rigid tether has no strain: the reel force where it leaves its deployer
             self.tension_names = tuple(f"tension_{j}_{self.system.tethers[j - 1].deployer}" for j in model.tension_tethers)
-            tensions = forces[lengths] - ca.mtimes(mass[lengths, :], w)
+            tensions = reel
         kind = ca.MX if flexible else ca.SX
         xk, ak, tk = kind.sym("x", 2 * self.n), kind.sym("a"), kind.sym("t")
         if flexible:  # numeric QR solve of A w = b (a symbolic solve of 18 coordinates is too large)
@@ -293,15 +309,16 @@ class _OcpModel:
             accel[lengths] = imposed
             accel[rest] = ca.solve(mass[rest, rest], forces[rest] - ca.mtimes(mass[rest, lengths], imposed))
             accelerations = ca.Function("accelerations", [x, a, t], [accel])
-        tension_of_w = ca.Function("tension_of_w", [x, w, t], [tensions])
-        self.tension = ca.Function("tension", [xk, ak, tk], [tension_of_w(xk, accelerations(xk, ak, tk), tk)])
+        # Outputs: the tensions (the floor holds them), then the crawlers' drive forces.
+        outputs_of_w = ca.Function("outputs_of_w", [x, w, t], [ca.vertcat(tensions, *drives)])
+        self.outputs = ca.Function("outputs", [xk, ak, tk], [outputs_of_w(xk, accelerations(xk, ak, tk), tk)])
         # The ODE in normalised time tau in [0, 1] over a stretch of duration h from t0, p = (a, h, t0).
         tau, p, empty = kind.sym("tau"), kind.sym("p", 3), kind(0, 1)
         velocity = p[1] * ca.vertcat(xk[self.n :], accelerations(xk, p[0], p[2] + tau * p[1]))
         ode = ca.Function("tc_ocp_ode", [tau, xk, empty, p, empty], [velocity, empty, empty, empty], ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"])  # fmt: skip
         # Its code holds this system's numbers (the model's parameters enter as constants), so they are
         # part of the library's key.
-        key = (model.structure, tuple(model.p), damping, tether)
+        key = (model.structure, tuple(model.p), damping, tuple(sorted(motion.items())), tuple(crawlers))
         self.rhs = compiled(ode.name(), key, lambda: ode, ("jacobian", "reverse")) if flexible else ode
 
     def flow(self, samples: int, tolerance: float) -> ca.Function:
@@ -381,55 +398,110 @@ def optimal_deployment(
         A bad input name, weight, limit or problem size (the message names it).
     """
     tether = _deployed_tether(system, inputs)
-    objective = merged_weights(OBJECTIVE_WEIGHTS, weights)
-    if not any(objective.values()):
-        raise ValueError("weights: every objective weight is zero")
-    limits = Limits() if limits is None else limits
-    limits.check("optimal_deployment", ("tension_window", "reel_rate", "reel_acceleration"))
-    tension_floor, ceiling = limits.tension_window
-    if ceiling is not None:
-        raise ValueError("limits.tension_window: optimal_deployment holds a floor only; give (floor, None)")
-    _check(system, tether, final_length, duration, intervals, samples, time_bounds, max_iterations)
+    if not final_length > 0:
+        raise ValueError(f"final_length: must be positive (got {final_length})")
+    if final_length == system.tethers[tether - 1].length:
+        raise ValueError("final_length: equals the tether's initial length; nothing to deploy")
+    check_problem(duration, intervals, samples, time_bounds, max_iterations)
+    origin = system.tethers[tether - 1].length
+    settings = OcpSettings.of("optimal_deployment", weights, limits, final_length - origin, duration)
     began = time.perf_counter()
-    delta = final_length - system.tethers[tether - 1].length
-    rate_limit = 2.0 * abs(delta) / duration if limits.reel_rate is None else limits.reel_rate
-    acceleration_limit = (
-        4.0 * math.pi * abs(delta) / duration**2 if limits.reel_acceleration is None else limits.reel_acceleration
-    )
+    ocp = OcpModel(system, {tether: 1.0}, flexible)
+    fields, _ = solve_ocp(
+        ocp, origin, final_length, duration, settings, intervals=intervals, samples=samples,
+        free_final_time=free_final_time, time_bounds=time_bounds, warm_start=warm_start, max_iterations=max_iterations,
+        progress=progress,
+    )  # fmt: skip
+    return solved(DeploymentSolution(**fields, solve_time=time.perf_counter() - began))
+
+
+@dataclass(frozen=True)
+class OcpSettings:
+    """The objective weights and limits of a kinematic OCP (module docstring), checked."""
+
+    objective: dict[str, float]
+    tension_floor: float | None
+    rate_limit: float
+    acceleration_limit: float
+
+    @classmethod
+    def of(cls, family: str, weights: Mapping[str, float] | None, limits: Limits | None, delta: float, duration: float):
+        """From a family's ``weights`` and ``limits`` for a change ``delta`` [m] in ``duration`` [s]
+        (the default rate and acceleration limits of the module docstring)."""
+        objective = merged_weights(OBJECTIVE_WEIGHTS, weights)
+        if not any(objective.values()):
+            raise ValueError("weights: every objective weight is zero")
+        limits = Limits() if limits is None else limits
+        limits.check(family, ("tension_window", "reel_rate", "reel_acceleration"))
+        floor, ceiling = limits.tension_window
+        if ceiling is not None:
+            raise ValueError(f"limits.tension_window: {family} holds a floor only; give (floor, None)")
+        rate = 2.0 * abs(delta) / duration if limits.reel_rate is None else limits.reel_rate
+        acceleration = 4.0 * math.pi * abs(delta) / duration**2 if limits.reel_acceleration is None else limits.reel_acceleration
+        return cls(objective, floor, rate, acceleration)
+
+
+def solve_ocp(
+    ocp: OcpModel,
+    origin: float,
+    target: float,
+    duration: float,
+    settings: OcpSettings,
+    *,
+    intervals: int,
+    samples: int,
+    free_final_time: bool,
+    time_bounds: tuple[float, float] | None,
+    warm_start: DeploymentSolution | None,
+    max_iterations: int,
+    progress: bool,
+) -> tuple[dict, np.ndarray]:
+    """Solve the OCP of ``ocp`` (module docstring) taking its kinematic coordinate (a deployed
+    tether's length, a crawler's distance) from ``origin`` to ``target`` [m] at rest.
+
+    Returns
+    -------
+    dict, numpy.ndarray
+        The fields of a :class:`DeploymentSolution` but ``solve_time``, and the predicted drive
+        forces of ``ocp``'s crawlers [N] (rows: the tension samples, columns ``ocp.drive_names``).
+    """
+    delta = target - origin
+    objective, tension_floor = settings.objective, settings.tension_floor
     lower_time, upper_time = (time_bounds or (0.5 * duration, duration)) if free_final_time else (duration, duration)
-    ocp = _OcpModel(system, tether, flexible)
-    n, omega = ocp.n, system.orbit.mean_motion
+    n, omega = ocp.n, ocp.system.orbit.mean_motion
     start = np.concatenate([ocp.equilibrium.vector, np.zeros(n)])
-    flow = ocp.flow(samples, FLEXIBLE_TOLERANCE if flexible else REDUCED_TOLERANCE)
+    flow = ocp.flow(samples, FLEXIBLE_TOLERANCE if ocp.flexible else REDUCED_TOLERANCE)
+    n_tensions = len(ocp.tension_names)
 
     opti = ca.Opti()
     accel = opti.variable(1, intervals)
     total = opti.variable() if free_final_time else ca.MX(duration)
     h = total / intervals
-    length, rate = ca.MX(start[ocp.length_index[ocp.driven]]), ca.MX(0.0)
+    length, rate = ca.MX(origin), ca.MX(0.0)
     lengths, rates = [length], [rate]
     for k in range(intervals):  # l and l' are polynomial in the controls: no integration needed
         lengths.append(lengths[-1] + rates[-1] * h + 0.5 * accel[k] * h**2)
         rates.append(rates[-1] + accel[k] * h)
-    state, x_samples, tension_samples = ca.MX(start), [ca.MX(start)], []
+    state, x_samples, output_samples = ca.MX(start), [ca.MX(start)], []
     offsets = ca.DM(np.arange(1, samples + 1) / samples).T
     for k in range(intervals):  # single shooting through CVODES (exact adjoint sensitivities)
-        tension_samples.append(ocp.tension(state, accel[k], k * h))  # right limit at the knot
+        output_samples.append(ocp.outputs(state, accel[k], k * h))  # right limit at the knot
         out = flow(x0=state, p=ca.vertcat(accel[k], h, k * h))["xf"]
         x_samples.append(out)
-        tension_samples.append(ocp.tension.map(samples)(out, accel[k], (k + offsets) * h))
+        output_samples.append(ocp.outputs.map(samples)(out, accel[k], (k + offsets) * h))
         state = out[:, -1]
     # Reported samples: t = 0, then the end of every 1/samples of an interval (left limits at knots);
     # the floor also holds the right limits at the knots, where a jump in l'' changes the tension.
     states = ca.horzcat(*x_samples)
     reported = [0] + [k * (samples + 1) + i for k in range(intervals) for i in range(1, samples + 1)]
-    all_tensions = ca.horzcat(*tension_samples)
-    tensions = all_tensions[:, reported]
+    all_outputs = ca.horzcat(*output_samples)
+    all_tensions = all_outputs[:n_tensions, :]
+    outputs = all_outputs[:, reported]
 
-    opti.subject_to(lengths[-1] == final_length)
+    opti.subject_to(lengths[-1] == target)
     opti.subject_to(rates[-1] == 0.0)
-    opti.subject_to(opti.bounded(-rate_limit, ca.vertcat(*rates[1:-1]), rate_limit))
-    opti.subject_to(opti.bounded(-acceleration_limit, accel, acceleration_limit))
+    opti.subject_to(opti.bounded(-settings.rate_limit, ca.vertcat(*rates[1:-1]), settings.rate_limit))
+    opti.subject_to(opti.bounded(-settings.acceleration_limit, accel, settings.acceleration_limit))
     if tension_floor is not None:
         # One smooth minimum per tether (Kreisselmeier-Steinhauser), so that the floor costs a few
         # adjoints rather than forward sensitivities in every control direction. Conservative:
@@ -437,7 +509,7 @@ def optimal_deployment(
         # log(samples) / KS_SHARPNESS tension scales.
         scale_t = float(np.max(np.abs(ocp.equilibrium.inputs[: ocp.n_reel])))
         margin = (all_tensions - tension_floor) / scale_t
-        for row in range(len(ocp.tension_names)):
+        for row in range(n_tensions):
             opti.subject_to(-ca.logsumexp(-KS_SHARPNESS * margin[row, :].T) / KS_SHARPNESS >= 0)
     if free_final_time:
         opti.subject_to(opti.bounded(lower_time, total, upper_time))
@@ -471,26 +543,29 @@ def optimal_deployment(
         value = opti.solve().value
     except RuntimeError:
         value = opti.debug.value
-    status, iterations = opti.return_status(), int(opti.stats().get("iter_count", -1))
     final_time = float(value(total))
     x = np.array(value(states)).reshape(2 * n, -1)
-    knots = x[:, ::samples]
-    solution = DeploymentSolution(
-        times=np.linspace(0.0, final_time, intervals + 1),
-        length=np.array(value(ca.vertcat(*lengths))).ravel(),  # the exact piecewise quadratic
-        rate=np.array(value(ca.vertcat(*rates))).ravel(),
-        acceleration=np.array(value(accel)).ravel(),
-        states=knots.T,
-        state_names=ocp.model.state_names,
-        sample_times=np.linspace(0.0, final_time, intervals * samples + 1),
-        tensions=np.array(value(tensions)).reshape(len(ocp.tension_names), -1).T,
-        tension_names=ocp.tension_names,
-        status=status,
-        iterations=iterations,
-        solve_time=time.perf_counter() - began,
-    )
-    if status not in SUCCESS:
-        raise DeploymentError(f"IPOPT did not converge: {status} after {iterations} iterations", solution)
+    predicted = np.array(value(outputs)).reshape(n_tensions + len(ocp.drive_names), -1).T
+    fields = {
+        "times": np.linspace(0.0, final_time, intervals + 1),
+        "length": np.array(value(ca.vertcat(*lengths))).ravel(),  # the exact piecewise quadratic
+        "rate": np.array(value(ca.vertcat(*rates))).ravel(),
+        "acceleration": np.array(value(accel)).ravel(),
+        "states": x[:, ::samples].T,
+        "state_names": ocp.model.state_names,
+        "sample_times": np.linspace(0.0, final_time, intervals * samples + 1),
+        "tensions": predicted[:, :n_tensions],
+        "tension_names": ocp.tension_names,
+        "status": opti.return_status(),
+        "iterations": int(opti.stats().get("iter_count", -1)),
+    }
+    return fields, predicted[:, n_tensions:]
+
+
+def solved(solution: DeploymentSolution) -> DeploymentSolution:
+    """``solution``, or DeploymentError (with it as ``last``) if IPOPT did not solve the problem."""
+    if solution.status not in SUCCESS:
+        raise DeploymentError(f"IPOPT did not converge: {solution.status} after {solution.iterations} iterations", solution)
     return solution
 
 
@@ -503,11 +578,10 @@ def _deployed_tether(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:
     return reels.index(names[0]) + 1
 
 
-def _check(system, tether, final_length, duration, intervals, samples, time_bounds, max_iterations) -> None:
-    if not final_length > 0:
-        raise ValueError(f"final_length: must be positive (got {final_length})")
-    if final_length == system.tethers[tether - 1].length:
-        raise ValueError("final_length: equals the tether's initial length; nothing to deploy")
+def check_problem(
+    duration: float, intervals: int, samples: int, time_bounds: tuple[float, float] | None, max_iterations: int
+) -> None:
+    """ValueError naming the first bad problem size of a kinematic OCP."""
     if not duration > 0:
         raise ValueError(f"duration: must be positive (got {duration})")
     if intervals < 2 or samples < 1:

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
-INPUT_KINDS = ("tension", "thrust")
+INPUT_KINDS = ("tension", "drive", "thrust")
 Bound = tuple[float | None, float | None]
 
 
@@ -64,8 +64,8 @@ class Limits:
     Attributes
     ----------
     bounds : mapping of str to (float or None, float or None)
-        Hard (low, high) bounds [N] by input kind (``"tension"``, ``"thrust"``) or input name (a name
-        overrides its kind); None or an infinity is an open side.
+        Hard (low, high) bounds [N] by input kind (``"tension"``, ``"drive"``, ``"thrust"``) or input
+        name (a name overrides its kind); None or an infinity is an open side.
     tension_window : (float or None, float or None)
         (low, high) on the tension at both ends of every tether [N].
     length_excursion : float or None

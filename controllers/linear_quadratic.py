@@ -16,7 +16,8 @@ w = 1/scale^2): 1/(0.01 rad)^2 for angles, 1/(1 m)^2 for lengths and modal ampli
 a 0.01 rad swing at the orbital rate, reel speeds 1/(0.1 m/s)^2, elastic rates 0 (their modes are
 20-5000 times faster than the orbit: an orbital-rate scale would demand needlessly fast, saturating
 control; the same holds for a reel, whose length coordinate carries only the tether's own inertia);
-inputs 1/(10 N)^2 per reel tension and 1/(1 N)^2 per thrust component.
+inputs 1/(10 N)^2 per reel tension or crawler drive and 1/(1 N)^2 per thrust component. A crawler's
+distance weighs like a length, its speed like a reel speed.
 
 ``limits`` (:class:`~tethercontrol.controllers.limits.Limits`): ``bounds`` clip each input (default:
 reel tensions >= 0). A linear state feedback cannot hold a tension window or a length excursion; those
@@ -51,6 +52,7 @@ DEFAULT_SCALES = {
     "length": 1.0,  # m: lengths and modal amplitudes
     "reel_speed": 0.1,  # m/s
     "tension": 10.0,  # N: reel tension inputs
+    "drive": 10.0,  # N: crawler drive forces
     "thrust": 1.0,  # N: thrust components
 }
 
@@ -72,7 +74,8 @@ def default_weights(lin: LinearModel) -> dict[str, float]:
     dict of str to float
         Every state name -> 1/scale^2 [1/SI^2] (angles 1/(0.01 rad)^2, lengths and modal amplitudes
         1/(1 m)^2, angle rates a 0.01 rad swing at the orbital rate, reel speeds 1/(0.1 m/s)^2, elastic
-        rates 0) and every input name -> 1/(10 N)^2 (reel tension) or 1/(1 N)^2 (thrust).
+        rates 0; a crawler's distance and speed as a length and a reel speed) and every input name ->
+        1/(10 N)^2 (reel tension, crawler drive) or 1/(1 N)^2 (thrust).
     """
     weights = {}
     for name in lin.state_names:
@@ -82,7 +85,7 @@ def default_weights(lin: LinearModel) -> dict[str, float]:
             if kind in ("xi", "eta", "nu"):
                 weights[name] = 0.0
                 continue
-            scale = DEFAULT_SCALES["reel_speed"] if kind == "length" else scale * lin.orbital_rate
+            scale = DEFAULT_SCALES["reel_speed"] if kind in ("length", "crawler") else scale * lin.orbital_rate
         weights[name] = 1.0 / scale**2
     for name in lin.input_names:
         weights[name] = 1.0 / DEFAULT_SCALES[name.split("_")[0]] ** 2

@@ -11,7 +11,12 @@ Each scenario is a nonlinear simulation of a controller in the full model:
   Rupp's length/rate law and through the law with libration feedback (controllers/tension.py);
 * ``tecs_window_lqr`` / ``tecs_window_mpc`` — TECS with reels and the paper's 1.2 % structural
   damping, one orbit from the Fig. 3 initial conditions, under a tension window of
-  [350, 410] N: saturated LQR, and linear MPC holding the window (3 N margin inside it).
+  [350, 410] N: saturated LQR, and linear MPC holding the window (3 N margin inside it);
+* ``tecs_transfer_open_loop`` / ``tecs_transfer_lqr`` — TECS's elevator (body 3) from 1 km above the
+  station to 1 km below the upper platform (8 km in 5,600 s at constant speed, 560 s ramps), then
+  one orbit at rest, from 0.02 rad in-plane librations of every tether: the prescribed law on the
+  fixed-length TECS, and ``transfer_lqr`` on the drive force and the reel of tether 1
+  (controllers/transfer.py).
 
 ``analysis.key_figures`` reduces a result to the numbers the regression tests compare: settling time
 of each libration angle (last time |angle| exceeds 10 % of its initial value), peak and minimum
@@ -28,12 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.profiles import PaperEq32
+from tethercontrol.profiles import ConstantSpeed, PaperEq32
 
 from .limits import Limits
 from .linear_quadratic import LQRController, lqr
 from .predictive import MPCController, mpc
 from .tension import libration_feedback, rupp
+from .transfer import TransferLQRController, transfer_lqr
 
 TECS_LIMITS = Limits(bounds={"tension": (1.0, 2000.0), "thrust": (-20.0, 20.0)})  # N
 RETRIEVAL_LIMITS = Limits(bounds={"tension": (1.0, None)})  # N: a reel keeps the tether taut
@@ -49,13 +55,16 @@ WINDOW = (350.0, 410.0)  # N, tension window of the MPC scenario
 WINDOW_MARGIN = 3.0  # N, how far inside the window the MPC constrains its linear prediction
 MPC_SAMPLE_TIME = 30.0  # s
 MPC_HORIZON = 20
+TRANSFER_BODY = 3  # TECS's elevator
+TRANSFER_LAW = ConstantSpeed(final_length=8.0e3, duration=5600.0, ramp=560.0)  # s from 0 [m], [s]
+TRANSFER_DISTURBANCE = {"theta_1": 0.02, "theta_2": 0.02, "theta_3": 0.02}  # rad
 
 
 @dataclass
 class Scenario:
     name: str
     result: tc.SimulationResult
-    controller: LQRController | MPCController | tc.ContinuousController | None = None
+    controller: LQRController | MPCController | TransferLQRController | tc.ContinuousController | None = None
 
 
 def _orbit(system: tc.TetheredSystem) -> float:
@@ -160,6 +169,26 @@ def retrieval(law: str) -> Scenario:
     return Scenario(f"retrieval_{law}", result, controller)
 
 
+def transfer_duration(system: tc.TetheredSystem) -> float:
+    """The transfer and one orbit at rest [s]."""
+    return TRANSFER_LAW.duration + _orbit(system)
+
+
+def tecs_transfer(law: str) -> Scenario:
+    """``law``: "open_loop" (the prescribed constant-speed law, fixed tethers) or "lqr"
+    (``transfer_lqr`` on drive_3 and tension_1, TECS with reels)."""
+    times = np.linspace(0.0, transfer_duration(tc.presets.tecs()), OUTPUTS)
+    options = dict(t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    if law == "open_loop":
+        system = tc.crawling(tc.presets.tecs(initial=None), TRANSFER_BODY, TRANSFER_LAW)
+        result = tc.simulate(system, times[-1], TRANSFER_DISTURBANCE, **options)
+        return Scenario("tecs_transfer_open_loop", result)
+    inputs = [f"drive_{TRANSFER_BODY}", "tension_1"]
+    controller = transfer_lqr(tc.presets.tecs_reeled(initial=None), inputs, profile=TRANSFER_LAW)
+    result = tc.simulate(controller.model, times[-1], TRANSFER_DISTURBANCE, controller, **options)
+    return Scenario("tecs_transfer_lqr", result, controller)
+
+
 SCENARIOS: dict[str, Callable[[], Scenario]] = {
     "tecs_lqr_tensions": lambda: tecs_lqr(TENSIONS, "tecs_lqr_tensions"),
     "tecs_lqr_tensions_thrusters": lambda: tecs_lqr(TENSIONS + END_THRUSTERS, "tecs_lqr_tensions_thrusters"),
@@ -168,4 +197,6 @@ SCENARIOS: dict[str, Callable[[], Scenario]] = {
     "retrieval_libration": lambda: retrieval("libration"),
     "tecs_window_lqr": lambda: tecs_window("lqr"),
     "tecs_window_mpc": lambda: tecs_window("mpc"),
+    "tecs_transfer_open_loop": lambda: tecs_transfer("open_loop"),
+    "tecs_transfer_lqr": lambda: tecs_transfer("lqr"),
 }

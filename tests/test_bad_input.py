@@ -164,11 +164,13 @@ def no_work(monkeypatch):
     monkeypatch.setattr(cli, "Model", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.simulate"), "simulate", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.deployment"), "optimal_deployment", started)
+    monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.transfer"), "optimal_transfer", started)
 
 
 TECS = str(SYSTEMS / "tecs.toml")
 DEPLOY = str(SYSTEMS / "tecs_deployment.toml")
 OPTIMIZE = ["optimize-deployment", DEPLOY, "--tether", "2", "--final-length", "5000", "--duration", "600"]
+TRANSFER = ["optimize-transfer", TECS, "--crawler", "3", "--distance", "8000", "--duration", "5600"]
 
 # label -> (arguments, flag named in the message); {tmp} is the test's folder, {file} a file in it.
 FLAG_CASES = {
@@ -191,6 +193,13 @@ FLAG_CASES = {
     "deployment zero iterations": (OPTIMIZE + ["--max-iterations", "0"], "--max-iterations"),
     "deployment NaN tension floor": (OPTIMIZE + ["--tension-floor", "nan"], "--tension-floor"),
     "deployment missing flag": (OPTIMIZE[:5], "--final-length"),
+    "transfer from an end body": (TRANSFER[:3] + ["4"] + TRANSFER[4:], "--crawler"),
+    "transfer from the first body": (TRANSFER[:3] + ["1"] + TRANSFER[4:], "--crawler"),
+    "transfer past the upper body": (TRANSFER[:5] + ["9000"] + TRANSFER[6:], "--distance"),
+    "transfer past the lower body": (TRANSFER[:5] + ["-1000"] + TRANSFER[6:], "--distance"),
+    "transfer of zero distance": (TRANSFER[:5] + ["0"] + TRANSFER[6:], "--distance"),
+    "transfer NaN distance": (TRANSFER[:5] + ["nan"] + TRANSFER[6:], "--distance"),
+    "transfer into a missing folder": (TRANSFER + ["--out", "{tmp}/missing/transfer.csv"], "--out"),
     "CSV into a missing folder": (["simulate", TECS, "--duration", "60", "--out", "{tmp}/missing/run.csv"], "--out"),
     "CSV onto a folder": (["simulate", TECS, "--duration", "60", "--out", "{tmp}"], "--out"),
     "plot into a missing folder": (["simulate", TECS, "--duration", "60", "--plot", "{tmp}/missing/run.png"], "--plot"),

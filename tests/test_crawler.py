@@ -10,7 +10,7 @@ from scipy.integrate import cumulative_simpson, solve_ivp
 
 import tethercontrol as tc
 from tethercontrol.crawlers import crawling
-from tethercontrol.profiles import PaperEq32
+from tethercontrol.profiles import ConstantSpeed, PaperEq32
 
 from .conftest import random_state
 
@@ -181,6 +181,17 @@ def test_a_body_that_would_run_out_of_tether_is_named():
 def test_bad_crawler_entries_name_the_key(change, message):
     with pytest.raises(tc.ConfigError, match=message):
         tc.loads_system(CRAWLER_FILE.replace(*change))
+
+
+def test_a_constant_speed_crawler_in_a_system_file_and_its_bad_ramp_named():
+    law = 'profile = { kind = "constant-speed", distance = 7000.0, duration = 5600.0, ramp = RAMP }'
+    text = CRAWLER_FILE.replace('profile = { kind = "paper-eq32", distance = 7000.0, duration = 5600.0, start = 100.0 }', law)
+    system = tc.loads_system(text.replace("RAMP", "560.0"))
+    assert system.tethers[1].profile == ConstantSpeed(8.0e3, 5600.0, 560.0)  # 1 km + s
+    assert system.tethers[2].profile == ConstantSpeed(2.0e3, 5600.0, 560.0)  # 9 km - s
+    for ramp in ("0.0", "3000.0"):  # the law's own key is named where the user wrote it
+        with pytest.raises(tc.ConfigError, match=r"crawlers\[1\]\.profile\.ramp: must be in \(0, duration/2\]"):
+            tc.loads_system(text.replace("RAMP", ramp))
 
 
 class Climb(tc.ContinuousController):

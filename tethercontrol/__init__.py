@@ -75,6 +75,7 @@ _LAZY = {
     "load_sweep": "sweeps",
     "read_sweep": "sweeps",
     "SweepResult": "sweeps",
+    "crawling": "crawlers",
 }
 # A module that shares its name with a function (simulate) is imported eagerly above: importing a
 # submodule binds it as an attribute of the package, which would hide a lazily loaded function.

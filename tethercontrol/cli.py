@@ -370,15 +370,71 @@ def _optimize_deployment(args: argparse.Namespace) -> int:
         solution, status = exc.last, EXIT_FAILED
     else:
         status = 0
-    columns = solution.columns()
-    np.savetxt(
-        args.out, np.column_stack(list(columns.values())), delimiter=",", header=",".join(columns), comments="", fmt="%.12g"
-    )
-    print(
-        f"{solution.status} after {solution.iterations} iterations ({solution.solve_time:.1f} s); peak rate {np.abs(solution.rate).max():.4f} m/s"
-    )
-    print(f'wrote {args.out} (replay it with profile = {{ kind = "table", file = "{args.out}" }})')
+    _write_solution(solution, args.out, "rate", f'profile = {{ kind = "table", file = "{args.out}" }}')
     return status
+
+
+def _optimize_transfer(args: argparse.Namespace) -> int:
+    from tethercontrol.controllers import Limits
+    from tethercontrol.controllers.deployment import DeploymentError
+    from tethercontrol.controllers.transfer import optimal_transfer
+
+    system = _system(args.file)
+    if not 2 <= args.crawler <= system.n_bodies - 1:
+        raise SystemDefinitionError(
+            "--crawler", f"must be a body with a tether below and above it, 2..{system.n_bodies - 1} (got {args.crawler})"
+        )
+    below, above = system.tethers[args.crawler - 2].length, system.tethers[args.crawler - 1].length
+    if not (-below < args.distance < above and args.distance != 0.0):
+        raise SystemDefinitionError(
+            "--distance",
+            f"must be nonzero and keep body {args.crawler} on its tether, in ({-below:g}, {above:g}) m (got {args.distance:g})",
+        )
+    options = dict(
+        distance=args.distance,
+        duration=args.duration,
+        limits=Limits(tension_window=(args.tension_floor, None)),
+        intervals=args.intervals,
+        max_iterations=args.max_iterations,
+        progress=not args.no_progress,
+    )
+    try:
+        solution = optimal_transfer(system, [f"drive_{args.crawler}"], **options)
+    except DeploymentError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        solution, status = exc.last, EXIT_FAILED
+    else:
+        status = 0
+    hint = f'[[crawlers]] body = {args.crawler} and profile = {{ kind = "table", file = "{args.out}" }}'
+    _write_solution(solution, args.out, "s_dot", hint)
+    drive = solution.drive
+    print(f"drive force {drive.min():.4g} to {drive.max():.4g} N; least tension {solution.tensions.min():.4g} N")
+    return status
+
+
+def _ocp_arguments(parser: argparse.ArgumentParser, out: str, columns: str) -> None:
+    """The flags every kinematic OCP command shares (intervals, floor, iterations, output, progress)."""
+    parser.add_argument(
+        "--intervals", type=_number(2, inclusive=True, integer=True), default=28, help="piecewise-constant acceleration intervals"
+    )
+    parser.add_argument("--tension-floor", type=_non_negative, help="least tension along the trajectory [N] (default: none)")
+    parser.add_argument(
+        "--max-iterations",
+        type=_number(1, inclusive=True, integer=True),
+        default=300,
+        help="IPOPT iteration cap (the last iterate is written)",
+    )
+    parser.add_argument("--out", type=_output_file(), default=out, help=f"CSV: {columns}")
+    parser.add_argument("--no-progress", action="store_true", help="no IPOPT iteration log")
+
+
+def _write_solution(solution, out: str, rate: str, replay: str) -> None:
+    """Write a kinematic OCP's solution (``columns()``) as CSV to ``out`` and say how to replay it."""
+    columns = solution.columns()
+    np.savetxt(out, np.column_stack(list(columns.values())), delimiter=",", header=",".join(columns), comments="", fmt="%.12g")
+    peak = np.abs(columns[rate]).max()
+    print(f"{solution.status} after {solution.iterations} iterations ({solution.solve_time:.1f} s); peak rate {peak:.4f} m/s")
+    print(f"wrote {out} (replay it with {replay})")
 
 
 def _located(exc: SystemDefinitionError, path: str | None) -> str:
@@ -502,27 +558,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tether", type=_number(1, inclusive=True, integer=True), required=True, help="tether number (1-based)")
     p.add_argument("--final-length", type=_positive, required=True, help="final unstretched length [m]")
     p.add_argument("--duration", type=_positive, required=True, help="deployment time [s]")
-    p.add_argument(
-        "--intervals", type=_number(2, inclusive=True, integer=True), default=28, help="piecewise-constant acceleration intervals"
-    )
-    p.add_argument("--tension-floor", type=_non_negative, help="least reel tension along the trajectory [N] (default: none)")
+    _ocp_arguments(p, "profile.csv", "t, length, rate, acceleration, predicted librations and tensions")
     p.add_argument("--free-final-time", action="store_true", help="let the duration shrink to half of --duration")
-    p.add_argument(
-        "--max-iterations",
-        type=_number(1, inclusive=True, integer=True),
-        default=300,
-        help="IPOPT iteration cap (the last iterate is written)",
-    )
     p.add_argument(
         "--flexible", action="store_true", help="then re-optimise on the flexible model, warm-started from the reduced optimum"
     )
-    p.add_argument(
-        "--out",
-        type=_output_file(),
-        default="profile.csv",
-        help="CSV: t, length, rate, acceleration, predicted librations and tensions",
+    p = add(
+        "optimize-transfer",
+        _optimize_transfer,
+        "optimal law s(t) for a crawler's transfer along its tether (CasADi/IPOPT, rigid reduced model)",
     )
-    p.add_argument("--no-progress", action="store_true", help="no IPOPT iteration log")
+    p.add_argument("--crawler", type=_number(2, inclusive=True, integer=True), required=True, help="the crawling body (1-based)")
+    p.add_argument("--distance", type=float, required=True, help="distance to travel [m], towards the body above when positive")
+    p.add_argument("--duration", type=_positive, required=True, help="transfer time [s]")
+    _ocp_arguments(p, "transfer.csv", "t, s, s_dot, s_ddot, predicted librations, tensions and drive force")
     p = add(
         "linearize", _linearize, "Eq. (31) state-space model A, B, C, D with names, for MATLAB/Simulink (.mat) or numpy (.npz)"
     )

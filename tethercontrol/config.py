@@ -201,7 +201,14 @@ def _crawler(system: TetheredSystem, raw: dict, where: str, raw_tethers: list[di
     profile = None if driven else profile_from_mapping(raw["profile"], f"{where}.profile", base, crawler=True)
     if profile is not None and getattr(profile, "final_length", 1.0) == 0.0:
         raise SystemDefinitionError(f"{where}.profile.distance", "must not be 0")
-    return crawling(system, body, profile, driven=driven)
+    try:
+        return crawling(system, body, profile, driven=driven)
+    except SystemDefinitionError as exc:  # a law's own key (duration, ramp, start) is the crawler's
+        for j in (body - 1, body):
+            prefix = f"tethers[{j}].profile."
+            if exc.field.startswith(prefix) and exc.field != prefix + "final_length":
+                raise SystemDefinitionError(f"{where}.profile.{exc.field.removeprefix(prefix)}", exc.reason) from None
+        raise
 
 
 def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:

@@ -25,14 +25,14 @@ import casadi as ca
 import numpy as np
 
 from .parameters import Structure
-from .profiles import LengthProfile, PaperEq32, TabulatedProfile
+from .profiles import ConstantSpeed, LengthProfile, PaperEq32, TabulatedProfile
 from .system import Crawler, SystemDefinitionError, TetheredSystem
 
 
 def shifted(profile: LengthProfile, offset: float, sign: float) -> LengthProfile:
-    """The length law offset + sign * s(t) for a law of s (its "length", from 0): Eq. (32) and tables
-    are linear in their lengths, so the result is the same kind of law."""
-    if isinstance(profile, PaperEq32):
+    """The length law offset + sign * s(t) for a law of s (its "length", from 0): Eq. (32), constant
+    speed and tables are linear in their lengths, so the result is the same kind of law."""
+    if isinstance(profile, PaperEq32 | ConstantSpeed):
         return dataclasses.replace(profile, final_length=offset + sign * profile.final_length)
     if isinstance(profile, TabulatedProfile):
         rates = None if profile.rates is None else tuple(sign * r for r in profile.rates)
@@ -42,7 +42,8 @@ def shifted(profile: LengthProfile, offset: float, sign: float) -> LengthProfile
 
 def crawling(system: TetheredSystem, body: int, profile: LengthProfile | None = None, *, driven: bool = False) -> TetheredSystem:
     """``system`` with body ``body`` (1-based) a crawler: moved by the law ``profile`` of s(t)
-    (a PaperEq32 whose final_length is the distance [m], or a TabulatedProfile of s, from 0), or
+    (a PaperEq32 or ConstantSpeed whose final_length is the distance [m], or a TabulatedProfile of s,
+    from 0), or
     ``driven`` by its drive force. Its two tethers are set up as the module docstring says."""
     if not (isinstance(body, int) and 2 <= body <= system.n_bodies - 1):
         raise SystemDefinitionError(

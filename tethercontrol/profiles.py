@@ -81,8 +81,21 @@ class LengthProfile:
         return out[:, 0], out[:, 1], out[:, 2]
 
 
+class _MonotonicLaw(LengthProfile):
+    """A law that moves monotonically from the initial length to ``final_length`` [m]."""
+
+    final_length: float
+
+    @property
+    def max_length(self) -> float:
+        return float(self.final_length)
+
+    def length_range(self, initial_length: float) -> tuple[float, float]:
+        return min(initial_length, self.final_length), max(initial_length, self.final_length)  # monotonic
+
+
 @dataclass(frozen=True)
-class PaperEq32(LengthProfile):
+class PaperEq32(_MonotonicLaw):
     """The paper's Eq. (32): l = l0 + (dl/T) [tau - T/(2 pi) sin(2 pi tau/T)], tau = t - start in [0, T].
 
     Rate and acceleration are zero at both ends (the law is C2); l0 is the tether's initial length and
@@ -131,16 +144,78 @@ class PaperEq32(LengthProfile):
     def breakpoints(self, initial_length: float) -> tuple[float, ...]:
         return (self.start, self.start + self.duration)
 
-    @property
-    def max_length(self) -> float:
-        return float(self.final_length)
-
-    def length_range(self, initial_length: float) -> tuple[float, float]:
-        return min(initial_length, self.final_length), max(initial_length, self.final_length)  # monotonic
-
     def peak_rate(self, initial_length: float) -> float:
         """Largest |l-dot| [m/s] = 2 |dl| / T, reached at mid-deployment."""
         return 2.0 * abs(self.final_length - initial_length) / self.duration
+
+
+@dataclass(frozen=True)
+class ConstantSpeed(_MonotonicLaw):
+    """Constant speed with smooth start and stop: the rate rises as a half cosine over ``ramp``
+    seconds, holds V = dl / (T - ramp), and falls back over the last ``ramp`` seconds, so that l is C2
+    (rate and acceleration zero at both ends) and the peak rate, V, is the least of any law with
+    such ramps. With ramp = T/2 it is Eq. (32)'s rate law.
+
+    Written as l = l0 + V [h(tau) - h(tau - (T - ramp))], tau = t - start in [0, T], with
+    h(x) = (x_c - ramp/pi sin(pi x_c / ramp)) / 2 + max(x - ramp, 0), x_c = x clipped to [0, ramp].
+
+    Attributes
+    ----------
+    final_length : float
+        l at the end [m].
+    duration : float
+        T [s].
+    ramp : float
+        Length of the start and of the stop [s], 0 < ramp <= T/2.
+    start : float
+        When the motion begins [s]; l = l0 before.
+    """
+
+    final_length: float
+    duration: float
+    ramp: float
+    start: float = 0.0
+    kind: str = "constant-speed"
+
+    def parameter_names(self) -> tuple[str, ...]:
+        return ("final_length", "duration", "ramp", "start")
+
+    def parameter_values(self) -> tuple[float, ...]:
+        return (self.final_length, self.duration, self.ramp, self.start)
+
+    def with_parameter(self, name: str, value: float) -> ConstantSpeed:
+        return dataclasses.replace(self, **{name: value})
+
+    @classmethod
+    def symbolic(cls, t, initial_length, parameters):
+        final_length, period, ramp, start = (parameters[k] for k in range(4))
+
+        def ramped(x):
+            inside = ca.fmin(ca.fmax(x, 0.0), ramp)
+            return 0.5 * (inside - ramp / math.pi * ca.sin(math.pi * inside / ramp)) + ca.fmax(x - ramp, 0.0)
+
+        tau = ca.fmin(ca.fmax(t - start, 0.0), period)
+        speed = (final_length - initial_length) / (period - ramp)
+        return initial_length + speed * (ramped(tau) - ramped(tau - (period - ramp)))
+
+    def validate(self, where: str, initial_length: float) -> None:
+        final = _finite_number(self.final_length, f"{where}.final_length")
+        _require(final > 0.0, f"{where}.final_length", f"must be positive (got {final})")
+        duration = _finite_number(self.duration, f"{where}.duration")
+        _require(duration > 0.0, f"{where}.duration", f"must be positive (got {duration})")
+        ramp = _finite_number(self.ramp, f"{where}.ramp")
+        _require(0.0 < ramp <= 0.5 * duration, f"{where}.ramp", f"must be in (0, duration/2] (got {ramp})")
+        start = _finite_number(self.start, f"{where}.start")
+        _require(start >= 0.0, f"{where}.start", f"must be >= 0 (got {start})")
+        del initial_length
+
+    def breakpoints(self, initial_length: float) -> tuple[float, ...]:
+        begin, end = self.start, self.start + self.duration
+        return (begin, begin + self.ramp, end - self.ramp, end)
+
+    def peak_rate(self, initial_length: float) -> float:
+        """Largest |l-dot| [m/s] = |dl| / (T - ramp), held between the ramps."""
+        return abs(self.final_length - initial_length) / (self.duration - self.ramp)
 
 
 @dataclass(frozen=True)
@@ -302,7 +377,12 @@ def _read_csv_columns(path: Path) -> dict[str, list[float]]:
     return {name: [row[k] for row in values] for k, name in enumerate(header)}
 
 
-PROFILE_KINDS: dict[str, type[LengthProfile]] = {"paper-eq32": PaperEq32, "table": TabulatedProfile}
+PROFILE_KINDS: dict[str, type[LengthProfile]] = {
+    "paper-eq32": PaperEq32,
+    "constant-speed": ConstantSpeed,
+    "table": TabulatedProfile,
+}
+LAW_KEYS = {"paper-eq32": ("duration", "start"), "constant-speed": ("duration", "ramp", "start")}  # besides the end
 
 
 def profile_from_mapping(data: dict, where: str, base: Path | None = None, *, crawler: bool = False) -> LengthProfile:
@@ -311,7 +391,8 @@ def profile_from_mapping(data: dict, where: str, base: Path | None = None, *, cr
     Parameters
     ----------
     data
-        The table: ``{kind = "paper-eq32", final_length = ..., duration = ..., start = ...}`` [m, s]
+        The table: ``{kind = "paper-eq32", final_length = ..., duration = ..., start = ...}`` [m, s],
+        ``{kind = "constant-speed", final_length = ..., duration = ..., ramp = ..., start = ...}``
         or ``{kind = "table", file = "profile.csv"}``.
     where
         Its key, for messages (``tethers[2].profile``).
@@ -324,7 +405,7 @@ def profile_from_mapping(data: dict, where: str, base: Path | None = None, *, cr
     Returns
     -------
     LengthProfile
-        A PaperEq32 or a TabulatedProfile.
+        A PaperEq32, ConstantSpeed or TabulatedProfile.
 
     Raises
     ------
@@ -337,8 +418,8 @@ def profile_from_mapping(data: dict, where: str, base: Path | None = None, *, cr
         isinstance(kind, str) and kind in PROFILE_KINDS, f"{where}.kind", f"must be one of {sorted(PROFILE_KINDS)} (got {kind!r})"
     )
     end = "distance" if crawler else "final_length"
-    allowed = {"file"} if kind == "table" else {end, "duration", "start"}
-    required = {"file"} if kind == "table" else {end, "duration"}
+    allowed = {"file"} if kind == "table" else {end, *LAW_KEYS[kind]}
+    required = {"file"} if kind == "table" else {end, *LAW_KEYS[kind]} - {"start"}
     unknown = set(data) - allowed - {"kind"}
     _require(not unknown, f"{where}.{sorted(unknown)[0]}" if unknown else where, "unknown key")
     missing = required - set(data)
@@ -353,4 +434,4 @@ def profile_from_mapping(data: dict, where: str, base: Path | None = None, *, cr
         except SystemDefinitionError as exc:
             raise SystemDefinitionError(f"{where}.file", exc.reason) from None
     numbers = {("final_length" if k == end else k): v for k, v in data.items() if k != "kind"}
-    return PaperEq32(**numbers)
+    return PROFILE_KINDS[kind](**numbers)
