@@ -87,7 +87,8 @@ FLEXIBLE_TOLERANCE = 1e-10  # the flexible dumbbell's adjoint gradient then matc
 
 
 class DeploymentError(RuntimeError):
-    """IPOPT did not solve the problem; ``last`` holds the last iterate as a DeploymentSolution."""
+    """IPOPT did not solve the problem; ``last`` holds, as a DeploymentSolution, its feasible iterate
+    of least objective (the last iterate if none is feasible)."""
 
     def __init__(self, message: str, last: DeploymentSolution):
         super().__init__(message)
@@ -539,10 +540,13 @@ def solve_ocp(
     # Reverse mode for every derivative: CVODES adjoints (measured 10x cheaper than the forward
     # sensitivities CasADi would otherwise pick for the constraint Jacobian).
     opti.solver("ipopt", {"print_time": False, "oracle_options": {"ad_weight": 1.0, "ad_weight_sp": 1.0}}, ipopt)
+    # Every iterate: IPOPT's filter can step from a better point to a worse one.
+    variables, iterates = [accel] + ([total] if free_final_time else []), []
+    opti.callback(lambda _: iterates.append([ca.DM(opti.debug.value(v)).reshape(v.shape) for v in variables]))
     try:
         value = opti.solve().value
     except RuntimeError:
-        value = opti.debug.value
+        value = _best_iterate(opti, variables, iterates)
     final_time = float(value(total))
     x = np.array(value(states)).reshape(2 * n, -1)
     predicted = np.array(value(outputs)).reshape(n_tensions + len(ocp.drive_names), -1).T
@@ -560,6 +564,24 @@ def solve_ocp(
         "iterations": int(opti.stats().get("iter_count", -1)),
     }
     return fields, predicted[:, n_tensions:]
+
+
+FEASIBLE = 1e-6  # IPOPT's inf_pr [m, m/s; the floors' smooth minima are in tension scales] of a usable iterate
+
+
+def _best_iterate(opti: ca.Opti, variables: list[ca.MX], iterates: list[list]):
+    """For a solve that stopped short of convergence: ``value(expression)`` at the feasible iterate of
+    least objective (``iterates``: the values of ``variables`` at every iteration) (IPOPT's record of every iteration), or at the last one if none is feasible.
+    IPOPT's filter line search may accept a step that reduces round-off-level infeasibility while
+    raising the objective a hundredfold (measured on the TECS transfer), so the last iterate can be far
+    worse than an earlier one."""
+    record = opti.debug.stats().get("iterations", {})
+    objective, violation = record.get("obj", []), record.get("inf_pr", [])
+    feasible = [k for k in range(min(len(iterates), len(objective))) if violation[k] <= FEASIBLE]
+    if not feasible:
+        return opti.debug.value
+    best = iterates[min(feasible, key=objective.__getitem__)]
+    return lambda expression: opti.debug.value(expression, [v == x for v, x in zip(variables, best, strict=True)])
 
 
 def solved(solution: DeploymentSolution) -> DeploymentSolution:
