@@ -21,7 +21,9 @@ from pathlib import Path
 from . import presets
 from .config import ConfigError, load_system, loads_system
 from .equilibrium import Equilibrium, EquilibriumError, equilibrium
+from .floquet import FloquetResult, Multiplier, floquet
 from .model import Model
+from .periodic import Branch, BranchPoint, PeriodicOrbit, PeriodicOrbitError, periodic_branch, periodic_orbit
 from .simulate import ContinuousController, SampledController, SimulationError, SimulationResult, SlackTetherError, simulate
 from .system import (
     Body,
@@ -72,7 +74,7 @@ _LAZY = {
     "Mode": "modal",
     "modal_analysis": "modal",
 }
-# A module that shares its name with a function (simulate) is imported eagerly above: importing a
+# A module that shares its name with a function (simulate, floquet) is imported eagerly above: importing a
 # submodule binds it as an attribute of the package, which would hide a lazily loaded function.
 _LAZY_MODULES = ("controllers", "linear", "modal", "plotting")
 
@@ -108,6 +110,15 @@ __all__ = [
     "SimulationResult",
     "SlackTetherError",
     "simulate",
+    "Branch",
+    "BranchPoint",
+    "FloquetResult",
+    "Multiplier",
+    "PeriodicOrbit",
+    "PeriodicOrbitError",
+    "floquet",
+    "periodic_branch",
+    "periodic_orbit",
     "equilibrium",
     "load_system",
     "loads_system",

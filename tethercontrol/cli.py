@@ -99,6 +99,19 @@ def _modes(args: argparse.Namespace) -> int:
     return 0
 
 
+def _floquet(args: argparse.Namespace) -> int:
+    from .floquet import floquet
+    from .periodic import PeriodicOrbitError
+
+    try:
+        result = floquet(_system(args.file))
+    except PeriodicOrbitError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(json.dumps(result.to_dict(), indent=2) if args.json else result)
+    return 0
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from . import plotting
     from .simulate import SimulationError, simulate
@@ -261,6 +274,8 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="include structural damping (default: if the system has a damping ratio)",
     )
+    p = add("floquet", _floquet, "periodic solution on the file's (elliptic) orbit and its Floquet multipliers")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p = add("simulate", _simulate, "nonlinear simulation from the file's [initial] state")
     p.add_argument("--duration", type=float, help="simulated time [s] (default: the file's [simulation] duration)")
     p.add_argument("--out", help="write the time histories to this CSV file")

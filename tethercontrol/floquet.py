@@ -1,0 +1,177 @@
+"""Floquet analysis of a periodic solution: ``tc.floquet(orbit)``.
+
+The monodromy Phi = dx(T)/dx(0) [SI, x = [q; q']] of the periodic solution maps a small deviation at
+t = 0 to its value one period later; its eigenvalues are the Floquet multipliers mu, and a deviation
+along an eigenvector grows by |mu| per orbit. Exponents lambda = log(mu) / T [1/s] (principal
+logarithm: their imaginary parts are known only modulo 2 pi / T). On a circular orbit Phi =
+exp(A T) with A the Eq. (31) matrix, so mu = exp(lambda T) of its eigenvalues.
+
+* Stability: every multiplier within 1 + 1e-9 of the unit circle or inside it. Undamped, the
+  system is Hamiltonian and the multipliers come in pairs mu, 1/mu: stable means all on the circle.
+* Kinds: about an in-plane periodic solution the in-plane and out-of-plane blocks of Phi decouple
+  exactly (the orbital plane is a mirror symmetry), so every multiplier belongs to one of them. Its
+  kind is that of the coordinate group carrying most of its eigenvector's mean-square displacement
+  (the rule of ``modal.py``). A multiplier repeated within a block of several kinds has eigenvectors
+  that are not unique, and no kind (None).
+* Libration amplitudes: the largest |theta_j| and |phi_j| over one period of the periodic solution.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .model import Model
+from .periodic import PeriodicOrbit, in_plane_states, periodic_orbit
+from .system import TetheredSystem
+
+STABILITY_MARGIN = 1e-9  # |mu| <= 1 + margin counts as on (or inside) the unit circle
+REPEATED = 1e-6  # multipliers closer than this (relative) are repeated
+AMPLITUDE_SAMPLES = 2001
+
+
+@dataclass(frozen=True)
+class Multiplier:
+    """One Floquet multiplier ``value``, its ``kind`` (docs/conventions.md vocabulary, or None where
+    the eigenvector does not decide it), the ``tether`` of that kind and the eigenvector at t = 0."""
+
+    value: complex
+    kind: str | None
+    tether: int | None
+    vector: np.ndarray = field(repr=False)
+
+    @property
+    def modulus(self) -> float:
+        return abs(self.value)
+
+    def as_dict(self) -> dict:
+        return {"real": self.value.real, "imag": self.value.imag, "modulus": self.modulus, "kind": self.kind}
+
+
+@dataclass
+class FloquetResult:
+    """Multipliers (largest modulus first), exponents, stability and amplitudes of ``orbit``."""
+
+    orbit: PeriodicOrbit
+    multipliers: list[Multiplier]
+    libration_amplitude: dict[str, float]
+
+    @property
+    def period(self) -> float:
+        """T [s]."""
+        return self.orbit.period
+
+    @property
+    def monodromy(self) -> np.ndarray:
+        return self.orbit.monodromy
+
+    @property
+    def values(self) -> np.ndarray:
+        return np.array([m.value for m in self.multipliers])
+
+    @property
+    def exponents(self) -> np.ndarray:
+        """log(mu) / T [1/s], principal branch."""
+        return np.log(self.values.astype(complex)) / self.period
+
+    @property
+    def max_modulus(self) -> float:
+        return max(m.modulus for m in self.multipliers)
+
+    @property
+    def stable(self) -> bool:
+        return self.max_modulus <= 1.0 + STABILITY_MARGIN
+
+    @property
+    def periodic_state(self) -> dict[str, float]:
+        """x(0) = [q; q'] of the periodic solution by state name [SI]."""
+        return dict(zip(self.orbit.state_names, self.orbit.state.tolist(), strict=True))
+
+    def to_dict(self) -> dict:
+        """The ``tethercontrol floquet --json`` document."""
+        return {
+            "period": self.period,
+            "multipliers": [m.as_dict() for m in self.multipliers],
+            "max_modulus": self.max_modulus,
+            "stable": self.stable,
+            "libration_amplitude": self.libration_amplitude,
+            "periodic_state": self.periodic_state,
+        }
+
+    def __str__(self) -> str:
+        orbit = self.orbit
+        lines = [
+            f"{orbit.model.system.name}: periodic solution on e = {orbit.eccentricity:g} (T = {self.period:.6g} s, "
+            f"residual {orbit.residual:.1e}); {'stable' if self.stable else 'UNSTABLE'}, max |mu| = {self.max_modulus:.12f}",
+            f"{'multiplier':>30} {'|mu|':>16} {'Re(lambda)/n':>14}  kind",
+        ]
+        rate = 2.0 * math.pi / self.period
+        for m, exponent in zip(self.multipliers, self.exponents, strict=True):
+            text = f"{m.value.real:+.9f}{m.value.imag:+.9f}j"
+            kind = "-" if m.kind is None else f"{m.kind} (tether {m.tether})"
+            lines.append(f"{text:>30} {m.modulus:>16.12f} {exponent.real / rate:>+14.3e}  {kind}")
+        lines.append("libration amplitude [rad]: " + ", ".join(f"{k} {v:.6g}" for k, v in self.libration_amplitude.items()))
+        return "\n".join(lines)
+
+
+def _kind_of(model: Model, vector: np.ndarray) -> tuple[str, int]:
+    """Kind and tether of an eigenvector of x = [q; q'] by the rule of modal analysis."""
+    from . import modal  # loaded on first use with scipy (import time of the package)
+
+    return modal._classify(_Owner(model), vector)
+
+
+@dataclass(frozen=True)
+class _Owner:
+    """What ``modal._classify`` reads of a linear model: the model."""
+
+    model: Model
+
+
+def _block_multipliers(model: Model, monodromy: np.ndarray, block: np.ndarray) -> list[Multiplier]:
+    values, vectors = np.linalg.eig(monodromy[np.ix_(block, block)])
+    kinds = {model.coordinates.kind_of(k % model.n_q)[0] for k in block}
+    result = []
+    for k, value in enumerate(values):
+        vector = np.zeros(monodromy.shape[0], complex)
+        vector[block] = vectors[:, k]
+        repeated = [j for j in range(len(values)) if j != k and abs(values[j] - value) <= REPEATED * max(1.0, abs(value))]
+        if repeated and len(kinds) > 1:
+            result.append(Multiplier(complex(value), None, None, vector))
+        else:
+            kind, tether = _kind_of(model, vector)
+            result.append(Multiplier(complex(value), kind, tether, vector))
+    return result
+
+
+def _multipliers(orbit: PeriodicOrbit) -> list[Multiplier]:
+    model, monodromy = orbit.model, orbit.monodromy
+    plane = in_plane_states(model)
+    out = np.setdiff1d(np.arange(monodromy.shape[0]), plane)
+    coupling = max(np.abs(monodromy[np.ix_(plane, out)]).max(initial=0.0), np.abs(monodromy[np.ix_(out, plane)]).max(initial=0.0))
+    if coupling > 1e-9 * np.abs(monodromy).max():
+        raise RuntimeError(f"floquet: the in-plane and out-of-plane motions couple ({coupling:.2e}); not an in-plane solution")
+    found = _block_multipliers(model, monodromy, plane) + _block_multipliers(model, monodromy, out)
+    return sorted(found, key=lambda m: (-m.modulus, -m.value.imag, -m.value.real))
+
+
+def _libration_amplitudes(orbit: PeriodicOrbit, samples: int) -> dict[str, float]:
+    _, states = orbit.trajectory(samples)
+    model = orbit.model
+    amplitudes = {}
+    for j in range(1, model.system.n_tethers + 1):
+        for angle in ("theta", "phi"):
+            amplitudes[f"{angle}_{j}"] = float(np.abs(states[:, model.coordinates.index(f"{angle}_{j}")]).max())
+    return amplitudes
+
+
+def floquet(
+    target: PeriodicOrbit | Model | TetheredSystem, *, samples: int = AMPLITUDE_SAMPLES, **periodic_options
+) -> FloquetResult:
+    """Floquet analysis (module docstring) of a periodic solution, or of the one
+    :func:`tethercontrol.periodic_orbit` finds for a model or system (``periodic_options`` go to it).
+    ``samples``: points over one period for the libration amplitudes."""
+    orbit = target if isinstance(target, PeriodicOrbit) else periodic_orbit(target, **periodic_options)
+    return FloquetResult(orbit, _multipliers(orbit), _libration_amplitudes(orbit, samples))
