@@ -36,6 +36,7 @@ from .model import Model
 
 COMPILE_ABOVE = 20_000  # SX instructions of the residual Jacobian (dumbbell ~1.4e3, TECS ~1.9e5)
 MAX_STEPS = 5_000_000
+SOLVER = "ldl"  # M is symmetric positive definite; 10 % faster than "qr" on a flexible dumbbell
 
 
 class FlowMap:
@@ -101,6 +102,15 @@ class FlowMap:
 
     # ------------------------------------------------------------------ construction
     @functools.cached_property
+    def _mass_and_force(self) -> ca.Function:
+        """(M(q, t), f(q, n w, u, t, c) / n^2) with t = tau / n: one interpreted SX Function."""
+        n, count = self.rate, self.n_q
+        q, w, tau = ca.SX.sym("q", count), ca.SX.sym("w", count), ca.SX.sym("tau")
+        t = tau / n
+        force = self.model.forces(q, n * w, ca.DM(self.inputs), t, self.damping) / n**2
+        return ca.Function("tc_flow_mass_force", [q, w, tau], [self.model.mass_matrix(q, t), force])
+
+    @functools.cached_property
     def _residual(self) -> tuple[ca.Function, ca.Function]:
         """(r, dr/d(q, w, a, u, tau)) of r = M(q, t) a - f(q, n w, u, t, c) / n^2, t = tau / n."""
         n, count = self.rate, self.n_q
@@ -117,25 +127,24 @@ class FlowMap:
         return function, jacobian
 
     def _right_hand_side(self, y: ca.MX, tau: ca.MX, sens: ca.MX, inputs: tuple[int, ...]) -> ca.MX:
-        count, n = self.n_q, self.rate
+        count = self.n_q
         q, w = y[:count], y[count:]
+        if sens.shape[1] == 0:  # interpreted: a plain flow at one eccentricity is not worth a compilation
+            mass, force = self._mass_and_force(q, w, tau)
+            return ca.vertcat(w, ca.solve(mass, force, SOLVER))
         u = ca.DM(self.inputs)
-        if sens.shape[1] == 0:  # the model's own (interpreted) M and f: no compilation for plain flows
-            t = tau / n
-            force = self.model.forces(q, n * w, u, t, self.damping) / n**2
-            return ca.vertcat(w, ca.solve(self.model.mass_matrix(q, t), force))
         residual, jacobian = self._residual
         zero = ca.DM.zeros(count)
         rest = residual(q, w, zero, u, tau)
         mass = jacobian(q, w, zero, u, tau, rest)[2]  # r is linear in a: dr/da = M
-        acceleration = ca.solve(mass, -rest)
+        acceleration = ca.solve(mass, -rest, SOLVER)
         blocks = jacobian(q, w, acceleration, u, tau, ca.DM.zeros(count))
         d_q, d_w, d_u = blocks[0], blocks[1], blocks[3]
         coupling = ca.mtimes(d_q, sens[:count, :]) + ca.mtimes(d_w, sens[count:, :])
         if inputs:
             columns = sens.shape[1] - len(inputs)
             coupling = coupling + ca.horzcat(ca.MX.zeros(count, columns), d_u[:, list(inputs)])
-        sens_rate = ca.vertcat(sens[count:, :], -ca.solve(mass, coupling))
+        sens_rate = ca.vertcat(sens[count:, :], -ca.solve(mass, coupling, SOLVER))
         return ca.vertcat(w, acceleration, ca.vec(sens_rate))
 
     def _integrator(self, columns: int, inputs: int, taus: tuple[float, ...], input_indices: tuple[int, ...] = ()):

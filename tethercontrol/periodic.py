@@ -40,8 +40,8 @@ from .simulate import reference_system
 from .system import Orbit, TetheredSystem
 
 IN_PLANE = ("theta", "length", "xi", "eta")
-FIRST_STEP = 0.01
-MAX_STEP = 0.02
+FIRST_STEP = 0.05
+MAX_STEP = 0.1
 MIN_STEP = 1e-5
 MAX_CORRECTIONS = 8
 MAX_POINTS = 400
@@ -194,13 +194,26 @@ class _Family:
 
     def weights(self) -> np.ndarray:
         """Weight of each in-plane unknown in the residual and the arclength (module docstring)."""
-        model = self.reference
-        per_q = np.ones(model.n_q)
-        for k in range(model.n_q):
-            prefix, tether = model.coordinates.kind_of(k)
-            if prefix not in ("theta", "phi"):
-                per_q[k] = 1.0 / model.system.tethers[tether - 1].length
+        per_q = coordinate_weights(self.reference)
         return np.concatenate([per_q, per_q])[self.plane]
+
+
+def coordinate_weights(model: Model) -> np.ndarray:
+    """1/rad for angles, 1/l_j [1/m] for the lengths and modal amplitudes of tether j."""
+    weights = np.ones(model.n_q)
+    for k in range(model.n_q):
+        prefix, tether = model.coordinates.kind_of(k)
+        if prefix not in ("theta", "phi"):
+            weights[k] = 1.0 / model.system.tethers[tether - 1].length
+    return weights
+
+
+def state_deviation(model: Model, a: np.ndarray, b: np.ndarray) -> float:
+    """max_i w_i |a_i - b_i| for states [q; q'] [SI] in the residual measure of the module
+    docstring (rates per radian of mean anomaly)."""
+    weights = coordinate_weights(model)
+    scale = np.concatenate([weights, weights / model.system.orbit.mean_motion])
+    return float(np.max(np.abs(np.asarray(a) - np.asarray(b)) * scale))
 
 
 def _flow_at(family: _Family, eccentricity: float, model: Model | None = None) -> FlowMap:

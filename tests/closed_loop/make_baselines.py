@@ -1,7 +1,8 @@
 """Regenerate the closed-loop regression baselines (tests/closed_loop/baselines.json).
 
 Run from the repository root:  python -m tests.closed_loop.make_baselines [NAME ...]
-(names: the scenarios of controllers.scenarios.SCENARIOS and ``tecs_optimal_deployment``; none: all).
+(names: the scenarios of controllers.scenarios.SCENARIOS, ``tecs_optimal_deployment`` and the periodic
+LQR scenarios of controllers.periodic_scenarios.PERIODIC_SCENARIOS; none: all).
 Run it only when a change of closed-loop behaviour is intended, and say why in the commit message;
 the tests then compare every scenario's key figures with these numbers.
 """
@@ -17,6 +18,7 @@ from pathlib import Path
 os.environ.setdefault("TETHERCONTROL_OPT", "-O0")
 
 from tethercontrol.controllers.deployment import optimize_deployment  # noqa: E402
+from tethercontrol.controllers.periodic_scenarios import PERIODIC_SCENARIOS, periodic_key_figures  # noqa: E402
 from tethercontrol.controllers.scenarios import SCENARIOS, deployment_figures, deployment_replays, key_figures, tecs_one_km  # noqa: E402
 
 BASELINES = Path(__file__).with_name("baselines.json")
@@ -29,14 +31,22 @@ def optimal_deployment_figures() -> dict[str, float]:
     return deployment_figures(solution, deployment_replays(solution))
 
 
+def figures_of(name: str) -> dict[str, float]:
+    if name == DEPLOYMENT:
+        return optimal_deployment_figures()
+    if name in PERIODIC_SCENARIOS:
+        return periodic_key_figures(PERIODIC_SCENARIOS[name]())
+    return key_figures(SCENARIOS[name]().result)
+
+
 def main(names: list[str]) -> None:
-    known = [*SCENARIOS, DEPLOYMENT]
+    known = [*SCENARIOS, DEPLOYMENT, *PERIODIC_SCENARIOS]
     unknown = sorted(set(names) - set(known))
     if unknown:
         raise SystemExit(f"unknown baseline {', '.join(unknown)}; known: {', '.join(known)}")
     baselines = json.loads(BASELINES.read_text()) if names else {}
     for name in names or known:
-        baselines[name] = optimal_deployment_figures() if name == DEPLOYMENT else key_figures(SCENARIOS[name]().result)
+        baselines[name] = figures_of(name)
         print(name, baselines[name])
     BASELINES.write_text(json.dumps(baselines, indent=2, sort_keys=True) + "\n")
     print(f"wrote {BASELINES}")

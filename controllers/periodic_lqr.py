@@ -1,0 +1,189 @@
+"""Periodic LQR about a periodic solution on an elliptic orbit.
+
+On an eccentric orbit the linearisation about the periodic solution x_p(t) is time-periodic, so the
+stationkeeping gain is too. The design is the discrete lifted problem over one period with a
+zero-order hold: N hold intervals of h = T / N; over interval k the deviation obeys exactly
+dx_{k+1} = A_k dx_k + B_k du_k, with A_k and B_k from the variational equations about x_p
+(``tethercontrol.flowmap``). The periodic discrete Riccati equation
+
+    P_k = Q_h + A_k' P_{k+1} A_k - A_k' P_{k+1} B_k (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k,
+    P_N = P_0,
+
+is solved by backward sweeps over the period until P_0 repeats, which converges to the stabilising
+periodic solution when one exists; K_k = (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k. Weights are
+those of ``controllers.lqr`` (Bryson-style), times h as for its sampled designs. The closed loop's
+multipliers are the eigenvalues of (A_{N-1} - B_{N-1} K_{N-1}) ... (A_0 - B_0 K_0): exact for the
+sampled-data loop, not an approximation of a continuous one.
+
+Why the discrete form rather than the periodic Riccati ODE: it gives the gain the sampled
+controller applies, with the hold included, and needs only the N transition matrices, which cost one
+orbit of the variational equations in all; the ODE would need A(t) and B(t) along the orbit and
+several backward periods to converge, and then a continuous gain to be interpolated inside the
+simulator's DAE.
+
+``PeriodicLQRController`` is the thin sampled controller; it returns the input deviation from the
+nominal inputs (the simulator adds them) with u = -K_k (x - x_p(t_k)), k = round(t / h) mod N.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from tethercontrol.linear import linearize
+from tethercontrol.periodic import PeriodicOrbit
+from tethercontrol.simulate import SampledController, reference_equilibrium
+
+from .lqr import TENSION_SCALE, THRUST_SCALE, Saturation, _diagonal, default_weights
+
+SWEEP_TOLERANCE = 1e-10  # relative change of P_0 over one sweep
+MAX_SWEEPS = 20_000
+
+
+class PeriodicRiccatiError(ValueError):
+    """The periodic Riccati iteration did not converge (the inputs cannot stabilise the orbit)."""
+
+
+@dataclass
+class PeriodicLQRDesign:
+    """The periodic gain on ``input_names``: ``gains[k]`` (inputs x states, SI) applied over hold
+    interval k of ``sample_time`` [s], the periodic ``references`` x_p(t_k) [SI], the transition
+    matrices ``transitions`` A_k and ``input_transitions`` B_k [per N], the weights ``Q`` and ``R``,
+    the Riccati solution ``riccati`` P_k, the ``sweeps`` it took and the closed-loop
+    ``multipliers``."""
+
+    orbit: PeriodicOrbit
+    input_names: tuple[str, ...]
+    sample_time: float
+    gains: np.ndarray
+    references: np.ndarray
+    transitions: np.ndarray
+    input_transitions: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    riccati: np.ndarray
+    sweeps: int
+
+    @property
+    def samples(self) -> int:
+        return len(self.gains)
+
+    @property
+    def closed_loop_monodromy(self) -> np.ndarray:
+        product = np.eye(self.transitions.shape[1])
+        for a, b, k in zip(self.transitions, self.input_transitions, self.gains, strict=True):
+            product = (a - b @ k) @ product
+        return product
+
+    @property
+    def open_loop_monodromy(self) -> np.ndarray:
+        product = np.eye(self.transitions.shape[1])
+        for a in self.transitions:
+            product = a @ product
+        return product
+
+    @property
+    def multipliers(self) -> np.ndarray:
+        """Closed-loop Floquet multipliers, largest modulus first."""
+        values = np.linalg.eigvals(self.closed_loop_monodromy)
+        return values[np.argsort(-np.abs(values))]
+
+    def reference(self, t: float) -> np.ndarray:
+        """x_p at the hold instant nearest t [s] (periodic)."""
+        return self.references[self.index(t)]
+
+    def index(self, t: float) -> int:
+        return int(round(t / self.sample_time)) % self.samples
+
+    def controller(self, saturation: Saturation | None = None) -> PeriodicLQRController:
+        return PeriodicLQRController(self, saturation or Saturation(tension_floor=None))
+
+
+def _transitions(orbit: PeriodicOrbit, inputs: list[int], samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x_p(t_k), A_k and B_k [SI] over the hold intervals of one period."""
+    flow = orbit.flow
+    span = 2.0 * math.pi / samples
+    y = flow.to_scaled(orbit.state)
+    references, a, b = [], [], []
+    for k in range(samples):
+        references.append(flow.to_si(y))
+        y_next, sens, input_sens = flow.sensitivities(y, inputs=tuple(inputs), start=k * span, span=span)
+        a.append(flow.sensitivity_to_si(sens))
+        b.append(flow.scale[:, None] * input_sens)
+        y = y_next
+    return np.array(references), np.array(a), np.array(b)
+
+
+def _periodic_riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
+    """(P_k, K_k, sweeps) of the periodic discrete Riccati equation (module docstring)."""
+    samples = len(a)
+    p_next = q.copy()
+    riccati = np.zeros((samples, *q.shape))
+    gains = np.zeros((samples, b.shape[2], q.shape[0]))
+    previous = None
+    for sweep in range(1, MAX_SWEEPS + 1):
+        for k in reversed(range(samples)):
+            pa, pb = p_next @ a[k], p_next @ b[k]
+            gains[k] = np.linalg.solve(r + b[k].T @ pb, pb.T @ a[k])
+            p = q + a[k].T @ pa - (a[k].T @ pb) @ gains[k]
+            p_next = riccati[k] = 0.5 * (p + p.T)
+        if previous is not None and np.abs(p_next - previous).max() <= SWEEP_TOLERANCE * np.abs(p_next).max():
+            return riccati, gains, sweep
+        previous = p_next.copy()
+    raise PeriodicRiccatiError(f"periodic Riccati equation: P_0 still changing after {MAX_SWEEPS} sweeps")
+
+
+def design_periodic_lqr(
+    orbit: PeriodicOrbit,
+    inputs: Sequence[str],
+    weights: Mapping[str, float] | None = None,
+    input_weights: Mapping[str, float] | None = None,
+    *,
+    samples: int = 120,
+) -> PeriodicLQRDesign:
+    """Periodic LQR (module docstring) on the named ``inputs`` about ``orbit``, with ``samples`` hold
+    intervals per period. ``weights`` and ``input_weights`` by name override the defaults of
+    ``controllers.lqr``. Raises :class:`PeriodicRiccatiError` when no stabilising gain is found."""
+    model = orbit.model
+    if not inputs:
+        raise ValueError("inputs: choose at least one input, e.g. ['thrust_2_y', 'thrust_2_z']")
+    unknown = [name for name in inputs if name not in model.input_names]
+    if unknown:
+        raise KeyError(f"inputs: unknown {unknown}; available: {', '.join(model.input_names)}")
+    if not (isinstance(samples, int) and samples >= 2):
+        raise ValueError(f"samples: must be an integer >= 2 (got {samples!r})")
+    reference = linearize(*reference_equilibrium(model))  # the circular orbit's, for the weights' scales
+    q = _diagonal(model.state_names, default_weights(reference, model.state_names), weights, "weights")
+    r_defaults = np.array([1.0 / (TENSION_SCALE if n.startswith("tension_") else THRUST_SCALE) ** 2 for n in inputs])
+    r = _diagonal(list(inputs), r_defaults, input_weights, "input_weights")
+    sample_time = orbit.period / samples
+    indices = [model.input_names.index(name) for name in inputs]
+    references, a, b = _transitions(orbit, indices, samples)
+    riccati, gains, sweeps = _periodic_riccati(a, b, q * sample_time, r * sample_time)
+    return PeriodicLQRDesign(orbit, tuple(inputs), sample_time, gains, references, a, b, q, r, riccati, sweeps)
+
+
+class PeriodicLQRController(SampledController):
+    """The periodic gain under a zero-order hold: every ``sample_time`` s, u = -K_k (x - x_p(t_k))
+    (deviation from the nominal inputs, which the simulator adds), clipped to ``saturation``."""
+
+    def __init__(self, design: PeriodicLQRDesign, saturation: Saturation):
+        self.design = design
+        self.saturation = saturation
+        self.sample_time = design.sample_time
+        model = design.orbit.model
+        self._rows = np.array([model.input_names.index(name) for name in design.input_names])
+        self._nominal = design.orbit.inputs[self._rows]
+        self._n_u = model.n_u
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        design = self.design
+        k = design.index(t)
+        low, high = self.saturation.bounds(design.input_names)
+        absolute = np.clip(self._nominal - design.gains[k] @ (x - design.references[k]), low, high)
+        full = np.zeros(self._n_u)
+        full[self._rows] = absolute - self._nominal
+        return full

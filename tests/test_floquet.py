@@ -1,0 +1,315 @@
+"""Periodic solutions on elliptic orbits, their Floquet analysis and periodic LQR.
+
+Tolerances: the flow map is integrated at CVODES tolerance 1e-14 in the scaled variables (mean
+anomaly, q'/n), which keeps the multipliers of a 180 Omega longitudinal mode within 1.3e-11 of the
+unit circle (1.5e-8 at 1e-12; tethercontrol/flowmap.py); the 1e-8 and 1e-10 of the checks below
+are the issue's, with that margin.
+"""
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+import scipy.integrate
+import scipy.linalg
+import scipy.optimize
+
+import tethercontrol as tc
+from tethercontrol.controllers.periodic_scenarios import PERIODIC_SCENARIOS, deviations, periodic_key_figures
+from tethercontrol.flowmap import FlowMap
+from tethercontrol.periodic import in_plane_states, state_deviation
+
+SEMI_MAJOR_AXIS = 7.0e6
+
+
+def dumbbell(eccentricity: float) -> tc.TetheredSystem:
+    """A rigid massless dumbbell (modes all 0): the textbook pitch/roll problem."""
+    orbit = tc.Orbit(semi_major_axis=SEMI_MAJOR_AXIS, eccentricity=eccentricity)
+    return tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
+
+
+def flexible(eccentricity: float, damping: float = 0.0) -> tc.TetheredSystem:
+    """A massive elastic two-body tether, one mode per direction (18.7 and 180 Omega)."""
+    orbit = tc.Orbit(semi_major_axis=7.2e6, eccentricity=eccentricity)
+    return tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, orbit, name="flexible", structural_damping_ratio=damping)
+
+
+@pytest.fixture(scope="module")
+def orbits():
+    """Periodic solutions, computed once: name -> PeriodicOrbit."""
+    cache = {}
+
+    def get(name, system):
+        if name not in cache:
+            cache[name] = tc.periodic_orbit(system)
+        return cache[name]
+
+    return get
+
+
+def matched(expected: np.ndarray, found: np.ndarray) -> float:
+    """Largest distance from each expected value to an unused nearest found one."""
+    remaining = list(found)
+    worst = 0.0
+    for value in sorted(expected, key=lambda v: (v.real, v.imag)):
+        k = int(np.argmin([abs(value - r) for r in remaining]))
+        worst = max(worst, abs(value - remaining.pop(k)))
+    return worst
+
+
+@pytest.mark.parametrize("system", [dumbbell(0.0), flexible(0.0)], ids=["dumbbell", "flexible"])
+def test_circular_orbit_periodic_solution_is_the_equilibrium_with_multipliers_exp_lambda_t(system):
+    model = tc.Model(system)
+    result = tc.floquet(model)
+    eq = tc.equilibrium(model)
+    np.testing.assert_allclose(result.orbit.state, np.concatenate([eq.vector, np.zeros(model.n_q)]), atol=1e-12)
+    lin = tc.linearize(model, eq)
+    period = 2.0 * math.pi / system.orbit.mean_motion
+    expected = np.exp(np.linalg.eigvals(lin.A) * period)
+    assert matched(expected, result.values) < 1e-8
+    assert result.stable
+
+
+@pytest.mark.parametrize("name", ["dumbbell", "flexible"])
+def test_periodic_solution_returns_to_its_start_after_one_period(orbits, name):
+    """An independent integration (tc.simulate: IDAS on the DAE M a = f) from the periodic state.
+    At IDAS rtol 1e-12 the flexible case returns within 2.3e-10 (its own error); at 1e-13, 3e-11."""
+    system = dumbbell(0.1) if name == "dumbbell" else flexible(0.05)
+    orbit = orbits(name, system)
+    assert orbit.residual < 1e-10
+    run = tc.simulate(orbit.model, orbit.period, orbit.state, t_eval=[orbit.period], rtol=1e-13, atol=1e-16, progress=False)
+    assert state_deviation(orbit.model, run.x[-1], orbit.state) < 1e-10
+
+
+def test_monodromy_equals_central_differences_of_the_flow_map(orbits):
+    """Column by column, to 1e-6 of the column's size, in the solver's scale-free coordinates
+    (lengths and amplitudes as fractions of their tether's length: in metres, 1e-11 m of integration
+    noise in xi is 2e-9 m per radian in the rate of the 180 Omega longitudinal mode, and the
+    differences would measure that). Step 1e-7 (0.5 mm in the amplitudes): at 1e-5 the transverse
+    column is off by 8e-5, the curvature of the elastic forces over 5 cm. The flow map differenced
+    is the plain integration of M q'' = f, not the variational equations the monodromy comes from."""
+    orbit = orbits("flexible", flexible(0.05))
+    flow = orbit.flow
+    y0 = flow.to_scaled(orbit.state)
+    weight = np.array([state_deviation(orbit.model, np.eye(len(y0))[k] * flow.scale, 0.0) for k in range(len(y0))])
+    exact = weight[:, None] * flow.sensitivities(y0)[1] / weight[None, :]
+    step = 1e-7
+    for j in range(len(y0)):
+        plus, minus = y0.copy(), y0.copy()
+        plus[j] += step / weight[j]
+        minus[j] -= step / weight[j]
+        column = weight * (flow.end(plus) - flow.end(minus)) / (2.0 * step)
+        assert np.abs(column - exact[:, j]).max() < 1e-6 * max(1.0, np.abs(exact[:, j]).max()), j
+
+
+def test_undamped_multipliers_come_in_reciprocal_pairs(orbits):
+    """The undamped system is Hamiltonian: the monodromy is symplectic (in canonical coordinates),
+    so with every multiplier mu comes 1/mu, and det = 1."""
+    result = tc.floquet(orbits("flexible", flexible(0.05)))
+    values = result.values
+    for value in values:
+        assert np.min(np.abs(value * values - 1.0)) < 1e-8, value
+    assert abs(np.prod(values) - 1.0) < 1e-8
+
+
+def _kepler(e: float, n: float, t: float) -> tuple[float, float, float]:
+    """True anomaly, its rate [rad/s] and mu/R^3 [1/s^2] at time t from perigee."""
+    mean = n * t
+    ecc = mean
+    for _ in range(60):
+        ecc -= (ecc - e * math.sin(ecc) - mean) / (1.0 - e * math.cos(ecc))
+    nu = 2.0 * math.atan2(math.sqrt(1 + e) * math.sin(ecc / 2), math.sqrt(1 - e) * math.cos(ecc / 2))
+    ratio = 1.0 / (1.0 - e * math.cos(ecc))  # a / R
+    nu_rate = n * math.sqrt(1 - e * e) * ratio**2
+    return nu, nu_rate, n * n * ratio**3
+
+
+def _dumbbell_rhs(e: float, n: float):
+    """Independent equations of a rigid dumbbell (L = (1/2)(phi'^2 + cos^2 phi psi'^2) +
+    (3 mu / 2 R^3) cos^2 phi cos^2 theta per m* l^2, psi = nu + theta): the pitch equation
+    psi'' = -3 (mu/R^3) sin theta cos theta in the plane, and about it the linear variations of
+    theta and of the roll phi'' = -(psi'^2 + 3 (mu/R^3) cos^2 theta) phi."""
+
+    def rhs(t, y):
+        psi, psi_rate = y[0], y[1]
+        nu, _, gradient = _kepler(e, n, t)
+        theta = psi - nu
+        pitch = [psi_rate, -3.0 * gradient * math.sin(theta) * math.cos(theta)]
+        d_pitch = y[2:6].reshape(2, 2)
+        d_roll = y[6:10].reshape(2, 2)
+        a_pitch = np.array([[0.0, 1.0], [-3.0 * gradient * math.cos(2 * theta), 0.0]])
+        a_roll = np.array([[0.0, 1.0], [-(psi_rate**2 + 3.0 * gradient * math.cos(theta) ** 2), 0.0]])
+        return np.concatenate([pitch, (a_pitch @ d_pitch).ravel(), (a_roll @ d_roll).ravel()])
+
+    return rhs
+
+
+def _independent_dumbbell(e: float, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Periodic (theta, theta') at perigee by scipy's root finder on DOP853 integrations, with the
+    pitch and roll multipliers."""
+    n = math.sqrt(tc.system.MU_EARTH / SEMI_MAJOR_AXIS**3)
+    period = 2.0 * math.pi / n
+    rhs = _dumbbell_rhs(e, n)
+    _, nu_rate0, _ = _kepler(e, n, 0.0)
+
+    def run(theta0, theta_rate0):
+        start = np.concatenate([[theta0, theta_rate0 + nu_rate0], np.eye(2).ravel(), np.eye(2).ravel()])
+        return scipy.integrate.solve_ivp(rhs, (0.0, period), start, method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+
+    def residual(z):
+        end = run(z[0], z[1] * n)
+        return [end[0] - 2.0 * math.pi - z[0], (end[1] - nu_rate0) / n - z[1]]
+
+    z = scipy.optimize.fsolve(residual, [guess[0], guess[1] / n], xtol=1e-14)
+    end = run(z[0], z[1] * n)
+    pitch = np.linalg.eigvals(end[2:6].reshape(2, 2))
+    roll = np.linalg.eigvals(end[6:10].reshape(2, 2))
+    return np.array([z[0], z[1] * n]), pitch, roll
+
+
+@pytest.mark.parametrize("e", [0.1, 0.3])
+def test_dumbbell_matches_independent_pitch_and_roll_equations(e):
+    """State at perigee to 1e-9 rad (and rad per radian of mean anomaly); in-plane (pitch) and
+    out-of-plane (roll) multipliers to 1e-8."""
+    result = tc.floquet(dumbbell(e))
+    orbit = result.orbit
+    state, pitch, roll = _independent_dumbbell(e, orbit.state[[0, 2]] + [1e-3, 1e-6])
+    n = orbit.model.system.orbit.mean_motion
+    assert abs(orbit.state[0] - state[0]) < 1e-9
+    assert abs(orbit.state[2] - state[1]) / n < 1e-9
+    in_plane = np.array([m.value for m in result.multipliers if m.kind == "in-plane libration"])
+    out_of_plane = np.array([m.value for m in result.multipliers if m.kind == "out-of-plane libration"])
+    assert matched(pitch, in_plane) < 1e-8
+    assert matched(roll, out_of_plane) < 1e-8
+
+
+def test_branch_ends_at_a_fold_named_in_the_error():
+    """The rigid dumbbell's branch turns back at e = 0.4456 (docs/validation.md); asking beyond it
+    names the fold."""
+    with pytest.raises(tc.PeriodicOrbitError, match="fold at e = 0.44") as caught:
+        tc.periodic_orbit(dumbbell(0.46))
+    error = caught.value
+    assert 0.440 < error.eccentricity < 0.450
+    branch = error.branch
+    assert branch.folds and max(branch.eccentricities) == pytest.approx(error.eccentricity, abs=2e-3)
+
+
+def test_prescribed_length_is_rejected_naming_the_field():
+    system = tc.presets.tecs_deployment(initial=None)
+    with pytest.raises(ValueError, match=r"tethers\[2\].length_control"):
+        tc.periodic_orbit(system)
+
+
+def test_kinds_and_amplitudes_of_the_flexible_tether(orbits):
+    result = tc.floquet(orbits("flexible", flexible(0.05)))
+    kinds = sorted(m.kind for m in result.multipliers)
+    expected = ["in-plane libration", "in-plane transverse", "longitudinal", "out-of-plane libration", "out-of-plane transverse"]
+    assert kinds == sorted(expected * 2)
+    # Forced pitch libration ~ e for small e (theta ~ e sin nu from the linear pitch equation).
+    assert result.libration_amplitude["theta_1"] == pytest.approx(0.05, rel=0.05)
+    assert result.libration_amplitude["phi_1"] == 0.0
+
+
+def test_cli_floquet_prints_the_json_of_a_dumbbell(tmp_path, capsys):
+    from tethercontrol.cli import main
+
+    path = tmp_path / "dumbbell.toml"
+    path.write_text(
+        "[orbit]\nsemi_major_axis = 7.0e6\neccentricity = 0.1\n"
+        "[[bodies]]\nmass = 1000.0\n[[bodies]]\nmass = 200.0\n"
+        "[[tethers]]\nlength = 5.0e3\ndensity = 0.0\naxial_stiffness = 1.0e9\n"
+        "modes = { longitudinal = 0, in_plane = 0, out_of_plane = 0 }\n"
+    )
+    assert main(["floquet", str(path), "--json"]) == 0
+    payload = json.loads(capsys.readouterr().out)
+    assert set(payload) == {"period", "multipliers", "max_modulus", "stable", "libration_amplitude", "periodic_state"}
+    assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.MU_EARTH / 7.0e6**3), rel=1e-12)
+    assert len(payload["multipliers"]) == 4
+    for entry in payload["multipliers"]:
+        assert set(entry) == {"real", "imag", "modulus", "kind"}
+        assert entry["modulus"] == pytest.approx(math.hypot(entry["real"], entry["imag"]), rel=1e-12)
+    kinds = sorted(entry["kind"] for entry in payload["multipliers"])
+    assert kinds == ["in-plane libration"] * 2 + ["out-of-plane libration"] * 2
+    assert payload["max_modulus"] == max(entry["modulus"] for entry in payload["multipliers"])
+    assert payload["stable"] is (payload["max_modulus"] <= 1.0 + 1e-9)
+    assert set(payload["libration_amplitude"]) == {"theta_1", "phi_1"}
+    assert 0.09 < payload["libration_amplitude"]["theta_1"] < 0.12
+    assert set(payload["periodic_state"]) == {"theta_1", "phi_1", "theta_1_dot", "phi_1_dot"}
+
+
+def test_in_plane_states_are_the_mirror_invariant_coordinates():
+    model = tc.Model(flexible(0.0))
+    names = [model.state_names[k] for k in in_plane_states(model)]
+    assert names == ["theta_1", "xi_1_1", "eta_1_1", "theta_1_dot", "xi_1_1_dot", "eta_1_1_dot"]
+
+
+def test_flow_map_converts_between_si_and_scaled_states():
+    model = tc.Model(dumbbell(0.1))
+    flow = FlowMap(model, np.zeros(model.n_u), 0.0)
+    x = np.array([0.1, 0.2, 1e-4, -2e-4])
+    np.testing.assert_allclose(flow.to_si(flow.to_scaled(x)), x, rtol=1e-15)
+    assert flow.to_scaled(x)[2] == pytest.approx(1e-4 / model.system.orbit.mean_motion)
+
+
+# ---------------------------------------------------------------- periodic LQR
+
+BASELINES = json.loads((Path(__file__).parent / "closed_loop" / "baselines.json").read_text())
+RELATIVE = 1e-4  # the closed-loop baselines' tolerance (tests/closed_loop/test_closed_loop.py)
+# Deviations below the runs' integration error (rtol 1e-10, atol 1e-12) are compared absolutely.
+DEVIATION_FLOOR = 1e-9
+
+
+@pytest.fixture(scope="module")
+def dumbbell_scenario():
+    return PERIODIC_SCENARIOS["dumbbell_periodic_lqr"]()
+
+
+def _check_periodic_lqr(scenario):
+    design = scenario.design
+    orbit = design.orbit
+    # The hold intervals' transitions compose to the orbit's monodromy.
+    open_loop = design.open_loop_monodromy
+    assert np.abs(open_loop - orbit.monodromy).max() < 1e-8 * np.abs(orbit.monodromy).max()
+    closed = np.abs(design.multipliers)
+    assert closed.max() < 1.0
+    # The nonlinear loop converges to the periodic solution, orbit by orbit at the rate of the
+    # largest closed-loop multiplier (deviation ratios within 30 % of it, above the noise floor).
+    deviation = deviations(scenario)
+    assert deviation[-1] < 1e-3 * deviation[0]
+    ratios = [b / a for a, b in zip(deviation, deviation[1:], strict=False) if b > 100 * DEVIATION_FLOOR]
+    assert ratios and all(ratio == pytest.approx(closed.max(), rel=0.3) for ratio in ratios), (ratios, closed.max())
+    return closed
+
+
+def _check_baseline(scenario):
+    expected = BASELINES[scenario.name]
+    figures = periodic_key_figures(scenario)
+    assert set(figures) == set(expected)
+    for name, value in expected.items():
+        floor = DEVIATION_FLOOR if name.startswith("deviation") else 1e-6
+        assert abs(figures[name] - value) <= max(RELATIVE * abs(value), floor), (name, figures[name], value)
+
+
+def test_periodic_lqr_stabilises_every_multiplier_and_the_nonlinear_loop_converges(dumbbell_scenario):
+    closed = _check_periodic_lqr(dumbbell_scenario)
+    open_loop = tc.floquet(dumbbell_scenario.design.orbit).max_modulus
+    assert open_loop > 1.0 + 1e-9 > closed.max()  # the out-of-plane instability is removed
+
+
+def test_periodic_lqr_dumbbell_matches_its_baseline(dumbbell_scenario):
+    _check_baseline(dumbbell_scenario)
+
+
+def test_periodic_controller_holds_and_indexes_the_gain_by_time(dumbbell_scenario):
+    design = dumbbell_scenario.design
+    controller = design.controller()
+    assert controller.sample_time == pytest.approx(design.orbit.period / 60)
+    k = 7
+    t = k * design.sample_time + design.orbit.period  # one period later: the same gain
+    x = design.references[k] + 1e-3
+    u = controller.compute(t, x)
+    rows = [design.orbit.model.input_names.index(n) for n in design.input_names]
+    np.testing.assert_allclose(u[rows], -design.gains[k] @ (x - design.references[k]), rtol=1e-12)
+    assert np.count_nonzero(u) == len(rows)
