@@ -6,6 +6,7 @@ unit circle (1.5e-8 at 1e-12; tethercontrol/flowmap.py); the 1e-8 and 1e-10 of t
 are the issue's, with that margin.
 """
 
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -14,7 +15,6 @@ import numpy as np
 import pytest
 import scipy.integrate
 import scipy.linalg
-import scipy.optimize
 
 import tethercontrol as tc
 from tethercontrol.controllers.periodic_scenarios import PERIODIC_SCENARIOS, deviations, periodic_key_figures
@@ -68,7 +68,9 @@ def test_circular_orbit_periodic_solution_is_the_equilibrium_with_multipliers_ex
     lin = tc.linearize(model, eq)
     period = 2.0 * math.pi / system.orbit.mean_motion
     expected = np.exp(np.linalg.eigvals(lin.A) * period)
-    assert matched(expected, result.values) < 1e-8
+    error = matched(expected, result.values)
+    print(f"{system.name}: max |mu - exp(lambda T)| = {error:.1e}")
+    assert error < 1e-8
     assert result.stable
 
 
@@ -80,7 +82,9 @@ def test_periodic_solution_returns_to_its_start_after_one_period(orbits, name):
     orbit = orbits(name, system)
     assert orbit.residual < 1e-10
     run = tc.simulate(orbit.model, orbit.period, orbit.state, t_eval=[orbit.period], rtol=1e-13, atol=1e-16, progress=False)
-    assert state_deviation(orbit.model, run.x[-1], orbit.state) < 1e-10
+    returned = state_deviation(orbit.model, run.x[-1], orbit.state)
+    print(f"{name}: shooting residual {orbit.residual:.1e}, tc.simulate returns within {returned:.1e}")
+    assert returned < 1e-10
 
 
 def test_monodromy_equals_central_differences_of_the_flow_map(orbits):
@@ -96,12 +100,16 @@ def test_monodromy_equals_central_differences_of_the_flow_map(orbits):
     weight = np.array([state_deviation(orbit.model, np.eye(len(y0))[k] * flow.scale, 0.0) for k in range(len(y0))])
     exact = weight[:, None] * flow.sensitivities(y0)[1] / weight[None, :]
     step = 1e-7
+    worst = 0.0
     for j in range(len(y0)):
         plus, minus = y0.copy(), y0.copy()
         plus[j] += step / weight[j]
         minus[j] -= step / weight[j]
         column = weight * (flow.end(plus) - flow.end(minus)) / (2.0 * step)
-        assert np.abs(column - exact[:, j]).max() < 1e-6 * max(1.0, np.abs(exact[:, j]).max()), j
+        error = np.abs(column - exact[:, j]).max() / max(1.0, np.abs(exact[:, j]).max())
+        worst = max(worst, error)
+        assert error < 1e-6, j
+    print(f"monodromy vs central differences: largest column error {worst:.1e}")
 
 
 def test_undamped_multipliers_come_in_reciprocal_pairs(orbits):
@@ -109,8 +117,9 @@ def test_undamped_multipliers_come_in_reciprocal_pairs(orbits):
     so with every multiplier mu comes 1/mu, and det = 1."""
     result = tc.floquet(orbits("flexible", flexible(0.05)))
     values = result.values
-    for value in values:
-        assert np.min(np.abs(value * values - 1.0)) < 1e-8, value
+    defects = [np.min(np.abs(value * values - 1.0)) for value in values]
+    print(f"largest |mu mu' - 1| = {max(defects):.1e}, |det - 1| = {abs(np.prod(values) - 1.0):.1e}")
+    assert max(defects) < 1e-8
     assert abs(np.prod(values) - 1.0) < 1e-8
 
 
@@ -147,26 +156,25 @@ def _dumbbell_rhs(e: float, n: float):
 
 
 def _independent_dumbbell(e: float, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Periodic (theta, theta') at perigee by scipy's root finder on DOP853 integrations, with the
-    pitch and roll multipliers."""
+    """Periodic (theta, theta') at perigee by Newton's method on DOP853 integrations of the pitch
+    equation and its variation, with the pitch and roll multipliers."""
     n = math.sqrt(tc.system.MU_EARTH / SEMI_MAJOR_AXIS**3)
     period = 2.0 * math.pi / n
     rhs = _dumbbell_rhs(e, n)
     _, nu_rate0, _ = _kepler(e, n, 0.0)
-
-    def run(theta0, theta_rate0):
-        start = np.concatenate([[theta0, theta_rate0 + nu_rate0], np.eye(2).ravel(), np.eye(2).ravel()])
-        return scipy.integrate.solve_ivp(rhs, (0.0, period), start, method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
-
-    def residual(z):
-        end = run(z[0], z[1] * n)
-        return [end[0] - 2.0 * math.pi - z[0], (end[1] - nu_rate0) / n - z[1]]
-
-    z = scipy.optimize.fsolve(residual, [guess[0], guess[1] / n], xtol=1e-14)
-    end = run(z[0], z[1] * n)
-    pitch = np.linalg.eigvals(end[2:6].reshape(2, 2))
-    roll = np.linalg.eigvals(end[6:10].reshape(2, 2))
-    return np.array([z[0], z[1] * n]), pitch, roll
+    z = np.array(guess, float)  # theta [rad], theta' [rad/s]
+    for _ in range(20):
+        start = np.concatenate([[z[0], z[1] + nu_rate0], np.eye(2).ravel(), np.eye(2).ravel()])
+        end = scipy.integrate.solve_ivp(rhs, (0.0, period), start, method="DOP853", rtol=1e-13, atol=1e-15).y[:, -1]
+        residual = np.array([end[0] - 2.0 * math.pi - z[0], end[1] - nu_rate0 - z[1]])
+        pitch = end[2:6].reshape(2, 2)
+        if abs(residual[0]) < 1e-13 and abs(residual[1]) < 1e-13 * n:
+            break
+        z = z - np.linalg.solve(pitch - np.eye(2), residual)
+    else:
+        raise AssertionError(f"independent shooting did not converge (residual {residual})")
+    roll = end[6:10].reshape(2, 2)
+    return z, np.linalg.eigvals(pitch), np.linalg.eigvals(roll)
 
 
 @pytest.mark.parametrize("e", [0.1, 0.3])
@@ -177,12 +185,17 @@ def test_dumbbell_matches_independent_pitch_and_roll_equations(e):
     orbit = result.orbit
     state, pitch, roll = _independent_dumbbell(e, orbit.state[[0, 2]] + [1e-3, 1e-6])
     n = orbit.model.system.orbit.mean_motion
-    assert abs(orbit.state[0] - state[0]) < 1e-9
-    assert abs(orbit.state[2] - state[1]) / n < 1e-9
     in_plane = np.array([m.value for m in result.multipliers if m.kind == "in-plane libration"])
     out_of_plane = np.array([m.value for m in result.multipliers if m.kind == "out-of-plane libration"])
-    assert matched(pitch, in_plane) < 1e-8
-    assert matched(roll, out_of_plane) < 1e-8
+    errors = (
+        abs(orbit.state[0] - state[0]),
+        abs(orbit.state[2] - state[1]) / n,
+        matched(pitch, in_plane),
+        matched(roll, out_of_plane),
+    )
+    print("e = {}: theta(0) {:.1e}, theta'(0)/n {:.1e}, pitch multipliers {:.1e}, roll multipliers {:.1e}".format(e, *errors))
+    assert errors[0] < 1e-9 and errors[1] < 1e-9
+    assert errors[2] < 1e-8 and errors[3] < 1e-8
 
 
 def test_branch_ends_at_a_fold_named_in_the_error():
@@ -313,3 +326,37 @@ def test_periodic_controller_holds_and_indexes_the_gain_by_time(dumbbell_scenari
     rows = [design.orbit.model.input_names.index(n) for n in design.input_names]
     np.testing.assert_allclose(u[rows], -design.gains[k] @ (x - design.references[k]), rtol=1e-12)
     assert np.count_nonzero(u) == len(rows)
+
+
+# ---------------------------------------------------------------- TECS (slow)
+
+
+def tecs_on(eccentricity: float, damping: float = 0.0) -> tc.TetheredSystem:
+    base = tc.presets.tecs(structural_damping_ratio=damping, initial=None)
+    return dataclasses.replace(base, orbit=tc.Orbit(semi_major_axis=base.orbit.a, eccentricity=eccentricity))
+
+
+@pytest.mark.slow
+def test_tecs_periodic_solution_at_e_005_is_stable_with_reciprocal_multipliers():
+    """The flexible TECS (15 coordinates, modes up to 720 Omega) at e = 0.05: every multiplier on
+    the unit circle (Hamiltonian, and stable), in reciprocal pairs to 1e-8, one pair per mode with
+    the kinds of the circular orbit's modes; in-plane libration amplitudes within 10 % of e, the
+    linear forced response of a chain with libration frequencies near sqrt(3) Omega."""
+    result = tc.floquet(tc.Model(tecs_on(0.05)))
+    assert result.orbit.residual < 1e-10
+    values = result.values
+    assert max(np.min(np.abs(value * values - 1.0)) for value in values) < 1e-8
+    assert result.stable
+    circular = tc.modal_analysis(tc.linearize(tc.Model(tecs_on(0.0))))
+    assert sorted(m.kind for m in result.multipliers) == sorted([mode.kind for mode in circular] * 2)
+    for j in (1, 2, 3):
+        assert result.libration_amplitude[f"theta_{j}"] == pytest.approx(0.05, rel=0.1)
+        assert result.libration_amplitude[f"phi_{j}"] == 0.0
+
+
+@pytest.mark.slow
+def test_periodic_lqr_tecs_at_e_005_stabilises_converges_and_matches_its_baseline():
+    scenario = PERIODIC_SCENARIOS["tecs_periodic_lqr"]()
+    _check_periodic_lqr(scenario)
+    assert scenario.result.tension_min.min() > 0.0
+    _check_baseline(scenario)

@@ -36,13 +36,17 @@ from .model import Model
 
 COMPILE_ABOVE = 20_000  # SX instructions of the residual Jacobian (dumbbell ~1.4e3, TECS ~1.9e5)
 MAX_STEPS = 5_000_000
+# Sensitivities are integrated 10x tighter than states: the multipliers of TECS' 720 Omega transverse
+# modes then stay within 6e-11 of the unit circle (9e-10 at 1e-14, 1e-7 at 1e-12), well inside the
+# 1e-9 of the stability verdict (benchmarks/floquet.py).
+SENSITIVITY_TIGHTENING = 0.1
 SOLVER = "ldl"  # M is symmetric positive definite; 10 % faster than "qr" on a flexible dumbbell
 
 
 class FlowMap:
     """The flow of ``model`` with constant ``inputs`` (length ``model.n_u``, SI) and Rayleigh
     coefficient ``damping`` [s] (Eq. 21), integrated to relative and absolute tolerance ``tolerance``
-    in the scaled variables (module docstring)."""
+    in the scaled variables (module docstring), with sensitivities to a tenth of it."""
 
     def __init__(self, model: Model, inputs: np.ndarray, damping: float, tolerance: float = 1e-14):
         self.model = model
@@ -161,9 +165,10 @@ class FlowMap:
         s = ca.MX.sym("s")
         rhs = self._right_hand_side(y, start + s, sens, input_indices)
         state = ca.vertcat(y, ca.vec(sens))
+        tolerance = self.tolerance * (SENSITIVITY_TIGHTENING if columns + inputs else 1.0)
         options = {
-            "abstol": self.tolerance,
-            "reltol": self.tolerance,
+            "abstol": tolerance,
+            "reltol": tolerance,
             "max_num_steps": MAX_STEPS,
             "linear_multistep_method": "adams",
             "nonlinear_solver_iteration": "functional",

@@ -46,6 +46,7 @@ MIN_STEP = 1e-5
 MAX_CORRECTIONS = 8
 MAX_POINTS = 400
 DIFFERENCE_STEP = 1e-4  # in e, for the first dG/de
+RETURN_TO_CIRCULAR = 1e-3  # a returning branch that stalls below this e has reached e = 0
 SYMMETRY_TOLERANCE = 1e-9  # out-of-plane state after one orbit from an in-plane one
 
 
@@ -79,10 +80,22 @@ class Branch:
     points: list[BranchPoint] = field(default_factory=list)
     folds: list[float] = field(default_factory=list)
     end: str = ""
+    family: _Family | None = field(default=None, repr=False)
 
     @property
     def eccentricities(self) -> np.ndarray:
         return np.array([p.eccentricity for p in self.points])
+
+    def orbit(self, index: int) -> PeriodicOrbit:
+        """The periodic solution of point ``index`` (its monodromy must have been computed)."""
+        point = self.points[index]
+        if point.monodromy is None:
+            raise ValueError(f"branch point {index} (e = {point.eccentricity:g}): no monodromy; continue with monodromy=True")
+        family = self.family
+        flow = family.flow(point.eccentricity)
+        y = flow.to_scaled(point.state)
+        residual = _error_norm(flow.end(y)[family.plane] - y[family.plane], family.weights())
+        return PeriodicOrbit(flow.model, point.state, point.monodromy, family.inputs, family.damping, residual, self, flow)
 
 
 @dataclass
@@ -249,7 +262,7 @@ class _Continuation:
         self.jacobian = np.column_stack([g_z, g_e])
         self.points = [np.append(z0, 0.0)]
         self.tangent = self._null_tangent()
-        self.branch = Branch(family.system)
+        self.branch = Branch(family.system, family=family)
         self.branch.points.append(BranchPoint(0.0, family.flow(0.0).to_si(family.embed(z0)), None, 0))
 
     def _first_parameter_derivative(self, z0: np.ndarray) -> np.ndarray:
@@ -371,17 +384,23 @@ def _continue(family: _Family, stop: float | None, monodromy: bool, tolerance: f
         raise ValueError(f"orbit.eccentricity: must be in [0, 0.9) (got {stop})")
     walk = _Continuation(family, tolerance, max_step)
     branch = walk.branch
-    if stop == 0.0:
+    if monodromy or stop == 0.0:
         state = branch.points[0].state
         branch.points[0] = BranchPoint(0.0, state, family.flow(0.0).sensitivity_to_si(walk.exact(walk.points[0])), 0)
+    if stop == 0.0:
         branch.end = "reached e = 0"
         return branch
-    length = FIRST_STEP
+    length = min(FIRST_STEP, max_step)
     while len(branch.points) < max_points:
         outcome = walk.step(length, stop)
         if outcome is None:
             if length / 2.0 < MIN_STEP:
                 e = float(walk.points[-1][-1])
+                if stop is None and walk.tangent[-1] < 0.0 and e < RETURN_TO_CIRCULAR:
+                    # On a circular orbit T-periodic solutions come in families (any time shift):
+                    # the shooting Jacobian is singular there, so a branch that returns ends.
+                    branch.end = f"the branch returns to the circular orbit (last point e = {e:.3g})"
+                    return branch
                 branch.end = f"the solver failed to continue the branch beyond e = {e:.6g}"
                 if stop is not None:
                     raise PeriodicOrbitError(f"periodic orbit: {branch.end} (asked for e = {stop:g})", e, branch)
@@ -422,9 +441,6 @@ def periodic_orbit(
     model = model if isinstance(model, Model) else Model(model)
     target = model.system.orbit.eccentricity
     family = _Family(model.system, integrator_tolerance)
-    flow = family.flow(target, model)
+    family.flow(target, model)  # the caller's model serves the target eccentricity
     branch = _continue(family, target, False, tolerance, max_step, MAX_POINTS)
-    point = branch.points[-1]
-    y = flow.to_scaled(point.state)
-    residual = _error_norm(flow.end(y)[family.plane] - y[family.plane], family.weights())
-    return PeriodicOrbit(model, point.state, point.monodromy, family.inputs, family.damping, residual, branch, flow)
+    return branch.orbit(len(branch.points) - 1)
