@@ -51,9 +51,9 @@ SYSTEMS = {"flexible": flexible, "tecs": tecs}
 
 
 def start_state(name: str) -> np.ndarray:
-    """The circular-orbit equilibrium, a state on which both methods are timed."""
-    model = tc.Model(SYSTEMS[name](0.0))
-    return np.concatenate([tc.equilibrium(model).vector, np.zeros(model.n_q)])
+    """x(0) of the periodic solution at e = 0.05 (undamped: its multipliers lie on the unit circle,
+    so their drift off it measures the integration error)."""
+    return tc.periodic_orbit(SYSTEMS[name](0.05)).state
 
 
 def casadi_monodromy(name: str, tolerance: float) -> dict:
@@ -88,7 +88,7 @@ def flowmap_monodromy(name: str, tolerance: float) -> dict:
 
 
 def part1(names: list[str], timeout: float) -> None:
-    print("Part 1: one orbit with the monodromy (tolerance 1e-14), e = 0.05, from the e = 0 equilibrium")
+    print("Part 1: one orbit with the monodromy (tolerance 1e-14) from the periodic solution at e = 0.05")
     for name in names:
         ours = flowmap_monodromy(name, 1e-14)
         command = [sys.executable, __file__, "--casadi-only", name]
@@ -114,21 +114,24 @@ def part2(names: list[str]) -> None:
 
 
 def part3() -> None:
-    print("Part 3: periodic vs constant gain, rigid dumbbell on e = 0.1, thrust_2_y/z, 60 holds per orbit")
-    orbit_e = tc.Orbit(semi_major_axis=7.0e6, eccentricity=0.1)
-    system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit_e, tc.Modes(0, 0, 0))
-    orbit = tc.periodic_orbit(system)
-    begin = time.perf_counter()
-    design = design_periodic_lqr(orbit, ["thrust_2_y", "thrust_2_z"], samples=60)
-    seconds = time.perf_counter() - begin
-    circular = dataclasses.replace(system, orbit=tc.Orbit(radius=7.0e6))
-    constant = design_lqr(tc.linearize(tc.Model(circular)), ["thrust_2_y", "thrust_2_z"], sample_time=design.sample_time)
-    product = np.eye(4)
-    for a, b in zip(design.transitions, design.input_transitions, strict=True):
-        product = (a - b @ constant.K) @ product
-    print(f"  open loop max |mu| {np.abs(np.linalg.eigvals(orbit.monodromy)).max():.6f}")
-    print(f"  periodic gain: max |mu| {np.abs(design.multipliers).max():.3e} (design {seconds:.2f} s, {design.sweeps} sweeps)")
-    print(f"  constant gain: max |mu| {np.abs(np.linalg.eigvals(product)).max():.3e}")
+    print("Part 3: periodic vs constant gain, rigid dumbbell, thrust_2_y/z, 60 holds per orbit (input weight x1, x1e4)")
+    inputs = ["thrust_2_y", "thrust_2_z"]
+    for e in (0.1, 0.3):
+        system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, tc.Orbit(semi_major_axis=7.0e6, eccentricity=e), tc.Modes(0, 0, 0))
+        orbit = tc.periodic_orbit(system)
+        circular = tc.linearize(tc.Model(dataclasses.replace(system, orbit=tc.Orbit(radius=7.0e6))))
+        print(f"  e = {e}: open loop max |mu| {np.abs(np.linalg.eigvals(orbit.monodromy)).max():.6f}")
+        for factor in (1.0, 1.0e4):
+            weights = dict.fromkeys(inputs, factor)  # R = factor / (1 N)^2
+            begin = time.perf_counter()
+            design = design_periodic_lqr(orbit, inputs, input_weights=weights, samples=60)
+            seconds = time.perf_counter() - begin
+            constant = design_lqr(circular, inputs, input_weights=weights, sample_time=design.sample_time)
+            product = np.eye(4)
+            for a, b in zip(design.transitions, design.input_transitions, strict=True):
+                product = (a - b @ constant.K) @ product
+            print(f"    R x{factor:g}: periodic gain max |mu| {np.abs(design.multipliers).max():.3e} "
+                  f"({seconds:.2f} s); constant gain {np.abs(np.linalg.eigvals(product)).max():.3e}")  # fmt: skip
 
 
 def main() -> None:

@@ -9,11 +9,17 @@ dx_{k+1} = A_k dx_k + B_k du_k, with A_k and B_k from the variational equations 
     P_k = Q_h + A_k' P_{k+1} A_k - A_k' P_{k+1} B_k (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k,
     P_N = P_0,
 
-is solved by backward sweeps over the period until P_0 repeats, which converges to the stabilising
-periodic solution when one exists; K_k = (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k. Weights are
-those of ``controllers.lqr`` (Bryson-style), times h as for its sampled designs. The closed loop's
-multipliers are the eigenvalues of (A_{N-1} - B_{N-1} K_{N-1}) ... (A_0 - B_0 K_0): exact for the
-sampled-data loop, not an approximation of a continuous one.
+is solved through the lifted problem: over one period x_N = Phi x_0 + Gamma U with U the N held
+inputs, and the period's stage cost is a quadratic form in (x_0, U) with a cross term, so P_0 is
+the stabilising solution of one algebraic Riccati equation (scipy's solve_discrete_are, with the
+cross term); one backward sweep from P_N = P_0 then gives every P_k and
+K_k = (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k, and must return to P_0 (checked). Sweeping the
+recursion until P_0 repeats does the same in principle, but converges only as fast as the closed
+loop's slowest mode: on TECS, whose undamped transverse modes the end thrusters reach weakly, P_0
+was still changing after 20,000 sweeps. Weights are those of ``controllers.lqr`` (Bryson-style),
+times h as for its sampled designs. The closed loop's multipliers are the eigenvalues of
+(A_{N-1} - B_{N-1} K_{N-1}) ... (A_0 - B_0 K_0): exact for the sampled-data loop, not an
+approximation of a continuous one.
 
 Why the discrete form rather than the periodic Riccati ODE: it gives the gain the sampled
 controller applies, with the hold included, and needs only the N transition matrices, which cost one
@@ -39,8 +45,7 @@ from tethercontrol.simulate import SampledController, reference_equilibrium
 
 from .lqr import TENSION_SCALE, THRUST_SCALE, Saturation, _diagonal, default_weights
 
-SWEEP_TOLERANCE = 1e-10  # relative change of P_0 over one sweep
-MAX_SWEEPS = 20_000
+PERIODICITY_TOLERANCE = 1e-8  # one backward sweep must return to the lifted P_0 (relative)
 
 
 class PeriodicRiccatiError(ValueError):
@@ -52,8 +57,7 @@ class PeriodicLQRDesign:
     """The periodic gain on ``input_names``: ``gains[k]`` (inputs x states, SI) applied over hold
     interval k of ``sample_time`` [s], the periodic ``references`` x_p(t_k) [SI], the transition
     matrices ``transitions`` A_k and ``input_transitions`` B_k [per N], the weights ``Q`` and ``R``,
-    the Riccati solution ``riccati`` P_k, the ``sweeps`` it took and the closed-loop
-    ``multipliers``."""
+    the Riccati solution ``riccati`` P_k and the closed-loop ``multipliers``."""
 
     orbit: PeriodicOrbit
     input_names: tuple[str, ...]
@@ -65,7 +69,6 @@ class PeriodicLQRDesign:
     Q: np.ndarray
     R: np.ndarray
     riccati: np.ndarray
-    sweeps: int
 
     @property
     def samples(self) -> int:
@@ -117,23 +120,48 @@ def _transitions(orbit: PeriodicOrbit, inputs: list[int], samples: int) -> tuple
     return np.array(references), np.array(a), np.array(b)
 
 
-def _periodic_riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray, int]:
-    """(P_k, K_k, sweeps) of the periodic discrete Riccati equation (module docstring)."""
+def _lifted(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The one-period lifted problem: x_N = Phi x_0 + Gamma U (U = [u_0; ...; u_{N-1}]) and the stage
+    cost sum_k x_k' Q x_k + u_k' R u_k = x_0' Qbar x_0 + 2 x_0' Sbar U + U' Rbar U."""
+    samples, size, inputs = b.shape
+    transition = np.eye(size)  # x_k = transition x_0 + response U
+    response = np.zeros((size, samples * inputs))
+    q_bar = np.zeros((size, size))
+    s_bar = np.zeros((size, samples * inputs))
+    r_bar = np.kron(np.eye(samples), r)
+    for k in range(samples):
+        q_bar += transition.T @ q @ transition
+        s_bar += transition.T @ q @ response
+        r_bar += response.T @ q @ response
+        response = a[k] @ response
+        response[:, k * inputs : (k + 1) * inputs] += b[k]
+        transition = a[k] @ transition
+    return transition, response, q_bar, s_bar, 0.5 * (r_bar + r_bar.T)
+
+
+def _periodic_riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P_k, K_k) of the periodic discrete Riccati equation (module docstring): P_0 from the
+    algebraic Riccati equation of the lifted problem, then one backward sweep from P_N = P_0."""
+    import scipy.linalg
+
+    phi, gamma, q_bar, s_bar, r_bar = _lifted(a, b, q, r)
+    try:
+        start = scipy.linalg.solve_discrete_are(phi, gamma, 0.5 * (q_bar + q_bar.T), r_bar, s=s_bar)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise PeriodicRiccatiError(f"periodic Riccati equation: no stabilising solution ({exc})") from None
     samples = len(a)
-    p_next = q.copy()
     riccati = np.zeros((samples, *q.shape))
     gains = np.zeros((samples, b.shape[2], q.shape[0]))
-    previous = None
-    for sweep in range(1, MAX_SWEEPS + 1):
-        for k in reversed(range(samples)):
-            pa, pb = p_next @ a[k], p_next @ b[k]
-            gains[k] = np.linalg.solve(r + b[k].T @ pb, pb.T @ a[k])
-            p = q + a[k].T @ pa - (a[k].T @ pb) @ gains[k]
-            p_next = riccati[k] = 0.5 * (p + p.T)
-        if previous is not None and np.abs(p_next - previous).max() <= SWEEP_TOLERANCE * np.abs(p_next).max():
-            return riccati, gains, sweep
-        previous = p_next.copy()
-    raise PeriodicRiccatiError(f"periodic Riccati equation: P_0 still changing after {MAX_SWEEPS} sweeps")
+    p_next = start
+    for k in reversed(range(samples)):
+        pa, pb = p_next @ a[k], p_next @ b[k]
+        gains[k] = np.linalg.solve(r + b[k].T @ pb, pb.T @ a[k])
+        p = q + a[k].T @ pa - (a[k].T @ pb) @ gains[k]
+        p_next = riccati[k] = 0.5 * (p + p.T)
+    mismatch = np.abs(riccati[0] - start).max() / np.abs(start).max()
+    if mismatch > PERIODICITY_TOLERANCE:
+        raise PeriodicRiccatiError(f"periodic Riccati equation: one sweep from the lifted solution misses P_0 by {mismatch:.1e}")
+    return riccati, gains
 
 
 def design_periodic_lqr(
@@ -162,8 +190,8 @@ def design_periodic_lqr(
     sample_time = orbit.period / samples
     indices = [model.input_names.index(name) for name in inputs]
     references, a, b = _transitions(orbit, indices, samples)
-    riccati, gains, sweeps = _periodic_riccati(a, b, q * sample_time, r * sample_time)
-    return PeriodicLQRDesign(orbit, tuple(inputs), sample_time, gains, references, a, b, q, r, riccati, sweeps)
+    riccati, gains = _periodic_riccati(a, b, q * sample_time, r * sample_time)
+    return PeriodicLQRDesign(orbit, tuple(inputs), sample_time, gains, references, a, b, q, r, riccati)
 
 
 class PeriodicLQRController(SampledController):

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 import scipy.integrate
 import scipy.linalg
+import scipy.optimize
 
 import tethercontrol as tc
 from tethercontrol.controllers.periodic_scenarios import PERIODIC_SCENARIOS, deviations, periodic_key_figures
@@ -360,3 +361,28 @@ def test_periodic_lqr_tecs_at_e_005_stabilises_converges_and_matches_its_baselin
     _check_periodic_lqr(scenario)
     assert scenario.result.tension_min.min() > 0.0
     _check_baseline(scenario)
+
+
+@pytest.mark.slow
+def test_branch_past_the_fold_returns_to_the_free_libration_with_the_orbit_period():
+    """Continued past its fold, the dumbbell's branch comes back to e = 0, where it ends on the
+    circular orbit's free pitch libration whose period is exactly one orbit: amplitude theta_m with
+    4 K(sin^2 theta_m) / sqrt(3) = 2 pi (K the complete elliptic integral; 74.2166 deg)."""
+    import scipy.special
+
+    branch = tc.periodic_branch(dumbbell(0.0), monodromy=False, max_points=1000)
+    assert "returns to the circular orbit" in branch.end
+    last = branch.points[-1]
+    assert last.eccentricity < 1e-3
+    flow = branch.family.flow(last.eccentricity)
+    states = flow.states(flow.to_scaled(last.state), np.linspace(0.0, 2.0 * math.pi, 2001)[1:])
+    amplitude = np.abs(states[:, 0]).max()
+    exact = scipy.optimize.brentq(
+        lambda th: 4.0 * scipy.special.ellipk(np.sin(th) ** 2) / math.sqrt(3.0) - 2.0 * math.pi, 0.5, 1.5
+    )
+    print(
+        f"returning branch ends at e = {last.eccentricity:.1e}, amplitude {math.degrees(amplitude):.4f} deg, closed form {math.degrees(exact):.4f}"
+    )
+    # Near e = 0 the amplitude falls by 0.75 rad per unit e along this branch (its last points), and
+    # the last point is below e = 1e-3; 2000 samples resolve the maximum to 1e-6 relative.
+    assert amplitude == pytest.approx(exact, abs=1e-3)

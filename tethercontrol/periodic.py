@@ -2,9 +2,10 @@
 
 On an eccentric orbit the gravity gradient and the orbital rate vary with the true anomaly, so there
 is no equilibrium; the motion that continues the circular-orbit stationkeeping equilibrium is periodic
-with the orbit's period T = 2 pi / n. It is found by shooting: x(T; x0) = x0, solved by Newton's
-method on the exact monodromy dx(T)/dx0 (``flowmap.py``), and continued in the eccentricity from the
-equilibrium at e = 0 by pseudo-arclength continuation, which follows the branch around folds.
+with the orbit's period T = 2 pi / n. It is found by shooting: x(T; x0) = x0, solved by a Newton
+iteration on the monodromy dx(T)/dx0 (exact, from the variational equations of ``flowmap.py``), and
+continued in the eccentricity from the equilibrium at e = 0 by pseudo-arclength continuation, which
+follows the branch around folds.
 
 * Unknowns: the in-plane part of the state (theta, length, xi, eta and their rates). The orbital
   plane is a mirror symmetry of the model (phi, nu -> -phi, -nu), so the solution through the
