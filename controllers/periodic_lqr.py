@@ -33,12 +33,14 @@ nominal inputs (the simulator adds them) with u = -K_k (x - x_p(t_k)), k = round
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
+from tethercontrol.floquet import FloquetResult, floquet
 from tethercontrol.linear import linearize
 from tethercontrol.periodic import PeriodicOrbit
 from tethercontrol.simulate import SampledController, reference_equilibrium
@@ -93,6 +95,11 @@ class PeriodicLQRDesign:
         """Closed-loop Floquet multipliers, largest modulus first."""
         values = np.linalg.eigvals(self.closed_loop_monodromy)
         return values[np.argsort(-np.abs(values))]
+
+    def closed_loop_floquet(self) -> FloquetResult:
+        """Floquet analysis of the sampled closed loop: its multipliers with their kinds (the
+        libration amplitudes are the periodic solution's)."""
+        return floquet(dataclasses.replace(self.orbit, monodromy=self.closed_loop_monodromy))
 
     def reference(self, t: float) -> np.ndarray:
         """x_p at the hold instant nearest t [s] (periodic)."""

@@ -34,8 +34,8 @@ def stability_index(monodromy: np.ndarray, block: list[int]) -> float:
 
 def crossings(e: np.ndarray, index: np.ndarray, floor: float = 1e-8) -> list[float]:
     """Eccentricities where a stability index crosses 1 along the branch (linear interpolation),
-    ignoring sign changes within ``floor`` of 1: the roll index near e = 0 exceeds 1 by ~0.03 e^4,
-    below the integration error (~1e-10) for e < 0.01."""
+    ignoring sign changes within ``floor`` of 1: near e = 0 the roll index exceeds 1 by
+    (|mu| - 1)^2 / 2 ~ 24 e^8, below 1e-8 for e < 0.07, where the integration error decides its sign."""
     found = []
     for k in range(len(e) - 1):
         a, b = index[k] - 1.0, index[k + 1] - 1.0

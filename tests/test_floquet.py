@@ -281,6 +281,10 @@ def dumbbell_scenario():
 
 
 def _check_periodic_lqr(scenario):
+    """The closed loop's multipliers lie inside the unit circle, and the nonlinear loop converges to
+    the periodic solution: its deviation at the end of each orbit is the linear sampled-data loop's,
+    Phi_cl^k dx_0, to 10 % (the offsets are <= 0.05 rad, so the neglected terms are a few per cent;
+    deviations within 100 times the integration noise are not compared)."""
     design = scenario.design
     orbit = design.orbit
     # The hold intervals' transitions compose to the orbit's monodromy.
@@ -288,12 +292,14 @@ def _check_periodic_lqr(scenario):
     assert np.abs(open_loop - orbit.monodromy).max() < 1e-8 * np.abs(orbit.monodromy).max()
     closed = np.abs(design.multipliers)
     assert closed.max() < 1.0
-    # The nonlinear loop converges to the periodic solution, orbit by orbit at the rate of the
-    # largest closed-loop multiplier (deviation ratios within 30 % of it, above the noise floor).
     deviation = deviations(scenario)
     assert deviation[-1] < 1e-3 * deviation[0]
-    ratios = [b / a for a, b in zip(deviation, deviation[1:], strict=False) if b > 100 * DEVIATION_FLOOR]
-    assert ratios and all(ratio == pytest.approx(closed.max(), rel=0.3) for ratio in ratios), (ratios, closed.max())
+    offset = scenario.result.x[0] - orbit.state
+    for k, found in enumerate(deviation):
+        predicted = state_deviation(orbit.model, np.linalg.matrix_power(design.closed_loop_monodromy, k) @ offset, 0.0)
+        print(f"{scenario.name}: orbit {k}: deviation {found:.4e}, linear closed loop {predicted:.4e}")
+        if found > 100 * DEVIATION_FLOOR:
+            assert found == pytest.approx(predicted, rel=0.1), k
     return closed
 
 
@@ -310,6 +316,9 @@ def test_periodic_lqr_stabilises_every_multiplier_and_the_nonlinear_loop_converg
     closed = _check_periodic_lqr(dumbbell_scenario)
     open_loop = tc.floquet(dumbbell_scenario.design.orbit).max_modulus
     assert open_loop > 1.0 + 1e-9 > closed.max()  # the out-of-plane instability is removed
+    analysis = dumbbell_scenario.design.closed_loop_floquet()
+    assert sorted(m.kind for m in analysis.multipliers) == ["in-plane libration"] * 2 + ["out-of-plane libration"] * 2
+    np.testing.assert_allclose(np.sort(np.abs(analysis.values)), np.sort(closed), rtol=1e-9)
 
 
 def test_periodic_lqr_dumbbell_matches_its_baseline(dumbbell_scenario):
@@ -359,6 +368,7 @@ def test_tecs_periodic_solution_at_e_005_is_stable_with_reciprocal_multipliers()
 def test_periodic_lqr_tecs_at_e_005_stabilises_converges_and_matches_its_baseline():
     scenario = PERIODIC_SCENARIOS["tecs_periodic_lqr"]()
     _check_periodic_lqr(scenario)
+    print(scenario.design.closed_loop_floquet())
     assert scenario.result.tension_min.min() > 0.0
     _check_baseline(scenario)
 
