@@ -82,7 +82,7 @@ def flowmap_monodromy(name: str, tolerance: float) -> dict:
     begin = time.perf_counter()
     _, monodromy, _ = flow.sensitivities(y0)
     seconds = time.perf_counter() - begin
-    steps = flow._integrators[(len(y0), 0, (2.0 * math.pi,), ())].stats()["nsteps"]
+    steps = flow.last_steps
     drift = float(np.abs(np.abs(np.linalg.eigvals(monodromy)) - 1.0).max())
     return {"seconds": seconds, "drift": drift, "steps": int(steps)}
 

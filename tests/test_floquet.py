@@ -31,10 +31,10 @@ def dumbbell(eccentricity: float) -> tc.TetheredSystem:
     return tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
 
 
-def flexible(eccentricity: float, damping: float = 0.0) -> tc.TetheredSystem:
+def flexible(eccentricity: float) -> tc.TetheredSystem:
     """A massive elastic two-body tether, one mode per direction (18.7 and 180 Omega)."""
     orbit = tc.Orbit(semi_major_axis=7.2e6, eccentricity=eccentricity)
-    return tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, orbit, name="flexible", structural_damping_ratio=damping)
+    return tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, orbit, name="flexible")
 
 
 @pytest.fixture(scope="module")
@@ -341,8 +341,8 @@ def test_periodic_controller_holds_and_indexes_the_gain_by_time(dumbbell_scenari
 # ---------------------------------------------------------------- TECS (slow)
 
 
-def tecs_on(eccentricity: float, damping: float = 0.0) -> tc.TetheredSystem:
-    base = tc.presets.tecs(structural_damping_ratio=damping, initial=None)
+def tecs_on(eccentricity: float) -> tc.TetheredSystem:
+    base = tc.presets.tecs(initial=None)
     return dataclasses.replace(base, orbit=tc.Orbit(semi_major_axis=base.orbit.a, eccentricity=eccentricity))
 
 

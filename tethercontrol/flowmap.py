@@ -58,6 +58,7 @@ class FlowMap:
         self.n_q = model.n_q
         self.scale = np.concatenate([np.ones(self.n_q), np.full(self.n_q, self.rate)])
         self._integrators: dict[tuple, ca.Function] = {}
+        self.last_steps = 0  # integrator steps of the latest integration
 
     def to_scaled(self, x: np.ndarray) -> np.ndarray:
         """[q; q'] (SI) -> y = [q; q'/n]."""
@@ -74,8 +75,9 @@ class FlowMap:
     def states(self, y0: np.ndarray, taus: np.ndarray) -> np.ndarray:
         """y at the increasing mean anomalies ``taus`` (> 0) from y0 at tau = 0, one row each."""
         taus = np.asarray(taus, float)
-        integrator = self._integrator(0, 0, tuple(taus.tolist()))
+        integrator = self._integrator(0, tuple(taus.tolist()))
         out = integrator(x0=np.asarray(y0, float), p=0.0)
+        self.last_steps = int(integrator.stats()["nsteps"])
         return np.array(out["xf"]).T
 
     def end(self, y0: np.ndarray) -> np.ndarray:
@@ -96,9 +98,10 @@ class FlowMap:
         size = 2 * self.n_q
         directions = np.eye(size) if directions is None else np.asarray(directions, float).reshape(size, -1)
         columns = directions.shape[1]
-        integrator = self._integrator(columns, len(inputs), (float(span),), tuple(inputs))
+        integrator = self._integrator(columns, (float(span),), tuple(inputs))
         start_state = np.concatenate([y0, directions.ravel(order="F"), np.zeros(size * len(inputs))])
         end = np.array(integrator(x0=start_state, p=float(start))["xf"]).ravel()
+        self.last_steps = int(integrator.stats()["nsteps"])
         state = end[:size]
         sens = end[size : size * (1 + columns)].reshape(size, columns, order="F")
         input_sens = end[size * (1 + columns) :].reshape(size, len(inputs), order="F")
@@ -151,21 +154,23 @@ class FlowMap:
         sens_rate = ca.vertcat(sens[count:, :], -ca.solve(mass, coupling, SOLVER))
         return ca.vertcat(w, acceleration, ca.vec(sens_rate))
 
-    def _integrator(self, columns: int, inputs: int, taus: tuple[float, ...], input_indices: tuple[int, ...] = ()):
-        key = (columns, inputs, taus, input_indices)
+    def _integrator(self, columns: int, taus: tuple[float, ...], inputs: tuple[int, ...] = ()) -> ca.Function:
+        """CVODES over the mean anomalies ``taus`` from p (the start) for y and ``columns`` state
+        directions plus the directions of the input indices ``inputs``; built once per key."""
+        key = (columns, taus, inputs)
         if key not in self._integrators:
-            self._integrators[key] = self._new_integrator(columns, inputs, taus, input_indices)
+            self._integrators[key] = self._new_integrator(columns, taus, inputs)
         return self._integrators[key]
 
-    def _new_integrator(self, columns: int, inputs: int, taus: tuple[float, ...], input_indices: tuple[int, ...]):
+    def _new_integrator(self, columns: int, taus: tuple[float, ...], inputs: tuple[int, ...]) -> ca.Function:
         size = 2 * self.n_q
         y = ca.MX.sym("y", size)
-        sens = ca.MX.sym("S", size, columns + inputs)
+        sens = ca.MX.sym("S", size, columns + len(inputs))
         start = ca.MX.sym("start")
         s = ca.MX.sym("s")
-        rhs = self._right_hand_side(y, start + s, sens, input_indices)
+        rhs = self._right_hand_side(y, start + s, sens, inputs)
         state = ca.vertcat(y, ca.vec(sens))
-        tolerance = self.tolerance * (SENSITIVITY_TIGHTENING if columns + inputs else 1.0)
+        tolerance = self.tolerance * (SENSITIVITY_TIGHTENING if columns + len(inputs) else 1.0)
         options = {
             "abstol": tolerance,
             "reltol": tolerance,
