@@ -13,7 +13,7 @@ the full monodromy, side by side in the same run:
     same tolerance; it runs in a subprocess that is stopped after --casadi-timeout seconds.
   Reported: wall time, the ratio, and max ||mu| - 1| (undamped: 0 exactly) of each.
 Part 2: max ||mu| - 1| and steps against the tolerance of the flowmap integration.
-Part 3 (rigid dumbbell, e = 0.1, thrust on body 2 along Y_c and Z_c, 60 holds per orbit): the
+Part 3 (rigid dumbbell, a = 42,000 km, e = 0.1 and 0.3, thrust on body 2 along Y_c and Z_c, 60 holds per orbit): the
 closed-loop multipliers of the periodic gain and of the constant discrete LQR gain designed on the
 circular orbit's Eq. (31) model with the same weights and hold, both on the elliptic orbit's
 transition matrices; and the periodic design's time.
@@ -33,18 +33,17 @@ import casadi as ca
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.controllers.lqr import design_lqr
-from tethercontrol.controllers.periodic_lqr import design_periodic_lqr
 from tethercontrol.flowmap import FlowMap
+from tethercontrol.periodic import with_eccentricity
 
 
 def flexible(e: float) -> tc.TetheredSystem:
-    return tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, tc.Orbit(semi_major_axis=7.2e6, eccentricity=e), name="flexible")
+    return tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, with_eccentricity(tc.Orbit(radius=7.2e6), e), name="flexible")
 
 
 def tecs(e: float) -> tc.TetheredSystem:
     base = tc.presets.tecs(initial=None)
-    return dataclasses.replace(base, orbit=tc.Orbit(semi_major_axis=base.orbit.a, eccentricity=e))
+    return dataclasses.replace(base, orbit=with_eccentricity(base.orbit, e))
 
 
 SYSTEMS = {"flexible": flexible, "tecs": tecs}
@@ -116,17 +115,18 @@ def part2(names: list[str]) -> None:
 def part3() -> None:
     print("Part 3: periodic vs constant gain, rigid dumbbell, thrust_2_y/z, 60 holds per orbit (input weight x1, x1e4)")
     inputs = ["thrust_2_y", "thrust_2_z"]
+    a = 4.2e7  # m: the perigee stays above the Earth up to e = 0.84
     for e in (0.1, 0.3):
-        system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, tc.Orbit(semi_major_axis=7.0e6, eccentricity=e), tc.Modes(0, 0, 0))
+        system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, tc.Orbit(semi_major_axis=a, eccentricity=e), tc.Modes(0, 0, 0))
         orbit = tc.periodic_orbit(system)
-        circular = tc.linearize(tc.Model(dataclasses.replace(system, orbit=tc.Orbit(radius=7.0e6))))
+        circular = tc.linearize(tc.Model(dataclasses.replace(system, orbit=tc.Orbit(radius=a))))
         print(f"  e = {e}: open loop max |mu| {np.abs(np.linalg.eigvals(orbit.monodromy)).max():.6f}")
         for factor in (1.0, 1.0e4):
             weights = dict.fromkeys(inputs, factor)  # R = factor / (1 N)^2
             begin = time.perf_counter()
-            design = design_periodic_lqr(orbit, inputs, input_weights=weights, samples=60)
+            design = tc.controllers.periodic_lqr(orbit, inputs, weights=weights, samples=60).design
             seconds = time.perf_counter() - begin
-            constant = design_lqr(circular, inputs, input_weights=weights, sample_time=design.sample_time)
+            constant = tc.controllers.lqr(circular, inputs, weights=weights, sample_time=design.sample_time).design
             product = np.eye(4)
             for a, b in zip(design.transitions, design.input_transitions, strict=True):
                 product = (a - b @ constant.K) @ product

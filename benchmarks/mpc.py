@@ -25,11 +25,11 @@ import cvxpy as cp
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.controllers.mpc import MPCController, TensionWindow
-from tethercontrol.controllers.scenarios import END_THRUSTERS, TECS_SATURATION, TENSIONS
+from tethercontrol.controllers.predictive import MPCController
+from tethercontrol.controllers.scenarios import END_THRUSTERS, TECS_LIMITS, TENSIONS
 
 INPUTS = TENSIONS + END_THRUSTERS
-WINDOW = TensionWindow(353.0, 407.0)
+LIMITS = dataclasses.replace(TECS_LIMITS, tension_window=(353.0, 407.0))
 SAMPLES = 40
 REPEATS = 3
 
@@ -65,7 +65,8 @@ def drive(lin, x: np.ndarray, variants: dict[str, MPCController]) -> dict[str, f
     """Run the linear ZOH closed loop driven by the first variant for SAMPLES samples; every variant
     solves each state. Returns each variant's largest input deviation from the first [N]."""
     first = next(iter(variants.values()))
-    discrete = control.c2d(control.ss(lin.A, lin.B, np.eye(lin.A.shape[0]), 0), first.sample_time, method="zoh")
+    sub = first.sub  # the model on the controlled inputs; the controllers return absolute inputs
+    discrete = control.c2d(control.ss(sub.A, sub.B, np.eye(sub.A.shape[0]), 0), first.sample_time, method="zoh")
     ad, bd = np.asarray(discrete.A), np.asarray(discrete.B)
     deviation = dict.fromkeys(variants, 0.0)
     for k in range(SAMPLES):
@@ -73,7 +74,7 @@ def drive(lin, x: np.ndarray, variants: dict[str, MPCController]) -> dict[str, f
         reference = next(iter(inputs.values()))
         for label, u in inputs.items():
             deviation[label] = max(deviation[label], float(np.abs(u - reference).max()))
-        x = lin.x0 + ad @ (x - lin.x0) + bd @ reference
+        x = lin.x0 + ad @ (x - lin.x0) + bd @ (reference - sub.u0)
     return deviation
 
 
@@ -91,7 +92,7 @@ def main() -> None:
     x[0] += 0.05
 
     def mpc(cls=MPCController, horizon: int = 20, **options) -> MPCController:
-        return cls(lin, INPUTS, sample_time=30.0, horizon=horizon, window=WINDOW, saturation=TECS_SATURATION, **options)
+        return cls(lin, INPUTS, sample_time=30.0, horizon=horizon, limits=LIMITS, **options)
 
     variants = {
         "stacked, scaled, Clarabel (default)": mpc(),

@@ -1,6 +1,7 @@
 """Closed-loop scenarios of periodic LQR on elliptic orbits (examples, regression baselines, tests).
 
-* ``dumbbell_periodic_lqr`` -- a rigid dumbbell (1,000 kg and 200 kg, 5 km) on an e = 0.1 orbit,
+* ``dumbbell_periodic_lqr`` -- a rigid dumbbell (1,000 kg and 200 kg, 5 km) on an e = 0.1 orbit
+  (a = 8,000 km: perigee 7,200 km),
   thrust on the 200 kg body along Y_c and Z_c, 60 holds per orbit; it starts 0.05 rad off the
   periodic solution in theta and in phi and runs three orbits.
 * ``tecs_periodic_lqr`` -- TECS with the paper's 1.2 % structural damping on an e = 0.05 orbit,
@@ -24,8 +25,8 @@ import numpy as np
 import tethercontrol as tc
 from tethercontrol.periodic import state_deviation
 
-from .lqr import Saturation
-from .periodic_lqr import PeriodicLQRDesign, design_periodic_lqr
+from .limits import Limits
+from .periodic_quadratic import PeriodicLQRDesign, periodic_lqr
 
 ORBITS = 3
 OUTPUTS_PER_ORBIT = 600
@@ -40,34 +41,30 @@ class PeriodicScenario:
     design: PeriodicLQRDesign
 
 
-def _run(
-    name: str, system: tc.TetheredSystem, inputs: list[str], samples: int, offset: float, saturation: Saturation
-) -> PeriodicScenario:
+def _run(name: str, system: tc.TetheredSystem, inputs: list[str], samples: int, offset: float, limits: Limits) -> PeriodicScenario:
     model = tc.Model(system)
     orbit = tc.periodic_orbit(model)
-    design = design_periodic_lqr(orbit, inputs, samples=samples)
+    controller = periodic_lqr(orbit, inputs, limits=limits, samples=samples)
     start = orbit.state.copy()
     for k, coordinate in enumerate(model.names):
         if coordinate.split("_")[0] in ("theta", "phi"):
             start[k] += offset
     duration = ORBITS * orbit.period
     times = np.linspace(0.0, duration, ORBITS * OUTPUTS_PER_ORBIT + 1)
-    result = tc.simulate(
-        model, duration, start, design.controller(saturation), t_eval=times, rtol=RTOL, atol=ATOL, progress=False
-    )
-    return PeriodicScenario(name, result, design)
+    result = tc.simulate(model, duration, start, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    return PeriodicScenario(name, result, controller.design)
 
 
 def dumbbell_periodic_lqr() -> PeriodicScenario:
-    orbit = tc.Orbit(semi_major_axis=7.0e6, eccentricity=0.1)
+    orbit = tc.Orbit(semi_major_axis=8.0e6, eccentricity=0.1)
     system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
-    return _run("dumbbell_periodic_lqr", system, ["thrust_2_y", "thrust_2_z"], 60, 0.05, Saturation(tension_floor=None))
+    return _run("dumbbell_periodic_lqr", system, ["thrust_2_y", "thrust_2_z"], 60, 0.05, Limits())
 
 
 def tecs_periodic_lqr() -> PeriodicScenario:
     base = tc.presets.tecs(structural_damping_ratio=0.012, initial=None)
     system = dataclasses.replace(base, orbit=tc.Orbit(semi_major_axis=base.orbit.a, eccentricity=0.05))
-    return _run("tecs_periodic_lqr", system, END_THRUSTERS, 120, 0.02, Saturation(tension_floor=None, thrust_limit=20.0))
+    return _run("tecs_periodic_lqr", system, END_THRUSTERS, 120, 0.02, Limits(bounds={"thrust": (-20.0, 20.0)}))
 
 
 PERIODIC_SCENARIOS: dict[str, Callable[[], PeriodicScenario]] = {

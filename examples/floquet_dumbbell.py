@@ -24,7 +24,7 @@ from tethercontrol import plotting
 
 
 def dumbbell() -> tc.TetheredSystem:
-    orbit = tc.Orbit(semi_major_axis=7.0e6, eccentricity=0.0)
+    orbit = tc.Orbit(radius=4.2e7)  # m: on the branch (e < 0.45) the perigee stays above the Earth
     return tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="rigid dumbbell")
 
 

@@ -20,11 +20,11 @@ import time
 import numpy as np
 
 import tethercontrol as tc
+from tethercontrol.periodic import with_eccentricity
 
 
 def on_orbit(system: tc.TetheredSystem, eccentricity: float) -> tc.TetheredSystem:
-    orbit = tc.Orbit(semi_major_axis=system.orbit.a, eccentricity=eccentricity)
-    return dataclasses.replace(system, orbit=orbit)
+    return dataclasses.replace(system, orbit=with_eccentricity(system.orbit, eccentricity))
 
 
 def rigid(system: tc.TetheredSystem) -> tc.TetheredSystem:

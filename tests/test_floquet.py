@@ -18,22 +18,23 @@ import scipy.linalg
 import scipy.optimize
 
 import tethercontrol as tc
+from tethercontrol.controllers.periodic_quadratic import PeriodicLQRController
 from tethercontrol.controllers.periodic_scenarios import PERIODIC_SCENARIOS, deviations, periodic_key_figures
 from tethercontrol.flowmap import FlowMap
-from tethercontrol.periodic import in_plane_states, state_deviation
+from tethercontrol.periodic import in_plane_states, state_deviation, with_eccentricity
 
-SEMI_MAJOR_AXIS = 7.0e6
+SEMI_MAJOR_AXIS = 4.2e7  # m: the perigee stays above the Earth up to e = 0.84 (the branch ends at 0.45)
 
 
 def dumbbell(eccentricity: float) -> tc.TetheredSystem:
     """A rigid massless dumbbell (modes all 0): the textbook pitch/roll problem."""
-    orbit = tc.Orbit(semi_major_axis=SEMI_MAJOR_AXIS, eccentricity=eccentricity)
+    orbit = with_eccentricity(tc.Orbit(radius=SEMI_MAJOR_AXIS), eccentricity)
     return tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
 
 
 def flexible(eccentricity: float) -> tc.TetheredSystem:
     """A massive elastic two-body tether, one mode per direction (18.7 and 180 Omega)."""
-    orbit = tc.Orbit(semi_major_axis=7.2e6, eccentricity=eccentricity)
+    orbit = with_eccentricity(tc.Orbit(radius=7.2e6), eccentricity)
     return tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, orbit, name="flexible")
 
 
@@ -231,7 +232,7 @@ def test_cli_floquet_prints_the_json_of_a_dumbbell(tmp_path, capsys):
 
     path = tmp_path / "dumbbell.toml"
     path.write_text(
-        "[orbit]\nsemi_major_axis = 7.0e6\neccentricity = 0.1\n"
+        "[orbit]\nsemi_major_axis = 8.0e6\neccentricity = 0.1\n"
         "[[bodies]]\nmass = 1000.0\n[[bodies]]\nmass = 200.0\n"
         "[[tethers]]\nlength = 5.0e3\ndensity = 0.0\naxial_stiffness = 1.0e9\n"
         "modes = { longitudinal = 0, in_plane = 0, out_of_plane = 0 }\n"
@@ -239,7 +240,7 @@ def test_cli_floquet_prints_the_json_of_a_dumbbell(tmp_path, capsys):
     assert main(["floquet", str(path), "--json"]) == 0
     payload = json.loads(capsys.readouterr().out)
     assert set(payload) == {"period", "multipliers", "max_modulus", "stable", "libration_amplitude", "periodic_state"}
-    assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.MU_EARTH / 7.0e6**3), rel=1e-12)
+    assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.MU_EARTH / 8.0e6**3), rel=1e-12)
     assert len(payload["multipliers"]) == 4
     for entry in payload["multipliers"]:
         assert set(entry) == {"real", "imag", "modulus", "kind"}
@@ -326,16 +327,30 @@ def test_periodic_lqr_dumbbell_matches_its_baseline(dumbbell_scenario):
 
 
 def test_periodic_controller_holds_and_indexes_the_gain_by_time(dumbbell_scenario):
+    """The contract: absolute values of the named inputs, u_0 - K_k (x - x_p(t_k)) with the gain of
+    the hold interval (periodic in t), clipped to the design's bounds."""
     design = dumbbell_scenario.design
-    controller = design.controller()
+    controller = PeriodicLQRController(design)
+    assert controller.inputs == ("thrust_2_y", "thrust_2_z")
     assert controller.sample_time == pytest.approx(design.orbit.period / 60)
     k = 7
     t = k * design.sample_time + design.orbit.period  # one period later: the same gain
     x = design.references[k] + 1e-3
-    u = controller.compute(t, x)
-    rows = [design.orbit.model.input_names.index(n) for n in design.input_names]
-    np.testing.assert_allclose(u[rows], -design.gains[k] @ (x - design.references[k]), rtol=1e-12)
-    assert np.count_nonzero(u) == len(rows)
+    np.testing.assert_allclose(controller.compute(t, x), -design.gains[k] @ (x - design.references[k]), rtol=1e-12)
+    clipped = PeriodicLQRController(dataclasses.replace(design, low=np.full(2, -1e-9), high=np.full(2, 1e-9)))
+    assert np.abs(clipped.compute(t, x)).max() == pytest.approx(1e-9)
+
+
+def test_periodic_lqr_refuses_limits_it_cannot_hold_and_unknown_names(dumbbell_scenario):
+    orbit = dumbbell_scenario.design.orbit
+    with pytest.raises(ValueError, match="limits.tension_window"):
+        tc.controllers.periodic_lqr(orbit, ["thrust_2_y"], limits=tc.controllers.Limits(tension_window=(1.0, 2.0)))
+    with pytest.raises(KeyError, match="thrust_9_y"):
+        tc.controllers.periodic_lqr(orbit, ["thrust_9_y"])
+    with pytest.raises(ValueError, match="samples"):
+        tc.controllers.periodic_lqr(orbit, ["thrust_2_y"], samples=1)
+    with pytest.raises(ValueError, match="weights: unknown name 'theta_9'"):
+        tc.controllers.periodic_lqr(orbit, ["thrust_2_y"], weights={"theta_9": 1.0})
 
 
 # ---------------------------------------------------------------- TECS (slow)
@@ -343,7 +358,7 @@ def test_periodic_controller_holds_and_indexes_the_gain_by_time(dumbbell_scenari
 
 def tecs_on(eccentricity: float) -> tc.TetheredSystem:
     base = tc.presets.tecs(initial=None)
-    return dataclasses.replace(base, orbit=tc.Orbit(semi_major_axis=base.orbit.a, eccentricity=eccentricity))
+    return dataclasses.replace(base, orbit=with_eccentricity(base.orbit, eccentricity))
 
 
 @pytest.mark.slow

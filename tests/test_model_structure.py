@@ -32,7 +32,7 @@ def _systems():
     yield "held", tc.presets.table2_two_body(2, segments=3)
     yield (
         "elliptic",
-        tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, tc.Orbit(semi_major_axis=7.2e6, eccentricity=0.15, true_anomaly=0.4)),
+        tc.chain([1.0e3, 400.0], [5.0e3], 5.0e-3, 5.0e4, tc.Orbit(semi_major_axis=7.6e6, eccentricity=0.15, true_anomaly=0.4)),
     )
 
 
@@ -129,7 +129,7 @@ def _direct_energies(model, q, qdot, t):
         gravity += 0.5 * alpha0 * masses[i] * grav(positions[:, i])
     elastic = 0.0
     for j, tether in enumerate(system.tethers):
-        alpha = 1.0 if tether.deployer == "lower" else 0.0
+        alpha = tether.reel_alpha
         length, ldot = lengths[j], length_rates[j]
         for s, w in zip(nodes, weights, strict=False):
             sdot = (alpha - s) * ldot / length

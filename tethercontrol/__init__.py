@@ -21,9 +21,7 @@ from pathlib import Path
 from . import presets
 from .config import ConfigError, load_system, loads_system
 from .equilibrium import Equilibrium, EquilibriumError, equilibrium
-from .floquet import FloquetResult, Multiplier, floquet
 from .model import Model
-from .periodic import Branch, BranchPoint, PeriodicOrbit, PeriodicOrbitError, periodic_branch, periodic_orbit
 from .simulate import ContinuousController, SampledController, SimulationError, SimulationResult, SlackTetherError, simulate
 from .system import (
     Body,
@@ -73,10 +71,23 @@ _LAZY = {
     "ModalResult": "modal",
     "Mode": "modal",
     "modal_analysis": "modal",
+    "sweep": "sweeps",
+    "load_sweep": "sweeps",
+    "read_sweep": "sweeps",
+    "SweepResult": "sweeps",
+    "periodic_orbit": "periodic",
+    "periodic_branch": "periodic",
+    "PeriodicOrbit": "periodic",
+    "PeriodicOrbitError": "periodic",
+    "Branch": "periodic",
+    "BranchPoint": "periodic",
+    "floquet": "floquet_analysis",
+    "FloquetResult": "floquet_analysis",
+    "Multiplier": "floquet_analysis",
 }
-# A module that shares its name with a function (simulate, floquet) is imported eagerly above: importing a
+# A module that shares its name with a function (simulate) is imported eagerly above: importing a
 # submodule binds it as an attribute of the package, which would hide a lazily loaded function.
-_LAZY_MODULES = ("controllers", "linear", "modal", "plotting")
+_LAZY_MODULES = ("controllers", "linear", "modal", "plotting", "sweeps")
 
 
 def __getattr__(name: str):
@@ -110,15 +121,6 @@ __all__ = [
     "SimulationResult",
     "SlackTetherError",
     "simulate",
-    "Branch",
-    "BranchPoint",
-    "FloquetResult",
-    "Multiplier",
-    "PeriodicOrbit",
-    "PeriodicOrbitError",
-    "floquet",
-    "periodic_branch",
-    "periodic_orbit",
     "equilibrium",
     "load_system",
     "loads_system",

@@ -2,29 +2,116 @@
 
 Every subcommand takes an optional system FILE (TOML); without one it uses the built-in TECS (for
 ``design``: TECS with all three tethers on reels, so that reel tensions are inputs).
-A bad system file prints one line on stderr naming the file and the key, and exits with status 2.
+Bad input (a system file, a flag, an output path) prints one line on stderr naming the file and the
+key, or the flag, and exits with status 2, before any work starts; output paths are checked while
+the arguments are parsed. Exit statuses: :data:`EXIT_STATUSES`.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
+import signal
 import sys
+import warnings
 from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import numpy as np
 
 from . import presets
-from .config import load_system
+from .config import ConfigError, load_system
+from .coordinates import Coordinates, input_names
 from .equilibrium import EquilibriumError, equilibrium
 from .linear import linearize
 from .modal import modal_analysis
 from .model import Model
 from .system import SystemDefinitionError, TetheredSystem
 
-EXIT_BAD_INPUT = 2
 EXIT_FAILED = 1
+EXIT_BAD_INPUT = 2
+EXIT_SLACK = 3
+EXIT_STATUSES = f"""exit status:
+  0  success
+  {EXIT_FAILED}  a solver failed (equilibrium Newton, integrator, IPOPT); what was computed is written
+  {EXIT_BAD_INPUT}  bad input: system file, flag or output path (one line on stderr naming it)
+  {EXIT_SLACK}  simulate stopped early: a tether went slack; the results up to then are written"""
+
+
+class _UsageError(Exception):
+    """A command-line error found by argparse (printed as one line, exit status 2)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse with one-line errors: ``error: argument --duration: ...`` instead of usage + message."""
+
+    def error(self, message: str):  # type: ignore[override]
+        raise _UsageError(f"{message} (see '{self.prog} --help')")
+
+
+def _number(minimum: float, *, inclusive: bool, integer: bool = False) -> Callable[[str], float]:
+    """argparse type: a finite number (an integer if ``integer``) above ``minimum`` (or equal, if
+    ``inclusive``)."""
+    bound = f"{'>=' if inclusive else '>'} {minimum:g}"
+
+    def parse(text: str) -> float:
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {'an integer' if integer else 'a number'} (got {text!r})") from None
+        if not math.isfinite(value) or value < minimum or (value == minimum and not inclusive):
+            raise argparse.ArgumentTypeError(f"must be a finite number {bound} (got {text!r})")
+        return value
+
+    return parse
+
+
+_positive = _number(0.0, inclusive=False)
+_non_negative = _number(0.0, inclusive=True)
+
+
+def _output_file(*suffixes: str) -> Callable[[str], str]:
+    """argparse type: a file path that can be written (its folder exists and is writable; it is not a
+    folder) and, if ``suffixes`` are given, ends in one of them; checked before any work starts."""
+
+    def check(text: str) -> str:
+        path = Path(text)
+        folder = path.parent
+        if path.is_dir():
+            raise argparse.ArgumentTypeError(f"{text} is a folder; give a file name")
+        if not folder.is_dir():
+            raise argparse.ArgumentTypeError(f"folder {folder} does not exist")
+        if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+            raise argparse.ArgumentTypeError(f"{text} cannot be written (permission denied)")
+        if suffixes and path.suffix.lower() not in suffixes:
+            raise argparse.ArgumentTypeError(f"{text}: the file name must end in one of {', '.join(suffixes)}")
+        return text
+
+    return check
+
+
+def _output_folder(text: str) -> str:
+    """argparse type: a folder that exists or can be created (its nearest existing parent is a
+    writable folder)."""
+    path = Path(text)
+    existing = next(p for p in (path, *path.parents) if p.exists())  # "." or "/" at the latest
+    if not existing.is_dir():
+        raise argparse.ArgumentTypeError(f"{existing} is not a folder")
+    if not os.access(existing, os.W_OK):
+        raise argparse.ArgumentTypeError(f"folder {existing} cannot be written (permission denied)")
+    return text
+
+
+def _figure_file(text: str) -> str:
+    """argparse type: an output file in a format matplotlib writes (by its suffix)."""
+    from matplotlib.backend_bases import FigureCanvasBase
+
+    return _output_file(*(f".{kind}" for kind in FigureCanvasBase.get_supported_filetypes()))(text)
+
+
+EXIT_INTERRUPTED = 130  # the shell's code for SIGINT
 
 
 def _system(path: str | None) -> TetheredSystem:
@@ -33,8 +120,8 @@ def _system(path: str | None) -> TetheredSystem:
 
 def _info(args: argparse.Namespace) -> int:
     system = _system(args.file)
-    model = Model(system)
-    print(f"system: {system.name}  ({system.n_bodies} bodies, {system.n_tethers} tethers, {model.n_q} DOF)")
+    coordinates = Coordinates(system)  # structural: no model is built, so any size answers at once
+    print(f"system: {system.name}  ({system.n_bodies} bodies, {system.n_tethers} tethers, {len(coordinates)} DOF)")
     orbit = system.orbit
     print(f"orbit: a = {orbit.a:.6g} m, e = {orbit.eccentricity:g}, Omega = {orbit.mean_motion:.6e} rad/s")
     for i, body in enumerate(system.bodies, start=1):
@@ -43,10 +130,13 @@ def _info(args: argparse.Namespace) -> int:
         m = tether.modes
         print(
             f"  tether {j:>2}: l = {tether.length:.6g} m, rho = {tether.density:.4g} kg/m, EA = {tether.axial_stiffness:.6g} N, "
-            f"modes {m.longitudinal}/{m.in_plane}/{m.out_of_plane}, {tether.length_control}"
+            f"modes {m.longitudinal}/{m.in_plane}/{m.out_of_plane}, {tether.length_control}, alpha {tether.reel_alpha:g}"
         )
-    print("coordinates: " + ", ".join(model.names))
-    print("inputs: " + ", ".join(model.input_names))
+    for crawler in system.crawlers:
+        motion = f"driven (input drive_{crawler.body})" if crawler.driven else f"prescribed ({crawler.profile.kind})"  # type: ignore[union-attr]
+        print(f"  crawler on body {crawler.body}: tethers {crawler.below} and {crawler.above}, {motion}")
+    print("coordinates: " + ", ".join(coordinates.names))
+    print("inputs: " + ", ".join(input_names(system)))
     return 0
 
 
@@ -54,18 +144,9 @@ def _equilibrium(args: argparse.Namespace) -> int:
     system = _system(args.file)
     model = Model(system)
     eq = equilibrium(model)
-    hamiltonian = float(model.hamiltonian(eq.vector, np.zeros(model.n_q), 0.0))
     rate = system.orbit.mean_motion
     if args.json:
-        payload = {
-            "system": system.name,
-            "orbital_rate": rate,
-            "q": eq.q,
-            "stretch": eq.stretch.tolist(),
-            "tension": eq.tension.tolist(),
-            "hamiltonian": hamiltonian,
-        }
-        print(json.dumps(payload, indent=2))
+        print(json.dumps(eq.to_dict(), indent=2))
         return 0
     print(f"{system.name}: stationkeeping equilibrium (Omega = {rate:.6e} rad/s, residual {eq.residual:.1e} m/s^2)")
     print(f"{'tether':>6} {'stretch [m]':>14} {'tension s=0 [N]':>16} {'tension s=1 [N]':>16}")
@@ -74,7 +155,9 @@ def _equilibrium(args: argparse.Namespace) -> int:
     for name, value in zip(model.input_names, eq.inputs, strict=False):
         if name.startswith("tension_"):
             print(f"nominal reel {name}: {value:.6f} N")
-    print(f"Hamiltonian at equilibrium: {hamiltonian:.9e} J")
+        elif name.startswith("drive_"):
+            print(f"drive force that holds crawler {name.removeprefix('drive_')}: {value:.6f} N")
+    print(f"Hamiltonian at equilibrium: {eq.hamiltonian:.9e} J")
     return 0
 
 
@@ -84,23 +167,48 @@ def _modes(args: argparse.Namespace) -> int:
     eq = equilibrium(model)
     lin = linearize(model, eq, damped=args.damped)
     modes = modal_analysis(lin)
+    sensitivity = _mode_sensitivities(lin, modes, args.sensitivity or [])
     if args.json:
-        payload = {
-            "system": system.name,
-            "orbital_rate": lin.orbital_rate,
-            "equilibrium": {"stretch": eq.stretch.tolist(), "tension": eq.tension.tolist()},
-            "modes": [m.as_dict() for m in modes],
-        }
+        payload = modes.to_dict()
+        if args.sensitivity:
+            for row, values in zip(payload["modes"], sensitivity, strict=True):
+                row["sensitivity"] = dict(zip(args.sensitivity, values.tolist(), strict=True))
         print(json.dumps(payload, indent=2))
         return 0
     label = f"damped, c = {lin.damping_coefficient:.6g} s" if lin.damping_coefficient else "undamped"
     print(f"{system.name}: eigenvalues / Omega_c at the stationkeeping equilibrium ({label})")
     print(modes)
+    if args.sensitivity:
+        _print_normalised_sensitivities(model, modes, sensitivity, args.sensitivity)
     return 0
 
 
+def _mode_sensitivities(lin, modes, paths: Sequence[str]) -> np.ndarray:
+    """d(frequency_ratio)/dp per mode (rows) and parameter path (columns)."""
+    if not paths:
+        return np.zeros((len(modes), 0))
+    from .sensitivity import mode_sensitivity
+
+    try:
+        return mode_sensitivity(lin, paths).for_modes(modes, lin.orbital_rate)
+    except KeyError as exc:
+        raise SystemDefinitionError("--sensitivity", str(exc).strip('"')) from None
+
+
+def _print_normalised_sensitivities(model: Model, modes, sensitivity: np.ndarray, paths: Sequence[str]) -> None:
+    """(p / w) dw/dp: the relative change of each frequency ratio per relative change of p."""
+    values = dict(zip(model.parameter_names, model.p, strict=True))
+    print("\nnormalised sensitivities (p / w) dw/dp:")
+    print(f"{'mode':>4}  " + "  ".join(f"{path:>26}" for path in paths))
+    for mode, row in zip(modes, sensitivity, strict=True):
+        scaled = [
+            values[path] * d / mode.frequency_ratio if mode.frequency_ratio else 0.0 for path, d in zip(paths, row, strict=True)
+        ]
+        print(f"{mode.index:>4}  " + "  ".join(f"{v:>26.6g}" for v in scaled))
+
+
 def _floquet(args: argparse.Namespace) -> int:
-    from .floquet import floquet
+    from .floquet_analysis import floquet
     from .periodic import PeriodicOrbitError
 
     try:
@@ -120,10 +228,10 @@ def _simulate(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else system.simulation_duration
     if duration is None:
         raise SystemDefinitionError("simulation.duration", "not set in the file; pass --duration S")
-    if duration <= 0:
-        raise SystemDefinitionError("--duration", f"must be positive (got {duration})")
     try:
-        result = simulate(system, duration, progress=not args.no_progress)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a slack tether is reported below, in one line
+            result = simulate(system, duration, progress=not args.no_progress)
     except SimulationError as exc:
         result = exc.result
         print(f"error: {exc}", file=sys.stderr)
@@ -132,6 +240,7 @@ def _simulate(args: argparse.Namespace) -> int:
         status = 0
     if result.status == "slack":
         print(f"warning: {result.message}; results end there", file=sys.stderr)
+        status = EXIT_SLACK
     stats = result.stats
     print(
         f"{system.name}: {result.t[-1]:.6g} s simulated in {stats['wall_time']:.2f} s wall "
@@ -150,18 +259,59 @@ def _simulate(args: argparse.Namespace) -> int:
     return status
 
 
+def _linearize(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    out = Path(args.out)
+    if out.suffix.lower() not in (".mat", ".npz"):
+        raise SystemDefinitionError(
+            "--out", f"{out}: unknown model file suffix {out.suffix!r}; use .mat (MATLAB) or .npz (numpy)"
+        )
+    if not out.parent.is_dir():
+        raise SystemDefinitionError("--out", f"{out}: folder {out.parent} does not exist")
+    system = _system(args.file)
+    model = Model(system)
+    lin = linearize(model, equilibrium(model))
+    if args.inputs:
+        try:
+            lin = lin.select_inputs(args.inputs)
+        except KeyError as exc:
+            raise SystemDefinitionError("--inputs", str(exc).strip('"')) from None
+    lin.save(out)
+    print(
+        f"wrote {out}: A ({lin.A.shape[0]}x{lin.A.shape[1]}), B, C, D for {len(lin.state_names)} states, "
+        f"{len(lin.input_names)} inputs ({', '.join(lin.input_names)}), {len(lin.output_names)} outputs; "
+        "names in state_names, input_names, output_names"
+    )
+    return 0
+
+
+def _design_inputs(system: TetheredSystem, model: Model) -> list[str]:
+    """Every reel tension, and 3-axis thrust on both end bodies (unless held at the centre of mass)."""
+    ends = [i for i in (1, system.n_bodies) if not math.isinf(system.bodies[i - 1].mass)]
+    return [n for n in model.input_names if n.startswith("tension_")] + [f"thrust_{i}_{axis}" for i in ends for axis in "xyz"]
+
+
 def _design(args: argparse.Namespace) -> int:
-    import math
     import warnings
     from pathlib import Path
 
-    from tethercontrol.controllers.analysis import closed_loop_table, comparison_figure
-    from tethercontrol.controllers.lqr import NotStabilizableError, Saturation, design_lqr
-    from tethercontrol.controllers.scenarios import key_figures
+    from tethercontrol import controllers
+    from tethercontrol.controllers.analysis import ClosedLoopComparison, passive_system
 
     from . import plotting
     from .simulate import SimulationError, simulate
 
+    if args.tension_ceiling <= args.tension_floor:
+        raise SystemDefinitionError(
+            "--tension-ceiling", f"must exceed --tension-floor {args.tension_floor:g} (got {args.tension_ceiling:g})"
+        )
+    try:
+        limits = controllers.Limits(
+            bounds={"tension": (args.tension_floor, args.tension_ceiling), "thrust": (-args.thrust_limit, args.thrust_limit)}
+        )
+    except ValueError as exc:
+        raise SystemDefinitionError("--tension-floor, --tension-ceiling, --thrust-limit", str(exc)) from None
     system = presets.tecs_reeled() if args.file is None else load_system(args.file)
     model = Model(system)
     eq = equilibrium(model)
@@ -173,79 +323,70 @@ def _design(args: argparse.Namespace) -> int:
         + "; tension [N] "
         + ", ".join(f"{v:.3f}" for v in eq.tension)
     )
-    inputs = args.inputs or [n for n in model.input_names if n.startswith("tension_")] + [
-        f"thrust_{i}_{axis}" for i in (1, system.n_bodies) for axis in "xyz" if not math.isinf(system.bodies[i - 1].mass)
-    ]
-    saturation = Saturation(
-        tension_floor=args.tension_floor, tension_ceiling=args.tension_ceiling, thrust_limit=args.thrust_limit
-    )
+    inputs = args.inputs or _design_inputs(system, model)
     try:
-        design = design_lqr(lin, inputs, saturation=saturation)
-    except (KeyError, NotStabilizableError) as exc:
+        lqr = controllers.lqr(lin, inputs, limits=limits)
+    except (KeyError, controllers.NotStabilizableError) as exc:
         raise SystemDefinitionError("--inputs", str(exc).strip('"')) from None
+    design = lqr.design
     print(f"\nopen-loop modes (reachability for inputs {', '.join(inputs)}):")
-    print(modal_analysis(design.lin))
+    print(design.modes)
     print("\nLQR closed loop:")
     print(design.closed_loop_modes())
-    print("\n" + closed_loop_table(modal_analysis(design.lin), design.closed_loop_modes()))
     duration = args.duration or 2.0 * 2.0 * math.pi / lin.orbital_rate
     times = np.linspace(0.0, duration, 2001)
+    passive = passive_system(system)
     runs = {}
-    for label, controller in (("open loop", None), ("LQR", design.controller())):
+    for label, plant, controller in (("open loop (reels locked)", passive, None), ("LQR", model, lqr)):
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # an open loop that goes slack is reported below
+            warnings.simplefilter("ignore", RuntimeWarning)  # a run that goes slack is reported below
             try:
-                runs[label] = simulate(model, duration, controller=controller, t_eval=times, progress=not args.no_progress)
-            except SimulationError as exc:  # e.g. the unstable open loop of free reels: keep what was computed
+                runs[label] = simulate(plant, duration, controller=controller, t_eval=times, progress=not args.no_progress)
+            except SimulationError as exc:  # keep what was computed; its message is one line
                 runs[label] = exc.result
-    print()
-    for label, result in runs.items():
-        note = f" ({result.message})" if result.status != "completed" else ""
-        if label == "open loop" and result.status != "completed" and model.tension_tethers:
-            note += " [reels held at constant nominal tension are unstable: see the 'length' modes above]"
-        print(f"{label}: {result.status}{note}; " + ", ".join(f"{k} {v:.5g}" for k, v in key_figures(result).items()))
+    comparison = ClosedLoopComparison(runs, design.modes, design.closed_loop_modes())
+    print("\n" + comparison.modes_table() + "\n\n" + comparison.figures_table())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    angles = [f"{kind}_{j}" for kind in ("theta", "phi") for j in range(1, system.n_tethers + 1)]
-    plotting.save(comparison_figure(runs, angles, f"{system.name}: librations, open loop vs LQR"), out / "librations.png")
-    plotting.save(comparison_figure({"LQR": runs["LQR"]}, list(design.lin.input_names), "LQR inputs [N]"), out / "inputs.png")
+    plotting.save(comparison.plot(title=f"{system.name}: librations, open loop vs LQR"), out / "librations.png")
+    plotting.save(runs["LQR"].plot([[name] for name in design.lin.input_names], "LQR inputs [N]"), out / "inputs.png")
     plotting.save(plotting.tension_figure(runs["LQR"]), out / "tensions.png")
     print(f"wrote {out}/librations.png, inputs.png, tensions.png")
     return 0
 
 
 def _optimize_deployment(args: argparse.Namespace) -> int:
-    from tethercontrol.controllers.deployment import DeploymentError, optimize_deployment
+    from tethercontrol.controllers import Limits
+    from tethercontrol.controllers.deployment import DeploymentError, optimal_deployment
 
     system = _system(args.file)
+    if not 1 <= args.tether <= system.n_tethers:
+        raise SystemDefinitionError("--tether", f"must be in 1..{system.n_tethers} (got {args.tether})")
+    if args.final_length == system.tethers[args.tether - 1].length:
+        raise SystemDefinitionError("--final-length", f"equals tether {args.tether}'s length; nothing to deploy")
     options = dict(
+        final_length=args.final_length,
+        duration=args.duration,
+        limits=Limits(tension_window=(args.tension_floor, None)),
         intervals=args.intervals,
-        tension_floor=args.tension_floor,
         free_final_time=args.free_final_time,
         max_iterations=args.max_iterations,
         progress=not args.no_progress,
     )
+    reel = [f"tension_{args.tether}"]
     try:
-        solution = optimize_deployment(system, args.tether, args.final_length, args.duration, **options)
+        solution = optimal_deployment(system, reel, **options)
         if args.flexible:  # refine on the flexible model from the reduced optimum
-            solution = optimize_deployment(
-                system, args.tether, args.final_length, args.duration, flexible=True, warm_start=solution, **options
-            )
+            solution = optimal_deployment(system, reel, flexible=True, warm_start=solution, **options)
     except DeploymentError as exc:
         print(f"error: {exc}", file=sys.stderr)
         solution, status = exc.last, EXIT_FAILED
     else:
         status = 0
-    columns = [solution.times, solution.length, solution.rate, np.append(solution.acceleration, 0.0)]
-    header = "t,length,rate,acceleration"
-    for name in solution.state_names:
-        if name.split("_")[0] in ("theta", "phi"):
-            columns.append(solution.predicted(name))
-            header += f",predicted_{name}"
-    for name, column in zip(solution.tension_names, solution.knot_tensions().T, strict=True):
-        columns.append(column)
-        header += f",predicted_{name}"
-    np.savetxt(args.out, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.12g")
+    columns = solution.columns()
+    np.savetxt(
+        args.out, np.column_stack(list(columns.values())), delimiter=",", header=",".join(columns), comments="", fmt="%.12g"
+    )
     print(
         f"{solution.status} after {solution.iterations} iterations ({solution.solve_time:.1f} s); peak rate {np.abs(solution.rate).max():.4f} m/s"
     )
@@ -253,12 +394,93 @@ def _optimize_deployment(args: argparse.Namespace) -> int:
     return status
 
 
+def _located(exc: SystemDefinitionError, path: str | None) -> str:
+    """The error with the system file in front, unless it names it already or is about a flag."""
+    if isinstance(exc, ConfigError) or exc.field.startswith("--") or path is None:
+        return str(exc)
+    return f"{path}: {exc}"
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from .sweeps import sweep
+
+    options = dict(workers=args.workers, scheduler=args.scheduler, resume=args.resume, chunk=args.chunk)
+    try:
+        result = sweep(args.file, args.out, progress=not args.no_progress, **options)
+    except KeyboardInterrupt:
+        print(f"interrupted: the finished runs are in {args.out}; the same command with --resume runs the rest", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    stats = result.stats
+    counts = ", ".join(f"{k} {v}" for k, v in result.status_counts().items())
+    print(f"{args.file}: {len(result)} of {result.runs} runs recorded ({counts})")
+    if stats.runs:
+        print(
+            f"this call: {stats.runs} runs on {stats.engine}, {stats.chunk} per task, {stats.wall_s:.1f} s wall, "
+            f"{stats.run_s:.1f} s in runs, {stats.compilations['compiled']} libraries compiled"
+        )
+    for limit, row in result.limit_table().iterrows():
+        print(f"  {limit}: {int(row['passed'])} of {int(row['runs'])} runs ({100 * row['fraction']:.1f} %)")
+    print(f"wrote {args.out} (pandas.read_parquet); figures and worst cases: tethercontrol sweep-report {args.out}")
+    if result.missing:
+        print(f"error: {len(result.missing)} runs not recorded ({stats.lost_reason}); run again with --resume", file=sys.stderr)
+        return EXIT_FAILED
+    return 0
+
+
+def _sweep_report(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from .sweeps import read_sweep
+
+    try:
+        result = read_sweep(args.dir)
+    except FileNotFoundError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = Path(args.out) if args.out else Path(args.dir) / "_report"
+    written = result.write_report(out)
+    print(f"{args.dir}: {result!r}")
+    print(result.limit_table().to_string())
+    print("\nworst cases (smallest margin to each limit):")
+    print(result.worst_cases(args.worst).to_string(index=False))
+    print(f"wrote {', '.join(str(p) for p in written)}")
+    return 0
+
+
+def _add_sweep_commands(sub) -> None:
+    p = sub.add_parser("sweep", help="run a sweep file (Monte Carlo or grid) into a Parquet folder; resumable")
+    p.add_argument("file", help="sweep file (TOML, docs/sweeps.md)")
+    p.add_argument("--out", required=True, help="results folder (Parquet dataset)")
+    p.add_argument("--workers", type=int, help="local worker processes (default: every CPU)")
+    p.add_argument("--scheduler", help="run on this dask.distributed scheduler instead (tcp://host:8786)")
+    p.add_argument("--resume", action="store_true", help="run only the runs missing from --out")
+    p.add_argument("--chunk", type=int, help="runs per task and per file (default: >= 25 tasks per worker, <= 50 runs)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(handler=_sweep)
+    p = sub.add_parser("sweep-report", help="figures, limit table and worst cases of a sweep's results")
+    p.add_argument("dir", help="results folder of tethercontrol sweep")
+    p.add_argument("--out", help="folder for the report (default: DIR/_report)")
+    p.add_argument("--worst", type=int, default=5, help="worst cases listed per limit")
+    p.set_defaults(handler=_sweep_report)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="tethercontrol", description="Control design for N-body tethered satellite systems.")
+    parser = _Parser(
+        prog="tethercontrol",
+        description="Control design for N-body tethered satellite systems.",
+        epilog=EXIT_STATUSES,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     def add(name: str, handler: Callable[[argparse.Namespace], int], help_text: str) -> argparse.ArgumentParser:
-        p = sub.add_parser(name, help=help_text, description=help_text)
+        p = sub.add_parser(
+            name,
+            help=help_text,
+            description=help_text,
+            epilog=EXIT_STATUSES,
+            formatter_class=argparse.RawDescriptionHelpFormatter,
+        )
         p.add_argument("file", nargs="?", help="system file (TOML); default: the built-in TECS")
         p.set_defaults(handler=handler)
         return p
@@ -274,38 +496,62 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="include structural damping (default: if the system has a damping ratio)",
     )
+    p.add_argument(
+        "--sensitivity",
+        nargs="+",
+        metavar="PATH",
+        help="exact d(frequency ratio)/d(parameter) per SI unit for these parameters (e.g. bodies[3].mass orbit.radius)",
+    )
     p = add("floquet", _floquet, "periodic solution on the file's (elliptic) orbit and its Floquet multipliers")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p = add("simulate", _simulate, "nonlinear simulation from the file's [initial] state")
-    p.add_argument("--duration", type=float, help="simulated time [s] (default: the file's [simulation] duration)")
-    p.add_argument("--out", help="write the time histories to this CSV file")
-    p.add_argument("--plot", help="write a figure (PNG) of librations and tether oscillations")
+    p.add_argument("--duration", type=_positive, help="simulated time [s] (default: the file's [simulation] duration)")
+    p.add_argument("--out", type=_output_file(), help="write the time histories to this CSV file")
+    p.add_argument("--plot", type=_figure_file, help="write a figure (PNG) of librations and tether oscillations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p = add(
         "optimize-deployment",
         _optimize_deployment,
         "optimal length profile for deploying one tether (CasADi/IPOPT, rigid reduced model)",
     )
-    p.add_argument("--tether", type=int, required=True, help="tether number (1-based)")
-    p.add_argument("--final-length", type=float, required=True, help="final unstretched length [m]")
-    p.add_argument("--duration", type=float, required=True, help="deployment time [s]")
-    p.add_argument("--intervals", type=int, default=28, help="piecewise-constant acceleration intervals")
-    p.add_argument("--tension-floor", type=float, help="least reel tension along the trajectory [N] (default: none)")
+    p.add_argument("--tether", type=_number(1, inclusive=True, integer=True), required=True, help="tether number (1-based)")
+    p.add_argument("--final-length", type=_positive, required=True, help="final unstretched length [m]")
+    p.add_argument("--duration", type=_positive, required=True, help="deployment time [s]")
+    p.add_argument(
+        "--intervals", type=_number(2, inclusive=True, integer=True), default=28, help="piecewise-constant acceleration intervals"
+    )
+    p.add_argument("--tension-floor", type=_non_negative, help="least reel tension along the trajectory [N] (default: none)")
     p.add_argument("--free-final-time", action="store_true", help="let the duration shrink to half of --duration")
-    p.add_argument("--max-iterations", type=int, default=300, help="IPOPT iteration cap (the last iterate is written)")
+    p.add_argument(
+        "--max-iterations",
+        type=_number(1, inclusive=True, integer=True),
+        default=300,
+        help="IPOPT iteration cap (the last iterate is written)",
+    )
     p.add_argument(
         "--flexible", action="store_true", help="then re-optimise on the flexible model, warm-started from the reduced optimum"
     )
-    p.add_argument("--out", default="profile.csv", help="CSV: t, length, rate, acceleration, predicted librations and tensions")
+    p.add_argument(
+        "--out",
+        type=_output_file(),
+        default="profile.csv",
+        help="CSV: t, length, rate, acceleration, predicted librations and tensions",
+    )
     p.add_argument("--no-progress", action="store_true", help="no IPOPT iteration log")
+    p = add(
+        "linearize", _linearize, "Eq. (31) state-space model A, B, C, D with names, for MATLAB/Simulink (.mat) or numpy (.npz)"
+    )
+    p.add_argument("--inputs", nargs="+", help="keep only these inputs (default: every model input)")
+    p.add_argument("--out", required=True, help="model file: .mat (MATLAB, names as cell arrays) or .npz (numpy)")
     p = add("design", _design, "LQR design on Eq. (31) and open vs closed loop in the nonlinear model (default: TECS with reels)")
     p.add_argument("--inputs", nargs="+", help="input names (default: every reel tension and 3-axis thrust on the end bodies)")
-    p.add_argument("--duration", type=float, help="simulated time [s] (default: two orbits)")
-    p.add_argument("--out", default="tethercontrol-design", help="folder for the plots")
-    p.add_argument("--tension-floor", type=float, default=1.0, help="reel tension floor [N]")
-    p.add_argument("--tension-ceiling", type=float, default=2000.0, help="reel tension ceiling [N]")
-    p.add_argument("--thrust-limit", type=float, default=20.0, help="thrust limit per axis [N]")
+    p.add_argument("--duration", type=_positive, help="simulated time [s] (default: two orbits)")
+    p.add_argument("--out", type=_output_folder, default="tethercontrol-design", help="folder for the plots")
+    p.add_argument("--tension-floor", type=_non_negative, default=1.0, help="reel tension floor [N]")
+    p.add_argument("--tension-ceiling", type=_positive, default=2000.0, help="reel tension ceiling [N]")
+    p.add_argument("--thrust-limit", type=_positive, default=20.0, help="thrust limit per axis [N]")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_sweep_commands(sub)
     return parser
 
 
@@ -313,11 +559,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     # The command line writes figures to files, never windows: a non-interactive backend, chosen before
     # matplotlib is first imported (importing the package itself leaves the backend alone).
     os.environ["MPLBACKEND"] = "Agg"
-    args = build_parser().parse_args(argv)
+    try:
+        args = build_parser().parse_args(argv)
+    except _UsageError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     try:
         return args.handler(args)
+    except BrokenPipeError:  # stdout closed early (``| head``): stop quietly, as the shell's tools do
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 128 + signal.SIGPIPE
     except SystemDefinitionError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_located(exc, args.file)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (EquilibriumError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)

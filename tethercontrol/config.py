@@ -21,13 +21,16 @@ from .system import (
     SystemDefinitionError,
     Tether,
     TetheredSystem,
+    read_text,
     segmented,
 )
 
-TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "initial", "simulation"}
+TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "crawlers", "initial", "simulation"}
+CRAWLER_KEYS = {"body", "profile", "driven"}
+CRAWLER_SET = ("length_control", "profile", "deployer", "alpha")  # a crawler's tethers follow it
 ORBIT_KEYS = {"radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu"}
 BODY_KEYS = {"name", "mass"}
-TETHER_KEYS = {"length", "density", "axial_stiffness", "modes", "segments", "length_control", "profile", "deployer"}
+TETHER_KEYS = {"length", "density", "axial_stiffness", "modes", "segments", "length_control", "profile", "deployer", "alpha"}
 MODE_KEYS = {"longitudinal", "in_plane", "out_of_plane"}
 ANGLE_KEYS = ("theta", "phi", "length")
 MODAL_KEYS = ("xi", "eta", "nu")
@@ -135,6 +138,7 @@ def _tether(raw: dict, where: str, base: Path | None) -> tuple[Tether, int]:
         length_control=_string(raw, "length_control", where, "fixed"),  # type: ignore[arg-type]
         profile=profile,
         deployer=_string(raw, "deployer", where, "lower"),  # type: ignore[arg-type]
+        alpha=_number(raw, "alpha", where, None),
     )
     tether.validate(where)
     segments = _integer(raw, "segments", where, 1)
@@ -175,6 +179,31 @@ def _initial(raw: dict, system: TetheredSystem) -> InitialConditions:
     return InitialConditions(q=q, qdot=qdot)
 
 
+def _crawler(system: TetheredSystem, raw: dict, where: str, raw_tethers: list[dict], base: Path | None) -> TetheredSystem:
+    """``system`` with the crawler of a ``[[crawlers]]`` table (body, and profile or driven = true)."""
+    from .crawlers import crawling
+
+    _check_keys(raw, CRAWLER_KEYS, where)
+    body = _integer(raw, "body", where, 0)
+    if not 2 <= body <= system.n_bodies - 1:
+        raise SystemDefinitionError(
+            f"{where}.body", f"must be a body with a tether below and above it, 2..{system.n_bodies - 1} (got {body})"
+        )
+    driven = raw.get("driven", False)
+    if not isinstance(driven, bool):
+        raise SystemDefinitionError(f"{where}.driven", f"must be true or false (got {driven!r})")
+    if driven == ("profile" in raw):
+        raise SystemDefinitionError(f"{where}.profile", "give a profile of s(t) or driven = true (exactly one)")
+    for j in (body - 1, body):
+        for key in CRAWLER_SET:
+            if key in raw_tethers[j - 1]:
+                raise SystemDefinitionError(f"tethers[{j}].{key}", f"set by crawler {body} (its tethers follow it): remove it")
+    profile = None if driven else profile_from_mapping(raw["profile"], f"{where}.profile", base, crawler=True)
+    if profile is not None and getattr(profile, "final_length", 1.0) == 0.0:
+        raise SystemDefinitionError(f"{where}.profile.distance", "must not be 0")
+    return crawling(system, body, profile, driven=driven)
+
+
 def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
     """Build and validate a system from a parsed TOML document (raises SystemDefinitionError);
     ``base`` is the folder relative file names (profile tables) are read from."""
@@ -189,6 +218,9 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
         name=_string(data, "name", "", "system"),
         structural_damping_ratio=_number(data, "structural_damping_ratio", "", 0.0),
     )
+    raw_tethers = _array_of_tables(data, "tethers")
+    for k, raw in enumerate(_array_of_tables(data, "crawlers") if "crawlers" in data else [], start=1):
+        system = _crawler(system, raw, f"crawlers[{k}]", raw_tethers, base)
     # Split from the last tether down so that earlier tether numbers stay valid.
     for j in range(len(parsed), 0, -1):
         if parsed[j - 1][1] > 1:
@@ -206,7 +238,27 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
 
 
 def loads_system(text: str, source: str = "<string>", base: Path | None = None) -> TetheredSystem:
-    """Parse a system from TOML text; errors name ``source`` and the key."""
+    """Parse a system from TOML text (the format of a system file).
+
+    Parameters
+    ----------
+    text
+        The TOML text.
+    source
+        The name errors give for it (a file name).
+    base
+        The folder relative paths in the text are read from (a profile table's ``file``).
+
+    Returns
+    -------
+    TetheredSystem
+        The validated system, tethers split where ``segments`` is given.
+
+    Raises
+    ------
+    ConfigError
+        One line ``"<source>: <key>: <reason>"`` for the first problem found.
+    """
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -220,10 +272,27 @@ def loads_system(text: str, source: str = "<string>", base: Path | None = None) 
 
 
 def load_system(path: str | Path) -> TetheredSystem:
-    """Load a TOML system file (README "System files")."""
+    """Load a TOML system file (the format: README "System files").
+
+    Parameters
+    ----------
+    path
+        The system file; relative paths inside it are read from its folder.
+
+    Returns
+    -------
+    TetheredSystem
+        The validated system.
+
+    Raises
+    ------
+    ConfigError
+        One line ``"<file>: <key>: <reason>"``: unreadable or non-UTF-8 file, invalid TOML, unknown
+        key, wrong type or a value outside its physical limits.
+    """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(str(path), "file", f"cannot be read ({exc.strerror})") from None
+        text = read_text(path)
+    except SystemDefinitionError as exc:
+        raise ConfigError(str(path), exc.field, exc.reason) from None
     return loads_system(text, str(path), path.parent)

@@ -11,30 +11,33 @@ stiff in the sense BDF exploits, and functional iteration needs no Jacobian of t
 
 Sensitivities: the variational equations dS/dtau = A(tau, y) S are integrated beside y (columns of S
 are the directions asked for, plus optional input directions with dS_u/dtau = A S_u + dy'/du). A
-comes from the exact (CasADi) Jacobian of the residual r = M(q, t) a - f(q, q', u, t, c)/n^2:
-a = M^-1 f/n^2 and dA = -M^-1 (dr/dq, dr/dw). CasADi's own forward-sensitivity integrators were not
-used: building them needs the second derivatives of the model (for the Newton matrices of the
-augmented system, even under functional iteration), and on TECS one orbit with them did not finish in
-15 minutes, against 25 s here (benchmarks/floquet.py).
+comes from the exact structured Jacobians of the model's residual (``residual_jacobians``, the pieces
+of Eq. 30) in the scaled variables, r = M(q, t) a - f(q, q', u, t, c)/n^2: a = M^-1 f/n^2 and
+dA = -M^-1 (dr/dq, dr/dw). CasADi's own forward-sensitivity integrators were not used: building
+them needs the second derivatives of the model (for the Newton matrices of the augmented system,
+even under functional iteration), and on TECS one orbit with them did not finish in 15 minutes,
+against 25 s here (benchmarks/floquet.py).
 
-Compilation: a model whose residual Jacobian has more than ``COMPILE_ABOVE`` instructions gets its
-residual and Jacobian compiled to C (``compiled.py``); smaller ones run interpreted. Measured on one
-orbit with sensitivities: a rigid dumbbell interpreted 0.04 s; TECS interpreted 274 s, compiled 25 s
-after a 24 s compile (-O1).
+Compilation: the flow's functions take the parameter vector p, the mean motion and the damping
+coefficient as inputs, so they are built once per structure (``model.functions.cached``) and serve
+every eccentricity of a continuation (an elliptic and a circular orbit are two structures). A
+structure whose Jacobians have more than ``COMPILE_ABOVE`` instructions gets them compiled to C
+(``compiled.py``, cached on disk by structure); smaller ones run interpreted. Measured on one orbit
+with sensitivities before model core v2 (benchmarks/floquet.py): a rigid dumbbell interpreted
+0.04 s; TECS interpreted 274 s, compiled 25 s after a 24 s compile (-O1).
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
 import casadi as ca
 import numpy as np
 
-from .compiled import compile_with_jacobian
+from .compiled import compiled
 from .model import Model
 
-COMPILE_ABOVE = 20_000  # SX instructions of the residual Jacobian (dumbbell ~1.4e3, TECS ~1.9e5)
+COMPILE_ABOVE = 20_000  # SX instructions of the flow Jacobians
 MAX_STEPS = 5_000_000
 # Sensitivities are integrated 10x tighter than states: the multipliers of TECS' 720 Omega transverse
 # modes then stay within 6e-11 of the unit circle (9e-10 at 1e-14, 1e-7 at 1e-12), well inside the
@@ -108,45 +111,16 @@ class FlowMap:
         return state, sens, input_sens
 
     # ------------------------------------------------------------------ construction
-    @functools.cached_property
-    def _mass_and_force(self) -> ca.Function:
-        """(M(q, t), f(q, n w, u, t, c) / n^2) with t = tau / n: one interpreted SX Function."""
-        n, count = self.rate, self.n_q
-        q, w, tau = ca.SX.sym("q", count), ca.SX.sym("w", count), ca.SX.sym("tau")
-        t = tau / n
-        force = self.model.forces(q, n * w, ca.DM(self.inputs), t, self.damping) / n**2
-        return ca.Function("tc_flow_mass_force", [q, w, tau], [self.model.mass_matrix(q, t), force])
-
-    @functools.cached_property
-    def _residual(self) -> tuple[ca.Function, ca.Function]:
-        """(r, dr/d(q, w, a, u, tau)) of r = M(q, t) a - f(q, n w, u, t, c) / n^2, t = tau / n."""
-        n, count = self.rate, self.n_q
-        q, w, a = ca.SX.sym("q", count), ca.SX.sym("w", count), ca.SX.sym("a", count)
-        u, tau = ca.SX.sym("u", self.model.n_u), ca.SX.sym("tau")
-        t = tau / n
-        force = self.model.forces(q, n * w, u, t, self.damping) / n**2
-        residual = ca.mtimes(self.model.mass_matrix(q, t), a) - force
-        function = ca.Function("tc_flow_residual", [q, w, a, u, tau], [residual])
-        jacobian = function.jacobian()
-        if jacobian.n_instructions() > COMPILE_ABOVE:
-            function = compile_with_jacobian(function)
-            jacobian = _finite_difference_derivatives(function.jacobian())
-        return function, jacobian
-
     def _right_hand_side(self, y: ca.MX, tau: ca.MX, sens: ca.MX, inputs: tuple[int, ...]) -> ca.MX:
         count = self.n_q
         q, w = y[:count], y[count:]
-        if sens.shape[1] == 0:  # interpreted: a plain flow at one eccentricity is not worth a compilation
-            mass, force = self._mass_and_force(q, w, tau)
-            return ca.vertcat(w, ca.solve(mass, force, SOLVER))
-        u = ca.DM(self.inputs)
-        residual, jacobian = self._residual
-        zero = ca.DM.zeros(count)
-        rest = residual(q, w, zero, u, tau)
-        mass = jacobian(q, w, zero, u, tau, rest)[2]  # r is linear in a: dr/da = M
-        acceleration = ca.solve(mass, -rest, SOLVER)
-        blocks = jacobian(q, w, acceleration, u, tau, ca.DM.zeros(count))
-        d_q, d_w, d_u = blocks[0], blocks[1], blocks[3]
+        u, p = ca.DM(self.inputs), ca.DM(self.model.p)
+        forces, jacobians = _flow_functions(self.model)
+        mass, force = forces(q, w, tau, u, self.rate, self.damping, p)
+        acceleration = ca.solve(mass, force, SOLVER)
+        if sens.shape[1] == 0:
+            return ca.vertcat(w, acceleration)
+        d_q, d_w, d_u = jacobians(q, w, acceleration, tau, u, self.rate, self.damping, p)
         coupling = ca.mtimes(d_q, sens[:count, :]) + ca.mtimes(d_w, sens[count:, :])
         if inputs:
             columns = sens.shape[1] - len(inputs)
@@ -179,6 +153,36 @@ class FlowMap:
             "nonlinear_solver_iteration": "functional",
         }
         return ca.integrator("tc_flow", "cvodes", {"x": state, "t": s, "p": start, "ode": rhs}, 0.0, list(taus), options)
+
+
+def _flow_functions(model: Model) -> tuple[ca.Function, ca.Function]:
+    """The model's equations in the flow's variables, built (and compiled) once per structure:
+
+    * ``forces(q, w, tau, u, n, c, p)`` -> (M(q, t), f(q, n w, u, t, c) / n^2), t = tau / n;
+    * ``jacobians(q, w, a, tau, u, n, c, p)`` -> (dr/dq, dr/dw, dr/du) of the scaled residual
+      r = R(q, n w, n^2 a, u, t, c, p) / n^2 = M a - f / n^2 (exact, structured: ``residual_jacobians``).
+
+    n [rad/s] is the mean motion, c [s] the Rayleigh coefficient and p the model's parameters."""
+    functions = model.functions
+
+    def build() -> tuple[ca.Function, ca.Function]:
+        q, w, a, u = (ca.SX.sym(k, n) for k, n in (("q", model.n_q), ("w", model.n_q), ("a", model.n_q), ("u", model.n_u)))
+        tau, rate, c, p = ca.SX.sym("tau"), ca.SX.sym("n"), ca.SX.sym("c"), ca.SX.sym("p", model.p.size)
+        t = tau / rate
+        zero = ca.SX.zeros(model.n_q)
+        d_q, d_w, d_u, mass = functions.expanded("residual_jacobians")(q, rate * w, rate**2 * a, u, t, c, p)
+        force = -functions.expanded("residual")(q, rate * w, zero, u, t, c, p) / rate**2
+        forces = ca.Function("tc_flow_forces", [q, w, tau, u, rate, c, p], [ca.cse(mass), ca.cse(force)])
+        jacobians = ca.Function(
+            "tc_flow_jacobians", [q, w, a, tau, u, rate, c, p], [ca.cse(m) for m in (d_q / rate**2, d_w / rate, d_u / rate**2)]
+        )
+        if jacobians.n_instructions() <= COMPILE_ABOVE:
+            return forces, jacobians
+        return tuple(
+            _finite_difference_derivatives(compiled(f.name(), model.structure, lambda f=f: f, ())) for f in (forces, jacobians)
+        )
+
+    return functions.cached("flow", build)
 
 
 def _finite_difference_derivatives(function: ca.Function) -> ca.Function:

@@ -15,13 +15,37 @@ from pathlib import Path
 import numpy as np
 
 from .equilibrium import Equilibrium, equilibrium
+from .kinds import eigenvalues_of_kind
 from .model import Model
 from .system import TetheredSystem
 
 
 @dataclass
 class LinearModel:
-    """A, B, C, D about an operating point, with names; ``ss`` is the python-control StateSpace."""
+    """dx/dt = A dx + B du, y = C dx + D du about an operating point (x0, u0, t0), with names;
+    ``ss`` is the python-control StateSpace. SI units throughout (rad, m, N, s).
+
+    Attributes
+    ----------
+    A, B, C, D : numpy.ndarray
+        The state-space matrices: A (2 n_q x 2 n_q), B (2 n_q x n_u), C and D (outputs: the full
+        state by default, C = I, D = 0).
+    state_names, input_names, output_names : tuple of str
+        Names of x = [q; qdot] (``theta_1``, ..., ``theta_1_dot``, ...), of u and of y.
+    orbital_rate : float
+        Omega_c [rad/s], the scale of the modal table's eigenvalues.
+    x0, u0 : numpy.ndarray
+        The operating point: state [SI] and absolute inputs [N].
+    t0 : float
+        Time of the operating point [s].
+    damping_coefficient : float
+        c of Eq. (21) [s] in A (0: undamped).
+    model : Model
+        The nonlinear model it linearises.
+    equilibrium : Equilibrium or None
+        The stationkeeping equilibrium it was taken at (``tc.linearize``); None for
+        ``tc.linearize_at``.
+    """
 
     A: np.ndarray
     B: np.ndarray
@@ -54,7 +78,23 @@ class LinearModel:
         )
 
     def select_inputs(self, names: Sequence[str]) -> LinearModel:
-        """The same model keeping only the inputs ``names`` (e.g. ``["tension_2", "thrust_1_x"]``)."""
+        """The same model keeping only some inputs.
+
+        Parameters
+        ----------
+        names
+            Input names, in the order wanted (e.g. ``["tension_2", "thrust_1_x"]``).
+
+        Returns
+        -------
+        LinearModel
+            B, D and u0 with those columns only.
+
+        Raises
+        ------
+        KeyError
+            A name is not an input of the model (the message lists the inputs).
+        """
         missing = [n for n in names if n not in self.input_names]
         if missing:
             raise KeyError(f"unknown inputs {missing}; available: {', '.join(self.input_names)}")
@@ -72,30 +112,109 @@ class LinearModel:
         }  # fmt: skip
 
     def to_npz(self, path: str | Path) -> None:
+        """numpy ``.npz``: A, B, C, D, x0, u0, orbital_rate and the names as string arrays."""
         arrays = self._named_arrays()
         for key in ("state_names", "input_names", "output_names"):
             arrays[key] = arrays[key].astype(str)
         np.savez(path, **arrays)
 
     def to_mat(self, path: str | Path) -> None:
+        """MATLAB ``.mat`` (v5): A, B, C, D, x0, u0, orbital_rate and the names as cell arrays of char,
+        e.g. ``ss(A, B, C, D, 'StateName', state_names, 'InputName', input_names)``."""
         import scipy.io
 
         scipy.io.savemat(str(path), self._named_arrays())
 
+    def save(self, path: str | Path) -> None:
+        """Write the model in the format its suffix names: ``.mat`` (:meth:`to_mat`) or ``.npz``
+        (:meth:`to_npz`); any other suffix is a ValueError naming it."""
+        writers = {".mat": self.to_mat, ".npz": self.to_npz}
+        suffix = Path(path).suffix.lower()
+        if suffix not in writers:
+            raise ValueError(f"{path}: unknown model file suffix {suffix!r}; use .mat (MATLAB) or .npz (numpy)")
+        writers[suffix](path)
 
-def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
-    """Exact A = d xdot/dx and B = d xdot/du at (x, u, t): Eq. (30) assembled from the AD Jacobians of
-    f and M q'' (the (dM/dq dq) q'' term vanishes at an equilibrium, giving Eq. 31)."""
-    n = model.n_q
-    q, qdot = x[:n], x[n:]
-    qddot = model.acceleration(q, qdot, u, t, c)
-    dfdq, dfdqdot, dfdu, mass = (np.array(v) for v in model.equation_jacobians(q, qdot, u, t, c, qddot))
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system``, ``A``, ``B``, ``C``, ``D`` (lists of rows), the names, operating point
+        ``x0``, ``u0`` [SI], ``t0`` [s], ``orbital_rate`` [rad/s], ``damping_coefficient`` [s]."""
+        return {
+            "system": self.model.system.name,
+            **{key: getattr(self, key).tolist() for key in ("A", "B", "C", "D")},
+            "state_names": list(self.state_names),
+            "input_names": list(self.input_names),
+            "output_names": list(self.output_names),
+            "x0": self.x0.tolist(),
+            "u0": self.u0.tolist(),
+            "t0": self.t0,
+            "orbital_rate": self.orbital_rate,
+            "damping_coefficient": self.damping_coefficient,
+        }
+
+    def to_dataframe(self):
+        """[A B] as a DataFrame: one row per state derivative (index ``state_names``), one column per
+        state and input: d(dx_i/dt)/dx_j and d(dx_i/dt)/du_k [SI]."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            np.hstack([self.A, self.B]), index=list(self.state_names), columns=[*self.state_names, *self.input_names]
+        )
+
+    def plot(self):
+        """A matplotlib Figure: log10 |entry| of [A B] (the coupling structure), states and inputs named."""
+        import matplotlib.pyplot as plt
+
+        matrix = np.hstack([self.A, self.B])
+        magnitude = np.log10(np.abs(matrix), where=matrix != 0, out=np.full(matrix.shape, np.nan))
+        size = 0.16 * max(matrix.shape)
+        fig, ax = plt.subplots(figsize=(size + 3, size + 1))
+        image = ax.imshow(magnitude, cmap="viridis", interpolation="nearest")
+        ax.axvline(self.A.shape[1] - 0.5, color="k", lw=0.8)
+        ax.set_xticks(range(matrix.shape[1]), [*self.state_names, *self.input_names], rotation=90, fontsize=6)
+        ax.set_yticks(range(matrix.shape[0]), [f"d/dt {name}" for name in self.state_names], fontsize=6)
+        fig.colorbar(image, ax=ax, label="log10 |entry| [SI]")
+        ax.set_title(f"{self.model.system.name}: [A | B]")
+        fig.tight_layout()
+        return fig
+
+
+def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """A and B of x' = A dx + B du from the exact residual Jacobians at (q, q', q'', u, t):
+    M dq'' + R_q dq + R_q' dq' + R_u du = 0 with R = M q'' - f (so R_q includes the (dM/dq dq) q''
+    term of Eq. 30, which vanishes at an equilibrium: Eq. 31)."""
     import scipy.linalg
 
+    n = model.n_q
+    dq, dqdot, du, mass = (np.array(v) for v in model.residual_jacobians(q, qdot, qddot, u, t, c))
     factor = scipy.linalg.cho_factor(mass)
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [scipy.linalg.cho_solve(factor, dfdq), scipy.linalg.cho_solve(factor, dfdqdot)]])
-    b = np.vstack([np.zeros((n, model.n_u)), scipy.linalg.cho_solve(factor, dfdu)])
+    a = np.block([[np.zeros((n, n)), np.eye(n)], [-scipy.linalg.cho_solve(factor, dq), -scipy.linalg.cho_solve(factor, dqdot)]])
+    b = np.vstack([np.zeros((n, model.n_u)), -scipy.linalg.cho_solve(factor, du)])
     return a, b
+
+
+def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact Jacobians of the state derivative at any point: Eq. (30).
+
+    Parameters
+    ----------
+    model
+        The nonlinear model.
+    x
+        State x = [q; qdot], model order [SI].
+    u
+        Inputs, absolute [N].
+    t
+        Time [s].
+    c
+        Rayleigh damping coefficient of Eq. (21) [s] (0: undamped).
+
+    Returns
+    -------
+    tuple of numpy.ndarray
+        A = d xdot/dx (2 n_q x 2 n_q) and B = d xdot/du (2 n_q x n_u) [SI].
+    """
+    n = model.n_q
+    q, qdot = x[:n], x[n:]
+    return _first_order_form(model, q, qdot, model.acceleration(q, qdot, u, t, c), u, t, c)
 
 
 def linearize_at(
@@ -106,7 +225,28 @@ def linearize_at(
     t: float = 0.0,
     damping_coefficient: float = 0.0,
 ) -> LinearModel:
-    """Linearise about any operating point (q, qdot, u, t) [SI]; the Eq. (30) form."""
+    """Linearise about any operating point (not only an equilibrium): the Eq. (30) form.
+
+    Parameters
+    ----------
+    model
+        The nonlinear model.
+    q
+        Coordinates [rad, m], model order.
+    qdot
+        Their rates [rad/s, m/s]; default: zero.
+    u
+        Inputs, absolute [N]; default: zero.
+    t
+        Time [s].
+    damping_coefficient
+        c of Eq. (21) [s] (0: undamped).
+
+    Returns
+    -------
+    LinearModel
+        A, B (exact Jacobians, including the (dM/dq dq) qddot term), C = I, D = 0.
+    """
     qdot = np.zeros(model.n_q) if qdot is None else np.asarray(qdot, float)
     u = np.zeros(model.n_u) if u is None else np.asarray(u, float)
     x0 = np.concatenate([np.asarray(q, float), qdot])
@@ -120,7 +260,23 @@ def linearize_at(
 
 
 def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, damped: bool | None = None) -> LinearModel:
-    """Eq. (31) at the stationkeeping equilibrium. ``damped`` defaults to the system's damping ratio > 0."""
+    """The Eq. (31) state-space model at the stationkeeping equilibrium.
+
+    Parameters
+    ----------
+    system
+        The system, or its model.
+    eq
+        Its equilibrium; default: computed (``tc.equilibrium``).
+    damped
+        Include structural damping, c = 2 zeta / omega_L1 (:func:`damping_coefficient`); default:
+        when the system's ``structural_damping_ratio`` is above 0.
+
+    Returns
+    -------
+    LinearModel
+        A, B exact at the equilibrium, C = I, D = 0, with ``equilibrium`` set.
+    """
     model = system if isinstance(system, Model) else Model(system)
     eq = equilibrium(model) if eq is None else eq
     use_damping = model.system.structural_damping_ratio > 0.0 if damped is None else damped
@@ -129,16 +285,9 @@ def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, 
 
 
 def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float) -> LinearModel:
-    """Eq. (31): M dq'' = K dq + C dq' + B du from the static Jacobians (qdot = qddot = 0)."""
+    """Eq. (31): M dq'' = K dq + C dq' + B du at rest (qdot = qddot = 0)."""
     n = model.n_q
-    _, stiffness, coupling, inputs, mass = (np.array(v) for v in model.static_jacobians(eq.vector, eq.inputs, coefficient))
-    import scipy.linalg
-
-    factor = scipy.linalg.cho_factor(mass)
-    a = np.block(
-        [[np.zeros((n, n)), np.eye(n)], [scipy.linalg.cho_solve(factor, stiffness), scipy.linalg.cho_solve(factor, coupling)]]
-    )
-    b = np.vstack([np.zeros((n, model.n_u)), scipy.linalg.cho_solve(factor, inputs)])
+    a, b = _first_order_form(model, eq.vector, np.zeros(n), np.zeros(n), eq.inputs, 0.0, coefficient)
     x0 = np.concatenate([eq.vector, np.zeros(n)])
     names = model.state_names
     rate = model.system.orbit.mean_motion
@@ -162,14 +311,53 @@ def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float)
 
 
 def damping_coefficient(model: Model, eq: Equilibrium, ratio: float | None = None) -> float:
-    """c of Eq. (21) [s]: c = 2 zeta / omega_L1, omega_L1 the lowest longitudinal frequency [rad/s]."""
-    from .modal import modal_analysis  # modal depends on linear; imported here to keep the layering
+    """The Rayleigh coefficient of Eq. (21) for a damping ratio of the lowest longitudinal mode.
 
+    Parameters
+    ----------
+    model
+        The model.
+    eq
+        Its stationkeeping equilibrium.
+    ratio
+        zeta; default: the system's ``structural_damping_ratio``.
+
+    Returns
+    -------
+    float
+        c = 2 zeta / omega_L1 [s], omega_L1 the lowest longitudinal frequency [rad/s] of the
+        undamped model (0 when zeta is 0).
+    """
     zeta = model.system.structural_damping_ratio if ratio is None else ratio
     if zeta == 0.0:
         return 0.0
+    return 2.0 * zeta / abs(lowest_longitudinal(model, eq).imag)
+
+
+def lowest_longitudinal(model: Model, eq: Equilibrium) -> complex:
+    """The eigenvalue [rad/s] of the undamped Eq. (31) model's lowest longitudinal mode.
+
+    Parameters
+    ----------
+    model
+        The model.
+    eq
+        Its stationkeeping equilibrium.
+
+    Returns
+    -------
+    complex
+        lambda [rad/s] (kinds assigned as in the modal analysis).
+
+    Raises
+    ------
+    ValueError
+        The system has no longitudinal mode (every tether rigid).
+    """
     undamped = _linearize_at_equilibrium(model, eq, 0.0)
-    longitudinal = [m.frequency for m in modal_analysis(undamped) if m.kind == "longitudinal"]
+    longitudinal = eigenvalues_of_kind(
+        undamped.A, undamped.orbital_rate, model.coordinates, model.system, eq.vector, "longitudinal"
+    )
     if not longitudinal:
         raise ValueError("structural_damping_ratio: the system has no longitudinal mode to base the damping on")
-    return 2.0 * zeta / min(longitudinal)
+    return longitudinal[0]

@@ -33,11 +33,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .equilibrium import equilibrium
+from .equilibrium import equilibrium, reference_system
 from .flowmap import FlowMap
 from .linear import damping_coefficient, linearize_at
 from .model import Model
-from .simulate import reference_system
 from .system import Orbit, TetheredSystem
 
 IN_PLANE = ("theta", "length", "xi", "eta")
@@ -232,13 +231,20 @@ def state_deviation(model: Model, a: np.ndarray, b: np.ndarray) -> float:
 
 def _flow_at(family: _Family, eccentricity: float, model: Model | None = None) -> FlowMap:
     """The flow map on the orbit of ``family.system`` with eccentricity ``eccentricity`` (same
-    semi-major axis, true anomaly at t = 0 and mu). Until the eccentricity is a model parameter this
-    builds a model per eccentricity."""
+    semi-major axis, true anomaly at t = 0 and mu). A model per eccentricity is only a parameter
+    vector: the models of one structure share their Functions (an elliptic orbit and the circular one
+    at e = 0 are two structures)."""
     if model is None:
-        orbit = family.system.orbit
-        elliptic = Orbit(semi_major_axis=orbit.a, eccentricity=eccentricity, true_anomaly=orbit.true_anomaly, mu=orbit.mu)
-        model = Model(dataclasses.replace(family.reference.system, orbit=elliptic))
+        model = Model(dataclasses.replace(family.reference.system, orbit=with_eccentricity(family.system.orbit, eccentricity)))
     return FlowMap(model, family.inputs, family.damping, family.tolerance)
+
+
+def with_eccentricity(orbit: Orbit, eccentricity: float) -> Orbit:
+    """``orbit`` with another eccentricity: the same semi-major axis [m], true anomaly at t = 0 [rad]
+    and mu [m^3/s^2]; at e = 0 in the circular form (``radius``)."""
+    if eccentricity == 0.0:
+        return Orbit(radius=orbit.a, true_anomaly=orbit.true_anomaly, mu=orbit.mu)
+    return Orbit(semi_major_axis=orbit.a, eccentricity=eccentricity, true_anomaly=orbit.true_anomaly, mu=orbit.mu)
 
 
 def _error_norm(g: np.ndarray, weights: np.ndarray) -> float:

@@ -10,14 +10,21 @@ Physical guard: a tether can only pull. After every integrator call the tension 
 (21 points) is checked at the output times; a negative value is located by bisection in time and
 reported with the tether and the time (``on_slack``: "stop", "warn" or "raise").
 
-Controllers: a :class:`ContinuousController` gives u(x, t) as CasADi expressions, integrated inside
-the same DAE; a :class:`SampledController` is called every ``sample_time`` seconds with the state
-and its output is held (zero-order hold) until the next sample.
+Controllers (one contract, docs/conventions.md "Inputs"): a controller names the model inputs it sets
+(``controller.inputs``) and returns their absolute values; every other input keeps its nominal value
+(the stationkeeping equilibrium's reel tensions and zero thrust, or the ``inputs=`` given), and the
+simulator adds nothing to what a controller returns. A :class:`ContinuousController` gives its inputs
+as CasADi expressions of (x, t), integrated inside the same DAE; a :class:`SampledController` is
+called every ``sample_time`` seconds with the state and its output is held (zero-order hold) until
+the next sample. The families are built by ``tethercontrol.controllers``.
+
+Native solver output (CasADi warnings, IDAS messages) never reaches the console: every integrator
+call runs inside ``native_output.captured()``, and a failure becomes one line in
+:class:`SimulationError`.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import time
 import warnings
 from collections.abc import Mapping
@@ -27,27 +34,32 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .compiled import compile_with_jacobian
-from .equilibrium import Equilibrium, equilibrium
+from . import native_output
+from .compiled import compiled
+from .equilibrium import reference_equilibrium
 from .linear import damping_coefficient
 from .model import Model
-from .system import InitialConditions, Orbit, TetheredSystem
+from .rigid_tension import rigid_tethers
+from .system import InitialConditions, TetheredSystem
 
 SLACK_BISECTIONS = 40
 DEFAULT_OUTPUTS = 4001
 
 
 class ContinuousController:
-    """A feedback law u = law(x, t, p) written as CasADi expressions (integrated inside the DAE).
+    """A feedback law written as CasADi expressions of the state, integrated inside the DAE.
 
-    ``law`` returns the full input vector (length ``model.n_u``, order ``model.input_names``), added to
-    the nominal input. Numbers that change between designs (gains, set points, limits) belong in
-    ``parameters()``: the compiled DAE depends only on ``structure()``, so a new gain reuses it.
+    ``inputs`` names the model inputs it sets (e.g. ``("tension_1", "thrust_4_x")``); ``law`` returns
+    their absolute values [N] in that order; every other input keeps its nominal value. Numbers that
+    change between designs (gains, set points, limits) belong in ``parameters()``: the compiled DAE
+    depends only on ``structure()`` and ``inputs``, so a new gain reuses it.
     """
 
+    inputs: tuple[str, ...] = ()
     sample_time: float | None = None
 
     def parameters(self) -> np.ndarray:
+        """The law's numbers (gains, set points, limits), passed to :meth:`law` as ``p``."""
         return np.zeros(0)
 
     def structure(self) -> tuple:
@@ -55,15 +67,24 @@ class ContinuousController:
         return (type(self).__name__, id(self))
 
     def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
+        """The absolute values of ``inputs`` [N] (a column of ``len(inputs)``) at state x = [q; q'],
+        time t [s] and parameters p (``parameters()``)."""
         raise NotImplementedError
 
 
 class SampledController:
-    """A sampled-data law: ``compute(t, x)`` every ``sample_time`` s, held constant in between."""
+    """A sampled-data law: ``compute(t, x)`` every ``sample_time`` s, held constant in between.
 
+    ``compute`` returns the absolute values [N] of the model inputs named by ``inputs``, in that
+    order; every other input keeps its nominal value.
+    """
+
+    inputs: tuple[str, ...] = ()
     sample_time: float = 1.0
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The absolute values [N] of ``inputs``, in that order, at time ``t`` [s] and state
+        x = [q; qdot] (model order, SI); held until the next sample."""
         raise NotImplementedError
 
 
@@ -81,12 +102,42 @@ class SlackTetherError(SimulationError):
 
 @dataclass
 class SimulationResult:
-    """Time histories [SI, orbital frame]. Arrays have time along axis 0.
+    """Time histories [SI, orbital frame], time along axis 0; ``result["theta_1"]`` is one by name.
 
-    ``q``, ``qdot`` (n_t x n_q, columns ``names``), ``lengths`` and ``stretch`` (n_t x tethers),
-    ``tension`` (n_t x tethers x 21 points s = 0..1), ``hamiltonian`` (n_t; None on an elliptic orbit),
-    ``inputs`` (n_t x n_u, columns ``input_names``), ``status`` ("completed" | "slack" | "failed"),
-    ``events`` [(t, description)], ``stats`` (integrator steps, residual evaluations, wall time).
+    Attributes
+    ----------
+    system : TetheredSystem
+        The simulated system.
+    t : numpy.ndarray
+        Output times [s], shape (n_t,).
+    q, qdot : numpy.ndarray
+        Generalised coordinates [rad, m] and their rates [rad/s, m/s], (n_t, n_q), columns ``names``.
+    names : tuple of str
+        Coordinate names (docs/conventions.md).
+    lengths, stretch : numpy.ndarray
+        Unstretched length and total stretch of every tether [m], (n_t, tethers).
+    tension : numpy.ndarray
+        Tension [N] at the 21 points s = 0, 0.05, ..., 1 of every tether, (n_t, tethers, 21).
+    hamiltonian : numpy.ndarray or None
+        The Jacobi integral [J], (n_t,); None on an elliptic orbit.
+    inputs : numpy.ndarray
+        Applied inputs, absolute [N], (n_t, n_u), columns ``input_names``.
+    input_names : tuple of str
+        Input names: ``tension_j``, then ``drive_k``, then ``thrust_i_x|y|z``.
+    status : str
+        "completed", "slack" (stopped at a slack tether) or "failed".
+    message : str
+        What stopped the run early (empty when completed).
+    events : list of (float, str)
+        (t [s], description) of what happened during the run (a tether going slack).
+    stats : dict
+        Integrator ``steps``, ``residual_evaluations``, ``jacobian_evaluations``,
+        ``integrator_calls`` and ``wall_time`` [s].
+    signals : dict of str to numpy.ndarray
+        Derived time histories by name: for every crawler k, ``crawler_k`` s [m] and ``crawler_k_dot``
+        [m/s] when prescribed (else they are coordinates), ``drive_k`` [N] when prescribed (else it is
+        an input), ``drive_power_k`` = drive s' [W], ``tension_below_k`` and ``tension_above_k`` [N]
+        on both sides of it.
     """
 
     system: TetheredSystem
@@ -104,10 +155,13 @@ class SimulationResult:
     message: str = ""
     events: list[tuple[float, str]] = field(default_factory=list)
     stats: dict = field(default_factory=dict)
+    signals: dict[str, np.ndarray] = field(default_factory=dict)
 
     def __getitem__(self, name: str) -> np.ndarray:
         """Time history by name: coordinate (``theta_1``), velocity (``theta_1_dot``), input
-        (``tension_2``, ``thrust_1_x``), ``length_j`` or ``stretch_j``."""
+        (``tension_2``, ``thrust_1_x``), ``length_j``, ``stretch_j`` or a derived signal (``signals``)."""
+        if name in self.signals:
+            return self.signals[name]
         if name in self.names:
             return self.q[:, self.names.index(name)]
         if name.endswith("_dot") and name[:-4] in self.names:
@@ -121,6 +175,7 @@ class SimulationResult:
 
     @property
     def x(self) -> np.ndarray:
+        """The state x = [q, qdot] at every output time, (n_t, 2 n_q) [SI]."""
         return np.hstack([self.q, self.qdot])
 
     @property
@@ -130,6 +185,7 @@ class SimulationResult:
 
     @property
     def tension_upper(self) -> np.ndarray:
+        """Tension at s = 1 (body j+1 end) of every tether [N], n_t x tethers."""
         return self.tension[:, :, -1]
 
     @property
@@ -138,11 +194,15 @@ class SimulationResult:
         return self.tension.min(axis=2)
 
     def deployer_tension(self) -> np.ndarray:
-        """Tension at each tether's deployer end [N] (the CSV's ``tension_j``)."""
-        ends = [0 if t.deployer == "lower" else -1 for t in self.system.tethers]
+        """Tension at each tether's deployer end [N] (the CSV's ``tension_j``): s = 0 when the lower
+        body pays out most of it (alpha >= 1/2), else s = 1."""
+        ends = [0 if t.reel_alpha >= 0.5 else -1 for t in self.system.tethers]
         return np.column_stack([self.tension[:, j, end] for j, end in enumerate(ends)])
 
     def columns(self) -> dict[str, np.ndarray]:
+        """The CSV columns, name -> time history: ``t`` [s], every coordinate and its ``_dot``,
+        ``length_j`` and ``stretch_j`` [m], ``tension_j`` at the deployer end [N], ``u_<input>`` [N]
+        for every input that is not zero throughout, and ``hamiltonian`` [J] (NaN on an elliptic orbit)."""
         data: dict[str, np.ndarray] = {"t": self.t}
         for k, name in enumerate(self.names):
             data[name] = self.q[:, k]
@@ -156,42 +216,53 @@ class SimulationResult:
         for k, name in enumerate(self.input_names):
             if np.any(self.inputs[:, k] != 0.0):
                 data[f"u_{name}"] = self.inputs[:, k]
+        data.update(self.signals)
         data["hamiltonian"] = self.hamiltonian if self.hamiltonian is not None else np.full_like(self.t, np.nan)
         return data
 
     def to_dataframe(self):
+        """The time histories as a pandas DataFrame, one column per :meth:`columns` entry."""
         import pandas as pd
 
         return pd.DataFrame(self.columns())
 
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system``, ``status``, ``message``, ``events`` [{t [s], description}], ``stats``
+        and ``columns`` (name -> list, as :meth:`columns`; ``hamiltonian`` is None on an elliptic orbit)."""
+        columns = {name: values.tolist() for name, values in self.columns().items()}
+        if self.hamiltonian is None:
+            columns["hamiltonian"] = None
+        return {
+            "system": self.system.name,
+            "status": self.status,
+            "message": self.message,
+            "events": [{"t": float(t), "description": text} for t, text in self.events],
+            "stats": {key: float(value) for key, value in self.stats.items()},
+            "columns": columns,
+        }
+
+    def plot(self, panels=None, title: str = ""):
+        """A matplotlib Figure of time histories: one panel per entry of ``panels`` (a signal name as
+        for ``result[name]``, or a list of names drawn together); default: in-plane and out-of-plane
+        librations [deg] and stretches [m] of every tether, then the reel tensions and the thrusts
+        that vary [N]."""
+        from .plotting import time_histories
+
+        return time_histories({self.system.name: self}, panels or self._default_panels(), title or self.system.name)
+
+    def _default_panels(self) -> list[list[str]]:
+        tethers = range(1, self.system.n_tethers + 1)
+        panels = [[f"{kind}_{j}" for j in tethers] for kind in ("theta", "phi", "stretch")]
+        varying = [name for k, name in enumerate(self.input_names) if np.ptp(self.inputs[:, k]) > 0.0]
+        for kind in ("tension", "thrust"):
+            panels.append([name for name in varying if name.startswith(kind)])
+        return [panel for panel in panels if panel]
+
     def to_csv(self, path: str | Path) -> None:
+        """Write :meth:`columns` to the CSV file ``path``, with a header line of the names."""
         data = self.columns()
         header = ",".join(data)
         np.savetxt(path, np.column_stack(list(data.values())), delimiter=",", header=header, comments="", fmt="%.12g")
-
-
-def reference_system(system: TetheredSystem) -> TetheredSystem:
-    """The stationkeeping version of a system: prescribed lengths frozen at their initial value and an
-    elliptic orbit replaced by the circular one of the same semi-major axis (for initial states)."""
-    tethers = tuple(
-        dataclasses.replace(t, length_control="fixed", profile=None) if t.length_control == "prescribed" else t
-        for t in system.tethers
-    )
-    orbit = system.orbit if system.orbit.is_circular else Orbit(radius=system.orbit.a, mu=system.orbit.mu)
-    return dataclasses.replace(system, tethers=tethers, orbit=orbit, initial=InitialConditions())
-
-
-def reference_equilibrium(model: Model) -> tuple[Model, Equilibrium]:
-    """The stationkeeping model (``model`` itself when it already is one) and its equilibrium, cached
-    on ``model`` so that repeated simulations and controller set-ups do not rebuild them."""
-
-    def build() -> tuple[Model, Equilibrium]:
-        reference_spec = reference_system(model.system)
-        same = dataclasses.replace(model.system, initial=InitialConditions()) == reference_spec
-        reference = model if same else Model(reference_spec)
-        return reference, equilibrium(reference)
-
-    return model.cached("reference", build)
 
 
 @dataclass(frozen=True)
@@ -223,15 +294,18 @@ def _setup(model: Model, initial, inputs, damped: bool | None) -> _Setup:
         for name, value in rates.items():
             qdot[model.coordinates.index(name.removesuffix("_dot"))] = value
         x0 = np.concatenate([q, qdot])
-    u = eq.inputs.copy() if inputs is None else _input_vector(model, inputs)
+    n = model.n_q
+    InitialConditions(dict(zip(model.names, x0[:n], strict=True)), dict(zip(model.names, x0[n:], strict=True))).validate()
+    u = eq.inputs.copy() if inputs is None else _input_vector(model, inputs, eq.inputs)
     use_damping = system.structural_damping_ratio > 0.0 if damped is None else damped
     c = damping_coefficient(reference, eq, system.structural_damping_ratio or None) if use_damping else 0.0
     return _Setup(x0, u, c)
 
 
-def _input_vector(model: Model, inputs) -> np.ndarray:
+def _input_vector(model: Model, inputs, nominal: np.ndarray) -> np.ndarray:
+    """The held input: a full vector as given, or the nominal one with the named entries replaced."""
     if isinstance(inputs, Mapping):
-        u = np.zeros(model.n_u)
+        u = nominal.copy()
         for name, value in inputs.items():
             if name not in model.input_names:
                 raise KeyError(f"inputs: unknown input {name!r}; available: {', '.join(model.input_names)}")
@@ -243,41 +317,77 @@ def _input_vector(model: Model, inputs) -> np.ndarray:
     return u
 
 
+def controlled_rows(model: Model, controller: ContinuousController | SampledController | None) -> tuple[int, ...]:
+    """Positions in ``model.input_names`` of the inputs a controller sets (``controller.inputs``)."""
+    if controller is None:
+        return ()
+    names = tuple(controller.inputs)
+    if not names:
+        raise ValueError("controller.inputs: names no input; a controller sets at least one model input")
+    unknown = [name for name in names if name not in model.input_names]
+    if unknown:
+        raise ValueError(f"controller.inputs: unknown inputs {unknown}; available: {', '.join(model.input_names)}")
+    if len(set(names)) != len(names):
+        raise ValueError(f"controller.inputs: names an input twice ({list(names)})")
+    return tuple(model.input_names.index(name) for name in names)
+
+
+def _with_controlled(held, rows: tuple[int, ...], values):
+    """The input vector ``held`` (CasADi column) with the entries ``rows`` replaced by ``values``."""
+    entries = ca.vertsplit(held)
+    for k, row in enumerate(rows):
+        entries[row] = values[k]
+    return ca.vertcat(*entries)
+
+
 @dataclass(frozen=True)
 class _Dae:
-    compiled: ca.Function  # (t, x, z, p, u) -> (ode, alg, quad, zero); p = [c; controller parameters]
-    law: ca.Function  # (x, t, p) -> controller's input contribution
+    compiled: ca.Function  # (t, x, z, p, u) -> (ode, alg, quad, zero); p = [c; model parameters; controller parameters]
+    applied: ca.Function  # (x, t, p_c, u) -> the input the plant sees: u with the controller's inputs set
     parameters: np.ndarray  # the controller's parameter values
 
 
 def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae:
-    """The DAE x = [q; v], z = a: q' = v, v' = a, 0 = M a - f(q, v, u + law(x, t, p), t, c)."""
+    """The DAE x = [q; v], z = a: q' = v, v' = a, 0 = R(q, v, a, u', t, c, p) with the model's residual
+    R = M a - f, where u' is the held input u with the controller's inputs set to law(x, t, p_c); DAE
+    parameters [c; p; p_c]. Built and compiled once per model structure and controller structure
+    (``compiled.py``), shared by every model of that structure."""
     values = np.zeros(0) if controller is None else np.asarray(controller.parameters(), float).ravel()
+    rows = controlled_rows(model, controller)
     key = None if controller is None else controller.structure()
+    functions = model.functions
+    n = model.n_q
+
+    def applied_function() -> ca.Function:
+        x, t, p_c, u = ca.SX.sym("x", 2 * n), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
+        law = ca.SX(0, 1) if controller is None else controller.law(model, x, t, p_c)
+        if law.shape != (len(rows), 1):
+            raise ValueError(f"controller.law: must return {len(rows)} inputs, one per controller.inputs (got shape {law.shape})")
+        return ca.Function("applied", [x, t, p_c, u], [_with_controlled(u, rows, law)], ["x", "t", "p_c", "u"], ["u_applied"])
+
+    def dae_function(applied: ca.Function) -> ca.Function:
+        x, a, u = ca.SX.sym("x", 2 * n), ca.SX.sym("a", n), ca.SX.sym("u", model.n_u)
+        t, c, p, p_c = ca.SX.sym("t"), ca.SX.sym("c"), ca.SX.sym("p", model.p.size), ca.SX.sym("p_c", values.size)
+        residual = functions.expanded("residual")(x[:n], x[n:], a, applied(x, t, p_c, u), t, c, p)
+        if model.specialise:  # the numbers as constants, folded into the code
+            residual = ca.substitute(residual, p, ca.DM(model.p))
+        # Common subexpressions of the inlined tether templates shared: half the instructions.
+        residual = ca.cse(residual)
+        empty = ca.SX(0, 1)
+        return ca.Function(
+            "tc_dae", [t, x, a, ca.vertcat(c, p, p_c), u], [ca.vertcat(x[n:], a), residual, empty, empty],
+            ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
+        )  # fmt: skip
+
+    values_key = tuple(model.p) if model.specialise else None
 
     def build() -> tuple[ca.Function, ca.Function]:
-        sym = model.symbols
-        q, v, u, t, c = sym["q"], sym["qdot"], sym["u"], sym["t"], sym["c"]
-        x = ca.vertcat(q, v)
-        a = ca.SX.sym("a", model.n_q)
-        p = ca.SX.sym("p", values.size)
-        law = ca.SX.zeros(model.n_u) if controller is None else controller.law(model, x, t, p)
-        if law.shape != (model.n_u, 1):
-            raise ValueError(f"controller.law: must return {model.n_u} inputs (got shape {law.shape})")
-        forces = ca.substitute(model.expressions["f"], u, u + law)
-        residual = ca.mtimes(model.expressions["M"], a) - forces
-        empty = ca.SX(0, 1)
-        dae = ca.Function(
-            "tc_dae",
-            [t, x, a, ca.vertcat(c, p), u],
-            [ca.vertcat(v, a), residual, empty, empty],
-            ["t", "x", "z", "p", "u"],
-            ["ode", "alg", "quad", "zero"],
-        )
-        return compile_with_jacobian(dae), ca.Function("law", [x, t, p], [law])
+        applied = applied_function()
+        dae = compiled("tc_dae", (model.structure, key, rows, values_key), lambda: dae_function(applied))
+        return dae, applied
 
-    compiled, law_fn = model.cached(("dae", key), build)
-    return _Dae(compiled, law_fn, values)
+    dae, applied = functions.cached(("dae", key, rows, values_key), build)
+    return _Dae(dae, applied, values)
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:
@@ -294,24 +404,30 @@ class _Integrator:
 
     def __init__(self, model: Model, dae: _Dae, setup: _Setup, rtol: float, atol: float, max_steps: int):
         self.model, self.dae, self.setup = model, dae, setup
-        self.parameters = np.concatenate([[setup.damping], dae.parameters])
+        self.parameters = np.concatenate([[setup.damping], model.p, dae.parameters])
         self.options = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "calc_ic": False}
+        # The accelerations (algebraic) follow from q and q'. With a driven crawler they are left out of
+        # IDAS's error test: kept in, restarts of a climb crawled (16,700 steps and 27,000 Jacobians
+        # instead of 2,100 and 120 over 2,500 s, benchmarks/crawler.py); for every other system they
+        # stay in, as the closed-loop baselines were computed.
+        if model.structure.driven_crawlers:
+            self.options["suppress_algebraic"] = True
         self.stats = {"steps": 0, "residual_evaluations": 0, "jacobian_evaluations": 0, "integrator_calls": 0}
 
-    def law(self, x: np.ndarray, t: float) -> np.ndarray:
-        return np.array(self.dae.law(x, t, self.dae.parameters)).ravel()
+    def applied(self, x: np.ndarray, t: float, u: np.ndarray) -> np.ndarray:
+        return np.array(self.dae.applied(x, t, self.dae.parameters, u)).ravel()
 
     def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         n = self.model.n_q
-        total = u + self.law(x, t)
-        return self.model.acceleration(x[:n], x[n:], total, t, self.setup.damping)
+        return self.model.acceleration(x[:n], x[n:], self.applied(x, t, u), t, self.setup.damping)
 
     def run(self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # Consistent initial derivatives [v; a]: IDAS would otherwise start from zero and can exhaust its
         # error-test failures at t0 when the accelerations are large.
         options = dict(self.options, init_xdot=np.concatenate([x[self.model.n_q :], z]).tolist())
         integrator = ca.integrator("tc_sim", "idas", self.dae.compiled, t0, list(times), options)
-        out = integrator(x0=x, z0=z, p=self.parameters, u=np.tile(u[:, None], (1, len(times))))
+        with native_output.captured():
+            out = integrator(x0=x, z0=z, p=self.parameters, u=np.tile(u[:, None], (1, len(times))))
         stats = integrator.stats()
         self.stats["steps"] += int(stats.get("nsteps", 0))
         self.stats["residual_evaluations"] += int(stats.get("nfevals", 0))
@@ -336,15 +452,51 @@ def simulate(
     chunk: int = 400,
     max_steps: int = 500000,
 ) -> SimulationResult:
-    """Integrate the full nonlinear model for ``duration`` seconds from t = 0.
+    """Integrate the full nonlinear model for ``duration`` seconds from t = 0 (module docstring).
 
-    ``initial``: None (the system file's [initial] over the stationkeeping equilibrium), a mapping of
-    coordinate names to absolute values, an InitialConditions, or a full state [q; qdot].
-    ``inputs``: constant open-loop input (array or mapping by input name; default: the equilibrium's
-    nominal reel tensions, zero thrust); a controller's output adds to it.
-    ``damped``: structural damping on/off (default: on when the system has a damping ratio).
-    ``on_slack``: "stop" (return the partial result, status "slack"), "warn" (continue) or "raise".
-    ``chunk``: output times per integrator call; ``max_steps``: integrator steps allowed per call.
+    Parameters
+    ----------
+    system
+        The system, or its model (a model is reused with everything it has compiled and cached).
+    duration
+        Simulated time [s], finite and positive.
+    initial
+        None (the system's ``[initial]`` conditions over the stationkeeping equilibrium), a mapping
+        of coordinate names to absolute values [rad, m; ``*_dot``: rad/s, m/s] (missing coordinates
+        start at equilibrium), an InitialConditions, or a full state x = [q; qdot] in model order.
+    controller
+        A ContinuousController (integrated inside the DAE) or a SampledController (zero-order hold),
+        e.g. from ``tethercontrol.controllers``; it sets the inputs it names (``controller.inputs``).
+    t_eval
+        Output times [s] in [0, ``duration``], increasing (t = 0 is added when missing); default:
+        4001 equally spaced.
+    rtol, atol
+        IDAS relative and absolute tolerances.
+    progress
+        Show a progress bar (tqdm).
+    inputs
+        Constant open-loop inputs, absolute [N]: a full array in ``model.input_names`` order, or a
+        mapping by input name whose missing inputs keep their nominal value; default: the
+        equilibrium's nominal reel tensions and zero thrust. A controller overrides the inputs it names.
+    damped
+        Structural damping on or off; default: on when the system has a damping ratio.
+    on_slack
+        When a tether's tension goes negative: "stop" (return the result up to then, status
+        "slack"), "warn" (continue) or "raise" (SlackTetherError).
+    chunk
+        Output times per integrator call (the slack check runs after each call).
+    max_steps
+        Integrator steps allowed per call.
+
+    Returns
+    -------
+    SimulationResult
+        The time histories at the output times [SI, orbital frame].
+
+    Raises
+    ------
+    SimulationError
+        The integrator failed; ``error.result`` holds what was computed up to then.
     """
     if on_slack not in ("stop", "warn", "raise"):
         raise ValueError(f"on_slack: must be 'stop', 'warn' or 'raise' (got {on_slack!r})")
@@ -358,6 +510,7 @@ def simulate(
     if controller is not None and continuous is None and sampled is None:
         raise TypeError("controller: must be a ContinuousController or a SampledController")
     dae = _dae_function(model, continuous)
+    sampled_rows = list(controlled_rows(model, sampled))
     integ = _Integrator(model, dae, setup, rtol, atol, max_steps)
     outputs = _output_times(duration, t_eval)
     breaks = [b for t in system.tethers if t.profile is not None for b in t.profile.breakpoints(t.length)]
@@ -365,10 +518,12 @@ def simulate(
 
     start = time.perf_counter()
     x = setup.x0.copy()
-    u_held = setup.inputs + (sampled.compute(0.0, x) if sampled is not None else 0.0)
+    u_held = setup.inputs.copy()
+    if sampled is not None:
+        u_held[sampled_rows] = _checked_input(sampled, 0.0, x)
     z = integ.consistent_z(0.0, x, u_held)
     record = _Recorder(model, integ)
-    record.add([0.0], x[None, :], u_held)
+    record.add([0.0], x[None, :], z[None, :], u_held)
     status, message = "completed", ""
     from tqdm.auto import tqdm  # loaded on first use (0.1 s)
 
@@ -376,7 +531,8 @@ def simulate(
     try:
         for t_a, t_b in zip(boundaries[:-1], boundaries[1:], strict=False):
             if sampled is not None:
-                u_held = setup.inputs + _checked_input(model, sampled.compute(t_a, x), t_a)
+                u_held = setup.inputs.copy()
+                u_held[sampled_rows] = _checked_input(sampled, t_a, x)
             # Restart consistently: the held input or a length law's acceleration may jump here.
             z = integ.consistent_z(t_a, x, u_held)
             times = np.concatenate([outputs[(outputs > t_a) & (outputs < t_b)], [t_b]])
@@ -388,14 +544,14 @@ def simulate(
                     f"integrator failed between t = {t_a:.6g} s and {t_b:.6g} s: {str(exc).splitlines()[-1]}",
                 )
                 break
-            slack = record.first_slack(times, xs)
+            slack = record.first_slack(times, xs, zs, u_held)
             if slack is not None:
                 k, tether = slack
                 t_lo, x_lo, z_lo = (t_a, x, z) if k == 0 else (times[k - 1], xs[k - 1], zs[k - 1])
                 t_s, x_s, z_s = _bisect_slack(integ, record, t_lo, times[k], x_lo, z_lo, u_held)
                 keep = times[:k] <= t_s
-                record.add(times[:k][keep], xs[:k][keep], u_held)
-                record.add([t_s], x_s[None, :], u_held)
+                record.add(times[:k][keep], xs[:k][keep], zs[:k][keep], u_held)
+                record.add([t_s], x_s[None, :], z_s[None, :], u_held)
                 event = f"tether {tether} went slack (negative tension) at t = {t_s:.6g} s"
                 record.events.append((t_s, event))
                 if on_slack == "raise":
@@ -404,9 +560,9 @@ def simulate(
                 if on_slack == "stop":
                     status, message = "slack", event
                     break
-                record.add(times[k:], xs[k:], u_held)
+                record.add(times[k:], xs[k:], zs[k:], u_held)
             else:
-                record.add(times, xs, u_held)
+                record.add(times, xs, zs, u_held)
             x, z = xs[-1], zs[-1]
             bar.update(t_b - t_a)
     finally:
@@ -417,10 +573,14 @@ def simulate(
     return result
 
 
-def _checked_input(model: Model, value, t: float) -> np.ndarray:
-    u = np.asarray(value, float).ravel()
-    if u.shape != (model.n_u,):
-        raise ValueError(f"controller.compute: must return {model.n_u} inputs at t = {t} (got shape {u.shape})")
+def _checked_input(sampled: SampledController, t: float, x: np.ndarray) -> np.ndarray:
+    """``sampled.compute(t, x)``: one finite value per ``sampled.inputs``."""
+    u = np.asarray(sampled.compute(t, x), float).ravel()
+    count = len(sampled.inputs)
+    if u.shape != (count,):
+        raise ValueError(
+            f"controller.compute: must return {count} inputs, one per controller.inputs, at t = {t} (got shape {u.shape})"
+        )
     if not np.all(np.isfinite(u)):
         raise ValueError(f"controller.compute: returned a non-finite input at t = {t}")
     return u
@@ -452,7 +612,7 @@ def _bisect_slack(integ: _Integrator, record: _Recorder, t_lo, t_hi, x_lo, z_lo,
             break
         mid = 0.5 * (t_lo + t_hi)
         xs, zs = integ.run(t_lo, np.array([mid]), x_lo, z_lo, u)
-        if record.first_slack(np.array([mid]), xs) is not None:
+        if record.first_slack(np.array([mid]), xs, zs, u) is not None:
             t_hi, best = mid, (mid, xs[0], zs[0])
         else:
             t_lo, x_lo, z_lo = mid, xs[0], zs[0]
@@ -469,42 +629,64 @@ class _Recorder:
         self.model, self.integ = model, integ
         self.times: list[float] = []
         self.states: list[np.ndarray] = []
+        self.accelerations: list[np.ndarray] = []
         self.held: list[np.ndarray] = []
         self.events: list[tuple[float, str]] = []
+        self.rigid = bool(rigid_tethers(model.structure))
 
-    def add(self, times, states, u) -> None:
-        for t, x in zip(times, states, strict=False):
+    def add(self, times, states, accelerations, u) -> None:
+        for t, x, a in zip(times, states, accelerations, strict=True):
             self.times.append(float(t))
             self.states.append(np.asarray(x, float))
+            self.accelerations.append(np.asarray(a, float))
             self.held.append(np.asarray(u, float))
 
-    def first_slack(self, times: np.ndarray, states: np.ndarray) -> tuple[int, int] | None:
-        n = self.model.n_q
-        for k, (t, x) in enumerate(zip(times, states, strict=False)):
-            tension = np.array(self.model.tension(x[:n], t))
-            if tension.min() < 0.0:
-                return k, int(np.argmin(tension.min(axis=1))) + 1
-        return None
+    def applied(self, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """The inputs the plant saw (held inputs with the controller's set), samples x inputs."""
+        dae, count = self.integ.dae, len(t)
+        parameters = np.tile(dae.parameters[:, None], (1, count))
+        return np.array(dae.applied.map(count)(x.T, np.asarray(t)[None, :], parameters, held.T)).T
+
+    def tensions(self, t: np.ndarray, x: np.ndarray, a: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """Tension along every tether [N], samples x tethers x points: the strain tension, and for a
+        rigid tether the constraint force (which needs the accelerations and the applied inputs)."""
+        model, count = self.model, len(t)
+        n = model.n_q
+        times = np.asarray(t)[None, :]
+        if self.rigid:
+            damping = np.full((1, count), self.integ.setup.damping)
+            u = self.applied(t, x, held)
+            values = model.tether_tension.map(count)(x[:, :n].T, x[:, n:].T, a.T, u.T, times, damping)
+        else:
+            values = model.tension.map(count)(x[:, :n].T, times)
+        return np.array(values).reshape(model.system.n_tethers, count, -1).transpose(1, 0, 2)
+
+    def first_slack(
+        self, times: np.ndarray, states: np.ndarray, accelerations: np.ndarray, u: np.ndarray
+    ) -> tuple[int, int] | None:
+        """(sample, 1-based tether) of the first sample where a tension is negative, or None."""
+        held = np.tile(np.asarray(u, float), (len(times), 1))
+        least = self.tensions(times, np.asarray(states), np.asarray(accelerations), held).min(axis=2)  # samples x tethers
+        slack = np.flatnonzero(least.min(axis=1) < 0.0)
+        if slack.size == 0:
+            return None
+        return int(slack[0]), int(np.argmin(least[slack[0]])) + 1
 
     def result(self, system, status, message, stats, start, outputs=None) -> SimulationResult:
         model = self.model
         n = model.n_q
         t = np.array(self.times)
-        x = np.array(self.states)
+        x, a, held = np.array(self.states), np.array(self.accelerations), np.array(self.held)
         if outputs is not None and status == "completed":
             keep = np.isin(t, outputs)
-            t, x = t[keep], x[keep]
-            held = np.array(self.held)[keep]
-        else:
-            held = np.array(self.held)
+            t, x, a, held = t[keep], x[keep], a[keep], held[keep]
         count = len(t)
         q, qdot = x[:, :n], x[:, n:]
         lengths = np.array(model.lengths.map(count)(q.T, t)).T
         stretch = np.array(model.stretches.map(count)(q.T)).T
-        tension_fn = model.tension.map(count)
-        tension = np.array(tension_fn(q.T, t)).reshape(system.n_tethers, count, -1).transpose(1, 0, 2)
-        dae = self.integ.dae
-        laws = np.array(dae.law.map(count)(x.T, t, np.tile(dae.parameters[:, None], (1, count)))).T
+        tension = self.tensions(t, x, a, held)
+        applied = self.applied(t, x, held)
+        signals = self._crawler_signals(t, x, a, applied, tension)
         hamiltonian = None
         if system.orbit.is_circular:
             hamiltonian = np.array(model.hamiltonian.map(count)(q.T, qdot.T, t)).ravel()
@@ -519,10 +701,35 @@ class _Recorder:
             stretch,
             tension,
             hamiltonian,
-            held + laws,
+            applied,
             model.input_names,
             status,
             message,
             list(self.events),
             stats,
+            signals,
         )
+
+    def _crawler_signals(self, t, x, a, applied, tension) -> dict[str, np.ndarray]:
+        """s, s', drive force, its power and the tensions on both sides of every crawler."""
+        model, system = self.model, self.model.system
+        if not system.crawlers:
+            return {}
+        n, count = model.n_q, len(t)
+        damping = np.full((1, count), self.integ.setup.damping)
+        drives = np.array(model.crawler_drive.map(count)(x[:, :n].T, x[:, n:].T, a.T, applied.T, np.asarray(t)[None, :], damping))
+        signals: dict[str, np.ndarray] = {}
+        for k, crawler in enumerate(system.crawlers):
+            body, below = crawler.body, system.tethers[crawler.below - 1]
+            if crawler.driven:
+                index = model.coordinates.index(f"crawler_{body}")
+                rate = x[:, n + index]
+            else:
+                travelled, rate, _ = below.profile.evaluate(t, below.length)  # type: ignore[union-attr]
+                signals[f"crawler_{body}"] = travelled - below.length
+                signals[f"crawler_{body}_dot"] = rate
+                signals[f"drive_{body}"] = drives[k]
+            signals[f"drive_power_{body}"] = drives[k] * rate
+            signals[f"tension_below_{body}"] = tension[:, crawler.below - 1, -1]
+            signals[f"tension_above_{body}"] = tension[:, crawler.above - 1, 0]
+        return signals

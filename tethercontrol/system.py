@@ -6,16 +6,36 @@ tether j joins body j and body j+1. A body mass of ``math.inf`` marks a body hel
 
 Every check raises :class:`SystemDefinitionError` naming the offending field, e.g.
 ``tethers[2].density: must be >= 0 (got -1.0)``; the TOML loader prefixes the file name.
+
+Physical limits checked here: an orbit slower than light whose gravity-gradient rate mu/r^3 is a
+finite, positive (normal) double everywhere on it, and, for Earth's mu (the default), a perigee above
+Earth's surface (:data:`EARTH_EQUATORIAL_RADIUS`); a chain shorter than the perigee radius; a
+massless tether (density 0) must be a rigid link (all mode counts 0: elastic modes without mass make
+the mass matrix singular); at most :data:`MAX_LONGITUDINAL_MODES` longitudinal and
+:data:`MAX_TRANSVERSE_MODES` transverse modes per tether; finite initial conditions with positive
+lengths.
 """
 
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Literal
 
 MU_EARTH = 3.986004418e14  # m^3/s^2
+EARTH_EQUATORIAL_RADIUS = 6378.137e3  # m (WGS-84); an orbit with Earth's mu must stay above it
+SPEED_OF_LIGHT = 299_792_458.0  # m/s; a Newtonian orbit must be far slower
+
+# Mode-count limits per tether and direction. Longitudinal: the basis s^(2k-1) is far from orthogonal;
+# its Gram matrix has condition number ~3e13 at 10 modes (~3e16 = 1/eps at 12), so beyond 10 the modal
+# coordinates carry no significant digits. Transverse (orthonormal sines): cost, since the quartic
+# elastic energy couples every pair of pairs (~n^4 terms): 20 modes per direction on one tether take
+# 1.5-2 minutes to build and analyse on a 2-core machine (benchmarks/mode_counts.py).
+MAX_LONGITUDINAL_MODES = 10
+MAX_TRANSVERSE_MODES = 20
 
 LengthControl = Literal["fixed", "prescribed", "tension"]
 Deployer = Literal["lower", "upper"]
@@ -47,9 +67,38 @@ def _finite_number(value: object, field_name: str, *, allow_inf: bool = False) -
     return number
 
 
+def read_text(path: Path) -> str:
+    """The UTF-8 text of a file; raises :class:`SystemDefinitionError` (field ``file``) with the
+    reason when it cannot be read or is not UTF-8."""
+    try:
+        return path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise SystemDefinitionError("file", f"cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise SystemDefinitionError(
+            "file", f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
+        ) from None
+
+
+def _gravity_gradient(mu: float, radius: float) -> float | None:
+    """mu / r^3 [1/s^2], or None where r^3 overflows."""
+    try:
+        return mu / radius**3
+    except (OverflowError, ZeroDivisionError):
+        return None
+
+
 @dataclass(frozen=True)
 class Body:
-    """A point body. ``mass`` in kg; ``math.inf`` holds the body at the system's centre of mass."""
+    """A point body.
+
+    Attributes
+    ----------
+    mass : float
+        Mass [kg], positive; ``math.inf`` holds the body at the system's centre of mass (at most one).
+    name : str
+        A label for tables and plots.
+    """
 
     mass: float
     name: str = ""
@@ -61,7 +110,15 @@ class Body:
 
 @dataclass(frozen=True)
 class Modes:
-    """Number of assumed modes (Eq. 16) per direction of one tether."""
+    """Number of assumed modes (Eq. 16) per direction of one tether; all 0 makes it a rigid link.
+
+    Attributes
+    ----------
+    longitudinal : int
+        Longitudinal modes, X_k(s) = s^(2k-1): 0 to 10.
+    in_plane, out_of_plane : int
+        Transverse modes in and out of the orbital plane, sqrt(2) sin(k pi s): 0 to 20 each.
+    """
 
     longitudinal: int = 1
     in_plane: int = 1
@@ -76,16 +133,50 @@ class Modes:
                 f"must be an integer (got {value!r})",
             )
             _require(value >= 0, f"{where}.{name}", f"must be >= 0 (got {value})")
+            limit = MAX_LONGITUDINAL_MODES if name == "longitudinal" else MAX_TRANSVERSE_MODES
+            _require(
+                value <= limit,
+                f"{where}.{name}",
+                f"must be <= {limit} (got {value}): "
+                + (
+                    "the basis s^(2k-1) is too ill-conditioned beyond that; segment the tether instead"
+                    if name == "longitudinal"
+                    else "the model's size grows as the fourth power of the count; segment the tether instead"
+                ),
+            )
+
+    @property
+    def total(self) -> int:
+        """Elastic coordinates of the tether (all directions)."""
+        return self.longitudinal + self.in_plane + self.out_of_plane
 
 
 @dataclass(frozen=True)
 class Tether:
-    """An elastic, massive tether (unstretched ``length`` [m] at t = 0, ``density`` [kg/m], EA [N]).
+    """An elastic, massive tether joining bodies j and j+1.
 
-    ``length_control``: ``fixed`` (constant length), ``prescribed`` (``profile`` gives l(t)),
-    ``tension`` (the length is a degree of freedom driven by the reel-tension input).
-    ``deployer``: the end body that pays the tether out and loses the mass the tether gains (Eq. 1);
-    ``lower`` is the paper's choice (alpha = 1 in Eq. 1), ``upper`` reels at body j+1 (alpha = 0).
+    Attributes
+    ----------
+    length : float
+        Unstretched length at t = 0 [m].
+    density : float
+        Mass per unstretched length [kg/m]; 0 only for a rigid link (all mode counts 0).
+    axial_stiffness : float
+        EA [N].
+    modes : Modes
+        Assumed modes per direction.
+    length_control : str
+        ``"fixed"`` (constant length), ``"prescribed"`` (``profile`` gives l(t)) or ``"tension"``
+        (the length is a degree of freedom driven by the reel-tension input ``tension_j``).
+    profile : LengthProfile or None
+        The length law of a prescribed tether (``tethercontrol.profiles``).
+    deployer : str
+        The common shorthand for ``alpha``: ``"lower"`` (body j pays the tether out, the paper's
+        choice, alpha = 1) or ``"upper"`` (body j+1 does, alpha = 0).
+    alpha : float or None
+        How a length change is shared between the end bodies (Eq. 1): body j pays out rho alpha l'
+        and body j+1 takes in rho beta l', alpha - beta = 1; any real number (the material moves at
+        alpha l' relative to body j). When given, it decides over ``deployer``.
     """
 
     length: float
@@ -95,10 +186,22 @@ class Tether:
     length_control: LengthControl = "fixed"
     profile: object | None = None  # a profiles.LengthProfile for "prescribed"
     deployer: Deployer = "lower"
+    alpha: float | None = None
+
+    @property
+    def reel_alpha(self) -> float:
+        """alpha of Eq. (1): given, or 1 for ``deployer = "lower"`` and 0 for ``"upper"``."""
+        if self.alpha is not None:
+            return float(self.alpha)
+        return 1.0 if self.deployer == "lower" else 0.0
 
     def validate(self, where: str) -> None:
         length = _finite_number(self.length, f"{where}.length")
         _require(length > 0.0, f"{where}.length", f"must be positive (got {length})")
+        # Angles' inertia goes as m l^2: below ~1e-154 m it underflows and the mass matrix is singular.
+        _require(
+            length * length >= sys.float_info.min, f"{where}.length", f"too short: length^2 underflows a double (got {length})"
+        )
         density = _finite_number(self.density, f"{where}.density")
         _require(density >= 0.0, f"{where}.density", f"must be >= 0 (got {density})")
         stiffness = _finite_number(self.axial_stiffness, f"{where}.axial_stiffness")
@@ -115,6 +218,8 @@ class Tether:
             f"{where}.deployer",
             f"must be 'lower' or 'upper' (got {self.deployer!r})",
         )
+        if self.alpha is not None:
+            _finite_number(self.alpha, f"{where}.alpha")
         if self.length_control == "prescribed":
             _require(self.profile is not None, f"{where}.profile", "required when length_control = 'prescribed'")
             self.profile.validate(f"{where}.profile", initial_length=length)  # type: ignore[attr-defined]
@@ -125,21 +230,45 @@ class Tether:
                 f"only allowed with length_control = 'prescribed' (got {self.length_control!r})",
             )
 
+    def validate_mass(self, where: str) -> None:
+        """Elastic modes need mass: without it the mass matrix is singular, so a massless tether
+        (density 0) must be a rigid link (checked with the whole system, after the tether count)."""
+        m = self.modes
+        _require(
+            self.density > 0.0 or m.total == 0,
+            f"{where}.modes",
+            "a massless tether (density = 0) must be a rigid link with every mode count 0 "
+            f"(got longitudinal = {m.longitudinal}, in_plane = {m.in_plane}, out_of_plane = {m.out_of_plane})",
+        )
+
     @property
     def varies_in_length(self) -> bool:
+        """Its length changes (prescribed or reel-controlled)."""
         return self.length_control != "fixed"
 
     @property
     def length_is_dof(self) -> bool:
+        """Its length is a generalised coordinate (``length_control = "tension"``)."""
         return self.length_control == "tension"
 
 
 @dataclass(frozen=True)
 class Orbit:
-    """Keplerian orbit of the system's centre of mass.
+    """Keplerian orbit of the system's centre of mass: circular (``radius``) or elliptic
+    (``semi_major_axis`` and ``eccentricity``).
 
-    Circular: give ``radius`` [m]. Elliptic: ``semi_major_axis`` [m] and ``eccentricity``, with the
-    ``true_anomaly`` [rad] at t = 0 (default 0 = perigee). ``mu`` [m^3/s^2] defaults to Earth's.
+    Attributes
+    ----------
+    radius : float or None
+        Radius of a circular orbit [m].
+    semi_major_axis : float or None
+        Semi-major axis of an elliptic orbit [m] (instead of ``radius``).
+    eccentricity : float
+        0 for a circular orbit.
+    true_anomaly : float
+        True anomaly at t = 0 [rad] (0: perigee).
+    mu : float
+        Gravitational parameter [m^3/s^2]; default: the Earth's.
     """
 
     radius: float | None = None
@@ -157,23 +286,51 @@ class Orbit:
                 f"{where}.semi_major_axis",
                 "give either radius (circular) or semi_major_axis + eccentricity, not both",
             )
-            radius = _finite_number(self.radius, f"{where}.radius")
-            _require(radius > 0.0, f"{where}.radius", f"must be positive (got {radius})")
+            size_key = f"{where}.radius"
+            radius = _finite_number(self.radius, size_key)
+            _require(radius > 0.0, size_key, f"must be positive (got {radius})")
             _require(self.eccentricity == 0.0, f"{where}.eccentricity", "a circular orbit (radius) has none")
         else:
             _require(self.semi_major_axis is not None, f"{where}.radius", "give radius or semi_major_axis")
-            sma = _finite_number(self.semi_major_axis, f"{where}.semi_major_axis")
-            _require(sma > 0.0, f"{where}.semi_major_axis", f"must be positive (got {sma})")
+            size_key = f"{where}.semi_major_axis"
+            radius = _finite_number(self.semi_major_axis, size_key)
+            _require(radius > 0.0, size_key, f"must be positive (got {radius})")
         ecc = _finite_number(self.eccentricity, f"{where}.eccentricity")
         _require(0.0 <= ecc < 0.9, f"{where}.eccentricity", f"must be in [0, 0.9) (got {ecc})")
         _finite_number(self.true_anomaly, f"{where}.true_anomaly")
+        perigee = radius * (1.0 - ecc)
+        if mu == MU_EARTH:
+            _require(
+                perigee > EARTH_EQUATORIAL_RADIUS,
+                size_key,
+                f"{'perigee ' if ecc else ''}radius {perigee:.6g} m is not above the Earth's surface "
+                f"(equatorial radius {EARTH_EQUATORIAL_RADIUS:.7g} m; mu is Earth's)",
+            )
+        speed = math.sqrt(mu / perigee * (1.0 + ecc))  # at perigee (vis-viva)
+        _require(
+            speed < SPEED_OF_LIGHT,
+            size_key,
+            f"the orbital speed {speed:.3g} m/s (mu = {mu:.6g} m^3/s^2) is not below the speed of light: "
+            "Newtonian mechanics does not apply",
+        )
+        # mu/r^3 sets the orbital rate and the gravity gradient: it must be a finite, normal double
+        # from perigee (largest) to apogee (smallest), or the equations overflow or vanish.
+        for r in (perigee, radius * (1.0 + ecc)):
+            gradient = _gravity_gradient(mu, r)
+            _require(
+                gradient is not None and sys.float_info.min < gradient < math.inf,
+                size_key,
+                f"mu/r^3 at r = {r:.6g} m (mu = {mu:.6g} m^3/s^2) over- or underflows a double: no usable orbital rate",
+            )
 
     @property
     def a(self) -> float:
+        """Semi-major axis [m] (the radius of a circular orbit)."""
         return float(self.radius if self.radius is not None else self.semi_major_axis)  # type: ignore[arg-type]
 
     @property
     def is_circular(self) -> bool:
+        """Eccentricity 0."""
         return self.eccentricity == 0.0
 
     @property
@@ -184,21 +341,89 @@ class Orbit:
 
 @dataclass(frozen=True)
 class InitialConditions:
-    """Absolute initial values by coordinate name (e.g. ``{"theta_1": 0.07, "xi_1_1": 64.0}``).
+    """Absolute initial values by coordinate name; coordinates not given start at their
+    stationkeeping-equilibrium value, velocities at 0.
 
-    Coordinates not given start at their stationkeeping-equilibrium value; velocities default to 0.
+    Attributes
+    ----------
+    q : dict of str to float
+        Coordinates [rad, m], e.g. ``{"theta_1": 0.07, "xi_1_1": 64.0}``.
+    qdot : dict of str to float
+        Rates [rad/s, m/s] by coordinate name (``theta_1`` or ``theta_1_dot``).
     """
 
     q: dict[str, float] = field(default_factory=dict)
     qdot: dict[str, float] = field(default_factory=dict)
 
+    def validate(self) -> None:
+        """Every value a finite number and every ``length_j`` positive; errors name the system-file key
+        (``initial.theta[2]``, ``initial.xi_dot[1][3]``)."""
+        rates = ((f"{name.removesuffix('_dot')}_dot", value) for name, value in self.qdot.items())
+        for name, value in (*self.q.items(), *rates):
+            where = initial_key(name)
+            number = _finite_number(value, where)
+            if name.startswith("length_") and not name.endswith("_dot"):
+                _require(number > 0.0, where, f"must be positive (got {number})")
+
+
+@dataclass(frozen=True)
+class Crawler:
+    """Body ``body`` (1-based) travels along the continuous tether that its tethers j = body - 1
+    (below) and j + 1 = body (above) form, anchored at bodies body - 1 and body + 1: it covers a
+    distance s(t) [m] towards body + 1, so l_j grows by s and l_{j+1} shrinks by it, and the material
+    passes through the crawler (it stays with the anchors: alpha_j = 0, alpha_{j+1} = 1; the two tethers
+    are one material, with one density and EA, so the crawler's mass is constant).
+
+    ``profile`` (a length law whose "length" is s, from 0) prescribes s(t), and the two tethers carry
+    the complementary laws l0 + s(t), l0' - s(t) (``crawlers.crawling`` builds them); ``driven`` makes
+    s a degree of freedom (coordinate ``crawler_<body>``) moved by the drive force along the tether
+    (input ``drive_<body>`` [N]), like a reel tension. Exactly one of the two.
+    """
+
+    body: int
+    profile: object | None = None
+    driven: bool = False
+
+    @property
+    def below(self) -> int:
+        """1-based number of the tether below the crawler."""
+        return self.body - 1
+
+    @property
+    def above(self) -> int:
+        return self.body
+
+
+def initial_key(name: str) -> str:
+    """The system-file key of an initial value by coordinate or velocity name: ``theta_2`` ->
+    ``initial.theta[2]``, ``xi_1_3_dot`` -> ``initial.xi_dot[1][3]``."""
+    rate = name.endswith("_dot")
+    kind, *indices = name.removesuffix("_dot").split("_")
+    return f"initial.{kind}{'_dot' if rate else ''}" + "".join(f"[{i}]" for i in indices)
+
 
 @dataclass(frozen=True)
 class TetheredSystem:
-    """N point bodies joined in a chain by N-1 tethers on a Keplerian orbit.
+    """N point bodies joined in a chain by N-1 tethers on a Keplerian orbit, validated on creation
+    (SystemDefinitionError naming the field).
 
-    ``structural_damping_ratio`` zeta sets the Rayleigh coefficient of Eq. (21) as c = 2 zeta / omega_L1,
-    omega_L1 being the lowest longitudinal frequency [rad/s] at the stationkeeping equilibrium.
+    Attributes
+    ----------
+    bodies : tuple of Body
+        From the lowest (body 1) up.
+    tethers : tuple of Tether
+        Tether j joins bodies j and j+1.
+    orbit : Orbit
+        The orbit of the centre of mass.
+    name : str
+        A label for tables and plots.
+    structural_damping_ratio : float
+        zeta: sets the Rayleigh coefficient of Eq. (21) as c = 2 zeta / omega_L1, omega_L1 the lowest
+        longitudinal frequency [rad/s] at the stationkeeping equilibrium; 0: undamped.
+    initial : InitialConditions
+        Initial state of simulations (over the equilibrium).
+    simulation_duration : float or None
+        Default simulated time [s] of ``tethercontrol simulate``.
     """
 
     bodies: tuple[Body, ...]
@@ -208,10 +433,12 @@ class TetheredSystem:
     structural_damping_ratio: float = 0.0
     initial: InitialConditions = field(default_factory=InitialConditions)
     simulation_duration: float | None = None
+    crawlers: tuple[Crawler, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
         object.__setattr__(self, "tethers", tuple(self.tethers))
+        object.__setattr__(self, "crawlers", tuple(self.crawlers))
         self.validate()
 
     def validate(self) -> None:
@@ -225,36 +452,110 @@ class TetheredSystem:
             body.validate(f"bodies[{i}]")
         for j, tether in enumerate(self.tethers, start=1):
             tether.validate(f"tethers[{j}]")
+            tether.validate_mass(f"tethers[{j}]")
         infinite = [i for i, b in enumerate(self.bodies, start=1) if math.isinf(b.mass)]
         _require(len(infinite) <= 1, "bodies", f"at most one body may have infinite mass (got {infinite})")
         self.orbit.validate("orbit")
+        self._validate_chain_length()
         zeta = _finite_number(self.structural_damping_ratio, "structural_damping_ratio")
         _require(0.0 <= zeta < 1.0, "structural_damping_ratio", f"must be in [0, 1) (got {zeta})")
         self._validate_deployer_masses()
+        self._validate_crawlers()
+        finite_mass = sum(b.mass for b in self.bodies if math.isfinite(b.mass)) + sum(t.density * t.length for t in self.tethers)
+        _require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
+        if zeta > 0.0:
+            _require(
+                any(t.modes.longitudinal for t in self.tethers),
+                "structural_damping_ratio",
+                "needs a tether with a longitudinal mode (its lowest frequency sets the damping coefficient)",
+            )
+        self.initial.validate()
         if self.simulation_duration is not None:
             duration = _finite_number(self.simulation_duration, "simulation.duration")
             _require(duration > 0.0, "simulation.duration", f"must be positive (got {duration})")
 
+    def _validate_chain_length(self) -> None:
+        """The chain (its longest, over prescribed profiles) must be shorter than the perigee radius: a
+        longer one would reach through the attracting body (and the gravity-gradient model assumes
+        tethers far shorter than the orbit)."""
+        longest = sum(t.length if t.profile is None else max(t.length, t.profile.max_length) for t in self.tethers)  # type: ignore[attr-defined]
+        perigee = self.orbit.a * (1.0 - self.orbit.eccentricity)
+        _require(
+            longest < perigee,
+            "tethers",
+            f"the chain is {longest:.6g} m long, not shorter than the perigee radius {perigee:.6g} m",
+        )
+
     def _validate_deployer_masses(self) -> None:
-        """A deployer must hold the tether it pays out over the whole prescribed profile."""
-        for j, tether in enumerate(self.tethers, start=1):
-            if tether.length_control != "prescribed":
+        """A body must hold the tether it pays out over every prescribed profile: by Eq. (1) body i
+        changes by -rho_i alpha_i dl_i + rho_{i-1} beta_{i-1} dl_{i-1}, affine in each dl, so the least
+        mass is at the profiles' extreme lengths."""
+        for i, body in enumerate(self.bodies, start=1):
+            if math.isinf(body.mass):
                 continue
-            index = self.deployer_index(j)
-            mass = self.bodies[index - 1].mass
-            paid_out = tether.density * (tether.profile.max_length - tether.length)  # type: ignore[union-attr]
+            worst, causes = body.mass, []
+            for j, share in ((i, lambda t: -t.reel_alpha), (i - 1, lambda t: t.reel_alpha - 1.0)):
+                tether = self.tethers[j - 1] if 1 <= j <= self.n_tethers else None
+                if tether is None or tether.length_control != "prescribed":
+                    continue
+                changes = [extreme - tether.length for extreme in tether.profile.length_range(tether.length)]  # type: ignore[union-attr]
+                least = min(tether.density * share(tether) * d for d in changes)
+                if least < 0.0:
+                    worst += least
+                    causes.append(j)
             _require(
-                mass - paid_out > 0.0,
-                f"tethers[{j}].profile",
-                f"deploying {paid_out:.6g} kg of tether empties body {index} (mass {mass:.6g} kg)",
+                worst > 0.0,
+                f"tethers[{causes[0]}].profile" if causes else f"bodies[{i}].mass",
+                f"paying out {body.mass - worst:.6g} kg of tether (tethers {causes}) empties body {i} (mass {body.mass:.6g} kg)",
             )
+
+    def _validate_crawlers(self) -> None:
+        """Each crawler rides a continuous tether: one material on both sides, lengths that move together."""
+        seen: set[int] = set()
+        for k, crawler in enumerate(self.crawlers, start=1):
+            where = f"crawlers[{k}]"
+            _require(isinstance(crawler, Crawler), where, "must be a Crawler")
+            _require(
+                isinstance(crawler.body, int) and 2 <= crawler.body <= self.n_bodies - 1,
+                f"{where}.body",
+                f"must be a body with a tether below and above it, 2..{self.n_bodies - 1} (got {crawler.body!r})",
+            )
+            _require(
+                not seen & {crawler.below, crawler.above},
+                f"{where}.body",
+                f"body {crawler.body} shares a tether with another crawler",
+            )
+            seen |= {crawler.below, crawler.above}
+            _require(
+                (crawler.profile is None) == crawler.driven,
+                f"{where}.profile",
+                "give a profile of s(t) or driven = true (exactly one)",
+            )
+            below, above = self.tethers[crawler.below - 1], self.tethers[crawler.above - 1]
+            for name in ("density", "axial_stiffness"):
+                _require(
+                    getattr(below, name) == getattr(above, name),
+                    f"tethers[{crawler.above}].{name}",
+                    f"must equal tethers[{crawler.below}].{name} ({getattr(below, name):.6g}): crawler {crawler.body} rides one continuous tether",
+                )
+            control = "tension" if crawler.driven else "prescribed"
+            for j, alpha in ((crawler.below, 0.0), (crawler.above, 1.0)):
+                tether = self.tethers[j - 1]
+                _require(
+                    tether.length_control == control and tether.reel_alpha == alpha,
+                    f"tethers[{j}].length_control",
+                    f"follows crawler {crawler.body}: must be {control!r} with alpha = {alpha:g} "
+                    "(tethercontrol.crawlers.crawling sets the pair up)",
+                )
 
     @property
     def n_bodies(self) -> int:
+        """Number of bodies."""
         return len(self.bodies)
 
     @property
     def n_tethers(self) -> int:
+        """Number of tethers (bodies - 1)."""
         return len(self.tethers)
 
     @property
@@ -265,19 +566,17 @@ class TetheredSystem:
                 return i
         return None
 
-    def deployer_index(self, tether: int) -> int:
-        """1-based index of the body that pays tether ``tether`` (1-based) out."""
-        return tether if self.tethers[tether - 1].deployer == "lower" else tether + 1
-
     @property
     def total_mass(self) -> float:
         """Bodies plus tethers [kg] (constant: mass only moves between deployers and tethers)."""
         return sum(b.mass for b in self.bodies) + sum(t.density * t.length for t in self.tethers)
 
     def with_damping(self, ratio: float) -> TetheredSystem:
+        """The same system with ``structural_damping_ratio = ratio``."""
         return replace(self, structural_damping_ratio=ratio)
 
     def with_initial(self, initial: InitialConditions) -> TetheredSystem:
+        """The same system with other initial conditions."""
         return replace(self, initial=initial)
 
 
@@ -287,10 +586,25 @@ def segmented(
     segments: int,
     joint_mass: float = 1.0e-3,
 ) -> TetheredSystem:
-    """Split tether ``tether`` (1-based) into ``segments`` equal sub-tethers joined by ``joint_mass`` [kg].
+    """Split one tether into equal sub-tethers joined by small masses: the paper's segmented-tether
+    model (Tables 2-3), in which the higher tether frequencies appear as the modes of a chain of
+    short tethers, each with the mode counts of the original.
 
-    This is the paper's segmented-tether model (Tables 2-3): higher tether frequencies appear as the
-    modes of a chain of short tethers, each with the mode counts of the original.
+    Parameters
+    ----------
+    system
+        The system.
+    tether
+        The tether to split, 1-based; it must have a fixed length.
+    segments
+        Number of sub-tethers, >= 1.
+    joint_mass
+        Mass of each joint [kg].
+
+    Returns
+    -------
+    TetheredSystem
+        ``segments - 1`` more bodies and tethers; initial conditions dropped (the indices moved).
     """
     _require(isinstance(segments, int) and segments >= 1, "segments", f"must be an integer >= 1 (got {segments!r})")
     _require(1 <= tether <= system.n_tethers, "tether", f"must be in 1..{system.n_tethers} (got {tether})")
@@ -301,7 +615,9 @@ def segmented(
     joints = tuple(Body(joint_mass, f"joint {tether}.{k}") for k in range(1, segments))
     bodies = system.bodies[:tether] + joints + system.bodies[tether:]
     tethers = system.tethers[: tether - 1] + (piece,) * segments + system.tethers[tether:]
-    return replace(system, bodies=bodies, tethers=tethers, initial=InitialConditions())
+    # Bodies above the split move up by the joints inserted below them.
+    crawlers = tuple(replace(c, body=c.body + segments - 1) if c.body > tether else c for c in system.crawlers)
+    return replace(system, bodies=bodies, tethers=tethers, initial=InitialConditions(), crawlers=crawlers)
 
 
 def chain(
@@ -314,7 +630,32 @@ def chain(
     name: str = "system",
     structural_damping_ratio: float = 0.0,
 ) -> TetheredSystem:
-    """A chain of bodies with identical tethers (a convenience for presets and tests)."""
+    """A chain of bodies with identical tethers (a convenience for presets and tests).
+
+    Parameters
+    ----------
+    masses
+        Body masses from the lowest up [kg].
+    lengths
+        Unstretched tether lengths [m], one fewer than ``masses``.
+    density
+        Tether density [kg/m].
+    axial_stiffness
+        Tether EA [N].
+    orbit
+        The orbit.
+    modes
+        Assumed modes per direction of every tether.
+    name
+        The system's label.
+    structural_damping_ratio
+        zeta of the lowest longitudinal mode.
+
+    Returns
+    -------
+    TetheredSystem
+        Fixed-length tethers, deployed from their lower body.
+    """
     bodies = tuple(Body(m, f"body {i}") for i, m in enumerate(masses, start=1))
     tethers = tuple(Tether(length, density, axial_stiffness, modes) for length in lengths)
     return TetheredSystem(bodies, tethers, orbit, name=name, structural_damping_ratio=structural_damping_ratio)

@@ -1,5 +1,11 @@
 """Periodic LQR about a periodic solution on an elliptic orbit.
 
+Built like every family (``tethercontrol.controllers``)::
+
+    controller = tc.controllers.periodic_lqr(orbit, inputs, weights={...}, limits=Limits(...), samples=120)
+
+with ``orbit`` a :class:`~tethercontrol.periodic.PeriodicOrbit` (``tc.periodic_orbit``).
+
 On an eccentric orbit the linearisation about the periodic solution x_p(t) is time-periodic, so the
 stationkeeping gain is too. The design is the discrete lifted problem over one period with a
 zero-order hold: N hold intervals of h = T / N; over interval k the deviation obeys exactly
@@ -16,8 +22,9 @@ cross term); one backward sweep from P_N = P_0 then gives every P_k and
 K_k = (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k, and must return to P_0 (checked). Sweeping the
 recursion until P_0 repeats does the same in principle, but converges only as fast as the closed
 loop's slowest mode: on TECS, whose undamped transverse modes the end thrusters reach weakly, P_0
-was still changing after 20,000 sweeps. Weights are those of ``controllers.lqr`` (Bryson-style),
-times h as for its sampled designs. The closed loop's multipliers are the eigenvalues of
+was still changing after 20,000 sweeps. ``weights``: the defaults of ``controllers.lqr`` (Bryson's
+rule, :func:`~tethercontrol.controllers.linear_quadratic.default_weights` of the circular orbit's
+model) overridden by name, times h as for its sampled designs. The closed loop's multipliers are the eigenvalues of
 (A_{N-1} - B_{N-1} K_{N-1}) ... (A_0 - B_0 K_0): exact for the sampled-data loop, not an
 approximation of a continuous one.
 
@@ -27,8 +34,10 @@ orbit of the variational equations in all; the ODE would need A(t) and B(t) alon
 several backward periods to converge, and then a continuous gain to be interpolated inside the
 simulator's DAE.
 
-``PeriodicLQRController`` is the thin sampled controller; it returns the input deviation from the
-nominal inputs (the simulator adds them) with u = -K_k (x - x_p(t_k)), k = round(t / h) mod N.
+``PeriodicLQRController`` is the thin sampled controller: it returns the absolute inputs
+u = clip(u_0 - K_k (x - x_p(t_k)), low, high), k = round(t / h) mod N, with u_0 the nominal inputs
+the periodic solution holds for and the bounds of ``limits`` (only ``bounds``; default: reel
+tensions >= 0).
 """
 
 from __future__ import annotations
@@ -40,12 +49,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tethercontrol.floquet import FloquetResult, floquet
+from tethercontrol.floquet_analysis import FloquetResult, floquet
 from tethercontrol.linear import linearize
 from tethercontrol.periodic import PeriodicOrbit
-from tethercontrol.simulate import SampledController, reference_equilibrium
+from tethercontrol.equilibrium import reference_equilibrium
+from tethercontrol.simulate import SampledController
 
-from .lqr import TENSION_SCALE, THRUST_SCALE, Saturation, _diagonal, default_weights
+from .limits import DEFAULT_LIMITS, Limits
+from .linear_quadratic import quadratic_weights
 
 PERIODICITY_TOLERANCE = 1e-8  # one backward sweep must return to the lifted P_0 (relative)
 
@@ -59,7 +70,8 @@ class PeriodicLQRDesign:
     """The periodic gain on ``input_names``: ``gains[k]`` (inputs x states, SI) applied over hold
     interval k of ``sample_time`` [s], the periodic ``references`` x_p(t_k) [SI], the transition
     matrices ``transitions`` A_k and ``input_transitions`` B_k [per N], the weights ``Q`` and ``R``,
-    the Riccati solution ``riccati`` P_k and the closed-loop ``multipliers``."""
+    the Riccati solution ``riccati`` P_k, the input bounds ``low`` and ``high`` [N] and the
+    closed-loop ``multipliers``."""
 
     orbit: PeriodicOrbit
     input_names: tuple[str, ...]
@@ -71,6 +83,8 @@ class PeriodicLQRDesign:
     Q: np.ndarray
     R: np.ndarray
     riccati: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
 
     @property
     def samples(self) -> int:
@@ -107,9 +121,6 @@ class PeriodicLQRDesign:
 
     def index(self, t: float) -> int:
         return int(round(t / self.sample_time)) % self.samples
-
-    def controller(self, saturation: Saturation | None = None) -> PeriodicLQRController:
-        return PeriodicLQRController(self, saturation or Saturation(tension_floor=None))
 
 
 def _transitions(orbit: PeriodicOrbit, inputs: list[int], samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -171,54 +182,76 @@ def _periodic_riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray
     return riccati, gains
 
 
-def design_periodic_lqr(
+def periodic_lqr(
     orbit: PeriodicOrbit,
     inputs: Sequence[str],
-    weights: Mapping[str, float] | None = None,
-    input_weights: Mapping[str, float] | None = None,
     *,
+    weights: Mapping[str, float] | None = None,
+    limits: Limits | None = None,
     samples: int = 120,
-) -> PeriodicLQRDesign:
-    """Periodic LQR (module docstring) on the named ``inputs`` about ``orbit``, with ``samples`` hold
-    intervals per period. ``weights`` and ``input_weights`` by name override the defaults of
-    ``controllers.lqr``. Raises :class:`PeriodicRiccatiError` when no stabilising gain is found."""
+) -> PeriodicLQRController:
+    """Periodic LQR (module docstring) about a periodic solution.
+
+    Parameters
+    ----------
+    orbit
+        The periodic solution (``tc.periodic_orbit``).
+    inputs
+        The model inputs the controller sets, by name (``tension_j``, ``thrust_i_x|y|z``).
+    weights
+        Diagonal Q and R entries by state or input name, overriding the defaults of
+        ``controllers.lqr``.
+    limits
+        Only ``bounds`` (clipped) [N]; default: reel tensions >= 0. Any other limit is refused.
+    samples
+        Hold intervals per orbit period (h = T / samples).
+
+    Returns
+    -------
+    PeriodicLQRController
+        A sampled controller for ``tc.simulate(..., controller=...)``; ``controller.design`` is the
+        :class:`PeriodicLQRDesign`.
+
+    Raises
+    ------
+    PeriodicRiccatiError
+        No stabilising periodic gain exists for these inputs.
+    ValueError
+        No inputs, a limit it cannot hold, a bad weight or number of samples.
+    KeyError
+        An input name that the model does not have.
+    """
     model = orbit.model
     if not inputs:
         raise ValueError("inputs: choose at least one input, e.g. ['thrust_2_y', 'thrust_2_z']")
-    unknown = [name for name in inputs if name not in model.input_names]
-    if unknown:
-        raise KeyError(f"inputs: unknown {unknown}; available: {', '.join(model.input_names)}")
-    if not (isinstance(samples, int) and samples >= 2):
+    if isinstance(samples, bool) or not (isinstance(samples, int) and samples >= 2):
         raise ValueError(f"samples: must be an integer >= 2 (got {samples!r})")
-    reference = linearize(*reference_equilibrium(model))  # the circular orbit's, for the weights' scales
-    q = _diagonal(model.state_names, default_weights(reference, model.state_names), weights, "weights")
-    r_defaults = np.array([1.0 / (TENSION_SCALE if n.startswith("tension_") else THRUST_SCALE) ** 2 for n in inputs])
-    r = _diagonal(list(inputs), r_defaults, input_weights, "input_weights")
+    limits = DEFAULT_LIMITS if limits is None else limits
+    limits.check("periodic_lqr", ("bounds",))
+    # The circular orbit's linear model gives the weights' scales (its orbital rate) and checks the names.
+    reference = linearize(*reference_equilibrium(model)).select_inputs(list(inputs))
+    low, high = limits.input_bounds(reference.input_names)
+    q, r, _ = quadratic_weights(reference, weights)
     sample_time = orbit.period / samples
     indices = [model.input_names.index(name) for name in inputs]
     references, a, b = _transitions(orbit, indices, samples)
     riccati, gains = _periodic_riccati(a, b, q * sample_time, r * sample_time)
-    return PeriodicLQRDesign(orbit, tuple(inputs), sample_time, gains, references, a, b, q, r, riccati)
+    design = PeriodicLQRDesign(orbit, tuple(inputs), sample_time, gains, references, a, b, q, r, riccati, low, high)
+    return PeriodicLQRController(design)
 
 
 class PeriodicLQRController(SampledController):
-    """The periodic gain under a zero-order hold: every ``sample_time`` s, u = -K_k (x - x_p(t_k))
-    (deviation from the nominal inputs, which the simulator adds), clipped to ``saturation``."""
+    """The periodic gain under a zero-order hold: every ``sample_time`` s, the absolute inputs
+    u = clip(u_0 - K_k (x - x_p(t_k)), low, high) on ``inputs`` (module docstring)."""
 
-    def __init__(self, design: PeriodicLQRDesign, saturation: Saturation):
+    def __init__(self, design: PeriodicLQRDesign):
         self.design = design
-        self.saturation = saturation
+        self.inputs = design.input_names
         self.sample_time = design.sample_time
         model = design.orbit.model
-        self._rows = np.array([model.input_names.index(name) for name in design.input_names])
-        self._nominal = design.orbit.inputs[self._rows]
-        self._n_u = model.n_u
+        self._nominal = design.orbit.inputs[[model.input_names.index(name) for name in design.input_names]]
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
         design = self.design
         k = design.index(t)
-        low, high = self.saturation.bounds(design.input_names)
-        absolute = np.clip(self._nominal - design.gains[k] @ (x - design.references[k]), low, high)
-        full = np.zeros(self._n_u)
-        full[self._rows] = absolute - self._nominal
-        return full
+        return np.clip(self._nominal - design.gains[k] @ (x - design.references[k]), design.low, design.high)

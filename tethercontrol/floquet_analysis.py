@@ -9,10 +9,12 @@ exp(A T) with A the Eq. (31) matrix, so mu = exp(lambda T) of its eigenvalues.
 * Stability: every multiplier within 1 + 1e-9 of the unit circle or inside it. Undamped, the
   system is Hamiltonian and the multipliers come in pairs mu, 1/mu: stable means all on the circle.
 * Kinds: about an in-plane periodic solution the in-plane and out-of-plane blocks of Phi decouple
-  exactly (the orbital plane is a mirror symmetry), so every multiplier belongs to one of them. Its
-  kind is that of the coordinate group carrying most of its eigenvector's mean-square displacement
-  (the rule of ``modal.py``). A multiplier repeated within a block of several kinds has eigenvectors
-  that are not unique, and no kind (None).
+  exactly (the orbital plane is a mirror symmetry), so every multiplier belongs to one of them. The
+  kinds are assigned as modal analysis assigns them to eigenvalues (``kinds.py``: participation by
+  mean-square displacement of each eigenvector's coordinates, every kind getting as many
+  multipliers as it has degrees of freedom; a conjugate pair is one, a real multiplier half). A
+  multiplier repeated within a block of several kinds has eigenvectors that are not unique, and no
+  kind (None).
 * Libration amplitudes: the largest |theta_j| and |phi_j| over one period of the periodic solution.
 """
 
@@ -23,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from .kinds import Eigenmodes, chord_lengths, classify
 from .model import Model
 from .periodic import PeriodicOrbit, in_plane_states, periodic_orbit
 from .system import TetheredSystem
@@ -116,34 +119,16 @@ class FloquetResult:
         return "\n".join(lines)
 
 
-def _kind_of(model: Model, vector: np.ndarray) -> tuple[str, int]:
-    """Kind and tether of an eigenvector of x = [q; q'] by the rule of modal analysis."""
-    from . import modal  # loaded on first use with scipy (import time of the package)
-
-    return modal._classify(_Owner(model), vector)
-
-
-@dataclass(frozen=True)
-class _Owner:
-    """What ``modal._classify`` reads of a linear model: the model."""
-
-    model: Model
-
-
-def _block_multipliers(model: Model, monodromy: np.ndarray, block: np.ndarray) -> list[Multiplier]:
+def _block_eigen(monodromy: np.ndarray, block: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Eigenvalues of the ``block`` of the monodromy, their eigenvectors embedded in the full state
+    (columns) and whether each is repeated (module docstring)."""
     values, vectors = np.linalg.eig(monodromy[np.ix_(block, block)])
-    kinds = {model.coordinates.kind_of(k % model.n_q)[0] for k in block}
-    result = []
-    for k, value in enumerate(values):
-        vector = np.zeros(monodromy.shape[0], complex)
-        vector[block] = vectors[:, k]
-        repeated = [j for j in range(len(values)) if j != k and abs(values[j] - value) <= REPEATED * max(1.0, abs(value))]
-        if repeated and len(kinds) > 1:
-            result.append(Multiplier(complex(value), None, None, vector))
-        else:
-            kind, tether = _kind_of(model, vector)
-            result.append(Multiplier(complex(value), kind, tether, vector))
-    return result
+    embedded = np.zeros((monodromy.shape[0], len(values)), complex)
+    embedded[block] = vectors
+    gaps = np.abs(values[:, None] - values[None, :])
+    np.fill_diagonal(gaps, np.inf)
+    repeated = gaps.min(axis=1, initial=np.inf) <= REPEATED * np.maximum(1.0, np.abs(values))
+    return values, embedded, repeated
 
 
 def _multipliers(orbit: PeriodicOrbit) -> list[Multiplier]:
@@ -153,8 +138,36 @@ def _multipliers(orbit: PeriodicOrbit) -> list[Multiplier]:
     coupling = max(np.abs(monodromy[np.ix_(plane, out)]).max(initial=0.0), np.abs(monodromy[np.ix_(out, plane)]).max(initial=0.0))
     if coupling > 1e-9 * np.abs(monodromy).max():
         raise RuntimeError(f"floquet: the in-plane and out-of-plane motions couple ({coupling:.2e}); not an in-plane solution")
-    found = _block_multipliers(model, monodromy, plane) + _block_multipliers(model, monodromy, out)
-    return sorted(found, key=lambda m: (-m.modulus, -m.value.imag, -m.value.real))
+    values, vectors, ambiguous, block_of = [], [], [], []
+    for number, block in enumerate((plane, out)):
+        block_values, block_vectors, repeated = _block_eigen(monodromy, block)
+        several_kinds = len({model.coordinates.kind_of(k % model.n_q)[0] for k in block}) > 1
+        values.append(block_values)
+        vectors.append(block_vectors)
+        ambiguous.append(repeated & several_kinds)
+        block_of += [number] * len(block_values)
+    values, vectors, ambiguous = np.concatenate(values), np.hstack(vectors), np.concatenate(ambiguous)
+    real = np.abs(values.imag) <= 1e-12 * np.maximum(1.0, np.abs(values))
+    # One listed multiplier per conjugate pair (Im > 0) and every real one, as modal analysis lists
+    # eigenvalues: kinds are assigned to those (kinds.py), each conjugate gets its partner's.
+    listed = [k for k in range(len(values)) if real[k] or values[k].imag > 0]
+    kinds = classify(
+        model.coordinates,
+        chord_lengths(model.coordinates, model.system, orbit.state[: model.n_q]),
+        Eigenmodes(values[listed], vectors[:, listed], vectors[:, listed], real[listed]),
+    )
+    result = []
+    for k, value in enumerate(values):
+        if k in listed:
+            partner = listed.index(k)
+        else:
+            partner = min(
+                (i for i, j in enumerate(listed) if block_of[j] == block_of[k]), key=lambda i: abs(values[listed[i]] - value.conjugate())
+            )
+        kind = kinds[partner]
+        named = not ambiguous[k]
+        result.append(Multiplier(complex(value), kind.kind if named else None, kind.tether if named else None, vectors[:, k]))
+    return sorted(result, key=lambda m: (-m.modulus, -m.value.imag, -m.value.real))
 
 
 def _libration_amplitudes(orbit: PeriodicOrbit, samples: int) -> dict[str, float]:
