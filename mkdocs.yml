@@ -103,4 +103,5 @@ nav:
       - Length profiles: api/profiles.md
       - Controllers: api/controllers.md
       - Crawlers: api/crawlers.md
+      - Elliptic orbits and Floquet: api/floquet.md
       - Sweeps: api/sweeps.md

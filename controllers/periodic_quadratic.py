@@ -49,10 +49,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tethercontrol.equilibrium import reference_equilibrium
 from tethercontrol.floquet_analysis import FloquetResult, floquet
 from tethercontrol.linear import linearize
 from tethercontrol.periodic import PeriodicOrbit
-from tethercontrol.equilibrium import reference_equilibrium
 from tethercontrol.simulate import SampledController
 
 from .limits import DEFAULT_LIMITS, Limits

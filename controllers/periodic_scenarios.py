@@ -41,7 +41,9 @@ class PeriodicScenario:
     design: PeriodicLQRDesign
 
 
-def _run(name: str, system: tc.TetheredSystem, inputs: list[str], samples: int, offset: float, limits: Limits) -> PeriodicScenario:
+def _run(
+    name: str, system: tc.TetheredSystem, inputs: list[str], samples: int, offset: float, limits: Limits
+) -> PeriodicScenario:
     model = tc.Model(system)
     orbit = tc.periodic_orbit(model)
     controller = periodic_lqr(orbit, inputs, limits=limits, samples=samples)

@@ -70,6 +70,16 @@ FILE_CASES = {
         "structural_damping_ratio",
     ),
     "equilibrium on an elliptic orbit": (_orbit("semi_major_axis = 7.0e6\neccentricity = 0.05"), "modes", "orbit.eccentricity"),
+    "floquet with a prescribed length": (
+        GOOD + 'length_control = "prescribed"\nprofile = { kind = "paper-eq32", final_length = 2e3, duration = 100.0 }\n',
+        "floquet",
+        "tethers[1].length_control",
+    ),
+    "floquet with the perigee inside the Earth": (
+        _orbit("semi_major_axis = 7.0e6\neccentricity = 0.1"),
+        "floquet",
+        "orbit.semi_major_axis",
+    ),
     "equilibrium with a prescribed length": (
         GOOD + 'length_control = "prescribed"\nprofile = { kind = "paper-eq32", final_length = 2e3, duration = 100.0 }\n',
         "equilibrium",
@@ -198,6 +208,8 @@ FLAG_CASES = {
     "profile into a missing folder": (OPTIMIZE + ["--out", "{tmp}/missing/profile.csv"], "--out"),
     "profile onto a folder": (OPTIMIZE + ["--out", "{tmp}"], "--out"),
     "design folder under a file": (["design", "--out", "{file}/plots"], "--out"),
+    "floquet unknown flag": (["floquet", TECS, "--jsn"], "--jsn"),
+    "floquet flag with a value": (["floquet", TECS, "--json=yes"], "--json"),
     "unknown command": (["simulation", TECS], "simulation"),
 }
 

@@ -162,7 +162,8 @@ def _multipliers(orbit: PeriodicOrbit) -> list[Multiplier]:
             partner = listed.index(k)
         else:
             partner = min(
-                (i for i, j in enumerate(listed) if block_of[j] == block_of[k]), key=lambda i: abs(values[listed[i]] - value.conjugate())
+                (i for i, j in enumerate(listed) if block_of[j] == block_of[k]),
+                key=lambda i: abs(values[listed[i]] - value.conjugate()),
             )
         kind = kinds[partner]
         named = not ambiguous[k]
@@ -183,8 +184,26 @@ def _libration_amplitudes(orbit: PeriodicOrbit, samples: int) -> dict[str, float
 def floquet(
     target: PeriodicOrbit | Model | TetheredSystem, *, samples: int = AMPLITUDE_SAMPLES, **periodic_options
 ) -> FloquetResult:
-    """Floquet analysis (module docstring) of a periodic solution, or of the one
-    :func:`tethercontrol.periodic_orbit` finds for a model or system (``periodic_options`` go to it).
-    ``samples``: points over one period for the libration amplitudes."""
+    """Floquet analysis (module docstring).
+
+    Parameters
+    ----------
+    target
+        A periodic solution, or a model or system whose periodic solution
+        :func:`tethercontrol.periodic_orbit` finds (``periodic_options`` go to it).
+    samples
+        Points over one period for the libration amplitudes.
+
+    Returns
+    -------
+    FloquetResult
+        Multipliers (largest modulus first) with kinds, exponents [1/s], stability verdict and
+        libration amplitudes [rad].
+
+    Raises
+    ------
+    PeriodicOrbitError
+        No periodic solution at the model's eccentricity (from :func:`tethercontrol.periodic_orbit`).
+    """
     orbit = target if isinstance(target, PeriodicOrbit) else periodic_orbit(target, **periodic_options)
     return FloquetResult(orbit, _multipliers(orbit), _libration_amplitudes(orbit, samples))

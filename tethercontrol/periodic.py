@@ -37,7 +37,7 @@ from .equilibrium import equilibrium, reference_system
 from .flowmap import FlowMap
 from .linear import damping_coefficient, linearize_at
 from .model import Model
-from .system import Orbit, TetheredSystem
+from .system import Orbit, SystemDefinitionError, TetheredSystem
 
 IN_PLANE = ("theta", "length", "xi", "eta")
 FIRST_STEP = 0.05
@@ -62,7 +62,7 @@ class PeriodicOrbitError(RuntimeError):
 
 @dataclass(frozen=True)
 class BranchPoint:
-    """A periodic solution on the branch: ``state`` x(0) = [q; q'] [SI] at ``eccentricity``, its
+    """A periodic solution on the branch: ``state`` x(0) = [q; q'], SI, at ``eccentricity``, its
     ``monodromy`` dx(T)/dx(0) where computed (else None) and the ``corrections`` it took."""
 
     eccentricity: float
@@ -100,7 +100,7 @@ class Branch:
 
 @dataclass
 class PeriodicOrbit:
-    """The periodic solution of ``model`` with the orbit's period: ``state`` x(0) = [q; q'] [SI] at
+    """The periodic solution of ``model`` with the orbit's period: ``state`` x(0) = [q; q'], SI, at
     t = 0, ``monodromy`` dx(T)/dx(0) [SI], the constant ``inputs`` and Rayleigh coefficient
     ``damping_coefficient`` [s] it holds for, the shooting ``residual`` (module docstring) and the
     ``branch`` it was continued along."""
@@ -156,9 +156,9 @@ class _Family:
     def __init__(self, system: TetheredSystem, tolerance: float):
         for j, tether in enumerate(system.tethers, start=1):
             if tether.length_control == "prescribed":
-                raise ValueError(
-                    f"tethers[{j}].length_control: a prescribed length law is not periodic with the orbit; "
-                    "use 'fixed' or 'tension'"
+                raise SystemDefinitionError(
+                    f"tethers[{j}].length_control",
+                    "a prescribed length law is not periodic with the orbit; use 'fixed' or 'tension'",
                 )
         self.system = system
         self.tolerance = tolerance
@@ -222,7 +222,7 @@ def coordinate_weights(model: Model) -> np.ndarray:
 
 
 def state_deviation(model: Model, a: np.ndarray, b: np.ndarray) -> float:
-    """max_i w_i |a_i - b_i| for states [q; q'] [SI] in the residual measure of the module
+    """max_i w_i |a_i - b_i| for states [q; q'], SI, in the residual measure of the module
     docstring (rates per radian of mean anomaly)."""
     weights = coordinate_weights(model)
     scale = np.concatenate([weights, weights / model.system.orbit.mean_motion])
@@ -240,8 +240,20 @@ def _flow_at(family: _Family, eccentricity: float, model: Model | None = None) -
 
 
 def with_eccentricity(orbit: Orbit, eccentricity: float) -> Orbit:
-    """``orbit`` with another eccentricity: the same semi-major axis [m], true anomaly at t = 0 [rad]
-    and mu [m^3/s^2]; at e = 0 in the circular form (``radius``)."""
+    """An orbit with another eccentricity.
+
+    Parameters
+    ----------
+    orbit
+        The orbit whose semi-major axis [m], true anomaly at t = 0 [rad] and mu [m^3/s^2] are kept.
+    eccentricity
+        The new eccentricity, in [0, 0.9).
+
+    Returns
+    -------
+    Orbit
+        The orbit; at e = 0 in the circular form (``radius``), which the model requires.
+    """
     if eccentricity == 0.0:
         return Orbit(radius=orbit.a, true_anomaly=orbit.true_anomaly, mu=orbit.mu)
     return Orbit(semi_major_axis=orbit.a, eccentricity=eccentricity, true_anomaly=orbit.true_anomaly, mu=orbit.mu)
@@ -373,15 +385,40 @@ def periodic_branch(
     max_step: float = MAX_STEP,
     max_points: int = MAX_POINTS,
 ) -> Branch:
-    """Continue the periodic solution from the circular-orbit equilibrium of ``system`` in the
-    eccentricity (module docstring), to e = ``stop`` (which must be reached before any fold), or with
-    no ``stop`` as far as the branch goes: past folds, until e returns to 0, ``max_points`` points or
-    the solver fails (``Branch.end`` says which). ``monodromy`` computes the monodromy at every point
-    (the stability chart); otherwise only at ``stop``. ``tolerance`` bounds the shooting residual
-    (module docstring), ``integrator_tolerance`` is CVODES' relative and absolute tolerance and
-    ``max_step`` the largest weighted arclength step. The orbit's other elements (semi-major axis,
-    true anomaly at t = 0, mu) are ``system``'s. Raises :class:`PeriodicOrbitError` when ``stop`` is
-    not reached."""
+    """Continue the periodic solution from the circular-orbit equilibrium in the eccentricity
+    (module docstring).
+
+    Parameters
+    ----------
+    system
+        The system; the orbit's other elements (semi-major axis, true anomaly at t = 0, mu) are its.
+    stop
+        Continue to e = ``stop``, which must be reached before any fold; None: as far as the branch
+        goes, past folds, until e returns to 0, ``max_points`` points or the solver fails.
+    monodromy
+        Compute the monodromy at every point (the stability chart); otherwise only at ``stop``.
+    tolerance
+        Bound on the shooting residual (module docstring's measure: rad, fractions of a tether's
+        length, per radian of mean anomaly).
+    integrator_tolerance
+        CVODES' relative and absolute tolerance in the scaled variables (sensitivities a tenth).
+    max_step
+        Largest weighted arclength step.
+    max_points
+        Most branch points.
+
+    Returns
+    -------
+    Branch
+        The points from e = 0 in arclength order, the folds, and ``end``: why it stopped.
+
+    Raises
+    ------
+    PeriodicOrbitError
+        ``stop`` is not reached (a fold before it, or the solver fails); it names the eccentricity.
+    ValueError
+        ``stop`` outside [0, 0.9), or a tether with a prescribed length law.
+    """
     family = _Family(system, integrator_tolerance)
     return _continue(family, stop, monodromy, tolerance, max_step, max_points)
 
@@ -440,11 +477,31 @@ def periodic_orbit(
     integrator_tolerance: float = 1e-14,
     max_step: float = MAX_STEP,
 ) -> PeriodicOrbit:
-    """The periodic solution of ``model`` with its orbit's period that continues the circular-orbit
-    stationkeeping equilibrium (module docstring; options as in :func:`periodic_branch`). Constant
-    inputs: the equilibrium's nominal reel tensions, zero thrust; structural damping as in
-    :func:`tethercontrol.simulate` (on when the system has a damping ratio). Raises
-    :class:`PeriodicOrbitError` naming the eccentricity where the branch ends or the solver fails."""
+    """The periodic solution with the orbit's period that continues the circular-orbit
+    stationkeeping equilibrium (module docstring).
+
+    Constant inputs: the equilibrium's nominal reel tensions, zero thrust; structural damping as in
+    :func:`tethercontrol.simulate` (on when the system has a damping ratio).
+
+    Parameters
+    ----------
+    model
+        The model (or system) on its elliptic (or circular) orbit.
+    tolerance, integrator_tolerance, max_step
+        As in :func:`periodic_branch`.
+
+    Returns
+    -------
+    PeriodicOrbit
+        x(0) = [q; q'], SI, at t = 0 (the orbit's epoch), the monodromy dx(T)/dx(0) (SI) and the
+        branch it was continued along.
+
+    Raises
+    ------
+    PeriodicOrbitError
+        The branch ends at a fold, or the solver fails, before the model's eccentricity; the
+        message and ``eccentricity`` name where.
+    """
     model = model if isinstance(model, Model) else Model(model)
     target = model.system.orbit.eccentricity
     family = _Family(model.system, integrator_tolerance)
