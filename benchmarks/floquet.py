@@ -115,11 +115,11 @@ def part2(names: list[str]) -> None:
 def part3() -> None:
     print("Part 3: periodic vs constant gain, rigid dumbbell, thrust_2_y/z, 60 holds per orbit (input weight x1, x1e4)")
     inputs = ["thrust_2_y", "thrust_2_z"]
-    a = 4.2e7  # m: the perigee stays above the Earth up to e = 0.84
+    radius = 4.2e7  # m (semi-major axis): the perigee stays above the Earth up to e = 0.84
     for e in (0.1, 0.3):
-        system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, tc.Orbit(semi_major_axis=a, eccentricity=e), tc.Modes(0, 0, 0))
+        system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, tc.Orbit(semi_major_axis=radius, eccentricity=e), tc.Modes(0, 0, 0))
         orbit = tc.periodic_orbit(system)
-        circular = tc.linearize(tc.Model(dataclasses.replace(system, orbit=tc.Orbit(radius=a))))
+        circular = tc.linearize(tc.Model(dataclasses.replace(system, orbit=tc.Orbit(radius=radius))))
         print(f"  e = {e}: open loop max |mu| {np.abs(np.linalg.eigvals(orbit.monodromy)).max():.6f}")
         for factor in (1.0, 1.0e4):
             weights = dict.fromkeys(inputs, factor)  # R = factor / (1 N)^2
