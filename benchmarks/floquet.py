@@ -117,7 +117,9 @@ def part3() -> None:
     inputs = ["thrust_2_y", "thrust_2_z"]
     radius = 4.2e7  # m (semi-major axis): the perigee stays above the Earth up to e = 0.84
     for e in (0.1, 0.3):
-        system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, tc.Orbit(semi_major_axis=radius, eccentricity=e), tc.Modes(0, 0, 0))
+        system = tc.chain(
+            [1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, tc.Orbit(semi_major_axis=radius, eccentricity=e), tc.Modes(0, 0, 0)
+        )
         orbit = tc.periodic_orbit(system)
         circular = tc.linearize(tc.Model(dataclasses.replace(system, orbit=tc.Orbit(radius=radius))))
         print(f"  e = {e}: open loop max |mu| {np.abs(np.linalg.eigvals(orbit.monodromy)).max():.6f}")
