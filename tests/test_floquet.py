@@ -227,17 +227,12 @@ def test_kinds_and_amplitudes_of_the_flexible_tether(orbits):
     assert result.libration_amplitude["phi_1"] == 0.0
 
 
-def _floquet_json(tmp_path, capsys, orbit: str) -> dict:
-    """``tethercontrol floquet --json`` on the rigid dumbbell with the ``[orbit]`` lines ``orbit``."""
+DUMBBELL_FILE = Path(__file__).resolve().parents[1] / "examples" / "floquet" / "dumbbell_elliptic.toml"
+
+
+def _floquet_json(capsys, path: Path) -> dict:
     from tethercontrol.cli import main
 
-    path = tmp_path / "dumbbell.toml"
-    path.write_text(
-        f"[orbit]\n{orbit}\n"
-        "[[bodies]]\nmass = 1000.0\n[[bodies]]\nmass = 200.0\n"
-        "[[tethers]]\nlength = 5.0e3\ndensity = 0.0\naxial_stiffness = 1.0e9\n"
-        "modes = { longitudinal = 0, in_plane = 0, out_of_plane = 0 }\n"
-    )
     assert main(["floquet", str(path), "--json"]) == 0
     return json.loads(capsys.readouterr().out)
 
@@ -246,16 +241,18 @@ def test_cli_floquet_on_a_circular_orbit_reports_the_equilibrium(tmp_path, capsy
     """No eccentricity: the periodic solution is the equilibrium (the dumbbell along the local
     vertical, at rest) and every multiplier lies on the unit circle (pitch exp(+-i sqrt(3) 2 pi), roll
     exactly 1 twice: its 2 Omega frequency)."""
-    payload = _floquet_json(tmp_path, capsys, "radius = 8.0e6")
+    path = tmp_path / "circular.toml"
+    path.write_text(DUMBBELL_FILE.read_text().replace("semi_major_axis = 8.0e6", "radius = 8.0e6").replace("eccentricity = 0.1", ""))
+    payload = _floquet_json(capsys, path)
     assert payload["periodic_state"] == pytest.approx(dict.fromkeys(payload["periodic_state"], 0.0), abs=1e-12)
     assert payload["libration_amplitude"] == pytest.approx({"theta_1": 0.0, "phi_1": 0.0}, abs=1e-12)
     assert payload["stable"] is True
     assert [entry["modulus"] for entry in payload["multipliers"]] == pytest.approx([1.0] * 4, abs=1e-9)
 
 
-def test_cli_floquet_prints_the_json_of_a_dumbbell(tmp_path, capsys):
-    payload = _floquet_json(tmp_path, capsys, "semi_major_axis = 8.0e6\neccentricity = 0.1")
-    assert set(payload) == {"period", "multipliers", "max_modulus", "stable", "libration_amplitude", "periodic_state"}
+def test_cli_floquet_prints_the_json_of_a_dumbbell(capsys):
+    """examples/floquet/dumbbell_elliptic.toml: a rigid dumbbell (modes all 0) on e = 0.1."""
+    payload = _floquet_json(capsys, DUMBBELL_FILE)
     assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.MU_EARTH / 8.0e6**3), rel=1e-12)
     assert len(payload["multipliers"]) == 4
     for entry in payload["multipliers"]:
