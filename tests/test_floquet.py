@@ -242,7 +242,9 @@ def test_cli_floquet_on_a_circular_orbit_reports_the_equilibrium(tmp_path, capsy
     vertical, at rest) and every multiplier lies on the unit circle (pitch exp(+-i sqrt(3) 2 pi), roll
     exactly 1 twice: its 2 Omega frequency)."""
     path = tmp_path / "circular.toml"
-    path.write_text(DUMBBELL_FILE.read_text().replace("semi_major_axis = 8.0e6", "radius = 8.0e6").replace("eccentricity = 0.1", ""))
+    path.write_text(
+        DUMBBELL_FILE.read_text().replace("semi_major_axis = 8.0e6", "radius = 8.0e6").replace("eccentricity = 0.1", "")
+    )
     payload = _floquet_json(capsys, path)
     assert payload["periodic_state"] == pytest.approx(dict.fromkeys(payload["periodic_state"], 0.0), abs=1e-12)
     assert payload["libration_amplitude"] == pytest.approx({"theta_1": 0.0, "phi_1": 0.0}, abs=1e-12)
