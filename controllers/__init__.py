@@ -19,10 +19,14 @@ Every family is built the same way: from the linear model or the system, the ``i
                                       weights=..., limits=...)                         # deployment.py
     tc.controllers.optimal_transfer(system, ["drive_3"], distance=..., duration=...,
                                     weights=..., limits=...)                           # transfer.py
+    tc.controllers.transfer_lqr(system, ["drive_3", "tension_1"], profile=..., weights=..., limits=...)
+    tc.controllers.periodic_lqr(orbit, inputs, weights=..., limits=..., samples=120)   # periodic_quadratic.py
 
-The first four return controllers for ``tc.simulate(..., controller=...)``; the deployment OCP
-returns a :class:`~tethercontrol.controllers.deployment.DeploymentSolution` whose ``profile()`` is
-replayed as a prescribed length, or through a reel by ``rupp(..., profile=solution.profile())``; the
+The first four return controllers for ``tc.simulate(..., controller=...)``, and so do
+``transfer_lqr`` (simulate its ``controller.model``, the crawler driven) and ``periodic_lqr``, which designs about a periodic solution on an elliptic orbit
+(``tc.periodic_orbit``) and returns a sampled controller; the deployment OCP returns a
+:class:`~tethercontrol.controllers.deployment.DeploymentSolution` whose ``profile()`` is replayed
+as a prescribed length, or through a reel by ``rupp(..., profile=solution.profile())``; the
 transfer OCP a :class:`~tethercontrol.controllers.transfer.TransferSolution`, a crawler's law
 (``solution.system(system)`` replays it).
 Closed-loop analysis (``analysis.py``): :func:`passive_system` (the open-loop reference, reels
@@ -57,6 +61,9 @@ _EXPORTS = {
     "closed_loop_linear": "analysis",
     "key_figures": "analysis",
     "passive_system": "analysis",
+    "periodic_lqr": "periodic_quadratic",
+    "PeriodicLQRDesign": "periodic_quadratic",
+    "PeriodicRiccatiError": "periodic_quadratic",
 }
 
 

@@ -76,6 +76,15 @@ _LAZY = {
     "read_sweep": "sweeps",
     "SweepResult": "sweeps",
     "crawling": "crawlers",
+    "periodic_orbit": "periodic",
+    "periodic_branch": "periodic",
+    "PeriodicOrbit": "periodic",
+    "PeriodicOrbitError": "periodic",
+    "Branch": "periodic",
+    "BranchPoint": "periodic",
+    "floquet": "floquet_analysis",
+    "FloquetResult": "floquet_analysis",
+    "Multiplier": "floquet_analysis",
 }
 # A module that shares its name with a function (simulate) is imported eagerly above: importing a
 # submodule binds it as an attribute of the package, which would hide a lazily loaded function.

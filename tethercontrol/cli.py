@@ -207,6 +207,19 @@ def _print_normalised_sensitivities(model: Model, modes, sensitivity: np.ndarray
         print(f"{mode.index:>4}  " + "  ".join(f"{v:>26.6g}" for v in scaled))
 
 
+def _floquet(args: argparse.Namespace) -> int:
+    from .floquet_analysis import floquet
+    from .periodic import PeriodicOrbitError
+
+    try:
+        result = floquet(_system(args.file))
+    except PeriodicOrbitError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    print(json.dumps(result.to_dict(), indent=2) if args.json else result)
+    return 0
+
+
 def _simulate(args: argparse.Namespace) -> int:
     from . import plotting
     from .simulate import SimulationError, simulate
@@ -545,6 +558,8 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PATH",
         help="exact d(frequency ratio)/d(parameter) per SI unit for these parameters (e.g. bodies[3].mass orbit.radius)",
     )
+    p = add("floquet", _floquet, "periodic solution on the file's (elliptic) orbit and its Floquet multipliers")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p = add("simulate", _simulate, "nonlinear simulation from the file's [initial] state")
     p.add_argument("--duration", type=_positive, help="simulated time [s] (default: the file's [simulation] duration)")
     p.add_argument("--out", type=_output_file(), help="write the time histories to this CSV file")

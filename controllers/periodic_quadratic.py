@@ -1,0 +1,257 @@
+"""Periodic LQR about a periodic solution on an elliptic orbit.
+
+Built like every family (``tethercontrol.controllers``)::
+
+    controller = tc.controllers.periodic_lqr(orbit, inputs, weights={...}, limits=Limits(...), samples=120)
+
+with ``orbit`` a :class:`~tethercontrol.periodic.PeriodicOrbit` (``tc.periodic_orbit``).
+
+On an eccentric orbit the linearisation about the periodic solution x_p(t) is time-periodic, so the
+stationkeeping gain is too. The design is the discrete lifted problem over one period with a
+zero-order hold: N hold intervals of h = T / N; over interval k the deviation obeys exactly
+dx_{k+1} = A_k dx_k + B_k du_k, with A_k and B_k from the variational equations about x_p
+(``tethercontrol.flowmap``). The periodic discrete Riccati equation
+
+    P_k = Q_h + A_k' P_{k+1} A_k - A_k' P_{k+1} B_k (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k,
+    P_N = P_0,
+
+is solved through the lifted problem: over one period x_N = Phi x_0 + Gamma U with U the N held
+inputs, and the period's stage cost is a quadratic form in (x_0, U) with a cross term, so P_0 is
+the stabilising solution of one algebraic Riccati equation (scipy's solve_discrete_are, with the
+cross term); one backward sweep from P_N = P_0 then gives every P_k and
+K_k = (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k, and must return to P_0 (checked). Sweeping the
+recursion until P_0 repeats does the same in principle, but converges only as fast as the closed
+loop's slowest mode: on TECS, whose undamped transverse modes the end thrusters reach weakly, P_0
+was still changing after 20,000 sweeps. ``weights``: the defaults of ``controllers.lqr`` (Bryson's
+rule, :func:`~tethercontrol.controllers.linear_quadratic.default_weights` of the circular orbit's
+model) overridden by name, times h as for its sampled designs. The closed loop's multipliers are the eigenvalues of
+(A_{N-1} - B_{N-1} K_{N-1}) ... (A_0 - B_0 K_0): exact for the sampled-data loop, not an
+approximation of a continuous one.
+
+Why the discrete form rather than the periodic Riccati ODE: it gives the gain the sampled
+controller applies, with the hold included, and needs only the N transition matrices, which cost one
+orbit of the variational equations in all; the ODE would need A(t) and B(t) along the orbit and
+several backward periods to converge, and then a continuous gain to be interpolated inside the
+simulator's DAE.
+
+``PeriodicLQRController`` is the thin sampled controller: it returns the absolute inputs
+u = clip(u_0 - K_k (x - x_p(t_k)), low, high), k = round(t / h) mod N, with u_0 the nominal inputs
+the periodic solution holds for and the bounds of ``limits`` (only ``bounds``; default: reel
+tensions >= 0).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from tethercontrol.equilibrium import reference_equilibrium
+from tethercontrol.floquet_analysis import FloquetResult, floquet
+from tethercontrol.linear import linearize
+from tethercontrol.periodic import PeriodicOrbit
+from tethercontrol.simulate import SampledController
+
+from .limits import DEFAULT_LIMITS, Limits
+from .linear_quadratic import quadratic_weights
+
+PERIODICITY_TOLERANCE = 1e-8  # one backward sweep must return to the lifted P_0 (relative)
+
+
+class PeriodicRiccatiError(ValueError):
+    """The periodic Riccati iteration did not converge (the inputs cannot stabilise the orbit)."""
+
+
+@dataclass
+class PeriodicLQRDesign:
+    """The periodic gain on ``input_names``: ``gains[k]`` (inputs x states, SI) applied over hold
+    interval k of ``sample_time`` [s], the periodic ``references`` x_p(t_k) [SI], the transition
+    matrices ``transitions`` A_k and ``input_transitions`` B_k [per N], the weights ``Q`` and ``R``,
+    the Riccati solution ``riccati`` P_k, the input bounds ``low`` and ``high`` [N] and the
+    closed-loop ``multipliers``."""
+
+    orbit: PeriodicOrbit
+    input_names: tuple[str, ...]
+    sample_time: float
+    gains: np.ndarray
+    references: np.ndarray
+    transitions: np.ndarray
+    input_transitions: np.ndarray
+    Q: np.ndarray
+    R: np.ndarray
+    riccati: np.ndarray
+    low: np.ndarray
+    high: np.ndarray
+
+    @property
+    def samples(self) -> int:
+        return len(self.gains)
+
+    @property
+    def closed_loop_monodromy(self) -> np.ndarray:
+        product = np.eye(self.transitions.shape[1])
+        for a, b, k in zip(self.transitions, self.input_transitions, self.gains, strict=True):
+            product = (a - b @ k) @ product
+        return product
+
+    @property
+    def open_loop_monodromy(self) -> np.ndarray:
+        product = np.eye(self.transitions.shape[1])
+        for a in self.transitions:
+            product = a @ product
+        return product
+
+    @property
+    def multipliers(self) -> np.ndarray:
+        """Closed-loop Floquet multipliers, largest modulus first."""
+        values = np.linalg.eigvals(self.closed_loop_monodromy)
+        return values[np.argsort(-np.abs(values))]
+
+    def closed_loop_floquet(self) -> FloquetResult:
+        """Floquet analysis of the sampled closed loop: its multipliers with their kinds (the
+        libration amplitudes are the periodic solution's)."""
+        return floquet(dataclasses.replace(self.orbit, monodromy=self.closed_loop_monodromy))
+
+    def reference(self, t: float) -> np.ndarray:
+        """x_p at the hold instant nearest t [s] (periodic)."""
+        return self.references[self.index(t)]
+
+    def index(self, t: float) -> int:
+        return int(round(t / self.sample_time)) % self.samples
+
+
+def _transitions(orbit: PeriodicOrbit, inputs: list[int], samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """x_p(t_k), A_k and B_k [SI] over the hold intervals of one period."""
+    flow = orbit.flow
+    span = 2.0 * math.pi / samples
+    y = flow.to_scaled(orbit.state)
+    references, a, b = [], [], []
+    for k in range(samples):
+        references.append(flow.to_si(y))
+        y_next, sens, input_sens = flow.sensitivities(y, inputs=tuple(inputs), start=k * span, span=span)
+        a.append(flow.sensitivity_to_si(sens))
+        b.append(flow.scale[:, None] * input_sens)
+        y = y_next
+    return np.array(references), np.array(a), np.array(b)
+
+
+def _lifted(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The one-period lifted problem: x_N = Phi x_0 + Gamma U (U = [u_0; ...; u_{N-1}]) and the stage
+    cost sum_k x_k' Q x_k + u_k' R u_k = x_0' Qbar x_0 + 2 x_0' Sbar U + U' Rbar U."""
+    samples, size, inputs = b.shape
+    transition = np.eye(size)  # x_k = transition x_0 + response U
+    response = np.zeros((size, samples * inputs))
+    q_bar = np.zeros((size, size))
+    s_bar = np.zeros((size, samples * inputs))
+    r_bar = np.kron(np.eye(samples), r)
+    for k in range(samples):
+        q_bar += transition.T @ q @ transition
+        s_bar += transition.T @ q @ response
+        r_bar += response.T @ q @ response
+        response = a[k] @ response
+        response[:, k * inputs : (k + 1) * inputs] += b[k]
+        transition = a[k] @ transition
+    return transition, response, q_bar, s_bar, 0.5 * (r_bar + r_bar.T)
+
+
+def _periodic_riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(P_k, K_k) of the periodic discrete Riccati equation (module docstring): P_0 from the
+    algebraic Riccati equation of the lifted problem, then one backward sweep from P_N = P_0."""
+    import scipy.linalg
+
+    phi, gamma, q_bar, s_bar, r_bar = _lifted(a, b, q, r)
+    try:
+        start = scipy.linalg.solve_discrete_are(phi, gamma, 0.5 * (q_bar + q_bar.T), r_bar, s=s_bar)
+    except (np.linalg.LinAlgError, ValueError) as exc:
+        raise PeriodicRiccatiError(f"periodic Riccati equation: no stabilising solution ({exc})") from None
+    samples = len(a)
+    riccati = np.zeros((samples, *q.shape))
+    gains = np.zeros((samples, b.shape[2], q.shape[0]))
+    p_next = start
+    for k in reversed(range(samples)):
+        pa, pb = p_next @ a[k], p_next @ b[k]
+        gains[k] = np.linalg.solve(r + b[k].T @ pb, pb.T @ a[k])
+        p = q + a[k].T @ pa - (a[k].T @ pb) @ gains[k]
+        p_next = riccati[k] = 0.5 * (p + p.T)
+    mismatch = np.abs(riccati[0] - start).max() / np.abs(start).max()
+    if mismatch > PERIODICITY_TOLERANCE:
+        raise PeriodicRiccatiError(f"periodic Riccati equation: one sweep from the lifted solution misses P_0 by {mismatch:.1e}")
+    return riccati, gains
+
+
+def periodic_lqr(
+    orbit: PeriodicOrbit,
+    inputs: Sequence[str],
+    *,
+    weights: Mapping[str, float] | None = None,
+    limits: Limits | None = None,
+    samples: int = 120,
+) -> PeriodicLQRController:
+    """Periodic LQR (module docstring) about a periodic solution.
+
+    Parameters
+    ----------
+    orbit
+        The periodic solution (``tc.periodic_orbit``).
+    inputs
+        The model inputs the controller sets, by name (``tension_j``, ``thrust_i_x|y|z``).
+    weights
+        Diagonal Q and R entries by state or input name, overriding the defaults of
+        ``controllers.lqr``.
+    limits
+        Only ``bounds`` (clipped) [N]; default: reel tensions >= 0. Any other limit is refused.
+    samples
+        Hold intervals per orbit period (h = T / samples).
+
+    Returns
+    -------
+    PeriodicLQRController
+        A sampled controller for ``tc.simulate(..., controller=...)``; ``controller.design`` is the
+        :class:`PeriodicLQRDesign`.
+
+    Raises
+    ------
+    PeriodicRiccatiError
+        No stabilising periodic gain exists for these inputs.
+    ValueError
+        No inputs, a limit it cannot hold, a bad weight or number of samples.
+    KeyError
+        An input name that the model does not have.
+    """
+    model = orbit.model
+    if not inputs:
+        raise ValueError("inputs: choose at least one input, e.g. ['thrust_2_y', 'thrust_2_z']")
+    if isinstance(samples, bool) or not (isinstance(samples, int) and samples >= 2):
+        raise ValueError(f"samples: must be an integer >= 2 (got {samples!r})")
+    limits = DEFAULT_LIMITS if limits is None else limits
+    limits.check("periodic_lqr", ("bounds",))
+    # The circular orbit's linear model gives the weights' scales (its orbital rate) and checks the names.
+    reference = linearize(*reference_equilibrium(model)).select_inputs(list(inputs))
+    low, high = limits.input_bounds(reference.input_names)
+    q, r, _ = quadratic_weights(reference, weights)
+    sample_time = orbit.period / samples
+    indices = [model.input_names.index(name) for name in inputs]
+    references, a, b = _transitions(orbit, indices, samples)
+    riccati, gains = _periodic_riccati(a, b, q * sample_time, r * sample_time)
+    design = PeriodicLQRDesign(orbit, tuple(inputs), sample_time, gains, references, a, b, q, r, riccati, low, high)
+    return PeriodicLQRController(design)
+
+
+class PeriodicLQRController(SampledController):
+    """The periodic gain under a zero-order hold: every ``sample_time`` s, the absolute inputs
+    u = clip(u_0 - K_k (x - x_p(t_k)), low, high) on ``inputs`` (module docstring)."""
+
+    def __init__(self, design: PeriodicLQRDesign):
+        self.design = design
+        self.inputs = design.input_names
+        self.sample_time = design.sample_time
+        model = design.orbit.model
+        self._nominal = design.orbit.inputs[[model.input_names.index(name) for name in design.input_names]]
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        design = self.design
+        k = design.index(t)
+        return np.clip(self._nominal - design.gains[k] @ (x - design.references[k]), design.low, design.high)
