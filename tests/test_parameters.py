@@ -1,6 +1,8 @@
 """Parameters as data: names, variants that reuse every Function and library, structured Jacobians,
 and exact sensitivities against central differences."""
 
+import dataclasses
+
 import casadi as ca
 import numpy as np
 import pytest
@@ -52,6 +54,15 @@ def test_with_parameters_changes_numbers_not_structure():
         with_parameters(tecs, {"bodies[2].mass": float("inf")})
     profiled = with_parameters(tc.presets.tecs_deployment(), {"tethers[2].profile.final_length": 8.0e3})
     assert profiled.tethers[1].profile.final_length == 8.0e3
+
+
+def test_a_circular_orbit_written_as_semi_major_axis_has_the_radius_parameter():
+    radius_form = tc.presets.tecs(initial=None)
+    axis_form = dataclasses.replace(radius_form, orbit=tc.Orbit(semi_major_axis=6828.0e3, eccentricity=0.0))
+    assert parameter_table(axis_form) == parameter_table(radius_form)
+    moved = with_parameters(axis_form, {"orbit.radius": 6.9e6})
+    assert moved.orbit.a == 6.9e6 and moved.orbit.is_circular
+    np.testing.assert_array_equal(tc.equilibrium(tc.Model(axis_form)).vector, tc.equilibrium(tc.Model(radius_form)).vector)
 
 
 def test_a_variant_generates_nothing_and_equals_the_model_with_numbers_as_constants(tmp_path, monkeypatch):

@@ -89,6 +89,15 @@ def _orbit_fields(system: TetheredSystem) -> tuple[str, ...]:
     return ("semi_major_axis", "eccentricity", "true_anomaly", "mu")
 
 
+def _orbit_keys(orbit, values: dict[str, float]) -> dict[str, float]:
+    """``values`` by the orbit's own field names: a circular orbit written with semi_major_axis takes
+    its ``orbit.radius`` parameter there."""
+    if "radius" in values and orbit.radius is None:
+        values = dict(values)
+        values["semi_major_axis"] = values.pop("radius")
+    return values
+
+
 def parameter_table(system: TetheredSystem) -> list[tuple[str, float]]:
     """Every parameter of a system with its value.
 
@@ -120,8 +129,8 @@ def parameter_table(system: TetheredSystem) -> list[tuple[str, float]]:
             values = tether.profile.parameter_values()
             table += [(f"{where}.profile.{n}", float(v)) for n, v in zip(names, values, strict=True)]
     orbit = system.orbit
-    for name in _orbit_fields(system):
-        table.append((f"orbit.{name}", float(getattr(orbit, name))))
+    for name in _orbit_fields(system):  # a circular orbit's radius may be written as semi_major_axis, e = 0
+        table.append((f"orbit.{name}", orbit.a if name == "radius" else float(getattr(orbit, name))))
     table.append(("structural_damping_ratio", float(system.structural_damping_ratio)))
     return table
 
@@ -198,7 +207,7 @@ def with_parameters(system: TetheredSystem, values: Mapping[str, float]) -> Teth
         system,
         bodies=tuple(bodies),
         tethers=tuple(tethers),
-        orbit=dataclasses.replace(system.orbit, **orbit),
+        orbit=dataclasses.replace(system.orbit, **_orbit_keys(system.orbit, orbit)),
         **top,
     )
     if structure_of(changed) != structure_of(system):
