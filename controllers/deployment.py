@@ -456,6 +456,7 @@ def solve_ocp(
     warm_start: DeploymentSolution | None,
     max_iterations: int,
     progress: bool,
+    acceptable: Mapping[str, float] | None = None,
 ) -> tuple[dict, np.ndarray]:
     """Solve the OCP of ``ocp`` (module docstring) taking its kinematic coordinate (a deployed
     tether's length, a crawler's distance) from ``origin`` to ``target`` [m] at rest.
@@ -465,6 +466,8 @@ def solve_ocp(
     dict, numpy.ndarray
         The fields of a :class:`DeploymentSolution` but ``solve_time``, and the predicted drive
         forces of ``ocp``'s crawlers [N] (rows: the tension samples, columns ``ocp.drive_names``).
+
+    ``acceptable`` overrides IPOPT's acceptable-level termination options (``acceptable_tol``, ...).
     """
     delta = target - origin
     objective, tension_floor = settings.objective, settings.tension_floor
@@ -536,7 +539,7 @@ def solve_ocp(
         # A memory as long as the decision vector makes L-BFGS full BFGS here (measured on TECS:
         # 18 iterations and 21 objective evaluations against 39 and 132 with IPOPT's default of 6).
         "limited_memory_max_history": max(6, intervals + int(free_final_time)),
-    }  # fmt: skip
+    } | dict(acceptable or {})  # fmt: skip
     # Reverse mode for every derivative: CVODES adjoints (measured 10x cheaper than the forward
     # sensitivities CasADi would otherwise pick for the constraint Jacobian).
     opti.solver("ipopt", {"print_time": False, "oracle_options": {"ad_weight": 1.0, "ad_weight_sp": 1.0}}, ipopt)

@@ -125,7 +125,7 @@ def optimal_transfer(
     time_bounds: tuple[float, float] | None = None,
     warm_start: DeploymentSolution | None = None,
     flexible: bool = False,
-    max_iterations: int = 300,
+    max_iterations: int = 100,
     progress: bool = True,
 ) -> TransferSolution:
     """Solve the transfer OCP (module docstring): the crawler from rest at the stationkeeping
@@ -172,9 +172,18 @@ def optimal_transfer(
     fields, drives = solve_ocp(
         ocp, 0.0, distance, duration, settings, intervals=intervals, samples=samples, free_final_time=free_final_time,
         time_bounds=time_bounds, warm_start=warm_start, max_iterations=max_iterations, progress=progress,
+        acceptable=ACCEPTABLE,
     )  # fmt: skip
     solution = TransferSolution(**fields, solve_time=time.perf_counter() - began, body=body, drive=drives[:, 0])
     return solved(solution)
+
+
+# IPOPT's acceptable level for the transfer: near its optimum the TECS transfer's objective stalls at
+# ~2e-3 (the effort term) while the dual infeasibility jumps between 1e-4 and 1 (L-BFGS in a narrow
+# valley of three lightly damped librations; measured), so tol = 1e-6 is never met. Accept once three
+# successive iterates change the objective by < 1e-3 (its unit: the residual of a 0.01 rad libration)
+# with a scaled NLP error < 1e-2.
+ACCEPTABLE = {"acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-3, "acceptable_iter": 3}
 
 
 def _crawler_body(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:

@@ -230,6 +230,45 @@ def test_the_hamiltonian_changes_by_the_work_of_the_drive_force():
     np.testing.assert_allclose(run["drive_power_3"], run["drive_3"] * run["crawler_3_dot"])
 
 
+class ClimbAndReel(Climb):
+    """Climb, with reel 1 at its equilibrium tension + 20 N sin(2 pi t / 1500 s)."""
+
+    inputs = ("drive_3", "tension_1")
+
+    def __init__(self, hold: float, reel: float, law: PaperEq32):
+        super().__init__(hold, law)
+        self.reel = reel
+
+    def parameters(self) -> np.ndarray:
+        return np.append(super().parameters(), self.reel)
+
+    def law(self, model, x, t, p):
+        return ca.vertcat(super().law(model, x, t, p), p[3] + 20.0 * ca.sin(2.0 * math.pi * t / 1500.0))
+
+
+def test_the_hamiltonian_changes_by_the_work_of_the_drive_force_and_the_reel():
+    """The climb of 2 km with tether 1 on its reel (reeling 3.5 km in; Eq. (1) material flux at the
+    lower platform): H(t) - H(0) = int q' . Q_u dt, Q_u the generalised forces of the inputs
+    (f(q, q', u) - f(q, q', 0)), to 1e-8 of the work (measured 2.6e-9; integrator at 1e-10)."""
+    model = tc.Model(crawling(tc.presets.tecs_reeled(initial=None), 3, driven=True))
+    equilibrium = tc.equilibrium(model)
+    hold, reel = (float(equilibrium.inputs[model.input_names.index(name)]) for name in ("drive_3", "tension_1"))
+    times = np.linspace(0.0, 2500.0, 25001)
+    controller = ClimbAndReel(hold, reel, PaperEq32(final_length=2.0e3, duration=2000.0))
+    run = tc.simulate(
+        model, 2500.0, controller=controller, t_eval=times, progress=False, rtol=1e-10, atol=1e-10, chunk=len(times)
+    )
+    assert abs(run["length_1"][-1] - run["length_1"][0]) > 1.0e3  # the reel moves
+    inputs = np.zeros((len(times), model.n_u))
+    for column, name in enumerate(run.input_names):
+        inputs[:, model.input_names.index(name)] = run.inputs[:, column]
+    forces = model.forces.map(len(times))
+    args = (run.q.T, run.qdot.T)
+    generalised = np.array(forces(*args, inputs.T, times, 0.0)) - np.array(forces(*args, np.zeros_like(inputs.T), times, 0.0))
+    work = cumulative_simpson((run.qdot.T * generalised).sum(axis=0), x=run.t, initial=0.0)
+    np.testing.assert_allclose(run.hamiltonian - run.hamiltonian[0], work, rtol=0, atol=1e-8 * np.abs(work).max())
+
+
 def _point_mass_climb(masses, lengths, law, rate):
     """Independent derivation: three point masses in the orbital plane on two rigid massless links of
     lengths l_a(t) = L_a + s(t), l_b(t) = L_b - s(t), positions from the centre of mass, in the

@@ -113,7 +113,6 @@ def test_optimal_transfer_leaves_a_tenth_of_the_constant_speed_residual():
         distance=TRANSFER_LAW.final_length,
         duration=TRANSFER_LAW.duration,
         limits=Limits(tension_window=(50.0, None)),
-        intervals=14,
         progress=False,
     )
     optimal = undisturbed(solution.profile())
