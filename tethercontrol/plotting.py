@@ -16,12 +16,12 @@ import numpy as np
 if TYPE_CHECKING:  # annotations only: simulate's results import this module for their .plot()
     from .simulate import SimulationResult
 
-UNITS = {"theta": "deg", "phi": "deg", "tension": "N", "thrust": "N"}
+UNITS = {"theta": "deg", "phi": "deg", "tension": "N", "thrust": "N", "drive": "N", "drive_power": "W"}
 
 
 def _unit(name: str) -> str:
     """Unit of a signal name on a plot (angles in degrees)."""
-    kind = name.split("_")[0]
+    kind = "drive_power" if name.startswith("drive_power") else name.split("_")[0]
     if name.endswith("_dot"):
         return "deg/s" if kind in ("theta", "phi") else "m/s"
     return UNITS.get(kind, "m")
