@@ -200,26 +200,31 @@ class Assembly:
         alpha0 = self.orbit[1]
 
         def pair(partner: str, vector: str, pattern: ca.DM, weight, wrt: str, metric: bool = False):
-            """Contribution of Z_partner += weight * sum_k P_jk vector_k to dR/d(wrt)."""
+            """Contribution of Z_partner += weight * sum_k P_jk vector_k to dR/d(wrt); ``pattern`` is
+            P expanded to coordinates (P[expand, expand])."""
             derivative = local.get(f"d{vector}_d{wrt}")
             if derivative is None:
                 return 0
             sensitivity = slots[f"dR_d{partner}_T"]
             if metric:
                 sensitivity = GRAVITY_METRIC * sensitivity
-            return weight * (pattern[expand, expand] * ca.mtimes(sensitivity.T, derivative))
+            return weight * (pattern * ca.mtimes(sensitivity.T, derivative))
 
+        def expanded(couplings):  # once each (indexing a DM by ~1000 coordinates: ~35 ms at 201 bodies)
+            return [(x, y, p, p.T, weight) for x, y, p, weight in ((x, y, p[expand, expand], w) for x, y, p, w in couplings)]
+
+        kinetic, position = expanded(self._kinetic_couplings()), expanded(self._position_couplings())
         jacobians = {}
         for wrt in ("q", "v", "a"):
             total = self._order_blocks(blocks[wrt])
-            for x, y, pattern, weight in self._kinetic_couplings():
-                total += pair(f"Z_{x}", y, pattern, weight, wrt) + pair(f"Z_{y}", x, pattern.T, weight, wrt)
+            for x, y, pattern, transposed, weight in kinetic:
+                total += pair(f"Z_{x}", y, pattern, weight, wrt) + pair(f"Z_{y}", x, transposed, weight, wrt)
                 total += pair(f"Zdot_{x}", f"{y}_dot", pattern, weight, wrt) + pair(
-                    f"Zdot_{y}", f"{x}_dot", pattern.T, weight, wrt
+                    f"Zdot_{y}", f"{x}_dot", transposed, weight, wrt
                 )
-            for x, y, pattern, weight in self._position_couplings():
+            for x, y, pattern, transposed, weight in position:
                 total += pair(f"Zq_{x}", y, pattern, alpha0 * weight, wrt, True) + pair(
-                    f"Zq_{y}", x, pattern.T, alpha0 * weight, wrt, True
+                    f"Zq_{y}", x, transposed, alpha0 * weight, wrt, True
                 )
             jacobians[wrt] = total
         jacobians["u"] = self._input_jacobian(slots, expand)

@@ -92,24 +92,26 @@ def chord_lengths(coordinates: Coordinates, system: TetheredSystem, q: np.ndarra
 
 
 def displacement_weights(
-    coordinates: Coordinates, chords: Sequence[float], displacement: np.ndarray
-) -> dict[tuple[str, int], float]:
+    coordinates: Coordinates, chords: Sequence[float], displacements: np.ndarray
+) -> dict[tuple[str, int], np.ndarray]:
     """Mean-square displacement [m^2] of each (coordinate prefix, 1-based tether) group along its
-    tether, for a (complex) displacement vector in q order; ``chords`` are the tethers' chord lengths [m]."""
-    weights: dict[tuple[str, int], float] = {}
+    tether, for every column of ``displacements`` (complex, in q order; one column per mode): each
+    weight an array over the columns. ``chords`` are the tethers' chord lengths [m]."""
+    d = np.asarray(displacements).reshape(len(coordinates), -1)
+    weights: dict[tuple[str, int], np.ndarray] = {}
     for j, (sl, chord) in enumerate(zip(coordinates.tethers, chords, strict=True), start=1):
-        weights[("theta", j)] = chord**2 * abs(displacement[sl.theta]) ** 2 / 3.0
-        weights[("phi", j)] = chord**2 * abs(displacement[sl.phi]) ** 2 / 3.0
+        weights[("theta", j)] = chord**2 * np.abs(d[sl.theta]) ** 2 / 3.0
+        weights[("phi", j)] = chord**2 * np.abs(d[sl.phi]) ** 2 / 3.0
         if sl.length is not None:
-            weights[("length", j)] = abs(displacement[sl.length]) ** 2 / 3.0
+            weights[("length", j)] = np.abs(d[sl.length]) ** 2 / 3.0
         if sl.crawler is not None and sl.crawler_sign > 0:  # counted once, with the tether below it
-            weights[("crawler", j)] = abs(displacement[sl.crawler]) ** 2 / 3.0
+            weights[("crawler", j)] = np.abs(d[sl.crawler]) ** 2 / 3.0
         if sl.xi:
-            xi = displacement[list(sl.xi)]
-            weights[("xi", j)] = float(np.real(xi.conj() @ _longitudinal_gram(len(sl.xi)) @ xi))
+            xi = d[list(sl.xi)]
+            weights[("xi", j)] = np.real(np.einsum("im,ij,jm->m", xi.conj(), _longitudinal_gram(len(sl.xi)), xi))
         for prefix, indices in (("eta", sl.eta), ("nu", sl.nu)):
             if indices:
-                weights[(prefix, j)] = float(np.sum(np.abs(displacement[list(indices)]) ** 2))
+                weights[(prefix, j)] = np.sum(np.abs(d[list(indices)]) ** 2, axis=0)
     return weights
 
 
@@ -117,15 +119,6 @@ def displacement_weights(
 def _longitudinal_gram(count: int) -> np.ndarray:
     values = shapes.longitudinal(shapes.gauss_legendre_01()[0], count)
     return shapes.gram(values, values)
-
-
-def participation(weights: dict[tuple[str, int], float]) -> dict[str, float]:
-    """Fractions of the total weight by kind, over the whole :data:`VOCABULARY` (summing to 1)."""
-    total = sum(weights.values())
-    shares = dict.fromkeys(VOCABULARY, 0.0)
-    for (prefix, _), weight in weights.items():
-        shares[KINDS[prefix]] += weight / total
-    return shares
 
 
 def degrees_of_freedom(coordinates: Coordinates) -> dict[str, int]:
@@ -172,13 +165,18 @@ def classify(coordinates: Coordinates, chords: Sequence[float], modes: Eigenmode
     """Participation, assigned kind and dominant tether of every listed mode (module docstring);
     ``chords`` are the tethers' chord lengths [m] at the operating point."""
     n_q = len(coordinates)
-    weights = [displacement_weights(coordinates, chords, modes.right[:n_q, k]) for k in range(len(modes.eigenvalues))]
-    shares = [participation(w) for w in weights]
+    every = displacement_weights(coordinates, chords, modes.right[:n_q, :])
+    groups = list(every)
+    weights = np.array([every[group] for group in groups])  # (group, mode)
+    kind_of = np.array([KINDS[prefix] for prefix, _ in groups])
+    tether_of = np.array([j for _, j in groups])
+    fractions = {kind: weights[kind_of == kind].sum(axis=0) / weights.sum(axis=0) for kind in VOCABULARY}
+    shares = [{kind: float(fractions[kind][i]) for kind in VOCABULARY} for i in range(weights.shape[1])]
     kinds = assign(shares, list(modes.real), degrees_of_freedom(coordinates))
     result = []
-    for w, share, kind in zip(weights, shares, kinds, strict=True):
-        in_kind = {j: value for (p, j), value in w.items() if KINDS[p] == kind}
-        result.append(ModeKind(kind, max(in_kind, key=in_kind.get), share))  # type: ignore[arg-type]
+    for i, (share, kind) in enumerate(zip(shares, kinds, strict=True)):
+        rows = np.flatnonzero(kind_of == kind)  # one group per tether and kind
+        result.append(ModeKind(kind, int(tether_of[rows[np.argmax(weights[rows, i])]]), share))
     return result
 
 

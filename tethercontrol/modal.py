@@ -228,18 +228,15 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9)
     kinds = classify(coordinates, chord_lengths(coordinates, lin.model.system, lin.x0[: lin.model.n_q]), listed)
     scale = _state_scale(lin)
     scaled_b = lin.B * scale[:, None]
+    reaches = [None] * len(listed.eigenvalues)
     if scaled_b.size:
+        # Reachability in a balanced state (angles as arc lengths, rates over Omega): a mode the
+        # inputs cannot move has w^H B = 0 to round-off, a reachable one is many decades larger.
         scaled_b = scaled_b / np.linalg.norm(scaled_b, axis=0, keepdims=True).clip(1e-300)
+        w = listed.left / scale[:, None]
+        reaches = (np.linalg.norm(w.conj().T @ scaled_b, axis=1) / np.linalg.norm(w, axis=0)).tolist()
     modes = []
-    for index, (lam, mode_kind) in enumerate(zip(listed.eigenvalues, kinds, strict=True), start=1):
-        if scaled_b.size:
-            # Reachability in a balanced state (angles as arc lengths, rates over Omega): a mode the
-            # inputs cannot move has w^H B = 0 to round-off, a reachable one is many decades larger.
-            w = listed.left[:, index - 1] / scale
-            reach: float | None = float(np.linalg.norm(w.conj() @ scaled_b) / np.linalg.norm(w))
-            controllable: bool | None = None  # decided below, relative to the best-reached mode
-        else:
-            reach, controllable = None, None
+    for index, (lam, mode_kind, reach) in enumerate(zip(listed.eigenvalues, kinds, reaches, strict=True), start=1):
         magnitude = abs(lam)
         modes.append(
             Mode(
@@ -252,12 +249,11 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9)
                 tether=mode_kind.tether,
                 vector=listed.right[:, index - 1],
                 controllability=reach,
-                controllable=controllable,
+                controllable=None,  # decided below, relative to the best-reached mode
                 participation=mode_kind.participation,
             )
         )
-    reaches = [m.controllability for m in modes if m.controllability is not None]
-    if reaches:
-        threshold = controllability_tolerance * max(reaches)
+    if scaled_b.size:
+        threshold = controllability_tolerance * max(m.controllability for m in modes)
         modes = [dataclasses.replace(m, controllable=m.controllability > threshold) for m in modes]
     return ModalResult(modes, rate, lin.input_names, lin)
