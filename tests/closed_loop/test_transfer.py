@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.cli import main
 from tethercontrol.controllers import Limits
 from tethercontrol.controllers.scenarios import SCENARIOS, TRANSFER_BODY, TRANSFER_LAW, transfer_duration
 from tethercontrol.coriolis import chain_tilt, quasi_static_tilt
@@ -123,3 +124,43 @@ def test_optimal_transfer_leaves_a_tenth_of_the_constant_speed_residual():
     drive = optimal[f"drive_{TRANSFER_BODY}"]
     assert drive.max() < 0.0 and solution.drive.max() < 0.0
     assert optimal.tension_min.min() > 0.0 and solution.tensions.min() > 0.0
+
+
+THREE_BODIES = """
+name = "three bodies, the middle one climbs"
+[orbit]
+radius = 7000.0e3
+[[bodies]]
+mass = 1.0e4
+[[bodies]]
+mass = 2.0e3
+[[bodies]]
+mass = 5.0e3
+[[tethers]]
+length = 1.0e3
+density = 5.0e-3
+axial_stiffness = 6.0e4
+modes = { longitudinal = 0, in_plane = 0, out_of_plane = 0 }
+[[tethers]]
+length = 4.0e3
+density = 5.0e-3
+axial_stiffness = 6.0e4
+modes = { longitudinal = 0, in_plane = 0, out_of_plane = 0 }
+"""
+
+
+def test_cli_writes_a_transfer_that_replays_as_a_crawler_table(tmp_path, capsys):
+    """``optimize-transfer`` writes t, s, s_dot, ... and the predicted drive force; the CSV is the
+    crawler's ``kind = "table"`` law: s reaches the distance at rest, and the crawler's tethers follow."""
+    system, out = tmp_path / "three.toml", tmp_path / "transfer.csv"
+    system.write_text(THREE_BODIES)
+    argv = ["optimize-transfer", str(system), "--crawler", "2", "--distance", "2500", "--duration", "3000"]
+    options = ["--intervals", "8", "--tension-floor", "1.0", "--out", str(out), "--no-progress"]
+    assert main([*argv, *options]) == 0, capsys.readouterr().err
+    header = out.read_text().splitlines()[0].split(",")
+    assert header[:4] == ["t", "s", "s_dot", "s_ddot"] and "predicted_drive_2" in header
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert table[-1, 1] == pytest.approx(2500.0, abs=1e-6) and table[-1, 2] == pytest.approx(0.0, abs=1e-9)
+    replay = tc.loads_system(THREE_BODIES + f'[[crawlers]]\nbody = 2\nprofile = {{ kind = "table", file = "{out}" }}\n')
+    below, above = (tether.profile for tether in replay.tethers)
+    assert below.max_length == pytest.approx(3.5e3) and above.length_range(4.0e3)[0] == pytest.approx(1.5e3)
