@@ -164,3 +164,26 @@ def test_cli_writes_a_transfer_that_replays_as_a_crawler_table(tmp_path, capsys)
     replay = tc.loads_system(THREE_BODIES + f'[[crawlers]]\nbody = 2\nprofile = {{ kind = "table", file = "{out}" }}\n')
     below, above = (tether.profile for tether in replay.tethers)
     assert below.max_length == pytest.approx(3.5e3) and above.length_range(4.0e3)[0] == pytest.approx(1.5e3)
+
+
+@pytest.mark.parametrize(
+    ("build", "message"),
+    [
+        (lambda s: tc.controllers.optimal_transfer(s, ["tension_1"], distance=8e3, duration=5600.0), r"inputs: .*drive_2"),
+        (
+            lambda s: tc.controllers.optimal_transfer(s, ["drive_3"], distance=9e3, duration=5600.0),
+            r"distance: .*\(-1000, 9000\)",
+        ),
+        (lambda s: tc.controllers.optimal_transfer(s, ["drive_3"], distance=0.0, duration=5600.0), r"distance: must be nonzero"),
+        (lambda s: tc.controllers.optimal_transfer(s, ["drive_3"], distance=8e3, duration=-1.0), r"duration: must be positive"),
+        (lambda s: tc.controllers.transfer_lqr(s, ["tension_1"], profile=TRANSFER_LAW), r"inputs: .*one crawler drive"),
+        (lambda s: tc.controllers.transfer_lqr(s, ["drive_3"], profile=TRANSFER_LAW, stations=1), r"stations, knots"),
+        (
+            lambda s: tc.controllers.transfer_lqr(s, ["drive_3"], profile=ConstantSpeed(9.5e3, 5600.0, 560.0)),
+            r"profile \(as tethers\[3\]'s law\)\.final_length",
+        ),
+    ],
+)
+def test_bad_transfer_requests_name_the_argument(build, message):
+    with pytest.raises((ValueError, tc.SystemDefinitionError), match=message):
+        build(tc.presets.tecs(initial=None))
