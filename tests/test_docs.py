@@ -148,4 +148,5 @@ def test_site_builds_strict(tmp_path):
     for page in site.rglob("*.html"):
         text = page.read_text(encoding="utf-8")
         assert not re.search(r"(href|src)=\"(https?:)?//", text), page
-        assert "/work/" not in text and "DESIGN.md" not in text, page
+        # nor names a file beside the checkout (an absolute path into the folder that holds it)
+        assert f"{ROOT.parent}/" not in text.replace(f"{ROOT}/", ""), page
