@@ -33,13 +33,13 @@ from dataclasses import dataclass
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.profiles import ConstantSpeed, PaperEq32
+from tethercontrol.profiles import ConstantSpeed, LengthProfile, PaperEq32
 
 from .limits import Limits
 from .linear_quadratic import LQRController, lqr
 from .predictive import MPCController, mpc
 from .tension import libration_feedback, rupp
-from .transfer import TransferLQRController, transfer_lqr
+from .transfer import TransferLQRController, TransferSolution, optimal_transfer, transfer_lqr
 
 TECS_LIMITS = Limits(bounds={"tension": (1.0, 2000.0), "thrust": (-20.0, 20.0)})  # N
 RETRIEVAL_LIMITS = Limits(bounds={"tension": (1.0, None)})  # N: a reel keeps the tether taut
@@ -58,6 +58,7 @@ MPC_HORIZON = 20
 TRANSFER_BODY = 3  # TECS's elevator
 TRANSFER_LAW = ConstantSpeed(final_length=8.0e3, duration=5600.0, ramp=560.0)  # s from 0 [m], [s]
 TRANSFER_DISTURBANCE = {"theta_1": 0.02, "theta_2": 0.02, "theta_3": 0.02}  # rad
+TRANSFER_FLOOR = 50.0  # N: the optimal transfer's tension floor
 
 
 @dataclass
@@ -174,18 +175,38 @@ def transfer_duration(system: tc.TetheredSystem) -> float:
     return TRANSFER_LAW.duration + _orbit(system)
 
 
+def transfer_replay(law: LengthProfile, initial: dict[str, float] | None = None) -> tc.SimulationResult:
+    """TECS (fixed tethers) with its elevator moved by ``law`` (s from 0 [m]) over the transfer and
+    one orbit at rest, from the equilibrium or ``initial`` (absolute coordinates [rad, m])."""
+    system = tc.crawling(tc.presets.tecs(initial=None), TRANSFER_BODY, law)
+    times = np.linspace(0.0, transfer_duration(system), OUTPUTS)
+    return tc.simulate(system, times[-1], initial, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+
+
+def optimal_tecs_transfer(progress: bool = False) -> TransferSolution:
+    """The optimal law of TECS's transfer (``TRANSFER_LAW``'s distance and duration, tensions above
+    ``TRANSFER_FLOOR``) from ``optimal_transfer`` on the rigid reduced model."""
+    return optimal_transfer(
+        tc.presets.tecs(initial=None),
+        [f"drive_{TRANSFER_BODY}"],
+        distance=TRANSFER_LAW.final_length,
+        duration=TRANSFER_LAW.duration,
+        limits=Limits(tension_window=(TRANSFER_FLOOR, None)),
+        progress=progress,
+    )
+
+
 def tecs_transfer(law: str) -> Scenario:
     """``law``: "open_loop" (the prescribed constant-speed law, fixed tethers) or "lqr"
     (``transfer_lqr`` on drive_3 and tension_1, TECS with reels)."""
-    times = np.linspace(0.0, transfer_duration(tc.presets.tecs()), OUTPUTS)
-    options = dict(t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
     if law == "open_loop":
-        system = tc.crawling(tc.presets.tecs(initial=None), TRANSFER_BODY, TRANSFER_LAW)
-        result = tc.simulate(system, times[-1], TRANSFER_DISTURBANCE, **options)
-        return Scenario("tecs_transfer_open_loop", result)
+        return Scenario("tecs_transfer_open_loop", transfer_replay(TRANSFER_LAW, TRANSFER_DISTURBANCE))
+    times = np.linspace(0.0, transfer_duration(tc.presets.tecs()), OUTPUTS)
     inputs = [f"drive_{TRANSFER_BODY}", "tension_1"]
     controller = transfer_lqr(tc.presets.tecs_reeled(initial=None), inputs, profile=TRANSFER_LAW)
-    result = tc.simulate(controller.model, times[-1], TRANSFER_DISTURBANCE, controller, **options)
+    result = tc.simulate(
+        controller.model, times[-1], TRANSFER_DISTURBANCE, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False
+    )
     return Scenario("tecs_transfer_lqr", result, controller)
 
 

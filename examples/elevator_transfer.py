@@ -21,8 +21,7 @@ import numpy as np
 
 import tethercontrol as tc
 from tethercontrol import plotting
-from tethercontrol.controllers import Limits
-from tethercontrol.controllers.scenarios import SCENARIOS, TRANSFER_BODY, TRANSFER_LAW, transfer_duration
+from tethercontrol.controllers.scenarios import SCENARIOS, TRANSFER_BODY, TRANSFER_LAW, optimal_tecs_transfer, transfer_replay
 from tethercontrol.coriolis import chain_tilt, quasi_static_tilt
 
 PANELS = ["theta_1", "theta_2", "theta_3", "crawler_3", "drive_3", "tension_below_3"]
@@ -39,23 +38,11 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("out"))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    system = tc.presets.tecs(initial=None)
-    duration = transfer_duration(system)
-    times = np.linspace(0.0, duration, 2001)
-    options = dict(t_eval=times, rtol=1e-7, atol=1e-7, progress=False)
-
-    solution = tc.controllers.optimal_transfer(
-        system,
-        [f"drive_{TRANSFER_BODY}"],
-        distance=TRANSFER_LAW.final_length,
-        duration=TRANSFER_LAW.duration,
-        limits=Limits(tension_window=(50.0, None)),
-        progress=False,
-    )
+    solution = optimal_tecs_transfer()
     print(f"OCP: {solution.status}, {solution.iterations} iterations, {solution.solve_time:.1f} s")
     runs = {
-        "(a) constant speed": tc.simulate(tc.crawling(system, TRANSFER_BODY, TRANSFER_LAW), duration, **options),
-        "(b) optimal": tc.simulate(solution.system(system), duration, **options),
+        "(a) constant speed": transfer_replay(TRANSFER_LAW),
+        "(b) optimal": transfer_replay(solution.profile()),
         "(a) from 0.02 rad": SCENARIOS["tecs_transfer_open_loop"]().result,
         "(c) LQR from 0.02 rad": SCENARIOS["tecs_transfer_lqr"]().result,
     }
@@ -70,7 +57,7 @@ def main() -> None:
 
     nominal = runs["(a) constant speed"]
     tilt, inertia = chain_tilt(nominal)
-    estimate = quasi_static_tilt(nominal.t, inertia, system.orbit.mean_motion)
+    estimate = quasi_static_tilt(nominal.t, inertia, nominal.system.orbit.mean_motion)
     cruise = (nominal.t >= TRANSFER_LAW.ramp) & (nominal.t <= TRANSFER_LAW.duration - TRANSFER_LAW.ramp)
     print(
         f"Coriolis tilt while cruising: chain {np.degrees(tilt[cruise].mean()):.3f} deg on average, "

@@ -82,9 +82,30 @@ class LengthProfile:
 
 
 class _MonotonicLaw(LengthProfile):
-    """A law that moves monotonically from the initial length to ``final_length`` [m]."""
+    """A law (a frozen dataclass) that moves monotonically from the initial length to ``final_length``
+    [m] over ``duration`` [s] from ``start`` [s]; its numbers are its fields but ``kind``, in order."""
 
     final_length: float
+    duration: float
+    start: float
+
+    def parameter_names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(self) if f.name != "kind")  # type: ignore[arg-type]
+
+    def parameter_values(self) -> tuple[float, ...]:
+        return tuple(getattr(self, name) for name in self.parameter_names())
+
+    def with_parameter(self, name: str, value: float) -> _MonotonicLaw:
+        return dataclasses.replace(self, **{name: value})  # type: ignore[type-var]
+
+    def validate(self, where: str, initial_length: float) -> None:
+        final = _finite_number(self.final_length, f"{where}.final_length")
+        _require(final > 0.0, f"{where}.final_length", f"must be positive (got {final})")
+        duration = _finite_number(self.duration, f"{where}.duration")
+        _require(duration > 0.0, f"{where}.duration", f"must be positive (got {duration})")
+        start = _finite_number(self.start, f"{where}.start")
+        _require(start >= 0.0, f"{where}.start", f"must be >= 0 (got {start})")
+        del initial_length
 
     @property
     def max_length(self) -> float:
@@ -116,30 +137,12 @@ class PaperEq32(_MonotonicLaw):
     start: float = 0.0
     kind: str = "paper-eq32"
 
-    def parameter_names(self) -> tuple[str, ...]:
-        return ("final_length", "duration", "start")
-
-    def parameter_values(self) -> tuple[float, ...]:
-        return (self.final_length, self.duration, self.start)
-
-    def with_parameter(self, name: str, value: float) -> PaperEq32:
-        return dataclasses.replace(self, **{name: value})
-
     @classmethod
     def symbolic(cls, t, initial_length, parameters):
         final_length, period, start = parameters[0], parameters[1], parameters[2]
         tau = ca.fmin(ca.fmax(t - start, 0.0), period)
         delta = final_length - initial_length
         return initial_length + delta / period * (tau - period / (2.0 * math.pi) * ca.sin(2.0 * math.pi * tau / period))
-
-    def validate(self, where: str, initial_length: float) -> None:
-        final = _finite_number(self.final_length, f"{where}.final_length")
-        _require(final > 0.0, f"{where}.final_length", f"must be positive (got {final})")
-        duration = _finite_number(self.duration, f"{where}.duration")
-        _require(duration > 0.0, f"{where}.duration", f"must be positive (got {duration})")
-        start = _finite_number(self.start, f"{where}.start")
-        _require(start >= 0.0, f"{where}.start", f"must be >= 0 (got {start})")
-        del initial_length
 
     def breakpoints(self, initial_length: float) -> tuple[float, ...]:
         return (self.start, self.start + self.duration)
@@ -177,15 +180,6 @@ class ConstantSpeed(_MonotonicLaw):
     start: float = 0.0
     kind: str = "constant-speed"
 
-    def parameter_names(self) -> tuple[str, ...]:
-        return ("final_length", "duration", "ramp", "start")
-
-    def parameter_values(self) -> tuple[float, ...]:
-        return (self.final_length, self.duration, self.ramp, self.start)
-
-    def with_parameter(self, name: str, value: float) -> ConstantSpeed:
-        return dataclasses.replace(self, **{name: value})
-
     @classmethod
     def symbolic(cls, t, initial_length, parameters):
         final_length, period, ramp, start = (parameters[k] for k in range(4))
@@ -199,15 +193,9 @@ class ConstantSpeed(_MonotonicLaw):
         return initial_length + speed * (ramped(tau) - ramped(tau - (period - ramp)))
 
     def validate(self, where: str, initial_length: float) -> None:
-        final = _finite_number(self.final_length, f"{where}.final_length")
-        _require(final > 0.0, f"{where}.final_length", f"must be positive (got {final})")
-        duration = _finite_number(self.duration, f"{where}.duration")
-        _require(duration > 0.0, f"{where}.duration", f"must be positive (got {duration})")
+        super().validate(where, initial_length)
         ramp = _finite_number(self.ramp, f"{where}.ramp")
-        _require(0.0 < ramp <= 0.5 * duration, f"{where}.ramp", f"must be in (0, duration/2] (got {ramp})")
-        start = _finite_number(self.start, f"{where}.start")
-        _require(start >= 0.0, f"{where}.start", f"must be >= 0 (got {start})")
-        del initial_length
+        _require(0.0 < ramp <= 0.5 * self.duration, f"{where}.ramp", f"must be in (0, duration/2] (got {ramp})")
 
     def breakpoints(self, initial_length: float) -> tuple[float, ...]:
         begin, end = self.start, self.start + self.duration

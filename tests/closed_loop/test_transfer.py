@@ -11,8 +11,13 @@ import pytest
 
 import tethercontrol as tc
 from tethercontrol.cli import main
-from tethercontrol.controllers import Limits
-from tethercontrol.controllers.scenarios import SCENARIOS, TRANSFER_BODY, TRANSFER_LAW, transfer_duration
+from tethercontrol.controllers.scenarios import (
+    SCENARIOS,
+    TRANSFER_BODY,
+    TRANSFER_LAW,
+    optimal_tecs_transfer,
+    transfer_replay,
+)
 from tethercontrol.coriolis import chain_tilt, quasi_static_tilt
 from tethercontrol.profiles import ConstantSpeed, PaperEq32
 
@@ -27,9 +32,7 @@ def scenario(name):
 @cache
 def undisturbed(law):
     """TECS from its equilibrium with body 3 moved by ``law``, over the transfer and one orbit."""
-    system = tc.crawling(tc.presets.tecs(initial=None), TRANSFER_BODY, law)
-    duration = transfer_duration(system)
-    return tc.simulate(system, duration, t_eval=np.linspace(0.0, duration, 2001), rtol=1e-7, atol=1e-7, progress=False)
+    return transfer_replay(law)
 
 
 def residual(result: tc.SimulationResult, tether: int) -> float:
@@ -107,15 +110,7 @@ def test_optimal_transfer_leaves_a_tenth_of_the_constant_speed_residual():
     libration of every tether at most 1/10 of the constant-speed law's at the same duration; the
     crawler brakes throughout (drive force along +s negative: it rides up, where the gravity gradient
     pulls it outwards, and never needs a push) and every tension stays positive."""
-    system = tc.presets.tecs(initial=None)
-    solution = tc.controllers.optimal_transfer(
-        system,
-        [f"drive_{TRANSFER_BODY}"],
-        distance=TRANSFER_LAW.final_length,
-        duration=TRANSFER_LAW.duration,
-        limits=Limits(tension_window=(50.0, None)),
-        progress=False,
-    )
+    solution = optimal_tecs_transfer()
     optimal = undisturbed(solution.profile())
     constant = undisturbed(TRANSFER_LAW)
     ratios = [residual(optimal, j) / residual(constant, j) for j in TETHERS]
