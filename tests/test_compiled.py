@@ -1,6 +1,8 @@
 """The compile cache: keyed by structure, verified before loading, nothing left by a killed compile."""
 
+import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -95,3 +97,83 @@ def test_a_compile_killed_with_sigkill_leaves_nothing_behind(cache):
     compiled.cache_dir()  # what every later process does first
     assert list(Path(cache).glob(".partial-*")) == []
     assert list(Path(cache).glob("*.so")) == []
+
+
+# The cache key covers every source that can reach a compiled Function: a copy of the checkout whose
+# files are edited one at a time, run in fresh interpreters on one cache folder.
+REELED_DUMBBELL = """
+name = "reeled dumbbell"
+[orbit]
+radius = 6.9e6
+[[bodies]]
+mass = 1000.0
+[[bodies]]
+mass = 100.0
+[[tethers]]
+length = 1.0e3
+density = 1.0e-3
+axial_stiffness = 1.0e5
+length_control = "tension"
+"""
+
+CLOSED_LOOP = f"""
+import json
+import tethercontrol as tc
+from tethercontrol import compiled
+system = tc.loads_system('''{REELED_DUMBBELL}''')
+lin = tc.linearize(system, tc.equilibrium(system))
+result = tc.simulate(system, 300.0, initial={{"theta_1": 0.02}}, progress=False,
+                     controller=tc.controllers.lqr(lin, ["tension_1"]))
+print(json.dumps({{"compiled": compiled.compilations["compiled"], "theta_1": float(result["theta_1"][-1]),
+                  "digest": compiled.source_digest()}}))
+"""
+
+
+@pytest.fixture()
+def source_copy(tmp_path, cache):
+    root = Path(__file__).resolve().parents[1]
+    for folder in ("tethercontrol", "controllers"):
+        shutil.copytree(root / folder, tmp_path / "src" / folder, ignore=shutil.ignore_patterns("__pycache__"))
+    return tmp_path / "src"
+
+
+def _closed_loop(source: Path, cache: Path) -> dict:
+    env = dict(os.environ, PYTHONPATH=str(source), TETHERCONTROL_CACHE=str(cache))
+    out = subprocess.run([sys.executable, "-c", CLOSED_LOOP], env=env, cwd=source, capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout.splitlines()[-1])
+
+
+@pytest.mark.slow
+def test_editing_any_compiled_source_compiles_anew_and_a_changed_law_changes_the_result(source_copy, cache):
+    first = _closed_loop(source_copy, cache)
+    assert first["compiled"] > 0
+    again = _closed_loop(source_copy, cache)
+    assert again == {**first, "compiled": 0}, "an unchanged checkout must reuse every library"
+    for edited in ("controllers/analysis.py", "tethercontrol/sweeps/engine.py"):
+        with open(source_copy / edited, "a") as file:
+            file.write("# edited\n")
+        after = _closed_loop(source_copy, cache)
+        assert after["digest"] != again["digest"] and after["compiled"] > 0, edited
+        assert after["theta_1"] == first["theta_1"], "a comment changes no number"
+        again = after
+    law = source_copy / "controllers" / "linear_quadratic.py"
+    text = law.read_text()
+    changed = "return 1.01 * ca.fmin(ca.fmax(u0 - ca.mtimes(gain, x - x0), low), high)"
+    law.write_text(text.replace("return ca.fmin(ca.fmax(u0 - ca.mtimes(gain, x - x0), low), high)", changed))
+    assert law.read_text() != text
+    scaled = _closed_loop(source_copy, cache)
+    assert scaled["compiled"] > 0 and scaled["theta_1"] != first["theta_1"]
+
+
+def test_the_digest_names_files_relative_to_the_package_and_covers_controllers_and_sweeps():
+    names = set(compiled._source_files())
+    assert {"compiled.py", "sweeps/engine.py", "controllers/linear_quadratic.py", "version.py"} <= names
+    assert not any(name.startswith("/") for name in names)
+
+
+def test_sweep_workers_report_the_digest_that_keys_the_cache():
+    from tethercontrol.sweeps.runner import WorkerReport
+
+    report = WorkerReport(worker="here", peak_memory_mib=0.0, compilations={}, busy_s=0.0, cpu_s=0.0)
+    assert report.source == compiled.source_digest()

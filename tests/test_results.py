@@ -79,7 +79,9 @@ def test_modal_result_as_data(tecs_lin, capsys):
     assert json.loads(capsys.readouterr().out) == data
     ax = modes.plot().axes[0]
     plotted = sorted((x, y) for line in ax.lines for x, y in line.get_xydata())
-    assert plotted == pytest.approx(sorted((m.damping_ratio, m.frequency_ratio) for m in modes))
+    expected = sorted((m.damping_ratio, m.frequency_ratio) for m in modes)
+    # The figure draws the modes' own numbers: equal to float round-off (pytest.approx takes no nested tuples).
+    np.testing.assert_allclose(np.array(plotted), np.array(expected), rtol=1e-12, atol=0)
 
 
 def test_simulation_result_as_data(runs):

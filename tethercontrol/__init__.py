@@ -34,8 +34,9 @@ from .system import (
     chain,
     segmented,
 )
+from .version import PACKAGE_VERSION
 
-__version__ = "0.2.0"
+__version__ = PACKAGE_VERSION
 
 
 class _CheckoutControllers(importlib.abc.MetaPathFinder):

@@ -22,6 +22,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import hashlib
+import importlib.util
 import os
 import re
 import shutil
@@ -31,6 +32,8 @@ from collections.abc import Callable, Hashable
 from pathlib import Path
 
 import casadi as ca
+
+from .version import PACKAGE_VERSION
 
 DEFAULT_OPTIMISATION = "-O1"
 PARTIAL = re.compile(r"^\.partial-(\d+)-")
@@ -58,12 +61,31 @@ def compiler() -> str | None:
 
 @functools.cache
 def source_digest() -> str:
-    """SHA-256 of the package's source files: any change of the code that generates a library
-    changes every key."""
-    digest = hashlib.sha256()
-    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
-        digest.update(path.name.encode() + path.read_bytes())
+    """SHA-256 of every source file that can reach a compiled Function: the whole package,
+    recursively (``sweeps/`` included), and ``tethercontrol.controllers`` (whose laws are compiled
+    into the simulator's DAE and the OCPs), with the package version. Files are named relative to
+    their package, so a source checkout and an installed copy of the same code agree."""
+    digest = hashlib.sha256(f"tethercontrol {PACKAGE_VERSION}".encode())
+    for name, path in sorted(_source_files().items()):
+        digest.update(name.encode() + b"\0" + path.read_bytes())
     return digest.hexdigest()
+
+
+def _source_files() -> dict[str, Path]:
+    """Every ``*.py`` file of the package and of its controllers, by its name relative to the package
+    (``controllers/x.py`` whether the folder sits inside the package, as installed, or beside it, as
+    in a checkout)."""
+    package = Path(__file__).resolve().parent
+    spec = importlib.util.find_spec(f"{__package__}.controllers")
+    roots = {package: ""}
+    if spec is not None and spec.submodule_search_locations:
+        for location in spec.submodule_search_locations:
+            roots.setdefault(Path(location).resolve(), "controllers/")
+    files: dict[str, Path] = {}
+    for root, prefix in roots.items():
+        for path in root.rglob("*.py"):
+            files.setdefault(prefix + path.relative_to(root).as_posix(), path)
+    return files
 
 
 def library_path(name: str, key: Hashable) -> Path:
