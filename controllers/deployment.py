@@ -74,6 +74,7 @@ import numpy as np
 import tethercontrol as tc
 from tethercontrol.compiled import compiled
 from tethercontrol.equilibrium import reference_system
+from tethercontrol.errors import InputError, SolverError
 from tethercontrol.linear import damping_coefficient
 from tethercontrol.profiles import TabulatedProfile
 
@@ -86,7 +87,7 @@ REDUCED_TOLERANCE = 1e-10  # CVODES rtol = atol of the reduced model
 FLEXIBLE_TOLERANCE = 1e-10  # the flexible dumbbell's adjoint gradient then matches central differences to 1e-7
 
 
-class DeploymentError(RuntimeError):
+class DeploymentError(SolverError):
     """IPOPT did not solve the problem; ``last`` holds, as a DeploymentSolution, its feasible iterate
     of least objective (the last iterate if none is feasible)."""
 
@@ -603,18 +604,29 @@ def _deployed_tether(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:
     return reels.index(names[0]) + 1
 
 
+# Building the problem costs about 0.9 s per control interval on a 2-core machine (the TECS transfer:
+# 70 s at 28 intervals, 146 s at 112, one IPOPT iteration), so 100,000 intervals would build for a day.
+MAX_INTERVALS = 500
+
+
 def check_problem(
     duration: float, intervals: int, samples: int, time_bounds: tuple[float, float] | None, max_iterations: int
 ) -> None:
-    """ValueError naming the first bad problem size of a kinematic OCP."""
+    """InputError naming the first bad problem size of a kinematic OCP."""
     if not duration > 0:
-        raise ValueError(f"duration: must be positive (got {duration})")
-    if intervals < 2 or samples < 1:
-        raise ValueError(f"intervals, samples: need intervals >= 2 and samples >= 1 (got {intervals}, {samples})")
+        raise InputError("duration", f"must be positive (got {duration})")
+    if not 2 <= intervals <= MAX_INTERVALS:
+        raise InputError(
+            "intervals",
+            f"must be in 2..{MAX_INTERVALS} (got {intervals}): each interval is a shooting segment, built "
+            "and integrated at every IPOPT iteration",
+        )
+    if samples < 1:
+        raise InputError("samples", f"must be >= 1 (got {samples})")
     if time_bounds is not None and not 0 < time_bounds[0] <= time_bounds[1]:
-        raise ValueError(f"time_bounds: need 0 < lower <= upper (got {time_bounds})")
+        raise InputError("time_bounds", f"need 0 < lower <= upper (got {time_bounds})")
     if max_iterations < 0:
-        raise ValueError(f"max_iterations: must be >= 0 (got {max_iterations})")
+        raise InputError("max_iterations", f"must be >= 0 (got {max_iterations})")
 
 
 def _eq32_accelerations(delta: float, duration: float, intervals: int) -> np.ndarray:

@@ -175,12 +175,29 @@ def test_a_body_that_would_run_out_of_tether_is_named():
             ('profile = { kind = "paper-eq32", distance = 7000.0, duration = 5600.0, start = 100.0 }', "driven = 1"),
             r"crawlers\[1\].driven: must be true or false",
         ),
-        (("distance = 7000.0", "distance = 9500.0"), r"tethers\[3\].profile.final_length: must be positive"),
+        # The crawler rides between body 2 (1 km below) and body 4 (9 km above): the key the user wrote
+        # and the open range it must stay in.
+        *[
+            (
+                ("distance = 7000.0", f"distance = {d}"),
+                rf"crawlers\[1\].profile.distance: must keep body 3 between its neighbours, in \(-1000, 9000\) m \(got {d:g}\)",
+            )
+            for d in (9500.0, 9000.0, -1000.0, -2000.0)
+        ],
+        (
+            ("[initial]", "[[crawlers]]\nbody = 2\ndriven = true\n[initial]"),
+            r"crawlers\[2\].body: body 2 shares a tether with the crawler on body 3",
+        ),
     ],
 )
 def test_bad_crawler_entries_name_the_key(change, message):
     with pytest.raises(tc.ConfigError, match=message):
         tc.loads_system(CRAWLER_FILE.replace(*change))
+
+
+def test_the_equilibrium_of_a_crawler_moved_by_a_law_names_the_crawler():
+    with pytest.raises(tc.SystemDefinitionError, match=r"crawlers\[1\].profile: crawler 3 moves by a law of s\(t\)"):
+        tc.equilibrium(tc.loads_system(CRAWLER_FILE))
 
 
 def test_a_constant_speed_crawler_in_a_system_file_and_its_bad_ramp_named():

@@ -21,13 +21,15 @@ from pathlib import Path
 
 import numpy as np
 
-from . import presets
+from . import compiled, paths, presets
 from .config import ConfigError, load_system
 from .coordinates import Coordinates, input_names
 from .equilibrium import EquilibriumError, equilibrium
+from .errors import InputError
 from .linear import linearize
 from .modal import modal_analysis
 from .model import Model
+from .simulate import RESULT_FORMATS
 from .system import SystemDefinitionError, TetheredSystem
 
 EXIT_FAILED = 1
@@ -51,17 +53,17 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{message} (see '{self.prog} --help')")
 
 
-def _number(minimum: float, *, inclusive: bool, integer: bool = False) -> Callable[[str], float]:
+def _number(minimum: float, *, inclusive: bool, integer: bool = False, maximum: float = math.inf) -> Callable[[str], float]:
     """argparse type: a finite number (an integer if ``integer``) above ``minimum`` (or equal, if
-    ``inclusive``)."""
-    bound = f"{'>=' if inclusive else '>'} {minimum:g}"
+    ``inclusive``) and at most ``maximum``."""
+    bound = f"{'>=' if inclusive else '>'} {minimum:g}" + (f" and <= {maximum:g}" if maximum < math.inf else "")
 
     def parse(text: str) -> float:
         try:
             value = int(text) if integer else float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"must be {'an integer' if integer else 'a number'} (got {text!r})") from None
-        if not math.isfinite(value) or value < minimum or (value == minimum and not inclusive):
+        if not math.isfinite(value) or value < minimum or (value == minimum and not inclusive) or value > maximum:
             raise argparse.ArgumentTypeError(f"must be a finite number {bound} (got {text!r})")
         return value
 
@@ -73,35 +75,35 @@ _non_negative = _number(0.0, inclusive=True)
 
 
 def _output_file(*suffixes: str) -> Callable[[str], str]:
-    """argparse type: a file path that can be written (its folder exists and is writable; it is not a
-    folder) and, if ``suffixes`` are given, ends in one of them; checked before any work starts."""
+    """argparse type: a file that can be written (``paths.writable_file``: probed by writing, so procfs,
+    sysfs, a path under a file or a name too long are refused for root too) and, if ``suffixes`` are
+    given, whose name ends in one of them; checked before any work starts."""
 
     def check(text: str) -> str:
-        path = Path(text)
-        folder = path.parent
-        if path.is_dir():
-            raise argparse.ArgumentTypeError(f"{text} is a folder; give a file name")
-        if not folder.is_dir():
-            raise argparse.ArgumentTypeError(f"folder {folder} does not exist")
-        if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-            raise argparse.ArgumentTypeError(f"{text} cannot be written (permission denied)")
-        if suffixes and path.suffix.lower() not in suffixes:
-            raise argparse.ArgumentTypeError(f"{text}: the file name must end in one of {', '.join(suffixes)}")
+        try:
+            paths.writable_file(text, "path", suffixes)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(exc.reason) from None
         return text
 
     return check
 
 
 def _output_folder(text: str) -> str:
-    """argparse type: a folder that exists or can be created (its nearest existing parent is a
-    writable folder)."""
-    path = Path(text)
-    existing = next(p for p in (path, *path.parents) if p.exists())  # "." or "/" at the latest
-    if not existing.is_dir():
-        raise argparse.ArgumentTypeError(f"{existing} is not a folder")
-    if not os.access(existing, os.W_OK):
-        raise argparse.ArgumentTypeError(f"folder {existing} cannot be written (permission denied)")
+    """argparse type: a folder, created now if needed, in which files can be written."""
+    try:
+        paths.writable_folder(text, "path")
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(exc.reason) from None
     return text
+
+
+def _distinct(names: Sequence[str] | None, flag: str) -> Sequence[str] | None:
+    """``names`` unchanged, after refusing a name given twice (it would repeat a column or a row)."""
+    repeated = sorted({name for name in names or () if list(names).count(name) > 1})
+    if repeated:
+        raise SystemDefinitionError(flag, f"{', '.join(repeated)} given more than once")
+    return names
 
 
 def _figure_file(text: str) -> str:
@@ -112,6 +114,7 @@ def _figure_file(text: str) -> str:
 
 
 EXIT_INTERRUPTED = 130  # the shell's code for SIGINT
+COMMANDS_WITHOUT_MODELS = ("info", "sweep-report")  # they compile nothing
 
 
 def _system(path: str | None) -> TetheredSystem:
@@ -162,6 +165,7 @@ def _equilibrium(args: argparse.Namespace) -> int:
 
 
 def _modes(args: argparse.Namespace) -> int:
+    _distinct(args.sensitivity, "--sensitivity")
     system = _system(args.file)
     model = Model(system)
     eq = equilibrium(model)
@@ -212,7 +216,7 @@ def _floquet(args: argparse.Namespace) -> int:
     from .periodic import PeriodicOrbitError
 
     try:
-        result = floquet(_system(args.file))
+        result = floquet(_system(args.file), progress=not args.no_progress)
     except PeriodicOrbitError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
@@ -251,7 +255,7 @@ def _simulate(args: argparse.Namespace) -> int:
         print(f"Hamiltonian: H(0) = {result.hamiltonian[0]:.9e} J, max |H - H(0)| = {drift:.3e} J")
     print("min tension along each tether [N]: " + ", ".join(f"{v:.3f}" for v in result.tension_min.min(axis=0)))
     if args.out:
-        result.to_csv(args.out)
+        result.save(args.out)
         print(f"wrote {args.out}")
     if args.plot:
         plotting.save(plotting.stationkeeping_figure(result), args.plot)
@@ -260,15 +264,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _linearize(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     out = Path(args.out)
-    if out.suffix.lower() not in (".mat", ".npz"):
-        raise SystemDefinitionError(
-            "--out", f"{out}: unknown model file suffix {out.suffix!r}; use .mat (MATLAB) or .npz (numpy)"
-        )
-    if not out.parent.is_dir():
-        raise SystemDefinitionError("--out", f"{out}: folder {out.parent} does not exist")
+    _distinct(args.inputs, "--inputs")
     system = _system(args.file)
     model = Model(system)
     lin = linearize(model, equilibrium(model))
@@ -312,6 +309,7 @@ def _design(args: argparse.Namespace) -> int:
         )
     except ValueError as exc:
         raise SystemDefinitionError("--tension-floor, --tension-ceiling, --thrust-limit", str(exc)) from None
+    _distinct(args.inputs, "--inputs")
     system = presets.tecs_reeled() if args.file is None else load_system(args.file)
     model = Model(system)
     eq = equilibrium(model)
@@ -427,8 +425,13 @@ def _optimize_transfer(args: argparse.Namespace) -> int:
 
 def _ocp_arguments(parser: argparse.ArgumentParser, out: str, columns: str) -> None:
     """The flags every kinematic OCP command shares (intervals, floor, iterations, output, progress)."""
+    from tethercontrol.controllers.deployment import MAX_INTERVALS
+
     parser.add_argument(
-        "--intervals", type=_number(2, inclusive=True, integer=True), default=28, help="piecewise-constant acceleration intervals"
+        "--intervals",
+        type=_number(2, inclusive=True, integer=True, maximum=MAX_INTERVALS),
+        default=28,
+        help=f"piecewise-constant acceleration intervals (2..{MAX_INTERVALS}; building costs about a second each)",
     )
     parser.add_argument("--tension-floor", type=_non_negative, help="least tension along the trajectory [N] (default: none)")
     parser.add_argument(
@@ -437,7 +440,7 @@ def _ocp_arguments(parser: argparse.ArgumentParser, out: str, columns: str) -> N
         default=300,
         help="IPOPT iteration cap (the last iterate is written)",
     )
-    parser.add_argument("--out", type=_output_file(), default=out, help=f"CSV: {columns}")
+    parser.add_argument("--out", type=_output_file(".csv"), default=out, help=f"CSV (replayed as a table law): {columns}")
     parser.add_argument("--no-progress", action="store_true", help="no IPOPT iteration log")
 
 
@@ -450,9 +453,10 @@ def _write_solution(solution, out: str, rate: str, replay: str) -> None:
     print(f"wrote {out} (replay it with {replay})")
 
 
-def _located(exc: SystemDefinitionError, path: str | None) -> str:
-    """The error with the system file in front, unless it names it already or is about a flag."""
-    if isinstance(exc, ConfigError) or exc.field.startswith("--") or path is None:
+def _located(exc: InputError, path: str | None) -> str:
+    """The error with the system file in front, unless it names it already or is not about the file
+    (a flag, an environment variable)."""
+    if not isinstance(exc, SystemDefinitionError) or isinstance(exc, ConfigError) or exc.field.startswith("--") or path is None:
         return str(exc)
     return f"{path}: {exc}"
 
@@ -560,9 +564,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p = add("floquet", _floquet, "periodic solution on the file's (elliptic) orbit and its Floquet multipliers")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (on stderr, over the eccentricity)")
     p = add("simulate", _simulate, "nonlinear simulation from the file's [initial] state")
     p.add_argument("--duration", type=_positive, help="simulated time [s] (default: the file's [simulation] duration)")
-    p.add_argument("--out", type=_output_file(), help="write the time histories to this CSV file")
+    p.add_argument(
+        "--out",
+        type=_output_file(*RESULT_FORMATS),
+        help="write the time histories to this file: .csv, .parquet (one column per name) or .json (as to_dict)",
+    )
     p.add_argument("--plot", type=_figure_file, help="write a figure (PNG) of librations and tether oscillations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p = add(
@@ -591,7 +600,12 @@ def build_parser() -> argparse.ArgumentParser:
         "linearize", _linearize, "Eq. (31) state-space model A, B, C, D with names, for MATLAB/Simulink (.mat) or numpy (.npz)"
     )
     p.add_argument("--inputs", nargs="+", help="keep only these inputs (default: every model input)")
-    p.add_argument("--out", required=True, help="model file: .mat (MATLAB, names as cell arrays) or .npz (numpy)")
+    p.add_argument(
+        "--out",
+        required=True,
+        type=_output_file(".mat", ".npz"),
+        help="model file: .mat (MATLAB, names as cell arrays) or .npz (numpy)",
+    )
     p = add("design", _design, "LQR design on Eq. (31) and open vs closed loop in the nonlinear model (default: TECS with reels)")
     p.add_argument("--inputs", nargs="+", help="input names (default: every reel tension and 3-axis thrust on the end bodies)")
     p.add_argument("--duration", type=_positive, help="simulated time [s] (default: two orbits)")
@@ -614,11 +628,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     try:
+        if args.command not in COMMANDS_WITHOUT_MODELS and compiled.compiler() is not None:
+            compiled.cache_dir()  # a cache that cannot be written is bad input, said before any work
         return args.handler(args)
     except BrokenPipeError:  # stdout closed early (``| head``): stop quietly, as the shell's tools do
         os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
         return 128 + signal.SIGPIPE
-    except SystemDefinitionError as exc:
+    except InputError as exc:
         print(f"error: {_located(exc, args.file)}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except (EquilibriumError, ValueError) as exc:

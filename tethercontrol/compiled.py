@@ -33,6 +33,7 @@ from pathlib import Path
 
 import casadi as ca
 
+from . import paths
 from .version import PACKAGE_VERSION
 
 DEFAULT_OPTIMISATION = "-O1"
@@ -45,11 +46,18 @@ def compiler_flags() -> tuple[str, ...]:
 
 
 def cache_dir() -> Path:
+    """The cache folder, created if needed; one that cannot be written (a file, a path under a file,
+    procfs or sysfs) is an InputError naming ``TETHERCONTROL_CACHE``, checked once per folder and process."""
     root = os.environ.get("TETHERCONTROL_CACHE")
     path = Path(root) if root else Path.home() / ".cache" / "tethercontrol"
-    path.mkdir(parents=True, exist_ok=True)
+    if path not in _checked_folders:
+        paths.writable_folder(path, "TETHERCONTROL_CACHE")
+        _checked_folders.add(path)
     _remove_orphans(path)
     return path
+
+
+_checked_folders: set[Path] = set()
 
 
 def compiler() -> str | None:

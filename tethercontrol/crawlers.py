@@ -40,16 +40,39 @@ def shifted(profile: LengthProfile, offset: float, sign: float) -> LengthProfile
     raise SystemDefinitionError("crawlers.profile", f"cannot shift a {type(profile).__name__}")
 
 
+def _check_travel(profile: LengthProfile, below: float, above: float, body: int, where: str) -> None:
+    """A law of s keeps the crawler strictly between its neighbours: -below < s(t) < above [m]."""
+    if isinstance(profile, TabulatedProfile):
+        field, low, high = f"{where}.profile", min(profile.lengths), max(profile.lengths)
+        got = f"s from {low:g} to {high:g} m"
+    elif isinstance(profile, PaperEq32 | ConstantSpeed):
+        field, low, high = f"{where}.profile.distance", min(0.0, profile.final_length), max(0.0, profile.final_length)
+        got = f"got {profile.final_length:g}"
+    else:
+        return
+    if not -below < low <= high < above:
+        raise SystemDefinitionError(field, f"must keep body {body} between its neighbours, in ({-below:g}, {above:g}) m ({got})")
+
+
 def crawling(system: TetheredSystem, body: int, profile: LengthProfile | None = None, *, driven: bool = False) -> TetheredSystem:
     """``system`` with body ``body`` (1-based) a crawler: moved by the law ``profile`` of s(t)
     (a PaperEq32 or ConstantSpeed whose final_length is the distance [m], or a TabulatedProfile of s,
     from 0), or
     ``driven`` by its drive force. Its two tethers are set up as the module docstring says."""
+    where = f"crawlers[{len(system.crawlers) + 1}]"
     if not (isinstance(body, int) and 2 <= body <= system.n_bodies - 1):
         raise SystemDefinitionError(
-            "crawlers.body", f"must be a body with a tether below and above it, 2..{system.n_bodies - 1} (got {body!r})"
+            f"{where}.body", f"must be a body with a tether below and above it, 2..{system.n_bodies - 1} (got {body!r})"
         )
     below, above = body - 1, body
+    for other in system.crawlers:
+        if {other.below, other.above} & {below, above}:
+            raise SystemDefinitionError(
+                f"{where}.body",
+                f"body {body} shares a tether with the crawler on body {other.body}: each crawler needs tethers of its own",
+            )
+    if profile is not None:
+        _check_travel(profile, system.tethers[below - 1].length, system.tethers[above - 1].length, body, where)
     tethers = list(system.tethers)
     for j, alpha, sign in ((below, 0.0, 1.0), (above, 1.0, -1.0)):
         tether = tethers[j - 1]

@@ -18,11 +18,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from .coordinates import driven_crawlers
+from .errors import SolverError
 from .model import Model
 from .system import InitialConditions, Orbit, SystemDefinitionError, TetheredSystem
 
 
-class EquilibriumError(RuntimeError):
+class EquilibriumError(SolverError):
     """Newton did not converge; ``last`` holds the last iterate of q (named)."""
 
     def __init__(self, message: str, last: dict[str, float]):
@@ -199,6 +200,13 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     system = model.system
     if not system.orbit.is_circular:
         raise SystemDefinitionError("orbit.eccentricity", "a stationkeeping equilibrium exists only on a circular orbit")
+    for k, crawler in enumerate(system.crawlers, start=1):
+        if not crawler.driven:
+            raise SystemDefinitionError(
+                f"crawlers[{k}].profile",
+                f"crawler {crawler.body} moves by a law of s(t), which has no equilibrium; "
+                "use driven = true (its drive force holds it) or the system without it",
+            )
     for j, tether in enumerate(system.tethers, start=1):
         if tether.length_control == "prescribed":
             raise SystemDefinitionError(

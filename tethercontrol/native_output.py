@@ -21,12 +21,14 @@ import sys
 import tempfile
 from collections.abc import Iterator
 
+from .errors import SolverError
+
 LOG = logging.getLogger("tethercontrol.native")
 _SOURCE_LOCATION = re.compile(r"^.*?\.(?:cpp|hpp|c):\d+:\s*")
 _CONSULT = re.compile(r"\s*Consult \w+ documentation\.\s*$")
 
 
-class NativeError(RuntimeError):
+class NativeError(SolverError):
     """A native solver failed; the message is one line (see module docstring)."""
 
 

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .equilibrium import equilibrium, reference_system
+from .errors import SolverError
 from .flowmap import FlowMap
 from .linear import damping_coefficient, linearize_at
 from .model import Model
@@ -50,7 +51,7 @@ RETURN_TO_CIRCULAR = 1e-3  # a returning branch that stalls below this e has rea
 SYMMETRY_TOLERANCE = 1e-9  # out-of-plane state after one orbit from an in-plane one
 
 
-class PeriodicOrbitError(RuntimeError):
+class PeriodicOrbitError(SolverError):
     """The branch from the circular-orbit equilibrium ends (a fold) or the solver fails before the
     requested eccentricity; ``eccentricity`` is where, ``branch`` what was computed up to there."""
 
@@ -384,6 +385,7 @@ def periodic_branch(
     integrator_tolerance: float = 1e-14,
     max_step: float = MAX_STEP,
     max_points: int = MAX_POINTS,
+    progress: bool = False,
 ) -> Branch:
     """Continue the periodic solution from the circular-orbit equilibrium in the eccentricity
     (module docstring).
@@ -406,6 +408,9 @@ def periodic_branch(
         Largest weighted arclength step.
     max_points
         Most branch points.
+    progress
+        Show a progress bar (tqdm, on stderr) over the eccentricity reached, with the points and
+        the corrector iterations so far.
 
     Returns
     -------
@@ -420,12 +425,26 @@ def periodic_branch(
         ``stop`` outside [0, 0.9), or a tether with a prescribed length law.
     """
     family = _Family(system, integrator_tolerance)
-    return _continue(family, stop, monodromy, tolerance, max_step, max_points)
+    return _continue(family, stop, monodromy, tolerance, max_step, max_points, progress)
 
 
-def _continue(family: _Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int) -> Branch:
+def _continue(
+    family: _Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int, progress: bool
+) -> Branch:
     if stop is not None and not 0.0 <= stop < 0.9:
         raise ValueError(f"orbit.eccentricity: must be in [0, 0.9) (got {stop})")
+    from tqdm.auto import tqdm  # loaded on first use
+
+    bar = tqdm(total=stop, desc=f"{family.system.name}: periodic branch, e", delay=2.0, disable=not progress, leave=False)
+    try:
+        return _walk(family, stop, monodromy, tolerance, max_step, max_points, bar)
+    finally:
+        bar.close()
+
+
+def _walk(
+    family: _Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int, bar
+) -> Branch:
     walk = _Continuation(family, tolerance, max_step)
     branch = walk.branch
     if monodromy or stop == 0.0:
@@ -453,6 +472,8 @@ def _continue(family: _Family, stop: float | None, monodromy: bool, tolerance: f
             continue
         point, corrections = outcome
         walk.accept(point)
+        bar.n = round(float(point[-1]), 6)
+        bar.set_postfix(points=len(branch.points) + 1, corrections=corrections, refresh=True)
         reached = stop is not None and point[-1] == stop
         walk.record(point, corrections, monodromy or reached)
         if stop is not None and branch.folds:
@@ -476,6 +497,7 @@ def periodic_orbit(
     tolerance: float = 1e-10,
     integrator_tolerance: float = 1e-14,
     max_step: float = MAX_STEP,
+    progress: bool = False,
 ) -> PeriodicOrbit:
     """The periodic solution with the orbit's period that continues the circular-orbit
     stationkeeping equilibrium (module docstring).
@@ -487,7 +509,7 @@ def periodic_orbit(
     ----------
     model
         The model (or system) on its elliptic (or circular) orbit.
-    tolerance, integrator_tolerance, max_step
+    tolerance, integrator_tolerance, max_step, progress
         As in :func:`periodic_branch`.
 
     Returns
@@ -506,5 +528,5 @@ def periodic_orbit(
     target = model.system.orbit.eccentricity
     family = _Family(model.system, integrator_tolerance)
     family.flow(target, model)  # the caller's model serves the target eccentricity
-    branch = _continue(family, target, False, tolerance, max_step, MAX_POINTS)
+    branch = _continue(family, target, False, tolerance, max_step, MAX_POINTS, progress)
     return branch.orbit(len(branch.points) - 1)

@@ -25,6 +25,7 @@ call runs inside ``native_output.captured()``, and a failure becomes one line in
 
 from __future__ import annotations
 
+import json
 import time
 import warnings
 from collections.abc import Mapping
@@ -37,6 +38,7 @@ import numpy as np
 from . import native_output
 from .compiled import compiled
 from .equilibrium import reference_equilibrium
+from .errors import InputError, SolverError
 from .linear import damping_coefficient
 from .model import Model
 from .rigid_tension import rigid_tethers
@@ -88,7 +90,7 @@ class SampledController:
         raise NotImplementedError
 
 
-class SimulationError(RuntimeError):
+class SimulationError(SolverError):
     """The integrator could not proceed; ``result`` holds everything computed up to ``result.t[-1]``."""
 
     def __init__(self, message: str, result: SimulationResult):
@@ -263,6 +265,25 @@ class SimulationResult:
         data = self.columns()
         header = ",".join(data)
         np.savetxt(path, np.column_stack(list(data.values())), delimiter=",", header=header, comments="", fmt="%.12g")
+
+    def save(self, path: str | Path) -> Path:
+        """Write the result in the format its suffix names (:data:`RESULT_FORMATS`): ``.csv``
+        (:meth:`to_csv`), ``.parquet`` (:meth:`to_dataframe`, one column per name) or ``.json``
+        (:meth:`to_dict`); another suffix is an InputError naming ``path``."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix not in RESULT_FORMATS:
+            raise InputError("path", f"{path}: the file name must end in one of {', '.join(RESULT_FORMATS)}")
+        if suffix == ".csv":
+            self.to_csv(path)
+        elif suffix == ".parquet":
+            self.to_dataframe().to_parquet(path, index=False)
+        else:
+            path.write_text(json.dumps(self.to_dict(), allow_nan=True))
+        return path
+
+
+RESULT_FORMATS = (".csv", ".parquet", ".json")
 
 
 @dataclass(frozen=True)

@@ -25,6 +25,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
+from .errors import InputError
+
 MU_EARTH = 3.986004418e14  # m^3/s^2
 EARTH_EQUATORIAL_RADIUS = 6378.137e3  # m (WGS-84); an orbit with Earth's mu must stay above it
 SPEED_OF_LIGHT = 299_792_458.0  # m/s; a Newtonian orbit must be far slower
@@ -41,13 +43,8 @@ LengthControl = Literal["fixed", "prescribed", "tension"]
 Deployer = Literal["lower", "upper"]
 
 
-class SystemDefinitionError(ValueError):
+class SystemDefinitionError(InputError):
     """A system definition is invalid; ``field`` names the offending key (e.g. ``bodies[1].mass``)."""
-
-    def __init__(self, field_name: str, message: str):
-        self.field = field_name
-        self.reason = message
-        super().__init__(f"{field_name}: {message}")
 
 
 def _require(condition: bool, field_name: str, message: str) -> None:
