@@ -359,6 +359,11 @@ def test_table4_undamped_frequencies(tecs_modes, kind):
     rows = table4_frequency_residuals(equilibrium, undamped, "undamped", kind)
     assert rows
     assert_near(rows, 0.0, TABLE4_FREQUENCY_BAND[kind], f"Table 4 undamped {kind}")
+
+
+def test_table4_undamped_eigenvalues_are_imaginary(tecs_modes):
+    # The paper's undamped column prints 0 real parts; ours are round-off (measured 1e-13).
+    _, undamped, _ = tecs_modes
     assert all(abs(m.eigenvalue.real) < 1e-9 for m in undamped)
 
 
