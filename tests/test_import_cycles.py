@@ -11,11 +11,15 @@ PACKAGES = {"tethercontrol": ROOT / "tethercontrol", "tethercontrol.controllers"
 
 
 def _modules() -> dict[str, Path]:
-    """Dotted name -> source file of every module of the package."""
+    """Dotted name -> source file of every module of the package, in every folder (subpackages such as
+    ``tethercontrol.sweeps`` included)."""
     modules = {}
     for package, folder in PACKAGES.items():
-        for path in sorted(folder.glob("*.py")):
-            modules[package if path.stem == "__init__" else f"{package}.{path.stem}"] = path
+        for path in sorted(folder.rglob("*.py")):
+            parts = [package, *path.relative_to(folder).with_suffix("").parts]
+            if parts[-1] == "__init__":
+                parts.pop()
+            modules[".".join(parts)] = path
     return modules
 
 
@@ -103,6 +107,7 @@ def test_the_import_graph_is_read():
     assert "tethercontrol.kinds" in graph["tethercontrol.linear"]
     assert "tethercontrol.linear" in graph["tethercontrol.controllers.linear_quadratic"]
     assert "tethercontrol.simulate" in graph["tethercontrol.cli"]  # imported inside _simulate
+    assert "tethercontrol.sweeps.spec" in graph["tethercontrol.sweeps.engine"]  # a subpackage's modules too
 
 
 def test_a_cycle_is_found_and_named():
