@@ -264,7 +264,7 @@ def test_a_resume_with_changed_inputs_is_refused_in_one_line(reference, tmp_path
     refused = cli("sweep", str(heavier), "--out", str(out), "--resume", "--no-progress")
     assert refused.returncode == 2 and "holds results of another system" in refused.stderr
     again = cli("sweep", str(path), "--out", str(out), "--no-progress")
-    assert again.returncode == 2 and "already holds a sweep (6 runs); pass --resume" in again.stderr
+    assert again.returncode == 2 and "error: --out: " in again.stderr and "already holds a sweep (6 runs): resume it" in again.stderr
 
 
 def test_the_dask_path_on_a_local_cluster_gives_the_same_rows(reference, tmp_path):

@@ -65,8 +65,14 @@ class SweepResult:
 
     @property
     def missing(self) -> list[int]:
-        """Runs not recorded (a sweep interrupted or with lost tasks: resume it)."""
+        """Runs not recorded (a sweep interrupted or with lost tasks: resume it); a list of up to
+        ``runs`` numbers: for a huge sweep, :attr:`missing_count` says how many without listing them."""
         return sorted(set(range(self.runs)) - set(self.frame["run"]))
+
+    @property
+    def missing_count(self) -> int:
+        """How many runs are not recorded."""
+        return self.runs - len(self.frame)
 
     def status_counts(self) -> dict[str, int]:
         return {k: int(v) for k, v in self.frame["status"].value_counts().items()}
@@ -102,6 +108,8 @@ class SweepResult:
 
     def worst_cases(self, count: int = 5) -> pd.DataFrame:
         """The ``count`` runs closest to failing each limit (smallest margin first, no value first)."""
+        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+            raise ValueError(f"count: must be an integer >= 0 (got {count!r})")
         margins = self.margins()
         tables = []
         for limit in self.limits:
@@ -170,9 +178,12 @@ class SweepResult:
         return fig
 
     def write_report(self, folder: str | Path) -> list[Path]:
-        """Histograms, one scatter figure per limited metric, the limit table and worst cases (CSV)."""
+        """Histograms, one scatter figure per limited metric, the limit table and worst cases (CSV);
+        ValueError if no run is recorded yet (there is nothing to draw)."""
         from .. import plotting
 
+        if not len(self.frame):
+            raise ValueError(f"no runs recorded yet (of {self.runs}): nothing to report")
         folder = Path(folder)
         folder.mkdir(parents=True, exist_ok=True)
         written = [folder / "histograms.png", folder / "limits.csv", folder / "worst_cases.csv"]
@@ -187,10 +198,11 @@ class SweepResult:
 
 
 def read_sweep(folder: str | Path) -> SweepResult:
-    """The results recorded in a sweep's folder (complete or not)."""
+    """The results recorded in a sweep's folder (complete or not); a damaged, stray or duplicate file
+    there raises SystemDefinitionError naming ``folder``, the file and what to do."""
     from .store import SweepStore
 
-    store = SweepStore(folder)
+    store = SweepStore(folder, argument="folder")
     manifest = store.manifest()
     if manifest is None:
         raise FileNotFoundError(f"{folder}: no sweep results here (no _manifest.json)")

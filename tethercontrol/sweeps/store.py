@@ -11,20 +11,30 @@ Layout of DIR (``pandas.read_parquet(DIR)`` reads the results; pyarrow skips nam
   system (its structure, parameters and initial state), the columns and the limits; a resume with
   other inputs is refused.
 * ``_lock`` -- held (flock) while a sweep writes here: a second sweep into the same folder is refused.
+
+Every other visible entry of DIR (a file damaged or truncated by a disk or a copy, a stray file, a
+second copy of a chunk) is refused when the folder is read, in one line naming the file, the runs
+it held and what to do: pyarrow would read it as results, or fail on it.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import datetime
+import errno
 import fcntl
 import hashlib
 import json
 import os
+import re
+import shutil
+from collections.abc import Iterable
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from .. import __version__
@@ -35,6 +45,9 @@ from .spec import SweepSpec
 MANIFEST = "_manifest.json"
 LOCK = "_lock"
 FORMAT = 1
+RUNS_FILE = re.compile(r"^runs-(\d+)-(\d+)\.parquet$")
+QUARANTINE = "_damaged-"  # a prefix that pyarrow skips: where a damaged file can be moved aside
+PROBE = ".tethercontrol-write-probe"
 
 
 def system_digest(system: TetheredSystem) -> str:
@@ -73,58 +86,160 @@ def manifest_of(spec: SweepSpec) -> dict:
     }
 
 
+def check_output_folder(folder: str | Path, argument: str) -> None:
+    """Refuse (SystemDefinitionError naming ``argument``, one line) a folder that cannot be created or
+    written: a path under a regular file, a regular file where the folder should be, procfs or sysfs,
+    a name too long, no permission. Checked by doing it (``os.access`` passes for root): the missing
+    folders are created and a probe file is written in the last one, then both are removed again, so
+    the check leaves the file system as it found it."""
+    folder = Path(folder)
+    if folder.exists() and not folder.is_dir():
+        raise SystemDefinitionError(argument, f"{folder} exists and is not a folder")
+    missing = [p for p in (folder, *folder.parents) if not p.exists()][::-1]  # outermost first
+    try:
+        created = []
+        try:
+            for path in missing:
+                path.mkdir()
+                created.append(path)
+            probe = folder / PROBE
+            probe.write_bytes(b"")
+            probe.unlink()
+        finally:
+            for path in reversed(created):
+                path.rmdir()
+    except OSError as exc:
+        raise SystemDefinitionError(argument, f"{folder} cannot be written here ({_os_error(exc)})") from None
+
+
+def _os_error(exc: OSError) -> str:
+    """An OSError as 'reason: path' (the path is the one it failed on, which may be a parent)."""
+    if exc.errno == errno.ENOTDIR:
+        return f"{_first_file(Path(exc.filename))} is a file, not a folder"
+    return f"{exc.strerror}: {exc.filename}" if exc.filename else str(exc.strerror or exc)
+
+
+def _first_file(path: Path) -> Path:
+    """The outermost of ``path`` and its parents that exists and is not a folder."""
+    return next((p for p in (*reversed(path.parents), path) if p.exists() and not p.is_dir()), path)
+
+
+def human_bytes(count: float) -> str:
+    """``count`` bytes as '1.2 MB' (powers of 1000)."""
+    for unit in ("bytes", "kB", "MB", "GB", "TB"):
+        if count < 1000.0 or unit == "TB":
+            return f"{count:.0f} {unit}" if unit == "bytes" else f"{count:.1f} {unit}"
+        count /= 1000.0
+    raise AssertionError("unreachable")
+
+
+def results_size(spec: SweepSpec, runs: int, chunk: int) -> int:
+    """Estimated bytes on disk of ``runs`` rows written ``chunk`` to a file: the size of a Parquet file
+    of ``chunk`` rows of random numbers (as incompressible as metrics are) times the full chunks,
+    plus one file of the remainder. Messages of failed runs add their length."""
+    full, rest = divmod(runs, chunk)
+    return full * _file_size(spec, chunk) + (_file_size(spec, rest) if rest else 0)
+
+
+def _file_size(spec: SweepSpec, rows: int) -> int:
+    """Bytes of one results file of ``rows`` rows of random values."""
+    rng = np.random.default_rng(0)
+    columns = {"run": np.arange(rows), "seed": rng.integers(0, 2**62, rows), "status": ["ok"] * rows, "message": [""] * rows}
+    columns |= {name: rng.random(rows) for name in schema(spec).names[4:]}
+    sink = pa.BufferOutputStream()
+    pq.write_table(pa.table(columns, schema=schema(spec)), sink)
+    return sink.getvalue().size
+
+
+def disk_free(folder: str | Path) -> int:
+    """Free bytes on the file system that holds ``folder`` (or its nearest existing parent)."""
+    existing = next(p for p in (Path(folder), *Path(folder).parents) if p.exists())
+    return shutil.disk_usage(existing).free
+
+
+def run_ranges(runs: Iterable[int]) -> str:
+    """Run numbers as ranges: '0-4, 7, 9-12'."""
+    ranges: list[list[int]] = []
+    for run in sorted(set(runs)):
+        if ranges and run == ranges[-1][1] + 1:
+            ranges[-1][1] = run
+        else:
+            ranges.append([run, run])
+    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in ranges)
+
+
 class SweepStore:
     """The results folder of one sweep (module docstring). Use as a context manager: it holds the
-    folder's lock from :meth:`open` until it is closed."""
+    folder's lock from :meth:`open` (or :meth:`create`) until it is closed. ``argument``: the name
+    its errors give the folder (the caller's argument)."""
 
-    def __init__(self, folder: str | Path):
+    def __init__(self, folder: str | Path, argument: str = "out"):
         self.folder = Path(folder)
+        self.argument = argument
         self._lock: int | None = None
         self._schema: pa.Schema | None = None
 
     def open(self, spec: SweepSpec, resume: bool) -> set[int]:
-        """Lock the folder, check or write the manifest, and return the runs already recorded.
-        Refused (SystemDefinitionError, one line) when the folder holds another sweep, or results
-        without ``resume``."""
-        self.folder.mkdir(parents=True, exist_ok=True)
+        """Lock the folder if it exists, check its manifest and files, and return the runs already
+        recorded; nothing is created (:meth:`create` does, once the workers are up). Refused
+        (SystemDefinitionError, one line) when the folder holds another sweep, results without
+        ``resume``, or a damaged, stray or duplicate file."""
+        self._schema = schema(spec)
+        if not self.folder.is_dir():
+            return set()
         self._acquire()
         for partial in self.folder.glob(".tmp-*"):  # a killed writer's unfinished file
             partial.unlink(missing_ok=True)
-        done = self.finished_runs()
         manifest = self.manifest()
-        if manifest is not None or done:
-            if not resume:
-                raise SystemDefinitionError(
-                    "--out",
-                    f"{self.folder} already holds a sweep ({len(done)} runs); pass --resume to finish it or choose another folder",
-                )
-            self._check(manifest, spec)
-        else:
-            _write_atomically(self.folder / MANIFEST, json.dumps(manifest_of(spec), indent=2).encode())
-        self._schema = schema(spec)
-        return done
-
-    def _check(self, manifest: dict | None, spec: SweepSpec) -> None:
+        if manifest is None and any(RUNS_FILE.match(p.name) is None for p in self._entries()):
+            raise SystemDefinitionError(
+                self.argument, f"{self.folder} holds other files and no sweep ({MANIFEST}): choose a new or empty folder"
+            )
+        done = self.finished_runs(spec.runs)
+        if not done and (manifest is None or self._mismatch(manifest, spec) is None):
+            return done  # a new folder, or one that this sweep started without recording a run
+        if not resume:
+            raise SystemDefinitionError(
+                self.argument, f"{self.folder} already holds a sweep ({len(done)} runs): resume it or choose another folder"
+            )
         if manifest is None:
             raise SystemDefinitionError(
-                "--resume", f"{self.folder} holds results but no {MANIFEST}: cannot check they are this sweep's"
+                "resume", f"{self.folder} holds results but no {MANIFEST}: cannot check they are this sweep's"
             )
+        mismatch = self._mismatch(manifest, spec)
+        if mismatch is not None:
+            raise SystemDefinitionError("resume", mismatch)
+        return done
+
+    def create(self, spec: SweepSpec) -> None:
+        """Create the folder (and its parents), lock it and write the manifest if it has none."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        if self._lock is None:
+            self._acquire()
+            self.open(spec, resume=False)  # created meanwhile by another sweep: refused as such
+        if self.manifest() is None:
+            _write_atomically(self.folder / MANIFEST, json.dumps(manifest_of(spec), indent=2).encode())
+
+    def _mismatch(self, manifest: dict, spec: SweepSpec) -> str | None:
+        """Why the results in the folder are not ``spec``'s (another sweep file or system), or None."""
         expected = manifest_of(spec)
         for key, what in (("sweep_sha256", "sweep file"), ("system_sha256", "system")):
             if manifest.get(key) != expected[key]:
-                raise SystemDefinitionError(
-                    "--resume",
+                return (
                     f"{self.folder} holds results of another {what} ({manifest.get(key, '?')[:12]} != {expected[key][:12]} now): "
-                    "restore the inputs or start a new folder",
+                    "restore the inputs or start a new folder"
                 )
+        return None
 
     def _acquire(self) -> None:
+        if self._lock is not None:
+            return
         handle = os.open(self.folder / LOCK, os.O_RDWR | os.O_CREAT, 0o644)
         try:
             fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(handle)
-            raise SystemDefinitionError("--out", f"{self.folder} is in use by another running sweep") from None
+            raise SystemDefinitionError(self.argument, f"{self.folder} is in use by another running sweep") from None
         self._lock = handle
 
     def close(self) -> None:
@@ -144,25 +259,111 @@ class SweepStore:
 
     def write(self, rows: list[dict]) -> Path:
         """Write one finished chunk (rows in run order) as its own Parquet file, atomically."""
-        if self._schema is None:
-            raise RuntimeError("SweepStore.write before open")
-        table = pa.Table.from_pylist(rows, schema=self._schema)
         path = self.folder / f"runs-{rows[0]['run']:07d}-{rows[-1]['run']:07d}.parquet"
-        sink = pa.BufferOutputStream()
-        pq.write_table(table, sink)
-        _write_atomically(path, sink.getvalue().to_pybytes())
+        self._write_rows(path, rows)
         return path
 
-    def finished_runs(self) -> set[int]:
-        if not any(self.folder.glob("runs-*.parquet")):
-            return set()
-        return set(pq.read_table(self.folder, columns=["run"]).column("run").to_pylist())
+    def _write_rows(self, path: Path, rows: list[dict]) -> None:
+        if self._schema is None:
+            raise RuntimeError("SweepStore.write before open")
+        sink = pa.BufferOutputStream()
+        pq.write_table(pa.Table.from_pylist(rows, schema=self._schema), sink)
+        _write_atomically(path, sink.getvalue().to_pybytes())
+
+    def finished_runs(self, runs: int | None = None) -> set[int]:
+        """The run numbers recorded (every file checked: see :meth:`chunks`)."""
+        return {run for _, table in self.chunks(["run"], runs) for run in table.column("run").to_pylist()}
+
+    def chunks(self, columns: list[str] | None = None, runs: int | None = None) -> list[tuple[Path, pa.Table]]:
+        """Every results file with its rows (``columns`` of them; all by default). Refused, naming the
+        file, the runs it held and what to do: an entry pyarrow would read that is not a results file
+        (a stray), one that cannot be read (truncated, empty, damaged), one whose rows are not the runs
+        its name gives or lie outside the sweep's ``runs``, and a run recorded twice (a copied file)."""
+        columns = None if columns is None else list(dict.fromkeys(["run", *columns]))  # the run numbers are checked
+        manifest = self.manifest()
+        runs = runs if runs is not None else (manifest or {}).get("runs")
+        names = self._schema.names if self._schema is not None else schema_names(manifest)
+        chunks = [(path, self._read_chunk(path, columns, runs, names)) for path in self._entries()]
+        self._refuse_duplicates(chunks)
+        return chunks
+
+    def _entries(self) -> list[Path]:
+        """What pyarrow reads as the dataset: every entry whose name begins with neither _ nor ."""
+        return sorted(p for p in self.folder.iterdir() if not p.name.startswith(("_", ".")))
+
+    def _read_chunk(self, path: Path, columns: list[str] | None, runs: int | None, names: list[str]) -> pa.Table:
+        """One results file's rows, checked (:meth:`chunks`); ``names``: the sweep's columns, if known."""
+        name = RUNS_FILE.match(path.name)
+        if name is None or not path.is_file():
+            raise self._damaged(path, "not a results file of this folder (a stray)", None)
+        first, last = int(name.group(1)), int(name.group(2))
+        try:
+            table = pq.read_table(path, columns=columns)
+        except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
+            raise self._damaged(path, f"cannot be read ({exc})", (first, last)) from None
+        if columns is None and names and table.column_names != names:
+            raise self._damaged(path, "its columns are not this sweep's", (first, last))
+        numbers = table.column("run").to_pylist() if "run" in table.column_names else []
+        top = last if runs is None else min(last, runs - 1)
+        if not numbers or any(not first <= run <= top for run in numbers) or len(set(numbers)) != len(numbers):
+            raise self._damaged(path, f"its rows are not runs of {first}-{top} of this sweep", (first, last))
+        return table
+
+    def _damaged(self, path: Path, what: str, runs: tuple[int, int] | None) -> SystemDefinitionError:
+        aside = path.with_name(QUARANTINE + path.name)
+        held = "its name says which runs it held" if runs is None else f"it held runs of {runs[0]}-{runs[1]}"
+        return SystemDefinitionError(
+            self.argument,
+            f"{path}: {what}; {held}: move it aside (mv '{path}' '{aside}': names beginning with _ are not read) "
+            "and resume the sweep to run again the runs it held",
+        )
+
+    def _refuse_duplicates(self, chunks: list[tuple[Path, pa.Table]]) -> None:
+        owner: dict[int, Path] = {}
+        for path, table in chunks:
+            runs = table.column("run").to_pylist()
+            clashes = sorted({owner[run] for run in runs if run in owner})
+            if clashes:
+                shared = [run for run in runs if owner.get(run) == clashes[0]]
+                raise SystemDefinitionError(
+                    self.argument,
+                    f"runs {run_ranges(shared)} are recorded twice, in {clashes[0]} and in {path} (a copy?): "
+                    "remove one of the two files",
+                )
+            owner.update(dict.fromkeys(runs, path))
+
+    def failed_runs(self) -> set[int]:
+        """The runs recorded with status "failed"."""
+        return {
+            run
+            for _, table in self.chunks(["run", "status"])
+            for run, status in zip(table.column("run").to_pylist(), table.column("status").to_pylist(), strict=True)
+            if status == "failed"
+        }
+
+    def forget_failed(self) -> set[int]:
+        """Remove the rows of failed runs (each file rewritten atomically without them, or removed if
+        they were all it held), so that they run again; returns their run numbers. A kill meanwhile
+        leaves them missing, which a resume runs too."""
+        forgotten: set[int] = set()
+        for path, table in self.chunks():
+            failed = pc.equal(table.column("status"), "failed")
+            if not pc.any(failed).as_py():
+                continue
+            forgotten |= set(table.filter(failed).column("run").to_pylist())
+            kept = table.filter(pc.invert(failed)).to_pylist()
+            if kept:
+                self._write_rows(path, kept)
+            else:
+                path.unlink()
+        return forgotten
 
     def read(self) -> pd.DataFrame:
-        """Every recorded row, sorted by run."""
-        if not any(self.folder.glob("runs-*.parquet")):
-            return pd.DataFrame(columns=schema_names(self.manifest()))
-        return pd.read_parquet(self.folder).sort_values("run").reset_index(drop=True)
+        """Every recorded row, sorted by run (every file checked: see :meth:`chunks`)."""
+        tables = [table for _, table in self.chunks()] if self.folder.is_dir() else []
+        if not tables:
+            return pd.DataFrame(columns=schema_names(self.manifest() if self.folder.is_dir() else None))
+        return pa.concat_tables(tables).to_pandas().sort_values("run").reset_index(drop=True)
 
 
 def schema_names(manifest: dict | None) -> list[str]:
