@@ -9,6 +9,7 @@ seconds. Its seed 7 draws the rejected mass -20 kg for runs 1, 4 and 5 (checked 
 import dataclasses
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -21,6 +22,7 @@ import psutil
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.cli import main as cli_main
 from tethercontrol.config import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -264,7 +266,9 @@ def test_a_resume_with_changed_inputs_is_refused_in_one_line(reference, tmp_path
     refused = cli("sweep", str(heavier), "--out", str(out), "--resume", "--no-progress")
     assert refused.returncode == 2 and "holds results of another system" in refused.stderr
     again = cli("sweep", str(path), "--out", str(out), "--no-progress")
-    assert again.returncode == 2 and "error: --out: " in again.stderr and "already holds a sweep (6 runs): resume it" in again.stderr
+    assert (
+        again.returncode == 2 and "error: --out: " in again.stderr and "already holds a sweep (6 runs): resume it" in again.stderr
+    )
 
 
 def test_the_dask_path_on_a_local_cluster_gives_the_same_rows(reference, tmp_path):
@@ -410,3 +414,267 @@ def test_the_worst_run_is_furthest_from_its_limits_relative_to_each_bound():
     assert overshoot.worst_run() == 2 and overshoot.limit_table()["passed"].tolist() == [3, 2]
     data = overshoot.to_dict()
     assert data["limits"] == ["0 <= min_tension", "max_abs_theta_1 <= 0.08"] and data["rows"][2]["max_abs_theta_1"] == 0.088
+
+
+# --- what goes wrong around a sweep: workers, folders, files (issue 20) -----------------------------
+
+KILL_SWEEP = f"""system = "dumbbell.toml"
+scenario = "killed-once"
+duration = {DURATION}
+[grid]
+"bodies[2].mass" = [150.0, 200.0, 250.0, 300.0]
+"initial.theta[1]" = [0.03, 0.06]
+[options]
+marker = "kill-marker"
+"""
+
+
+def killed_once(system: tc.TetheredSystem, spec) -> tc.SimulationResult:
+    """A test scenario, registered as a user would: open loop, but a run with a 250 kg end body kills
+    its own worker process (SIGKILL, as the OOM killer would) while the file options.marker exists,
+    removing it first: the first sweep loses that run's chunk, a resume runs it."""
+    marker = Path(spec.options["marker"])
+    if system.bodies[1].mass == 250.0 and marker.exists():
+        marker.unlink()
+        os.kill(os.getpid(), signal.SIGKILL)
+    return tc.sweeps.scenarios.open_loop(system, spec)
+
+
+def check_marker(options, system) -> None:  # noqa: ARG001 (the check signature)
+    if set(options) != {"marker"}:
+        raise tc.SystemDefinitionError("options", "killed-once takes one option: marker (a file's path)")
+
+
+@pytest.fixture
+def kill_case(tmp_path, monkeypatch):
+    """The 8-run grid of the killed-once scenario (runs 4 and 5 have the 250 kg body), its marker armed."""
+    monkeypatch.setitem(tc.sweeps.SCENARIOS, "killed-once", tc.sweeps.Scenario("killed-once", killed_once, check_marker, False))
+    marker = tmp_path / "kill-marker"
+    marker.write_text("")
+    return write_case(tmp_path, KILL_SWEEP.replace('"kill-marker"', repr(str(marker)))), marker
+
+
+def test_a_killed_worker_loses_its_chunk_alone_and_a_resume_runs_it(kill_case, capsys, monkeypatch):
+    path, marker = kill_case
+    out = path.parent / "out"
+    monkeypatch.setenv("MPLBACKEND", "Agg")  # main() sets it
+    status = cli_main(["sweep", str(path), "--out", str(out), "--workers", "2", "--chunk", "2", "--no-progress"])
+    printed = capsys.readouterr()
+    assert not marker.exists(), "the 250 kg run did not run"
+    assert status == 1 and printed.out.startswith(f"{path}: 6 of 8 runs recorded (ok 6)")
+    assert printed.err.splitlines()[-1].startswith("error: 2 runs not recorded (runs 4-5 lost, BrokenProcessPool: ")
+    assert printed.err.splitlines()[-1].endswith("; the same command with --resume runs them")
+    assert sorted(pd.read_parquet(out)["run"]) == [0, 1, 2, 3, 6, 7]  # the chunks after the kill ran on a new worker
+
+    resumed = tc.sweep(path, out, workers=2, chunk=2, resume=True, progress=False)
+    assert resumed.stats.runs == 2 and resumed.missing == [] and (resumed.to_dataframe()["status"] == "ok").all()
+
+
+def test_the_local_pool_replaces_a_killed_worker_and_keeps_the_others():
+    pools = tc.sweeps.engine.IsolatedWorkers(2)
+    try:
+        first = pools.submit(os.getpid)
+        survivor = first.result(timeout=60)
+        killed = pools.submit(os.kill, survivor, signal.SIGKILL)  # the idle slot 0 again: kill it from itself
+        with pytest.raises(tc.sweeps.engine.BrokenProcessPool):
+            killed.result(timeout=60)
+        other = pools.submit(os.getpid)  # slot 0, replaced by a fresh process
+        assert other.result(timeout=60) != survivor and pools.replaced == 1
+    finally:
+        pools.shutdown()
+
+
+def test_runs_are_drawn_lazily_and_the_size_on_disk_is_said_before_the_start(tmp_path):
+    """10^9 runs: the first chunk comes at once, and the sweep starts, writes its first file and
+    says the size its results will take, in little memory; the estimate matches the written file."""
+    chunks = tc.sweeps.engine.pending_chunks(10**9, {1, 3}, 3)
+    assert next(chunks) == [0, 2, 4] and next(chunks) == [5, 6, 7]
+    path = write_case(tmp_path, SWEEP.replace("runs = 6", "runs = 1000000000"))
+    out, log = tmp_path / "out", (tmp_path / "stderr").open("w+")
+    args = ["sweep", str(path), "--out", str(out), "--workers", "1", "--chunk", "1", "--no-progress"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "tethercontrol.cli", *args], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=log
+    )
+    try:
+        deadline = time.monotonic() + 120.0
+        while not list(out.glob("runs-*.parquet")):
+            assert process.poll() is None, (tmp_path / "stderr").read_text()
+            assert time.monotonic() < deadline, "no result within 120 s"
+            time.sleep(0.05)
+        assert psutil.Process(process.pid).memory_info().rss < 500e6  # a list of 10^9 runs alone is 8 GB
+    finally:
+        process.kill()
+        process.wait()
+    note = (tmp_path / "stderr").read_text().splitlines()[0]
+    assert note.startswith("note: --out: 1000000000 runs will take about "), note
+    size, unit, files = re.search(r"about ([\d.]+) (kB|MB|GB|TB) on disk in (\d+) files \(", note).groups()
+    per_file = float(size) * {"kB": 1e3, "MB": 1e6, "GB": 1e9, "TB": 1e12}[unit] / int(files)
+    written = min(p.stat().st_size for p in out.glob("runs-*.parquet"))
+    assert int(files) == 10**9 and abs(per_file / written - 1.0) < 0.2, (per_file, written)
+
+
+def test_more_workers_than_cpus_are_capped_with_a_note(tmp_path):
+    cpus = len(os.sched_getaffinity(0))
+    path = write_case(tmp_path, SWEEP.replace("runs = 6", "runs = 2"))
+    run = cli("sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1000", "--no-progress")
+    assert run.returncode == 0, run.stderr
+    assert f"note: --workers: 1000 capped at the {cpus} CPUs this process may use\n" in run.stderr
+    assert f"on local process pool ({cpus} workers)" in run.stdout
+
+
+def test_an_unreachable_or_malformed_scheduler_is_refused_naming_the_flag_and_leaves_no_folder(tmp_path, monkeypatch, capsys):
+    import dask
+
+    path = write_case(tmp_path)
+    out = tmp_path / "new" / "out"
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    with dask.config.set({"distributed.comm.timeouts.connect": "1s"}):
+        for _ in range(2):  # the same command again: refused for the same reason, not for a folder left behind
+            assert cli_main(["sweep", str(path), "--out", str(out), "--scheduler", "tcp://127.0.0.1:1", "--no-progress"]) == 2
+            printed = capsys.readouterr()
+            assert printed.out == "" and printed.err.count("\n") == 1
+            assert printed.err.startswith("error: --scheduler: cannot connect to tcp://127.0.0.1:1 (Timed out")
+            assert not (tmp_path / "new").exists()
+    for address in ("nonsense", "tcp://host:port", "foo://host:8786"):
+        assert cli_main(["sweep", str(path), "--out", str(out), "--scheduler", address, "--no-progress"]) == 2
+        printed = capsys.readouterr().err
+        assert printed.startswith(f"error: --scheduler: {address!r} is not an address like tcp://host:8786 (")
+        assert printed.count("\n") == 1
+
+
+@pytest.fixture
+def results(reference, tmp_path):
+    """A copy of the reference sweep's results folder (6 runs, one file each) and the sweep file."""
+    import shutil
+
+    path, _ = reference
+    shutil.copytree(path.parent / "out", tmp_path / "out")
+    return path, tmp_path / "out"
+
+
+@pytest.mark.parametrize("damage", ["truncated", "empty", "stray"])
+def test_a_damaged_results_file_is_refused_with_its_runs_and_the_way_to_run_them_again(results, damage, monkeypatch, capsys):
+    path, out = results
+    damaged = out / "runs-0000002-0000002.parquet"
+    if damage == "truncated":
+        damaged.write_bytes(damaged.read_bytes()[:200])
+    elif damage == "empty":
+        damaged.write_bytes(b"")
+    else:
+        damaged = out / "notes.txt"
+        damaged.write_text("a note")
+    with pytest.raises(tc.SystemDefinitionError) as error:
+        tc.sweep(path, out, resume=True, progress=False)
+    assert error.value.field == "out" and str(error.value).startswith(f"out: {damaged}: ")
+    held = "its name says which runs it held" if damage == "stray" else "it held runs of 2-2"
+    aside = out / f"_damaged-{damaged.name}"
+    assert f"; {held}: move it aside (mv '{damaged}' '{aside}'" in str(error.value)
+    assert str(error.value).endswith("and resume the sweep to run again the runs it held")
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    for command in (["sweep", str(path), "--out", str(out), "--resume"], ["sweep-report", str(out)]):
+        assert cli_main(command) == 2
+        printed = capsys.readouterr()
+        flag = "--out" if command[0] == "sweep" else "DIR"
+        assert printed.out == "" and printed.err.count("\n") == 1 and printed.err.startswith(f"error: {flag}: {damaged}: ")
+    if damage == "truncated":  # the advice followed: run 2 again, the sweep is whole
+        damaged.rename(aside)
+        again = tc.sweep(path, out, workers=1, resume=True, progress=False)
+        assert again.stats.runs == 1 and again.missing == [] and not (out / "_report").exists()
+        same_rows(again.to_dataframe(), tc.read_sweep(path.parent / "out").to_dataframe())
+
+
+def test_a_chunk_copied_under_a_second_name_is_refused_as_a_duplicate(results, monkeypatch, capsys):
+    path, out = results
+    original = out / "runs-0000002-0000002.parquet"
+    copy = out / "runs-0000002-0000003.parquet"
+    copy.write_bytes(original.read_bytes())
+    with pytest.raises(
+        tc.SystemDefinitionError, match=r"^folder: runs 2 are recorded twice, in .*runs-0000002-0000002.parquet and in "
+    ):
+        tc.read_sweep(out)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    assert cli_main(["sweep-report", str(out)]) == 2
+    assert capsys.readouterr().err.endswith(f"and in {copy} (a copy?): remove one of the two files\n")
+    with pytest.raises(tc.SystemDefinitionError, match=r"^out: runs 2 are recorded twice"):
+        tc.sweep(path, out, resume=True, progress=False)
+    copy.unlink()
+    assert len(tc.read_sweep(out)) == 6
+
+
+def test_runs_failed_for_the_environment_run_again_with_retry_failed(reference, tmp_path, monkeypatch):
+    """A cache path under a regular file fails every run; a resume leaves them failed; a resume with
+    retry_failed, the cache repaired, gives the uninterrupted sweep row by row."""
+    path, uninterrupted = reference
+    (tmp_path / "file").write_text("")
+    monkeypatch.setenv("TETHERCONTROL_CACHE", str(tmp_path / "file" / "cache"))
+    broken = tc.sweep(path, tmp_path / "out", workers=2, progress=False)
+    assert broken.status_counts() == {"failed": 6}
+    assert broken.to_dataframe().query("`bodies[2].mass` > 0")["message"].str.contains("NotADirectoryError").all()
+    monkeypatch.setenv("TETHERCONTROL_CACHE", str(tmp_path / "cache"))
+    assert tc.sweep(path, tmp_path / "out", resume=True, progress=False).stats.runs == 0
+    with pytest.raises(tc.SystemDefinitionError, match=r"^retry_failed: only with resume"):
+        tc.sweep(path, tmp_path / "out", retry_failed=True, progress=False)
+    run = cli("sweep", str(path), "--out", str(tmp_path / "out"), "--resume", "--retry-failed", "--workers", "2", "--no-progress")
+    assert run.returncode == 0, run.stderr
+    assert "this call: 6 runs (6 failed runs again)" in run.stdout
+    same_rows(tc.read_sweep(tmp_path / "out").to_dataframe(), uninterrupted.to_dataframe())
+    assert not list((tmp_path / "out").glob(".tmp-*"))
+
+
+def test_a_report_of_no_runs_says_so_and_worst_must_be_at_least_0(results, tmp_path):
+    _, out = results
+    for chunk in out.glob("runs-*.parquet"):
+        chunk.unlink()
+    report = cli("sweep-report", str(out))
+    assert report.returncode == 2 and report.stdout == "" and report.stderr.count("\n") == 1
+    assert report.stderr.startswith(f"error: {out}: no runs recorded yet (of 6): nothing to report")
+    assert not (out / "_report").exists()
+    refused = cli("sweep-report", str(out), "--worst", "-1")
+    assert refused.returncode == 2 and refused.stderr.startswith(
+        "error: argument --worst: must be a finite number >= 0 (got '-1')"
+    )
+    with pytest.raises(ValueError, match=r"^count: must be an integer >= 0 \(got -1\)"):
+        tc.read_sweep(out).worst_cases(-1)
+
+
+UNWRITABLE = [
+    ("file/sub", "file is a file, not a folder"),
+    ("file", "file cannot be written here (file is a file, not a folder)"),
+    ("/proc/tethercontrol-sweep", "cannot be written here (No such file or directory: /proc/tethercontrol-sweep)"),
+    ("/sys/tethercontrol-sweep", "cannot be written here (Operation not permitted: /sys/tethercontrol-sweep)"),
+    ("x" * 300, "cannot be written here (File name too long: "),
+]
+
+
+@pytest.mark.parametrize(("where", "message"), UNWRITABLE)
+@pytest.mark.parametrize("command", ["sweep", "sweep-report"])
+def test_an_output_folder_that_cannot_be_written_is_refused_before_any_work(
+    tmp_path, monkeypatch, capsys, where, message, command
+):
+    (tmp_path / "file").write_text("")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    first = "mc.toml" if command == "sweep" else "results"  # neither exists: the flags are read first
+    assert cli_main([command, first, "--out", where]) == 2
+    printed = capsys.readouterr()
+    assert printed.err.count("\n") == 1 and printed.err.startswith("error: argument --out: ") and message in printed.err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]  # nothing created
+
+
+def test_the_folder_check_creates_nothing_it_leaves_behind(tmp_path):
+    tc.sweeps.store.check_output_folder(tmp_path / "a" / "b", "out")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_library_errors_name_the_arguments_and_the_command_names_the_flags(tmp_path):
+    path = write_case(tmp_path)
+    for arguments, name in ((dict(workers=0), "workers"), (dict(chunk=0), "chunk"), (dict(scheduler="nowhere"), "scheduler")):
+        with pytest.raises(tc.SystemDefinitionError) as error:
+            tc.sweep(path, tmp_path / "out", progress=False, **arguments)
+        assert error.value.field == name and "--" not in str(error.value)
+    with pytest.raises(tc.SystemDefinitionError, match=r"^out: .*file is a file, not a folder"):
+        (tmp_path / "file").write_text("")
+        tc.sweep(path, tmp_path / "file" / "out", progress=False)
+    run = cli("sweep", str(path), "--out", str(tmp_path / "out"), "--chunk", "0", "--no-progress")
+    assert run.returncode == 2 and run.stderr == "error: --chunk: must be >= 1 (got 0)\n"
+    assert not (tmp_path / "out").exists()

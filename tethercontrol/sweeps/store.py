@@ -93,23 +93,29 @@ def check_output_folder(folder: str | Path, argument: str) -> None:
     folders are created and a probe file is written in the last one, then both are removed again, so
     the check leaves the file system as it found it."""
     folder = Path(folder)
-    if folder.exists() and not folder.is_dir():
-        raise SystemDefinitionError(argument, f"{folder} exists and is not a folder")
-    missing = [p for p in (folder, *folder.parents) if not p.exists()][::-1]  # outermost first
     try:
-        created = []
-        try:
-            for path in missing:
-                path.mkdir()
-                created.append(path)
-            probe = folder / PROBE
-            probe.write_bytes(b"")
-            probe.unlink()
-        finally:
-            for path in reversed(created):
-                path.rmdir()
+        _create_and_probe(folder)
     except OSError as exc:
         raise SystemDefinitionError(argument, f"{folder} cannot be written here ({_os_error(exc)})") from None
+
+
+def _create_and_probe(folder: Path) -> None:
+    """Create the missing folders of ``folder``, write and remove a probe file in it, remove the
+    folders created; OSError where any step fails."""
+    if folder.exists() and not folder.is_dir():
+        raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(folder))
+    missing = [p for p in (folder, *folder.parents) if not p.exists()][::-1]  # outermost first
+    created: list[Path] = []
+    try:
+        for path in missing:
+            path.mkdir()
+            created.append(path)
+        probe = folder / PROBE
+        probe.write_bytes(b"")
+        probe.unlink()
+    finally:
+        for path in reversed(created):
+            path.rmdir()
 
 
 def _os_error(exc: OSError) -> str:
