@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import multiprocessing
 import os
 import resource
 import subprocess
@@ -32,7 +31,7 @@ import sys
 import tempfile
 import time
 import warnings
-from concurrent.futures import ProcessPoolExecutor, wait
+from concurrent.futures import wait
 from pathlib import Path
 
 import tethercontrol as tc
@@ -86,6 +85,24 @@ def sweep_row(label: str, spec, **engine) -> dict:
         "workers": stats.workers,
         "statuses": result.status_counts(),
     }
+
+
+def engine_task_cost(spec, workers: int) -> float:
+    """Wall time per task [ms] of empty chunks through the local engine's own dispatch: a process
+    per worker, one task in flight on each (a killed worker then loses its own task only)."""
+    from tethercontrol.sweeps.engine import IsolatedWorkers, _finished, _Workers
+
+    pools = IsolatedWorkers(workers)
+    executor = _Workers(pools.submit, "local", workers, workers, "workers")
+    try:
+        for _ in _finished(executor, spec, iter([[]] * 2 * workers)):  # workers started
+            pass
+        start = time.perf_counter()
+        for _ in _finished(executor, spec, iter([[]] * NOOP_TASKS)):
+            pass
+        return 1e3 * (time.perf_counter() - start) / NOOP_TASKS
+    finally:
+        pools.shutdown()
 
 
 def noop_task_cost(spec, executor, workers: int) -> float:
@@ -176,8 +193,7 @@ def main() -> None:
     peak_parent = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(f"peak memory of this (dispatching) process: {peak_parent:.0f} MiB")
 
-    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
-        pool_task = noop_task_cost(spec, pool, 2)
+    pool_task = engine_task_cost(spec, 2)
     with tempfile.TemporaryDirectory() as out:
         row = tc.sweep(dataclasses.replace(spec, runs=1), out, workers=1, progress=False).to_dataframe().iloc[0].to_dict()
     one_row, fifty_rows = parquet_costs(spec, row)
