@@ -566,10 +566,15 @@ def test_a_damaged_results_file_is_refused_with_its_runs_and_the_way_to_run_them
     with pytest.raises(tc.SystemDefinitionError) as error:
         tc.sweep(path, out, resume=True, progress=False)
     assert error.value.field == "out" and str(error.value).startswith(f"out: {damaged}: ")
-    held = "its name says which runs it held" if damage == "stray" else "it held runs of 2-2"
     aside = out / f"_damaged-{damaged.name}"
-    assert f"; {held}: move it aside (mv '{damaged}' '{aside}'" in str(error.value)
-    assert str(error.value).endswith("and resume the sweep to run again the runs it held")
+    if damage == "stray":
+        assert "not a results file (runs-FIRST-LAST.parquet) of this folder, where it would be read as results" in str(
+            error.value
+        )
+        assert "move it out, or rename it to begin with _" in str(error.value)
+    else:
+        assert f"; it held run 2: move it aside (mv '{damaged}' '{aside}'" in str(error.value)
+        assert str(error.value).endswith("and resume the sweep to run them again")
     monkeypatch.setenv("MPLBACKEND", "Agg")
     for command in (["sweep", str(path), "--out", str(out), "--resume"], ["sweep-report", str(out)]):
         assert cli_main(command) == 2
@@ -589,13 +594,13 @@ def test_a_chunk_copied_under_a_second_name_is_refused_as_a_duplicate(results, m
     copy = out / "runs-0000002-0000003.parquet"
     copy.write_bytes(original.read_bytes())
     with pytest.raises(
-        tc.SystemDefinitionError, match=r"^folder: runs 2 are recorded twice, in .*runs-0000002-0000002.parquet and in "
+        tc.SystemDefinitionError, match=r"^folder: run 2 recorded twice, in .*runs-0000002-0000002.parquet and in "
     ):
         tc.read_sweep(out)
     monkeypatch.setenv("MPLBACKEND", "Agg")
     assert cli_main(["sweep-report", str(out)]) == 2
     assert capsys.readouterr().err.endswith(f"and in {copy} (a copy?): remove one of the two files\n")
-    with pytest.raises(tc.SystemDefinitionError, match=r"^out: runs 2 are recorded twice"):
+    with pytest.raises(tc.SystemDefinitionError, match=r"^out: run 2 recorded twice"):
         tc.sweep(path, out, resume=True, progress=False)
     copy.unlink()
     assert len(tc.read_sweep(out)) == 6

@@ -496,7 +496,7 @@ def _writable_folder(text: str) -> str:
 
 def _sweep(args: argparse.Namespace) -> int:
     from .sweeps import sweep
-    from .sweeps.store import run_ranges
+    from .sweeps.store import describe_runs
 
     options = dict(workers=args.workers, scheduler=args.scheduler, resume=args.resume, chunk=args.chunk)
     try:
@@ -519,7 +519,7 @@ def _sweep(args: argparse.Namespace) -> int:
         print(f"  {limit}: {int(row['passed'])} of {int(row['runs'])} runs ({100 * row['fraction']:.1f} %)")
     print(f"wrote {args.out} (pandas.read_parquet); figures and worst cases: tethercontrol sweep-report {args.out}")
     if result.missing_count:
-        lost = f"runs {run_ranges(stats.lost)} lost, {stats.lost_reason}" if stats.lost else "not run"
+        lost = f"{describe_runs(stats.lost)} lost, {stats.lost_reason}" if stats.lost else "not run"
         print(
             f"error: {result.missing_count} runs not recorded ({lost}); the same command with --resume runs them",
             file=sys.stderr,

@@ -25,6 +25,7 @@ import errno
 import fcntl
 import hashlib
 import json
+import math
 import os
 import re
 import shutil
@@ -131,12 +132,10 @@ def _first_file(path: Path) -> Path:
 
 
 def human_bytes(count: float) -> str:
-    """``count`` bytes as '1.2 MB' (powers of 1000)."""
-    for unit in ("bytes", "kB", "MB", "GB", "TB"):
-        if count < 1000.0 or unit == "TB":
-            return f"{count:.0f} {unit}" if unit == "bytes" else f"{count:.1f} {unit}"
-        count /= 1000.0
-    raise AssertionError("unreachable")
+    """``count`` bytes as '812 bytes', '17.4 kB', '4.3 TB' (powers of 1000)."""
+    units = ("bytes", "kB", "MB", "GB", "TB")
+    power = min(len(units) - 1, int(math.log10(max(count, 1.0)) // 3))
+    return f"{count:.0f} bytes" if power == 0 else f"{count / 1000.0**power:.1f} {units[power]}"
 
 
 def results_size(spec: SweepSpec, runs: int, chunk: int) -> int:
@@ -163,15 +162,30 @@ def disk_free(folder: str | Path) -> int:
     return shutil.disk_usage(existing).free
 
 
-def run_ranges(runs: Iterable[int]) -> str:
-    """Run numbers as ranges: '0-4, 7, 9-12'."""
+def describe_runs(runs: Iterable[int]) -> str:
+    """Run numbers as ranges: 'run 7', 'runs 0-4, 7, 9-12'."""
     ranges: list[list[int]] = []
     for run in sorted(set(runs)):
         if ranges and run == ranges[-1][1] + 1:
             ranges[-1][1] = run
         else:
             ranges.append([run, run])
-    return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in ranges)
+    text = ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in ranges)
+    return f"run {text}" if len(ranges) == 1 and ranges[0][0] == ranges[0][1] else f"runs {text}"
+
+
+def _rows_problem(numbers: list[int], first: int, last: int, runs: int | None) -> str | None:
+    """What is wrong with the run numbers of a file named runs-``first``-``last`` in a sweep of
+    ``runs`` runs (if known), or None."""
+    if not numbers:
+        return "it holds no rows"
+    if len(set(numbers)) != len(numbers):
+        return "it holds a run twice"
+    if any(not first <= run <= last for run in numbers):
+        return "its rows are not the runs its name gives"
+    if runs is not None and max(numbers) >= runs:
+        return f"it holds runs beyond this sweep's last, {runs - 1}"
+    return None
 
 
 class SweepStore:
@@ -301,27 +315,37 @@ class SweepStore:
         """One results file's rows, checked (:meth:`chunks`); ``names``: the sweep's columns, if known."""
         name = RUNS_FILE.match(path.name)
         if name is None or not path.is_file():
-            raise self._damaged(path, "not a results file of this folder (a stray)", None)
+            raise self._stray(path)
         first, last = int(name.group(1)), int(name.group(2))
         try:
             table = pq.read_table(path, columns=columns)
         except (OSError, ValueError) as exc:  # pyarrow's ArrowInvalid is a ValueError
-            raise self._damaged(path, f"cannot be read ({exc})", (first, last)) from None
+            raise self._damaged(path, f"cannot be read ({exc})", first, last) from None
         if columns is None and names and table.column_names != names:
-            raise self._damaged(path, "its columns are not this sweep's", (first, last))
-        numbers = table.column("run").to_pylist() if "run" in table.column_names else []
-        top = last if runs is None else min(last, runs - 1)
-        if not numbers or any(not first <= run <= top for run in numbers) or len(set(numbers)) != len(numbers):
-            raise self._damaged(path, f"its rows are not runs of {first}-{top} of this sweep", (first, last))
+            raise self._damaged(path, "its columns are not this sweep's", first, last)
+        problem = _rows_problem(table.column("run").to_pylist() if "run" in table.column_names else [], first, last, runs)
+        if problem is not None:
+            raise self._damaged(path, problem, first, last)
         return table
 
-    def _damaged(self, path: Path, what: str, runs: tuple[int, int] | None) -> SystemDefinitionError:
+    def _damaged(self, path: Path, what: str, first: int, last: int) -> SystemDefinitionError:
+        """The error for a results file that cannot be used: which runs it held, how to run them again."""
         aside = path.with_name(QUARANTINE + path.name)
-        held = "its name says which runs it held" if runs is None else f"it held runs of {runs[0]}-{runs[1]}"
+        held = f"run {first}" if first == last else f"runs among {first}-{last}"
         return SystemDefinitionError(
             self.argument,
-            f"{path}: {what}; {held}: move it aside (mv '{path}' '{aside}': names beginning with _ are not read) "
-            "and resume the sweep to run again the runs it held",
+            f"{path}: {what}; it held {held}: "
+            f"move it aside (mv '{path}' '{aside}': names beginning with _ are not read) "
+            "and resume the sweep to run them again",
+        )
+
+    def _stray(self, path: Path) -> SystemDefinitionError:
+        """The error for an entry of the folder that is not a results file, which pyarrow would read."""
+        return SystemDefinitionError(
+            self.argument,
+            f"{path}: not a results file (runs-FIRST-LAST.parquet) of this folder, where it would be read as results: "
+            f"move it out, or rename it to begin with _ (such names are not read); if it held results, "
+            "resume the sweep to run them again",
         )
 
     def _refuse_duplicates(self, chunks: list[tuple[Path, pa.Table]]) -> None:
@@ -333,7 +357,7 @@ class SweepStore:
                 shared = [run for run in runs if owner.get(run) == clashes[0]]
                 raise SystemDefinitionError(
                     self.argument,
-                    f"runs {run_ranges(shared)} are recorded twice, in {clashes[0]} and in {path} (a copy?): "
+                    f"{describe_runs(shared)} recorded twice, in {clashes[0]} and in {path} (a copy?): "
                     "remove one of the two files",
                 )
             owner.update(dict.fromkeys(runs, path))
