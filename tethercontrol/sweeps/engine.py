@@ -259,8 +259,8 @@ def _local_size(workers: int | None, note: Note) -> int:
 class IsolatedWorkers:
     """``size`` local worker processes, each in a pool of its own (a ``ProcessPoolExecutor`` of one
     spawned process) and given one task at a time. A killed worker breaks its own pool only: exactly
-    its task fails (BrokenProcessPool) and the other workers go on; the next submit replaces that
-    pool with a fresh process (``replaced`` counts them)."""
+    its task fails (BrokenProcessPool) and the other workers go on; the next submit to that slot
+    replaces the broken pool with a fresh process (``replaced`` counts them)."""
 
     def __init__(self, size: int):
         self._pools = [_new_pool() for _ in range(size)]
@@ -272,11 +272,13 @@ class IsolatedWorkers:
         slot = next((k for k, task in enumerate(self._tasks) if task is None or task.done()), None)
         if slot is None:
             raise RuntimeError(f"all {len(self._pools)} workers are busy: submit when a task is done")
-        if _broke(self._tasks[slot]):
+        try:
+            self._tasks[slot] = self._pools[slot].submit(fn, *args)
+        except BrokenProcessPool:  # its process died (marked before its task failed): a fresh one
             self._pools[slot].shutdown(wait=False)
             self._pools[slot] = _new_pool()
             self.replaced += 1
-        self._tasks[slot] = self._pools[slot].submit(fn, *args)
+            self._tasks[slot] = self._pools[slot].submit(fn, *args)
         return self._tasks[slot]
 
     def shutdown(self) -> None:
@@ -287,11 +289,6 @@ class IsolatedWorkers:
 def _new_pool() -> ProcessPoolExecutor:
     context = multiprocessing.get_context("spawn")  # a fresh interpreter: no state forked from this one
     return ProcessPoolExecutor(1, mp_context=context, initializer=_stop_with_parent)
-
-
-def _broke(task: Future | None) -> bool:
-    """Whether ``task`` (done) failed because its worker process died."""
-    return task is not None and not task.cancelled() and isinstance(task.exception(), BrokenProcessPool)
 
 
 def _finished(executor: _Workers, spec: SweepSpec, chunks: Iterator[list[int]]) -> Iterator[tuple[list[int], Future]]:
