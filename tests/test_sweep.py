@@ -548,7 +548,7 @@ def results(reference, tmp_path):
     import shutil
 
     path, _ = reference
-    shutil.copytree(path.parent / "out", tmp_path / "out")
+    shutil.copytree(path.parent / "out", tmp_path / "out", ignore=shutil.ignore_patterns("_report"))  # another test's report
     return path, tmp_path / "out"
 
 
