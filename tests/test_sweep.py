@@ -1,6 +1,10 @@
 """Sweeps: the sweep file, reproducible draws, resuming after SIGKILL, failed runs as rows, one compile
 per structure, the dask path on a LocalCluster, agreement with an independent `tethercontrol simulate`,
-the LQR scenario against a design at the run's own numbers, and the report.
+the LQR scenario against a design at the run's own numbers, and the report; then what goes wrong
+around a sweep: a worker killed (a test scenario, registered as a user would, SIGKILLs its own
+worker), 10^9 runs, too many workers, a bad scheduler, damaged, stray and duplicate files, runs
+failed for the environment (--retry-failed), an empty report, output folders that cannot be written,
+and errors that name the library's arguments or the command's flags.
 
 The system is a two-body tether with one longitudinal mode (3 DOF, fast): a 6-run sweep takes a few
 seconds. Its seed 7 draws the rejected mass -20 kg for runs 1, 4 and 5 (checked below, not assumed).
