@@ -623,7 +623,7 @@ def test_runs_failed_for_the_environment_run_again_with_retry_failed(reference, 
     assert tc.sweep(path, tmp_path / "out", resume=True, progress=False).stats.runs == 0
     with pytest.raises(tc.SystemDefinitionError, match=r"^retry_failed: only with resume"):
         tc.sweep(path, tmp_path / "out", retry_failed=True, progress=False)
-    run = cli("sweep", str(path), "--out", str(tmp_path / "out"), "--resume", "--retry-failed", "--workers", "2", "--no-progress")
+    run = cli("sweep", str(path), "--out", str(tmp_path / "out"), "--retry-failed", "--workers", "2", "--no-progress")
     assert run.returncode == 0, run.stderr
     assert "this call: 6 runs (6 failed runs again)" in run.stdout
     same_rows(tc.read_sweep(tmp_path / "out").to_dataframe(), uninterrupted.to_dataframe())
@@ -668,6 +668,16 @@ def test_an_output_folder_that_cannot_be_written_is_refused_before_any_work(
     printed = capsys.readouterr()
     assert printed.err.count("\n") == 1 and printed.err.startswith("error: argument --out: ") and message in printed.err
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file"]  # nothing created
+
+
+def test_a_report_inside_the_results_under_a_name_they_would_read_is_refused(results, monkeypatch, capsys):
+    _, out = results
+    monkeypatch.setenv("MPLBACKEND", "Agg")
+    assert cli_main(["sweep-report", str(out), "--out", str(out / "report")]) == 2
+    assert capsys.readouterr().err == (
+        f"error: --out: {out / 'report'} is inside {out}, where it would be read as results: name it _report instead\n"
+    )
+    assert not (out / "report").exists() and len(tc.read_sweep(out)) == 6
 
 
 def test_the_folder_check_creates_nothing_it_leaves_behind(tmp_path):

@@ -498,7 +498,8 @@ def _sweep(args: argparse.Namespace) -> int:
     from .sweeps import sweep
     from .sweeps.store import describe_runs
 
-    options = dict(workers=args.workers, scheduler=args.scheduler, resume=args.resume, chunk=args.chunk)
+    resume = args.resume or args.retry_failed  # --retry-failed resumes the sweep
+    options = dict(workers=args.workers, scheduler=args.scheduler, resume=resume, chunk=args.chunk)
     try:
         result = sweep(args.file, args.out, progress=not args.no_progress, retry_failed=args.retry_failed, note=_note, **options)
     except KeyboardInterrupt:
@@ -577,7 +578,9 @@ def _add_sweep_commands(sub) -> None:
     p.add_argument("--workers", type=int, help="local worker processes (default and at most: every CPU)")
     p.add_argument("--scheduler", help="run on this dask.distributed scheduler instead (tcp://host:8786)")
     p.add_argument("--resume", action="store_true", help="run only the runs missing from --out")
-    p.add_argument("--retry-failed", action="store_true", help="with --resume: also run again the runs recorded as failed")
+    p.add_argument(
+        "--retry-failed", action="store_true", help="resume (as --resume), also running again the runs recorded as failed"
+    )
     p.add_argument("--chunk", type=int, help="runs per task and per file (default: >= 25 tasks per worker, <= 50 runs)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(handler=_sweep)
