@@ -592,6 +592,15 @@ def test_a_damaged_results_file_is_refused_with_its_runs_and_the_way_to_run_them
         same_rows(again.to_dataframe(), tc.read_sweep(path.parent / "out").to_dataframe())
 
 
+def test_a_damaged_manifest_is_refused_naming_it(results):
+    path, out = results
+    (out / "_manifest.json").write_text('{"format": 1, "sweep_')
+    with pytest.raises(tc.SystemDefinitionError, match=rf"^out: {out / '_manifest.json'}: damaged \(Unterminated string"):
+        tc.sweep(path, out, resume=True, progress=False)
+    with pytest.raises(tc.SystemDefinitionError, match="restore it from a copy, or run the sweep into a new folder$"):
+        tc.read_sweep(out)
+
+
 def test_a_chunk_copied_under_a_second_name_is_refused_as_a_duplicate(results, monkeypatch, capsys):
     path, out = results
     original = out / "runs-0000002-0000002.parquet"

@@ -274,8 +274,20 @@ class SweepStore:
         self.close()
 
     def manifest(self) -> dict | None:
+        """The folder's manifest, None if it has none; SystemDefinitionError if it cannot be read."""
         path = self.folder / MANIFEST
-        return json.loads(path.read_text()) if path.exists() else None
+        if not path.exists():
+            return None
+        try:
+            manifest = json.loads(path.read_text())
+        except (OSError, ValueError) as exc:  # UnicodeDecodeError and JSONDecodeError are ValueErrors
+            manifest = exc
+        if not isinstance(manifest, dict):
+            raise SystemDefinitionError(
+                self.argument,
+                f"{path}: damaged ({manifest}): restore it from a copy, or run the sweep into a new folder",
+            )
+        return manifest
 
     def write(self, rows: list[dict]) -> Path:
         """Write one finished chunk (rows in run order) as its own Parquet file, atomically."""
