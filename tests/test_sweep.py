@@ -619,16 +619,26 @@ def test_a_chunk_copied_under_a_second_name_is_refused_as_a_duplicate(results, m
     assert len(tc.read_sweep(out)) == 6
 
 
-def test_runs_failed_for_the_environment_run_again_with_retry_failed(reference, tmp_path, monkeypatch):
-    """A cache path under a regular file fails every run; a resume leaves them failed; a resume with
-    retry_failed, the cache repaired, gives the uninterrupted sweep row by row."""
-    path, uninterrupted = reference
+def test_a_cache_that_cannot_be_written_is_refused_before_any_run(reference, tmp_path, monkeypatch):
+    path, _ = reference
     (tmp_path / "file").write_text("")
     monkeypatch.setenv("TETHERCONTROL_CACHE", str(tmp_path / "file" / "cache"))
+    with pytest.raises(tc.errors.InputError, match=r"^TETHERCONTROL_CACHE: "):
+        tc.sweep(path, tmp_path / "out", workers=2, progress=False)
+    assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.skipif(tc.compiled.compiler() is None, reason="no C compiler: nothing is compiled")
+def test_runs_failed_for_the_environment_run_again_with_retry_failed(reference, tmp_path, monkeypatch):
+    """A compiler flag the compiler refuses fails every run; a resume leaves them failed; a resume with
+    retry_failed, the flags repaired, gives the uninterrupted sweep row by row."""
+    path, uninterrupted = reference
+    monkeypatch.setenv("TETHERCONTROL_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setenv("TETHERCONTROL_OPT", "-fno-such-option")
     broken = tc.sweep(path, tmp_path / "out", workers=2, progress=False)
     assert broken.status_counts() == {"failed": 6}
-    assert broken.to_dataframe().query("`bodies[2].mass` > 0")["message"].str.contains("NotADirectoryError").all()
-    monkeypatch.setenv("TETHERCONTROL_CACHE", str(tmp_path / "cache"))
+    assert broken.to_dataframe().query("`bodies[2].mass` > 0")["message"].str.contains("compiling").all()
+    monkeypatch.setenv("TETHERCONTROL_OPT", "-O0")
     assert tc.sweep(path, tmp_path / "out", resume=True, progress=False).stats.runs == 0
     with pytest.raises(tc.SystemDefinitionError, match=r"^retry_failed: only with resume"):
         tc.sweep(path, tmp_path / "out", retry_failed=True, progress=False)
@@ -655,12 +665,12 @@ def test_a_report_of_no_runs_says_so_and_worst_must_be_at_least_0(results, tmp_p
         tc.read_sweep(out).worst_cases(-1)
 
 
-UNWRITABLE = [
+UNWRITABLE = [  # the messages of tethercontrol.paths.writable_folder, shared by every command
     ("file/sub", "file is a file, not a folder"),
-    ("file", "file cannot be written here (file is a file, not a folder)"),
-    ("/proc/tethercontrol-sweep", "cannot be written here (No such file or directory: /proc/tethercontrol-sweep)"),
-    ("/sys/tethercontrol-sweep", "cannot be written here (Operation not permitted: /sys/tethercontrol-sweep)"),
-    ("x" * 300, "cannot be written here (File name too long: "),
+    ("file", "file is a file, not a folder"),
+    ("/proc/tethercontrol-sweep", "folder /proc/tethercontrol-sweep cannot be created (No such file or directory)"),
+    ("/sys/tethercontrol-sweep", "folder /sys/tethercontrol-sweep cannot be created (Operation not permitted)"),
+    ("x" * 300, "cannot be created (File name too long)"),
 ]
 
 
@@ -690,17 +700,17 @@ def test_a_report_inside_the_results_under_a_name_they_would_read_is_refused(res
 
 
 def test_the_folder_check_creates_nothing_it_leaves_behind(tmp_path):
-    tc.sweeps.store.check_output_folder(tmp_path / "a" / "b", "out")
+    tc.paths.writable_folder(tmp_path / "a" / "b", "out")
     assert list(tmp_path.iterdir()) == []
 
 
 def test_library_errors_name_the_arguments_and_the_command_names_the_flags(tmp_path):
     path = write_case(tmp_path)
     for arguments, name in ((dict(workers=0), "workers"), (dict(chunk=0), "chunk"), (dict(scheduler="nowhere"), "scheduler")):
-        with pytest.raises(tc.SystemDefinitionError) as error:
+        with pytest.raises(tc.errors.InputError) as error:
             tc.sweep(path, tmp_path / "out", progress=False, **arguments)
         assert error.value.field == name and "--" not in str(error.value)
-    with pytest.raises(tc.SystemDefinitionError, match=r"^out: .*file is a file, not a folder"):
+    with pytest.raises(tc.errors.InputError, match=r"^out: .*file is a file, not a folder"):
         (tmp_path / "file").write_text("")
         tc.sweep(path, tmp_path / "file" / "out", progress=False)
     run = cli("sweep", str(path), "--out", str(tmp_path / "out"), "--chunk", "0", "--no-progress")

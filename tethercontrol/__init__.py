@@ -18,9 +18,10 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from . import presets
+from . import errors, paths, presets
 from .config import ConfigError, load_system, loads_system
 from .equilibrium import Equilibrium, EquilibriumError, equilibrium
+from .errors import InputError, SolverError, TetherControlError
 from .model import Model
 from .simulate import ContinuousController, SampledController, SimulationError, SimulationResult, SlackTetherError, simulate
 from .system import (
@@ -110,6 +111,11 @@ __all__ = [
     "Equilibrium",
     "EquilibriumError",
     "InitialConditions",
+    "InputError",
+    "SolverError",
+    "TetherControlError",
+    "errors",
+    "paths",
     "Model",
     "Modes",
     "Orbit",

@@ -486,18 +486,6 @@ def _note(argument: str, text: str) -> None:
     print(f"note: {SWEEP_FLAGS.get(argument, argument)}: {text}", file=sys.stderr)
 
 
-def _writable_folder(text: str) -> str:
-    """argparse type: a folder that can be created and written, checked by doing it (and undoing it:
-    the sweep creates the folder once its workers are up)."""
-    from .sweeps.store import check_output_folder
-
-    try:
-        check_output_folder(text, "out")
-    except SystemDefinitionError as exc:
-        raise argparse.ArgumentTypeError(exc.reason) from None
-    return text
-
-
 def _sweep(args: argparse.Namespace) -> int:
     from .sweeps import sweep
     from .sweeps.store import describe_runs
@@ -578,7 +566,7 @@ def _check_report_folder(out: Path, results: Path) -> None:
 def _add_sweep_commands(sub) -> None:
     p = sub.add_parser("sweep", help="run a sweep file (Monte Carlo or grid) into a Parquet folder; resumable")
     p.add_argument("file", help="sweep file (TOML, docs/sweeps.md)")
-    p.add_argument("--out", type=_writable_folder, required=True, help="results folder (Parquet dataset)")
+    p.add_argument("--out", type=_output_folder, required=True, help="results folder (Parquet dataset)")
     p.add_argument("--workers", type=int, help="local worker processes (default and at most: every CPU)")
     p.add_argument("--scheduler", help="run on this dask.distributed scheduler instead (tcp://host:8786)")
     p.add_argument("--resume", action="store_true", help="run only the runs missing from --out")
@@ -590,7 +578,7 @@ def _add_sweep_commands(sub) -> None:
     p.set_defaults(handler=_sweep)
     p = sub.add_parser("sweep-report", help="figures, limit table and worst cases of a sweep's results")
     p.add_argument("dir", help="results folder of tethercontrol sweep")
-    p.add_argument("--out", type=_writable_folder, help="folder for the report (default: DIR/_report)")
+    p.add_argument("--out", type=_output_folder, help="folder for the report (default: DIR/_report)")
     p.add_argument(
         "--worst", type=_number(0, inclusive=True, integer=True), default=5, help="worst cases listed per limit (>= 0)"
     )

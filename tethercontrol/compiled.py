@@ -53,6 +53,7 @@ def cache_dir() -> Path:
     if path not in _checked_folders:
         paths.writable_folder(path, "TETHERCONTROL_CACHE")
         _checked_folders.add(path)
+    path.mkdir(parents=True, exist_ok=True)
     _remove_orphans(path)
     return path
 

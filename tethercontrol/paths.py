@@ -47,15 +47,22 @@ def _writable_file(path: Path, field: str, suffixes: tuple[str, ...]) -> Path:
 
 
 def writable_folder(path: str | os.PathLike, field: str) -> Path:
-    """``path`` as a Path, after creating it (with its parents) if needed and checking that files can
-    be written in it."""
+    """``path`` as a Path, after checking that it can be created (with its parents) and that files can
+    be written in it; the folders the check created are removed again, so that it leaves the file
+    system as it found it (a sweep creates its folder only once its workers are up)."""
     path = Path(path)
+    created: list[Path] = []
     try:
         _existing_folder(path, field)
-        path.mkdir(parents=True, exist_ok=True)
+        for folder in [p for p in (path, *path.parents) if not p.exists()][::-1]:  # outermost first
+            folder.mkdir()
+            created.append(folder)
+        _probe_folder(path, field)
     except OSError as exc:
         raise InputError(field, f"folder {path} cannot be created ({exc.strerror or exc})") from None
-    _probe_folder(path, field)
+    finally:
+        for folder in reversed(created):
+            folder.rmdir()
     return path
 
 

@@ -35,13 +35,14 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import __version__, compiled
+from .. import compiled, paths
 from ..compiled import _stop_with_parent
 from ..system import SystemDefinitionError
+from ..version import PACKAGE_VERSION
 from .report import SweepResult
 from .runner import ChunkResult, WorkerReport, run_chunk, warm_up
 from .spec import SweepSpec, load_sweep
-from .store import SweepStore, check_output_folder, disk_free, human_bytes, results_size
+from .store import SweepStore, disk_free, human_bytes, results_size
 
 CHUNKS_PER_WORKER = 25  # tasks per worker at least: the idle tail (about half a task per worker) stays ~2 %
 MAX_CHUNK = 50  # runs per task and file at most: bounds what a kill loses
@@ -131,12 +132,15 @@ def sweep(
     -------
     SweepResult : every recorded row (``to_dataframe()``), the limits, ``stats`` of this call.
 
-    Bad arguments and folders raise SystemDefinitionError naming the argument (``workers``,
-    ``chunk``, ``scheduler``, ``out``, ``resume``, ``retry_failed``) before any work starts.
+    Bad arguments and folders raise an InputError naming the argument (``workers``, ``chunk``,
+    ``scheduler``, ``out``, ``resume``, ``retry_failed``) or ``TETHERCONTROL_CACHE`` (a cache
+    folder that cannot be written) before any work starts.
     """
     spec = spec if isinstance(spec, SweepSpec) else load_sweep(spec)
     _check_arguments(workers, scheduler, chunk, resume, retry_failed)
-    check_output_folder(out, "out")
+    paths.writable_folder(out, "out")
+    if compiled.compiler() is not None:
+        compiled.cache_dir()  # a cache that cannot be written fails here, not in every run
     note = note or _ignore
     start, cpu = time.perf_counter(), time.process_time()
     with SweepStore(out) as store:
@@ -314,11 +318,11 @@ def _warm_up(executor: _Workers, spec: SweepSpec) -> WorkerReport:
         raise SystemDefinitionError(
             executor.argument, f"a worker could not run the warm-up task ({type(exc).__name__}: {exc})"
         ) from None
-    if (warm.version, warm.source) != (__version__, compiled.source_digest()):
+    if (warm.version, warm.source) != (PACKAGE_VERSION, compiled.source_digest()):
         raise SystemDefinitionError(
             executor.argument,
             f"the workers run other tethercontrol code ({warm.version}, source {warm.source[:12]}) than this process "
-            f"({__version__}, source {compiled.source_digest()[:12]}): install the same code on every worker",
+            f"({PACKAGE_VERSION}, source {compiled.source_digest()[:12]}): install the same code on every worker",
         )
     return warm
 

@@ -19,9 +19,10 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from .. import __version__, compiled
+from .. import compiled
 from ..simulate import SimulationError, SimulationResult
 from ..system import TetheredSystem
+from ..version import PACKAGE_VERSION
 from .metrics import metrics
 from .spec import SweepSpec
 
@@ -42,7 +43,7 @@ class WorkerReport:
     compilations: dict[str, int]
     busy_s: float
     cpu_s: float
-    version: str = __version__
+    version: str = PACKAGE_VERSION
     source: str = field(default_factory=compiled.source_digest)
 
 

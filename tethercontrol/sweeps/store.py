@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import dataclasses
 import datetime
-import errno
 import fcntl
 import hashlib
 import json
@@ -38,9 +37,9 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from .. import __version__
 from ..parameters import parameter_table, structure_of
 from ..system import SystemDefinitionError, TetheredSystem
+from ..version import PACKAGE_VERSION
 from .spec import SweepSpec
 
 MANIFEST = "_manifest.json"
@@ -48,7 +47,6 @@ LOCK = "_lock"
 FORMAT = 1
 RUNS_FILE = re.compile(r"^runs-(\d+)-(\d+)\.parquet$")
 QUARANTINE = "_damaged-"  # a prefix that pyarrow skips: where a damaged file can be moved aside
-PROBE = ".tethercontrol-write-probe"
 
 
 def system_digest(system: TetheredSystem) -> str:
@@ -82,53 +80,9 @@ def manifest_of(spec: SweepSpec) -> dict:
         "parameters": list(spec.paths),
         "metrics": list(spec.metrics),
         "limits": [dataclasses.asdict(limit) for limit in spec.limits],
-        "tethercontrol": __version__,
+        "tethercontrol": PACKAGE_VERSION,
         "created": datetime.datetime.now(datetime.UTC).isoformat(timespec="seconds"),
     }
-
-
-def check_output_folder(folder: str | Path, argument: str) -> None:
-    """Refuse (SystemDefinitionError naming ``argument``, one line) a folder that cannot be created or
-    written: a path under a regular file, a regular file where the folder should be, procfs or sysfs,
-    a name too long, no permission. Checked by doing it (``os.access`` passes for root): the missing
-    folders are created and a probe file is written in the last one, then both are removed again, so
-    the check leaves the file system as it found it."""
-    folder = Path(folder)
-    try:
-        _create_and_probe(folder)
-    except OSError as exc:
-        raise SystemDefinitionError(argument, f"{folder} cannot be written here ({_os_error(exc)})") from None
-
-
-def _create_and_probe(folder: Path) -> None:
-    """Create the missing folders of ``folder``, write and remove a probe file in it, remove the
-    folders created; OSError where any step fails."""
-    if folder.exists() and not folder.is_dir():
-        raise NotADirectoryError(errno.ENOTDIR, os.strerror(errno.ENOTDIR), str(folder))
-    missing = [p for p in (folder, *folder.parents) if not p.exists()][::-1]  # outermost first
-    created: list[Path] = []
-    try:
-        for path in missing:
-            path.mkdir()
-            created.append(path)
-        probe = folder / PROBE
-        probe.write_bytes(b"")
-        probe.unlink()
-    finally:
-        for path in reversed(created):
-            path.rmdir()
-
-
-def _os_error(exc: OSError) -> str:
-    """An OSError as 'reason: path' (the path is the one it failed on, which may be a parent)."""
-    if exc.errno == errno.ENOTDIR:
-        return f"{_first_file(Path(exc.filename))} is a file, not a folder"
-    return f"{exc.strerror}: {exc.filename}" if exc.filename else str(exc.strerror or exc)
-
-
-def _first_file(path: Path) -> Path:
-    """The outermost of ``path`` and its parents that exists and is not a folder."""
-    return next((p for p in (*reversed(path.parents), path) if p.exists() and not p.is_dir()), path)
 
 
 def human_bytes(count: float) -> str:
