@@ -88,6 +88,7 @@ nav:
       - The paper's tables: tutorials/paper-tables.md
       - Parameters and sensitivities: tutorials/sensitivities.md
   - Model derivation: model.md
+  - Architecture: architecture.md
   - Conventions: conventions.md
   - Validation: validation.md
   - Sweeps: sweeps.md

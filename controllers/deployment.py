@@ -71,12 +71,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-import tethercontrol as tc
 from tethercontrol.compiled import compiled
-from tethercontrol.equilibrium import reference_system
+from tethercontrol.equilibrium import equilibrium, reference_system
 from tethercontrol.errors import InputError, SolverError
 from tethercontrol.linear import damping_coefficient
+from tethercontrol.model import Model
 from tethercontrol.profiles import TabulatedProfile
+from tethercontrol.system import InitialConditions, Modes, TetheredSystem
 
 from .limits import Limits, merged_weights
 
@@ -224,19 +225,19 @@ class DeploymentSolution:
         return fig
 
 
-def ocp_system(system: tc.TetheredSystem, flexible: bool = False) -> tc.TetheredSystem:
+def ocp_system(system: TetheredSystem, flexible: bool = False) -> TetheredSystem:
     """The OCP's model of ``system``: every tether length a coordinate, no initial conditions.
     Reduced (default): rigid tethers (mode counts 0), no damping; ``flexible``: the system's own
     modes and structural damping."""
     tethers = tuple(
-        dataclasses.replace(spec, length_control="tension", profile=None, modes=spec.modes if flexible else tc.Modes(0, 0, 0))
+        dataclasses.replace(spec, length_control="tension", profile=None, modes=spec.modes if flexible else Modes(0, 0, 0))
         for spec in system.tethers
     )
     damping = system.structural_damping_ratio if flexible else 0.0
-    return dataclasses.replace(system, tethers=tethers, initial=tc.InitialConditions(), structural_damping_ratio=damping)
+    return dataclasses.replace(system, tethers=tethers, initial=InitialConditions(), structural_damping_ratio=damping)
 
 
-def replay_damping(system: tc.TetheredSystem, moved: Sequence[int]) -> float:
+def replay_damping(system: TetheredSystem, moved: Sequence[int]) -> float:
     """The damping coefficient c [s] of Eq. (21) that ``tc.simulate`` uses when it replays a profile
     of the tethers ``moved`` in ``system`` (its stationkeeping model, those tethers at fixed length)."""
     if system.structural_damping_ratio == 0.0:
@@ -244,8 +245,8 @@ def replay_damping(system: tc.TetheredSystem, moved: Sequence[int]) -> float:
     tethers = list(system.tethers)
     for tether in moved:
         tethers[tether - 1] = dataclasses.replace(tethers[tether - 1], length_control="fixed", profile=None)
-    reference = tc.Model(reference_system(dataclasses.replace(system, tethers=tuple(tethers))))
-    return damping_coefficient(reference, tc.equilibrium(reference))
+    reference = Model(reference_system(dataclasses.replace(system, tethers=tuple(tethers))))
+    return damping_coefficient(reference, equilibrium(reference))
 
 
 class OcpModel:
@@ -262,17 +263,17 @@ class OcpModel:
 
     def __init__(
         self,
-        system: tc.TetheredSystem,
+        system: TetheredSystem,
         motion: Mapping[int, float],
         flexible: bool = False,
         crawlers: Sequence[int] = (),
     ):
         self.system, self.flexible = ocp_system(system, flexible), flexible
-        self.model = model = tc.Model(self.system)
+        self.model = model = Model(self.system)
         self.n, self.n_reel = model.n_q, len(model.tension_tethers)
         self.length_index = lengths = [model.coordinates.tethers[j - 1].length for j in model.tension_tethers]
         self.motion = {model.tension_tethers.index(j): sign for j, sign in motion.items()}
-        self.equilibrium = tc.equilibrium(model)
+        self.equilibrium = equilibrium(model)
         self.angles = [i for i, name in enumerate(model.names) if name.split("_")[0] in ("theta", "phi")]
         damping = replay_damping(system, tuple(motion)) if flexible else 0.0
         x, w, a, t = ca.SX.sym("x", 2 * self.n), ca.SX.sym("w", self.n), ca.SX.sym("a"), ca.SX.sym("t")
@@ -331,7 +332,7 @@ class OcpModel:
 
 
 def optimal_deployment(
-    system: tc.TetheredSystem,
+    system: TetheredSystem,
     inputs: Sequence[str],
     *,
     final_length: float,
@@ -595,7 +596,7 @@ def solved(solution: DeploymentSolution) -> DeploymentSolution:
     return solution
 
 
-def _deployed_tether(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:
+def _deployed_tether(system: TetheredSystem, inputs: Sequence[str]) -> int:
     """The tether j of the one reel ``inputs`` names (``tension_j``)."""
     reels = [f"tension_{j}" for j in range(1, system.n_tethers + 1)]
     names = list(inputs)

@@ -22,8 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import tethercontrol as tc
-from tethercontrol.periodic import state_deviation
+from tethercontrol import presets
+from tethercontrol.model import Model
+from tethercontrol.periodic import periodic_orbit, state_deviation
+from tethercontrol.simulate import SimulationResult, simulate
+from tethercontrol.system import Modes, Orbit, TetheredSystem, chain
 
 from .limits import Limits
 from .periodic_quadratic import PeriodicLQRDesign, periodic_lqr
@@ -37,15 +40,13 @@ END_THRUSTERS = [f"thrust_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
 @dataclass
 class PeriodicScenario:
     name: str
-    result: tc.SimulationResult
+    result: SimulationResult
     design: PeriodicLQRDesign
 
 
-def _run(
-    name: str, system: tc.TetheredSystem, inputs: list[str], samples: int, offset: float, limits: Limits
-) -> PeriodicScenario:
-    model = tc.Model(system)
-    orbit = tc.periodic_orbit(model)
+def _run(name: str, system: TetheredSystem, inputs: list[str], samples: int, offset: float, limits: Limits) -> PeriodicScenario:
+    model = Model(system)
+    orbit = periodic_orbit(model)
     controller = periodic_lqr(orbit, inputs, limits=limits, samples=samples)
     start = orbit.state.copy()
     for k, coordinate in enumerate(model.names):
@@ -53,19 +54,19 @@ def _run(
             start[k] += offset
     duration = ORBITS * orbit.period
     times = np.linspace(0.0, duration, ORBITS * OUTPUTS_PER_ORBIT + 1)
-    result = tc.simulate(model, duration, start, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    result = simulate(model, duration, start, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
     return PeriodicScenario(name, result, controller.design)
 
 
 def dumbbell_periodic_lqr() -> PeriodicScenario:
-    orbit = tc.Orbit(semi_major_axis=8.0e6, eccentricity=0.1)
-    system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
+    orbit = Orbit(semi_major_axis=8.0e6, eccentricity=0.1)
+    system = chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, Modes(0, 0, 0), name="dumbbell")
     return _run("dumbbell_periodic_lqr", system, ["thrust_2_y", "thrust_2_z"], 60, 0.05, Limits())
 
 
 def tecs_periodic_lqr() -> PeriodicScenario:
-    base = tc.presets.tecs(structural_damping_ratio=0.012, initial=None)
-    system = dataclasses.replace(base, orbit=tc.Orbit(semi_major_axis=base.orbit.a, eccentricity=0.05))
+    base = presets.tecs(structural_damping_ratio=0.012, initial=None)
+    system = dataclasses.replace(base, orbit=Orbit(semi_major_axis=base.orbit.a, eccentricity=0.05))
     return _run("tecs_periodic_lqr", system, END_THRUSTERS, 120, 0.02, Limits(bounds={"thrust": (-20.0, 20.0)}))
 
 

@@ -32,8 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-import tethercontrol as tc
+from tethercontrol import presets
+from tethercontrol.crawlers import crawling
+from tethercontrol.linear import linearize
+from tethercontrol.model import Model
 from tethercontrol.profiles import ConstantSpeed, LengthProfile, PaperEq32
+from tethercontrol.simulate import ContinuousController, SimulationResult, simulate
+from tethercontrol.system import TetheredSystem
 
 from .limits import Limits
 from .linear_quadratic import LQRController, lqr
@@ -64,21 +69,21 @@ TRANSFER_FLOOR = 50.0  # N: the optimal transfer's tension floor
 @dataclass
 class Scenario:
     name: str
-    result: tc.SimulationResult
-    controller: LQRController | MPCController | TransferLQRController | tc.ContinuousController | None = None
+    result: SimulationResult
+    controller: LQRController | MPCController | TransferLQRController | ContinuousController | None = None
 
 
-def _orbit(system: tc.TetheredSystem) -> float:
+def _orbit(system: TetheredSystem) -> float:
     return 2.0 * math.pi / system.orbit.mean_motion
 
 
 def tecs_lqr(inputs: list[str], name: str, orbits: float = 2.0) -> Scenario:
-    system = tc.presets.tecs_reeled()
-    model = tc.Model(system)
-    lin = tc.linearize(model)
+    system = presets.tecs_reeled()
+    model = Model(system)
+    lin = linearize(model)
     controller = lqr(lin, inputs, limits=TECS_LIMITS)
     duration = orbits * _orbit(system)
-    result = tc.simulate(
+    result = simulate(
         model,
         duration,
         controller=controller,
@@ -92,9 +97,9 @@ def tecs_lqr(inputs: list[str], name: str, orbits: float = 2.0) -> Scenario:
 
 def tecs_window(controller: str) -> Scenario:
     """``controller``: "lqr" (saturated LQR) or "mpc", on the damped reeled TECS (module docstring)."""
-    system = dataclasses.replace(tc.presets.tecs_reeled(), structural_damping_ratio=0.012)
-    model = tc.Model(system)
-    lin = tc.linearize(model)
+    system = dataclasses.replace(presets.tecs_reeled(), structural_damping_ratio=0.012)
+    model = Model(system)
+    lin = linearize(model)
     duration = _orbit(system)
     times = np.linspace(0.0, duration, OUTPUTS)
     inputs = TENSIONS + END_THRUSTERS
@@ -104,21 +109,21 @@ def tecs_window(controller: str) -> Scenario:
         window = (WINDOW[0] + WINDOW_MARGIN, WINDOW[1] - WINDOW_MARGIN)
         limits = dataclasses.replace(TECS_LIMITS, tension_window=window)
         law = mpc(lin, inputs, sample_time=MPC_SAMPLE_TIME, horizon=MPC_HORIZON, limits=limits)
-    result = tc.simulate(model, duration, controller=law, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    result = simulate(model, duration, controller=law, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
     return Scenario(f"tecs_window_{controller}", result, law)
 
 
-def tecs_one_km() -> tc.TetheredSystem:
+def tecs_one_km() -> TetheredSystem:
     """TECS with tether 2 at 1 km and fixed lengths: the start of the paper's deployment, at rest."""
-    base = tc.presets.tecs(initial=None)
+    base = presets.tecs(initial=None)
     tethers = (base.tethers[0], dataclasses.replace(base.tethers[1], length=1.0e3), base.tethers[2])
     return dataclasses.replace(base, tethers=tethers, name="TECS, tether 2 at 1 km")
 
 
-def deployment_replays(solution) -> dict[str, tc.SimulationResult]:
+def deployment_replays(solution) -> dict[str, SimulationResult]:
     """Eq. (32) and an optimal profile (a DeploymentSolution) replayed in the flexible TECS from the
     equilibrium at 1 km: 5,600 s of deployment, then two orbits of stationkeeping."""
-    system = tc.presets.tecs_deployment(initial=None)
+    system = presets.tecs_deployment(initial=None)
     duration = 5600.0 + 2.0 * _orbit(system)
     times = np.linspace(0.0, duration, 4001)
     optimal = dataclasses.replace(system.tethers[1], profile=solution.profile())
@@ -127,11 +132,11 @@ def deployment_replays(solution) -> dict[str, tc.SimulationResult]:
         ("Eq. (32)", system),
         ("optimal", dataclasses.replace(system, tethers=(system.tethers[0], optimal, system.tethers[2]))),
     ):
-        runs[label] = tc.simulate(spec, duration, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+        runs[label] = simulate(spec, duration, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
     return runs
 
 
-def deployment_figures(solution, runs: dict[str, tc.SimulationResult]) -> dict[str, float]:
+def deployment_figures(solution, runs: dict[str, SimulationResult]) -> dict[str, float]:
     """Key figures of an optimal deployment (a DeploymentSolution) and its replays
     (:func:`deployment_replays`): the largest |theta_j| after deployment per replay [rad], the least
     tension of each replay [N] and the optimal profile's peak rate [m/s]."""
@@ -145,13 +150,13 @@ def deployment_figures(solution, runs: dict[str, tc.SimulationResult]) -> dict[s
     return figures
 
 
-def retrieval_profile(system: tc.TetheredSystem) -> PaperEq32:
+def retrieval_profile(system: TetheredSystem) -> PaperEq32:
     return PaperEq32(final_length=2.0e3, duration=RETRIEVAL_ORBITS * _orbit(system))
 
 
 def retrieval(law: str) -> Scenario:
     """``law``: "prescribed", "rupp" or "libration"."""
-    system = tc.presets.retrieval_two_body()
+    system = presets.retrieval_two_body()
     profile = retrieval_profile(system)
     duration = (RETRIEVAL_ORBITS + 1.0) * _orbit(system)
     times = np.linspace(0.0, duration, OUTPUTS)
@@ -159,35 +164,33 @@ def retrieval(law: str) -> Scenario:
     if law == "prescribed":
         tether = dataclasses.replace(system.tethers[0], length_control="prescribed", profile=profile)
         prescribed = dataclasses.replace(system, tethers=(tether,))
-        result = tc.simulate(prescribed, duration, initial, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False)
+        result = simulate(prescribed, duration, initial, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False)
         return Scenario("retrieval_prescribed", result)
-    model = tc.Model(system)
+    model = Model(system)
     family = {"rupp": rupp, "libration": libration_feedback}[law]
     controller = family(model, ["tension_1"], profile=profile, limits=RETRIEVAL_LIMITS)
-    result = tc.simulate(
-        model, duration, initial, controller, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False
-    )
+    result = simulate(model, duration, initial, controller, t_eval=times, rtol=RETRIEVAL_TOL, atol=RETRIEVAL_TOL, progress=False)
     return Scenario(f"retrieval_{law}", result, controller)
 
 
-def transfer_duration(system: tc.TetheredSystem) -> float:
+def transfer_duration(system: TetheredSystem) -> float:
     """The transfer and one orbit at rest [s]."""
     return TRANSFER_LAW.duration + _orbit(system)
 
 
-def transfer_replay(law: LengthProfile, initial: dict[str, float] | None = None) -> tc.SimulationResult:
+def transfer_replay(law: LengthProfile, initial: dict[str, float] | None = None) -> SimulationResult:
     """TECS (fixed tethers) with its elevator moved by ``law`` (s from 0 [m]) over the transfer and
     one orbit at rest, from the equilibrium or ``initial`` (absolute coordinates [rad, m])."""
-    system = tc.crawling(tc.presets.tecs(initial=None), TRANSFER_BODY, law)
+    system = crawling(presets.tecs(initial=None), TRANSFER_BODY, law)
     times = np.linspace(0.0, transfer_duration(system), OUTPUTS)
-    return tc.simulate(system, times[-1], initial, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    return simulate(system, times[-1], initial, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
 
 
 def optimal_tecs_transfer(progress: bool = False) -> TransferSolution:
     """The optimal law of TECS's transfer (``TRANSFER_LAW``'s distance and duration, tensions above
     ``TRANSFER_FLOOR``) from ``optimal_transfer`` on the rigid reduced model."""
     return optimal_transfer(
-        tc.presets.tecs(initial=None),
+        presets.tecs(initial=None),
         [f"drive_{TRANSFER_BODY}"],
         distance=TRANSFER_LAW.final_length,
         duration=TRANSFER_LAW.duration,
@@ -201,10 +204,10 @@ def tecs_transfer(law: str) -> Scenario:
     (``transfer_lqr`` on drive_3 and tension_1, TECS with reels)."""
     if law == "open_loop":
         return Scenario("tecs_transfer_open_loop", transfer_replay(TRANSFER_LAW, TRANSFER_DISTURBANCE))
-    times = np.linspace(0.0, transfer_duration(tc.presets.tecs()), OUTPUTS)
+    times = np.linspace(0.0, transfer_duration(presets.tecs()), OUTPUTS)
     inputs = [f"drive_{TRANSFER_BODY}", "tension_1"]
-    controller = transfer_lqr(tc.presets.tecs_reeled(initial=None), inputs, profile=TRANSFER_LAW)
-    result = tc.simulate(
+    controller = transfer_lqr(presets.tecs_reeled(initial=None), inputs, profile=TRANSFER_LAW)
+    result = simulate(
         controller.model, times[-1], TRANSFER_DISTURBANCE, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False
     )
     return Scenario("tecs_transfer_lqr", result, controller)

@@ -32,10 +32,13 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-import tethercontrol as tc
 from tethercontrol.crawlers import crawling, shifted
+from tethercontrol.equilibrium import equilibrium
+from tethercontrol.linear import linearize
+from tethercontrol.model import Model
 from tethercontrol.profiles import LengthProfile, TabulatedProfile
-from tethercontrol.simulate import ContinuousController
+from tethercontrol.simulate import ContinuousController, SimulationResult, simulate
+from tethercontrol.system import InitialConditions, TetheredSystem
 
 from .analysis import passive_system
 from .deployment import DeploymentSolution, OcpModel, OcpSettings, check_problem, solve_ocp, solved
@@ -65,7 +68,7 @@ class TransferSolution(DeploymentSolution):
         ``tc.crawling(system, body, profile)``: the exact piecewise quadratic, as for a deployment."""
         return TabulatedProfile(tuple(self.times), tuple(self.length), "optimal_transfer", rates=tuple(self.rate))
 
-    def system(self, system: tc.TetheredSystem) -> tc.TetheredSystem:
+    def system(self, system: TetheredSystem) -> TetheredSystem:
         """``system`` with the crawler moved by :meth:`profile` (any crawler declaration of that body
         in ``system`` replaced): the flexible model that replays the transfer."""
         return crawling(without_crawler(system, self.body), self.body, self.profile())
@@ -98,13 +101,13 @@ class TransferSolution(DeploymentSolution):
         return fig
 
 
-def without_crawler(system: tc.TetheredSystem, body: int) -> tc.TetheredSystem:
+def without_crawler(system: TetheredSystem, body: int) -> TetheredSystem:
     """``system`` without a crawler declaration of ``body`` (its tethers keep their lengths at t = 0)."""
     crawlers = tuple(c for c in system.crawlers if c.body != body)
     return dataclasses.replace(system, crawlers=crawlers) if len(crawlers) < len(system.crawlers) else system
 
 
-def transfer_system(system: tc.TetheredSystem, body: int) -> tc.TetheredSystem:
+def transfer_system(system: TetheredSystem, body: int) -> TetheredSystem:
     """The OCP's system: the tethers of ``body`` on reels with the crawler's alphas (0 below, 1 above),
     independent tethers (no crawler declaration); the OCP model moves them together."""
     driven = crawling(without_crawler(system, body), body, driven=True)
@@ -112,7 +115,7 @@ def transfer_system(system: tc.TetheredSystem, body: int) -> tc.TetheredSystem:
 
 
 def optimal_transfer(
-    system: tc.TetheredSystem,
+    system: TetheredSystem,
     inputs: Sequence[str],
     *,
     distance: float,
@@ -186,7 +189,7 @@ def optimal_transfer(
 ACCEPTABLE = {"acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-3, "acceptable_iter": 3}
 
 
-def _crawler_body(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:
+def _crawler_body(system: TetheredSystem, inputs: Sequence[str]) -> int:
     """The body k of the one drive ``inputs`` names (``drive_k``)."""
     drives = [f"drive_{k}" for k in range(2, system.n_bodies)]
     names = list(inputs)
@@ -196,7 +199,7 @@ def _crawler_body(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:
 
 
 def transfer_lqr(
-    system: tc.TetheredSystem,
+    system: TetheredSystem,
     inputs: Sequence[str],
     *,
     profile: LengthProfile,
@@ -278,14 +281,14 @@ def transfer_lqr(
         tethers = list(base.tethers)
         tethers[body - 2] = dataclasses.replace(tethers[body - 2], length=below + s)
         tethers[body - 1] = dataclasses.replace(tethers[body - 1], length=above - s)
-        station = tc.Model(dataclasses.replace(base, tethers=tuple(tethers), initial=tc.InitialConditions()))
-        lin = tc.linearize(station, tc.equilibrium(station))
+        station = Model(dataclasses.replace(base, tethers=tuple(tethers), initial=InitialConditions()))
+        lin = linearize(station, equilibrium(station))
         designs.append(lqr(lin, list(inputs), weights=merged, limits=limits).design)
     arrival = max(profile.breakpoints(0.0))
     times = np.linspace(0.0, arrival, knots)
-    nominal_system = dataclasses.replace(crawling(passive_system(free), body, profile), initial=tc.InitialConditions())
-    nominal = tc.simulate(nominal_system, arrival, t_eval=times, progress=False)
-    controller = TransferLQRController(tc.Model(base), body, profile, np.linspace(*profile.length_range(0.0), stations), designs)
+    nominal_system = dataclasses.replace(crawling(passive_system(free), body, profile), initial=InitialConditions())
+    nominal = simulate(nominal_system, arrival, t_eval=times, progress=False)
+    controller = TransferLQRController(Model(base), body, profile, np.linspace(*profile.length_range(0.0), stations), designs)
     controller.set_nominal(nominal)
     return controller
 
@@ -312,7 +315,7 @@ class TransferLQRController(ContinuousController):
         The nominal transfer (reels locked) whose librations are the reference.
     """
 
-    def __init__(self, model: tc.Model, body: int, profile: LengthProfile, distances: np.ndarray, designs: list):
+    def __init__(self, model: Model, body: int, profile: LengthProfile, distances: np.ndarray, designs: list):
         self.model, self.body, self.profile, self.distances, self.designs = model, body, profile, distances, designs
         self.inputs = designs[0].lin.input_names
         crawler = model.names.index(f"crawler_{body}")
@@ -327,7 +330,7 @@ class TransferLQRController(ContinuousController):
         names = model.state_names
         self._angles = [k for k, name in enumerate(names) if name.removesuffix("_dot").split("_")[0] in ("theta", "phi")]
 
-    def set_nominal(self, nominal: tc.SimulationResult) -> None:
+    def set_nominal(self, nominal: SimulationResult) -> None:
         """Take the libration reference from ``nominal`` (at its output times), ending at rest."""
         self.nominal = nominal
         names = self.model.state_names
@@ -357,7 +360,7 @@ class TransferLQRController(ContinuousController):
             ]
         )
 
-    def law(self, model: tc.Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
+    def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
         n_stations, n_knots, (m, n), n_angles = len(self.distances), len(self._times), self.designs[0].K.shape, len(self._angles)
         sizes = (n_stations, n_stations * n, n_stations * m, n_stations * m * n, m, m, 1, n_knots, n_knots * n_angles)
         parts, start = [], 0

@@ -1,0 +1,61 @@
+"""Imports flow down only: docs/architecture.md places every module on a floor, and no module imports
+one of a higher floor (imports inside functions included, ``if TYPE_CHECKING:`` blocks excluded)."""
+
+import re
+from pathlib import Path
+
+from .test_import_cycles import _imports, _modules
+
+ROOT = Path(__file__).resolve().parents[1]
+ROW = re.compile(r"^\| (\d+) \| (\w+) \| (.+) \|$")
+
+
+def floors() -> dict[str, tuple[int, str]]:
+    """Module pattern (relative to ``tethercontrol``) -> (floor, layer), from the page's table."""
+    placed = {}
+    for line in (ROOT / "docs" / "architecture.md").read_text(encoding="utf-8").splitlines():
+        match = ROW.match(line)
+        if match:
+            for pattern in re.findall(r"`([\w.*]+)`", match.group(3)):
+                placed[pattern] = (int(match.group(1)), match.group(2))
+    return placed
+
+
+def floor_of(module: str, placed: dict[str, tuple[int, str]]) -> tuple[int, str] | None:
+    """The floor of a dotted module name: its own row, else the ``name.*`` row of the nearest package
+    that holds it (a package's ``__init__`` included)."""
+    name = "tethercontrol" if module == "tethercontrol" else module.removeprefix("tethercontrol.")
+    if name in placed:
+        return placed[name]
+    parts = name.split(".")
+    for end in range(len(parts), 0, -1):
+        if ".".join(parts[:end]) + ".*" in placed:
+            return placed[".".join(parts[:end]) + ".*"]
+    return None
+
+
+def test_the_table_is_read():
+    placed = floors()
+    assert placed["errors"] == (0, "foundation") and placed["cli"] == (9, "interface")
+    assert floor_of("tethercontrol.controllers.linear_quadratic", placed) == (6, "controllers")
+    assert floor_of("tethercontrol.controllers.scenarios", placed) == (7, "cases")
+    assert floor_of("tethercontrol.sweeps", placed) == (8, "sweeps")  # a package's __init__ is on its floor
+
+
+def test_every_module_is_placed_on_a_floor():
+    placed = floors()
+    unplaced = sorted(m for m in _modules() if floor_of(m, placed) is None)
+    assert not unplaced, f"place these modules in docs/architecture.md's table: {unplaced}"
+
+
+def test_imports_flow_down_only():
+    placed = floors()
+    modules = _modules()
+    upward = []
+    for name, path in modules.items():
+        own = floor_of(name, placed)
+        for target in _imports(name, path, modules):
+            theirs = floor_of(target, placed)
+            if own and theirs and theirs[0] > own[0]:
+                upward.append(f"{name} ({own[1]}) imports {target} ({theirs[1]})")
+    assert not upward, "imports that go up a floor: " + "; ".join(sorted(upward))
