@@ -328,3 +328,58 @@ def test_a_climbing_body_tilts_a_massless_rigid_chain_as_point_masses_predict():
     assert np.abs(run["theta_1"]).max() > 1e-3  # it does tilt
     np.testing.assert_allclose(run["theta_1"], reference.y[0], rtol=0, atol=1e-7)
     np.testing.assert_allclose(run["theta_2"], reference.y[1], rtol=0, atol=1e-7)
+
+
+def _driven_climber_chain(modes, density, axial_stiffness):
+    """Three bodies (1e4, 5e3, 1e4 kg) on tethers of 1 and 9 km, the middle one a driven crawler."""
+    chain = tc.chain([1.0e4, 5.0e3, 1.0e4], [1.0e3, 9.0e3], density, axial_stiffness, ORBIT, modes)
+    return crawling(chain, 2, driven=True)
+
+
+def test_a_driven_crawler_on_rigid_links_carries_the_tensions_of_its_stiff_flexible_twin():
+    """Stationkeeping: the crawler's drive F holds it against the gravity gradient, so the tension
+    jumps by F across it. Massless rigid links carry (closed form, x from the centre of mass)
+    T_1 = 3 Omega^2 (m_2 x_2 + m_3 x_3), T_2 = 3 Omega^2 m_3 x_3, F = T_2 - T_1 (to 1e-10, round-off),
+    and a flexible twin (EA = 1e9 N, 1e-6 kg/m) the same to 1e-5: its stretch moves the bodies by
+    T l / EA ~ 2e-7 of the lengths and its tethers weigh ~1e-6 of the crawler."""
+    rigid = tc.equilibrium(_driven_climber_chain(tc.Modes(0, 0, 0), 0.0, 1.0e5))
+    flexible = tc.equilibrium(_driven_climber_chain(tc.Modes(1, 0, 0), 1.0e-6, 1.0e9))
+    masses, x = np.array([1.0e4, 5.0e3, 1.0e4]), np.array([0.0, 1.0e3, 1.0e4])
+    x -= np.dot(masses, x) / masses.sum()
+    pull = 3.0 * ORBIT.mean_motion**2
+    expected = np.array([pull * np.dot(masses[1:], x[1:]), pull * masses[2] * x[2]])
+    drive = rigid.inputs[0]  # drive_2, the only input besides thrusts
+    np.testing.assert_allclose(rigid.tension, expected, rtol=1e-10)
+    np.testing.assert_allclose(rigid.tension_upper, expected, rtol=1e-10)
+    assert drive == pytest.approx(expected[1] - expected[0], rel=1e-10)
+    np.testing.assert_allclose(flexible.tension, rigid.tension, rtol=1e-5)
+    assert flexible.inputs[0] == pytest.approx(drive, rel=1e-5)
+
+
+def test_a_driven_crawler_on_rigid_links_has_the_tensions_of_its_prescribed_twin():
+    """Moving: the driven crawler at s, s', s'' of a law, with the drive that the law needs
+    (``crawler_drive`` of the prescribed model), has the rigid tensions of the prescribed crawler,
+    whose two tethers' constraint forces come from each length row separately (rigid_tension.py),
+    at random librating states (1e-9 of the largest tension: round-off through two routes)."""
+    law = PaperEq32(final_length=3.0e3, duration=3.0e3)
+    chain = tc.chain([1.0e4, 5.0e3, 1.0e4], [1.0e3, 9.0e3], 0.0, 1.0e5, ORBIT, tc.Modes(0, 0, 0))
+    driven, prescribed = tc.Model(crawling(chain, 2, driven=True)), tc.Model(crawling(chain, 2, law))
+    slot = driven.names.index("crawler_2")
+    rng = np.random.default_rng(7)
+    for t in (300.0, 1500.0, 2700.0):
+        s, rate, acceleration = (float(v[0]) for v in law.evaluate(t, 0.0))
+        q, qdot = random_state(prescribed, rng)
+        u = prescribed.zero_input()
+        qddot = prescribed.acceleration(q, qdot, u, t)
+        drive = float(prescribed.crawler_drive(q, qdot, qddot, u, t, 0.0))
+        expected = np.array(prescribed.tether_tension(q, qdot, qddot, u, t, 0.0))
+        tension = driven.tether_tension(
+            np.insert(q, slot, s),
+            np.insert(qdot, slot, rate),
+            np.insert(qddot, slot, acceleration),
+            np.insert(u, 0, drive),
+            t,
+            0.0,
+        )
+        assert expected.min() > 0.0
+        np.testing.assert_allclose(np.array(tension), expected, rtol=0, atol=1e-9 * np.abs(expected).max())

@@ -8,8 +8,10 @@ structure, evaluate that structure's length row of the residual R = M q'' - f on
 the constraint force. With the material paid out at the lower end (alpha = 1) it is the tension at
 s = 0, at the upper end (alpha = 0) the tension at s = 1; a fixed tether has no material flux, so both
 ends follow exactly. For a tether whose length changes, only the end that pays it out is exact (the
-other end's flux would differ); for a reel-controlled rigid tether that end's tension is the reel input
-itself. The other end then takes the same value (exact for a massless link). Between the ends the
+other end's flux would differ). A reel-controlled rigid tether's length is already a coordinate: its
+tension there is u_j - R_l (R_l its own length row), the reel input wherever the motion satisfies that
+row, and each side's tension under a driven crawler, whose motion does not (:func:`_reel_tension`).
+The other end then takes the same value (exact for a massless link). Between the ends the
 tension is interpolated linearly (exact for a massless link; for a massive rigid tether the profile
 along it is a quadratic through the same end values).
 """
@@ -83,12 +85,23 @@ def tether_tension(functions, functions_of) -> ca.MX:
     grid = ca.DM(np.linspace(0.0, 1.0, TENSION_POINTS)).T
     for j in rigid:
         if j + 1 in reel:
-            lower = upper = sym["u"][reel[j + 1]]
+            lower = upper = _reel_tension(assembly, j, sym["u"][reel[j + 1]])
         else:
             lower = end_values.get((j, "lower"), end_values.get((j, "upper")))
             upper = end_values.get((j, "upper"), lower)
         rows[j] = lower + (upper - lower) * grid
     return ca.vertcat(*rows)
+
+
+def _reel_tension(assembly, tether: int, reel_input: ca.MX) -> ca.MX:
+    """The tension [N] at the paying-out end of the reel-controlled rigid tether ``tether`` (0-based):
+    u_j - R_l, the reel force that the length row l_j of the residual R = M q'' - f + (reel inputs)
+    needs on the actual motion. Where the motion satisfies that row (a reel) R_l = 0 and this is u_j.
+    A driven crawler's model (crawlers.py) evaluates this structure on a motion constrained to
+    l_j + l_{j+1} = const, with the drive's bookkeeping input u_j = -F, 0 above; its rows are not zero
+    but equal, R_l_j = R_l_{j+1} = -lambda (the grip), and this gives T_j = lambda - F below,
+    T_{j+1} = lambda above: T_{j+1} - T_j = F, the jump the drive makes across the crawler."""
+    return reel_input - assembly.residual[int(assembly.offsets[tether]) + 2]
 
 
 def _insert(values: ca.MX, structure: Structure, converted: list[int], lengths: ca.MX) -> ca.MX:
