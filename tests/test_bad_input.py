@@ -237,7 +237,7 @@ def test_help_documents_the_exit_statuses(capsys):
         cli.main(["simulate", "--help"])
     assert info.value.code == 0
     text = capsys.readouterr().out
-    for status in (cli.EXIT_FAILED, cli.EXIT_BAD_INPUT, cli.EXIT_SLACK):
+    for status in (cli.EXIT_FAILED, cli.EXIT_BAD_INPUT, cli.EXIT_SLACK, cli.EXIT_BELOW_SURFACE):
         assert f"\n  {status}  " in text
 
 

@@ -124,7 +124,7 @@ def test_cli_reference_covers_every_subcommand_flag_and_exit_status():
             for flag in action.option_strings:
                 assert flag in section, f"{name} {flag} missing from the command line reference"
     statuses = hook.exit_statuses(cli.EXIT_STATUSES)
-    assert [code for code, _ in statuses] == [0, cli.EXIT_FAILED, cli.EXIT_BAD_INPUT, cli.EXIT_SLACK]
+    assert [code for code, _ in statuses] == [0, cli.EXIT_FAILED, cli.EXIT_BAD_INPUT, cli.EXIT_SLACK, cli.EXIT_BELOW_SURFACE]
     for code, meaning in statuses:
         assert f"| {code} | {meaning} |" in text
 

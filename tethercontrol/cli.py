@@ -33,11 +33,14 @@ from .system import SystemDefinitionError, TetheredSystem
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
 EXIT_SLACK = 3
+EXIT_BELOW_SURFACE = 4
 EXIT_STATUSES = f"""exit status:
   0  success
   {EXIT_FAILED}  a solver failed (equilibrium Newton, integrator, IPOPT); what was computed is written
   {EXIT_BAD_INPUT}  bad input: system file, flag or output path (one line on stderr naming it)
-  {EXIT_SLACK}  simulate stopped early: a tether went slack; the results up to then are written"""
+  {EXIT_SLACK}  simulate stopped early: a tether went slack; the results up to then are written
+  {EXIT_BELOW_SURFACE}  simulate stopped early: a body or tether point reached the surface; the results up to then are written"""
+STOPPED_EARLY = {"slack": EXIT_SLACK, "below surface": EXIT_BELOW_SURFACE}  # simulate's result.status -> exit status
 
 
 class _UsageError(Exception):
@@ -230,7 +233,7 @@ def _simulate(args: argparse.Namespace) -> int:
         raise SystemDefinitionError("simulation.duration", "not set in the file; pass --duration S")
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # a slack tether is reported below, in one line
+            warnings.simplefilter("ignore", RuntimeWarning)  # a stop (slack, surface) is reported below, in one line
             result = simulate(system, duration, progress=not args.no_progress)
     except SimulationError as exc:
         result = exc.result
@@ -238,9 +241,9 @@ def _simulate(args: argparse.Namespace) -> int:
         status = EXIT_FAILED
     else:
         status = 0
-    if result.status == "slack":
+    if result.status in STOPPED_EARLY:
         print(f"warning: {result.message}; results end there", file=sys.stderr)
-        status = EXIT_SLACK
+        status = STOPPED_EARLY[result.status]
     stats = result.stats
     print(
         f"{system.name}: {result.t[-1]:.6g} s simulated in {stats['wall_time']:.2f} s wall "

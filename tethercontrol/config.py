@@ -28,7 +28,7 @@ from .system import (
 TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "crawlers", "initial", "simulation"}
 CRAWLER_KEYS = {"body", "profile", "driven"}
 CRAWLER_SET = ("length_control", "profile", "deployer", "alpha")  # a crawler's tethers follow it
-ORBIT_KEYS = {"radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu"}
+ORBIT_KEYS = {"radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu", "surface_radius"}
 BODY_KEYS = {"name", "mass"}
 TETHER_KEYS = {"length", "density", "axial_stiffness", "modes", "segments", "length_control", "profile", "deployer", "alpha"}
 MODE_KEYS = {"longitudinal", "in_plane", "out_of_plane"}
@@ -110,6 +110,7 @@ def _orbit(data: dict) -> Orbit:
         eccentricity=_number(raw, "eccentricity", "orbit", 0.0),
         true_anomaly=_number(raw, "true_anomaly", "orbit", 0.0),
         mu=_number(raw, "mu", "orbit", Orbit().mu),
+        surface_radius=_number(raw, "surface_radius", "orbit"),
     )
 
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from .coordinates import driven_crawlers
 from .model import Model
+from .surface import require_above_surface
 from .system import InitialConditions, Orbit, SystemDefinitionError, TetheredSystem
 
 
@@ -190,8 +191,9 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     Raises
     ------
     SystemDefinitionError
-        The orbit is elliptic, a tether has a prescribed length law, or a tether is not in tension
-        at the equilibrium (too soft for its load); the message names the field.
+        The orbit is elliptic, a tether has a prescribed length law, a tether is not in tension
+        at the equilibrium (too soft for its load), or a body or tether point is below the surface
+        (``surface.py``); the message names the field.
     EquilibriumError
         Newton did not converge; ``error.last`` holds the last iterate.
     """
@@ -251,6 +253,7 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     zero = np.zeros(model.n_q)
     tension = np.array(model.tether_tension(q_eq, zero, zero, inputs, 0.0, 0.0))
     _require_tension(system, tension, np.array(model.stretches(q_eq)).ravel())
+    require_above_surface(model, q_eq, system.orbit, "at the stationkeeping equilibrium")
     return Equilibrium(
         system=system,
         vector=q_eq,
@@ -298,7 +301,11 @@ def reference_system(system: TetheredSystem) -> TetheredSystem:
         dataclasses.replace(t, length_control="fixed", profile=None) if t.length_control == "prescribed" else t
         for t in system.tethers
     )
-    orbit = system.orbit if system.orbit.is_circular else Orbit(radius=system.orbit.a, mu=system.orbit.mu)
+    orbit = (
+        system.orbit
+        if system.orbit.is_circular
+        else Orbit(radius=system.orbit.a, mu=system.orbit.mu, surface_radius=system.orbit.surface_radius)
+    )
     crawlers = tuple(c for c in system.crawlers if c.driven)  # a prescribed crawler stands still too
     return dataclasses.replace(system, tethers=tethers, orbit=orbit, initial=InitialConditions(), crawlers=crawlers)
 

@@ -255,8 +255,14 @@ def with_eccentricity(orbit: Orbit, eccentricity: float) -> Orbit:
         The orbit; at e = 0 in the circular form (``radius``), which the model requires.
     """
     if eccentricity == 0.0:
-        return Orbit(radius=orbit.a, true_anomaly=orbit.true_anomaly, mu=orbit.mu)
-    return Orbit(semi_major_axis=orbit.a, eccentricity=eccentricity, true_anomaly=orbit.true_anomaly, mu=orbit.mu)
+        return Orbit(radius=orbit.a, true_anomaly=orbit.true_anomaly, mu=orbit.mu, surface_radius=orbit.surface_radius)
+    return Orbit(
+        semi_major_axis=orbit.a,
+        eccentricity=eccentricity,
+        true_anomaly=orbit.true_anomaly,
+        mu=orbit.mu,
+        surface_radius=orbit.surface_radius,
+    )
 
 
 def _error_norm(g: np.ndarray, weights: np.ndarray) -> float:

@@ -6,9 +6,13 @@ BDF, the Gear method of the paper) through CasADi. The residual and its exact Ja
 C once per model and cached (``compiled.py``). Writing the DAE instead of the ODE a = M^-1 f keeps
 the Jacobian small (no symbolic inverse of M).
 
-Physical guard: a tether can only pull. After every integrator call the tension along every tether
-(21 points) is checked at the output times; a negative value is located by bisection in time and
-reported with the tether and the time (``on_slack``: "stop", "warn" or "raise").
+Physical guards, checked after every integrator call at its output times; the first time one is
+crossed is located by bisection in time and reported (``events``) with what crossed it and the time:
+
+* a tether can only pull: a negative tension at one of the 21 points along a tether (``on_slack``:
+  "stop", "warn" or "raise"; status "slack");
+* nothing goes underground: a body or tether point below the surface (``surface.py``) stops the run
+  with status "below surface" (with no surface, ``orbit.surface`` = 0, it is not checked).
 
 Controllers (one contract, docs/conventions.md "Inputs"): a controller names the model inputs it sets
 (``controller.inputs``) and returns their absolute values; every other input keeps its nominal value
@@ -25,9 +29,10 @@ call runs inside ``native_output.captured()``, and a failure becomes one line in
 
 from __future__ import annotations
 
+import functools
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -40,9 +45,10 @@ from .equilibrium import reference_equilibrium
 from .linear import damping_coefficient
 from .model import Model
 from .rigid_tension import rigid_tethers
+from .surface import altitudes, point_labels, require_above_surface
 from .system import InitialConditions, TetheredSystem
 
-SLACK_BISECTIONS = 40
+EVENT_BISECTIONS = 40
 DEFAULT_OUTPUTS = 4001
 
 
@@ -125,11 +131,13 @@ class SimulationResult:
     input_names : tuple of str
         Input names: ``tension_j``, then ``drive_k``, then ``thrust_i_x|y|z``.
     status : str
-        "completed", "slack" (stopped at a slack tether) or "failed".
+        "completed", "slack" (stopped at a slack tether), "below surface" (stopped where a body or
+        tether point reached the surface) or "failed".
     message : str
         What stopped the run early (empty when completed).
     events : list of (float, str)
-        (t [s], description) of what happened during the run (a tether going slack).
+        (t [s], description) of what happened during the run (a tether going slack, a point reaching
+        the surface).
     stats : dict
         Integrator ``steps``, ``residual_evaluations``, ``jacobian_evaluations``,
         ``integrator_calls`` and ``wall_time`` [s].
@@ -275,6 +283,8 @@ class _Setup:
 def _setup(model: Model, initial, inputs, damped: bool | None) -> _Setup:
     system = model.system
     reference, eq = reference_equilibrium(model)
+    if not system.orbit.is_circular:  # the equilibrium checked its circular orbit; this one dips to perigee
+        require_above_surface(reference, eq.vector, system.orbit, "at the stationkeeping equilibrium at perigee")
     q = eq.vector.copy()
     qdot = np.zeros(model.n_q)
     if initial is None:
@@ -497,6 +507,9 @@ def simulate(
     ------
     SimulationError
         The integrator failed; ``error.result`` holds what was computed up to then.
+    SystemDefinitionError
+        The system's stationkeeping equilibrium has a point below the surface (with the centre of mass
+        at perigee on an elliptic orbit).
     """
     if on_slack not in ("stop", "warn", "raise"):
         raise ValueError(f"on_slack: must be 'stop', 'warn' or 'raise' (got {on_slack!r})")
@@ -524,6 +537,11 @@ def simulate(
     z = integ.consistent_z(0.0, x, u_held)
     record = _Recorder(model, integ)
     record.add([0.0], x[None, :], z[None, :], u_held)
+    guards = _guards(record, on_slack)
+
+    def partial(status: str, message: str) -> SimulationResult:
+        return record.result(system, status, message, integ.stats, start)
+
     status, message = "completed", ""
     from tqdm.auto import tqdm  # loaded on first use (0.1 s)
 
@@ -544,25 +562,10 @@ def simulate(
                     f"integrator failed between t = {t_a:.6g} s and {t_b:.6g} s: {str(exc).splitlines()[-1]}",
                 )
                 break
-            slack = record.first_slack(times, xs, zs, u_held)
-            if slack is not None:
-                k, tether = slack
-                t_lo, x_lo, z_lo = (t_a, x, z) if k == 0 else (times[k - 1], xs[k - 1], zs[k - 1])
-                t_s, x_s, z_s = _bisect_slack(integ, record, t_lo, times[k], x_lo, z_lo, u_held)
-                keep = times[:k] <= t_s
-                record.add(times[:k][keep], xs[:k][keep], zs[:k][keep], u_held)
-                record.add([t_s], x_s[None, :], z_s[None, :], u_held)
-                event = f"tether {tether} went slack (negative tension) at t = {t_s:.6g} s"
-                record.events.append((t_s, event))
-                if on_slack == "raise":
-                    raise SlackTetherError(event, record.result(system, "slack", event, integ.stats, start))
-                warnings.warn(event, RuntimeWarning, stacklevel=2)
-                if on_slack == "stop":
-                    status, message = "slack", event
-                    break
-                record.add(times[k:], xs[k:], zs[k:], u_held)
-            else:
-                record.add(times, xs, zs, u_held)
+            stop = _record_chunk(guards, integ, record, (t_a, x, z), (times, xs, zs), u_held, partial)
+            if stop is not None:
+                status, message = stop
+                break
             x, z = xs[-1], zs[-1]
             bar.update(t_b - t_a)
     finally:
@@ -604,15 +607,90 @@ def _base_boundaries(outputs: np.ndarray, duration: float, sampled: SampledContr
     return np.unique(np.concatenate([outputs[::chunk], [duration]]))
 
 
-def _bisect_slack(integ: _Integrator, record: _Recorder, t_lo, t_hi, x_lo, z_lo, u):
-    """Locate the first time the smallest tension crosses zero in (t_lo, t_hi]."""
+@dataclass(frozen=True)
+class _Guard:
+    """A physical limit checked at the output times (module docstring). ``first(times, states,
+    accelerations, u)`` gives (sample, what) of the first sample past it, or None; ``event(what, t)``
+    describes the crossing; ``policy`` is "stop", "warn" or "raise" (raising ``error``); a run it
+    stops has ``status``."""
+
+    status: str
+    first: Callable
+    event: Callable[[object, float], str]
+    policy: str
+    error: type[SimulationError] = SimulationError
+
+
+def _guards(record: _Recorder, on_slack: str) -> tuple[_Guard, ...]:
+    """The guards of a run, in the order that breaks a tie: a slack tether, then (where the orbit has
+    a surface) a point below it."""
+    slack = _Guard(
+        "slack",
+        record.first_slack,
+        lambda j, t: f"tether {j} went slack (negative tension) at t = {t:.6g} s",
+        on_slack,
+        SlackTetherError,
+    )
+    if record.model.system.orbit.surface <= 0.0:
+        return (slack,)
+    below = _Guard(
+        "below surface", record.first_below_surface, lambda point, t: f"{point} reached the surface at t = {t:.6g} s", "stop"
+    )
+    return slack, below
+
+
+def _first_crossing(guards, times, states, accelerations, u) -> tuple[int, _Guard, object] | None:
+    """(sample, guard, what) of the earliest sample past any guard (ties: the first guard), or None."""
+    hits = [(hit[0], k, guard, hit[1]) for k, guard in enumerate(guards) if (hit := guard.first(times, states, accelerations, u))]
+    if not hits:
+        return None
+    sample, _, guard, what = min(hits, key=lambda h: h[:2])
+    return sample, guard, what
+
+
+def _record_chunk(guards, integ: _Integrator, record: _Recorder, before, chunk, u, partial) -> tuple[str, str] | None:
+    """Record one integrator call's samples ``chunk`` = (times, states, accelerations), started from
+    ``before`` = (t, x, z), up to the first time a guard is crossed (bisected), and report that crossing
+    by its guard's policy. Returns (status, message) when the run stops there, else None (after a
+    "warn", the rest of the chunk is checked against the other guards)."""
+    times, xs, zs = chunk
+    while (hit := _first_crossing(guards, times, xs, zs, u)) is not None:
+        k = hit[0]
+        t_lo, x_lo, z_lo = before if k == 0 else (times[k - 1], xs[k - 1], zs[k - 1])
+        t_s, x_s, z_s = _bisect(integ, functools.partial(_is_crossed, guards, u=u), t_lo, times[k], x_lo, z_lo, u)
+        _, guard, what = _first_crossing(guards, np.array([t_s]), x_s[None, :], z_s[None, :], u) or hit
+        keep = times[:k] <= t_s
+        record.add(times[:k][keep], xs[:k][keep], zs[:k][keep], u)
+        record.add([t_s], x_s[None, :], z_s[None, :], u)
+        event = guard.event(what, t_s)
+        record.events.append((t_s, event))
+        if guard.policy == "raise":
+            raise guard.error(event, partial(guard.status, event))
+        warnings.warn(event, RuntimeWarning, stacklevel=3)
+        if guard.policy == "stop":
+            return guard.status, event
+        later = times[k:] > t_s
+        guards = tuple(g for g in guards if g is not guard)
+        before, times, xs, zs = (t_s, x_s, z_s), times[k:][later], xs[k:][later], zs[k:][later]
+    record.add(times, xs, zs, u)
+    return None
+
+
+def _is_crossed(guards, times, states, accelerations, u) -> bool:
+    """Whether any guard is crossed at any of the samples."""
+    return _first_crossing(guards, times, states, accelerations, u) is not None
+
+
+def _bisect(integ: _Integrator, crossed: Callable, t_lo, t_hi, x_lo, z_lo, u):
+    """Locate the first time in (t_lo, t_hi] where ``crossed(times, states, accelerations)`` holds
+    (it holds at t_hi, not at t_lo): (t, x, z) there."""
     best = (t_hi, None, None)
-    for _ in range(SLACK_BISECTIONS):
+    for _ in range(EVENT_BISECTIONS):
         if t_hi - t_lo <= 1e-9 * max(1.0, t_hi):
             break
         mid = 0.5 * (t_lo + t_hi)
         xs, zs = integ.run(t_lo, np.array([mid]), x_lo, z_lo, u)
-        if record.first_slack(np.array([mid]), xs, zs, u) is not None:
+        if crossed(np.array([mid]), xs, zs):
             t_hi, best = mid, (mid, xs[0], zs[0])
         else:
             t_lo, x_lo, z_lo = mid, xs[0], zs[0]
@@ -671,6 +749,15 @@ class _Recorder:
         if slack.size == 0:
             return None
         return int(slack[0]), int(np.argmin(least[slack[0]])) + 1
+
+    def first_below_surface(self, times, states, accelerations, u) -> tuple[int, str] | None:
+        """(sample, name of the lowest point) of the first sample where a body or tether point is below
+        the surface (``surface.altitudes`` at the orbit radius of each time), or None."""
+        heights = altitudes(self.model, np.asarray(times), np.asarray(states)[:, : self.model.n_q])
+        below = np.flatnonzero(heights.min(axis=1) < 0.0)
+        if below.size == 0:
+            return None
+        return int(below[0]), point_labels(self.model)[int(np.argmin(heights[below[0]]))]
 
     def result(self, system, status, message, stats, start, outputs=None) -> SimulationResult:
         model = self.model

@@ -8,8 +8,8 @@ Every check raises :class:`SystemDefinitionError` naming the offending field, e.
 ``tethers[2].density: must be >= 0 (got -1.0)``; the TOML loader prefixes the file name.
 
 Physical limits checked here: an orbit slower than light whose gravity-gradient rate mu/r^3 is a
-finite, positive (normal) double everywhere on it, and, for Earth's mu (the default), a perigee above
-Earth's surface (:data:`EARTH_EQUATORIAL_RADIUS`); a chain shorter than the perigee radius; a
+finite, positive (normal) double everywhere on it, and a perigee above the surface
+(``orbit.surface_radius``; for Earth's mu, the default, :data:`EARTH_EQUATORIAL_RADIUS`); a chain shorter than the perigee radius; a
 massless tether (density 0) must be a rigid link (all mode counts 0: elastic modes without mass make
 the mass matrix singular); at most :data:`MAX_LONGITUDINAL_MODES` longitudinal and
 :data:`MAX_TRANSVERSE_MODES` transverse modes per tether; finite initial conditions with positive
@@ -269,6 +269,10 @@ class Orbit:
         True anomaly at t = 0 [rad] (0: perigee).
     mu : float
         Gravitational parameter [m^3/s^2]; default: the Earth's.
+    surface_radius : float or None
+        Radius of the attracting body's surface [m], below which no body or tether point may go
+        (``surface.py``); default (None): the Earth's equatorial radius when ``mu`` is the Earth's, no
+        surface (0) for any other mu. ``surface`` gives the value in force.
     """
 
     radius: float | None = None
@@ -276,6 +280,7 @@ class Orbit:
     eccentricity: float = 0.0
     true_anomaly: float = 0.0
     mu: float = MU_EARTH
+    surface_radius: float | None = None
 
     def validate(self, where: str = "orbit") -> None:
         mu = _finite_number(self.mu, f"{where}.mu")
@@ -298,14 +303,15 @@ class Orbit:
         ecc = _finite_number(self.eccentricity, f"{where}.eccentricity")
         _require(0.0 <= ecc < 0.9, f"{where}.eccentricity", f"must be in [0, 0.9) (got {ecc})")
         _finite_number(self.true_anomaly, f"{where}.true_anomaly")
+        if self.surface_radius is not None:
+            surface = _finite_number(self.surface_radius, f"{where}.surface_radius")
+            _require(surface >= 0.0, f"{where}.surface_radius", f"must be >= 0 (got {surface})")
         perigee = radius * (1.0 - ecc)
-        if mu == MU_EARTH:
-            _require(
-                perigee > EARTH_EQUATORIAL_RADIUS,
-                size_key,
-                f"{'perigee ' if ecc else ''}radius {perigee:.6g} m is not above the Earth's surface "
-                f"(equatorial radius {EARTH_EQUATORIAL_RADIUS:.7g} m; mu is Earth's)",
-            )
+        _require(
+            perigee > self.surface,
+            size_key,
+            f"{'perigee ' if ecc else ''}radius {perigee:.6g} m is not above the surface ({self.surface_description})",
+        )
         speed = math.sqrt(mu / perigee * (1.0 + ecc))  # at perigee (vis-viva)
         _require(
             speed < SPEED_OF_LIGHT,
@@ -327,6 +333,27 @@ class Orbit:
     def a(self) -> float:
         """Semi-major axis [m] (the radius of a circular orbit)."""
         return float(self.radius if self.radius is not None else self.semi_major_axis)  # type: ignore[arg-type]
+
+    @property
+    def perigee(self) -> float:
+        """Perigee radius a (1 - e) [m] (the radius of a circular orbit)."""
+        return self.a * (1.0 - self.eccentricity)
+
+    @property
+    def surface(self) -> float:
+        """The surface radius in force [m] (``surface_radius``, or its default)."""
+        if self.surface_radius is not None:
+            return float(self.surface_radius)
+        return EARTH_EQUATORIAL_RADIUS if self.mu == MU_EARTH else 0.0
+
+    @property
+    def surface_description(self) -> str:
+        """The surface in words, for messages: its radius and where it comes from."""
+        if self.surface_radius is not None:
+            return f"orbit.surface_radius = {self.surface:.7g} m"
+        if self.mu == MU_EARTH:
+            return f"the Earth's equatorial radius {EARTH_EQUATORIAL_RADIUS:.7g} m, the default for Earth's mu"
+        return "none: mu is not the Earth's and orbit.surface_radius is not set"
 
     @property
     def is_circular(self) -> bool:
@@ -479,7 +506,7 @@ class TetheredSystem:
         longer one would reach through the attracting body (and the gravity-gradient model assumes
         tethers far shorter than the orbit)."""
         longest = sum(t.length if t.profile is None else max(t.length, t.profile.max_length) for t in self.tethers)  # type: ignore[attr-defined]
-        perigee = self.orbit.a * (1.0 - self.orbit.eccentricity)
+        perigee = self.orbit.perigee
         _require(
             longest < perigee,
             "tethers",

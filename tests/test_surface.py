@@ -1,0 +1,159 @@
+"""Nothing underground (surface.py): at the equilibrium a system is refused, in a run it stops."""
+
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+from tethercontrol import cli
+from tethercontrol.profiles import PaperEq32
+from tethercontrol.system import EARTH_EQUATORIAL_RADIUS
+
+M1, M2 = 1.0e4, 2.5e3  # kg: body 1 hangs m2 l / (m1 + m2) = l / 5 below the centre of mass (massless link)
+
+
+def _dumbbell(length: float, altitude: float, **orbit) -> tc.TetheredSystem:
+    """A rigid massless dumbbell whose centre of mass flies ``altitude`` [m] above the equator."""
+    return tc.chain(
+        [M1, M2], [length], 0.0, 1.0e5, tc.Orbit(radius=EARTH_EQUATORIAL_RADIUS + altitude, **orbit), tc.Modes(0, 0, 0)
+    )
+
+
+@pytest.mark.parametrize(("length", "altitude"), [(5.0e3, 600.0), (1.0e6, 182.0e3)])
+def test_an_equilibrium_with_a_body_underground_is_refused_naming_it(length, altitude):
+    """Along the local vertical body 1 is at X_1 = -m2 l / (m1 + m2): 5 km with the centre of mass at
+    600 m puts it 400 m underground, 1,000 km at 182 km 18 km underground. The message names the body,
+    gives that altitude R_c + X_1 - R_E (to its 6 printed digits) and the orbit key that fixes it."""
+    expected = altitude - M2 * length / (M1 + M2)
+    with pytest.raises(tc.SystemDefinitionError, match=r"raise orbit\.radius") as info:
+        tc.equilibrium(_dumbbell(length, altitude))
+    assert info.value.field == "bodies[1]"
+    assert f"at altitude {expected:.6g} m, below the surface" in str(info.value)
+
+
+def test_a_surface_radius_set_in_the_file_moves_the_surface(tmp_path):
+    """``[orbit] surface_radius`` overrides the Earth's radius: the 5 km dumbbell 400 m underground
+    stands with the surface 1 km lower (at 600 m altitude), and a negative radius is refused by key."""
+    text = f"""
+[orbit]
+radius = {EARTH_EQUATORIAL_RADIUS + 600.0!r}
+surface_radius = {EARTH_EQUATORIAL_RADIUS - 1.0e3!r}
+[[bodies]]
+mass = {M1!r}
+[[bodies]]
+mass = {M2!r}
+[[tethers]]
+length = 5.0e3
+density = 0.0
+axial_stiffness = 1.0e5
+modes = {{ longitudinal = 0, in_plane = 0, out_of_plane = 0 }}
+"""
+    system = tc.loads_system(text)
+    assert system.orbit.surface == EARTH_EQUATORIAL_RADIUS - 1.0e3
+    eq = tc.equilibrium(system)
+    assert eq.tension[0] > 0.0
+    with pytest.raises(tc.SystemDefinitionError, match=r"orbit\.surface_radius: must be >= 0"):
+        tc.loads_system(text.replace(f"surface_radius = {EARTH_EQUATORIAL_RADIUS - 1.0e3!r}", "surface_radius = -1.0"))
+
+
+def test_an_elliptic_orbit_is_checked_at_perigee():
+    """The 5 km dumbbell hangs 1,000 m below its centre of mass: with a = R_E + 1.5 km it stands on the
+    circular orbit, but e = 1e-4 brings the perigee 638 m lower and body 1 below the surface there."""
+    system = _dumbbell(5.0e3, 1.5e3)
+    tc.equilibrium(system)  # circular: 500 m up
+    elliptic = tc.chain(
+        [M1, M2],
+        [5.0e3],
+        0.0,
+        1.0e5,
+        tc.Orbit(semi_major_axis=EARTH_EQUATORIAL_RADIUS + 1.5e3, eccentricity=1.0e-4),
+        tc.Modes(0, 0, 0),
+    )
+    expected = 1.5e3 - 1.0e-4 * (EARTH_EQUATORIAL_RADIUS + 1.5e3) - 1.0e3
+    with pytest.raises(tc.SystemDefinitionError, match=r"at perigee.*raise orbit\.semi_major_axis") as info:
+        tc.simulate(elliptic, 10.0, progress=False)
+    assert info.value.field == "bodies[1]"
+    assert f"at altitude {expected:.6g} m" in str(info.value)
+
+
+DEPLOYMENT = PaperEq32(final_length=6.0e3, duration=6.0e3)
+START_ALTITUDE = 700.0  # m: body 1 starts 300 m up (l = 2 km), would end 500 m down (l = 6 km)
+
+
+def _descending() -> tc.TetheredSystem:
+    """The dumbbell paid out from 2 to 6 km at body 1 (Eq. 32 over 6,000 s): body 1 goes down."""
+    tether = tc.Tether(2.0e3, 0.0, 1.0e5, tc.Modes(0, 0, 0), "prescribed", DEPLOYMENT, "lower")
+    orbit = tc.Orbit(radius=EARTH_EQUATORIAL_RADIUS + START_ALTITUDE)
+    return tc.TetheredSystem((tc.Body(M1), tc.Body(M2)), (tether,), orbit, name="deploying dumbbell")
+
+
+def _body_altitudes(run) -> np.ndarray:
+    """Independent geometry: the bodies of a massless dumbbell are at -m2/(m1 + m2) l e1 and
+    +m1/(m1 + m2) l e1 from the centre of mass (e1 the chord, docs/conventions.md), so their altitudes
+    are |R_c e_X + X_i| - R_E from the run's theta, phi and l [m], samples x bodies."""
+    theta, phi, length = run["theta_1"], run["phi_1"], run.lengths[:, 0]
+    chord = np.stack([np.cos(phi) * np.cos(theta), np.cos(phi) * np.sin(theta), np.sin(phi)], axis=1)
+    altitudes = []
+    for share in (-M2 / (M1 + M2), M1 / (M1 + M2)):
+        body = share * length[:, None] * chord
+        body[:, 0] += EARTH_EQUATORIAL_RADIUS + START_ALTITUDE
+        altitudes.append(np.linalg.norm(body, axis=1) - EARTH_EQUATORIAL_RADIUS)
+    return np.stack(altitudes, axis=1)
+
+
+def test_a_body_deployed_into_the_ground_stops_the_run_there():
+    """Body 1 (the geometry of :func:`_body_altitudes`) is above the ground at every kept sample and
+    at it at the last, to 1 mm (bisection to 1e-9 t s, at a descent below 1 m/s), where the run stops
+    ("below surface", the results kept up to there, well before the end)."""
+    with pytest.warns(RuntimeWarning, match="bodies\\[1\\] reached the surface"):
+        run = tc.simulate(_descending(), 6000.0, progress=False, rtol=1e-10, atol=1e-10)
+    assert run.status == "below surface" and run.message == run.events[-1][1]
+    assert 100.0 < run.t[-1] < 5000.0 and len(run.t) == len(run.q) > 100
+    altitude = _body_altitudes(run)[:, 0]
+    assert altitude[0] == pytest.approx(START_ALTITUDE - 2.0e3 / 5, abs=1e-6)
+    assert altitude[:-1].min() > 0.0
+    assert abs(altitude[-1]) < 1e-3
+
+
+def test_a_run_that_goes_on_past_a_slack_tether_still_stops_at_the_ground():
+    """Swung backwards (theta' = -1.8 Omega) the deploying dumbbell goes slack (reported, on_slack =
+    "warn") and tumbles: the run goes on until body 2, now the lower one, reaches the ground (the
+    geometry of :func:`_body_altitudes`, to 1 mm), checked in the integrator call where it went slack."""
+    initial = {"theta_1_dot": -1.8 * _descending().orbit.mean_motion}
+    with pytest.warns(RuntimeWarning) as warned:
+        run = tc.simulate(_descending(), 6000.0, initial=initial, progress=False, rtol=1e-10, atol=1e-10, on_slack="warn")
+    assert [str(w.message) for w in warned] == [text for _, text in run.events]
+    assert run.status == "below surface" and "bodies[2] reached the surface" in run.message
+    assert "went slack" in run.events[0][1] and run.events[0][0] < run.t[-1]
+    altitude = _body_altitudes(run)
+    assert altitude[:-1].min() > 0.0
+    assert abs(altitude[-1, 1]) < 1e-3 and altitude[-1, 0] > 0.0
+
+
+def test_the_cli_exits_with_its_own_status_when_a_body_goes_underground(tmp_path, capsys):
+    """The same descent from a system file: exit status EXIT_BELOW_SURFACE, one warning line, the
+    results up to the crossing written."""
+    path, out = tmp_path / "descent.toml", tmp_path / "descent.csv"
+    path.write_text(
+        f"""name = "deploying dumbbell"
+[orbit]
+radius = {EARTH_EQUATORIAL_RADIUS + START_ALTITUDE!r}
+[[bodies]]
+mass = {M1!r}
+[[bodies]]
+mass = {M2!r}
+[[tethers]]
+length = 2.0e3
+density = 0.0
+axial_stiffness = 1.0e5
+modes = {{ longitudinal = 0, in_plane = 0, out_of_plane = 0 }}
+length_control = "prescribed"
+deployer = "lower"
+profile = {{ kind = "paper-eq32", final_length = 6.0e3, duration = 6.0e3, start = 0.0 }}
+"""
+    )
+    status = cli.main(["simulate", str(path), "--duration", "6000", "--out", str(out), "--no-progress"])
+    captured = capsys.readouterr()
+    assert status == cli.EXIT_BELOW_SURFACE, captured.err
+    assert "bodies[1] reached the surface" in captured.err and "Traceback" not in captured.err
+    assert "status below surface" in captured.out
+    assert len(out.read_text().splitlines()) > 100  # header and the rows up to the crossing
