@@ -11,11 +11,31 @@ from tethercontrol.system import EARTH_EQUATORIAL_RADIUS
 M1, M2 = 1.0e4, 2.5e3  # kg: body 1 hangs m2 l / (m1 + m2) = l / 5 below the centre of mass (massless link)
 
 
-def _dumbbell(length: float, altitude: float, **orbit) -> tc.TetheredSystem:
-    """A rigid massless dumbbell whose centre of mass flies ``altitude`` [m] above the equator."""
-    return tc.chain(
-        [M1, M2], [length], 0.0, 1.0e5, tc.Orbit(radius=EARTH_EQUATORIAL_RADIUS + altitude, **orbit), tc.Modes(0, 0, 0)
-    )
+def _dumbbell(length: float, altitude: float, eccentricity: float = 0.0) -> tc.TetheredSystem:
+    """A rigid massless dumbbell whose centre of mass flies ``altitude`` [m] above the equator (on a
+    circular orbit; else that is its semi-major axis's altitude)."""
+    size = EARTH_EQUATORIAL_RADIUS + altitude
+    orbit = tc.Orbit(radius=size) if eccentricity == 0.0 else tc.Orbit(semi_major_axis=size, eccentricity=eccentricity)
+    return tc.chain([M1, M2], [length], 0.0, 1.0e5, orbit, tc.Modes(0, 0, 0))
+
+
+def _dumbbell_file(length: float, altitude: float, orbit: str = "", tether: str = "") -> str:
+    """The system file of :func:`_dumbbell` (circular), with more ``orbit`` and ``tether`` lines."""
+    return f"""name = "dumbbell"
+[orbit]
+radius = {EARTH_EQUATORIAL_RADIUS + altitude!r}
+{orbit}
+[[bodies]]
+mass = {M1!r}
+[[bodies]]
+mass = {M2!r}
+[[tethers]]
+length = {length!r}
+density = 0.0
+axial_stiffness = 1.0e5
+modes = {{ longitudinal = 0, in_plane = 0, out_of_plane = 0 }}
+{tether}
+"""
 
 
 @pytest.mark.parametrize(("length", "altitude"), [(5.0e3, 600.0), (1.0e6, 182.0e3)])
@@ -33,26 +53,14 @@ def test_an_equilibrium_with_a_body_underground_is_refused_naming_it(length, alt
 def test_a_surface_radius_set_in_the_file_moves_the_surface(tmp_path):
     """``[orbit] surface_radius`` overrides the Earth's radius: the 5 km dumbbell 400 m underground
     stands with the surface 1 km lower (at 600 m altitude), and a negative radius is refused by key."""
-    text = f"""
-[orbit]
-radius = {EARTH_EQUATORIAL_RADIUS + 600.0!r}
-surface_radius = {EARTH_EQUATORIAL_RADIUS - 1.0e3!r}
-[[bodies]]
-mass = {M1!r}
-[[bodies]]
-mass = {M2!r}
-[[tethers]]
-length = 5.0e3
-density = 0.0
-axial_stiffness = 1.0e5
-modes = {{ longitudinal = 0, in_plane = 0, out_of_plane = 0 }}
-"""
+    surface = f"surface_radius = {EARTH_EQUATORIAL_RADIUS - 1.0e3!r}"
+    text = _dumbbell_file(5.0e3, 600.0, orbit=surface)
     system = tc.loads_system(text)
     assert system.orbit.surface == EARTH_EQUATORIAL_RADIUS - 1.0e3
     eq = tc.equilibrium(system)
     assert eq.tension[0] > 0.0
     with pytest.raises(tc.SystemDefinitionError, match=r"orbit\.surface_radius: must be >= 0"):
-        tc.loads_system(text.replace(f"surface_radius = {EARTH_EQUATORIAL_RADIUS - 1.0e3!r}", "surface_radius = -1.0"))
+        tc.loads_system(text.replace(surface, "surface_radius = -1.0"))
 
 
 def test_an_elliptic_orbit_is_checked_at_perigee():
@@ -60,14 +68,7 @@ def test_an_elliptic_orbit_is_checked_at_perigee():
     circular orbit, but e = 1e-4 brings the perigee 638 m lower and body 1 below the surface there."""
     system = _dumbbell(5.0e3, 1.5e3)
     tc.equilibrium(system)  # circular: 500 m up
-    elliptic = tc.chain(
-        [M1, M2],
-        [5.0e3],
-        0.0,
-        1.0e5,
-        tc.Orbit(semi_major_axis=EARTH_EQUATORIAL_RADIUS + 1.5e3, eccentricity=1.0e-4),
-        tc.Modes(0, 0, 0),
-    )
+    elliptic = _dumbbell(5.0e3, 1.5e3, eccentricity=1.0e-4)
     expected = 1.5e3 - 1.0e-4 * (EARTH_EQUATORIAL_RADIUS + 1.5e3) - 1.0e3
     with pytest.raises(tc.SystemDefinitionError, match=r"at perigee.*raise orbit\.semi_major_axis") as info:
         tc.simulate(elliptic, 10.0, progress=False)
@@ -133,24 +134,9 @@ def test_the_cli_exits_with_its_own_status_when_a_body_goes_underground(tmp_path
     """The same descent from a system file: exit status EXIT_BELOW_SURFACE, one warning line, the
     results up to the crossing written."""
     path, out = tmp_path / "descent.toml", tmp_path / "descent.csv"
-    path.write_text(
-        f"""name = "deploying dumbbell"
-[orbit]
-radius = {EARTH_EQUATORIAL_RADIUS + START_ALTITUDE!r}
-[[bodies]]
-mass = {M1!r}
-[[bodies]]
-mass = {M2!r}
-[[tethers]]
-length = 2.0e3
-density = 0.0
-axial_stiffness = 1.0e5
-modes = {{ longitudinal = 0, in_plane = 0, out_of_plane = 0 }}
-length_control = "prescribed"
-deployer = "lower"
-profile = {{ kind = "paper-eq32", final_length = 6.0e3, duration = 6.0e3, start = 0.0 }}
-"""
-    )
+    deployment = 'length_control = "prescribed"\ndeployer = "lower"\n'
+    deployment += 'profile = { kind = "paper-eq32", final_length = 6.0e3, duration = 6.0e3, start = 0.0 }'
+    path.write_text(_dumbbell_file(2.0e3, START_ALTITUDE, tether=deployment))
     status = cli.main(["simulate", str(path), "--duration", "6000", "--out", str(out), "--no-progress"])
     captured = capsys.readouterr()
     assert status == cli.EXIT_BELOW_SURFACE, captured.err
