@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
-from tethercontrol import cli
+from tethercontrol import cli, surface
 from tethercontrol.profiles import PaperEq32
 from tethercontrol.system import EARTH_EQUATORIAL_RADIUS
 
@@ -143,3 +143,25 @@ def test_the_cli_exits_with_its_own_status_when_a_body_goes_underground(tmp_path
     assert "bodies[1] reached the surface" in captured.err and "Traceback" not in captured.err
     assert "status below surface" in captured.out
     assert len(out.read_text().splitlines()) > 100  # header and the rows up to the crossing
+
+
+def test_a_sagging_tether_is_found_below_the_ground_between_its_bodies():
+    """A horizontal 20 km tether (theta = pi/2) sagging by its in-plane mode (eta = 600 m: the
+    midpoint sqrt(2) 600 m below the chord, since e2 = -X_c there) with the centre of mass at 300 m:
+    the bodies are up, the midpoint is down. Geometry: the midpoint at (r_1 + r_2)/2 + sqrt(2) eta e2
+    from the bodies' positions (to 1 um, round-off on 6.4e6 m); the check names the lowest point, and
+    finds nothing once the sag is 141 m."""
+    system = tc.chain([M1, M1], [2.0e4], 6.0e-3, 1.0e5, tc.Orbit(radius=EARTH_EQUATORIAL_RADIUS + 300.0), tc.Modes(0, 1, 0))
+    model = tc.Model(system)
+    q = np.zeros(model.n_q)
+    q[model.names.index("theta_1")], q[model.names.index("eta_1_1")] = np.pi / 2, 600.0
+    bodies = np.array(model.body_positions(q, 0.0))
+    middle = bodies.mean(axis=1) + np.sqrt(2.0) * 600.0 * np.array([-1.0, 0.0, 0.0])
+    expected = np.hypot(EARTH_EQUATORIAL_RADIUS + 300.0 + middle[0], middle[1]) - EARTH_EQUATORIAL_RADIUS
+    heights = surface.altitudes(model, np.zeros(1), q[None, :])[0]
+    labels = surface.point_labels(model)
+    assert heights[:2].min() > 0.0 and expected < -500.0
+    assert heights[labels.index("tethers[1] at s = 0.50")] == pytest.approx(expected, abs=1e-6)
+    assert surface.first_below(model, np.zeros(1), q[None, :]) == (0, labels[int(np.argmin(heights))])
+    q[model.names.index("eta_1_1")] = 100.0  # 141 m of sag: everything up
+    assert surface.first_below(model, np.zeros(1), q[None, :]) is None

@@ -45,7 +45,7 @@ from .equilibrium import reference_equilibrium
 from .linear import damping_coefficient
 from .model import Model
 from .rigid_tension import rigid_tethers
-from .surface import altitudes, point_labels, require_above_surface
+from .surface import first_below, require_above_surface
 from .system import InitialConditions, TetheredSystem
 
 EVENT_BISECTIONS = 40
@@ -752,12 +752,8 @@ class _Recorder:
 
     def first_below_surface(self, times, states, accelerations, u) -> tuple[int, str] | None:
         """(sample, name of the lowest point) of the first sample where a body or tether point is below
-        the surface (``surface.altitudes`` at the orbit radius of each time), or None."""
-        heights = altitudes(self.model, np.asarray(times), np.asarray(states)[:, : self.model.n_q])
-        below = np.flatnonzero(heights.min(axis=1) < 0.0)
-        if below.size == 0:
-            return None
-        return int(below[0]), point_labels(self.model)[int(np.argmin(heights[below[0]]))]
+        the surface (``surface.first_below``), or None."""
+        return first_below(self.model, np.asarray(times), np.asarray(states)[:, : self.model.n_q])
 
     def result(self, system, status, message, stats, start, outputs=None) -> SimulationResult:
         model = self.model

@@ -33,15 +33,20 @@ def point_labels(model: Model) -> list[str]:
     return bodies + [f"tethers[{j}] at s = {s:.2f}" for s in INTERIOR for j in range(1, model.system.n_tethers + 1)]
 
 
-def _points(model: Model) -> ca.Function:
-    """(q, t) -> 3 x points: the orbital-frame position [m] of every body and interior tether point."""
+def _positions(model: Model, which: str) -> ca.Function:
+    """(q, t) -> 3 x points: the orbital-frame positions [m] of the bodies (``which`` = "bodies") or of
+    every interior tether point ("interior"), expanded to SX (7x faster to evaluate on TECS, where it
+    runs at every output time)."""
 
     def build() -> ca.Function:
         q, t = ca.MX.sym("q", model.n_q), ca.MX.sym("t")
-        interior = [model.tether_point(q, t, float(s)) for s in INTERIOR]
-        return ca.Function("surface_points", [q, t], [ca.horzcat(model.body_positions(q, t), *interior)])
+        if which == "bodies":
+            points = model.body_positions(q, t)
+        else:
+            points = ca.horzcat(*[model.tether_point(q, t, float(s)) for s in INTERIOR])
+        return ca.Function(f"surface_{which}", [q, t], [points]).expand()
 
-    return model.cached("surface_points", build)
+    return model.cached(("surface", which), build)
 
 
 def centre_radius(orbit: Orbit, true_anomaly: np.ndarray) -> np.ndarray:
@@ -50,18 +55,47 @@ def centre_radius(orbit: Orbit, true_anomaly: np.ndarray) -> np.ndarray:
     return orbit.a * (1.0 - e * e) / (1.0 + e * np.cos(np.asarray(true_anomaly, float)))
 
 
+def _altitudes_of(model: Model, which: str, t: np.ndarray, q: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Altitude r - R_s [m] of the ``which`` points (:func:`_positions`), samples x points."""
+    count = len(t)
+    points = np.array(_positions(model, which).map(count)(q.T, t[None, :])).reshape(3, count, -1)
+    x, y, z = points
+    return np.sqrt((radius[:, None] + x) ** 2 + y**2 + z**2) - model.system.orbit.surface
+
+
+def _radius(model: Model, t: np.ndarray) -> np.ndarray:
+    """R_c [m] at the times t [s]: the orbit radius at the model's true anomaly."""
+    return centre_radius(model.system.orbit, np.array(model.orbit.map(len(t))(t[None, :])[2]).ravel())
+
+
 def altitudes(model: Model, t: np.ndarray, q: np.ndarray, radius: np.ndarray | None = None) -> np.ndarray:
     """Altitude r - R_s [m] of every body and interior tether point (module docstring), samples x
     points (:func:`point_labels`), at times ``t`` [s] (samples) and coordinates ``q`` (samples x n_q);
     ``radius`` [m] is R_c per sample, by default the orbit's at each time."""
-    t = np.asarray(t, float)
-    count = len(t)
-    if radius is None:
-        radius = centre_radius(model.system.orbit, np.array(model.orbit.map(count)(t[None, :])[2]).ravel())
-    points = np.array(_points(model).map(count)(np.asarray(q, float).T, t[None, :])).reshape(3, count, -1)
-    x, y, z = points
-    distance = np.sqrt((np.asarray(radius, float)[:, None] + x) ** 2 + y**2 + z**2)
-    return distance - model.system.orbit.surface
+    t, q = np.asarray(t, float), np.asarray(q, float)
+    radius = _radius(model, t) if radius is None else np.asarray(radius, float)
+    return np.hstack([_altitudes_of(model, which, t, q, radius) for which in ("bodies", "interior")])
+
+
+def first_below(model: Model, t: np.ndarray, q: np.ndarray) -> tuple[int, str] | None:
+    """(sample, name of the lowest point) of the first sample (times ``t`` [s], coordinates ``q``,
+    samples x n_q) with a body or tether point below the surface, or None. The tether points are
+    evaluated only where they could be below: altitude changes by at most the distance moved, so a point
+    of tether j is at least min(h_j, h_j+1) - S_j / 2 high, S_j its arc length, taken as at most twice
+    its unstretched length l_j (strain and transverse slopes far below 1)."""
+    t, q = np.asarray(t, float), np.asarray(q, float)
+    radius = _radius(model, t)
+    bodies = _altitudes_of(model, "bodies", t, q, radius)
+    lengths = np.array(model.lengths.map(len(t))(q.T, t[None, :])).T  # samples x tethers
+    reach = np.minimum(bodies[:, :-1], bodies[:, 1:]) - lengths
+    candidates = np.flatnonzero((bodies.min(axis=1) < 0.0) | (reach.min(axis=1) < 0.0))
+    if candidates.size == 0:
+        return None
+    heights = altitudes(model, t[candidates], q[candidates], radius[candidates])
+    below = np.flatnonzero(heights.min(axis=1) < 0.0)
+    if below.size == 0:
+        return None
+    return int(candidates[below[0]]), point_labels(model)[int(np.argmin(heights[below[0]]))]
 
 
 def require_above_surface(model: Model, q: np.ndarray, orbit: Orbit, where: str) -> None:
