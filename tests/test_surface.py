@@ -65,15 +65,18 @@ def test_a_surface_radius_set_in_the_file_moves_the_surface(tmp_path):
 
 def test_an_elliptic_orbit_is_checked_at_perigee():
     """The 5 km dumbbell hangs 1,000 m below its centre of mass: with a = R_E + 1.5 km it stands on the
-    circular orbit, but e = 1e-4 brings the perigee 638 m lower and body 1 below the surface there."""
+    circular orbit, but e = 1e-4 brings the perigee 638 m lower and body 1 below the surface there.
+    The fix the message gives (the perigee a (1 - e) up by the depth) is enough: 1 m more flies."""
     system = _dumbbell(5.0e3, 1.5e3)
     tc.equilibrium(system)  # circular: 500 m up
-    elliptic = _dumbbell(5.0e3, 1.5e3, eccentricity=1.0e-4)
-    expected = 1.5e3 - 1.0e-4 * (EARTH_EQUATORIAL_RADIUS + 1.5e3) - 1.0e3
+    e = 1.0e-4
+    expected = 1.5e3 - e * (EARTH_EQUATORIAL_RADIUS + 1.5e3) - 1.0e3
     with pytest.raises(tc.SystemDefinitionError, match=r"at perigee.*raise orbit\.semi_major_axis") as info:
-        tc.simulate(elliptic, 10.0, progress=False)
+        tc.simulate(_dumbbell(5.0e3, 1.5e3, e), 10.0, progress=False)
+    raise_by = -expected / (1.0 - e)
     assert info.value.field == "bodies[1]"
-    assert f"at altitude {expected:.6g} m" in str(info.value)
+    assert f"at altitude {expected:.6g} m" in str(info.value) and f"by more than {raise_by:.6g} m" in str(info.value)
+    assert tc.simulate(_dumbbell(5.0e3, 1.5e3 + raise_by + 1.0, e), 10.0, progress=False).status == "completed"
 
 
 DEPLOYMENT = PaperEq32(final_length=6.0e3, duration=6.0e3)

@@ -10,7 +10,7 @@ radius for Earth's mu). Checked at every body and at the interior tether points 
 * at the stationkeeping equilibrium (:func:`require_above_surface`), with R_c the orbit radius, at
   perigee for an elliptic orbit: a system with a point below is refused (SystemDefinitionError naming
   the body or tether);
-* along a simulation (:func:`altitudes` at R_c(t)), where ``simulate`` stops with status
+* along a simulation (:func:`first_below`, at R_c(t)), where ``simulate`` stops with status
   "below surface" at the first time a point reaches the surface, located by bisection.
 """
 
@@ -107,9 +107,10 @@ def require_above_surface(model: Model, q: np.ndarray, orbit: Orbit, where: str)
         return
     size_key = "orbit.radius" if orbit.is_circular else "orbit.semi_major_axis"
     perigee = "radius" if orbit.is_circular else "perigee radius"
+    raise_by = -heights[lowest] / (1.0 - orbit.eccentricity)  # the perigee a (1 - e) must rise by -h
     raise SystemDefinitionError(
         point_labels(model)[lowest],
         f"at altitude {heights[lowest]:.6g} m, below the surface, {where} (orbit {perigee} {orbit.perigee:.9g} m, "
-        f"surface: {orbit.surface_description}): raise {size_key} by more than {-heights[lowest]:.6g} m, or "
+        f"surface: {orbit.surface_description}): raise {size_key} by more than {raise_by:.6g} m, or "
         "shorten the chain below the centre of mass",
     )
