@@ -6,6 +6,7 @@ import pytest
 import sympy as sp
 
 import tethercontrol as tc
+from tethercontrol import shapes
 
 from .conftest import random_state
 
@@ -100,18 +101,37 @@ def test_hamiltonian_is_conserved_by_the_undamped_flow(tecs_model, tecs_equilibr
         assert abs(rate) < 1e-10 * scale
 
 
+def _strain_rate_rayleigh(model, q, qdot):
+    """D = (1/2) sum_j EA_j int (d eps/dt)^2 dx with eps = u' + (v'^2 + w'^2)/2 (docs/model.md, Eq. 21
+    as strain-rate damping), from the shape-function slopes at Gauss points: independent of the
+    model's Gram-matrix form. Fixed lengths, so d eps/dt = U'_dot + V' V'_dot + W' W'_dot."""
+    nodes, weights = shapes.gauss_legendre_01(48)  # smooth integrand: exact to round-off
+    slopes = {"xi": shapes.longitudinal_slope, "eta": shapes.transverse_slope, "nu": shapes.transverse_slope}
+    total = 0.0
+    for tether, layout in zip(model.system.tethers, model.coordinates.tethers, strict=True):
+        rate = np.zeros_like(nodes)
+        for kind, slope in slopes.items():
+            index = list(getattr(layout, kind))
+            rows = slope(nodes, len(index)).T / tether.length  # d/dx of the shape functions
+            rate += rows @ qdot[index] * (1.0 if kind == "xi" else rows @ q[index])
+        total += 0.5 * tether.axial_stiffness * tether.length * weights @ rate**2
+    return total
+
+
 def test_damping_dissipates_exactly_the_rayleigh_function(tecs_model, tecs_equilibrium):
-    """With Eq. (21) damping dH/dt = Q_D . qdot = -2 c D <= 0 (D the strain-rate Rayleigh function)."""
+    """With Eq. (21) damping dH/dt = -2 c D <= 0, D the strain-rate Rayleigh function computed
+    independently of the model's damping forces (:func:`_strain_rate_rayleigh`)."""
     rng = np.random.default_rng(12)
     c = 0.9
-    zero_u = tecs_model.zero_input()
     for _ in range(5):
         q, qdot = random_state(tecs_model, rng, tecs_equilibrium.vector)
         rate, scale = _hamiltonian_rate(tecs_model, q, qdot, c)
-        undamped = np.array(tecs_model.forces(q, qdot, zero_u, 0.0, 0.0)).ravel()
-        damping_force = np.array(tecs_model.forces(q, qdot, zero_u, 0.0, c)).ravel() - undamped
+        expected = -2.0 * c * _strain_rate_rayleigh(tecs_model, q, qdot)
+        print(f"dH/dt {rate:.6e}, -2cD {expected:.6e}, relative {abs(rate / expected - 1):.1e}, terms up to {scale:.1e}")
         assert rate < 0.0
-        assert rate == pytest.approx(damping_force @ qdot, rel=1e-8, abs=1e-10 * scale)
+        # dH/dt is a sum of terms up to ~3e3 that cancel to ~1e-2: round-off ~1e-16 * 3e3 / 1e-2 ~ 3e-11
+        # relative, the measured largest (3.2e-11); asserted with 3x.
+        assert rate == pytest.approx(expected, rel=1e-10)
 
 
 def _richardson_jacobian(fun, z, relative_step=1e-2):

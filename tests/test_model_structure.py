@@ -1,5 +1,7 @@
 """Structure of the model: centre of mass, mass matrix, energy terms each against direct quadrature."""
 
+import dataclasses
+import functools
 import math
 
 import numpy as np
@@ -61,28 +63,61 @@ def _tether_samples(model, q, t, nodes):
     return np.array([np.array(model.tether_point(q, t, s)) for s in nodes])
 
 
-def test_centre_of_mass_at_origin(case):
-    """Eq. (2): sum m_i R_i + sum rho_j int R_t dx = 0 for random q, from direct quadrature of the points."""
-    _, system, model = case
+def _first_moment(system, model, q, t):
+    """Body positions and sum m_i R_i + sum rho_j int R_t dx over the finite bodies and every tether,
+    by direct quadrature of the tether points."""
     nodes, weights = shapes.gauss_legendre_01(QUAD)
+    positions = np.array(model.body_positions(q, t))
+    masses = np.array(model.masses(q, t)).ravel()
+    lengths = np.array(model.lengths(q, t)).ravel()
+    finite = np.isfinite([b.mass for b in system.bodies])
+    moment = positions[:, finite] @ masses[finite]
+    points = _tether_samples(model, q, t, nodes)
+    for j, tether in enumerate(system.tethers):
+        moment += tether.density * lengths[j] * np.einsum("k,kd->d", weights, points[:, :, j])
+    return positions, moment
+
+
+HELD_TWIN_MASS = 1.0e6  # kg: a finite stand-in for the held body (shifts the rest by ~10 m)
+
+
+@functools.cache
+def _finite_twin(name):
+    """The system ``name`` with its held body given HELD_TWIN_MASS, and its model."""
+    system = SYSTEMS[name]
+    bodies = tuple(dataclasses.replace(b, mass=HELD_TWIN_MASS) if math.isinf(b.mass) else b for b in system.bodies)
+    twin = dataclasses.replace(system, bodies=bodies)
+    return twin, tc.Model(twin)
+
+
+def _assert_first_moment_vanishes(system, model, q, t):
+    positions, moment = _first_moment(system, model, q, t)
+    # Quadrature of the sine modes at 48 points is exact to ~1e-14 relative.
+    assert np.linalg.norm(moment) / (np.abs(positions).max() * system.total_mass) < 1e-12
+
+
+def test_centre_of_mass_at_origin(case):
+    """Eq. (2): sum m_i R_i + sum rho_j int R_t dx = 0 for random q, from direct quadrature of the
+    points. A held (infinite) body is Eq. (2)'s limit: it sits at the origin, and the same q with a
+    finite mass in its place is the same configuration translated by -(first moment of the rest) /
+    (total mass), the twin's own first moment vanishing."""
+    name, system, model = case
+    held = system.infinite_body
     for seed in range(3):
         q, _ = _state(model, seed)
         t = 700.0
-        positions = np.array(model.body_positions(q, t))
-        masses = np.array(model.masses(q, t)).ravel()
-        lengths = np.array(model.lengths(q, t)).ravel()
-        finite = np.isfinite([b.mass for b in system.bodies])
-        moment = positions[:, finite] @ masses[finite]
-        points = _tether_samples(model, q, t, nodes)
-        for j, tether in enumerate(system.tethers):
-            moment += tether.density * lengths[j] * np.einsum("k,kd->d", weights, points[:, :, j])
-        scale = np.abs(positions).max() * system.total_mass if all(finite) else 1.0
-        if not all(finite):  # the held body sits at the centre of mass
-            held = system.infinite_body - 1
-            assert np.allclose(positions[:, held], 0.0, atol=1e-9)
-        else:
-            # Quadrature of the sine modes at 48 points is exact to ~1e-14 relative.
-            assert np.linalg.norm(moment) / scale < 1e-12
+        if held is None:
+            _assert_first_moment_vanishes(system, model, q, t)
+            continue
+        positions, moment = _first_moment(system, model, q, t)
+        twin, twin_model = _finite_twin(name)
+        assert np.all(positions[:, held - 1] == 0.0)
+        _assert_first_moment_vanishes(twin, twin_model, q, t)
+        shift = np.array(twin_model.body_positions(q, t)) - positions
+        error = np.abs(shift + moment[:, None] / twin.total_mass).max()
+        print(f"{name}: held body at the origin; twin shift {np.abs(shift).max():.3e} m, off by {error:.1e} m")
+        # Round-off of positions ~2e4 m (4e-12 m an ulp): measured 5e-12 m at most, asserted with 3x.
+        assert error < 1.5e-11
 
 
 def test_mass_matrix_symmetric_positive_definite(case):

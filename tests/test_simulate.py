@@ -32,22 +32,40 @@ def test_hamiltonian_is_conserved_over_three_orbits(tecs_run, tecs_model, tecs_e
     assert np.abs(h - h[0]).max() < 1e-6 * (h[0] - h_eq)
 
 
-def test_hamiltonian_never_increases_with_damping():
+def _one_exponential(dissipated_once, dissipated_twice, duration):
+    """E and sigma of E (1 - exp(-2 sigma t)) through its values at t = duration and 2 duration."""
+    remaining = dissipated_twice / dissipated_once - 1.0  # exp(-2 sigma duration)
+    return dissipated_once / (1.0 - remaining), -math.log(remaining) / (2.0 * duration)
+
+
+def test_damping_removes_the_longitudinal_oscillation_at_its_linear_rate():
+    """1.2 % structural damping from Fig. 3's initial state: H never increases, and the energy taken
+    out is that of a free longitudinal oscillation decaying as exp(-2 sigma t), with sigma the
+    linear model's slowest longitudinal decay rate (tether 1's 21.8 Omega mode, Table 4)."""
     model = tc.Model(tc.presets.tecs(0.012))
     run = tc.simulate(model, 6000.0, progress=False, rtol=1e-9, atol=1e-9, t_eval=np.linspace(0, 6000, 1201))
     h = run.hamiltonian
-    eq = tc.equilibrium(tc.Model(tc.presets.tecs(0.012, initial=None)))
+    still = tc.Model(tc.presets.tecs(0.012, initial=None))
+    eq = tc.equilibrium(still)
     perturbation = h[0] - float(model.hamiltonian(eq.vector, np.zeros(model.n_q), 0.0))
     # Integration noise is ~1e-8 of the perturbation energy (see the undamped test); damping removes
     # a finite fraction, so every step must go down or stay within that noise.
     assert np.diff(h).max() < 1e-7 * perturbation
-    # The longitudinal part of the perturbation, sum (EA/2l)(xi0 - xi_eq)^2, decays as
-    # exp(-2 zeta omega t) with zeta omega ~ 3e-4 1/s (Table 4): over 6000 s well over half of it goes.
-    longitudinal = sum(
-        0.5 * t.axial_stiffness / t.length * (run[f"xi_{j}_1"][0] - eq.stretch[j - 1]) ** 2
-        for j, t in enumerate(model.system.tethers, start=1)
+    lin = tc.linearize(still, eq)
+    sigma = min(-m.eigenvalue.real for m in tc.modal_analysis(lin).of_kind("longitudinal")) * lin.orbital_rate
+    dissipated = {t: h[0] - h[np.searchsorted(run.t, t)] for t in (1500.0, 3000.0, 6000.0)}
+    energy, fitted = _one_exponential(dissipated[1500.0], dissipated[3000.0], 1500.0)
+    fraction, predicted = dissipated[6000.0] / energy, 1.0 - math.exp(-2.0 * sigma * 6000.0)
+    print(
+        f"sigma fitted {fitted:.4e} 1/s, linear {sigma:.4e}; by 6000 s {fraction:.4f} of {energy:.2f} J, predicted {predicted:.4f}"
     )
-    assert h[0] - h[-1] > 0.5 * longitudinal
+    # Measured: sigma 2.1 % below the linear rate and the fraction (0.980) 1.1 % above 0.970: the
+    # forced, libration-driven stretch oscillation dissipates too, slowly, on top of the free one.
+    # Asserted with ~2.5x: 5 % and 3 %. (The stretch offset of Fig. 3's state from the equilibrium
+    # holds 88 J, more than these 73 J: the rest is its quasi-static, second-order response to the
+    # libration, which does not decay.)
+    assert fitted == pytest.approx(sigma, rel=0.05)
+    assert fraction == pytest.approx(predicted, rel=0.03)
 
 
 def test_linear_and_nonlinear_responses_agree_to_first_order(tecs_model, tecs_equilibrium):
