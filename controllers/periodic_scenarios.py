@@ -25,12 +25,16 @@ import numpy as np
 import tethercontrol as tc
 from tethercontrol.periodic import state_deviation
 
+from .analysis import tension_figures
 from .limits import Limits
 from .periodic_quadratic import PeriodicLQRDesign, periodic_lqr
 
 ORBITS = 3
 OUTPUTS_PER_ORBIT = 600
-RTOL, ATOL = 1e-10, 1e-12
+# Integration tolerances (rtol, atol). The dumbbell's third-orbit deviation (3e-10) is compared with
+# the linear loop's: at 1e-10 its integration error is 7e-11 (20 %), at 1e-12 5e-12 (1.6 %).
+DUMBBELL_TOLERANCES = (1e-12, 1e-14)
+TECS_TOLERANCES = (1e-10, 1e-12)
 END_THRUSTERS = [f"thrust_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
 
 
@@ -42,7 +46,13 @@ class PeriodicScenario:
 
 
 def _run(
-    name: str, system: tc.TetheredSystem, inputs: list[str], samples: int, offset: float, limits: Limits
+    name: str,
+    system: tc.TetheredSystem,
+    inputs: list[str],
+    samples: int,
+    offset: float,
+    limits: Limits,
+    tolerances: tuple[float, float],
 ) -> PeriodicScenario:
     model = tc.Model(system)
     orbit = tc.periodic_orbit(model)
@@ -53,20 +63,21 @@ def _run(
             start[k] += offset
     duration = ORBITS * orbit.period
     times = np.linspace(0.0, duration, ORBITS * OUTPUTS_PER_ORBIT + 1)
-    result = tc.simulate(model, duration, start, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    rtol, atol = tolerances
+    result = tc.simulate(model, duration, start, controller, t_eval=times, rtol=rtol, atol=atol, progress=False)
     return PeriodicScenario(name, result, controller.design)
 
 
 def dumbbell_periodic_lqr() -> PeriodicScenario:
     orbit = tc.Orbit(semi_major_axis=8.0e6, eccentricity=0.1)
     system = tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
-    return _run("dumbbell_periodic_lqr", system, ["thrust_2_y", "thrust_2_z"], 60, 0.05, Limits())
+    return _run("dumbbell_periodic_lqr", system, ["thrust_2_y", "thrust_2_z"], 60, 0.05, Limits(), DUMBBELL_TOLERANCES)
 
 
 def tecs_periodic_lqr() -> PeriodicScenario:
     base = tc.presets.tecs(structural_damping_ratio=0.012, initial=None)
     system = dataclasses.replace(base, orbit=tc.Orbit(semi_major_axis=base.orbit.a, eccentricity=0.05))
-    return _run("tecs_periodic_lqr", system, END_THRUSTERS, 120, 0.02, Limits(bounds={"thrust": (-20.0, 20.0)}))
+    return _run("tecs_periodic_lqr", system, END_THRUSTERS, 120, 0.02, Limits(bounds={"thrust": (-20.0, 20.0)}), TECS_TOLERANCES)
 
 
 PERIODIC_SCENARIOS: dict[str, Callable[[], PeriodicScenario]] = {
@@ -89,7 +100,6 @@ def periodic_key_figures(scenario: PeriodicScenario) -> dict[str, float]:
     figures["peak_thrust"] = float(np.abs(result.inputs[:, thrust]).max())
     figures["control_energy_thrust"] = float(np.trapezoid((result.inputs[:, thrust] ** 2).sum(axis=1), result.t))
     if any(t.modes.longitudinal for t in result.system.tethers):
-        figures["peak_tension"] = float(result.tension.max())
-        figures["min_tension"] = float(result.tension_min.min())
+        figures.update(tension_figures(result))
     figures["final_time"] = float(result.t[-1])
     return figures

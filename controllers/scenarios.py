@@ -19,7 +19,8 @@ Each scenario is a nonlinear simulation of a controller in the full model:
   (controllers/transfer.py).
 
 ``analysis.key_figures`` reduces a result to the numbers the regression tests compare: settling time
-of each libration angle (last time |angle| exceeds 10 % of its initial value), peak and minimum
+of each libration angle (last time |angle| exceeds 10 % of its initial value; for an angle still
+outside that band at the end, its tail amplitude instead), peak tension and the least dip of the
 tension, and control energy (integral of the squared input deviation, per input kind).
 """
 
@@ -35,6 +36,7 @@ import numpy as np
 import tethercontrol as tc
 from tethercontrol.profiles import ConstantSpeed, LengthProfile, PaperEq32
 
+from .analysis import least_dip
 from .limits import Limits
 from .linear_quadratic import LQRController, lqr
 from .predictive import MPCController, mpc
@@ -134,14 +136,16 @@ def deployment_replays(solution) -> dict[str, tc.SimulationResult]:
 def deployment_figures(solution, runs: dict[str, tc.SimulationResult]) -> dict[str, float]:
     """Key figures of an optimal deployment (a DeploymentSolution) and its replays
     (:func:`deployment_replays`): the largest |theta_j| after deployment per replay [rad], the least
-    tension of each replay [N] and the optimal profile's peak rate [m/s]."""
+    dip of each replay's tension [N] (``analysis.least_dip``) and the optimal profile's peak rate [m/s]."""
     figures = {"peak_rate": float(np.abs(solution.rate).max())}
     for label, run in runs.items():
         key = "optimal" if label == "optimal" else "eq32"
         after = run.t > solution.duration
         for j in range(1, run.system.n_tethers + 1):
             figures[f"{key}_residual_theta_{j}"] = float(np.abs(run[f"theta_{j}"][after]).max())
-        figures[f"{key}_min_tension"] = float(run.tension_min.min())
+        dip = least_dip(run.tension_min)
+        if dip is not None:
+            figures[f"{key}_min_tension"] = dip
     return figures
 
 

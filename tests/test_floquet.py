@@ -90,18 +90,23 @@ def test_periodic_solution_returns_to_its_start_after_one_period(orbits, name):
 
 
 def test_monodromy_equals_central_differences_of_the_flow_map(orbits):
-    """Column by column, to 1e-6 of the column's size, in the solver's scale-free coordinates
-    (lengths and amplitudes as fractions of their tether's length: in metres, 1e-11 m of integration
-    noise in xi is 2e-9 m per radian in the rate of the 180 Omega longitudinal mode, and the
-    differences would measure that). Step 1e-7 (0.5 mm in the amplitudes): at 1e-5 the transverse
-    column is off by 8e-5, the curvature of the elastic forces over 5 cm. The flow map differenced
-    is the plain integration of M q'' = f, not the variational equations the monodromy comes from."""
+    """Column by column, in the solver's scale-free coordinates (lengths and amplitudes as fractions
+    of their tether's length: in metres, 1e-11 m of integration noise in xi is 2e-9 m per radian in
+    the rate of the 180 Omega longitudinal mode, and the differences would measure that). The flow
+    map differenced is the plain integration of M q'' = f, not the variational equations the
+    monodromy comes from.
+
+    Error of a central difference with step h: eps / h (eps the end state's integration error) plus
+    c h^2 (the elastic forces' curvature). Measured: eps = 7.4e-14 at the flow's tolerance 1e-14
+    (against 1e-16), which gave 5.2e-7 at h = 1e-7 and 1.2e-6 at 3e-8; c h^2 = 8.1e-7 at h = 1e-6.
+    h = 3e-7 minimises the sum, bounded by 2.5e-7 + 7.3e-8 = 3.2e-7 (measured 8.2e-8): asserted
+    at 6e-7, about 2x that bound. (A tighter flow, 1e-15, costs 10x and gains 4x.)"""
     orbit = orbits("flexible", flexible(0.05))
     flow = orbit.flow
     y0 = flow.to_scaled(orbit.state)
     weight = np.array([state_deviation(orbit.model, np.eye(len(y0))[k] * flow.scale, 0.0) for k in range(len(y0))])
     exact = weight[:, None] * flow.sensitivities(y0)[1] / weight[None, :]
-    step = 1e-7
+    step = 3e-7
     worst = 0.0
     for j in range(len(y0)):
         plus, minus = y0.copy(), y0.copy()
@@ -110,7 +115,7 @@ def test_monodromy_equals_central_differences_of_the_flow_map(orbits):
         column = weight * (flow.end(plus) - flow.end(minus)) / (2.0 * step)
         error = np.abs(column - exact[:, j]).max() / max(1.0, np.abs(exact[:, j]).max())
         worst = max(worst, error)
-        assert error < 1e-6, j
+        assert error < 6e-7, j
     print(f"monodromy vs central differences: largest column error {worst:.1e}")
 
 
@@ -287,8 +292,11 @@ def test_flow_map_converts_between_si_and_scaled_states():
 
 BASELINES = json.loads((Path(__file__).parent / "closed_loop" / "baselines.json").read_text())
 RELATIVE = 1e-4  # the closed-loop baselines' tolerance (tests/closed_loop/test_closed_loop.py)
-# Deviations below the runs' integration error (rtol 1e-10, atol 1e-12) are compared absolutely.
-DEVIATION_FLOOR = 1e-9
+# The integration error of the deviations at the end of an orbit (periodic_scenarios' tolerances),
+# below which they are compared absolutely. Dumbbell (rtol 1e-12): the third orbit's deviation moves
+# by 5.4e-12 from rtol 1e-12 to 1e-13, stated with 3x. TECS (rtol 1e-10): not measured (a slow
+# scenario), 1e-9 as before, under a tenth of its smallest deviation (6e-6).
+DEVIATION_NOISE = {"dumbbell_periodic_lqr": 1.5e-11, "tecs_periodic_lqr": 1e-9}
 
 
 @pytest.fixture(scope="module")
@@ -299,8 +307,9 @@ def dumbbell_scenario():
 def _check_periodic_lqr(scenario):
     """The closed loop's multipliers lie inside the unit circle, and the nonlinear loop converges to
     the periodic solution: its deviation at the end of each orbit is the linear sampled-data loop's,
-    Phi_cl^k dx_0, to 10 % (the offsets are <= 0.05 rad, so the neglected terms are a few per cent;
-    deviations within 100 times the integration noise are not compared)."""
+    Phi_cl^k dx_0, to 10 % (the offsets are <= 0.05 rad, so the neglected terms are a few per cent:
+    2.1 % on the dumbbell's third orbit; deviations within 10 times the integration error are not
+    compared)."""
     design = scenario.design
     orbit = design.orbit
     # The hold intervals' transitions compose to the orbit's monodromy.
@@ -314,7 +323,7 @@ def _check_periodic_lqr(scenario):
     for k, found in enumerate(deviation):
         predicted = state_deviation(orbit.model, np.linalg.matrix_power(design.closed_loop_monodromy, k) @ offset, 0.0)
         print(f"{scenario.name}: orbit {k}: deviation {found:.4e}, linear closed loop {predicted:.4e}")
-        if found > 100 * DEVIATION_FLOOR:
+        if found > 10 * DEVIATION_NOISE[scenario.name]:
             assert found == pytest.approx(predicted, rel=0.1), k
     return closed
 
@@ -324,12 +333,14 @@ def _check_baseline(scenario):
     figures = periodic_key_figures(scenario)
     assert set(figures) == set(expected)
     for name, value in expected.items():
-        floor = DEVIATION_FLOOR if name.startswith("deviation") else 1e-6
+        floor = DEVIATION_NOISE[scenario.name] if name.startswith("deviation") else 1e-6
         assert abs(figures[name] - value) <= max(RELATIVE * abs(value), floor), (name, figures[name], value)
 
 
 def test_periodic_lqr_stabilises_every_multiplier_and_the_nonlinear_loop_converges(dumbbell_scenario):
     closed = _check_periodic_lqr(dumbbell_scenario)
+    # Every orbit's deviation, the third (3.3e-10) too, was compared with the linear loop's.
+    assert deviations(dumbbell_scenario).min() > 10 * DEVIATION_NOISE[dumbbell_scenario.name]
     open_loop = tc.floquet(dumbbell_scenario.design.orbit).max_modulus
     assert open_loop > 1.0 + 1e-9 > closed.max()  # the out-of-plane instability is removed
     analysis = dumbbell_scenario.design.closed_loop_floquet()

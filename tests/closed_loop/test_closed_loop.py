@@ -60,7 +60,8 @@ def test_lqr_with_thrusters_settles_every_libration_within_two_orbits():
     for name in ("theta_1", "theta_2", "theta_3", "phi_1", "phi_2", "phi_3"):
         initial = abs(result[name][0])
         tail = np.abs(result[name][result.t > result.t[-1] - 1000.0]).max()
-        assert tail < 0.1 * initial, name
+        # docs/validation.md: below 1 % of the initial value; measured 0.10-0.66 % (phi_1 the largest).
+        assert tail < 0.01 * initial, name
     low, high = TECS_LIMITS.input_bounds(result.input_names)
     assert np.all(result.inputs >= low - 1e-9) and np.all(result.inputs <= high + 1e-9)
     assert np.abs(result.inputs[:, [result.input_names.index(n) for n in END_THRUSTERS]]).max() <= 20.0 + 1e-9

@@ -4,7 +4,9 @@ Every run: ``max_abs_theta_j``, ``max_abs_phi_j`` [rad] (largest |angle| of teth
 times), ``min_tension``, ``max_tension`` [N] (along every tether, 21 points each, at every output
 time) and ``final_time`` [s] (where the result ends: before the duration for a slack or failed run).
 A run with a controller adds ``settling_theta_j``, ``settling_phi_j`` [s] (last time |angle|
-exceeds 10 % of its initial value; NaN for an angle that starts at 0) and the control energy
+exceeds 10 % of its initial value; NaN for an angle that starts at 0 or is still outside that band
+at the end of the run, e.g. a run that stops slack: such a run does not meet a settling limit) and
+the control energy
 ``control_energy_tension``, ``control_energy_thrust`` [N^2 s] (integral of the squared input
 deviation from the nominal inputs), both from ``controllers.analysis.key_figures``.
 """
