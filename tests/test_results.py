@@ -100,7 +100,10 @@ def test_closed_loop_comparison_as_data(runs):
     frame = comparison.to_dataframe()
     assert list(frame.index) == ["start A", "start B"]
     assert frame.loc["start B"].dropna().to_dict() == key_figures(runs["start B"])
-    assert np.isnan(frame.loc["start B", "settling_phi_3"])  # phi_3 starts at 0 in run B: no settling time
+    # Open loop, 600 s: no libration settles, so each angle has a tail amplitude and no settling time;
+    # phi_3 starts at 0 in run B: no figure for it.
+    assert not any(name.startswith("settling_") for name in frame.columns)
+    assert np.isfinite(frame.loc["start A", "tail_amplitude_phi_3"]) and np.isnan(frame.loc["start B", "tail_amplitude_phi_3"])
     data = json.loads(json.dumps(comparison.to_dict()))
     assert data["runs"]["start A"]["status"] == "completed" and data["modes"] == []
     fig = comparison.plot(["theta_1", ["phi_3", "theta_3"]])
