@@ -44,13 +44,19 @@ def test_optimal_profile_leaves_a_tenth_of_eq32_residual_libration(optimal):
 
 
 def test_reduced_model_prediction_agrees_with_the_flexible_replay(optimal):
-    """The rigid reduced model ignores stretch and tether vibration: its terminal librations
-    (~1e-5 rad) and the replay's (~5e-4 rad) agree to 1e-3 rad, a hundredth of Eq. (32)'s residual."""
+    """The rigid reduced model ignores stretch (0.6 %, growing during deployment) and tether
+    vibration: over the deployment its in-plane librations follow the flexible replay's to a few per
+    cent of their size (the largest |theta_j| of the replay, 0.011-0.17 rad). Measured at the knots:
+    3.1 % for theta_1 (the smallest libration), 1.3 % and 1.6 % for theta_2 and theta_3; asserted
+    at 6 %, 2x the largest. The deployment is planar: both keep every phi_j at zero."""
     solution, runs = optimal
     replay = runs["optimal"]
-    k = np.argmin(np.abs(replay.t - 5600.0))
-    for name in ("theta_1", "theta_2", "theta_3", "phi_1", "phi_2", "phi_3"):
-        assert abs(replay[name][k] - solution.predicted(name)[-1]) < 1e-3, name
+    for j in (1, 2, 3):
+        replayed = np.interp(solution.times, replay.t, replay[f"theta_{j}"])  # 3 s samples, 3,000 s period
+        gap = np.abs(replayed - solution.predicted(f"theta_{j}")).max() / np.abs(replayed).max()
+        print(f"theta_{j}: reduced vs flexible {gap:.2%} of the replay's largest |theta_{j}|")
+        assert gap < 0.06, j
+        assert np.abs(replay[f"phi_{j}"]).max() < 1e-12 and np.abs(solution.predicted(f"phi_{j}")).max() < 1e-12, j
 
 
 # Regression against baselines.json (python -m tests.closed_loop.make_baselines tecs_optimal_deployment).
