@@ -205,6 +205,26 @@ def test_dumbbell_matches_independent_pitch_and_roll_equations(e):
     assert errors[2] < 1e-8 and errors[3] < 1e-8
 
 
+def _stability(e: float) -> dict[str, float]:
+    """Largest |mu| - 1 of the dumbbell's pitch and roll multipliers at eccentricity e, and the
+    least real pitch multiplier."""
+    multipliers = tc.floquet(dumbbell(e)).multipliers
+    pitch = [m.value for m in multipliers if m.kind == "in-plane libration"]
+    roll = [m.value for m in multipliers if m.kind == "out-of-plane libration"]
+    return {"pitch": max(map(abs, pitch)) - 1.0, "roll": max(map(abs, roll)) - 1.0, "least": min(v.real for v in pitch)}
+
+
+def test_dumbbell_stability_chart_boundaries():
+    """docs/validation.md's chart (examples/floquet_dumbbell.py): pitch period doubling from
+    e = 0.3533 to 0.4273, roll unstable below 0.4246, both stable from 0.4273 to the fold. Bracketed
+    at four points; stable means every |mu| within 1e-9 of 1, the stability verdict's allowance."""
+    below, doubling, between, both = (_stability(e) for e in (0.350, 0.357, 0.4265, 0.430))
+    assert below["pitch"] < 1e-9 < below["roll"]  # 0.350: pitch stable, roll unstable
+    assert doubling["least"] < -1.0 and doubling["roll"] > 1e-9  # 0.357: a pitch multiplier below -1
+    assert between["least"] < -1.0 and between["roll"] < 1e-9  # 0.4265: roll stable, pitch not yet
+    assert both["pitch"] < 1e-9 and both["roll"] < 1e-9  # 0.430: both stable
+
+
 def test_branch_ends_at_a_fold_named_in_the_error():
     """The rigid dumbbell's branch turns back at e = 0.4456 (docs/validation.md); asking beyond it
     names the fold."""
