@@ -28,12 +28,16 @@ from tethercontrol.periodic import periodic_orbit, state_deviation
 from tethercontrol.simulate import SimulationResult, simulate
 from tethercontrol.system import Modes, Orbit, TetheredSystem, chain
 
+from .analysis import tension_figures
 from .limits import Limits
 from .periodic_quadratic import PeriodicLQRDesign, periodic_lqr
 
 ORBITS = 3
 OUTPUTS_PER_ORBIT = 600
-RTOL, ATOL = 1e-10, 1e-12
+# Integration tolerances (rtol, atol). The dumbbell's third-orbit deviation (3e-10) is compared with
+# the linear loop's: at 1e-10 its integration error is 7e-11 (20 %), at 1e-12 5e-12 (1.6 %).
+DUMBBELL_TOLERANCES = (1e-12, 1e-14)
+TECS_TOLERANCES = (1e-10, 1e-12)
 END_THRUSTERS = [f"thrust_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
 
 
@@ -44,7 +48,15 @@ class PeriodicScenario:
     design: PeriodicLQRDesign
 
 
-def _run(name: str, system: TetheredSystem, inputs: list[str], samples: int, offset: float, limits: Limits) -> PeriodicScenario:
+def _run(
+    name: str,
+    system: TetheredSystem,
+    inputs: list[str],
+    samples: int,
+    offset: float,
+    limits: Limits,
+    tolerances: tuple[float, float],
+) -> PeriodicScenario:
     model = Model(system)
     orbit = periodic_orbit(model)
     controller = periodic_lqr(orbit, inputs, limits=limits, samples=samples)
@@ -54,20 +66,21 @@ def _run(name: str, system: TetheredSystem, inputs: list[str], samples: int, off
             start[k] += offset
     duration = ORBITS * orbit.period
     times = np.linspace(0.0, duration, ORBITS * OUTPUTS_PER_ORBIT + 1)
-    result = simulate(model, duration, start, controller, t_eval=times, rtol=RTOL, atol=ATOL, progress=False)
+    rtol, atol = tolerances
+    result = simulate(model, duration, start, controller, t_eval=times, rtol=rtol, atol=atol, progress=False)
     return PeriodicScenario(name, result, controller.design)
 
 
 def dumbbell_periodic_lqr() -> PeriodicScenario:
     orbit = Orbit(semi_major_axis=8.0e6, eccentricity=0.1)
     system = chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, Modes(0, 0, 0), name="dumbbell")
-    return _run("dumbbell_periodic_lqr", system, ["thrust_2_y", "thrust_2_z"], 60, 0.05, Limits())
+    return _run("dumbbell_periodic_lqr", system, ["thrust_2_y", "thrust_2_z"], 60, 0.05, Limits(), DUMBBELL_TOLERANCES)
 
 
 def tecs_periodic_lqr() -> PeriodicScenario:
     base = presets.tecs(structural_damping_ratio=0.012, initial=None)
     system = dataclasses.replace(base, orbit=Orbit(semi_major_axis=base.orbit.a, eccentricity=0.05))
-    return _run("tecs_periodic_lqr", system, END_THRUSTERS, 120, 0.02, Limits(bounds={"thrust": (-20.0, 20.0)}))
+    return _run("tecs_periodic_lqr", system, END_THRUSTERS, 120, 0.02, Limits(bounds={"thrust": (-20.0, 20.0)}), TECS_TOLERANCES)
 
 
 PERIODIC_SCENARIOS: dict[str, Callable[[], PeriodicScenario]] = {
@@ -90,7 +103,6 @@ def periodic_key_figures(scenario: PeriodicScenario) -> dict[str, float]:
     figures["peak_thrust"] = float(np.abs(result.inputs[:, thrust]).max())
     figures["control_energy_thrust"] = float(np.trapezoid((result.inputs[:, thrust] ** 2).sum(axis=1), result.t))
     if any(t.modes.longitudinal for t in result.system.tethers):
-        figures["peak_tension"] = float(result.tension.max())
-        figures["min_tension"] = float(result.tension_min.min())
+        figures.update(tension_figures(result))
     figures["final_time"] = float(result.t[-1])
     return figures
