@@ -137,7 +137,7 @@ def test_cli_linearize_writes_a_model_that_loads_back(tmp_path, suffix, capsys):
 def test_cli_linearize_refuses_other_suffixes_before_any_work(tmp_path, capsys):
     assert main(["linearize", "--out", str(tmp_path / "model.csv")]) == 2
     assert capsys.readouterr().err.strip() == (
-        f"error: --out: {tmp_path / 'model.csv'}: unknown model file suffix '.csv'; use .mat (MATLAB) or .npz (numpy)"
+        f"error: argument --out: {tmp_path / 'model.csv'}: the file name must end in one of .mat, .npz (see 'tethercontrol linearize --help')"
     )
     assert main(["linearize", "--out", str(tmp_path / "model.npz"), "--inputs", "tension_9"]) == 2
     assert "--inputs: unknown inputs ['tension_9']" in capsys.readouterr().err
