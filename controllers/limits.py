@@ -27,6 +27,9 @@ from dataclasses import dataclass, field, fields
 
 import numpy as np
 
+from tethercontrol import checks
+from tethercontrol.errors import InputError, UnknownNameError
+
 INPUT_KINDS = ("tension", "drive", "thrust")
 Bound = tuple[float | None, float | None]
 
@@ -35,16 +38,16 @@ def _side(value, where: str) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or math.isnan(value):
-        raise ValueError(f"{where}: must be a number or None (got {value!r})")
+        raise InputError(where, f"must be a number or None (got {value!r})")
     return None if math.isinf(value) else float(value)
 
 
 def _pair(value, where: str) -> Bound:
     if not isinstance(value, Sequence) or isinstance(value, str) or len(value) != 2:
-        raise ValueError(f"{where}: must be a pair (low, high) (got {value!r})")
+        raise InputError(where, f"must be a pair (low, high) (got {value!r})")
     low, high = _side(value[0], f"{where}[0]"), _side(value[1], f"{where}[1]")
     if low is not None and high is not None and low > high:
-        raise ValueError(f"{where}: low {low} is above high {high}")
+        raise InputError(where, f"low {low} is above high {high}")
     return low, high
 
 
@@ -53,7 +56,7 @@ def _positive(value, where: str) -> float | None:
         return None
     number = _side(value, where)
     if number is None or number <= 0:
-        raise ValueError(f"{where}: must be a finite number > 0 or None (got {value!r})")
+        raise InputError(where, f"must be a finite number > 0 or None (got {value!r})")
     return number
 
 
@@ -77,7 +80,7 @@ class Limits:
 
     Raises
     ------
-    ValueError
+    InputError
         A limit that is not a number or None, a pair with low above high, or a non-positive
         length or reel limit; the message names the field (``limits.bounds['thrust'][1]``).
     """
@@ -90,7 +93,7 @@ class Limits:
 
     def __post_init__(self) -> None:
         if not isinstance(self.bounds, Mapping):
-            raise ValueError(f"limits.bounds: must be a mapping input name or kind -> (low, high) (got {self.bounds!r})")
+            raise InputError("limits.bounds", f"must be a mapping input name or kind -> (low, high) (got {self.bounds!r})")
         checked = {str(key): _pair(value, f"limits.bounds[{key!r}]") for key, value in self.bounds.items()}
         object.__setattr__(self, "bounds", checked)
         object.__setattr__(self, "tension_window", _pair(self.tension_window, "limits.tension_window"))
@@ -102,19 +105,20 @@ class Limits:
         return [f.name for f in fields(self) if getattr(self, f.name) not in (None, {}, (None, None))]
 
     def check(self, family: str, supported: Iterable[str]) -> None:
-        """Raise a ValueError naming every given limit that ``family`` cannot hold."""
+        """Raise an InputError naming every given limit that ``family`` cannot hold."""
         refused = [name for name in self.set_fields() if name not in set(supported)]
         if refused:
             names = ", ".join(f"limits.{name}" for name in refused)
-            raise ValueError(f"{names}: {family} cannot hold {'it' if len(refused) == 1 else 'them'}; see its docstring")
+            raise InputError(names, f"{family} cannot hold {'it' if len(refused) == 1 else 'them'}; see its docstring")
 
     def input_bounds(self, names: Sequence[str]) -> tuple[np.ndarray, np.ndarray]:
         """Lower and upper bounds [N] of the inputs ``names`` (-inf/inf where open). A key of
         ``bounds`` must be an input kind or one of ``names``."""
         unknown = [key for key in self.bounds if key not in INPUT_KINDS and key not in names]
         if unknown:
-            raise ValueError(
-                f"limits.bounds: {unknown} is neither an input kind ({', '.join(INPUT_KINDS)}) nor one of the inputs {list(names)}"
+            raise InputError(
+                "limits.bounds",
+                f"{unknown} is neither an input kind ({', '.join(INPUT_KINDS)}) nor one of the inputs {list(names)}",
             )
         low, high = np.full(len(names), -np.inf), np.full(len(names), np.inf)
         for k, name in enumerate(names):
@@ -125,6 +129,17 @@ class Limits:
 
 
 DEFAULT_LIMITS = Limits(bounds={"tension": (0.0, None)})
+
+
+def checked_limits(limits: object) -> Limits:
+    """``limits`` itself, or :data:`DEFAULT_LIMITS` for None; anything else is an InputError naming
+    ``limits``."""
+    if limits is None:
+        return DEFAULT_LIMITS
+    checks.instance(
+        limits, "limits", Limits, "a tethercontrol.controllers.Limits or None, e.g. Limits(bounds={'tension': (0.0, 500.0)})"
+    )
+    return limits  # type: ignore[return-value]
 
 
 def merged_weights(
@@ -148,14 +163,12 @@ def merged_weights(
 
     Raises
     ------
-    ValueError
+    InputError
         An unknown name (the message lists the known ones) or a bad weight.
     """
     merged = dict(defaults)
     for name, value in (overrides or {}).items():
         if name not in merged:
-            raise ValueError(f"{what}: unknown name {name!r}; known: {', '.join(merged)}")
-        if isinstance(value, bool) or not isinstance(value, numbers.Real) or not (math.isfinite(value) and value >= 0):
-            raise ValueError(f"{what}[{name!r}]: must be a finite number >= 0 (got {value!r})")
-        merged[name] = float(value)
+            raise UnknownNameError(what, f"unknown name {name!r}; known: {', '.join(merged)}")
+        merged[name] = checks.non_negative_number(value, f"{what}[{name!r}]")
     return merged

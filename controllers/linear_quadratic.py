@@ -40,12 +40,14 @@ import control
 import numpy as np
 import scipy.linalg
 
+from tethercontrol import checks
+from tethercontrol.errors import InputError
 from tethercontrol.linear import LinearModel
 from tethercontrol.modal import ModalResult, Mode, modal_analysis
 from tethercontrol.model import Model
 from tethercontrol.simulate import ContinuousController, SampledController
 
-from .limits import DEFAULT_LIMITS, Limits, merged_weights
+from .limits import Limits, checked_limits, merged_weights
 
 DEFAULT_SCALES = {
     "angle": 0.01,  # rad
@@ -57,8 +59,33 @@ DEFAULT_SCALES = {
 }
 
 
-class NotStabilizableError(ValueError):
-    """An unstable mode cannot be reached by the chosen inputs."""
+class NotStabilizableError(InputError):
+    """An unstable mode cannot be reached by the chosen inputs (an InputError naming ``inputs``)."""
+
+    def __init__(self, message: str):
+        super().__init__("inputs", message)
+
+
+def unreachable_unstable(inputs: Sequence[str], modes: Sequence[Mode]) -> None:
+    """Raise NotStabilizableError naming every unstable mode the inputs cannot reach (``modes``:
+    the unreachable ones), with its kind, tether and lambda / Omega_c."""
+    unstable = [m for m in modes if m.eigenvalue.real > 1e-9 * max(1.0, abs(m.eigenvalue))]
+    if unstable:
+        names = "; ".join(f"mode {m.index} ({m.kind}, tether {m.tether}, lambda/Omega = {m.eigenvalue:.4g})" for m in unstable)
+        raise NotStabilizableError(f"{list(inputs)} cannot reach unstable modes: {names}")
+
+
+MAX_WEIGHT_RATIO = 1e12  # largest weight / its default scale (1/scale^2): beyond, the Riccati solvers lose every digit
+
+
+def sample_time_within_orbit(sample_time: object, lin: LinearModel, field: str = "sample_time") -> float:
+    """``sample_time`` [s] as a float: finite, > 0 and shorter than the orbital period 2 pi / Omega_c
+    (a zero-order hold over an orbit or more has no useful discrete model)."""
+    value = checks.positive_number(sample_time, field)
+    period = 2.0 * np.pi / lin.orbital_rate
+    if value >= period:
+        raise InputError(field, f"must be shorter than the orbital period {period:.6g} s (got {value:g} s)")
+    return value
 
 
 def default_weights(lin: LinearModel) -> dict[str, float]:
@@ -97,10 +124,32 @@ def quadratic_weights(
 ) -> tuple[np.ndarray, np.ndarray, dict[str, float]]:
     """Q and R (diagonal) of ``lin`` from the defaults overridden by ``weights`` (by state or input
     name), and the family's ``extra`` weights (named defaults, e.g. MPC's slack penalty) as merged."""
-    merged = merged_weights({**default_weights(lin), **(extra or {})}, weights)
+    defaults = {**default_weights(lin), **(extra or {})}
+    if weights is not None and not isinstance(weights, Mapping):
+        raise InputError("weights", f"must be a mapping of state or input names to weights (got {weights!r})")
+    merged = merged_weights(defaults, weights)
+    _require_usable_weights(lin, defaults, merged, weights or {})
     q = np.diag([merged[name] for name in lin.state_names])
     r = np.diag([merged[name] for name in lin.input_names])
     return q, r, {name: merged[name] for name in extra or {}}
+
+
+def _require_usable_weights(lin: LinearModel, defaults: Mapping[str, float], merged: Mapping[str, float], given) -> None:
+    """Refuse weights the Riccati solvers cannot use: an input weight of 0 (R singular: the input
+    would be free), every state weight 0 (nothing to regulate), or a weight more than
+    MAX_WEIGHT_RATIO times its default (the solvers overflow or lose every digit)."""
+    for name in lin.input_names:
+        if merged[name] == 0.0:
+            raise InputError(f"weights[{name!r}]", "must be > 0: an input weight of 0 makes R singular (the input costs nothing)")
+    if all(merged[name] == 0.0 for name in lin.state_names):
+        raise InputError("weights", "every state weight is 0: weigh at least one state (Q = 0 has no stabilising gain)")
+    for name in given:
+        reference = defaults[name] if defaults[name] > 0.0 else max(defaults[n] for n in lin.state_names)
+        if merged[name] > MAX_WEIGHT_RATIO * reference:
+            raise InputError(
+                f"weights[{name!r}]",
+                f"at most {MAX_WEIGHT_RATIO:g} times its scale's weight {reference:.3g} (got {merged[name]:.3g}): the Riccati solution overflows",
+            )
 
 
 def _reachable_basis(lin: LinearModel, modes: ModalResult) -> np.ndarray:
@@ -194,33 +243,34 @@ def lqr(
     Raises
     ------
     NotStabilizableError
-        An unstable mode is unreachable by the inputs.
-    ValueError
-        No inputs, a limit the LQR cannot hold, a bad weight or sample time.
-    KeyError
-        An input name that the model does not have.
+        An unstable mode is unreachable by the inputs (an InputError naming ``inputs``).
+    InputError
+        No inputs or one named twice, a limit the LQR cannot hold, a bad weight (an input weight of
+        0, every state weight 0, or one beyond MAX_WEIGHT_RATIO times its default) or a sample time
+        that is not finite, > 0 and shorter than the orbital period.
+    UnknownNameError
+        An input name that the model does not have (also a KeyError).
     """
-    if not inputs:
-        raise ValueError("inputs: choose at least one input, e.g. ['tension_2'] or ['thrust_1_x']")
-    limits = DEFAULT_LIMITS if limits is None else limits
+    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
+    inputs = checks.names(inputs, "inputs", lin.input_names, what="input")
+    limits = checked_limits(limits)
     limits.check("lqr", ("bounds",))
+    if sample_time is not None:
+        sample_time = sample_time_within_orbit(sample_time, lin)
     sub = lin.select_inputs(list(inputs))
     low, high = limits.input_bounds(sub.input_names)
     q, r, _ = quadratic_weights(sub, weights)
     modes = modal_analysis(sub)
     unreachable = [m for m in modes if not m.controllable]
-    unstable = [m for m in unreachable if m.eigenvalue.real > 1e-9 * max(1.0, abs(m.eigenvalue))]
-    if unstable:
-        names = "; ".join(f"mode {m.index} ({m.kind}, tether {m.tether}, lambda/Omega = {m.eigenvalue:.4g})" for m in unstable)
-        raise NotStabilizableError(f"inputs {list(inputs)} cannot reach unstable modes: {names}")
+    unreachable_unstable(inputs, unreachable)
+    if len(unreachable) == len(modes):
+        raise InputError("inputs", f"{list(inputs)} reach no mode of the model: nothing to control with them")
     basis = _reachable_basis(sub, modes)
     a_r, b_r, q_r = basis.T @ sub.A @ basis, basis.T @ sub.B, basis.T @ q @ basis
     q_r = 0.5 * (q_r + q_r.T)  # exact symmetry for the Riccati solver
     if sample_time is None:
         k_r, _, _ = control.lqr(a_r, b_r, q_r, r)
     else:
-        if not sample_time > 0:
-            raise ValueError(f"sample_time: must be positive (got {sample_time})")
         discrete = control.c2d(control.ss(a_r, b_r, np.eye(a_r.shape[0]), 0), sample_time, method="zoh")
         k_r, _, _ = control.dlqr(discrete.A, discrete.B, q_r * sample_time, r * sample_time)
     design = LQRDesign(sub, np.asarray(k_r) @ basis.T, q, r, modes, unreachable, sample_time, low, high)
@@ -233,6 +283,7 @@ class LQRController(ContinuousController):
     def __init__(self, design: LQRDesign):
         self.design = design
         self.inputs = design.lin.input_names
+        self.state_names = design.lin.state_names
 
     def structure(self) -> tuple:
         return ("lqr", self.inputs, self.design.K.shape)
@@ -256,6 +307,7 @@ class SampledLQRController(SampledController):
     def __init__(self, design: LQRDesign):
         self.design = design
         self.inputs = design.lin.input_names
+        self.state_names = design.lin.state_names
         self.sample_time = float(design.sample_time)  # type: ignore[arg-type]
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:

@@ -49,14 +49,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from tethercontrol import checks
 from tethercontrol.equilibrium import reference_equilibrium
-from tethercontrol.floquet_analysis import FloquetResult, floquet
+from tethercontrol.floquet_analysis import STABILITY_MARGIN, FloquetResult, floquet
+from tethercontrol.floquet_analysis import _multipliers as orbit_multipliers
 from tethercontrol.linear import linearize
 from tethercontrol.periodic import PeriodicOrbit
 from tethercontrol.simulate import SampledController
 
-from .limits import DEFAULT_LIMITS, Limits
-from .linear_quadratic import quadratic_weights
+from .limits import Limits, checked_limits
+from .linear_quadratic import NotStabilizableError, quadratic_weights
 
 PERIODICITY_TOLERANCE = 1e-8  # one backward sweep must return to the lifted P_0 (relative)
 
@@ -182,6 +184,35 @@ def _periodic_riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray
     return riccati, gains
 
 
+REACHABLE = 1e-8  # largest |w' Gamma| / (|w| max|B_k|) below this: the inputs do not reach the multiplier (left eigenvector w)
+
+
+def _require_reachable(orbit: PeriodicOrbit, inputs: Sequence[str], a: np.ndarray, b: np.ndarray) -> None:
+    """Raise NotStabilizableError naming every open-loop multiplier outside the unit circle that the
+    inputs cannot move: the PBH test on the one-period lifted pair (Phi, Gamma), w' Gamma = 0 for the
+    left eigenvector w of Phi (Gamma's block for u_j is A_{N-1} ... A_{j+1} B_j); kinds as in the
+    Floquet analysis."""
+    import scipy.linalg
+
+    phi = a[0] if len(a) == 1 else np.linalg.multi_dot(list(reversed(a)))
+    values, left = scipy.linalg.eig(phi, left=True, right=False)
+    input_scale = max(float(np.abs(b).max()), np.finfo(float).tiny)
+    unreachable = []
+    for k in np.flatnonzero(np.abs(values) > 1.0 + STABILITY_MARGIN):
+        row = left[:, k].conj() / np.linalg.norm(left[:, k])
+        reach = 0.0
+        for j in reversed(range(len(a))):
+            reach = max(reach, float(np.abs(row @ b[j]).max()))
+            row = row @ a[j]
+        if reach <= REACHABLE * input_scale:
+            unreachable.append(values[k])
+    if unreachable:
+        named = orbit_multipliers(orbit)
+        found = [min(named, key=lambda m, v=value: abs(m.value - v)) for value in unreachable]
+        names = "; ".join(f"mu = {m.value:.6g} (|mu| = {m.modulus:.6g}, {m.kind}, tether {m.tether})" for m in found)
+        raise NotStabilizableError(f"{list(inputs)} cannot reach unstable multipliers: {names}")
+
+
 def periodic_lqr(
     orbit: PeriodicOrbit,
     inputs: Sequence[str],
@@ -214,19 +245,21 @@ def periodic_lqr(
 
     Raises
     ------
+    NotStabilizableError
+        A multiplier outside the unit circle that the inputs cannot reach (named with its kind).
     PeriodicRiccatiError
         No stabilising periodic gain exists for these inputs.
-    ValueError
-        No inputs, a limit it cannot hold, a bad weight or number of samples.
-    KeyError
-        An input name that the model does not have.
+    InputError
+        ``orbit`` not a PeriodicOrbit, no inputs or one named twice, a limit it cannot hold, a bad
+        weight or number of samples.
+    UnknownNameError
+        An input name that the model does not have (also a KeyError).
     """
+    checks.instance(orbit, "orbit", PeriodicOrbit, "a PeriodicOrbit (tc.periodic_orbit(system)), not a system or model")
     model = orbit.model
-    if not inputs:
-        raise ValueError("inputs: choose at least one input, e.g. ['thrust_2_y', 'thrust_2_z']")
-    if isinstance(samples, bool) or not (isinstance(samples, int) and samples >= 2):
-        raise ValueError(f"samples: must be an integer >= 2 (got {samples!r})")
-    limits = DEFAULT_LIMITS if limits is None else limits
+    inputs = checks.names(inputs, "inputs", model.input_names, what="input")
+    samples = checks.integer(samples, "samples", 2)
+    limits = checked_limits(limits)
     limits.check("periodic_lqr", ("bounds",))
     # The circular orbit's linear model gives the weights' scales (its orbital rate) and checks the names.
     reference = linearize(*reference_equilibrium(model)).select_inputs(list(inputs))
@@ -235,6 +268,7 @@ def periodic_lqr(
     sample_time = orbit.period / samples
     indices = [model.input_names.index(name) for name in inputs]
     references, a, b = _transitions(orbit, indices, samples)
+    _require_reachable(orbit, inputs, a, b)
     riccati, gains = _periodic_riccati(a, b, q * sample_time, r * sample_time)
     design = PeriodicLQRDesign(orbit, tuple(inputs), sample_time, gains, references, a, b, q, r, riccati, low, high)
     return PeriodicLQRController(design)
@@ -249,6 +283,7 @@ class PeriodicLQRController(SampledController):
         self.inputs = design.input_names
         self.sample_time = design.sample_time
         model = design.orbit.model
+        self.state_names = model.state_names
         self._nominal = design.orbit.inputs[[model.input_names.index(name) for name in design.input_names]]
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:

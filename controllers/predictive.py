@@ -26,12 +26,20 @@ per-stage writing with matrix-variable slices is 1.24x slower, Clarabel's iterat
 and OSQP needs the scaling (27x slower without it). The tension rows C_T are the exact Jacobian of
 the tension at both ends of every tether.
 Soft constraints keep the problem feasible; the largest slack of each solve is recorded in
-``violations`` so a run can report by how much the window could not be held. If the solver fails,
-the controller falls back to the LQR gain of the same weights, and the failure is counted.
+``violations`` so a run can report by how much the window could not be held. The window must
+contain the operating point's tensions (checked when the controller is built): the MPC regulates
+to that point, so a window that excludes it could never be held, and its slacks, as large as the
+distance, drive the solver out of range (Clarabel calls a window of 1e6 N about 43 N
+"infeasible"). If the solver fails, the controller falls back to the
+LQR gain of the same weights for that sample, counts the failure and reports it: every fallback is
+an event of the run (``result.events``, with the solver's status) and the run warns once.
+``solver`` must be installed (``cvxpy.installed_solvers()``); it is checked when the controller is
+built.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -42,11 +50,13 @@ import cvxpy as cp
 import numpy as np
 import scipy.sparse as sp
 
+from tethercontrol import checks
+from tethercontrol.errors import InputError
 from tethercontrol.linear import LinearModel
 from tethercontrol.simulate import SampledController
 
-from .limits import DEFAULT_LIMITS, Limits
-from .linear_quadratic import quadratic_weights
+from .limits import Limits, checked_limits
+from .linear_quadratic import quadratic_weights, sample_time_within_orbit
 
 # Clarabel without iterative refinement of its KKT solves: in the scaled problem the refined and
 # unrefined inputs agree to 1e-9 N while the solve takes 0.7x the time (benchmarks/mpc.py); its
@@ -75,6 +85,15 @@ class ScaledStage:
     soft_bounds: np.ndarray
     s_x: np.ndarray
     s_u: np.ndarray
+
+
+def installed_solver(name: object) -> str:
+    """``name`` (any case) as cvxpy spells it, when that solver is installed; else an InputError
+    naming ``solver`` and listing the installed ones."""
+    installed = cp.installed_solvers()
+    if not isinstance(name, str) or name.upper() not in installed:
+        raise InputError("solver", f"not an installed cvxpy solver (got {name!r}); installed: {', '.join(installed)}")
+    return name.upper()
 
 
 SLACK_WEIGHT = 1e6  # default penalty per N (or m) of soft-constraint violation: far above any stage cost
@@ -122,8 +141,9 @@ def mpc(
 
     Raises
     ------
-    ValueError
-        A limit the MPC cannot hold, a bad weight, horizon or sample time.
+    InputError
+        A limit the MPC cannot hold, a bad weight, horizon or sample time (finite, > 0 and shorter
+        than the orbital period), inputs unknown or named twice, or a solver cvxpy does not have.
     """
     return MPCController(lin, inputs, sample_time, horizon, weights, limits, solver, solver_options)
 
@@ -139,7 +159,8 @@ class MPCController(SampledController):
     violations : list of float
         The largest slack of the soft constraints in every solve [N or m]; NaN where the solver failed.
     failures : int
-        Solves that failed (the LQR gain of the same weights was applied instead).
+        Solves that failed (the LQR gain of the same weights was applied instead; each is an event
+        of the run, :meth:`take_events`).
     """
 
     lin: LinearModel
@@ -156,19 +177,36 @@ class MPCController(SampledController):
     failures: int = field(default=0, init=False)
 
     def __post_init__(self) -> None:
-        if self.horizon < 1:
-            raise ValueError(f"horizon: must be >= 1 (got {self.horizon})")
-        if not self.sample_time > 0:
-            raise ValueError(f"sample_time: must be positive (got {self.sample_time})")
-        self.limits = DEFAULT_LIMITS if self.limits is None else self.limits
+        checks.instance(self.lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
+        self.horizon = checks.integer(self.horizon, "horizon", 1)
+        self.sample_time = sample_time_within_orbit(self.sample_time, self.lin)
+        self.limits = checked_limits(self.limits)
         self.limits.check("mpc", ("bounds", "tension_window", "length_excursion"))
-        self.inputs = tuple(self.inputs)
+        self.inputs = checks.names(self.inputs, "inputs", self.lin.input_names, what="input")
+        self.state_names = self.lin.state_names
+        self.solver = installed_solver(self.solver)
+        if self.solver_options is not None and not isinstance(self.solver_options, Mapping):
+            raise InputError("solver_options", f"must be a mapping of option names to values (got {self.solver_options!r})")
+        self._events: list[tuple[float, str]] = []
         self.sub = self.lin.select_inputs(list(self.inputs))
-        self._options = SOLVER_OPTIONS.get(self.solver, {}) if self.solver_options is None else self.solver_options
+        self._options = SOLVER_OPTIONS.get(self.solver, {}) if self.solver_options is None else dict(self.solver_options)
         self._low, self._high = self.limits.input_bounds(self.sub.input_names)
         self._q, self._r, extra = quadratic_weights(self.sub, self.weights, {"slack": SLACK_WEIGHT})
         self.slack_weight = extra["slack"]
         self._build()
+
+    def __getstate__(self) -> dict:
+        """The design's arguments and the record so far: the cvxpy problem (and the solver object
+        behind it, which does not pickle) is rebuilt on load, as :func:`mpc` built it."""
+        arguments = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+        return {**arguments, "events": list(self._events)}
+
+    def __setstate__(self, state: dict) -> None:
+        recorded = {name: state.pop(name) for name in ("solve_times", "violations", "failures", "events")}
+        self.__dict__.update(state)
+        self.__post_init__()
+        self.solve_times, self.violations, self.failures = recorded["solve_times"], recorded["violations"], recorded["failures"]
+        self._events = recorded["events"]
 
     def _tension_rows(self) -> tuple[np.ndarray, np.ndarray]:
         model = self.sub.model
@@ -246,6 +284,12 @@ class MPCController(SampledController):
         rows, nominal = self._tension_rows()
         blocks, bounds = [], []
         low, high = self.limits.tension_window
+        if (low is not None and nominal.min() < low) or (high is not None and nominal.max() > high):
+            raise InputError(
+                "limits.tension_window",
+                f"({low}, {high}) N must contain the operating point's tensions, {nominal.min():.6g} to "
+                f"{nominal.max():.6g} N: the MPC regulates to that point and could never hold the window",
+            )
         if low is not None:
             blocks.append(-rows)
             bounds.append(nominal - low)
@@ -282,15 +326,22 @@ class MPCController(SampledController):
         try:
             # warm_start: OSQP starts from the last solution; Clarabel's solver object is updated, not rebuilt
             self.problem.solve(solver=self.solver, warm_start=True, **self._options)
-            ok = self.problem.status in ("optimal", "optimal_inaccurate")
-        except cp.error.SolverError:
-            ok = False
+            outcome = self.problem.status
+        except cp.error.SolverError as exc:
+            outcome = f"error: {str(exc).splitlines()[0] if str(exc) else type(exc).__name__}"
         self.solve_times.append(time.perf_counter() - start)
-        if ok:
+        if outcome in ("optimal", "optimal_inaccurate"):
             du = self.predicted_inputs[:, 0]
             self.violations.append(0.0 if self._slack is None else float(self._slack.value.max()))
         else:
             self.failures += 1
             du = -self.gain @ (x - sub.x0)
             self.violations.append(np.nan)
+            self._events.append((float(t), f"mpc: {self.solver} {outcome} at t = {t:.6g} s; the LQR gain was applied instead"))
         return np.clip(sub.u0 + du, self._low, self._high)
+
+    def take_events(self) -> list[tuple[float, str]]:
+        """The solves that failed since the last call, (t [s], what the solver said), each sample
+        where the LQR gain of the same weights was applied instead."""
+        events, self._events = self._events, []
+        return events

@@ -44,13 +44,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from tethercontrol import checks
 from tethercontrol.equilibrium import reference_equilibrium
-from tethercontrol.model import Model
+from tethercontrol.errors import InputError
+from tethercontrol.model import Model, model_of
 from tethercontrol.profiles import LengthProfile
 from tethercontrol.simulate import ContinuousController
 from tethercontrol.system import TetheredSystem
 
-from .limits import DEFAULT_LIMITS, Limits, merged_weights
+from .limits import Limits, checked_limits, merged_weights
 
 RUPP_GAINS = {"k_length": 4.0, "k_rate": 1.4}
 LIBRATION_GAINS = {**RUPP_GAINS, "k_angle": 0.0, "k_angle_rate": 1.0}
@@ -74,6 +76,17 @@ def effective_mass(model: Model, tether: int) -> float:
     _, eq = reference_equilibrium(model)
     omega = model.system.orbit.mean_motion
     return float(eq.tension[tether - 1] / (3.0 * omega**2 * model.system.tethers[tether - 1].length))
+
+
+def checked_profile(profile: object, initial_length: float, field: str = "profile") -> LengthProfile:
+    """``profile``, checked as a system file's profile is (``LengthProfile.validate``: finite
+    numbers, lengths and durations > 0) for a tether of ``initial_length`` [m]; errors name
+    ``profile.<field>``."""
+    if profile is None:
+        raise InputError(field, "required: the commanded length l_c(t), e.g. PaperEq32(final_length=2e3, duration=6000.0)")
+    checks.instance(profile, field, LengthProfile, "a length profile (tethercontrol.profiles), e.g. PaperEq32(...)")
+    profile.validate(field, initial_length)  # type: ignore[union-attr]
+    return profile  # type: ignore[return-value]
 
 
 @dataclass
@@ -129,17 +142,20 @@ class LibrationTensionLaw(RuppTensionLaw):
 
 
 def _reel_law(cls, defaults, family, system, inputs, profile, weights, limits) -> RuppTensionLaw:
-    model = system if isinstance(system, Model) else Model(system)
-    names = list(inputs)
+    model = model_of(system)
     reels = [f"tension_{j}" for j in model.tension_tethers]
+    if not reels:
+        raise InputError("system", f"{family} drives a reel: the system has no tether with length_control = 'tension'")
+    names = list(checks.names(inputs, "inputs", model.input_names, what="input"))
     if len(names) != 1 or names[0] not in reels:
-        raise ValueError(f"inputs: {family} drives one reel tension, one of {reels} (got {names})")
+        raise InputError("inputs", f"{family} drives one reel tension, one of {reels} (got {names})")
     tether = model.tension_tethers[reels.index(names[0])]
-    limits = DEFAULT_LIMITS if limits is None else limits
+    spec = model.system.tethers[tether - 1]
+    checked_profile(profile, spec.length)
+    limits = checked_limits(limits)
     limits.check(family, ("bounds",))
     (low,), (high,) = limits.input_bounds(names)
     gains = merged_weights(defaults, weights)
-    spec = model.system.tethers[tether - 1]
     omega = model.system.orbit.mean_motion
     return cls(tether, profile, spec.length, effective_mass(model, tether), omega, gains, float(low), float(high))
 
@@ -148,7 +164,7 @@ def rupp(
     system: TetheredSystem | Model,
     inputs: Sequence[str],
     *,
-    profile: LengthProfile,
+    profile: LengthProfile | None = None,
     weights: Mapping[str, float] | None = None,
     limits: Limits | None = None,
 ) -> RuppTensionLaw:
@@ -175,8 +191,9 @@ def rupp(
 
     Raises
     ------
-    ValueError
-        Not exactly one reel tension, a limit it cannot hold, or a bad gain.
+    InputError
+        Not exactly one reel tension, no profile or one a system file would refuse
+        (``profile.final_length``, ...), a limit it cannot hold, or a bad gain.
     """
     return _reel_law(RuppTensionLaw, RUPP_GAINS, "rupp", system, inputs, profile, weights, limits)
 
@@ -185,7 +202,7 @@ def libration_feedback(
     system: TetheredSystem | Model,
     inputs: Sequence[str],
     *,
-    profile: LengthProfile,
+    profile: LengthProfile | None = None,
     weights: Mapping[str, float] | None = None,
     limits: Limits | None = None,
 ) -> LibrationTensionLaw:
@@ -212,7 +229,8 @@ def libration_feedback(
 
     Raises
     ------
-    ValueError
-        Not exactly one reel tension, a limit it cannot hold, or a bad gain.
+    InputError
+        Not exactly one reel tension, no profile or one a system file would refuse
+        (``profile.final_length``, ...), a limit it cannot hold, or a bad gain.
     """
     return _reel_law(LibrationTensionLaw, LIBRATION_GAINS, "libration_feedback", system, inputs, profile, weights, limits)

@@ -82,9 +82,9 @@ def test_a_controller_that_breaks_the_contract_is_told_so(reel):
     model, _ = reel
     with pytest.raises(ValueError, match=r"controller.inputs: unknown inputs \['thrust_3_x'\]"):
         _run(model, controller=ConstantSampled(["thrust_3_x"], [PUSH]))
-    with pytest.raises(ValueError, match="controller.inputs: names an input twice"):
+    with pytest.raises(ValueError, match="controller.inputs: thrust_2_x given more than once"):
         _run(model, controller=ConstantSampled(["thrust_2_x", "thrust_2_x"], [PUSH, PUSH]))
-    with pytest.raises(ValueError, match="controller.inputs: names no input"):
+    with pytest.raises(ValueError, match="controller.inputs: choose at least one input"):
         _run(model, controller=ConstantSampled([], []))
     with pytest.raises(ValueError, match=r"controller.compute: must return 1 inputs, one per controller.inputs"):
         _run(model, controller=ConstantSampled(["thrust_2_x"], [PUSH, PUSH]))

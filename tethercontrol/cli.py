@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import compiled, paths, presets
+from . import checks, compiled, paths, presets
 from .config import ConfigError, load_system
 from .coordinates import Coordinates, input_names
 from .equilibrium import EquilibriumError, equilibrium
@@ -100,9 +100,7 @@ def _output_folder(text: str) -> str:
 
 def _distinct(names: Sequence[str] | None, flag: str) -> Sequence[str] | None:
     """``names`` unchanged, after refusing a name given twice (it would repeat a column or a row)."""
-    repeated = sorted({name for name in names or () if list(names).count(name) > 1})
-    if repeated:
-        raise SystemDefinitionError(flag, f"{', '.join(repeated)} given more than once")
+    checks.distinct(names or (), flag)
     return names
 
 

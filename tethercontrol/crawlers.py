@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
+import numbers
 
 import casadi as ca
 import numpy as np
@@ -60,10 +61,11 @@ def crawling(system: TetheredSystem, body: int, profile: LengthProfile | None = 
     from 0), or
     ``driven`` by its drive force. Its two tethers are set up as the module docstring says."""
     where = f"crawlers[{len(system.crawlers) + 1}]"
-    if not (isinstance(body, int) and 2 <= body <= system.n_bodies - 1):
+    if not (isinstance(body, numbers.Integral) and not isinstance(body, bool) and 2 <= body <= system.n_bodies - 1):
         raise SystemDefinitionError(
             f"{where}.body", f"must be a body with a tether below and above it, 2..{system.n_bodies - 1} (got {body!r})"
         )
+    body = int(body)  # numpy's integers too
     below, above = body - 1, body
     for other in system.crawlers:
         if {other.below, other.above} & {below, above}:

@@ -17,9 +17,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import checks
 from .coordinates import driven_crawlers
-from .errors import SolverError
-from .model import Model
+from .errors import InputError, SolverError
+from .model import Model, model_of
+from .parameters import parameter_table, structure_of
 from .system import InitialConditions, Orbit, SystemDefinitionError, TetheredSystem
 
 
@@ -196,7 +198,9 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     EquilibriumError
         Newton did not converge; ``error.last`` holds the last iterate.
     """
-    model = system if isinstance(system, Model) else Model(system)
+    tolerance = checks.positive_number(tolerance, "tolerance")
+    max_iterations = checks.integer(max_iterations, "max_iterations", 1)
+    model = model_of(system)
     system = model.system
     if not system.orbit.is_circular:
         raise SystemDefinitionError("orbit.eccentricity", "a stationkeeping equilibrium exists only on a circular orbit")
@@ -270,6 +274,22 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
         residual=norm,
         hamiltonian=float(model.hamiltonian(q_eq, np.zeros(model.n_q), 0.0)),
     )
+
+
+def equilibrium_of(model: Model, eq: object, field: str = "eq") -> Equilibrium:
+    """``eq``, after checking that it is the equilibrium of ``model``'s system: same structure and
+    the same numbers (an equilibrium of another system, even of the same shape, is another point)."""
+    checks.instance(eq, field, Equilibrium, "the Equilibrium of this model (tc.equilibrium(model)) or None")
+    same = structure_of(eq.system) == model.structure and np.array_equal(
+        [value for _, value in parameter_table(eq.system)], model.p
+    )
+    if not same:
+        raise InputError(
+            field,
+            f"is the equilibrium of system {eq.system.name!r}, not of this model's {model.system.name!r} "
+            "(other numbers or another structure); compute it with tc.equilibrium(model)",
+        )
+    return eq  # type: ignore[return-value]
 
 
 def _require_tension(system: TetheredSystem, tension: np.ndarray, stretch: np.ndarray) -> None:

@@ -25,14 +25,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import checks
 from .kinds import Eigenmodes, chord_lengths, classify
-from .model import Model
+from .model import Model, model_of
 from .periodic import PeriodicOrbit, in_plane_states, periodic_orbit
 from .system import TetheredSystem
 
 STABILITY_MARGIN = 1e-9  # |mu| <= 1 + margin counts as on (or inside) the unit circle
 REPEATED = 1e-6  # multipliers closer than this (relative) are repeated
 AMPLITUDE_SAMPLES = 2001
+# The amplitudes are the largest |angle| at equally spaced times over one period: at a spacing of
+# 2 pi / (samples - 1) the sampled maximum of the orbit's harmonic h misses its peak by at most
+# 1 - cos(pi h / (samples - 1)), which for 100 samples is 0.8 % up to the fourth harmonic. Fewer
+# points are refused (0 or 1 give the angle at t = 0 alone, 2e-12 rad instead of 0.1 rad).
+MIN_AMPLITUDE_SAMPLES = 100
 
 
 @dataclass(frozen=True)
@@ -192,7 +198,8 @@ def floquet(
         A periodic solution, or a model or system whose periodic solution
         :func:`tethercontrol.periodic_orbit` finds (``periodic_options`` go to it).
     samples
-        Points over one period for the libration amplitudes.
+        Points over one period for the libration amplitudes, an integer >= MIN_AMPLITUDE_SAMPLES
+        (100: the sampled maxima are then within 0.8 % of the first four harmonics' peaks).
 
     Returns
     -------
@@ -205,5 +212,6 @@ def floquet(
     PeriodicOrbitError
         No periodic solution at the model's eccentricity (from :func:`tethercontrol.periodic_orbit`).
     """
-    orbit = target if isinstance(target, PeriodicOrbit) else periodic_orbit(target, **periodic_options)
+    samples = checks.integer(samples, "samples", MIN_AMPLITUDE_SAMPLES)
+    orbit = target if isinstance(target, PeriodicOrbit) else periodic_orbit(model_of(target, "target"), **periodic_options)
     return FloquetResult(orbit, _multipliers(orbit), _libration_amplitudes(orbit, samples))

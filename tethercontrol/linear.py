@@ -14,9 +14,10 @@ from pathlib import Path
 
 import numpy as np
 
-from .equilibrium import Equilibrium, equilibrium
+from . import checks
+from .equilibrium import Equilibrium, equilibrium, equilibrium_of
 from .kinds import eigenvalues_of_kind
-from .model import Model
+from .model import Model, model_of
 from .system import TetheredSystem
 
 
@@ -92,12 +93,12 @@ class LinearModel:
 
         Raises
         ------
-        KeyError
-            A name is not an input of the model (the message lists the inputs).
+        UnknownNameError
+            A name is not an input of the model (the message lists the inputs); also a KeyError.
+        InputError
+            No names, or a name given twice.
         """
-        missing = [n for n in names if n not in self.input_names]
-        if missing:
-            raise KeyError(f"unknown inputs {missing}; available: {', '.join(self.input_names)}")
+        names = checks.names(names, "inputs", self.input_names, what="input")
         idx = [self.input_names.index(n) for n in names]
         return LinearModel(
             self.A, self.B[:, idx], self.C, self.D[:, idx], self.state_names, tuple(names), self.output_names,
@@ -277,8 +278,9 @@ def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, 
     LinearModel
         A, B exact at the equilibrium, C = I, D = 0, with ``equilibrium`` set.
     """
-    model = system if isinstance(system, Model) else Model(system)
-    eq = equilibrium(model) if eq is None else eq
+    model = model_of(system)
+    damped = checks.boolean(damped, "damped", allow_none=True)
+    eq = equilibrium(model) if eq is None else equilibrium_of(model, eq)
     use_damping = model.system.structural_damping_ratio > 0.0 if damped is None else damped
     coefficient = damping_coefficient(model, eq) if use_damping else 0.0
     return _linearize_at_equilibrium(model, eq, coefficient)

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 from collections.abc import Callable, Hashable
+from pathlib import Path
 from typing import Any
 
 import casadi as ca
@@ -27,11 +28,12 @@ import numpy as np
 
 from .assembly import Assembly
 from .coordinates import Coordinates, input_names, tension_tethers
+from .errors import InputError
 from .parameters import Structure, parameter_table, structure_of
 from .system import TetheredSystem
 from .tether_terms import TENSION_POINTS
 
-__all__ = ["TENSION_POINTS", "Model", "ModelFunctions"]
+__all__ = ["TENSION_POINTS", "Model", "ModelFunctions", "model_of"]
 
 
 class ModelFunctions:
@@ -271,6 +273,17 @@ class BoundFunction:
         return BoundFunction(self._functions, self.name, self._p, self._specialise, count)
 
 
+def model_of(system: object, field: str = "system") -> Model:
+    """``system`` itself when it is a :class:`Model`, else the Model of a :class:`TetheredSystem`;
+    anything else (a file name, None, an orbit) is an InputError naming ``field``."""
+    if isinstance(system, Model):
+        return system
+    if not isinstance(system, TetheredSystem):
+        hint = "; load a system file with tc.load_system(path)" if isinstance(system, (str, Path)) else ""
+        raise InputError(field, f"must be a TetheredSystem or its Model (got {type(system).__name__}: {system!r:.80}){hint}")
+    return Model(system)
+
+
 class Model:
     """The nonlinear model of a :class:`TetheredSystem` (module docstring).
 
@@ -350,6 +363,16 @@ class Model:
         self.tension_tethers = tension_tethers(system)
         self.input_names = input_names(system)
         self.n_u = len(self.input_names)
+
+    def __reduce__(self):
+        """Pickled as its system and ``specialise``: the Functions are rebuilt on load (once per
+        structure and process; the compiled libraries come from the cache), so a model travels to a
+        worker process or a file (CasADi Functions themselves do not pickle)."""
+        return (Model, (self.system,), {"specialise": self.specialise})
+
+    def __setstate__(self, state: dict) -> None:
+        if state["specialise"]:
+            self.__init__(self.system, specialise=True)  # type: ignore[misc]
 
     def __getattr__(self, name: str) -> Any:
         if name in Model.BOUND:

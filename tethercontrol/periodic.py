@@ -33,11 +33,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from . import checks
 from .equilibrium import equilibrium, reference_system
 from .errors import SolverError
 from .flowmap import FlowMap
 from .linear import damping_coefficient, linearize_at
-from .model import Model
+from .model import Model, model_of
 from .system import Orbit, SystemDefinitionError, TetheredSystem
 
 IN_PLANE = ("theta", "length", "xi", "eta")
@@ -424,8 +425,24 @@ def periodic_branch(
     ValueError
         ``stop`` outside [0, 0.9), or a tether with a prescribed length law.
     """
+    tolerance, integrator_tolerance, max_step = _continuation_options(tolerance, integrator_tolerance, max_step, progress)
+    max_points = checks.integer(max_points, "max_points", 1)
+    checks.boolean(monodromy, "monodromy")
+    checks.instance(system, "system", TetheredSystem, "a TetheredSystem (tc.load_system(path))")
+    if stop is not None:
+        stop = checks.finite_number(stop, "stop")
     family = _Family(system, integrator_tolerance)
     return _continue(family, stop, monodromy, tolerance, max_step, max_points, progress)
+
+
+def _continuation_options(tolerance, integrator_tolerance, max_step, progress) -> tuple[float, float, float]:
+    """The continuation's tolerances and step, each finite and > 0, and ``progress`` a bool."""
+    checks.boolean(progress, "progress")
+    return (
+        checks.positive_number(tolerance, "tolerance"),
+        checks.positive_number(integrator_tolerance, "integrator_tolerance"),
+        checks.positive_number(max_step, "max_step"),
+    )
 
 
 def _continue(
@@ -524,7 +541,8 @@ def periodic_orbit(
         The branch ends at a fold, or the solver fails, before the model's eccentricity; the
         message and ``eccentricity`` name where.
     """
-    model = model if isinstance(model, Model) else Model(model)
+    tolerance, integrator_tolerance, max_step = _continuation_options(tolerance, integrator_tolerance, max_step, progress)
+    model = model_of(model, "model")
     target = model.system.orbit.eccentricity
     family = _Family(model.system, integrator_tolerance)
     family.flow(target, model)  # the caller's model serves the target eccentricity

@@ -26,6 +26,7 @@ call runs inside ``native_output.captured()``, and a failure becomes one line in
 from __future__ import annotations
 
 import json
+import numbers
 import time
 import warnings
 from collections.abc import Mapping
@@ -35,12 +36,12 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from . import native_output
+from . import checks, native_output
 from .compiled import compiled
 from .equilibrium import reference_equilibrium
-from .errors import InputError, SolverError
+from .errors import InputError, SolverError, UnknownNameError
 from .linear import damping_coefficient
-from .model import Model
+from .model import Model, model_of
 from .rigid_tension import rigid_tethers
 from .system import InitialConditions, TetheredSystem
 
@@ -59,6 +60,7 @@ class ContinuousController:
 
     inputs: tuple[str, ...] = ()
     sample_time: float | None = None
+    state_names: tuple[str, ...] | None = None  # the states it was designed on; None: any model
 
     def parameters(self) -> np.ndarray:
         """The law's numbers (gains, set points, limits), passed to :meth:`law` as ``p``."""
@@ -83,6 +85,12 @@ class SampledController:
 
     inputs: tuple[str, ...] = ()
     sample_time: float = 1.0
+    state_names: tuple[str, ...] | None = None  # the states it was designed on; None: any model
+
+    def take_events(self) -> list[tuple[float, str]]:
+        """(t [s], description) of what happened since the last call (e.g. a solver that failed and
+        the fallback applied); the simulator adds them to the result's ``events``."""
+        return []
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
         """The absolute values [N] of ``inputs``, in that order, at time ``t`` [s] and state
@@ -173,7 +181,7 @@ class SimulationResult:
         prefix, _, number = name.rpartition("_")
         if prefix in ("length", "stretch") and number.isdigit() and 1 <= int(number) <= self.system.n_tethers:
             return (self.lengths if prefix == "length" else self.stretch)[:, int(number) - 1]
-        raise KeyError(f"unknown signal {name!r}")
+        raise UnknownNameError("name", f"unknown signal {name!r}; available: {', '.join(self.signal_names())}")
 
     @property
     def x(self) -> np.ndarray:
@@ -250,7 +258,35 @@ class SimulationResult:
         that vary [N]."""
         from .plotting import time_histories
 
-        return time_histories({self.system.name: self}, panels or self._default_panels(), title or self.system.name)
+        chosen = self._default_panels() if panels is None else self._checked_panels(panels)
+        return time_histories({self.system.name: self}, chosen, title or self.system.name)
+
+    def signal_names(self) -> list[str]:
+        """Every name ``result[name]`` answers: coordinates and their ``_dot``, inputs, ``length_j``,
+        ``stretch_j`` and the derived signals."""
+        tethers = range(1, self.system.n_tethers + 1)
+        velocities = [f"{name}_dot" for name in self.names]
+        return [
+            *self.names,
+            *velocities,
+            *self.input_names,
+            *(f"{k}_{j}" for k in ("length", "stretch") for j in tethers),
+            *self.signals,
+        ]
+
+    def _checked_panels(self, panels) -> list[list[str]]:
+        """``panels`` as lists of names, each a signal of this result (else an InputError naming
+        ``panels`` and listing the signals)."""
+        if isinstance(panels, str):
+            panels = [panels]
+        groups = [[panel] if isinstance(panel, str) else list(panel) for panel in panels]
+        known = self.signal_names()
+        unknown = [name for group in groups for name in group if name not in known]
+        if not groups or not all(groups):
+            raise InputError("panels", f"must name at least one signal per panel (got {panels!r})")
+        if unknown:
+            raise UnknownNameError("panels", f"unknown signals {unknown}; available: {', '.join(known)}")
+        return groups
 
     def _default_panels(self) -> list[list[str]]:
         tethers = range(1, self.system.n_tethers + 1)
@@ -296,25 +332,7 @@ class _Setup:
 def _setup(model: Model, initial, inputs, damped: bool | None) -> _Setup:
     system = model.system
     reference, eq = reference_equilibrium(model)
-    q = eq.vector.copy()
-    qdot = np.zeros(model.n_q)
-    if initial is None:
-        initial = system.initial
-    if isinstance(initial, np.ndarray) or (isinstance(initial, (list, tuple)) and len(initial) == 2 * model.n_q):
-        x0 = np.asarray(initial, float)
-        if x0.shape != (2 * model.n_q,):
-            raise ValueError(f"initial: expected a state of length {2 * model.n_q} (got {x0.shape})")
-    else:
-        values = initial.q if isinstance(initial, InitialConditions) else dict(initial)
-        rates = initial.qdot if isinstance(initial, InitialConditions) else {}
-        for name, value in values.items():
-            if name.endswith("_dot"):
-                qdot[model.coordinates.index(name[:-4])] = value
-            else:
-                q[model.coordinates.index(name)] = value
-        for name, value in rates.items():
-            qdot[model.coordinates.index(name.removesuffix("_dot"))] = value
-        x0 = np.concatenate([q, qdot])
+    x0 = _initial_state(model, system.initial if initial is None else initial, eq.vector)
     n = model.n_q
     InitialConditions(dict(zip(model.names, x0[:n], strict=True)), dict(zip(model.names, x0[n:], strict=True))).validate()
     u = eq.inputs.copy() if inputs is None else _input_vector(model, inputs, eq.inputs)
@@ -323,18 +341,56 @@ def _setup(model: Model, initial, inputs, damped: bool | None) -> _Setup:
     return _Setup(x0, u, c)
 
 
+INITIAL_FORMS = (
+    "None, a mapping of coordinate names to values (e.g. {'theta_1': 0.05, 'theta_1_dot': 1e-4}), "
+    "an InitialConditions, or a full state x = [q; qdot]"
+)
+
+
+def _initial_state(model: Model, initial, q_equilibrium: np.ndarray) -> np.ndarray:
+    """x0 = [q; qdot] [SI] from ``initial`` (see ``simulate``): a full state as given, or the
+    equilibrium at rest with the named coordinates and rates replaced."""
+    if isinstance(initial, (np.ndarray, list, tuple)):
+        x0 = np.asarray(initial, float)
+        if x0.shape != (2 * model.n_q,):
+            raise InputError(
+                "initial",
+                f"a full state x = [q; qdot] has {2 * model.n_q} values (got shape {x0.shape}); or give {INITIAL_FORMS}",
+            )
+        return x0
+    if isinstance(initial, InitialConditions):
+        values = {**initial.q, **{f"{name.removesuffix('_dot')}_dot": v for name, v in initial.qdot.items()}}
+    elif isinstance(initial, Mapping):
+        values = dict(initial)
+    else:
+        raise InputError("initial", f"must be {INITIAL_FORMS} (got {type(initial).__name__}: {initial!r:.80})")
+    known = (*model.names, *model.coordinates.velocity_names)
+    unknown = [name for name in values if name not in known]
+    if unknown:
+        raise InputError("initial", f"unknown coordinates {unknown}; available: {', '.join(known)}")
+    x0 = np.concatenate([q_equilibrium, np.zeros(model.n_q)])
+    for name, value in values.items():
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+            raise InputError(f"initial[{name!r}]", f"must be a number [SI] (got {value!r})")
+        x0[known.index(name)] = float(value)
+    return x0
+
+
 def _input_vector(model: Model, inputs, nominal: np.ndarray) -> np.ndarray:
     """The held input: a full vector as given, or the nominal one with the named entries replaced."""
     if isinstance(inputs, Mapping):
+        checks.names(list(inputs), "inputs", model.input_names, what="input")
         u = nominal.copy()
         for name, value in inputs.items():
-            if name not in model.input_names:
-                raise KeyError(f"inputs: unknown input {name!r}; available: {', '.join(model.input_names)}")
-            u[model.input_names.index(name)] = value
+            u[model.input_names.index(name)] = checks.finite_number(value, f"inputs[{name!r}]")
         return u
+    if isinstance(inputs, str):
+        raise InputError("inputs", f"must be a mapping of input names to values [N] or {model.n_u} values (got {inputs!r})")
     u = np.asarray(inputs, float)
     if u.shape != (model.n_u,):
-        raise ValueError(f"inputs: expected {model.n_u} values (got {u.shape})")
+        raise InputError("inputs", f"expected {model.n_u} values, one per model.input_names (got shape {u.shape})")
+    if not np.all(np.isfinite(u)):
+        raise InputError("inputs", "must be finite [N]")
     return u
 
 
@@ -342,15 +398,29 @@ def controlled_rows(model: Model, controller: ContinuousController | SampledCont
     """Positions in ``model.input_names`` of the inputs a controller sets (``controller.inputs``)."""
     if controller is None:
         return ()
-    names = tuple(controller.inputs)
-    if not names:
-        raise ValueError("controller.inputs: names no input; a controller sets at least one model input")
-    unknown = [name for name in names if name not in model.input_names]
-    if unknown:
-        raise ValueError(f"controller.inputs: unknown inputs {unknown}; available: {', '.join(model.input_names)}")
-    if len(set(names)) != len(names):
-        raise ValueError(f"controller.inputs: names an input twice ({list(names)})")
+    names = checks.names(controller.inputs, "controller.inputs", model.input_names, what="input")
     return tuple(model.input_names.index(name) for name in names)
+
+
+def check_controller(model: Model, controller) -> None:
+    """Refuse, before any work, a controller that is not one, that sets inputs the model does not
+    have, that was designed on a model with other states, or whose sample time is not positive."""
+    if controller is None:
+        return
+    checks.instance(
+        controller, "controller", (ContinuousController, SampledController),
+        "a ContinuousController or a SampledController (e.g. from tethercontrol.controllers)",
+    )  # fmt: skip
+    controlled_rows(model, controller)
+    designed = controller.state_names
+    if designed is not None and tuple(designed) != model.state_names:
+        raise InputError(
+            "controller",
+            f"designed on a model with {len(designed)} states ({', '.join(designed[:4])}, ...), not this "
+            f"{model.system.name!r} model's {2 * model.n_q}; design it on this system's linear model",
+        )
+    if isinstance(controller, SampledController):
+        checks.positive_number(controller.sample_time, "controller.sample_time")
 
 
 def _with_controlled(held, rows: tuple[int, ...], values):
@@ -414,9 +484,7 @@ def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae
 def _output_times(duration: float, t_eval) -> np.ndarray:
     if t_eval is None:
         return np.linspace(0.0, duration, DEFAULT_OUTPUTS)
-    times = np.asarray(t_eval, float)
-    if times.ndim != 1 or np.any(np.diff(times) <= 0) or times[0] < 0 or times[-1] > duration + 1e-9:
-        raise ValueError("t_eval: must be increasing times in [0, duration]")
+    times = checks.times(t_eval, "t_eval", 0.0, duration)
     return times if times[0] == 0.0 else np.concatenate([[0.0], times])
 
 
@@ -488,11 +556,13 @@ def simulate(
     controller
         A ContinuousController (integrated inside the DAE) or a SampledController (zero-order hold),
         e.g. from ``tethercontrol.controllers``; it sets the inputs it names (``controller.inputs``).
+        One designed on a model with other states (``controller.state_names``) is refused. What a
+        sampled controller reports (``take_events``, e.g. an MPC's LQR fallback) joins ``events``.
     t_eval
-        Output times [s] in [0, ``duration``], increasing (t = 0 is added when missing); default:
-        4001 equally spaced.
+        Output times [s]: finite, strictly increasing, in [0, ``duration``] (t = 0 is added when
+        missing); default: 4001 equally spaced.
     rtol, atol
-        IDAS relative and absolute tolerances.
+        IDAS relative and absolute tolerances, finite and > 0.
     progress
         Show a progress bar (tqdm).
     inputs
@@ -500,14 +570,14 @@ def simulate(
         mapping by input name whose missing inputs keep their nominal value; default: the
         equilibrium's nominal reel tensions and zero thrust. A controller overrides the inputs it names.
     damped
-        Structural damping on or off; default: on when the system has a damping ratio.
+        Structural damping on or off (True or False); None: on when the system has a damping ratio.
     on_slack
         When a tether's tension goes negative: "stop" (return the result up to then, status
         "slack"), "warn" (continue) or "raise" (SlackTetherError).
     chunk
-        Output times per integrator call (the slack check runs after each call).
+        Output times per integrator call (the slack check runs after each call), an integer >= 1.
     max_steps
-        Integrator steps allowed per call.
+        Integrator steps allowed per call, an integer >= 1.
 
     Returns
     -------
@@ -516,24 +586,29 @@ def simulate(
 
     Raises
     ------
+    InputError
+        An argument is not what is documented here, checked before any work: it names the argument
+        (``duration``, ``t_eval``, ``initial``, ``controller``, ...).
     SimulationError
         The integrator failed; ``error.result`` holds what was computed up to then.
     """
-    if on_slack not in ("stop", "warn", "raise"):
-        raise ValueError(f"on_slack: must be 'stop', 'warn' or 'raise' (got {on_slack!r})")
-    if not duration > 0:
-        raise ValueError(f"duration: must be positive (got {duration})")
-    model = system if isinstance(system, Model) else Model(system)
+    duration, rtol, atol = (checks.positive_number(v, k) for v, k in ((duration, "duration"), (rtol, "rtol"), (atol, "atol")))
+    checks.boolean(progress, "progress")
+    damped = checks.boolean(damped, "damped", allow_none=True)
+    checks.one_of(on_slack, "on_slack", ("stop", "warn", "raise"))
+    chunk, max_steps = checks.integer(chunk, "chunk", 1), checks.integer(max_steps, "max_steps", 1)
+    outputs = _output_times(duration, t_eval)
+    model = model_of(system)
     system = model.system
+    check_controller(model, controller)
     setup = _setup(model, initial, inputs, damped)
     continuous = controller if isinstance(controller, ContinuousController) else None
     sampled = controller if isinstance(controller, SampledController) else None
-    if controller is not None and continuous is None and sampled is None:
-        raise TypeError("controller: must be a ContinuousController or a SampledController")
+    if sampled is not None:
+        sampled.take_events()  # what an earlier run left
     dae = _dae_function(model, continuous)
     sampled_rows = list(controlled_rows(model, sampled))
     integ = _Integrator(model, dae, setup, rtol, atol, max_steps)
-    outputs = _output_times(duration, t_eval)
     breaks = [b for t in system.tethers if t.profile is not None for b in t.profile.breakpoints(t.length)]
     boundaries = _segment_boundaries(outputs, duration, sampled, chunk, breaks)
 
@@ -588,10 +663,21 @@ def simulate(
             bar.update(t_b - t_a)
     finally:
         bar.close()
+    record.events = sorted([*record.events, *_controller_events(sampled)])
     result = record.result(system, status, message, integ.stats, start, outputs)
     if status == "failed":
         raise SimulationError(f"{system.name}: {message}; the partial result reaches t = {result.t[-1]:.6g} s", result)
     return result
+
+
+def _controller_events(sampled: SampledController | None) -> list[tuple[float, str]]:
+    """The sampled controller's events of this run (``take_events``), with one warning that sums them up."""
+    events = [] if sampled is None else list(sampled.take_events())
+    if events:
+        first = events[0][1]
+        more = f" (and {len(events) - 1} more; see result.events)" if len(events) > 1 else ""
+        warnings.warn(f"controller: {first}{more}", RuntimeWarning, stacklevel=3)
+    return events
 
 
 def _checked_input(sampled: SampledController, t: float, x: np.ndarray) -> np.ndarray:
@@ -599,11 +685,11 @@ def _checked_input(sampled: SampledController, t: float, x: np.ndarray) -> np.nd
     u = np.asarray(sampled.compute(t, x), float).ravel()
     count = len(sampled.inputs)
     if u.shape != (count,):
-        raise ValueError(
-            f"controller.compute: must return {count} inputs, one per controller.inputs, at t = {t} (got shape {u.shape})"
+        raise InputError(
+            "controller.compute", f"must return {count} inputs, one per controller.inputs, at t = {t} (got shape {u.shape})"
         )
     if not np.all(np.isfinite(u)):
-        raise ValueError(f"controller.compute: returned a non-finite input at t = {t}")
+        raise InputError("controller.compute", f"returned a non-finite input at t = {t}")
     return u
 
 
@@ -618,8 +704,6 @@ def _segment_boundaries(
 
 def _base_boundaries(outputs: np.ndarray, duration: float, sampled: SampledController | None, chunk: int) -> np.ndarray:
     if sampled is not None:
-        if not sampled.sample_time > 0:
-            raise ValueError(f"controller.sample_time: must be positive (got {sampled.sample_time})")
         steps = np.arange(0.0, duration, sampled.sample_time)
         return np.unique(np.concatenate([steps, [duration]]))
     return np.unique(np.concatenate([outputs[::chunk], [duration]]))
