@@ -26,11 +26,9 @@ per-stage writing with matrix-variable slices is 1.24x slower, Clarabel's iterat
 and OSQP needs the scaling (27x slower without it). The tension rows C_T are the exact Jacobian of
 the tension at both ends of every tether.
 Soft constraints keep the problem feasible; the largest slack of each solve is recorded in
-``violations`` so a run can report by how much the window could not be held. The window must
-contain the operating point's tensions (checked when the controller is built): the MPC regulates
-to that point, so a window that excludes it could never be held, and its slacks, as large as the
-distance, drive the solver out of range (Clarabel calls a window of 1e6 N about 43 N
-"infeasible"). If the solver fails, the controller falls back to the
+``violations`` so a run can report by how much the window could not be held (Clarabel's
+infeasibility tests are set so that it does not take a far window's large slacks for
+infeasibility, :data:`SOLVER_OPTIONS`). If the solver fails, the controller falls back to the
 LQR gain of the same weights for that sample, counts the failure and reports it: every fallback is
 an event of the run (``result.events``, with the solver's status) and the run warns once.
 ``solver`` must be installed (``cvxpy.installed_solvers()``); it is checked when the controller is
@@ -60,10 +58,14 @@ from .linear_quadratic import quadratic_weights, sample_time_within_orbit
 
 # Clarabel without iterative refinement of its KKT solves: in the scaled problem the refined and
 # unrefined inputs agree to 1e-9 N while the solve takes 0.7x the time (benchmarks/mpc.py); its
-# termination test still uses the true residuals. OSQP to 1e-7, polishing attempted (on TECS it does
-# not succeed, and OSQP's inputs differ from Clarabel's by ~0.01 N).
+# termination test still uses the true residuals. Its infeasibility tests at 1e-14 (default 1e-8):
+# the QP is feasible and bounded by construction (every soft row has its slack, the input box is
+# not empty, every cost term is >= 0), so a certificate of infeasibility can only be false; with
+# the defaults, a window 1e6 N away (slacks of 1e6 at a penalty of 1e6) is declared "infeasible"
+# at the first iteration, and solved in 15 at 1e-14. OSQP to 1e-7, polishing attempted (on TECS it
+# does not succeed, and OSQP's inputs differ from Clarabel's by ~0.01 N).
 SOLVER_OPTIONS = {
-    "CLARABEL": {"iterative_refinement_enable": False},
+    "CLARABEL": {"iterative_refinement_enable": False, "tol_infeas_abs": 1e-14, "tol_infeas_rel": 1e-14},
     "OSQP": {"eps_abs": 1e-7, "eps_rel": 1e-7, "polishing": True, "max_iter": 20000},
 }
 
@@ -284,12 +286,6 @@ class MPCController(SampledController):
         rows, nominal = self._tension_rows()
         blocks, bounds = [], []
         low, high = self.limits.tension_window
-        if (low is not None and nominal.min() < low) or (high is not None and nominal.max() > high):
-            raise InputError(
-                "limits.tension_window",
-                f"({low}, {high}) N must contain the operating point's tensions, {nominal.min():.6g} to "
-                f"{nominal.max():.6g} N: the MPC regulates to that point and could never hold the window",
-            )
         if low is not None:
             blocks.append(-rows)
             bounds.append(nominal - low)

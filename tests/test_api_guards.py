@@ -101,8 +101,15 @@ CASES = {
     "equilibrium of another model": (lambda s: tc.linearize(s.other.model, s.eq), "eq"),
     "equilibrium as a vector": (lambda s: tc.linearize(s.model, s.eq.vector), "eq"),
     "linearize damped as a string": (lambda s: tc.linearize(s.model, damped="yes"), "damped"),
+    "linearize_at a short q": (lambda s: tc.linearize_at(s.model, s.eq.vector[:2]), "q"),
+    "linearize_at a NaN input": (lambda s: tc.linearize_at(s.model, s.eq.vector, u=[math.nan] * s.model.n_u), "u"),
     "negative Newton tolerance": (lambda s: tc.equilibrium(s.model, tolerance=-1e-10), "tolerance"),
     "zero Newton iterations": (lambda s: tc.equilibrium(s.model, max_iterations=0), "max_iterations"),
+    "modal analysis of a model": (lambda s: tc.modal_analysis(s.model), "lin"),
+    "modal analysis negative tolerance": (
+        lambda s: tc.modal_analysis(s.lin, controllability_tolerance=-1.0),
+        "controllability_tolerance",
+    ),
     # LQR
     "LQR input named twice": (lambda s: _lqr(s, inputs=["tension_1", "tension_1"]), "inputs"),
     "LQR inputs that reach no mode": (lambda s: tc.controllers.lqr(tc.linearize(tc.Model(dumbbell())), ["thrust_2_x"]), "inputs"),
@@ -126,10 +133,6 @@ CASES = {
     # reel laws and their profiles
     "Rupp without a profile": (lambda s: _rupp(s), "profile"),
     "Rupp with profile None": (lambda s: _rupp(s, profile=None), "profile"),
-    "MPC window excluding the operating point": (
-        lambda s: _mpc(s, limits=Limits(bounds={"tension": (0.0, None)}, tension_window=(1e6, None))),
-        "limits.tension_window",
-    ),
     "Rupp profile reeling to a negative length": (
         lambda s: _rupp(s, profile=PaperEq32(final_length=-2e3, duration=600.0)),
         "profile.final_length",
@@ -200,26 +203,20 @@ def test_damping_switch_takes_booleans_only(api):
 # ---------------------------------------------------------------- MPC: infeasible windows, solver failures
 
 
-def test_mpc_window_it_cannot_hold_stays_feasible_and_reports_its_violation(api):
-    """A window 2e-6 N wide about the reel's 43.4 N, and a libration rate of 5e-4 rad/s (0.45
-    Omega_c), which no reel tension can hold it against: every solve stays feasible (the soft
+def test_mpc_window_no_input_can_reach_stays_feasible_and_reports_its_violation(api):
+    """A tension window from 1e6 N on a reel at 43 N: every solve stays feasible (the soft
     constraint), nothing falls back to LQR, and the violation recorded is by how much the plan
-    leaves the window."""
-    nominal = float(api.eq.tension[0])
-    window = (nominal - 1e-6, nominal + 1e-6)
-    mpc = _mpc(api, horizon=10, limits=Limits(bounds={"tension": (0.0, None)}, tension_window=window))
+    falls short of the window."""
+    mpc = _mpc(api, horizon=10, limits=Limits(bounds={"tension": (0.0, None)}, tension_window=(1e6, None)))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        result = _simulate(api, initial={"theta_1_dot": 5e-4}, controller=mpc)
-    assert not [w for w in caught if "LQR" in str(w.message)] and result.events == []
-    assert result.status == "completed" and mpc.failures == 0 and max(mpc.violations) > 1e-3
-    start = api.lin.x0.copy()
-    start[api.model.n_q + api.model.names.index("theta_1")] = 5e-4
-    mpc.compute(0.0, start)  # the first sample again, to compare its plan with its violation
-    rows, nominal_ends = mpc._tension_rows()
-    planned = nominal_ends[:, None] + rows @ mpc.predicted_states[:, 1:]
-    outside = max(window[0] - planned.min(), planned.max() - window[1])
-    assert mpc.problem.status == "optimal" and mpc.violations[-1] == pytest.approx(outside, rel=1e-6)
+        result = _simulate(api, initial={"theta_1": 0.01}, controller=mpc)
+    assert not [w for w in caught if "LQR" in str(w.message)]
+    assert not [text for _, text in result.events if "mpc" in text]  # (its plan slackens the reel: a slack event)
+    assert mpc.failures == 0 and mpc.problem.status == "optimal"
+    rows, nominal = mpc._tension_rows()
+    shortfall = 1e6 - (nominal[:, None] + rows @ mpc.predicted_states[:, 1:]).min()
+    assert shortfall > 9e5 and mpc.violations[-1] == pytest.approx(shortfall, rel=1e-6)
 
 
 def test_mpc_solver_failure_falls_back_in_the_open_with_events_and_a_warning(api, monkeypatch):
@@ -275,9 +272,11 @@ np.save(sys.argv[2], result.x)
 """
 
 
-@pytest.mark.parametrize("family", ["lqr", "mpc"])
+@pytest.mark.parametrize("family", ["lqr", "mpc", "rupp"])
 def test_pickled_model_and_controller_simulate_bit_identically_in_another_process(api, tmp_path, family):
-    controller = api.lqr if family == "lqr" else _mpc(api, horizon=5)
+    controller = {"lqr": lambda: api.lqr, "mpc": lambda: _mpc(api, horizon=5), "rupp": lambda: _rupp(api, profile=RETRIEVAL)}[
+        family
+    ]()
     initial = {"theta_1": 0.02}
     parcel = tmp_path / "design.pickle"
     parcel.write_bytes(pickle.dumps((api.model, controller, initial, DURATION)))

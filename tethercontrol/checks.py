@@ -126,6 +126,19 @@ def times(values: object, field: str, start: float, stop: float) -> np.ndarray:
     return array
 
 
+def vector(values: object, field: str, size: int) -> np.ndarray:
+    """``values`` as a float array of ``size`` finite entries (a state or an input vector, SI)."""
+    try:
+        array = np.asarray(values, dtype=float)
+    except (TypeError, ValueError):
+        raise InputError(field, f"must be {size} numbers (got {values!r:.80})") from None
+    if array.shape != (size,):
+        raise InputError(field, f"must be {size} numbers (got shape {array.shape})")
+    if not np.all(np.isfinite(array)):
+        raise InputError(field, f"must be finite (entry {int(np.flatnonzero(~np.isfinite(array))[0])} is not)")
+    return array
+
+
 def instance(value: object, field: str, types: type | tuple[type, ...], expected: str) -> None:
     """Refuse ``value`` unless it is one of ``types``; ``expected`` says what in words."""
     if not isinstance(value, types):

@@ -248,9 +248,13 @@ def linearize_at(
     LinearModel
         A, B (exact Jacobians, including the (dM/dq dq) qddot term), C = I, D = 0.
     """
-    qdot = np.zeros(model.n_q) if qdot is None else np.asarray(qdot, float)
-    u = np.zeros(model.n_u) if u is None else np.asarray(u, float)
-    x0 = np.concatenate([np.asarray(q, float), qdot])
+    checks.instance(model, "model", Model, "a Model (tc.Model(system))")
+    q = checks.vector(q, "q", model.n_q)
+    qdot = np.zeros(model.n_q) if qdot is None else checks.vector(qdot, "qdot", model.n_q)
+    u = np.zeros(model.n_u) if u is None else checks.vector(u, "u", model.n_u)
+    t = checks.finite_number(t, "t")
+    damping_coefficient = checks.non_negative_number(damping_coefficient, "damping_coefficient")
+    x0 = np.concatenate([q, qdot])
     a, b = state_jacobians(model, x0, u, t, damping_coefficient)
     n = 2 * model.n_q
     rate = float(model.orbit(t)[0])

@@ -16,6 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import checks
 from .kinds import KINDS, VOCABULARY, chord_lengths, classify, eigenmodes
 from .linear import LinearModel
 
@@ -222,6 +223,8 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9)
         One mode per conjugate pair (positive imaginary part; a real eigenvalue with its partner),
         sorted by imaginary part, eigenvalues divided by Omega_c.
     """
+    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize(system))")
+    controllability_tolerance = checks.positive_number(controllability_tolerance, "controllability_tolerance")
     listed = eigenmodes(lin.A, lin.orbital_rate)
     rate = lin.orbital_rate
     coordinates = lin.model.coordinates

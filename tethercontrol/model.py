@@ -368,7 +368,7 @@ class Model:
         """Pickled as its system and ``specialise``: the Functions are rebuilt on load (once per
         structure and process; the compiled libraries come from the cache), so a model travels to a
         worker process or a file (CasADi Functions themselves do not pickle)."""
-        return (Model, (self.system,), {"specialise": self.specialise})
+        return (type(self), (self.system,), {"specialise": self.specialise})
 
     def __setstate__(self, state: dict) -> None:
         if state["specialise"]:
