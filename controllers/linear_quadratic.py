@@ -75,7 +75,11 @@ def unreachable_unstable(inputs: Sequence[str], modes: Sequence[Mode]) -> None:
         raise NotStabilizableError(f"{list(inputs)} cannot reach unstable modes: {names}")
 
 
-MAX_WEIGHT_RATIO = 1e12  # largest weight / its default scale (1/scale^2): beyond, the Riccati solvers lose every digit
+# A weight may differ from its default (1/scale^2) by at most this factor, up for any weight and down
+# for an input's: on the reel of retrieval_two_body, 1e20 times the default on tension_1 gives a gain
+# whose closed loop is unstable (max Re lambda = +1.8e-3 1/s) and 1e100 on theta_1 fails the Riccati
+# solver, as 1e-100 on tension_1 does (1e-20: +8.5e-8 1/s); within 1e16 every design measured is sound.
+MAX_WEIGHT_RATIO = 1e12
 
 
 def sample_time_within_orbit(sample_time: object, lin: LinearModel, field: str = "sample_time") -> float:
@@ -136,19 +140,20 @@ def quadratic_weights(
 
 def _require_usable_weights(lin: LinearModel, defaults: Mapping[str, float], merged: Mapping[str, float], given) -> None:
     """Refuse weights the Riccati solvers cannot use: an input weight of 0 (R singular: the input
-    would be free), every state weight 0 (nothing to regulate), or a weight more than
-    MAX_WEIGHT_RATIO times its default (the solvers overflow or lose every digit)."""
-    for name in lin.input_names:
-        if merged[name] == 0.0:
-            raise InputError(f"weights[{name!r}]", "must be > 0: an input weight of 0 makes R singular (the input costs nothing)")
+    would be free), every state weight 0 (nothing to regulate), a weight above MAX_WEIGHT_RATIO
+    times its default or an input weight below its default over it (:data:`MAX_WEIGHT_RATIO`)."""
     if all(merged[name] == 0.0 for name in lin.state_names):
         raise InputError("weights", "every state weight is 0: weigh at least one state (Q = 0 has no stabilising gain)")
     for name in given:
         reference = defaults[name] if defaults[name] > 0.0 else max(defaults[n] for n in lin.state_names)
-        if merged[name] > MAX_WEIGHT_RATIO * reference:
+        low = reference / MAX_WEIGHT_RATIO if name in lin.input_names else 0.0
+        if name in lin.input_names and merged[name] == 0.0:
+            raise InputError(f"weights[{name!r}]", "must be > 0: an input weight of 0 makes R singular (the input costs nothing)")
+        if not low <= merged[name] <= MAX_WEIGHT_RATIO * reference:
             raise InputError(
                 f"weights[{name!r}]",
-                f"at most {MAX_WEIGHT_RATIO:g} times its scale's weight {reference:.3g} (got {merged[name]:.3g}): the Riccati solution overflows",
+                f"must lie within {MAX_WEIGHT_RATIO:g} times its default {reference:.3g} (got {merged[name]:.3g}): "
+                "the Riccati solution overflows or loses every digit beyond",
             )
 
 

@@ -17,6 +17,7 @@ import pytest
 
 import tethercontrol as tc
 from tethercontrol.controllers import Limits
+from tethercontrol.controllers.linear_quadratic import MAX_WEIGHT_RATIO, default_weights
 from tethercontrol.crawlers import crawling
 from tethercontrol.errors import InputError
 from tethercontrol.floquet_analysis import MIN_AMPLITUDE_SAMPLES
@@ -118,6 +119,7 @@ CASES = {
     "LQR zero input weight": (lambda s: _lqr(s, weights={"tension_1": 0.0}), "weights['tension_1']"),
     "LQR every state weight zero": (lambda s: _lqr(s, weights={n: 0.0 for n in s.lin.state_names}), "weights"),
     "LQR weight of 1e300": (lambda s: _lqr(s, weights={"theta_1": 1e300}), "weights['theta_1']"),
+    "LQR input weight of 1e-100": (lambda s: _lqr(s, weights={"tension_1": 1e-100}), "weights['tension_1']"),
     "LQR weights as a list": (lambda s: _lqr(s, weights=[1.0]), "weights"),
     "LQR limits as a dict": (lambda s: _lqr(s, limits={"tension": (0.0, 100.0)}), "limits"),
     "LQR infinite sample time": (lambda s: _lqr(s, sample_time=math.inf), "sample_time"),
@@ -163,6 +165,16 @@ def test_bad_argument_is_an_input_error_naming_it(api, label):
     assert info.value.field == field, str(info.value)
     assert str(info.value).startswith(f"{field}: ")
     assert "--" not in str(info.value)  # library messages never name command-line flags
+
+
+@pytest.mark.parametrize(
+    ("name", "factor"), [("theta_1", MAX_WEIGHT_RATIO), ("tension_1", MAX_WEIGHT_RATIO), ("tension_1", 1 / MAX_WEIGHT_RATIO)]
+)
+def test_lqr_weights_at_the_allowed_extremes_give_stable_designs(api, name, factor):
+    weight = default_weights(api.lin)[name] * factor
+    design = _lqr(api, weights={name: weight}).design
+    reached = [m for m in design.closed_loop_modes() if m.controllable]
+    assert max(m.eigenvalue.real for m in reached) < 0.0
 
 
 def test_unknown_names_list_the_known_ones_and_are_key_errors(api):

@@ -29,7 +29,7 @@ import json
 import numbers
 import time
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -279,11 +279,13 @@ class SimulationResult:
         ``panels`` and listing the signals)."""
         if isinstance(panels, str):
             panels = [panels]
+        if not isinstance(panels, Iterable) or any(not isinstance(p, (str, Iterable)) for p in panels):
+            raise InputError("panels", f"must be signal names or lists of them (got {panels!r})")
         groups = [[panel] if isinstance(panel, str) else list(panel) for panel in panels]
-        known = self.signal_names()
-        unknown = [name for group in groups for name in group if name not in known]
         if not groups or not all(groups):
             raise InputError("panels", f"must name at least one signal per panel (got {panels!r})")
+        known = self.signal_names()
+        unknown = [name for group in groups for name in group if name not in known]
         if unknown:
             raise UnknownNameError("panels", f"unknown signals {unknown}; available: {', '.join(known)}")
         return groups
