@@ -104,6 +104,11 @@ def _distinct(names: Sequence[str] | None, flag: str) -> Sequence[str] | None:
     return names
 
 
+def _reason(exc: Exception) -> str:
+    """What a library error says, without the argument it names (the CLI names its flag instead)."""
+    return exc.reason if isinstance(exc, InputError) else str(exc).strip('"')
+
+
 def _figure_file(text: str) -> str:
     """argparse type: an output file in a format matplotlib writes (by its suffix)."""
     from matplotlib.backend_bases import FigureCanvasBase
@@ -271,7 +276,7 @@ def _linearize(args: argparse.Namespace) -> int:
         try:
             lin = lin.select_inputs(args.inputs)
         except KeyError as exc:
-            raise SystemDefinitionError("--inputs", str(exc).strip('"')) from None
+            raise SystemDefinitionError("--inputs", _reason(exc)) from None
     lin.save(out)
     print(
         f"wrote {out}: A ({lin.A.shape[0]}x{lin.A.shape[1]}), B, C, D for {len(lin.state_names)} states, "
@@ -323,7 +328,7 @@ def _design(args: argparse.Namespace) -> int:
     try:
         lqr = controllers.lqr(lin, inputs, limits=limits)
     except (KeyError, controllers.NotStabilizableError) as exc:
-        raise SystemDefinitionError("--inputs", str(exc).strip('"')) from None
+        raise SystemDefinitionError("--inputs", _reason(exc)) from None
     design = lqr.design
     print(f"\nopen-loop modes (reachability for inputs {', '.join(inputs)}):")
     print(design.modes)
