@@ -600,7 +600,7 @@ def _deployed_tether(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:
     reels = [f"tension_{j}" for j in range(1, system.n_tethers + 1)]
     names = list(inputs)
     if len(names) != 1 or names[0] not in reels:
-        raise ValueError(f"inputs: optimal_deployment drives one reel, one of {reels} (got {names})")
+        raise InputError("inputs", f"optimal_deployment drives one reel, one of {reels} (got {names})")
     return reels.index(names[0]) + 1
 
 

@@ -33,7 +33,9 @@ import casadi as ca
 import numpy as np
 
 import tethercontrol as tc
+from tethercontrol import checks
 from tethercontrol.crawlers import crawling, shifted
+from tethercontrol.errors import InputError
 from tethercontrol.profiles import LengthProfile, TabulatedProfile
 from tethercontrol.simulate import ContinuousController
 
@@ -191,7 +193,7 @@ def _crawler_body(system: tc.TetheredSystem, inputs: Sequence[str]) -> int:
     drives = [f"drive_{k}" for k in range(2, system.n_bodies)]
     names = list(inputs)
     if len(names) != 1 or names[0] not in drives:
-        raise ValueError(f"inputs: optimal_transfer drives one crawler, one of {drives} (got {names})")
+        raise InputError("inputs", f"optimal_transfer drives one crawler, one of {drives} (got {names})")
     return drives.index(names[0]) + 2
 
 
@@ -256,12 +258,13 @@ def transfer_lqr(
         holds each station's :class:`~tethercontrol.controllers.linear_quadratic.LQRDesign`,
         ``controller.nominal`` the nominal replay.
     """
+    checks.distinct(inputs, "inputs")
     drives = [name for name in inputs if name.startswith("drive_")]
     if len(drives) != 1:
-        raise ValueError(f"inputs: transfer_lqr needs exactly one crawler drive 'drive_k' (got {list(inputs)})")
+        raise InputError("inputs", f"transfer_lqr needs exactly one crawler drive 'drive_k' (got {list(inputs)})")
     body = _crawler_body(system, drives)
     if stations < 2 or knots < 2:
-        raise ValueError(f"stations, knots: need at least 2 each (got {stations}, {knots})")
+        raise InputError("stations, knots", f"need at least 2 each (got {stations}, {knots})")
     free = without_crawler(system, body)
     base = crawling(free, body, driven=True)
     for j, sign in ((body - 1, 1.0), (body, -1.0)):  # the laws the two tethers would follow
