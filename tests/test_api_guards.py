@@ -89,6 +89,7 @@ CASES = {
     "misspelled on_slack": (lambda s: _simulate(s, on_slack="stopp"), "on_slack"),
     # initial states and inputs
     "initial as a short list": (lambda s: _simulate(s, initial=[0.1, 0.2]), "initial"),
+    "initial as a list of words": (lambda s: _simulate(s, initial=["a"] * (2 * s.model.n_q)), "initial"),
     "initial as a string": (lambda s: _simulate(s, initial="theta_1=0.1"), "initial"),
     "initial naming no coordinate": (lambda s: _simulate(s, initial={"theta_9": 0.1}), "initial"),
     "initial value as text": (lambda s: _simulate(s, initial={"theta_1": "0.1"}), "initial['theta_1']"),

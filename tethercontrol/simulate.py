@@ -353,7 +353,10 @@ def _initial_state(model: Model, initial, q_equilibrium: np.ndarray) -> np.ndarr
     """x0 = [q; qdot] [SI] from ``initial`` (see ``simulate``): a full state as given, or the
     equilibrium at rest with the named coordinates and rates replaced."""
     if isinstance(initial, (np.ndarray, list, tuple)):
-        x0 = np.asarray(initial, float)
+        try:
+            x0 = np.asarray(initial, float)
+        except (TypeError, ValueError):
+            raise InputError("initial", f"a full state x = [q; qdot] must be numbers (got {initial!r:.80})") from None
         if x0.shape != (2 * model.n_q,):
             raise InputError(
                 "initial",
