@@ -22,6 +22,7 @@ from tethercontrol.crawlers import crawling
 from tethercontrol.errors import InputError
 from tethercontrol.floquet_analysis import MIN_AMPLITUDE_SAMPLES
 from tethercontrol.profiles import PaperEq32
+from tethercontrol.sensitivity import mode_sensitivity
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION = 60.0  # s: short runs; the guards act before any integration
@@ -111,6 +112,10 @@ CASES = {
     "modal analysis negative tolerance": (
         lambda s: tc.modal_analysis(s.lin, controllability_tolerance=-1.0),
         "controllability_tolerance",
+    ),
+    "sensitivity to no parameter of the model": (
+        lambda s: mode_sensitivity(s.lin, ["bodies[9].mass"]),
+        "parameters",
     ),
     # LQR
     "LQR input named twice": (lambda s: _lqr(s, inputs=["tension_1", "tension_1"]), "inputs"),

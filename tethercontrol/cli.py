@@ -199,7 +199,7 @@ def _mode_sensitivities(lin, modes, paths: Sequence[str]) -> np.ndarray:
     try:
         return mode_sensitivity(lin, paths).for_modes(modes, lin.orbital_rate)
     except KeyError as exc:
-        raise SystemDefinitionError("--sensitivity", str(exc).strip('"')) from None
+        raise SystemDefinitionError("--sensitivity", _reason(exc)) from None
 
 
 def _print_normalised_sensitivities(model: Model, modes, sensitivity: np.ndarray, paths: Sequence[str]) -> None:

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import checks
 from .equilibrium import Equilibrium, held_coordinates
 from .linear import LinearModel, lowest_longitudinal
 from .model import Model
@@ -100,10 +101,9 @@ class ModeSensitivity:
 
 def _directions(model: Model, parameters: Sequence[str]) -> np.ndarray:
     """Unit seeds in p, one column per parameter (clear error for an unknown name)."""
+    parameters = checks.names(parameters, "parameters", model.parameter_names, what="parameter")
     seeds = np.zeros((model.p.size, len(parameters)))
     for k, name in enumerate(parameters):
-        if name not in model.parameter_names:
-            raise KeyError(f"unknown parameter {name!r}; parameters of {model.system.name}: {', '.join(model.parameter_names)}")
         seeds[model.parameter_names.index(name), k] = 1.0
     return seeds
 
@@ -128,7 +128,7 @@ def equilibrium_sensitivity(model: Model, eq: Equilibrium, parameters: Sequence[
 
     Raises
     ------
-    KeyError
+    UnknownNameError (a KeyError)
         A name is not a parameter of the model (the message lists them).
     """
     parameters = tuple(parameters)
@@ -185,7 +185,7 @@ def mode_sensitivity(lin: LinearModel, parameters: Sequence[str], gain: np.ndarr
     ------
     ValueError
         ``lin`` is not about the stationkeeping equilibrium.
-    KeyError
+    UnknownNameError (a KeyError)
         A name is not a parameter of the model.
     """
     if lin.equilibrium is None:
