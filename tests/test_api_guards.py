@@ -157,6 +157,8 @@ CASES = {
     "Floquet with too few samples": (lambda s: tc.floquet(s.model, samples=MIN_AMPLITUDE_SAMPLES - 1), "samples"),
     "Floquet of a file name": (lambda s: tc.floquet("tecs.toml"), "target"),
     "periodic orbit negative tolerance": (lambda s: tc.periodic_orbit(s.model, tolerance=-1e-10), "tolerance"),
+    "periodic branch past e = 0.9": (lambda s: tc.periodic_branch(dumbbell(), stop=0.95), "stop"),
+    "linear model saved as CSV": (lambda s: s.lin.save("model.csv"), "path"),
     "periodic LQR on a system": (lambda s: tc.controllers.periodic_lqr(s.model.system, ["thrust_2_x"]), "orbit"),
     # limits themselves
     "bounds of the wrong shape": (lambda s: Limits(bounds={"tension": 5.0}), "limits.bounds['tension']"),

@@ -16,6 +16,7 @@ import numpy as np
 
 from . import checks
 from .equilibrium import Equilibrium, equilibrium, equilibrium_of
+from .errors import InputError
 from .kinds import eigenvalues_of_kind
 from .model import Model, model_of
 from .system import TetheredSystem
@@ -128,11 +129,11 @@ class LinearModel:
 
     def save(self, path: str | Path) -> None:
         """Write the model in the format its suffix names: ``.mat`` (:meth:`to_mat`) or ``.npz``
-        (:meth:`to_npz`); any other suffix is a ValueError naming it."""
+        (:meth:`to_npz`); any other suffix is an InputError naming ``path``."""
         writers = {".mat": self.to_mat, ".npz": self.to_npz}
         suffix = Path(path).suffix.lower()
         if suffix not in writers:
-            raise ValueError(f"{path}: unknown model file suffix {suffix!r}; use .mat (MATLAB) or .npz (numpy)")
+            raise InputError("path", f"{path}: unknown model file suffix {suffix!r}; use .mat (MATLAB) or .npz (numpy)")
         writers[suffix](path)
 
     def to_dict(self) -> dict:

@@ -35,7 +35,7 @@ import numpy as np
 
 from . import checks
 from .equilibrium import equilibrium, reference_system
-from .errors import SolverError
+from .errors import InputError, SolverError
 from .flowmap import FlowMap
 from .linear import damping_coefficient, linearize_at
 from .model import Model, model_of
@@ -429,8 +429,8 @@ def periodic_branch(
     max_points = checks.integer(max_points, "max_points", 1)
     checks.boolean(monodromy, "monodromy")
     checks.instance(system, "system", TetheredSystem, "a TetheredSystem (tc.load_system(path))")
-    if stop is not None:
-        stop = checks.finite_number(stop, "stop")
+    if stop is not None and not 0.0 <= checks.finite_number(stop, "stop") < 0.9:
+        raise InputError("stop", f"must be an eccentricity in [0, 0.9) (got {stop})")
     family = _Family(system, integrator_tolerance)
     return _continue(family, stop, monodromy, tolerance, max_step, max_points, progress)
 
