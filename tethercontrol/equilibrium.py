@@ -280,14 +280,20 @@ def equilibrium_of(model: Model, eq: object, field: str = "eq") -> Equilibrium:
     """``eq``, after checking that it is the equilibrium of ``model``'s system: same structure and
     the same numbers (an equilibrium of another system, even of the same shape, is another point)."""
     checks.instance(eq, field, Equilibrium, "the Equilibrium of this model (tc.equilibrium(model)) or None")
-    same = structure_of(eq.system) == model.structure and np.array_equal(
-        [value for _, value in parameter_table(eq.system)], model.p
-    )
-    if not same:
+    if structure_of(eq.system) != model.structure:
         raise InputError(
             field,
-            f"is the equilibrium of system {eq.system.name!r}, not of this model's {model.system.name!r} "
-            "(other numbers or another structure); compute it with tc.equilibrium(model)",
+            f"is the equilibrium of a system of another structure ({eq.system.name!r}); compute it with tc.equilibrium(model)",
+        )
+    differing = [
+        (name, value, mine) for (name, value), mine in zip(parameter_table(eq.system), model.p, strict=True) if value != mine
+    ]
+    if differing:
+        name, value, mine = differing[0]
+        raise InputError(
+            field,
+            f"is the equilibrium of another system: {name} = {value:.6g} there, {mine:.6g} in this model"
+            f"{f' (and {len(differing) - 1} more)' if len(differing) > 1 else ''}; compute it with tc.equilibrium(model)",
         )
     return eq  # type: ignore[return-value]
 
