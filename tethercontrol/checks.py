@@ -1,6 +1,6 @@
 """Argument checks shared by the Python API (and the command line): each returns the value in its
 plain Python form or raises :class:`~tethercontrol.errors.InputError` naming the argument as the
-caller wrote it (``duration``, ``t_eval``, ``weights["q_angles"]``) and what was expected.
+caller wrote it (``duration``, ``t_eval``, ``weights['theta_1']``) and what was expected.
 
 Numbers are accepted in any real type (``int``, ``float``, numpy scalars) but never as a bool;
 integers in any integral type (``np.int64`` included). Nothing is clipped or dropped: a value out of
