@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import compiled, paths, presets
+from . import checks, compiled, paths, presets
 from .config import ConfigError, load_system
 from .coordinates import Coordinates, input_names
 from .equilibrium import EquilibriumError, equilibrium
@@ -103,10 +103,13 @@ def _output_folder(text: str) -> str:
 
 def _distinct(names: Sequence[str] | None, flag: str) -> Sequence[str] | None:
     """``names`` unchanged, after refusing a name given twice (it would repeat a column or a row)."""
-    repeated = sorted({name for name in names or () if list(names).count(name) > 1})
-    if repeated:
-        raise SystemDefinitionError(flag, f"{', '.join(repeated)} given more than once")
+    checks.distinct(names or (), flag)
     return names
+
+
+def _reason(exc: Exception) -> str:
+    """What a library error says, without the argument it names (the CLI names its flag instead)."""
+    return exc.reason if isinstance(exc, InputError) else str(exc).strip('"')
 
 
 def _figure_file(text: str) -> str:
@@ -199,7 +202,7 @@ def _mode_sensitivities(lin, modes, paths: Sequence[str]) -> np.ndarray:
     try:
         return mode_sensitivity(lin, paths).for_modes(modes, lin.orbital_rate)
     except KeyError as exc:
-        raise SystemDefinitionError("--sensitivity", str(exc).strip('"')) from None
+        raise SystemDefinitionError("--sensitivity", _reason(exc)) from None
 
 
 def _print_normalised_sensitivities(model: Model, modes, sensitivity: np.ndarray, paths: Sequence[str]) -> None:
@@ -276,7 +279,7 @@ def _linearize(args: argparse.Namespace) -> int:
         try:
             lin = lin.select_inputs(args.inputs)
         except KeyError as exc:
-            raise SystemDefinitionError("--inputs", str(exc).strip('"')) from None
+            raise SystemDefinitionError("--inputs", _reason(exc)) from None
     lin.save(out)
     print(
         f"wrote {out}: A ({lin.A.shape[0]}x{lin.A.shape[1]}), B, C, D for {len(lin.state_names)} states, "
@@ -328,7 +331,7 @@ def _design(args: argparse.Namespace) -> int:
     try:
         lqr = controllers.lqr(lin, inputs, limits=limits)
     except (KeyError, controllers.NotStabilizableError) as exc:
-        raise SystemDefinitionError("--inputs", str(exc).strip('"')) from None
+        raise SystemDefinitionError("--inputs", _reason(exc)) from None
     design = lqr.design
     print(f"\nopen-loop modes (reachability for inputs {', '.join(inputs)}):")
     print(design.modes)

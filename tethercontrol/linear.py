@@ -14,9 +14,11 @@ from pathlib import Path
 
 import numpy as np
 
-from .equilibrium import Equilibrium, equilibrium
+from . import checks
+from .equilibrium import Equilibrium, equilibrium, equilibrium_of
+from .errors import InputError
 from .kinds import eigenvalues_of_kind
-from .model import Model
+from .model import Model, model_of
 from .system import TetheredSystem
 
 
@@ -92,12 +94,12 @@ class LinearModel:
 
         Raises
         ------
-        KeyError
-            A name is not an input of the model (the message lists the inputs).
+        UnknownNameError
+            A name is not an input of the model (the message lists the inputs); also a KeyError.
+        InputError
+            No names, or a name given twice.
         """
-        missing = [n for n in names if n not in self.input_names]
-        if missing:
-            raise KeyError(f"unknown inputs {missing}; available: {', '.join(self.input_names)}")
+        names = checks.names(names, "inputs", self.input_names, what="input")
         idx = [self.input_names.index(n) for n in names]
         return LinearModel(
             self.A, self.B[:, idx], self.C, self.D[:, idx], self.state_names, tuple(names), self.output_names,
@@ -127,11 +129,11 @@ class LinearModel:
 
     def save(self, path: str | Path) -> None:
         """Write the model in the format its suffix names: ``.mat`` (:meth:`to_mat`) or ``.npz``
-        (:meth:`to_npz`); any other suffix is a ValueError naming it."""
+        (:meth:`to_npz`); any other suffix is an InputError naming ``path``."""
         writers = {".mat": self.to_mat, ".npz": self.to_npz}
         suffix = Path(path).suffix.lower()
         if suffix not in writers:
-            raise ValueError(f"{path}: unknown model file suffix {suffix!r}; use .mat (MATLAB) or .npz (numpy)")
+            raise InputError("path", f"{path}: unknown model file suffix {suffix!r}; use .mat (MATLAB) or .npz (numpy)")
         writers[suffix](path)
 
     def to_dict(self) -> dict:
@@ -247,9 +249,13 @@ def linearize_at(
     LinearModel
         A, B (exact Jacobians, including the (dM/dq dq) qddot term), C = I, D = 0.
     """
-    qdot = np.zeros(model.n_q) if qdot is None else np.asarray(qdot, float)
-    u = np.zeros(model.n_u) if u is None else np.asarray(u, float)
-    x0 = np.concatenate([np.asarray(q, float), qdot])
+    checks.instance(model, "model", Model, "a Model (tc.Model(system))")
+    q = checks.vector(q, "q", model.n_q)
+    qdot = np.zeros(model.n_q) if qdot is None else checks.vector(qdot, "qdot", model.n_q)
+    u = np.zeros(model.n_u) if u is None else checks.vector(u, "u", model.n_u)
+    t = checks.finite_number(t, "t")
+    damping_coefficient = checks.non_negative_number(damping_coefficient, "damping_coefficient")
+    x0 = np.concatenate([q, qdot])
     a, b = state_jacobians(model, x0, u, t, damping_coefficient)
     n = 2 * model.n_q
     rate = float(model.orbit(t)[0])
@@ -277,8 +283,9 @@ def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, 
     LinearModel
         A, B exact at the equilibrium, C = I, D = 0, with ``equilibrium`` set.
     """
-    model = system if isinstance(system, Model) else Model(system)
-    eq = equilibrium(model) if eq is None else eq
+    model = model_of(system)
+    damped = checks.boolean(damped, "damped", allow_none=True)
+    eq = equilibrium(model) if eq is None else equilibrium_of(model, eq)
     use_damping = model.system.structural_damping_ratio > 0.0 if damped is None else damped
     coefficient = damping_coefficient(model, eq) if use_damping else 0.0
     return _linearize_at_equilibrium(model, eq, coefficient)
