@@ -101,8 +101,8 @@ def test_a_compile_killed_with_sigkill_leaves_nothing_behind(cache):
 
 # The cache key covers every source that can reach a compiled Function: a copy of the checkout whose
 # files are edited one at a time, run in fresh interpreters on one cache folder.
-REELED_DUMBBELL = """
-name = "reeled dumbbell"
+RIGID_DUMBBELL = """
+name = "rigid dumbbell"
 [orbit]
 radius = 6.9e6
 [[bodies]]
@@ -113,18 +113,19 @@ mass = 100.0
 length = 1.0e3
 density = 1.0e-3
 axial_stiffness = 1.0e5
-length_control = "tension"
+modes = { longitudinal = 0, in_plane = 0, out_of_plane = 0 }
 """
 
 CLOSED_LOOP = f"""
 import json
 import tethercontrol as tc
 from tethercontrol import compiled
-system = tc.loads_system('''{REELED_DUMBBELL}''')
+system = tc.loads_system('''{RIGID_DUMBBELL}''')
 lin = tc.linearize(system, tc.equilibrium(system))
 result = tc.simulate(system, 300.0, initial={{"theta_1": 0.02}}, progress=False,
-                     controller=tc.controllers.lqr(lin, ["tension_1"]))
-print(json.dumps({{"compiled": compiled.compilations["compiled"], "theta_1": float(result["theta_1"][-1]),
+                     controller=tc.controllers.lqr(lin, ["thrust_2_y"]))
+print(json.dumps({{"compiled": compiled.compilations["compiled"], "status": result.status,
+                  "theta_1": float(result["theta_1"][-1]),
                   "digest": compiled.source_digest()}}))
 """
 
@@ -147,7 +148,9 @@ def _closed_loop(source: Path, cache: Path) -> dict:
 @pytest.mark.slow
 def test_editing_any_compiled_source_compiles_anew_and_a_changed_law_changes_the_result(source_copy, cache):
     first = _closed_loop(source_copy, cache)
-    assert first["compiled"] > 0
+    # The LQR on the along-track thrust damps the libration over the run (0.02 -> 0.0144 rad in 300 s):
+    # a law scaled by 1.01 changes where it ends.
+    assert first["status"] == "completed" and first["compiled"] > 0 and first["theta_1"] < 0.018
     again = _closed_loop(source_copy, cache)
     assert again == {**first, "compiled": 0}, "an unchanged checkout must reuse every library"
     for edited in ("controllers/analysis.py", "tethercontrol/sweeps/engine.py"):
@@ -163,7 +166,7 @@ def test_editing_any_compiled_source_compiles_anew_and_a_changed_law_changes_the
     law.write_text(text.replace("return ca.fmin(ca.fmax(u0 - ca.mtimes(gain, x - x0), low), high)", changed))
     assert law.read_text() != text
     scaled = _closed_loop(source_copy, cache)
-    assert scaled["compiled"] > 0 and scaled["theta_1"] != first["theta_1"]
+    assert scaled["status"] == "completed" and scaled["compiled"] > 0 and scaled["theta_1"] != first["theta_1"]
 
 
 def test_the_digest_names_files_relative_to_the_package_and_covers_controllers_and_sweeps():
