@@ -1,0 +1,17 @@
+"""An independent truth model: every tether as a chain of point masses ("beads") joined by
+tension-only spring-dampers, every node in the inertial frame under exact inverse-square gravity
+(docs/truth-model.md).
+
+* :func:`simulate_beads` integrates it (``tethercontrol.truth.simulate``) and returns a
+  ``tc.SimulationResult`` with the design model's libration and stretch columns;
+* :func:`bead_equilibrium` and :func:`bead_modes` give its relative equilibrium on a circular
+  orbit and the eigenvalues of its linearisation (``tethercontrol.truth.modes``);
+* :func:`bead_chain` is the discretisation itself (``tethercontrol.truth.chain``).
+"""
+
+from __future__ import annotations
+
+from .chain import BeadChain, bead_chain
+from .simulate import BeadResult, simulate_beads
+
+__all__ = ["BeadChain", "BeadResult", "bead_chain", "simulate_beads"]

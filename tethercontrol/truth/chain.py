@@ -1,0 +1,161 @@
+"""The lumped-mass ("bead") discretisation of a system: node masses and axial segments.
+
+Every tether j of unstretched length l_j is cut into K_j + 1 equal segments of unstretched length
+L0_j = l_j / (K_j + 1), joined by K_j beads. The nodes form one chain, numbered from the lowest:
+body 1, the K_1 beads of tether 1 (upwards), body 2, ..., body N; segment m joins nodes m and m + 1.
+Each segment's tether mass rho_j L0_j is split half to each end node, so an interior bead weighs
+rho_j L0_j and body i weighs m_i + (rho_{i-1} L0_{i-1} + rho_i L0_i) / 2: the chain's total mass is
+the system's, and its first moment is that of the continuous tether for any configuration linear in
+the unstretched coordinate (the trapezoid rule).
+
+Only fixed-length tethers, finite masses and no crawlers: reeling, crawlers and a body held at the
+centre of mass are later work, refused with an InputError naming the field.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from ..system import TetheredSystem
+
+
+@dataclass(frozen=True)
+class BeadChain:
+    """The nodes and segments of a system's bead model (module docstring).
+
+    Attributes
+    ----------
+    system : TetheredSystem
+        The system discretised.
+    beads : tuple of int
+        Beads K_j of every tether.
+    masses : numpy.ndarray
+        Node masses [kg], (nodes,).
+    rest_lengths : numpy.ndarray
+        Unstretched segment lengths L0 [m], (segments,).
+    stiffness : numpy.ndarray
+        EA of the tether each segment belongs to [N], (segments,).
+    tether_of_segment : numpy.ndarray
+        0-based tether of every segment.
+    body_nodes : numpy.ndarray
+        Node index of every body, (N,).
+    """
+
+    system: TetheredSystem
+    beads: tuple[int, ...]
+    masses: np.ndarray
+    rest_lengths: np.ndarray
+    stiffness: np.ndarray
+    tether_of_segment: np.ndarray
+    body_nodes: np.ndarray
+
+    @property
+    def n_nodes(self) -> int:
+        return len(self.masses)
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.rest_lengths)
+
+    @property
+    def segment_s(self) -> list[np.ndarray]:
+        """For every tether, the unstretched coordinate s = x / l of its K_j + 2 nodes (0 at body j)."""
+        return [np.linspace(0.0, 1.0, k + 2) for k in self.beads]
+
+    def parameters(self, damping: float = 0.0, rate: float = 0.0) -> np.ndarray:
+        """The parameter vector of ``dynamics.chain_functions``: [mu, c [s], frame rate w [rad/s],
+        node masses, segment EA, segment L0]."""
+        head = [self.system.orbit.mu, damping, rate]
+        return np.concatenate([head, self.masses, self.stiffness, self.rest_lengths])
+
+    def tether_segments(self, j: int) -> np.ndarray:
+        """0-based segment indices of tether j (0-based), from body j up."""
+        return np.flatnonzero(self.tether_of_segment == j)
+
+    def highest_axial_rate(self) -> float:
+        """An upper bound of the chain's highest axial angular frequency [rad/s]: for a node between
+        two segments, omega^2 <= (k_below + k_above) (1/m_node + ...) <= 2 max over neighbours of
+        k / m, taken as 2 sqrt(max_m k_m / min(adjacent node masses)) (Gershgorin on the stiffness
+        over the mass)."""
+        k = self.stiffness / self.rest_lengths
+        lightest = np.minimum(self.masses[:-1], self.masses[1:])
+        return float(2.0 * np.sqrt(np.max(k / lightest)))
+
+
+def _beads_per_tether(system: TetheredSystem, beads: int | Sequence[int]) -> tuple[int, ...]:
+    counts = [beads] * system.n_tethers if isinstance(beads, (int, np.integer)) and not isinstance(beads, bool) else beads
+    try:
+        counts = list(counts)  # type: ignore[arg-type]
+    except TypeError:
+        raise InputError("beads", f"must be an integer >= 1 or one per tether (got {beads!r})") from None
+    if len(counts) != system.n_tethers:
+        raise InputError("beads", f"needs one count per tether ({system.n_tethers}), got {len(counts)}")
+    for j, k in enumerate(counts, start=1):
+        where = "beads" if isinstance(beads, (int, np.integer)) else f"beads[{j}]"
+        if not isinstance(k, (int, np.integer)) or isinstance(k, bool):
+            raise InputError(where, f"must be an integer (got {k!r})")
+        if k < 1:
+            raise InputError(where, f"must be >= 1 bead per tether (got {k})")
+    return tuple(int(k) for k in counts)
+
+
+def supported(system: TetheredSystem) -> None:
+    """Raise an InputError naming the field of anything the bead model does not (yet) model:
+    a tether that is not of fixed length (reeling), a crawler, a body of infinite mass."""
+    for j, tether in enumerate(system.tethers, start=1):
+        if tether.length_control != "fixed":
+            raise InputError(
+                f"tethers[{j}].length_control",
+                f"the bead truth model has fixed-length tethers only (got {tether.length_control!r}); reeling is later work",
+            )
+    if system.crawlers:
+        raise InputError(
+            "crawlers[1].body", f"the bead truth model has no crawlers yet (crawler on body {system.crawlers[0].body})"
+        )
+    held = system.infinite_body
+    if held is not None:
+        raise InputError(
+            f"bodies[{held}].mass", "the bead truth model needs finite masses (a body held at the centre of mass is later work)"
+        )
+
+
+def bead_chain(system: TetheredSystem, beads: int | Sequence[int]) -> BeadChain:
+    """The bead chain of ``system`` with ``beads`` beads per tether (an int, or one per tether).
+
+    Raises
+    ------
+    InputError
+        ``beads`` (or ``beads[j]``) is not an integer >= 1; the system has what the model lacks
+        (:func:`supported`).
+    """
+    supported(system)
+    counts = _beads_per_tether(system, beads)
+    for j, tether in enumerate(system.tethers, start=1):
+        if tether.density <= 0.0:
+            raise InputError(
+                f"tethers[{j}].density", "a massless tether has no beads to carry (the bead model needs density > 0)"
+            )
+    masses = [b.mass for b in system.bodies[:1]]
+    rest, stiffness, owner, body_nodes = [], [], [], [0]
+    for j, (tether, k) in enumerate(zip(system.tethers, counts, strict=True)):
+        piece = tether.length / (k + 1)
+        bead = tether.density * piece
+        masses[-1] += 0.5 * bead
+        masses += [bead] * k + [system.bodies[j + 1].mass + 0.5 * bead]
+        rest += [piece] * (k + 1)
+        stiffness += [tether.axial_stiffness] * (k + 1)
+        owner += [j] * (k + 1)
+        body_nodes.append(len(masses) - 1)
+    return BeadChain(
+        system,
+        counts,
+        np.array(masses, float),
+        np.array(rest, float),
+        np.array(stiffness, float),
+        np.array(owner, int),
+        np.array(body_nodes, int),
+    )

@@ -1,0 +1,277 @@
+"""``simulate_beads``: the bead truth model integrated in the inertial frame.
+
+Every node (bodies and beads) moves under the exact inverse-square gravity of the system's orbit and
+its segments' tensions (``dynamics.py``); the orbit of the centre of mass is propagated, not
+prescribed. The initial state is the assumed-mode model's (its stationkeeping equilibrium with the
+system's or the given initial conditions, exactly as ``tc.simulate`` starts), mapped onto the beads
+(``initial.py``). Integration: SUNDIALS CVODES through CasADi, the right-hand side compiled to C once
+per node count (``tethercontrol.compiled``). Default ``method="adams"`` (non-stiff, functional
+iteration): undamped, the chain's axial modes up to its highest, about 2 (K+1) sqrt(EA/rho) / l, are
+oscillatory and must be resolved by any multistep method (BDF of order 3-5 is unstable on them
+otherwise), so its cost grows as K times the duration (the guard :data:`MAX_AXIAL_PERIODS`);
+``method="bdf"`` (Newton on the exact Jacobian) suits a damped chain.
+
+The result is a :class:`BeadResult`, a ``tc.SimulationResult`` whose coordinates are the librations
+``theta_j``, ``phi_j`` of the chords (``frames.py``) and whose ``stretch_j`` is the chord length minus
+the unstretched length: the design model's definitions, so the columns compare one to one.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .. import native_output
+from ..compiled import compiled
+from ..errors import InputError
+from ..model import Model
+from ..simulate import DEFAULT_OUTPUTS, SimulationError, SimulationResult, _setup
+from ..system import TetheredSystem
+from ..tether_terms import TENSION_POINTS
+from .chain import BeadChain, bead_chain
+from .dynamics import chain_functions
+from .frames import chord_coordinates
+from .initial import initial_state
+
+# The most periods of the chain's highest axial mode a run may span: a resolving integrator takes
+# 15-20 steps per period, about 4e5 steps a minute on one core here (compiled right-hand side, 64
+# nodes), so this is a run of roughly an hour.
+MAX_AXIAL_PERIODS = 2.0e6
+METHODS = ("adams", "bdf")
+
+
+@dataclass
+class BeadResult(SimulationResult):
+    """A ``tc.SimulationResult`` of the bead model (coordinates ``theta_j``, ``phi_j``; no inputs;
+    ``hamiltonian`` None), with the bead states.
+
+    Attributes
+    ----------
+    chain : BeadChain
+        The discretisation (node masses, segments).
+    positions, velocities : numpy.ndarray
+        Inertial node states [m, m/s], (n_t, nodes, 3), nodes numbered from body 1 up.
+    segment_tension : numpy.ndarray
+        Tension of every segment [N], (n_t, segments); 0 where slack.
+    snap_loads : list of dict
+        One entry per retightening of a segment seen at the output times: ``tether`` and
+        ``segment`` (1-based, from body j up), ``slack_at`` and ``taut_at`` [s] (first output time
+        slack, first output time taut again), ``peak_tension`` [N] and ``peak_at`` [s] (the largest
+        tension at the output times until it is slack again or the run ends).
+    """
+
+    chain: BeadChain | None = None
+    positions: np.ndarray | None = None
+    velocities: np.ndarray | None = None
+    segment_tension: np.ndarray | None = None
+    snap_loads: list[dict] = field(default_factory=list)
+
+
+def check_axial_resolution(chain: BeadChain, duration: float) -> None:
+    """InputError naming ``beads`` when the run would span more than :data:`MAX_AXIAL_PERIODS`
+    periods of the chain's highest axial mode, with the largest bead count that fits."""
+    periods = duration * chain.highest_axial_rate() / (2.0 * math.pi)
+    if periods <= MAX_AXIAL_PERIODS:
+        return
+    most = max(chain.beads)
+    fitting = int((most + 1) * MAX_AXIAL_PERIODS / periods) - 1  # the highest rate grows as K + 1
+    advice = f"use beads <= {fitting}" if fitting >= 1 else "shorten the duration: even 1 bead is too stiff for it"
+    raise InputError(
+        "beads",
+        f"{most} beads per tether make the axial wave too stiff for {duration:.6g} s: its highest mode "
+        f"(period {2 * math.pi / chain.highest_axial_rate():.3g} s) would be resolved over {periods:.3g} periods, "
+        f"more than {MAX_AXIAL_PERIODS:.0e}; {advice}",
+    )
+
+
+def _integrator_function(chain: BeadChain) -> ca.Function:
+    function = chain_functions(chain.n_nodes)["ode"]
+    return compiled("tc_beads", ("beads", chain.n_nodes), lambda: function)
+
+
+def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
+    options = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps}
+    if method == "adams":
+        options.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+    return options
+
+
+def simulate_beads(
+    system: TetheredSystem | Model,
+    duration: float,
+    beads: int | Sequence[int] = 20,
+    initial=None,
+    *,
+    t_eval=None,
+    damped: bool | None = None,
+    method: str = "adams",
+    rtol: float = 1e-10,
+    atol: float = 1e-6,
+    chunk: int = 400,
+    max_steps: int = 10**8,
+) -> BeadResult:
+    """Integrate the bead model of ``system`` for ``duration`` seconds from t = 0.
+
+    Parameters
+    ----------
+    system
+        The system (fixed-length tethers, finite masses, no crawlers), or its assumed-mode model.
+    duration
+        Simulated time [s], positive.
+    beads
+        Beads per tether K >= 1 (an int, or one per tether); each tether is K + 1 segments.
+    initial
+        As for ``tc.simulate``: None (the system's ``[initial]`` over the stationkeeping equilibrium),
+        a mapping of assumed-mode coordinate names to absolute values, an InitialConditions, or a
+        full assumed-mode state; mapped onto the beads (``truth.initial``).
+    t_eval
+        Output times [s] in [0, duration], increasing (0 added); default: 4001 equally spaced.
+    damped
+        Segment damping c EA e' with the design model's c = 2 zeta / omega_L1 (``tc.linear``);
+        default: when the system has a damping ratio.
+    method
+        ``"adams"`` (default) or ``"bdf"`` (module docstring).
+    rtol, atol
+        CVODES relative and absolute tolerances (states in m and m/s, inertial: |r| ~ 7e6 m).
+    chunk
+        Output times per integrator call.
+    max_steps
+        Integrator steps allowed per call.
+
+    Returns
+    -------
+    BeadResult
+        Librations, stretches, tensions (21 points per tether, the segment's at each), the inertial
+        ``energy`` [J] and ``angular_momentum_x|y|z`` [kg m^2/s] in ``signals``, slack events and
+        snap loads.
+
+    Raises
+    ------
+    InputError
+        ``duration``, ``beads``, ``method``, ``t_eval``, or a system the model lacks (its field named).
+    SimulationError
+        CVODES failed; ``error.result`` holds the result up to there.
+    """
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
+    if method not in METHODS:
+        raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
+    design = system if isinstance(system, Model) else None
+    system = design.system if design is not None else system
+    chain = bead_chain(system, beads)
+    check_axial_resolution(chain, duration)
+    model = design if design is not None else Model(system)
+    setup = _setup(model, initial, None, damped)
+    n = model.n_q
+    x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
+    outputs = _output_times(duration, t_eval)
+    function = _integrator_function(chain)
+    parameters = chain.parameters(setup.damping)
+    options = _options(method, rtol, atol, max_steps)
+    stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
+    start = time.perf_counter()
+    states, times = [x], [0.0]
+    status, message = "completed", ""
+    for first in range(1, len(outputs), chunk):
+        grid = outputs[first : first + chunk]
+        integrator = ca.integrator("tc_beads_run", "cvodes", function, times[-1], list(grid), options)
+        try:
+            with native_output.captured():
+                out = integrator(x0=states[-1], p=parameters)
+        except RuntimeError as exc:
+            status, message = "failed", f"CVODES failed after t = {times[-1]:.6g} s: {str(exc).splitlines()[-1]}"
+            break
+        run = integrator.stats()
+        stats["steps"] += int(run.get("nsteps", 0))
+        stats["residual_evaluations"] += int(run.get("nfevals", 0))
+        stats["integrator_calls"] += 1
+        states += list(np.array(out["xf"]).T)
+        times += list(grid)
+    stats["wall_time"] = time.perf_counter() - start
+    result = _result(chain, np.array(times), np.array(states), parameters, status, message, stats)
+    if status == "failed":
+        raise SimulationError(f"{system.name} (beads): {message}", result)
+    return result
+
+
+def _output_times(duration: float, t_eval) -> np.ndarray:
+    if t_eval is None:
+        return np.linspace(0.0, duration, DEFAULT_OUTPUTS)
+    times = np.asarray(t_eval, float)
+    if times.ndim != 1 or np.any(np.diff(times) <= 0) or times[0] < 0 or times[-1] > duration * (1 + 1e-12):
+        raise InputError("t_eval", "must be increasing times in [0, duration]")
+    return times if times[0] == 0.0 else np.concatenate([[0.0], times])
+
+
+def _result(chain: BeadChain, t, x, parameters, status, message, stats) -> BeadResult:
+    system, count, nodes = chain.system, len(t), chain.n_nodes
+    r, v = x[:, : 3 * nodes].reshape(count, nodes, 3), x[:, 3 * nodes :].reshape(count, nodes, 3)
+    theta, phi, theta_dot, phi_dot, chord = chord_coordinates(chain.masses, chain.body_nodes, r, v)
+    functions = chain_functions(nodes)
+    tension = np.array(functions["tension"].map(count)(x.T, parameters)).reshape(count, chain.n_segments)
+    energy = np.array(functions["energy"].map(count)(x.T, parameters)).ravel()
+    momentum = np.einsum("n,snk->sk", chain.masses, np.cross(r, v))
+    names = tuple(f"{kind}_{j}" for j in range(1, system.n_tethers + 1) for kind in ("theta", "phi"))
+    q = np.stack([theta, phi], axis=-1).reshape(count, -1)
+    qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
+    lengths = np.tile([tether.length for tether in system.tethers], (count, 1))
+    signals = {"energy": energy, **{f"angular_momentum_{a}": momentum[:, k] for k, a in enumerate("xyz")}}
+    events, snaps = slack_history(chain, t, tension)
+    return BeadResult(
+        system, t, q, qdot, names, lengths, chord - lengths, _tension_points(chain, tension), None,
+        np.zeros((count, 0)), (), status, message, events, stats, signals,
+        chain=chain, positions=r, velocities=v, segment_tension=tension, snap_loads=snaps,
+    )  # fmt: skip
+
+
+def _tension_points(chain: BeadChain, tension: np.ndarray) -> np.ndarray:
+    """(samples, tethers, 21): at each of the design model's points s = 0, 0.05, ..., 1 the tension
+    of the segment that holds it (the upper one at a bead, the last at s = 1)."""
+    points = np.linspace(0.0, 1.0, TENSION_POINTS)
+    along = []
+    for j, k in enumerate(chain.beads):
+        segments = chain.tether_segments(j)
+        which = np.minimum((points * (k + 1)).astype(int), k)
+        along.append(tension[:, segments[which]])
+    return np.stack(along, axis=1)
+
+
+def slack_history(chain: BeadChain, t: np.ndarray, tension: np.ndarray) -> tuple[list, list[dict]]:
+    """Slack events (t, description) and snap loads (:class:`BeadResult`) from segment tensions
+    [N] (samples x segments) at the output times ``t`` [s]."""
+    slack = tension <= 0.0
+    events, snaps = [], []
+    for m in np.flatnonzero(slack.any(axis=0)):
+        j = int(chain.tether_of_segment[m])
+        k = int(m - chain.tether_segments(j)[0]) + 1
+        where = f"tethers[{j + 1}] segment {k}"
+        changes = np.flatnonzero(np.diff(slack[:, m].astype(int))) + 1
+        went = [i for i in changes if slack[i, m]]
+        if slack[0, m]:
+            went = [0, *went]
+        for i in went:
+            events.append((float(t[i]), f"{where} went slack at t = {t[i]:.6g} s"))
+            later = np.flatnonzero(~slack[i:, m])
+            if later.size == 0:
+                continue
+            taut = i + int(later[0])
+            again = np.flatnonzero(slack[taut:, m])
+            end = taut + int(again[0]) if again.size else len(t)
+            peak = taut + int(np.argmax(tension[taut:end, m]))
+            events.append(
+                (
+                    float(t[taut]),
+                    f"{where} taut again at t = {t[taut]:.6g} s, peak {tension[peak, m]:.6g} N at t = {t[peak]:.6g} s",
+                )
+            )
+            snaps.append(
+                {"tether": j + 1, "segment": k, "slack_at": float(t[i]), "taut_at": float(t[taut]),
+                 "peak_tension": float(tension[peak, m]), "peak_at": float(t[peak])}
+            )  # fmt: skip
+    events.sort()
+    return events, snaps
