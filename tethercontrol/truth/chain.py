@@ -66,10 +66,10 @@ class BeadChain:
         """For every tether, the unstretched coordinate s = x / l of its K_j + 2 nodes (0 at body j)."""
         return [np.linspace(0.0, 1.0, k + 2) for k in self.beads]
 
-    def parameters(self, damping: float = 0.0, rate: float = 0.0) -> np.ndarray:
+    def parameters(self, damping: float = 0.0, rate: float = 0.0, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
         """The parameter vector of ``dynamics.chain_functions``: [mu, c [s], frame rate w [rad/s],
-        node masses, segment EA, segment L0]."""
-        head = [self.system.orbit.mu, damping, rate]
+        origin o [m], node masses, segment EA, segment L0]."""
+        head = [self.system.orbit.mu, damping, rate, *origin]
         return np.concatenate([head, self.masses, self.stiffness, self.rest_lengths])
 
     def tether_segments(self, j: int) -> np.ndarray:

@@ -2,10 +2,12 @@
 Kelvin-Voigt segments, in an Earth-centred frame that rotates at a constant rate w about its z axis
 (w = 0: inertial).
 
-State x = [r; v] [m, m/s]: r = (x_1, y_1, z_1, x_2, ...) the node positions in that frame, node-major,
-v their velocities relative to it. Parameters p = [mu, c, w, masses (nodes), EA (segments), L0
-(segments)]: mu [m^3/s^2], c the Rayleigh coefficient [s] (docs/model.md, Eq. 21), w [rad/s], node
-masses [kg], axial stiffness EA [N] and unstretched length L0 [m] of every segment. The Functions
+State x = [r; v] [m, m/s]: r = (x_1, y_1, z_1, x_2, ...) the node positions in that frame relative to
+a fixed point o of it (node-major; o = 0 for the simulation, the equilibrium's centre of mass for the
+equilibrium, where node offsets of a few km keep full precision in the spring forces), v their
+velocities relative to the frame. Parameters p = [mu, c, w, o (3), masses (nodes), EA (segments), L0
+(segments)]: mu [m^3/s^2], c the Rayleigh coefficient [s] (docs/model.md, Eq. 21), w [rad/s], o [m],
+node masses [kg], axial stiffness EA [N] and unstretched length L0 [m] of every segment. The Functions
 depend on the node count only, so one compiled library serves every system with as many nodes.
 
 Segment m joins nodes m and m + 1: d = r_{m+1} - r_m, strain e = |d| / L0 - 1, strain rate
@@ -22,7 +24,7 @@ import functools
 
 import casadi as ca
 
-FIXED_PARAMETERS = 3  # mu, c, w
+FIXED_PARAMETERS = 6  # mu, c, w, o
 
 
 def parameter_count(n_nodes: int) -> int:
@@ -37,7 +39,7 @@ class ChainSymbols:
         self.n_nodes = n
         self.x = ca.SX.sym("x", 6 * n)
         self.p = ca.SX.sym("p", parameter_count(n))
-        self.mu, self.c, self.w = self.p[0], self.p[1], self.p[2]
+        self.mu, self.c, self.w, origin = self.p[0], self.p[1], self.p[2], self.p[3:6]
         self.masses = self.p[FIXED_PARAMETERS : FIXED_PARAMETERS + n].T
         self.stiffness = self.p[FIXED_PARAMETERS + n : FIXED_PARAMETERS + n + s].T
         self.rest = self.p[FIXED_PARAMETERS + n + s :].T
@@ -51,18 +53,19 @@ class ChainSymbols:
         pull = self.stiffness * (self.strain + self.c * strain_rate)
         taut = ca.logic_and(self.strain > 0.0, pull > 0.0)
         self.tension = ca.if_else(taut, pull, 0.0)
-        self.radius = ca.sqrt(ca.sum1(self.r * self.r))
+        self.absolute = self.r + ca.repmat(origin, 1, n)  # from the Earth's centre
+        self.radius = ca.sqrt(ca.sum1(self.absolute * self.absolute))
 
     def acceleration(self) -> ca.SX:
         """3 x nodes: the node accelerations relative to the frame [m/s^2]."""
         pull = ca.repmat(self.tension / self.length, 3, 1) * self.d  # on the lower node of each segment
         zero = ca.SX.zeros(3, 1)
         force = ca.horzcat(pull, zero) - ca.horzcat(zero, pull)
-        gravity = -ca.repmat(self.mu / self.radius**3, 3, 1) * self.r
+        gravity = -ca.repmat(self.mu / self.radius**3, 3, 1) * self.absolute
         axis = ca.vertcat(0.0, 0.0, self.w)
         frame = ca.SX.zeros(3, self.n_nodes)
         for k in range(self.n_nodes):
-            frame[:, k] = -2.0 * ca.cross(axis, self.v[:, k]) - ca.cross(axis, ca.cross(axis, self.r[:, k]))
+            frame[:, k] = -2.0 * ca.cross(axis, self.v[:, k]) - ca.cross(axis, ca.cross(axis, self.absolute[:, k]))
         return force / ca.repmat(self.masses, 3, 1) + gravity + frame
 
     def energy(self) -> ca.SX:

@@ -1,0 +1,148 @@
+"""The bead model's relative equilibrium on a circular orbit: every node at rest in an Earth-centred
+frame that turns at a constant rate w about the orbit normal.
+
+In that frame (x through the centre of mass, y along-track, z the orbit normal: the orbital frame's
+axes, origin at the Earth's centre) the nodes satisfy a(r, v = 0; w) = 0 (``dynamics.py``: segment
+tensions, exact gravity, centrifugal force). The family of such equilibria is fixed by two
+conditions: the chain's centre of mass at the orbit's radius R on the x axis (its y = 0; the
+rotation about z is a symmetry, so one force equation, the total torque about z, is redundant).
+The unknowns are the node positions and w, which differs from the mean motion sqrt(mu / R^3) of the
+centre of mass at O((l/R)^2) (the gravity-gradient force on the chain). Solved by Gauss-Newton on
+the exact (CasADi) Jacobian from the assumed-mode equilibrium mapped onto the beads.
+"""
+
+from __future__ import annotations
+
+import functools
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from ..equilibrium import equilibrium as design_equilibrium
+from ..errors import InputError, SolverError
+from ..model import Model
+from ..system import TetheredSystem
+from .chain import BeadChain, bead_chain
+from .dynamics import ChainSymbols
+from .initial import orbital_nodes
+
+
+@dataclass(frozen=True)
+class BeadEquilibrium:
+    """The relative equilibrium (module docstring).
+
+    Attributes
+    ----------
+    chain : BeadChain
+        The discretisation.
+    positions : numpy.ndarray
+        Node positions in the rotating Earth-centred frame relative to ``origin`` [m], (nodes, 3).
+    origin : numpy.ndarray
+        (R, 0, 0): the centre of mass's place in that frame [m].
+    rate : float
+        The frame's rate w [rad/s].
+    tension : numpy.ndarray
+        Segment tensions [N], (segments,).
+    stretch : numpy.ndarray
+        Chord length minus unstretched length of every tether [m].
+    residual : float
+        The largest node acceleration left [m/s^2].
+    """
+
+    chain: BeadChain
+    positions: np.ndarray
+    origin: np.ndarray
+    rate: float
+    tension: np.ndarray
+    stretch: np.ndarray
+    residual: float
+
+    @property
+    def state(self) -> np.ndarray:
+        """x = [r; v = 0] in the rotating frame, relative to ``origin`` (node-major)."""
+        return np.concatenate([self.positions.ravel(), np.zeros(self.positions.size)])
+
+    def parameters(self, damping: float = 0.0) -> np.ndarray:
+        """The dynamics' parameter vector at the equilibrium (``BeadChain.parameters``)."""
+        return self.chain.parameters(damping, self.rate, self.origin)
+
+
+@functools.cache
+def static_functions(n_nodes: int) -> ca.Function:
+    """(x, p) -> (a, da/dx, da/dw, tension): node accelerations relative to the frame, their exact
+    Jacobians by the state and by the frame rate w = p[2], and the segment tensions."""
+    sym = ChainSymbols(n_nodes)
+    acceleration = ca.vec(sym.acceleration())
+    return ca.Function(
+        "bead_static",
+        [sym.x, sym.p],
+        [acceleration, ca.jacobian(acceleration, sym.x), ca.jacobian(acceleration, sym.w), sym.tension],
+    )
+
+
+def bead_equilibrium(
+    system: TetheredSystem | Model, beads=20, *, tolerance: float = 1e-10, max_iterations: int = 30
+) -> BeadEquilibrium:
+    """The relative equilibrium of the bead model of a system on a circular orbit.
+
+    Parameters
+    ----------
+    system
+        The system, or its assumed-mode model (whose equilibrium is the first guess).
+    beads
+        Beads per tether (``bead_chain``).
+    tolerance
+        Gauss-Newton stops when the largest node acceleration is below this [m/s^2].
+    max_iterations
+        Iterations allowed.
+
+    Raises
+    ------
+    InputError
+        The orbit is not circular (``orbit.eccentricity``), or ``beads`` / the system as for
+        ``bead_chain``.
+    SolverError
+        Gauss-Newton did not converge, or a segment is slack at the solution.
+    """
+    model = system if isinstance(system, Model) else Model(system)
+    system = model.system
+    if not system.orbit.is_circular:
+        raise InputError("orbit.eccentricity", "a relative equilibrium exists only on a circular orbit")
+    chain = bead_chain(system, beads)
+    n = chain.n_nodes
+    eq = design_equilibrium(model)
+    rho, _ = orbital_nodes(model, chain, eq.vector, np.zeros(model.n_q))
+    weights = chain.masses / chain.masses.sum()
+    radius = system.orbit.a
+    origin = np.array([radius, 0.0, 0.0])
+    positions = rho - weights @ rho  # relative to the origin (R, 0, 0)
+    rate = system.orbit.mean_motion
+    evaluate = static_functions(n)
+    for _ in range(max_iterations):
+        parameters = chain.parameters(0.0, rate, origin)
+        x = np.concatenate([positions.ravel(), np.zeros(3 * n)])
+        acceleration, by_state, by_rate, tension = (np.array(v) for v in evaluate(x, parameters))
+        centre = weights @ positions
+        # Constraints as accelerations (times w^2): the centre of mass at (R, 0, .).
+        residual = np.concatenate([acceleration.ravel(), rate**2 * centre[:2]])
+        worst = float(np.max(np.abs(acceleration)))
+        if worst < tolerance:
+            break
+        constraint = np.zeros((2, 3 * n + 1))
+        constraint[0, 0 : 3 * n : 3] = rate**2 * weights
+        constraint[1, 1 : 3 * n : 3] = rate**2 * weights
+        jacobian = np.vstack([np.hstack([by_state[:, : 3 * n], by_rate]), constraint])
+        step = np.linalg.lstsq(jacobian, -residual, rcond=None)[0]
+        positions = positions + step[:-1].reshape(n, 3)
+        rate += float(step[-1])
+    else:
+        raise SolverError(
+            f"bead equilibrium: Gauss-Newton did not converge in {max_iterations} iterations (residual {worst:.3e} m/s^2)"
+        )
+    tension = tension.ravel()
+    if np.any(tension <= 0.0):
+        raise SolverError(f"bead equilibrium: segment {int(np.argmin(tension)) + 1} is slack at the solution")
+    chords = np.linalg.norm(positions[chain.body_nodes[1:]] - positions[chain.body_nodes[:-1]], axis=1)
+    stretch = chords - np.array([t.length for t in system.tethers])
+    return BeadEquilibrium(chain, positions, origin, rate, tension, stretch, worst)
