@@ -27,6 +27,8 @@ from .chain import BeadChain, bead_chain
 from .dynamics import ChainSymbols
 from .initial import orbital_nodes
 
+ROUND_OFF_STEPS = 16  # a Newton step below this many ulps of the node offsets ends the iteration
+
 
 @dataclass(frozen=True)
 class BeadEquilibrium:
@@ -93,7 +95,8 @@ def bead_equilibrium(
     beads
         Beads per tether (``bead_chain``).
     tolerance
-        Gauss-Newton stops when the largest node acceleration is below this [m/s^2].
+        Gauss-Newton stops when the largest node acceleration is below this [m/s^2], or when its
+        step is at the round-off of the node offsets (:data:`ROUND_OFF_STEPS`).
     max_iterations
         Iterations allowed.
 
@@ -119,16 +122,16 @@ def bead_equilibrium(
     positions = rho - weights @ rho  # relative to the origin (R, 0, 0)
     rate = system.orbit.mean_motion
     evaluate = static_functions(n)
+    converged = False
     for _ in range(max_iterations):
-        parameters = chain.parameters(0.0, rate, origin)
         x = np.concatenate([positions.ravel(), np.zeros(3 * n)])
-        acceleration, by_state, by_rate, tension = (np.array(v) for v in evaluate(x, parameters))
-        centre = weights @ positions
-        # Constraints as accelerations (times w^2): the centre of mass at (R, 0, .).
-        residual = np.concatenate([acceleration.ravel(), rate**2 * centre[:2]])
+        acceleration, by_state, by_rate, tension = (np.array(v) for v in evaluate(x, chain.parameters(0.0, rate, origin)))
         worst = float(np.max(np.abs(acceleration)))
-        if worst < tolerance:
+        if converged or worst < tolerance:
             break
+        # Constraints as accelerations (times w^2): the centre of mass at the origin (R, 0, 0), its y = 0.
+        centre = weights @ positions
+        residual = np.concatenate([acceleration.ravel(), rate**2 * centre[:2]])
         constraint = np.zeros((2, 3 * n + 1))
         constraint[0, 0 : 3 * n : 3] = rate**2 * weights
         constraint[1, 1 : 3 * n : 3] = rate**2 * weights
@@ -136,6 +139,9 @@ def bead_equilibrium(
         step = np.linalg.lstsq(jacobian, -residual, rcond=None)[0]
         positions = positions + step[:-1].reshape(n, 3)
         rate += float(step[-1])
+        # A step at the round-off of the positions: stiff segments (EA / (L0 m) large) turn that
+        # round-off into accelerations above ``tolerance``, which no iteration can remove.
+        converged = float(np.max(np.abs(step[:-1]))) <= ROUND_OFF_STEPS * np.finfo(float).eps * float(np.max(np.abs(positions)))
     else:
         raise SolverError(
             f"bead equilibrium: Gauss-Newton did not converge in {max_iterations} iterations (residual {worst:.3e} m/s^2)"

@@ -110,8 +110,8 @@ def simulate_beads(
     t_eval=None,
     damped: bool | None = None,
     method: str = "adams",
-    rtol: float = 1e-10,
-    atol: float = 1e-6,
+    rtol: float = 1e-12,
+    atol: float = 1e-9,
     chunk: int = 400,
     max_steps: int = 10**8,
 ) -> BeadResult:
@@ -170,12 +170,49 @@ def simulate_beads(
     n = model.n_q
     x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
     outputs = _output_times(duration, t_eval)
+    run = integrate(
+        chain, x, outputs, chain.parameters(setup.damping), method=method, rtol=rtol, atol=atol, chunk=chunk, max_steps=max_steps
+    )
+    result = _result(chain, run, chain.parameters(setup.damping))
+    if run.status == "failed":
+        raise SimulationError(f"{system.name} (beads): {run.message}", result)
+    return result
+
+
+@dataclass
+class Run:
+    """What :func:`integrate` computed: output ``times`` [s], ``states`` (times x 6 nodes, inertial
+    x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``."""
+
+    times: np.ndarray
+    states: np.ndarray
+    status: str
+    message: str
+    stats: dict
+
+
+def integrate(
+    chain: BeadChain,
+    x0: np.ndarray,
+    outputs: np.ndarray,
+    parameters: np.ndarray,
+    *,
+    method: str = "adams",
+    rtol: float = 1e-12,
+    atol: float = 1e-9,
+    chunk: int = 400,
+    max_steps: int = 10**8,
+) -> Run:
+    """Integrate the chain's equations (``dynamics.chain_functions``, compiled) from x0 at
+    ``outputs[0]`` through the output times [s] with CVODES, ``chunk`` outputs per call; a failure
+    ends the run early (status "failed") with what was computed up to there."""
+    if method not in METHODS:
+        raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
     function = _integrator_function(chain)
-    parameters = chain.parameters(setup.damping)
     options = _options(method, rtol, atol, max_steps)
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
     start = time.perf_counter()
-    states, times = [x], [0.0]
+    states, times = [np.asarray(x0, float)], [float(outputs[0])]
     status, message = "completed", ""
     for first in range(1, len(outputs), chunk):
         grid = outputs[first : first + chunk]
@@ -186,17 +223,14 @@ def simulate_beads(
         except RuntimeError as exc:
             status, message = "failed", f"CVODES failed after t = {times[-1]:.6g} s: {str(exc).splitlines()[-1]}"
             break
-        run = integrator.stats()
-        stats["steps"] += int(run.get("nsteps", 0))
-        stats["residual_evaluations"] += int(run.get("nfevals", 0))
+        counts = integrator.stats()
+        stats["steps"] += int(counts.get("nsteps", 0))
+        stats["residual_evaluations"] += int(counts.get("nfevals", 0))
         stats["integrator_calls"] += 1
         states += list(np.array(out["xf"]).T)
         times += list(grid)
     stats["wall_time"] = time.perf_counter() - start
-    result = _result(chain, np.array(times), np.array(states), parameters, status, message, stats)
-    if status == "failed":
-        raise SimulationError(f"{system.name} (beads): {message}", result)
-    return result
+    return Run(np.array(times), np.array(states), status, message, stats)
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:
@@ -208,8 +242,9 @@ def _output_times(duration: float, t_eval) -> np.ndarray:
     return times if times[0] == 0.0 else np.concatenate([[0.0], times])
 
 
-def _result(chain: BeadChain, t, x, parameters, status, message, stats) -> BeadResult:
-    system, count, nodes = chain.system, len(t), chain.n_nodes
+def _result(chain: BeadChain, run: Run, parameters: np.ndarray) -> BeadResult:
+    system, t, x, nodes = chain.system, run.times, run.states, chain.n_nodes
+    count = len(t)
     r, v = x[:, : 3 * nodes].reshape(count, nodes, 3), x[:, 3 * nodes :].reshape(count, nodes, 3)
     theta, phi, theta_dot, phi_dot, chord = chord_coordinates(chain.masses, chain.body_nodes, r, v)
     functions = chain_functions(nodes)
@@ -224,7 +259,7 @@ def _result(chain: BeadChain, t, x, parameters, status, message, stats) -> BeadR
     events, snaps = slack_history(chain, t, tension)
     return BeadResult(
         system, t, q, qdot, names, lengths, chord - lengths, _tension_points(chain, tension), None,
-        np.zeros((count, 0)), (), status, message, events, stats, signals,
+        np.zeros((count, 0)), (), run.status, run.message, events, run.stats, signals,
         chain=chain, positions=r, velocities=v, segment_tension=tension, snap_loads=snaps,
     )  # fmt: skip
 
