@@ -88,6 +88,7 @@ nav:
       - The paper's tables: tutorials/paper-tables.md
       - Parameters and sensitivities: tutorials/sensitivities.md
   - Model derivation: model.md
+  - Truth model (beads): truth-model.md
   - Conventions: conventions.md
   - Validation: validation.md
   - Sweeps: sweeps.md
@@ -105,3 +106,4 @@ nav:
       - Crawlers: api/crawlers.md
       - Elliptic orbits and Floquet: api/floquet.md
       - Sweeps: api/sweeps.md
+      - Truth model (beads): api/truth.md

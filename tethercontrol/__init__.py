@@ -89,7 +89,7 @@ _LAZY = {
 }
 # A module that shares its name with a function (simulate) is imported eagerly above: importing a
 # submodule binds it as an attribute of the package, which would hide a lazily loaded function.
-_LAZY_MODULES = ("controllers", "linear", "modal", "plotting", "sweeps")
+_LAZY_MODULES = ("controllers", "linear", "modal", "plotting", "sweeps", "truth")
 
 
 def __getattr__(name: str):

@@ -5,13 +5,15 @@ tension-only spring-dampers, every node in the inertial frame under exact invers
 * :func:`simulate_beads` integrates it (``tethercontrol.truth.simulate``) and returns a
   ``tc.SimulationResult`` with the design model's libration and stretch columns;
 * :func:`bead_equilibrium` and :func:`bead_modes` give its relative equilibrium on a circular
-  orbit and the eigenvalues of its linearisation (``tethercontrol.truth.modes``);
+  orbit and the eigenvalues of its linearisation (``tethercontrol.truth.equilibrium``, ``tethercontrol.truth.modes``);
 * :func:`bead_chain` is the discretisation itself (``tethercontrol.truth.chain``).
 """
 
 from __future__ import annotations
 
 from .chain import BeadChain, bead_chain
+from .equilibrium import BeadEquilibrium, bead_equilibrium
+from .modes import bead_modes
 from .simulate import BeadResult, simulate_beads
 
-__all__ = ["BeadChain", "BeadResult", "bead_chain", "simulate_beads"]
+__all__ = ["BeadChain", "BeadEquilibrium", "BeadResult", "bead_chain", "bead_equilibrium", "bead_modes", "simulate_beads"]

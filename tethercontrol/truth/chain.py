@@ -77,10 +77,10 @@ class BeadChain:
         return np.flatnonzero(self.tether_of_segment == j)
 
     def highest_axial_rate(self) -> float:
-        """An upper bound of the chain's highest axial angular frequency [rad/s]: for a node between
-        two segments, omega^2 <= (k_below + k_above) (1/m_node + ...) <= 2 max over neighbours of
-        k / m, taken as 2 sqrt(max_m k_m / min(adjacent node masses)) (Gershgorin on the stiffness
-        over the mass)."""
+        """The chain's highest axial angular frequency [rad/s], estimated as 2 sqrt(k / m) with
+        k = EA / L0 of a segment and m the lighter of its end nodes, the largest over the segments:
+        the top of the spectrum of a uniform chain of beads (2 sqrt(k/m) sin(pi K / (2 (K + 1)))),
+        which the interior beads of every tether are."""
         k = self.stiffness / self.rest_lengths
         lightest = np.minimum(self.masses[:-1], self.masses[1:])
         return float(2.0 * np.sqrt(np.max(k / lightest)))

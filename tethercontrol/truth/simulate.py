@@ -39,8 +39,8 @@ from .frames import chord_coordinates
 from .initial import initial_state
 
 # The most periods of the chain's highest axial mode a run may span: a resolving integrator takes
-# 15-20 steps per period, about 4e5 steps a minute on one core here (compiled right-hand side, 64
-# nodes), so this is a run of roughly an hour.
+# about 22 steps per period, and CVODES (Adams, compiled right-hand side) makes about 38,000 steps a
+# second for TECS's 64 nodes here (benchmarks/truth_beads.py), so this is a run of about 20 minutes.
 MAX_AXIAL_PERIODS = 2.0e6
 METHODS = ("adams", "bdf")
 
