@@ -182,8 +182,9 @@ def test_energy_and_momentum_conserved_through_slack(stationkeeping):
     beads, _ = stationkeeping
     assert relative_drift(beads["energy"]) < 1e-10 and not beads.snap_loads
     assert np.max(np.linalg.norm(momentum(beads) - momentum(beads)[0], axis=1)) / np.linalg.norm(momentum(beads)[0]) < 1e-10
+    initial = {"theta_1": 0.1, "xi_1_1_dot": -0.5}
     slack = simulate_beads(
-        soft_dumbbell(), PERIOD, beads=4, initial={"theta_1": 0.1, "xi_1_1_dot": -0.5}, t_eval=np.linspace(0, PERIOD, 501)
+        soft_dumbbell(), PERIOD, beads=4, initial=initial, t_eval=np.linspace(0, PERIOD, 501), refine_snaps=False
     )
     assert slack.snap_loads and any("went slack" in text for _, text in slack.events)
     static = tc.equilibrium(soft_dumbbell()).tension[0]
@@ -191,6 +192,21 @@ def test_energy_and_momentum_conserved_through_slack(stationkeeping):
     assert relative_drift(slack["energy"]) < 1e-8
     h = momentum(slack)
     assert np.max(np.linalg.norm(h - h[0], axis=1)) / np.linalg.norm(h[0]) < 1e-8
+
+
+def test_snap_peak_located_between_output_times():
+    """The first snap of the slack run (outputs 11 s apart): its peak, refined between the output
+    times, is the one a run with outputs 0.1 s apart samples, to 1e-4 (measured 3.8e-5; sampled every
+    11 s it was 4.4 % low)."""
+    initial = {"theta_1": 0.1, "xi_1_1_dot": -0.5}
+    coarse = simulate_beads(soft_dumbbell(), 300.0, beads=4, initial=initial, t_eval=np.linspace(0, 300.0, 28))
+    fine = simulate_beads(
+        soft_dumbbell(), 300.0, beads=4, initial=initial, t_eval=np.linspace(0, 300.0, 3001), refine_snaps=False
+    )
+    first = [snap for snap in coarse.snap_loads if snap["segment"] == 1][0]
+    reference = [snap for snap in fine.snap_loads if snap["segment"] == 1 and snap["taut_at"] < first["peak_at"]][-1]
+    assert first["peak_tension"] == pytest.approx(reference["peak_tension"], rel=1e-4)
+    assert first["peak_at"] == pytest.approx(reference["peak_at"], abs=0.5)
 
 
 def test_stationkeeping_librations_agree_with_the_design_model(stationkeeping):

@@ -42,6 +42,7 @@ from .initial import initial_state
 # about 22 steps per period, and CVODES (Adams, compiled right-hand side) makes about 38,000 steps a
 # second for TECS's 64 nodes here (benchmarks/truth_beads.py), so this is a run of about 20 minutes.
 MAX_AXIAL_PERIODS = 2.0e6
+REFINE_POINTS = 50  # per output interval, where a snap's peak is located between the output times
 METHODS = ("adams", "bdf")
 
 
@@ -62,7 +63,8 @@ class BeadResult(SimulationResult):
         One entry per retightening of a segment seen at the output times: ``tether`` and
         ``segment`` (1-based, from body j up), ``slack_at`` and ``taut_at`` [s] (first output time
         slack, first output time taut again), ``peak_tension`` [N] and ``peak_at`` [s] (the largest
-        tension at the output times until it is slack again or the run ends).
+        tension until it is slack again or the run ends, located between the output times around
+        the largest sampled one, :func:`refine_peaks`).
     """
 
     chain: BeadChain | None = None
@@ -114,6 +116,7 @@ def simulate_beads(
     atol: float = 1e-9,
     chunk: int = 400,
     max_steps: int = 10**8,
+    refine_snaps: bool = True,
 ) -> BeadResult:
     """Integrate the bead model of ``system`` for ``duration`` seconds from t = 0.
 
@@ -142,6 +145,9 @@ def simulate_beads(
         Output times per integrator call.
     max_steps
         Integrator steps allowed per call.
+    refine_snaps
+        Locate every snap's peak tension between the output times (:func:`refine_peaks`); off: the
+        largest at the output times.
 
     Returns
     -------
@@ -170,10 +176,10 @@ def simulate_beads(
     n = model.n_q
     x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
     outputs = _output_times(duration, t_eval)
-    run = integrate(
-        chain, x, outputs, chain.parameters(setup.damping), method=method, rtol=rtol, atol=atol, chunk=chunk, max_steps=max_steps
-    )
-    result = _result(chain, run, chain.parameters(setup.damping))
+    parameters = chain.parameters(setup.damping)
+    options = {"method": method, "rtol": rtol, "atol": atol, "max_steps": max_steps}
+    run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
+    result = _result(chain, run, parameters, refine_snaps, **options)
     if run.status == "failed":
         raise SimulationError(f"{system.name} (beads): {run.message}", result)
     return result
@@ -242,7 +248,7 @@ def _output_times(duration: float, t_eval) -> np.ndarray:
     return times if times[0] == 0.0 else np.concatenate([[0.0], times])
 
 
-def _result(chain: BeadChain, run: Run, parameters: np.ndarray) -> BeadResult:
+def _result(chain: BeadChain, run: Run, parameters: np.ndarray, refine: bool = True, **options) -> BeadResult:
     system, t, x, nodes = chain.system, run.times, run.states, chain.n_nodes
     count = len(t)
     r, v = x[:, : 3 * nodes].reshape(count, nodes, 3), x[:, 3 * nodes :].reshape(count, nodes, 3)
@@ -256,7 +262,11 @@ def _result(chain: BeadChain, run: Run, parameters: np.ndarray) -> BeadResult:
     qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
     lengths = np.tile([tether.length for tether in system.tethers], (count, 1))
     signals = {"energy": energy, **{f"angular_momentum_{a}": momentum[:, k] for k, a in enumerate("xyz")}}
-    events, snaps = slack_history(chain, t, tension)
+    phases = slack_history(chain, t, tension)
+    if refine:
+        refine_peaks(chain, run, parameters, phases, **options)
+    snaps = [{key: value for key, value in phase.items() if key != "peak_sample"} for phase in phases if "taut_at" in phase]
+    events = slack_events(phases)
     return BeadResult(
         system, t, q, qdot, names, lengths, chord - lengths, _tension_points(chain, tension), None,
         np.zeros((count, 0)), (), run.status, run.message, events, run.stats, signals,
@@ -276,37 +286,68 @@ def _tension_points(chain: BeadChain, tension: np.ndarray) -> np.ndarray:
     return np.stack(along, axis=1)
 
 
-def slack_history(chain: BeadChain, t: np.ndarray, tension: np.ndarray) -> tuple[list, list[dict]]:
-    """Slack events (t, description) and snap loads (:class:`BeadResult`) from segment tensions
-    [N] (samples x segments) at the output times ``t`` [s]."""
+def slack_history(chain: BeadChain, t: np.ndarray, tension: np.ndarray) -> list[dict]:
+    """Every slack phase of every segment seen at the output times ``t`` [s] from the segment
+    tensions [N] (samples x segments): dicts with ``tether``, ``segment`` (1-based), ``slack_at``,
+    and, where it tightens again, ``taut_at``, ``peak_tension`` [N], ``peak_at`` [s] (the largest at
+    the output times until the next slack phase or the end) and ``peak_sample`` (its index)."""
     slack = tension <= 0.0
-    events, snaps = [], []
+    phases = []
     for m in np.flatnonzero(slack.any(axis=0)):
         j = int(chain.tether_of_segment[m])
         k = int(m - chain.tether_segments(j)[0]) + 1
-        where = f"tethers[{j + 1}] segment {k}"
         changes = np.flatnonzero(np.diff(slack[:, m].astype(int))) + 1
-        went = [i for i in changes if slack[i, m]]
+        went = [int(i) for i in changes if slack[i, m]]
         if slack[0, m]:
             went = [0, *went]
         for i in went:
-            events.append((float(t[i]), f"{where} went slack at t = {t[i]:.6g} s"))
+            phase = {"tether": j + 1, "segment": k, "slack_at": float(t[i])}
             later = np.flatnonzero(~slack[i:, m])
-            if later.size == 0:
-                continue
-            taut = i + int(later[0])
-            again = np.flatnonzero(slack[taut:, m])
-            end = taut + int(again[0]) if again.size else len(t)
-            peak = taut + int(np.argmax(tension[taut:end, m]))
-            events.append(
-                (
-                    float(t[taut]),
-                    f"{where} taut again at t = {t[taut]:.6g} s, peak {tension[peak, m]:.6g} N at t = {t[peak]:.6g} s",
+            if later.size:
+                taut = i + int(later[0])
+                again = np.flatnonzero(slack[taut:, m])
+                end = taut + int(again[0]) if again.size else len(t)
+                peak = taut + int(np.argmax(tension[taut:end, m]))
+                phase.update(
+                    taut_at=float(t[taut]), peak_tension=float(tension[peak, m]), peak_at=float(t[peak]), peak_sample=peak
                 )
-            )
-            snaps.append(
-                {"tether": j + 1, "segment": k, "slack_at": float(t[i]), "taut_at": float(t[taut]),
-                 "peak_tension": float(tension[peak, m]), "peak_at": float(t[peak])}
-            )  # fmt: skip
-    events.sort()
-    return events, snaps
+            phases.append(phase)
+    return phases
+
+
+def refine_peaks(
+    chain: BeadChain, run: Run, parameters: np.ndarray, phases: list[dict], points: int = REFINE_POINTS, **options
+) -> None:
+    """Locate each snap's peak between the output times: re-integrate the two output intervals
+    around its sampled peak at ``points`` times each and keep the largest tension of that segment
+    (in place; one integration per distinct sampled peak, shared by the segments peaking there)."""
+    by_sample: dict[int, list[dict]] = {}
+    for phase in phases:
+        if "peak_sample" in phase:
+            by_sample.setdefault(phase["peak_sample"], []).append(phase)
+    tension = chain_functions(chain.n_nodes)["tension"]
+    last = len(run.times) - 1
+    for sample, members in by_sample.items():
+        first, final = max(sample - 1, 0), min(sample + 1, last)
+        if final == first:
+            continue
+        grid = np.linspace(run.times[first], run.times[final], 2 * points + 1)
+        fine = integrate(chain, run.states[first], grid, parameters, **options)
+        values = np.array(tension.map(len(fine.times))(fine.states.T, parameters)).reshape(len(fine.times), chain.n_segments)
+        for phase in members:
+            m = int(chain.tether_segments(phase["tether"] - 1)[phase["segment"] - 1])
+            best = int(np.argmax(values[:, m]))
+            if values[best, m] > phase["peak_tension"]:
+                phase.update(peak_tension=float(values[best, m]), peak_at=float(fine.times[best]))
+
+
+def slack_events(phases: list[dict]) -> list[tuple[float, str]]:
+    """(t [s], description) of every slack phase's start and end, in time order."""
+    events = []
+    for phase in phases:
+        where = f"tethers[{phase['tether']}] segment {phase['segment']}"
+        events.append((phase["slack_at"], f"{where} went slack at t = {phase['slack_at']:.6g} s"))
+        if "taut_at" in phase:
+            text = f"{where} taut again at t = {phase['taut_at']:.6g} s, peak {phase['peak_tension']:.6g} N at t = {phase['peak_at']:.6g} s"
+            events.append((phase["taut_at"], text))
+    return sorted(events)
