@@ -1,7 +1,7 @@
 """One TECS orbit with the bead truth model (tethercontrol.truth) against the assumed-mode model.
 
 Run: python benchmarks/truth_beads.py [--beads 20] [--orbits 1] [--initial fig3|equilibrium]
-     [--method adams|bdf] [--cache temp|user]
+     [--damping ZETA] [--method adams|bdf] [--cache temp|user]
 
 TECS (presets.tecs: Fig. 3's initial conditions by default) for ``--orbits`` orbits: the bead model
 with ``--beads`` beads per tether (CVODES, compiled right-hand side) and ``tc.simulate`` from the
@@ -32,12 +32,13 @@ def main() -> None:
     parser.add_argument("--beads", type=int, default=20)
     parser.add_argument("--orbits", type=float, default=1.0)
     parser.add_argument("--initial", choices=("fig3", "equilibrium"), default="fig3")
-    parser.add_argument("--method", choices=("adams", "bdf"), default="adams")
+    parser.add_argument("--damping", type=float, default=0.0, help="structural damping ratio (0.012: the paper's damped case)")
+    parser.add_argument("--method", choices=("adams", "bdf"), default=None, help="default: bdf when damped, else adams")
     parser.add_argument("--cache", choices=("temp", "user"), default="temp")
     args = parser.parse_args()
     if args.cache == "temp":
         os.environ["TETHERCONTROL_CACHE"] = tempfile.mkdtemp(prefix="tc-beads-")
-    system = tc.presets.tecs(initial="fig3" if args.initial == "fig3" else None)
+    system = tc.presets.tecs(args.damping, initial="fig3" if args.initial == "fig3" else None)
     duration = args.orbits * 2.0 * math.pi / system.orbit.mean_motion
     times = np.linspace(0.0, duration, 1001)
     model = tc.Model(system)
@@ -52,8 +53,10 @@ def main() -> None:
     momentum = np.stack([beads[f"angular_momentum_{a}"] for a in "xyz"], axis=1)
     relative = beads.velocities - np.einsum("n,snk->sk", chain.masses, beads.velocities)[:, None, :] / chain.masses.sum()
     internal = 0.5 * np.einsum("n,snk->s", chain.masses, relative**2)
+    method = args.method or ("bdf" if args.damping > 0 else "adams")
     print(
-        f"TECS, {args.orbits:g} orbit(s) = {duration:.1f} s, {args.beads} beads per tether ({chain.n_nodes} nodes), {args.method}"
+        f"TECS, {args.orbits:g} orbit(s) = {duration:.1f} s, {args.beads} beads per tether ({chain.n_nodes} nodes), "
+        f"zeta {args.damping:g}, {method}"
     )
     print(
         f"  highest axial frequency {chain.highest_axial_rate():.1f} rad/s ({chain.highest_axial_rate() / system.orbit.mean_motion:.3g} Omega)"

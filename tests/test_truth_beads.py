@@ -223,16 +223,18 @@ def test_stationkeeping_librations_agree_with_the_design_model(stationkeeping):
 
 def test_damping_matches_the_design_model():
     """zeta = 0.05, tether stretched 2 m over its static stretch: the bead model with the design
-    model's c = 2 zeta / omega_L1 follows the design model's stretch to 3 mm over 1000 s (measured
-    0.58 mm, while the damping itself moves the stretch by 1.69 m), and its inertial energy never
-    rises by more than 0.01 J between outputs (measured 2.6e-4 J, integration noise) while it
-    dissipates the ~1 J of the perturbation (measured 1.10 J)."""
+    model's c = 2 zeta / omega_L1 follows the design model's stretch to 3 mm over 1000 s with either
+    method (measured 0.58 mm, while the damping itself moves the stretch by 1.69 m). With Adams its
+    inertial energy never rises by more than 0.01 J between outputs (measured 2.6e-4 J, integration
+    noise) while it dissipates the ~1 J of the perturbation (measured 1.10 J); BDF (the default when
+    damped) has an orbital-energy error of ~5e-12 of E, 0.2 J here, too coarse for that balance."""
     system = tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, ORBIT, structural_damping_ratio=0.05)
     initial = {"xi_1_1": tc.equilibrium(system).stretch[0] + 2.0}
     times = np.linspace(0.0, 1000.0, 501)
-    beads = simulate_beads(system, 1000.0, beads=4, initial=initial, t_eval=times)
     design = tc.simulate(system, 1000.0, initial=initial, t_eval=times, progress=False)
-    assert np.max(np.abs(beads["stretch_1"] - design["stretch_1"])) < 3e-3
+    for method in ("bdf", "adams"):
+        beads = simulate_beads(system, 1000.0, beads=4, initial=initial, t_eval=times, method=method)
+        assert np.max(np.abs(beads["stretch_1"] - design["stretch_1"])) < 3e-3, method
     energy = beads["energy"]
     assert np.max(np.diff(energy)) < 1e-2 and energy[0] - energy[-1] > 0.8
 

@@ -5,11 +5,14 @@ its segments' tensions (``dynamics.py``); the orbit of the centre of mass is pro
 prescribed. The initial state is the assumed-mode model's (its stationkeeping equilibrium with the
 system's or the given initial conditions, exactly as ``tc.simulate`` starts), mapped onto the beads
 (``initial.py``). Integration: SUNDIALS CVODES through CasADi, the right-hand side compiled to C once
-per node count (``tethercontrol.compiled``). Default ``method="adams"`` (non-stiff, functional
-iteration): undamped, the chain's axial modes up to its highest, about 2 (K+1) sqrt(EA/rho) / l, are
-oscillatory and must be resolved by any multistep method (BDF of order 3-5 is unstable on them
-otherwise), so its cost grows as K times the duration (the guard :data:`MAX_AXIAL_PERIODS`);
-``method="bdf"`` (Newton on the exact Jacobian) suits a damped chain.
+per node count (``tethercontrol.compiled``). Undamped, the chain's axial modes up to its highest,
+about 2 (K+1) sqrt(EA/rho) / l, are oscillatory and every multistep method must resolve them (BDF of
+order 3-5 is unstable on them otherwise), so the default there is ``method="adams"`` (non-stiff,
+functional iteration) and the cost grows as K times the duration (the guard
+:data:`MAX_AXIAL_PERIODS`). Damped, the high axial modes are overdamped (damping ratio zeta omega_k /
+omega_L1) and very stiff, and the default is ``method="bdf"`` (Newton on the exact sparse Jacobian,
+compiled with the right-hand side): 100 times fewer steps than Adams needs undamped (measured on
+TECS, docs/truth-model.md).
 
 The result is a :class:`BeadResult`, a ``tc.SimulationResult`` whose coordinates are the librations
 ``theta_j``, ``phi_j`` of the chords (``frames.py``) and whose ``stretch_j`` is the chord length minus
@@ -91,9 +94,13 @@ def check_axial_resolution(chain: BeadChain, duration: float) -> None:
     )
 
 
-def _integrator_function(chain: BeadChain) -> ca.Function:
+def _integrator_function(chain: BeadChain, method: str) -> ca.Function:
+    """The compiled right-hand side: with its forward derivative (Adams needs none, it is cheap to
+    compile), and for BDF its exact sparse Jacobian too (CVODES's Newton iteration; from forward
+    derivatives alone CasADi would build it densely, one direction per state)."""
     function = chain_functions(chain.n_nodes)["ode"]
-    return compiled("tc_beads", ("beads", chain.n_nodes), lambda: function)
+    derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
+    return compiled("tc_beads", ("beads", chain.n_nodes), lambda: function, derivatives)
 
 
 def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
@@ -111,7 +118,7 @@ def simulate_beads(
     *,
     t_eval=None,
     damped: bool | None = None,
-    method: str = "adams",
+    method: str | None = None,
     rtol: float = 1e-12,
     atol: float = 1e-9,
     chunk: int = 400,
@@ -138,7 +145,7 @@ def simulate_beads(
         Segment damping c EA e' with the design model's c = 2 zeta / omega_L1 (``tc.linear``);
         default: when the system has a damping ratio.
     method
-        ``"adams"`` (default) or ``"bdf"`` (module docstring).
+        ``"adams"`` or ``"bdf"``; default: ``"bdf"`` when damped, else ``"adams"`` (module docstring).
     rtol, atol
         CVODES relative and absolute tolerances (states in m and m/s, inertial: |r| ~ 7e6 m).
     chunk
@@ -165,7 +172,7 @@ def simulate_beads(
     """
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
-    if method not in METHODS:
+    if method is not None and method not in METHODS:
         raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
     design = system if isinstance(system, Model) else None
     system = design.system if design is not None else system
@@ -177,6 +184,7 @@ def simulate_beads(
     x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
     outputs = _output_times(duration, t_eval)
     parameters = chain.parameters(setup.damping)
+    method = method or ("bdf" if setup.damping > 0.0 else "adams")
     options = {"method": method, "rtol": rtol, "atol": atol, "max_steps": max_steps}
     run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
     result = _result(chain, run, parameters, refine_snaps, **options)
@@ -214,7 +222,7 @@ def integrate(
     ends the run early (status "failed") with what was computed up to there."""
     if method not in METHODS:
         raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
-    function = _integrator_function(chain)
+    function = _integrator_function(chain, method)
     options = _options(method, rtol, atol, max_steps)
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
     start = time.perf_counter()
