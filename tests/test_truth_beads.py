@@ -155,6 +155,26 @@ def test_initial_state_round_trip():
     assert np.allclose(chord[0] - [t.length for t in system.tethers], stretch, atol=1e-8)
 
 
+def test_elliptic_orbit_state_is_keplerian():
+    """On an elliptic orbit the chain's centre of mass starts with the vis-viva energy -mu/(2a) and
+    the angular momentum sqrt(mu a (1 - e^2)) per unit mass, at the radius a (1 - e^2)/(1 + e cos nu)
+    (closed forms; round-off); a relative equilibrium is refused there, naming orbit.eccentricity."""
+    orbit = tc.Orbit(semi_major_axis=7200e3, eccentricity=0.1, true_anomaly=0.7)
+    system = tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, orbit)
+    model = tc.Model(system)
+    chain = bead_chain(system, 3)
+    q = tc.equilibrium(tc.Model(tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, tc.Orbit(radius=7200e3)))).vector
+    x = initial_state(model, chain, q, np.zeros(model.n_q))
+    n = chain.n_nodes
+    centre, rate = centre_of_mass(chain.masses, x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3))
+    a, e, mu = orbit.a, orbit.eccentricity, orbit.mu
+    assert np.linalg.norm(centre) == pytest.approx(a * (1 - e * e) / (1 + e * math.cos(0.7)), rel=1e-14)
+    assert 0.5 * rate @ rate - mu / np.linalg.norm(centre) == pytest.approx(-mu / (2 * a), rel=1e-12)
+    assert np.linalg.norm(np.cross(centre, rate)) == pytest.approx(math.sqrt(mu * a * (1 - e * e)), rel=1e-13)
+    with pytest.raises(InputError, match=r"orbit\.eccentricity"):
+        bead_equilibrium(system, 3)
+
+
 # ---------------------------------------------------------------- conservation and closed forms
 
 
