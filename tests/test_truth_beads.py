@@ -357,6 +357,20 @@ def test_longitudinal_frequency_converges_at_second_order():
     assert 0.0 < design / exact - 1.0 < 3e-3
 
 
+def test_tecs_longitudinal_converges_to_the_assumed_mode_frequency():
+    """TECS's lowest longitudinal mode at K = 4, 6, 10: f(K) = L - C / (K + 1)^2 fitted to K = 4 and
+    10 predicts K = 6 to 1e-9 (measured 2.7e-11: second order on TECS too), and the limit L is
+    within 2e-5 of the assumed-mode value (measured -6.2e-6: the Ritz mode X_1 = s errs high, by the
+    tethers' small mass)."""
+    system = tc.presets.tecs(initial=None)
+    design = tc.modal_analysis(tc.linearize(system)).of_kind("longitudinal")[0].frequency_ratio
+    f = {k: bead_modes(bead_equilibrium(system, k))[0].of_kind("longitudinal")[0].frequency_ratio for k in (4, 6, 10)}
+    c = (f[10] - f[4]) / (1 / 25 - 1 / 121)
+    limit = f[4] + c / 25
+    assert abs((limit - c / 49) / f[6] - 1.0) < 1e-9
+    assert abs(limit / design - 1.0) < 2e-5
+
+
 # ---------------------------------------------------------------- bad input
 
 
