@@ -5,6 +5,7 @@ conservation laws in the inertial frame, and the assumed-mode model (equilibrium
 stationkeeping). Tolerances are set from the measured agreement (docs/truth-model.md) with the
 margin stated at each."""
 
+import dataclasses
 import math
 
 import casadi as ca
@@ -309,8 +310,8 @@ def test_unequal_dumbbell_shows_the_octupole_term():
 def test_tecs_librations_agree_with_the_design_model():
     """TECS (6 beads per tether): the four chain librations within 1e-4 of the assumed-mode ones
     (measured 2.6e-5 to 6.1e-5), the two of the elevator pair at 8.4 Omega within 1e-3 (measured
-    6.5e-4 to 6.8e-4; the design model with 3 modes per direction moves them by 1e-6, so this is
-    not its truncation: exact gravity's octupole term is of this size, J / (R I) ~ l / R), and the
+    6.6e-4; the design model with 3 modes per direction moves them by 1e-6, so this is not its
+    truncation: it is first order in l / R, exact gravity's octupole term, as the next test shows), and the
     two lowest longitudinal modes within 1e-4 (measured 4.5e-6 and 1.6e-5: light tethers, where the
     Ritz mode X_1 = s is nearly exact)."""
     system = tc.presets.tecs(initial=None)
@@ -326,6 +327,24 @@ def test_tecs_librations_agree_with_the_design_model():
         reference = np.array([m.frequency_ratio for m in design.of_kind(kind)][: len(bounds)])
         error = np.abs(beads / reference - 1.0)
         assert np.all(error < bounds), (kind, error)
+
+
+def test_tecs_upper_pair_offset_is_first_order_in_l_over_r():
+    """The 8.4 Omega pair's difference from the design model, d(R) = A l/R + B, is the exact
+    gravity's first-order (octupole) term: fitted at R and 4 R (TECS's orbit radius scaled), it
+    predicts 16 R to 10 % (measured 1 %), and A dominates (measured A = -6.44e-4, B = -2.1e-5; B,
+    independent of R, is the discretisation and elasticity: below 20 |B| fails)."""
+    base = tc.presets.tecs(initial=None)
+    offsets = []
+    for scale in (1.0, 4.0, 16.0):
+        system = dataclasses.replace(base, orbit=tc.Orbit(radius=base.orbit.a * scale))
+        design = tc.modal_analysis(tc.linearize(system)).of_kind("in-plane libration")[2].frequency_ratio
+        beads = bead_modes(bead_equilibrium(system, 6))[0].of_kind("in-plane libration")[2].frequency_ratio
+        offsets.append(beads / design - 1.0)
+    a = (offsets[0] - offsets[1]) / (1.0 - 1.0 / 4.0)
+    b = offsets[0] - a
+    assert abs(a) > 20 * abs(b)
+    assert a / 16 + b == pytest.approx(offsets[2], rel=0.1)
 
 
 def rod_frequency(m1: float, m2: float, rho: float, length: float, ea: float) -> float:
