@@ -89,6 +89,7 @@ nav:
       - Parameters and sensitivities: tutorials/sensitivities.md
   - Model derivation: model.md
   - Architecture: architecture.md
+  - Truth model (beads): truth-model.md
   - Conventions: conventions.md
   - Validation: validation.md
   - Sweeps: sweeps.md
@@ -106,3 +107,4 @@ nav:
       - Crawlers: api/crawlers.md
       - Elliptic orbits and Floquet: api/floquet.md
       - Sweeps: api/sweeps.md
+      - Truth model (beads): api/truth.md
