@@ -242,6 +242,15 @@ def test_prescribed_length_is_rejected_naming_the_field():
         tc.periodic_orbit(system)
 
 
+def test_a_reel_at_constant_tension_is_refused_before_any_work():
+    """A reel at its nominal tension makes the length unstable (docs/validation.md, section 11): the
+    continuation is refused at once, naming the tether."""
+    reeled = tc.presets.tecs_reeled(initial=None)
+    elliptic = dataclasses.replace(reeled, orbit=with_eccentricity(reeled.orbit, 0.01))
+    with pytest.raises(ValueError, match=r"tethers\[1\].length_control: periodic solutions on an elliptic orbit"):
+        tc.floquet(elliptic)
+
+
 def test_kinds_and_amplitudes_of_the_flexible_tether(orbits):
     result = tc.floquet(orbits("flexible", flexible(0.05)))
     kinds = sorted(m.kind for m in result.multipliers)

@@ -160,7 +160,7 @@ class _Family:
             if tether.length_control == "prescribed":
                 raise SystemDefinitionError(
                     f"tethers[{j}].length_control",
-                    "a prescribed length law is not periodic with the orbit; use 'fixed' or 'tension'",
+                    "a prescribed length law is not periodic with the orbit; use 'fixed'",
                 )
         self.system = system
         self.tolerance = tolerance
@@ -451,11 +451,27 @@ def _continuation_options(tolerance, integrator_tolerance, max_step, progress) -
     )
 
 
+def _require_fixed_lengths(system: TetheredSystem) -> None:
+    """A reel held at its nominal tension leaves the length statically unstable in the gravity gradient
+    (a real eigenvalue of about 1.27 Omega on a dumbbell: a Floquet multiplier of ~3e3 per orbit), and
+    the continuation from the circular orbit fails there (docs/validation.md, section 11): said before
+    any work. On the circular orbit itself the periodic solution is the equilibrium, which is fine."""
+    for j, tether in enumerate(system.tethers, start=1):
+        if tether.length_control == "tension":
+            raise SystemDefinitionError(
+                f"tethers[{j}].length_control",
+                "periodic solutions on an elliptic orbit are continued for fixed lengths only: a reel held at "
+                "constant tension makes the length unstable; lock the reel ('fixed') or close its loop first",
+            )
+
+
 def _continue(
     family: _Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int, progress: bool
 ) -> Branch:
     if stop is not None and not 0.0 <= stop < 0.9:
         raise ValueError(f"orbit.eccentricity: must be in [0, 0.9) (got {stop})")
+    if stop != 0.0:
+        _require_fixed_lengths(family.system)
     from tqdm.auto import tqdm  # loaded on first use
 
     bar = tqdm(total=stop, desc=f"{family.system.name}: periodic branch, e", delay=2.0, disable=not progress, leave=False)
