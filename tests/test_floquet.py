@@ -286,6 +286,24 @@ def test_cli_floquet_on_a_circular_orbit_reports_the_equilibrium(tmp_path, capsy
     assert [entry["modulus"] for entry in payload["multipliers"]] == pytest.approx([1.0] * 4, abs=1e-9)
 
 
+def test_cli_floquet_says_before_the_work_that_a_large_system_takes_minutes(tmp_path, capsys, monkeypatch):
+    """A 21-body chain (200 states): a note on stderr before the continuation starts (stopped here)."""
+    from tests.test_bad_input import _chain_file
+
+    from tethercontrol import cli
+
+    path = tmp_path / "chain.toml"
+    _chain_file(path, 21)
+
+    def stop(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr("tethercontrol.floquet_analysis.floquet", stop)
+    with pytest.raises(KeyboardInterrupt):
+        cli.main(["floquet", str(path), "--no-progress"])
+    assert capsys.readouterr().err.startswith("note: 200 states: every corrector step integrates the 200 x 200")
+
+
 def test_cli_floquet_prints_the_json_of_a_dumbbell(capsys):
     """examples/floquet/dumbbell_elliptic.toml: a rigid dumbbell (modes all 0) on e = 0.1."""
     payload = _floquet_json(capsys, DUMBBELL_FILE)

@@ -121,6 +121,8 @@ def _figure_file(text: str) -> str:
 
 EXIT_INTERRUPTED = 130  # the shell's code for SIGINT
 COMMANDS_WITHOUT_MODELS = ("info", "sweep-report")  # they compile nothing
+# floquet on the 21-body flexible chain (200 states) worked 300 s; TECS (30 states) takes seconds.
+LARGE_FLOQUET_STATES = 60
 
 
 def _system(path: str | None) -> TetheredSystem:
@@ -222,7 +224,15 @@ def _floquet(args: argparse.Namespace) -> int:
     from .periodic import PeriodicOrbitError
 
     try:
-        result = floquet(_system(args.file), progress=not args.no_progress)
+        system = _system(args.file)
+        states = 2 * len(Coordinates(system))
+        if states > LARGE_FLOQUET_STATES:
+            print(
+                f"note: {states} states: every corrector step integrates the {states} x {states} sensitivities over "
+                "an orbit, which takes minutes on a system of this size",
+                file=sys.stderr,
+            )
+        result = floquet(system, progress=not args.no_progress)
     except PeriodicOrbitError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED

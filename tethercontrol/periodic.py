@@ -474,7 +474,9 @@ def _continue(
         _require_fixed_lengths(family.system)
     from tqdm.auto import tqdm  # loaded on first use
 
-    bar = tqdm(total=stop, desc=f"{family.system.name}: periodic branch, e", delay=2.0, disable=not progress, leave=False)
+    # Shown at once: the first point (the monodromy at e = 0) can take minutes on a large system.
+    bar = tqdm(total=stop, desc=f"{family.system.name}: periodic branch, e", disable=not progress, leave=False)
+    bar.set_postfix_str(f"{2 * family.reference.n_q} states, starting at the circular-orbit equilibrium")
     try:
         return _walk(family, stop, monodromy, tolerance, max_step, max_points, bar)
     finally:
