@@ -289,7 +289,6 @@ def test_cli_floquet_on_a_circular_orbit_reports_the_equilibrium(tmp_path, capsy
 def test_cli_floquet_says_before_the_work_that_a_large_system_takes_minutes(tmp_path, capsys, monkeypatch):
     """A 21-body chain (200 states): a note on stderr before the continuation starts (stopped here)."""
     from tests.test_bad_input import _chain_file
-
     from tethercontrol import cli
 
     path = tmp_path / "chain.toml"
