@@ -56,25 +56,30 @@ class _Parser(argparse.ArgumentParser):
         raise _UsageError(f"{message} (see '{self.prog} --help')")
 
 
-def _number(minimum: float, *, inclusive: bool, integer: bool = False, maximum: float = math.inf) -> Callable[[str], float]:
-    """argparse type: a finite number (an integer if ``integer``) above ``minimum`` (or equal, if
-    ``inclusive``) and at most ``maximum``."""
-    bound = f"{'>=' if inclusive else '>'} {minimum:g}" + (f" and <= {maximum:g}" if maximum < math.inf else "")
+def _flag_type(check: Callable[[object], object], integer: bool = False) -> Callable[[str], object]:
+    """argparse type: the text read as a number (an integer if ``integer``), then held to the library's
+    own check (``tethercontrol.checks``), so that a flag and the argument it sets accept the same values
+    and say so in the same words."""
 
-    def parse(text: str) -> float:
+    def parse(text: str) -> object:
         try:
             value = int(text) if integer else float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"must be {'an integer' if integer else 'a number'} (got {text!r})") from None
-        if not math.isfinite(value) or value < minimum or (value == minimum and not inclusive) or value > maximum:
-            raise argparse.ArgumentTypeError(f"must be a finite number {bound} (got {text!r})")
-        return value
+        try:
+            return check(value)
+        except InputError as exc:
+            raise argparse.ArgumentTypeError(exc.reason) from None
 
     return parse
 
 
-_positive = _number(0.0, inclusive=False)
-_non_negative = _number(0.0, inclusive=True)
+def _integer(minimum: int, maximum: int | None = None) -> Callable[[str], object]:
+    return _flag_type(lambda value: checks.integer(value, "value", minimum, maximum), integer=True)
+
+
+_positive = _flag_type(lambda value: checks.positive_number(value, "value"))
+_non_negative = _flag_type(lambda value: checks.non_negative_number(value, "value"))
 
 
 def _output_file(*suffixes: str) -> Callable[[str], str]:
@@ -445,14 +450,14 @@ def _ocp_arguments(parser: argparse.ArgumentParser, out: str, columns: str) -> N
 
     parser.add_argument(
         "--intervals",
-        type=_number(2, inclusive=True, integer=True, maximum=MAX_INTERVALS),
+        type=_integer(2, MAX_INTERVALS),
         default=28,
         help=f"piecewise-constant acceleration intervals (2..{MAX_INTERVALS}; building costs about a second each)",
     )
     parser.add_argument("--tension-floor", type=_non_negative, help="least tension along the trajectory [N] (default: none)")
     parser.add_argument(
         "--max-iterations",
-        type=_number(1, inclusive=True, integer=True),
+        type=_integer(1),
         default=300,
         help="IPOPT iteration cap (the last iterate is written)",
     )
@@ -596,7 +601,7 @@ def _add_sweep_commands(sub) -> None:
     p.add_argument("dir", help="results folder of tethercontrol sweep")
     p.add_argument("--out", type=_output_folder, help="folder for the report (default: DIR/_report)")
     p.add_argument(
-        "--worst", type=_number(0, inclusive=True, integer=True), default=5, help="worst cases listed per limit (>= 0)"
+        "--worst", type=_integer(0), default=5, help="worst cases listed per limit (>= 0)"
     )
     p.set_defaults(handler=_sweep_report)
 
@@ -656,7 +661,7 @@ def build_parser() -> argparse.ArgumentParser:
         _optimize_deployment,
         "optimal length profile for deploying one tether (CasADi/IPOPT, rigid reduced model)",
     )
-    p.add_argument("--tether", type=_number(1, inclusive=True, integer=True), required=True, help="tether number (1-based)")
+    p.add_argument("--tether", type=_integer(1), required=True, help="tether number (1-based)")
     p.add_argument("--final-length", type=_positive, required=True, help="final unstretched length [m]")
     p.add_argument("--duration", type=_positive, required=True, help="deployment time [s]")
     _ocp_arguments(p, "profile.csv", "t, length, rate, acceleration, predicted librations and tensions")
@@ -669,7 +674,7 @@ def build_parser() -> argparse.ArgumentParser:
         _optimize_transfer,
         "optimal law s(t) for a crawler's transfer along its tether (CasADi/IPOPT, rigid reduced model)",
     )
-    p.add_argument("--crawler", type=_number(2, inclusive=True, integer=True), required=True, help="the crawling body (1-based)")
+    p.add_argument("--crawler", type=_integer(2), required=True, help="the crawling body (1-based)")
     p.add_argument("--distance", type=float, required=True, help="distance to travel [m], towards the body above when positive")
     p.add_argument("--duration", type=_positive, required=True, help="transfer time [s]")
     _ocp_arguments(p, "transfer.csv", "t, s, s_dot, s_ddot, predicted librations, tensions and drive force")
