@@ -14,24 +14,15 @@ import tethercontrol as tc
 from tethercontrol import cli
 from tethercontrol.coordinates import input_names
 
+from .systems import DUMBBELL
+from .systems import REELED as REELED_TETHER
+
 ROOT = Path(__file__).resolve().parents[1]
 SYSTEMS = ROOT / "examples" / "systems"
 
-GOOD = """
-name = "two"
-[orbit]
-radius = 6.9e6
-[[bodies]]
-mass = 1000.0
-[[bodies]]
-mass = 100.0
-[[tethers]]
-length = 1.0e3
-density = 1.0e-3
-axial_stiffness = 1.0e5
-"""
+GOOD = DUMBBELL
 PRESCRIBED = GOOD + 'length_control = "prescribed"\nprofile = { kind = "table", file = "profile.csv" }\n'
-REELED = GOOD + 'length_control = "tension"\n'
+REELED = GOOD + REELED_TETHER
 
 
 def _tecs_with_stiffness(tether: int, stiffness: float) -> str:

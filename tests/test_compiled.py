@@ -14,6 +14,8 @@ import pytest
 
 from tethercontrol import compiled
 
+from .systems import DUMBBELL, RIGID
+
 
 def _square(name: str = "tc_square") -> ca.Function:
     x = ca.SX.sym("x", 3)
@@ -101,20 +103,7 @@ def test_a_compile_killed_with_sigkill_leaves_nothing_behind(cache):
 
 # The cache key covers every source that can reach a compiled Function: a copy of the checkout whose
 # files are edited one at a time, run in fresh interpreters on one cache folder.
-RIGID_DUMBBELL = """
-name = "rigid dumbbell"
-[orbit]
-radius = 6.9e6
-[[bodies]]
-mass = 1000.0
-[[bodies]]
-mass = 100.0
-[[tethers]]
-length = 1.0e3
-density = 1.0e-3
-axial_stiffness = 1.0e5
-modes = { longitudinal = 0, in_plane = 0, out_of_plane = 0 }
-"""
+RIGID_DUMBBELL = DUMBBELL + RIGID
 
 CLOSED_LOOP = f"""
 import json

@@ -10,6 +10,8 @@ import tethercontrol as tc
 from tethercontrol import presets
 from tethercontrol.cli import main
 
+from .systems import DUMBBELL
+
 SYSTEMS = Path(__file__).resolve().parents[1] / "examples" / "systems"
 
 FILE_PRESETS = {
@@ -41,19 +43,7 @@ def test_every_example_file_is_covered():
     assert {p.name for p in SYSTEMS.glob("*.toml")} == set(FILE_PRESETS)
 
 
-GOOD = """
-name = "two"
-[orbit]
-radius = 6.9e6
-[[bodies]]
-mass = 1000.0
-[[bodies]]
-mass = 100.0
-[[tethers]]
-length = 1.0e3
-density = 1.0e-3
-axial_stiffness = 1.0e5
-"""
+GOOD = DUMBBELL
 
 BAD_CASES = {
     "unknown top key": ("colour = 1\n" + GOOD, "colour"),

@@ -11,6 +11,7 @@ import pytest
 from tethercontrol import cli, compiled, paths
 from tethercontrol.errors import InputError
 
+from .systems import DUMBBELL
 from .test_bad_input import DEPLOY, OPTIMIZE, TECS, TRANSFER, _one_error_line, no_work  # noqa: F401 (a fixture)
 
 LONG_NAME = "n" * 300  # longer than any file system's 255-byte name limit
@@ -123,26 +124,12 @@ def test_a_writable_file_check_leaves_no_file_behind(tmp_path):
     assert existing.read_text() == "data"
 
 
-DUMBBELL = """
-name = "dumbbell"
-[orbit]
-radius = 6.9e6
-[[bodies]]
-mass = 1000.0
-[[bodies]]
-mass = 100.0
-[[tethers]]
-length = 1.0e3
-density = 1.0e-3
-axial_stiffness = 1.0e5
-[initial]
-theta = [0.02]
-"""
+LIBRATING_DUMBBELL = DUMBBELL + "[initial]\ntheta = [0.02]\n"
 
 
 def test_simulate_writes_the_format_its_suffix_names(tmp_path, capsys):
     system = tmp_path / "dumbbell.toml"
-    system.write_text(DUMBBELL)
+    system.write_text(LIBRATING_DUMBBELL)
     for suffix in ("csv", "parquet", "json"):
         status = cli.main(
             ["simulate", str(system), "--duration", "120", "--out", str(tmp_path / f"run.{suffix}"), "--no-progress"]

@@ -13,7 +13,7 @@ import scipy.linalg
 import tethercontrol as tc
 from tethercontrol.profiles import PaperEq32
 
-from .test_config import GOOD
+from .systems import DUMBBELL as GOOD
 
 ORBIT_RADIUS = 6.9e6
 

@@ -658,9 +658,7 @@ def test_a_report_of_no_runs_says_so_and_worst_must_be_at_least_0(results, tmp_p
     assert report.stderr.startswith(f"error: {out}: no runs recorded yet (of 6): nothing to report")
     assert not (out / "_report").exists()
     refused = cli("sweep-report", str(out), "--worst", "-1")
-    assert refused.returncode == 2 and refused.stderr.startswith(
-        "error: argument --worst: must be an integer >= 0 (got -1)"
-    )
+    assert refused.returncode == 2 and refused.stderr.startswith("error: argument --worst: must be an integer >= 0 (got -1)")
     with pytest.raises(ValueError, match=r"^count: must be an integer >= 0 \(got -1\)"):
         tc.read_sweep(out).worst_cases(-1)
 
