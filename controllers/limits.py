@@ -172,3 +172,22 @@ def merged_weights(
             raise UnknownNameError(what, f"unknown name {name!r}; known: {', '.join(merged)}")
         merged[name] = checks.non_negative_number(value, f"{what}[{name!r}]")
     return merged
+
+
+def _open_as_none(value: float) -> float | None:
+    """A bound as JSON: the number, or None for an open (infinite) side."""
+    return float(value) if math.isfinite(value) else None
+
+
+def weights_and_bounds(
+    state_names: Sequence[str], input_names: Sequence[str], q: np.ndarray, r: np.ndarray, low: np.ndarray, high: np.ndarray
+) -> dict:
+    """A quadratic design's weights and input bounds as JSON-ready mappings by name:
+    ``state_weights`` and ``input_weights`` (the diagonals of Q and R [1 per SI unit squared]),
+    ``low`` and ``high`` [N] (None where open)."""
+    return {
+        "state_weights": dict(zip(state_names, np.diag(q).astype(float).tolist(), strict=True)),
+        "input_weights": dict(zip(input_names, np.diag(r).astype(float).tolist(), strict=True)),
+        "low": {name: _open_as_none(value) for name, value in zip(input_names, low, strict=True)},
+        "high": {name: _open_as_none(value) for name, value in zip(input_names, high, strict=True)},
+    }

@@ -47,7 +47,7 @@ from tethercontrol.modal import ModalResult, Mode, modal_analysis
 from tethercontrol.model import Model
 from tethercontrol.simulate import ContinuousController, SampledController
 
-from .limits import Limits, checked_limits, merged_weights
+from .limits import Limits, checked_limits, merged_weights, weights_and_bounds
 
 DEFAULT_SCALES = {
     "angle": 0.01,  # rad
@@ -213,6 +213,38 @@ class LQRDesign:
     def inputs_at(self, x: np.ndarray) -> np.ndarray:
         """The absolute inputs [N] the design applies at state x: clip(u0 - K (x - x0), low, high)."""
         return np.clip(self.lin.u0 - self.K @ (x - self.lin.x0), self.low, self.high)
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system`` (name), ``state_names``, ``input_names``, the gain ``K`` (rows:
+        inputs, columns: states) [N per state unit], ``sample_time`` [s] (None: continuous),
+        :func:`~tethercontrol.controllers.limits.weights_and_bounds` (``state_weights``,
+        ``input_weights``, ``low``, ``high``), ``closed_loop_eigenvalues`` (``real``, ``imag`` of
+        A - B K's eigenvalues [rad/s]) and ``unreachable`` (indices of the unreachable open-loop modes)."""
+        lin = self.lin
+        eigenvalues = np.linalg.eigvals(self.closed_loop.A)
+        return {
+            "system": lin.model.system.name,
+            "state_names": list(lin.state_names),
+            "input_names": list(lin.input_names),
+            "K": self.K.tolist(),
+            "sample_time": self.sample_time,
+            **weights_and_bounds(lin.state_names, lin.input_names, self.Q, self.R, self.low, self.high),
+            "closed_loop_eigenvalues": {"real": eigenvalues.real.tolist(), "imag": eigenvalues.imag.tolist()},
+            "unreachable": [m.index for m in self.unreachable],
+        }
+
+    def to_dataframe(self):
+        """The gain K as a table: one row per input, one column per state [N per state unit]."""
+        import pandas as pd
+
+        return pd.DataFrame(self.K, index=list(self.lin.input_names), columns=list(self.lin.state_names))
+
+    def plot(self):
+        """A matplotlib Figure: log10 |K| (which input acts on which state), inputs and states named."""
+        from tethercontrol.plotting import log_magnitude_image
+
+        title = f"{self.lin.model.system.name}: LQR gain K"
+        return log_magnitude_image(self.K, self.lin.input_names, self.lin.state_names, title)[0]
 
 
 def lqr(

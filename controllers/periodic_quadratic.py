@@ -57,7 +57,7 @@ from tethercontrol.linear import linearize
 from tethercontrol.periodic import PeriodicOrbit
 from tethercontrol.simulate import SampledController
 
-from .limits import Limits, checked_limits
+from .limits import Limits, checked_limits, weights_and_bounds
 from .linear_quadratic import NotStabilizableError, quadratic_weights
 
 PERIODICITY_TOLERANCE = 1e-8  # one backward sweep must return to the lifted P_0 (relative)
@@ -123,6 +123,45 @@ class PeriodicLQRDesign:
 
     def index(self, t: float) -> int:
         return int(round(t / self.sample_time)) % self.samples
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system`` (name), ``eccentricity``, ``period`` [s], ``sample_time`` [s],
+        ``samples``, ``state_names``, ``input_names``, ``gains`` (per hold interval, rows: inputs,
+        columns: states) [N per state unit], ``references`` x_p(t_k) [SI],
+        :func:`~tethercontrol.controllers.limits.weights_and_bounds` (``state_weights``,
+        ``input_weights``, ``low``, ``high``) and the closed-loop ``multipliers`` (``real``, ``imag``,
+        dimensionless, largest modulus first) with their ``max_modulus``."""
+        orbit, multipliers = self.orbit, self.multipliers
+        return {
+            "system": orbit.model.system.name,
+            "eccentricity": float(orbit.eccentricity),
+            "period": float(orbit.period),
+            "sample_time": float(self.sample_time),
+            "samples": self.samples,
+            "state_names": list(orbit.state_names),
+            "input_names": list(self.input_names),
+            "gains": self.gains.tolist(),
+            "references": self.references.tolist(),
+            **weights_and_bounds(orbit.state_names, self.input_names, self.Q, self.R, self.low, self.high),
+            "multipliers": {"real": multipliers.real.tolist(), "imag": multipliers.imag.tolist()},
+            "max_modulus": float(np.abs(multipliers).max()),
+        }
+
+    def to_dataframe(self):
+        """The periodic gain as a table: one row per hold interval and input, indexed by (``t``, the
+        interval's start [s], ``input``), one column per state [N per state unit]."""
+        import pandas as pd
+
+        starts = np.arange(self.samples) * self.sample_time
+        index = pd.MultiIndex.from_product([starts, list(self.input_names)], names=["t", "input"])
+        return pd.DataFrame(self.gains.reshape(-1, self.gains.shape[2]), index=index, columns=list(self.orbit.state_names))
+
+    def plot(self):
+        """A matplotlib Figure: the open-loop and closed-loop Floquet multipliers on the unit circle."""
+        from tethercontrol.plotting import unit_circle_figure
+
+        multipliers = {"open loop": np.linalg.eigvals(self.open_loop_monodromy), "closed loop": self.multipliers}
+        return unit_circle_figure(multipliers, f"{self.orbit.model.system.name}, e = {self.orbit.eccentricity:g}: periodic LQR")
 
 
 def _transitions(orbit: PeriodicOrbit, inputs: list[int], samples: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -51,11 +51,13 @@ from .linear_quadratic import lqr
 @dataclass
 class TransferSolution(DeploymentSolution):
     """The optimal crawler law and the OCP model's prediction (:func:`optimal_transfer`): the fields
-    of :class:`DeploymentSolution`, with ``length`` and ``rate`` the crawler's distance s [m] from
-    its start and its rate s' [m/s] at the knots, and
+    of :class:`DeploymentSolution`, with ``rate`` the crawler's rate s' [m/s] at the knots, and
 
     Attributes
     ----------
+    distance : numpy.ndarray
+        The crawler's distance s [m] from its start at the knots (a property; ``length``, the field
+        it is stored in as in every planner's solution, is its alias).
     body : int
         The crawler (1-based).
     drive : numpy.ndarray
@@ -65,10 +67,15 @@ class TransferSolution(DeploymentSolution):
     body: int = 0
     drive: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
+    @property
+    def distance(self) -> np.ndarray:
+        """The crawler's distance s [m] from its start at the knots (stored as ``length``)."""
+        return self.length
+
     def profile(self) -> TabulatedProfile:
         """The optimal s(t) as a tabulated law of the crawler's distance (from 0), for
         ``tc.crawling(system, body, profile)``: the exact piecewise quadratic, as for a deployment."""
-        return TabulatedProfile(tuple(self.times), tuple(self.length), "optimal_transfer", rates=tuple(self.rate))
+        return TabulatedProfile(tuple(self.times), tuple(self.distance), "optimal_transfer", rates=tuple(self.rate))
 
     def system(self, system: TetheredSystem) -> TetheredSystem:
         """``system`` with the crawler moved by :meth:`profile` (any crawler declaration of that body

@@ -39,6 +39,7 @@ AMPLITUDE_SAMPLES = 2001
 # 1 - cos(pi h / (samples - 1)), which for 100 samples is 0.8 % up to the fourth harmonic. Fewer
 # points are refused (0 or 1 give the angle at t = 0 alone, 2e-12 rad instead of 0.1 rad).
 MIN_AMPLITUDE_SAMPLES = 100
+FLOQUET_COLUMNS = ["real", "imag", "modulus", "kind", "tether", "exponent_real", "exponent_imag"]  # FloquetResult.to_dataframe
 
 
 @dataclass(frozen=True)
@@ -108,6 +109,27 @@ class FloquetResult:
             "libration_amplitude": self.libration_amplitude,
             "periodic_state": self.periodic_state,
         }
+
+    def to_dataframe(self):
+        """One row per multiplier, largest modulus first: ``real``, ``imag``, ``modulus`` of mu
+        (dimensionless), ``kind`` and ``tether`` (None where the eigenvector does not decide them),
+        and the exponent's ``exponent_real`` and ``exponent_imag`` [1/s] (principal logarithm)."""
+        import pandas as pd
+
+        rows = [
+            {**m.as_dict(), "tether": m.tether, "exponent_real": float(e.real), "exponent_imag": float(e.imag)}
+            for m, e in zip(self.multipliers, self.exponents, strict=True)
+        ]
+        return pd.DataFrame(rows, columns=FLOQUET_COLUMNS)
+
+    def plot(self):
+        """A matplotlib Figure: the multipliers in the complex plane with the unit circle (outside:
+        unstable)."""
+        from .plotting import unit_circle_figure
+
+        verdict = "stable" if self.stable else "UNSTABLE"
+        title = f"{self.orbit.model.system.name}, e = {self.orbit.eccentricity:g}: {verdict}, max |mu| = {self.max_modulus:.6f}"
+        return unit_circle_figure({"multipliers": self.values}, title)
 
     def __str__(self) -> str:
         orbit = self.orbit

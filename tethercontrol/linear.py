@@ -163,19 +163,12 @@ class LinearModel:
 
     def plot(self):
         """A matplotlib Figure: log10 |entry| of [A B] (the coupling structure), states and inputs named."""
-        import matplotlib.pyplot as plt
+        from .plotting import log_magnitude_image
 
-        matrix = np.hstack([self.A, self.B])
-        magnitude = np.log10(np.abs(matrix), where=matrix != 0, out=np.full(matrix.shape, np.nan))
-        size = 0.16 * max(matrix.shape)
-        fig, ax = plt.subplots(figsize=(size + 3, size + 1))
-        image = ax.imshow(magnitude, cmap="viridis", interpolation="nearest")
+        rows = [f"d/dt {name}" for name in self.state_names]
+        columns = [*self.state_names, *self.input_names]
+        fig, ax = log_magnitude_image(np.hstack([self.A, self.B]), rows, columns, f"{self.model.system.name}: [A | B]")
         ax.axvline(self.A.shape[1] - 0.5, color="k", lw=0.8)
-        ax.set_xticks(range(matrix.shape[1]), [*self.state_names, *self.input_names], rotation=90, fontsize=6)
-        ax.set_yticks(range(matrix.shape[0]), [f"d/dt {name}" for name in self.state_names], fontsize=6)
-        fig.colorbar(image, ax=ax, label="log10 |entry| [SI]")
-        ax.set_title(f"{self.model.system.name}: [A | B]")
-        fig.tight_layout()
         return fig
 
 

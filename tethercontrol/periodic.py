@@ -72,6 +72,21 @@ class BranchPoint:
     monodromy: np.ndarray | None
     corrections: int
 
+    @property
+    def max_modulus(self) -> float | None:
+        """The largest Floquet multiplier modulus |mu| (dimensionless), None without a monodromy."""
+        return None if self.monodromy is None else float(np.abs(np.linalg.eigvals(self.monodromy)).max())
+
+    def as_dict(self) -> dict:
+        """JSON-ready: ``eccentricity``, ``corrections`` (Newton steps), ``max_modulus`` (None
+        where no monodromy was computed) and ``state`` x(0) = [q; q'] [SI] as a list."""
+        return {
+            "eccentricity": float(self.eccentricity),
+            "corrections": int(self.corrections),
+            "max_modulus": self.max_modulus,
+            "state": np.asarray(self.state, float).tolist(),
+        }
+
 
 @dataclass
 class Branch:
@@ -87,6 +102,47 @@ class Branch:
     @property
     def eccentricities(self) -> np.ndarray:
         return np.array([p.eccentricity for p in self.points])
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        """Names of x = [q; q'] of every point's ``state`` (empty for a branch without its family)."""
+        return () if self.family is None else self.family.reference.state_names
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system`` (name), ``end`` (why the continuation stopped), ``folds``
+        (eccentricities), ``state_names`` and ``points`` (:meth:`BranchPoint.as_dict`, arclength order)."""
+        return {
+            "system": self.system.name,
+            "end": self.end,
+            "folds": [float(e) for e in self.folds],
+            "state_names": list(self.state_names),
+            "points": [p.as_dict() for p in self.points],
+        }
+
+    def to_dataframe(self):
+        """One row per point in arclength order: ``eccentricity``, ``corrections``, ``max_modulus``
+        (|mu|, dimensionless; NaN where no monodromy was computed) and x(0) by state name [SI]."""
+        import pandas as pd
+
+        frame = pd.DataFrame(
+            {
+                "eccentricity": self.eccentricities,
+                "corrections": [p.corrections for p in self.points],
+                "max_modulus": [np.nan if p.max_modulus is None else p.max_modulus for p in self.points],
+            }
+        )
+        if self.state_names and self.points:
+            states = pd.DataFrame(np.array([p.state for p in self.points]), columns=list(self.state_names))
+            frame = pd.concat([frame, states], axis=1)
+        return frame
+
+    def plot(self):
+        """A matplotlib Figure, the stability chart: max |mu| against the eccentricity (points with
+        a monodromy), |mu| = 1 dashed and the folds marked."""
+        from .plotting import stability_chart
+
+        frame = self.to_dataframe()
+        return stability_chart(frame["eccentricity"], frame["max_modulus"], self.folds, f"{self.system.name}: {self.end}")
 
     def orbit(self, index: int) -> PeriodicOrbit:
         """The periodic solution of point ``index`` (its monodromy must have been computed)."""
@@ -144,6 +200,51 @@ class PeriodicOrbit:
         y0 = self.flow.to_scaled(self.state)
         states = np.vstack([y0, self.flow.states(y0, taus[1:])])
         return taus / self.flow.rate, states * self.flow.scale
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system`` (name), ``eccentricity``, ``period`` [s], ``residual`` (module
+        docstring), ``damping_coefficient`` [s], the constant ``inputs`` by name [N], ``state``
+        x(0) by name [SI], ``state_names`` and ``monodromy`` dx(T)/dx(0) [SI] (rows, in that order)."""
+        return {
+            "system": self.model.system.name,
+            "eccentricity": float(self.eccentricity),
+            "period": float(self.period),
+            "residual": float(self.residual),
+            "damping_coefficient": float(self.damping_coefficient),
+            "inputs": dict(zip(self.model.input_names, np.asarray(self.inputs, float).tolist(), strict=True)),
+            "state": dict(zip(self.state_names, self.state.tolist(), strict=True)),
+            "state_names": list(self.state_names),
+            "monodromy": np.asarray(self.monodromy, float).tolist(),
+        }
+
+    def to_dataframe(self, samples: int = 201):
+        """The solution over one period (:meth:`trajectory`): column ``t`` [s] and one column per
+        state name [SI: rad, m, rad/s, m/s], one row per sample from t = 0 to T inclusive."""
+        import pandas as pd
+
+        t, states = self.trajectory(checks.integer(samples, "samples", 2))
+        return pd.concat([pd.DataFrame({"t": t}), pd.DataFrame(states, columns=list(self.state_names))], axis=1)
+
+    def plot(self, samples: int = 201):
+        """A matplotlib Figure: the in-plane and out-of-plane librations [deg] over one period [s]."""
+        from .plotting import time_histories
+
+        frame = self.to_dataframe(samples)
+        n = self.model.system.n_tethers
+        panels = [[f"{angle}_{j}" for j in range(1, n + 1)] for angle in ("theta", "phi")]
+        title = f"{self.model.system.name}: periodic solution, e = {self.eccentricity:g}"
+        return time_histories({"periodic": _Columns(frame)}, panels, title)
+
+
+class _Columns:
+    """A table's columns seen as a result (``.t`` and ``[name]``), for the time-history plots."""
+
+    def __init__(self, frame):
+        self.frame = frame
+        self.t = frame["t"].to_numpy()
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.frame[name].to_numpy()
 
 
 def in_plane_states(model: Model) -> np.ndarray:

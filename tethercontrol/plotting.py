@@ -139,6 +139,57 @@ def tension_figure(result: SimulationResult, title: str = "") -> plt.Figure:
     return fig
 
 
+def unit_circle_figure(multipliers: Mapping[str, np.ndarray], title: str) -> plt.Figure:
+    """A Figure of complex multipliers (dimensionless) in the complex plane, one marker style per
+    labelled set, with the unit circle |mu| = 1 (the stability boundary, dashed) and equal axes."""
+    fig, ax = plt.subplots(figsize=(5, 5), layout="constrained")
+    angle = np.linspace(0.0, 2.0 * np.pi, 361)
+    ax.plot(np.cos(angle), np.sin(angle), "k--", lw=0.6, label="|mu| = 1")
+    for (label, values), marker in zip(multipliers.items(), "ox+sd", strict=False):
+        values = np.asarray(values, complex)
+        ax.plot(values.real, values.imag, ls="none", marker=marker, ms=5, label=label)
+    ax.set_xlabel("Re mu")
+    ax.set_ylabel("Im mu")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper right", fontsize=7)
+    ax.set_title(title)
+    return fig
+
+
+def stability_chart(eccentricities: np.ndarray, max_modulus: np.ndarray, folds: Sequence[float], title: str) -> plt.Figure:
+    """Max Floquet multiplier modulus (dimensionless, NaN where not computed: a gap) against the
+    eccentricity, with |mu| = 1 and the folds (vertical lines) marked."""
+    fig, ax = plt.subplots(figsize=(7, 3.5), layout="constrained")
+    ax.plot(eccentricities, max_modulus, marker=".", lw=0.9, label="max |mu|")
+    ax.axhline(1.0, color="k", lw=0.6, ls="--")
+    for number, fold in enumerate(folds):
+        ax.axvline(fold, color="tab:red", lw=0.8, label="fold" if number == 0 else None)
+    ax.set_xlabel("eccentricity e")
+    ax.set_ylabel("max |mu|")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="upper left", fontsize=7)
+    ax.set_title(title)
+    return fig
+
+
+def log_magnitude_image(
+    matrix: np.ndarray, rows: Sequence[str], columns: Sequence[str], title: str
+) -> tuple[plt.Figure, plt.Axes]:
+    """A Figure of log10 |entry| of ``matrix`` (zeros blank), rows and columns named, with a
+    colour bar (log10 of the entries' SI values)."""
+    magnitude = np.log10(np.abs(matrix), where=matrix != 0, out=np.full(matrix.shape, np.nan))
+    size = 0.16 * max(matrix.shape)
+    fig, ax = plt.subplots(figsize=(size + 3, size + 1))
+    image = ax.imshow(magnitude, cmap="viridis", interpolation="nearest")
+    ax.set_xticks(range(matrix.shape[1]), list(columns), rotation=90, fontsize=6)
+    ax.set_yticks(range(matrix.shape[0]), list(rows), fontsize=6)
+    fig.colorbar(image, ax=ax, label="log10 |entry| [SI]")
+    ax.set_title(title)
+    fig.tight_layout()
+    return fig, ax
+
+
 def save(fig: plt.Figure, path) -> None:
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -47,6 +47,8 @@ class EquilibriumSensitivity:
         d(stretch)/dp per tether, tethers x k [m per unit].
     tension, tension_upper : numpy.ndarray
         d(tension)/dp at s = 0 and s = 1 per tether, tethers x k [N per unit].
+    coordinate_names, input_names : tuple of str
+        Names of the rows of ``q`` and ``inputs`` (the model's).
     """
 
     parameters: tuple[str, ...]
@@ -55,6 +57,42 @@ class EquilibriumSensitivity:
     stretch: np.ndarray
     tension: np.ndarray
     tension_upper: np.ndarray
+    coordinate_names: tuple[str, ...] = ()
+    input_names: tuple[str, ...] = ()
+
+    def _blocks(self) -> dict[str, tuple[list[str], np.ndarray]]:
+        """Quantity -> (row names, derivative rows): q and inputs by name, per-tether rows by tether number."""
+        tethers = [str(j) for j in range(1, len(self.stretch) + 1)]
+        return {
+            "q": (list(self.coordinate_names), self.q),
+            "inputs": (list(self.input_names), self.inputs),
+            "stretch": (tethers, self.stretch),
+            "tension": (tethers, self.tension),
+            "tension_upper": (tethers, self.tension_upper),
+        }
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``parameters`` (names), and for ``q``, ``inputs``, ``stretch``, ``tension`` and
+        ``tension_upper`` a mapping row name (coordinate, input, or tether number as a string) -> the
+        derivatives, one per parameter [SI per SI unit of the parameter; class docstring]."""
+        data: dict = {"parameters": list(self.parameters)}
+        for quantity, (names, rows) in self._blocks().items():
+            data[quantity] = {name: np.asarray(row, float).tolist() for name, row in zip(names, rows, strict=True)}
+        return data
+
+    def to_dataframe(self):
+        """One row per derivative, indexed by (``quantity``, ``name``): quantity ``q``, ``inputs``,
+        ``stretch``, ``tension`` or ``tension_upper``, name the coordinate, input or tether number;
+        one column per parameter [SI per SI unit of the parameter]."""
+        import pandas as pd
+
+        index, rows = [], []
+        for quantity, (names, block) in self._blocks().items():
+            index += [(quantity, name) for name in names]
+            rows += list(block)
+        return pd.DataFrame(
+            rows, index=pd.MultiIndex.from_tuples(index, names=["quantity", "name"]), columns=list(self.parameters)
+        )
 
 
 @dataclass(frozen=True)
@@ -97,6 +135,30 @@ class ModeSensitivity:
         """
         rows = [int(np.argmin(np.abs(self.eigenvalues - m.eigenvalue * orbital_rate))) for m in modes]
         return self.frequency_ratio[rows]
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``parameters`` (names); ``eigenvalues`` as ``real`` and ``imag`` lists
+        [rad/s]; ``eigenvalue_real`` and ``eigenvalue_imag`` (d lambda/dp, rows x parameters, [rad/s
+        per unit]); ``frequency_ratio`` (rows x parameters, [1 per unit])."""
+        return {
+            "parameters": list(self.parameters),
+            "eigenvalues": {"real": self.eigenvalues.real.tolist(), "imag": self.eigenvalues.imag.tolist()},
+            "eigenvalue_real": self.eigenvalue.real.tolist(),
+            "eigenvalue_imag": self.eigenvalue.imag.tolist(),
+            "frequency_ratio": np.asarray(self.frequency_ratio, float).tolist(),
+        }
+
+    def to_dataframe(self):
+        """One row per eigenvalue (scipy's order): ``real`` and ``imag`` of lambda [rad/s], then per
+        parameter p ``d_real[p]``, ``d_imag[p]`` [rad/s per unit] and ``d_frequency_ratio[p]`` [1 per unit]."""
+        import pandas as pd
+
+        data = {"real": self.eigenvalues.real, "imag": self.eigenvalues.imag}
+        for k, name in enumerate(self.parameters):
+            data[f"d_real[{name}]"] = self.eigenvalue[:, k].real
+            data[f"d_imag[{name}]"] = self.eigenvalue[:, k].imag
+            data[f"d_frequency_ratio[{name}]"] = self.frequency_ratio[:, k]
+        return pd.DataFrame(data)
 
 
 def _directions(model: Model, parameters: Sequence[str]) -> np.ndarray:
@@ -160,7 +222,7 @@ def equilibrium_sensitivity(model: Model, eq: Equilibrium, parameters: Sequence[
     n_t = model.system.n_tethers
     dt = dt.reshape(n_t, count, -1)  # tethers x parameters x points (forward seeds side by side)
     stretch = np.array(model.functions.stretches.forward(count)(eq.vector, model.stretches(eq.vector), dq))
-    return EquilibriumSensitivity(parameters, dq, du, stretch, dt[:, :, 0], dt[:, :, -1])
+    return EquilibriumSensitivity(parameters, dq, du, stretch, dt[:, :, 0], dt[:, :, -1], model.names, model.input_names)
 
 
 def mode_sensitivity(lin: LinearModel, parameters: Sequence[str], gain: np.ndarray | None = None) -> ModeSensitivity:

@@ -1,0 +1,323 @@
+"""One contract, tested once (issue 22): every result type has ``to_dict()`` (JSON-ready: it survives
+``json.loads(json.dumps(...))`` with the same keys, no NaN), ``to_dataframe()`` (a DataFrame with the
+documented columns) and, where a picture fits, ``plot()`` (a Figure with data on an axis, the backend
+untouched); planners return a solution with ``.profile()``; controllers with a design object expose it
+as ``.design`` with the same contract.
+
+Every object is built once per module on small systems: a rigid dumbbell (circular and e = 0.1
+orbits), a three-body elevator with its middle body crawling.
+"""
+
+import json
+
+import matplotlib
+import numpy as np
+import pandas as pd
+import pytest
+
+import tethercontrol as tc
+from tethercontrol.controllers import ClosedLoopComparison
+from tethercontrol.floquet_analysis import FLOQUET_COLUMNS
+from tethercontrol.periodic import with_eccentricity
+from tethercontrol.profiles import TabulatedProfile
+from tethercontrol.sensitivity import equilibrium_sensitivity, mode_sensitivity
+
+PARAMETERS = ["bodies[2].mass", "orbit.radius"]
+ECCENTRICITY = 0.1
+PERIODIC_INPUTS = ["thrust_2_y", "thrust_2_z"]
+
+
+def rigid_dumbbell(orbit: tc.Orbit) -> tc.TetheredSystem:
+    """1000 kg and 200 kg on a rigid massless 5 km tether (the textbook pitch/roll problem)."""
+    return tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
+
+
+def reeled_dumbbell() -> tc.TetheredSystem:
+    """A 500 kg subsatellite below a 100 t station on a near-massless 2 km reeled tether."""
+    tether = tc.Tether(2.0e3, 1e-9, 2.8e5, tc.Modes(1, 1, 1), "fixed", None, "lower")
+    bodies = (tc.Body(1.0e5, "station"), tc.Body(500.0, "subsatellite"))
+    return tc.TetheredSystem(bodies, (tether,), tc.Orbit(radius=6657.0e3), "dumbbell")
+
+
+def elevator() -> tc.TetheredSystem:
+    """Three bodies on two rigid 5 km tethers; body 2 can crawl."""
+    return tc.chain(
+        [1.0e4, 200.0, 1.0e3], [5.0e3, 5.0e3], 1e-9, 1.0e9, tc.Orbit(radius=7.0e6), tc.Modes(0, 0, 0), name="elevator"
+    )
+
+
+@pytest.fixture(autouse=True)
+def backend_unchanged():
+    before = matplotlib.get_backend()
+    yield
+    assert matplotlib.get_backend() == before
+    matplotlib.pyplot.close("all")
+
+
+# ---------------------------------------------------------------- the objects, once per module
+
+
+@pytest.fixture(scope="module")
+def circular():
+    model = tc.Model(rigid_dumbbell(tc.Orbit(radius=7.0e6)))
+    eq = tc.equilibrium(model)
+    return model, eq, tc.linearize(model, eq)
+
+
+@pytest.fixture(scope="module")
+def periodic():
+    return tc.periodic_orbit(rigid_dumbbell(with_eccentricity(tc.Orbit(radius=8.0e6), ECCENTRICITY)))
+
+
+@pytest.fixture(scope="module")
+def lqr_controller(circular):
+    return tc.controllers.lqr(circular[2], ["thrust_2_x", "thrust_2_y"])
+
+
+@pytest.fixture(scope="module")
+def sampled_lqr_controller(circular):
+    return tc.controllers.lqr(circular[2], ["thrust_2_y"], sample_time=30.0)
+
+
+@pytest.fixture(scope="module")
+def periodic_lqr_controller(periodic):
+    return tc.controllers.periodic_lqr(periodic, PERIODIC_INPUTS, samples=60)
+
+
+@pytest.fixture(scope="module")
+def runs(circular, lqr_controller):
+    model = circular[0]
+    times = np.linspace(0.0, 600.0, 31)
+    start = {"theta_1": 0.02, "phi_1": 0.01}
+    return {
+        "open loop": tc.simulate(model, 600.0, start, t_eval=times, progress=False),
+        "LQR": tc.simulate(model, 600.0, start, lqr_controller, t_eval=times, progress=False),
+    }
+
+
+@pytest.fixture(scope="module")
+def deployment():
+    return tc.controllers.optimal_deployment(
+        reeled_dumbbell(), ["tension_1"], final_length=6.0e3, duration=3000.0, intervals=8, progress=False
+    )
+
+
+@pytest.fixture(scope="module")
+def transfer():
+    return tc.controllers.optimal_transfer(
+        elevator(), ["drive_2"], distance=1.0e3, duration=3000.0, intervals=4, samples=2, progress=False
+    )
+
+
+@pytest.fixture(scope="module")
+def results(circular, periodic, lqr_controller, sampled_lqr_controller, periodic_lqr_controller, runs, deployment, transfer):
+    """Result type -> (object, its documented DataFrame columns)."""
+    model, eq, lin = circular
+    modes = tc.modal_analysis(lin)
+    eq_sens = equilibrium_sensitivity(model, eq, PARAMETERS)
+    mode_sens = mode_sensitivity(lin, PARAMETERS)
+    branch = tc.periodic_branch(periodic.model.system, ECCENTRICITY)
+    comparison = ClosedLoopComparison(runs)
+    periodic_design = periodic_lqr_controller.design
+    return {
+        "Equilibrium": (eq, ["length", "stretch", "tension", "tension_upper"]),
+        "LinearModel": (lin, [*lin.state_names, *lin.input_names]),
+        "ModalResult": (modes, list(modes.to_dataframe().columns)),
+        "SimulationResult": (runs["LQR"], list(runs["LQR"].columns())),
+        "ClosedLoopComparison": (comparison, list(comparison.to_dataframe().columns)),
+        "PeriodicOrbit": (periodic, ["t", *periodic.state_names]),
+        "Branch": (branch, ["eccentricity", "corrections", "max_modulus", *branch.state_names]),
+        "FloquetResult": (tc.floquet(periodic), FLOQUET_COLUMNS),
+        "EquilibriumSensitivity": (eq_sens, PARAMETERS),
+        "ModeSensitivity": (
+            mode_sens,
+            ["real", "imag", *[f"d_{q}[{p}]" for p in PARAMETERS for q in ("real", "imag", "frequency_ratio")]],
+        ),
+        "LQRDesign": (lqr_controller.design, list(lin.state_names)),
+        "SampledLQRDesign": (sampled_lqr_controller.design, list(lin.state_names)),
+        "PeriodicLQRDesign": (periodic_design, list(periodic.state_names)),
+        "DeploymentSolution": (deployment, list(deployment.columns())),
+        "TransferSolution": (transfer, list(transfer.columns())),
+    }
+
+
+# ---------------------------------------------------------------- the contract
+
+RESULT_TYPES = [
+    "Equilibrium",
+    "LinearModel",
+    "ModalResult",
+    "SimulationResult",
+    "ClosedLoopComparison",
+    "PeriodicOrbit",
+    "Branch",
+    "FloquetResult",
+    "EquilibriumSensitivity",
+    "ModeSensitivity",
+    "LQRDesign",
+    "SampledLQRDesign",
+    "PeriodicLQRDesign",
+    "DeploymentSolution",
+    "TransferSolution",
+]
+# A sensitivity is a table of numbers, one column per parameter: no picture a person would rather look at.
+WITHOUT_PLOT = {"EquilibriumSensitivity", "ModeSensitivity"}
+
+
+def key_tree(value):
+    """The nested keys of a JSON document (lists: the key trees of their items)."""
+    if isinstance(value, dict):
+        return {key: key_tree(item) for key, item in value.items()}
+    if isinstance(value, list):
+        return [key_tree(item) for item in value]
+    return None
+
+
+def axes_with_data(fig) -> list:
+    """The axes of ``fig`` that hold drawn data: lines, collections, images or bars."""
+    return [ax for ax in fig.axes if ax.lines or ax.collections or ax.images or ax.patches]
+
+
+@pytest.mark.parametrize("name", RESULT_TYPES)
+def test_to_dict_survives_json_with_the_same_keys(results, name):
+    data = results[name][0].to_dict()
+    text = json.dumps(data, allow_nan=False)  # JSON-ready: no NaN or infinity anywhere
+    assert key_tree(json.loads(text)) == key_tree(data)
+
+
+@pytest.mark.parametrize("name", RESULT_TYPES)
+def test_to_dataframe_has_the_documented_columns(results, name):
+    result, columns = results[name]
+    frame = result.to_dataframe()
+    assert isinstance(frame, pd.DataFrame) and len(frame) > 0
+    assert list(frame.columns) == list(columns)
+
+
+@pytest.mark.parametrize("name", [name for name in RESULT_TYPES if name not in WITHOUT_PLOT])
+def test_plot_returns_a_figure_with_data(results, name):
+    fig = results[name][0].plot()
+    assert isinstance(fig, matplotlib.figure.Figure)
+    assert axes_with_data(fig), f"{name}.plot(): no axis holds data"
+
+
+@pytest.mark.parametrize("fixture", ["lqr_controller", "sampled_lqr_controller", "periodic_lqr_controller"])
+def test_controllers_expose_their_design_with_the_contract(request, fixture):
+    design = request.getfixturevalue(fixture).design
+    data = json.loads(json.dumps(design.to_dict(), allow_nan=False))
+    assert data["input_names"] == list(request.getfixturevalue(fixture).inputs)
+    assert isinstance(design.to_dataframe(), pd.DataFrame)
+
+
+@pytest.mark.parametrize("fixture", ["deployment", "transfer"])
+def test_planners_return_a_solution_with_a_profile(request, fixture):
+    solution = request.getfixturevalue(fixture)
+    profile = solution.profile()
+    assert isinstance(profile, TabulatedProfile)
+    np.testing.assert_array_equal(profile.times, solution.times)
+
+
+# ---------------------------------------------------------------- what the numbers are
+
+
+def test_transfer_distance_is_the_crawlers_s_and_length_its_alias(transfer):
+    assert transfer.distance is transfer.length
+    assert transfer.to_dataframe()["s"].tolist() == transfer.distance.tolist()
+    np.testing.assert_array_equal(transfer.profile().lengths, transfer.distance)
+
+
+def test_transfer_plot_draws_s_its_rate_the_drive_and_the_tensions(transfer):
+    distance, rate, tension, _ = transfer.plot().axes
+    np.testing.assert_allclose(distance.lines[0].get_ydata(), transfer.distance / 1e3)
+    np.testing.assert_array_equal(rate.lines[0].get_ydata(), transfer.rate)
+    drawn = {line.get_label(): line.get_ydata() for line in tension.lines}
+    np.testing.assert_array_equal(drawn[f"drive_{transfer.body}"], transfer.drive)
+    for name, column in zip(transfer.tension_names, transfer.tensions.T, strict=True):
+        np.testing.assert_array_equal(drawn[name], column)
+
+
+def test_floquet_table_and_unit_circle_hold_the_multipliers(results):
+    floquet = results["FloquetResult"][0]
+    frame = floquet.to_dataframe()
+    np.testing.assert_array_equal(frame["real"] + 1j * frame["imag"], floquet.values)
+    np.testing.assert_array_equal(frame["exponent_real"] + 1j * frame["exponent_imag"], floquet.exponents)
+    assert frame["kind"].tolist() == [m.kind for m in floquet.multipliers]
+    drawn = {line.get_label(): line for line in floquet.plot().axes[0].lines}
+    np.testing.assert_array_equal(drawn["multipliers"].get_xdata(), floquet.values.real)
+    np.testing.assert_allclose(np.hypot(*drawn["|mu| = 1"].get_xydata().T), 1.0, rtol=1e-15)  # cos, sin: round-off
+
+
+def test_branch_table_has_a_modulus_only_where_a_monodromy_was_computed(results, periodic):
+    branch = results["Branch"][0]
+    frame = branch.to_dataframe()
+    np.testing.assert_array_equal(frame["eccentricity"], branch.eccentricities)
+    for point, modulus, entry in zip(branch.points, frame["max_modulus"], branch.to_dict()["points"], strict=True):
+        expected = np.abs(np.linalg.eigvals(point.monodromy)).max()
+        assert modulus == entry["max_modulus"] == expected
+    # periodic_orbit's own branch computes the monodromy at its end only: NaN in the table, None in JSON.
+    own = periodic.branch
+    assert np.isnan(own.to_dataframe()["max_modulus"].iloc[0]) and own.to_dict()["points"][0]["max_modulus"] is None
+    np.testing.assert_array_equal(own.to_dataframe()[list(own.state_names)].iloc[-1], periodic.state)
+
+
+def test_branch_stability_chart_marks_the_fold():
+    """The e-continuation of the dumbbell turns back at e ~ 0.446 (test_floquet): the chart draws max
+    |mu| at every point and a vertical line at the fold (56 points: 9 s measured, 15 s on a busy machine)."""
+    branch = tc.periodic_branch(rigid_dumbbell(tc.Orbit(radius=4.2e7)), max_points=56)
+    assert branch.folds
+    ax = branch.plot().axes[0]
+    curve = ax.lines[0]
+    np.testing.assert_array_equal(curve.get_xdata(), branch.eccentricities)
+    np.testing.assert_array_equal(curve.get_ydata(), [p.max_modulus for p in branch.points])
+    marked = [line.get_xdata()[0] for line in ax.lines if line.get_label() == "fold"]
+    assert marked == branch.folds[:1]
+
+
+def test_periodic_orbit_table_is_its_trajectory_over_one_period(periodic):
+    frame = periodic.to_dataframe(samples=11)
+    t, states = periodic.trajectory(11)
+    np.testing.assert_array_equal(frame["t"], t)
+    np.testing.assert_array_equal(frame[list(periodic.state_names)].to_numpy(), states)
+    assert frame["t"].iloc[-1] == pytest.approx(periodic.period)
+    assert periodic.to_dict()["state"] == dict(zip(periodic.state_names, periodic.state.tolist(), strict=True))
+
+
+def test_sensitivity_tables_are_the_derivatives_by_name(results, circular):
+    model = circular[0]
+    eq_sens = results["EquilibriumSensitivity"][0]
+    frame = eq_sens.to_dataframe()
+    for k, name in enumerate(model.names):
+        np.testing.assert_array_equal(frame.loc[("q", name)], eq_sens.q[k])
+    np.testing.assert_array_equal(frame.loc[("tension_upper", "1")], eq_sens.tension_upper[0])
+    assert eq_sens.to_dict()["inputs"] == {n: row.tolist() for n, row in zip(model.input_names, eq_sens.inputs, strict=True)}
+    mode_sens = results["ModeSensitivity"][0]
+    table = mode_sens.to_dataframe()
+    np.testing.assert_array_equal(table["real"] + 1j * table["imag"], mode_sens.eigenvalues)
+    np.testing.assert_array_equal(table[f"d_frequency_ratio[{PARAMETERS[1]}]"], mode_sens.frequency_ratio[:, 1])
+
+
+def test_lqr_design_as_data_is_its_gain_weights_and_open_bounds(lqr_controller):
+    design = lqr_controller.design
+    data = design.to_dict()
+    np.testing.assert_array_equal(np.array(data["K"]), design.K)
+    assert data["state_weights"] == dict(zip(design.lin.state_names, np.diag(design.Q).tolist(), strict=True))
+    assert set(data["low"].values()) == set(data["high"].values()) == {None}  # thrusters: both sides open by default
+    eigenvalues = np.array(data["closed_loop_eigenvalues"]["real"]) + 1j * np.array(data["closed_loop_eigenvalues"]["imag"])
+    np.testing.assert_allclose(np.sort_complex(eigenvalues), np.sort_complex(np.linalg.eigvals(design.closed_loop.A)))
+    frame = design.to_dataframe()
+    assert frame.loc["thrust_2_y", "theta_1"] == design.K[1, design.lin.state_names.index("theta_1")]
+    image = design.plot().axes[0].images[0].get_array()
+    assert image[1, 0] == pytest.approx(np.log10(abs(design.K[1, 0])))
+
+
+def test_periodic_lqr_design_table_and_multipliers(periodic_lqr_controller):
+    design = periodic_lqr_controller.design
+    frame = design.to_dataframe()
+    k = design.samples // 2
+    np.testing.assert_array_equal(frame.loc[(k * design.sample_time, PERIODIC_INPUTS[1])], design.gains[k, 1])
+    data = design.to_dict()
+    np.testing.assert_array_equal(
+        np.array(data["multipliers"]["real"]) + 1j * np.array(data["multipliers"]["imag"]), design.multipliers
+    )
+    drawn = {line.get_label(): line for line in design.plot().axes[0].lines}
+    np.testing.assert_array_equal(drawn["closed loop"].get_xdata(), design.multipliers.real)
+    assert np.hypot(*drawn["closed loop"].get_xydata().T).max() < 1.0 <= np.hypot(*drawn["open loop"].get_xydata().T).max()
