@@ -1,4 +1,6 @@
-"""Matplotlib figures of simulation results, laid out like the paper's Figs. 3-5.
+"""Matplotlib figures of simulation results, laid out like the paper's Figs. 3-5, and the figures the
+other results' ``plot()`` share: multipliers on the unit circle (Floquet results, periodic LQR), the
+stability chart of a branch, the log-magnitude image of a matrix (linear models, LQR gains).
 
 All functions return the Figure; importing this module leaves matplotlib's backend as it is (the
 command line selects a non-interactive one itself). Time axes in s, angles in degrees (the paper's rad values are also
