@@ -79,7 +79,7 @@ class BranchPoint:
 
     def as_dict(self) -> dict:
         """JSON-ready: ``eccentricity``, ``corrections`` (Newton steps), ``max_modulus`` (None
-        where no monodromy was computed) and ``state`` x(0) = [q; q'] [SI] as a list."""
+        where no monodromy was computed) and ``state``, x(0) = [q; q'] in SI units, as a list."""
         return {
             "eccentricity": float(self.eccentricity),
             "corrections": int(self.corrections),
