@@ -4,8 +4,8 @@ documented columns) and, where a picture fits, ``plot()`` (a Figure with data on
 untouched); planners return a solution with ``.profile()``; controllers with a design object expose it
 as ``.design`` with the same contract.
 
-Every object is built once per module on small systems: a rigid dumbbell (circular and e = 0.1
-orbits), a three-body elevator with its middle body crawling.
+Every object is built once per module on small systems: test_floquet's rigid dumbbell (circular and
+e = 0.1 orbits), test_deployment's reeled dumbbell, a three-body elevator with its middle body crawling.
 """
 
 import json
@@ -16,27 +16,19 @@ import pandas as pd
 import pytest
 
 import tethercontrol as tc
-from tethercontrol.controllers import ClosedLoopComparison
+from tethercontrol.controllers import ClosedLoopComparison, key_figures
 from tethercontrol.floquet_analysis import FLOQUET_COLUMNS
-from tethercontrol.periodic import with_eccentricity
 from tethercontrol.profiles import TabulatedProfile
 from tethercontrol.sensitivity import equilibrium_sensitivity, mode_sensitivity
+
+from .closed_loop.test_deployment import DUMBBELL
+from .closed_loop.test_deployment import _dumbbell as reeled_dumbbell
+from .test_floquet import dumbbell as rigid_dumbbell
+from .test_results import backend_unchanged  # noqa: F401 (autouse: every plot leaves the backend as it was)
 
 PARAMETERS = ["bodies[2].mass", "orbit.radius"]
 ECCENTRICITY = 0.1
 PERIODIC_INPUTS = ["thrust_2_y", "thrust_2_z"]
-
-
-def rigid_dumbbell(orbit: tc.Orbit) -> tc.TetheredSystem:
-    """1000 kg and 200 kg on a rigid massless 5 km tether (the textbook pitch/roll problem)."""
-    return tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, orbit, tc.Modes(0, 0, 0), name="dumbbell")
-
-
-def reeled_dumbbell() -> tc.TetheredSystem:
-    """A 500 kg subsatellite below a 100 t station on a near-massless 2 km reeled tether."""
-    tether = tc.Tether(2.0e3, 1e-9, 2.8e5, tc.Modes(1, 1, 1), "fixed", None, "lower")
-    bodies = (tc.Body(1.0e5, "station"), tc.Body(500.0, "subsatellite"))
-    return tc.TetheredSystem(bodies, (tether,), tc.Orbit(radius=6657.0e3), "dumbbell")
 
 
 def elevator() -> tc.TetheredSystem:
@@ -46,27 +38,19 @@ def elevator() -> tc.TetheredSystem:
     )
 
 
-@pytest.fixture(autouse=True)
-def backend_unchanged():
-    before = matplotlib.get_backend()
-    yield
-    assert matplotlib.get_backend() == before
-    matplotlib.pyplot.close("all")
-
-
 # ---------------------------------------------------------------- the objects, once per module
 
 
 @pytest.fixture(scope="module")
 def circular():
-    model = tc.Model(rigid_dumbbell(tc.Orbit(radius=7.0e6)))
+    model = tc.Model(rigid_dumbbell(0.0))
     eq = tc.equilibrium(model)
     return model, eq, tc.linearize(model, eq)
 
 
 @pytest.fixture(scope="module")
 def periodic():
-    return tc.periodic_orbit(rigid_dumbbell(with_eccentricity(tc.Orbit(radius=8.0e6), ECCENTRICITY)))
+    return tc.periodic_orbit(rigid_dumbbell(ECCENTRICITY))
 
 
 @pytest.fixture(scope="module")
@@ -97,9 +81,7 @@ def runs(circular, lqr_controller):
 
 @pytest.fixture(scope="module")
 def deployment():
-    return tc.controllers.optimal_deployment(
-        reeled_dumbbell(), ["tension_1"], final_length=6.0e3, duration=3000.0, intervals=8, progress=False
-    )
+    return tc.controllers.optimal_deployment(reeled_dumbbell(), **DUMBBELL)
 
 
 @pytest.fixture(scope="module")
@@ -109,59 +91,84 @@ def transfer():
     )
 
 
-@pytest.fixture(scope="module")
-def results(circular, periodic, lqr_controller, sampled_lqr_controller, periodic_lqr_controller, runs, deployment, transfer):
-    """Result type -> (object, its documented DataFrame columns)."""
-    model, eq, lin = circular
-    modes = tc.modal_analysis(lin)
-    eq_sens = equilibrium_sensitivity(model, eq, PARAMETERS)
-    mode_sens = mode_sensitivity(lin, PARAMETERS)
-    branch = tc.periodic_branch(periodic.model.system, ECCENTRICITY)
-    comparison = ClosedLoopComparison(runs)
-    periodic_design = periodic_lqr_controller.design
-    return {
-        "Equilibrium": (eq, ["length", "stretch", "tension", "tension_upper"]),
-        "LinearModel": (lin, [*lin.state_names, *lin.input_names]),
-        "ModalResult": (modes, list(modes.to_dataframe().columns)),
-        "SimulationResult": (runs["LQR"], list(runs["LQR"].columns())),
-        "ClosedLoopComparison": (comparison, list(comparison.to_dataframe().columns)),
-        "PeriodicOrbit": (periodic, ["t", *periodic.state_names]),
-        "Branch": (branch, ["eccentricity", "corrections", "max_modulus", *branch.state_names]),
-        "FloquetResult": (tc.floquet(periodic), FLOQUET_COLUMNS),
-        "EquilibriumSensitivity": (eq_sens, PARAMETERS),
-        "ModeSensitivity": (
-            mode_sens,
-            ["real", "imag", *[f"d_{q}[{p}]" for p in PARAMETERS for q in ("real", "imag", "frequency_ratio")]],
-        ),
-        "LQRDesign": (lqr_controller.design, list(lin.state_names)),
-        "SampledLQRDesign": (sampled_lqr_controller.design, list(lin.state_names)),
-        "PeriodicLQRDesign": (periodic_design, list(periodic.state_names)),
-        "DeploymentSolution": (deployment, list(deployment.columns())),
-        "TransferSolution": (transfer, list(transfer.columns())),
-    }
-
-
 # ---------------------------------------------------------------- the contract
 
-RESULT_TYPES = [
-    "Equilibrium",
-    "LinearModel",
-    "ModalResult",
-    "SimulationResult",
-    "ClosedLoopComparison",
-    "PeriodicOrbit",
-    "Branch",
-    "FloquetResult",
-    "EquilibriumSensitivity",
-    "ModeSensitivity",
-    "LQRDesign",
-    "SampledLQRDesign",
-    "PeriodicLQRDesign",
-    "DeploymentSolution",
-    "TransferSolution",
-]
+
+@pytest.fixture(scope="module")
+def modes(circular):
+    return tc.modal_analysis(circular[2])
+
+
+@pytest.fixture(scope="module")
+def comparison(runs):
+    return ClosedLoopComparison(runs)
+
+
+@pytest.fixture(scope="module")
+def branch(periodic):
+    """The continuation to e = 0.1 with the monodromy at every point."""
+    return tc.periodic_branch(periodic.model.system, ECCENTRICITY)
+
+
+@pytest.fixture(scope="module")
+def floquet_result(periodic):
+    return tc.floquet(periodic)
+
+
+@pytest.fixture(scope="module")
+def eq_sensitivity(circular):
+    model, eq, _ = circular
+    return equilibrium_sensitivity(model, eq, PARAMETERS)
+
+
+@pytest.fixture(scope="module")
+def mode_sens(circular):
+    return mode_sensitivity(circular[2], PARAMETERS)
+
+
+def modal_columns(modes) -> list[str]:
+    """ModalResult.to_dataframe: Mode.as_dict without index (the index) and participation, one
+    ``participation <kind>`` column per kind, ``controllable``."""
+    first = modes[0].as_dict()
+    scalars = [key for key in first if key not in ("index", "participation")]
+    return [*scalars, *[f"participation {kind}" for kind in first["participation"]], "controllable"]
+
+
+def comparison_columns(comparison) -> list[str]:
+    """ClosedLoopComparison.to_dataframe: every key figure of any run (key_figures), first seen first."""
+    return list(dict.fromkeys(name for run in comparison.runs.values() for name in key_figures(run)))
+
+
+def sensitivity_columns(_) -> list[str]:
+    """ModeSensitivity.to_dataframe: lambda's ``real``, ``imag``, three derivative columns per parameter."""
+    return ["real", "imag", *[f"d_{q}[{p}]" for p in PARAMETERS for q in ("real", "imag", "frequency_ratio")]]
+
+
+# Result type -> (how to get it from the module's fixtures, its documented DataFrame columns).
+RESULTS = {
+    "Equilibrium": (lambda get: get("circular")[1], lambda eq: ["length", "stretch", "tension", "tension_upper"]),
+    "LinearModel": (lambda get: get("circular")[2], lambda lin: [*lin.state_names, *lin.input_names]),
+    "ModalResult": (lambda get: get("modes"), modal_columns),
+    "SimulationResult": (lambda get: get("runs")["LQR"], lambda run: list(run.columns())),
+    "ClosedLoopComparison": (lambda get: get("comparison"), comparison_columns),
+    "PeriodicOrbit": (lambda get: get("periodic"), lambda orbit: ["t", *orbit.state_names]),
+    "Branch": (lambda get: get("branch"), lambda b: ["eccentricity", "corrections", "max_modulus", *b.state_names]),
+    "FloquetResult": (lambda get: get("floquet_result"), lambda _: FLOQUET_COLUMNS),
+    "EquilibriumSensitivity": (lambda get: get("eq_sensitivity"), lambda _: PARAMETERS),
+    "ModeSensitivity": (lambda get: get("mode_sens"), sensitivity_columns),
+    "LQRDesign": (lambda get: get("lqr_controller").design, lambda design: list(design.lin.state_names)),
+    "SampledLQRDesign": (lambda get: get("sampled_lqr_controller").design, lambda design: list(design.lin.state_names)),
+    "PeriodicLQRDesign": (lambda get: get("periodic_lqr_controller").design, lambda design: list(design.orbit.state_names)),
+    "DeploymentSolution": (lambda get: get("deployment"), lambda solution: list(solution.columns())),
+    "TransferSolution": (lambda get: get("transfer"), lambda solution: list(solution.columns())),
+}
 # A sensitivity is a table of numbers, one column per parameter: no picture a person would rather look at.
 WITHOUT_PLOT = {"EquilibriumSensitivity", "ModeSensitivity"}
+
+
+def result_of(request, name: str):
+    """The result of type ``name``, built from (or taken from) the module's fixtures."""
+    return RESULTS[name][0](request.getfixturevalue)
 
 
 def key_tree(value):
@@ -178,24 +185,24 @@ def axes_with_data(fig) -> list:
     return [ax for ax in fig.axes if ax.lines or ax.collections or ax.images or ax.patches]
 
 
-@pytest.mark.parametrize("name", RESULT_TYPES)
-def test_to_dict_survives_json_with_the_same_keys(results, name):
-    data = results[name][0].to_dict()
+@pytest.mark.parametrize("name", list(RESULTS))
+def test_to_dict_survives_json_with_the_same_keys(request, name):
+    data = result_of(request, name).to_dict()
     text = json.dumps(data, allow_nan=False)  # JSON-ready: no NaN or infinity anywhere
     assert key_tree(json.loads(text)) == key_tree(data)
 
 
-@pytest.mark.parametrize("name", RESULT_TYPES)
-def test_to_dataframe_has_the_documented_columns(results, name):
-    result, columns = results[name]
+@pytest.mark.parametrize("name", list(RESULTS))
+def test_to_dataframe_has_the_documented_columns(request, name):
+    result = result_of(request, name)
     frame = result.to_dataframe()
     assert isinstance(frame, pd.DataFrame) and len(frame) > 0
-    assert list(frame.columns) == list(columns)
+    assert list(frame.columns) == list(RESULTS[name][1](result))
 
 
-@pytest.mark.parametrize("name", [name for name in RESULT_TYPES if name not in WITHOUT_PLOT])
-def test_plot_returns_a_figure_with_data(results, name):
-    fig = results[name][0].plot()
+@pytest.mark.parametrize("name", [name for name in RESULTS if name not in WITHOUT_PLOT])
+def test_plot_returns_a_figure_with_data(request, name):
+    fig = result_of(request, name).plot()
     assert isinstance(fig, matplotlib.figure.Figure)
     assert axes_with_data(fig), f"{name}.plot(): no axis holds data"
 
@@ -235,8 +242,8 @@ def test_transfer_plot_draws_s_its_rate_the_drive_and_the_tensions(transfer):
         np.testing.assert_array_equal(drawn[name], column)
 
 
-def test_floquet_table_and_unit_circle_hold_the_multipliers(results):
-    floquet = results["FloquetResult"][0]
+def test_floquet_table_and_unit_circle_hold_the_multipliers(floquet_result):
+    floquet = floquet_result
     frame = floquet.to_dataframe()
     np.testing.assert_array_equal(frame["real"] + 1j * frame["imag"], floquet.values)
     np.testing.assert_array_equal(frame["exponent_real"] + 1j * frame["exponent_imag"], floquet.exponents)
@@ -246,8 +253,7 @@ def test_floquet_table_and_unit_circle_hold_the_multipliers(results):
     np.testing.assert_allclose(np.hypot(*drawn["|mu| = 1"].get_xydata().T), 1.0, rtol=1e-15)  # cos, sin: round-off
 
 
-def test_branch_table_has_a_modulus_only_where_a_monodromy_was_computed(results, periodic):
-    branch = results["Branch"][0]
+def test_branch_table_has_a_modulus_only_where_a_monodromy_was_computed(branch, periodic):
     frame = branch.to_dataframe()
     np.testing.assert_array_equal(frame["eccentricity"], branch.eccentricities)
     for point, modulus, entry in zip(branch.points, frame["max_modulus"], branch.to_dict()["points"], strict=True):
@@ -261,8 +267,8 @@ def test_branch_table_has_a_modulus_only_where_a_monodromy_was_computed(results,
 
 def test_branch_stability_chart_marks_the_fold():
     """The e-continuation of the dumbbell turns back at e ~ 0.446 (test_floquet): the chart draws max
-    |mu| at every point and a vertical line at the fold (56 points: 9 s measured, 15 s on a busy machine)."""
-    branch = tc.periodic_branch(rigid_dumbbell(tc.Orbit(radius=4.2e7)), max_points=56)
+    |mu| at every point and a vertical line at the fold (56 points: 9 to 16 s measured)."""
+    branch = tc.periodic_branch(rigid_dumbbell(0.0), max_points=56)
     assert branch.folds
     ax = branch.plot().axes[0]
     curve = ax.lines[0]
@@ -281,15 +287,14 @@ def test_periodic_orbit_table_is_its_trajectory_over_one_period(periodic):
     assert periodic.to_dict()["state"] == dict(zip(periodic.state_names, periodic.state.tolist(), strict=True))
 
 
-def test_sensitivity_tables_are_the_derivatives_by_name(results, circular):
+def test_sensitivity_tables_are_the_derivatives_by_name(eq_sensitivity, mode_sens, circular):
     model = circular[0]
-    eq_sens = results["EquilibriumSensitivity"][0]
+    eq_sens = eq_sensitivity
     frame = eq_sens.to_dataframe()
     for k, name in enumerate(model.names):
         np.testing.assert_array_equal(frame.loc[("q", name)], eq_sens.q[k])
     np.testing.assert_array_equal(frame.loc[("tension_upper", "1")], eq_sens.tension_upper[0])
     assert eq_sens.to_dict()["inputs"] == {n: row.tolist() for n, row in zip(model.input_names, eq_sens.inputs, strict=True)}
-    mode_sens = results["ModeSensitivity"][0]
     table = mode_sens.to_dataframe()
     np.testing.assert_array_equal(table["real"] + 1j * table["imag"], mode_sens.eigenvalues)
     np.testing.assert_array_equal(table[f"d_frequency_ratio[{PARAMETERS[1]}]"], mode_sens.frequency_ratio[:, 1])
