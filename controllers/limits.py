@@ -174,9 +174,9 @@ def merged_weights(
     return merged
 
 
-def _open_as_none(value: float) -> float | None:
-    """A bound as JSON: the number, or None for an open (infinite) side."""
-    return float(value) if math.isfinite(value) else None
+def open_as_none(value: float | None) -> float | None:
+    """A bound as JSON: the number, or None for an open side (None or an infinity)."""
+    return None if value is None or not math.isfinite(value) else float(value)
 
 
 def weights_and_bounds(
@@ -188,6 +188,6 @@ def weights_and_bounds(
     return {
         "state_weights": dict(zip(state_names, np.diag(q).astype(float).tolist(), strict=True)),
         "input_weights": dict(zip(input_names, np.diag(r).astype(float).tolist(), strict=True)),
-        "low": {name: _open_as_none(value) for name, value in zip(input_names, low, strict=True)},
-        "high": {name: _open_as_none(value) for name, value in zip(input_names, high, strict=True)},
+        "low": {name: open_as_none(value) for name, value in zip(input_names, low, strict=True)},
+        "high": {name: open_as_none(value) for name, value in zip(input_names, high, strict=True)},
     }

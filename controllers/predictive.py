@@ -53,7 +53,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.linear import LinearModel
 from tethercontrol.simulate import SampledController
 
-from .limits import Limits, checked_limits
+from .limits import Bound, Limits, checked_limits, open_as_none, weights_and_bounds
 from .linear_quadratic import quadratic_weights, sample_time_within_orbit
 
 # Clarabel without iterative refinement of its KKT solves: in the scaled problem the refined and
@@ -150,6 +150,74 @@ def mpc(
     return MPCController(lin, inputs, sample_time, horizon, weights, limits, solver, solver_options)
 
 
+@dataclass(frozen=True)
+class MPCDesign:
+    """What an MPC controller was built with (``controller.design``).
+
+    Attributes
+    ----------
+    lin : LinearModel
+        The model restricted to the controller's inputs.
+    Q, R : numpy.ndarray
+        The diagonal state and input weights of the stage cost (as ``lqr``'s).
+    sample_time : float
+        Sample time of the plan and the hold [s].
+    horizon : int
+        Samples planned ahead.
+    slack_weight : float
+        Penalty per unit of soft-constraint violation [per N or m].
+    low, high : numpy.ndarray
+        Hard input bounds [N] (-inf/inf where open).
+    tension_window : (float or None, float or None)
+        Soft bounds on the tension at both ends of every tether [N].
+    length_excursion : float or None
+        Soft bound on |l - l0| of every reel [m].
+    solver : str
+        The cvxpy solver.
+    fallback_gain : numpy.ndarray
+        The discrete LQR gain of the same weights, applied where a solve fails (inputs x states).
+    """
+
+    lin: LinearModel
+    Q: np.ndarray
+    R: np.ndarray
+    sample_time: float
+    horizon: int
+    slack_weight: float
+    low: np.ndarray
+    high: np.ndarray
+    tension_window: Bound
+    length_excursion: float | None
+    solver: str
+    fallback_gain: np.ndarray
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system`` (name), ``state_names``, ``input_names``, ``sample_time`` [s],
+        ``horizon``, ``solver``, ``slack_weight``, ``tension_window`` [N] and ``length_excursion``
+        [m] (None where open), :func:`~tethercontrol.controllers.limits.weights_and_bounds`
+        (``state_weights``, ``input_weights``, ``low``, ``high``) and ``fallback_gain`` (rows: inputs)."""
+        lin = self.lin
+        return {
+            "system": lin.model.system.name,
+            "state_names": list(lin.state_names),
+            "input_names": list(lin.input_names),
+            "sample_time": float(self.sample_time),
+            "horizon": int(self.horizon),
+            "solver": self.solver,
+            "slack_weight": float(self.slack_weight),
+            "tension_window": [open_as_none(side) for side in self.tension_window],
+            "length_excursion": open_as_none(self.length_excursion),
+            **weights_and_bounds(lin.state_names, lin.input_names, self.Q, self.R, self.low, self.high),
+            "fallback_gain": np.asarray(self.fallback_gain, float).tolist(),
+        }
+
+    def to_dataframe(self):
+        """The fallback gain as a table: one row per input, one column per state [N per state unit]."""
+        import pandas as pd
+
+        return pd.DataFrame(self.fallback_gain, index=list(self.lin.input_names), columns=list(self.lin.state_names))
+
+
 @dataclass
 class MPCController(SampledController):
     """Sampled-data linear MPC (module docstring), built by :func:`mpc`.
@@ -209,6 +277,15 @@ class MPCController(SampledController):
         self.__post_init__()
         self.solve_times, self.violations, self.failures = recorded["solve_times"], recorded["violations"], recorded["failures"]
         self._events = recorded["events"]
+
+    @property
+    def design(self) -> MPCDesign:
+        """The weights, bounds, horizon and fallback gain the controller plans with."""
+        limits = self.limits
+        return MPCDesign(
+            self.sub, self._q, self._r, self.sample_time, self.horizon, self.slack_weight, self._low, self._high,
+            limits.tension_window, limits.length_excursion, self.solver, np.asarray(self.gain),
+        )  # fmt: skip
 
     def _tension_rows(self) -> tuple[np.ndarray, np.ndarray]:
         model = self.sub.model

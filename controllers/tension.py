@@ -52,7 +52,7 @@ from tethercontrol.profiles import LengthProfile
 from tethercontrol.simulate import ContinuousController
 from tethercontrol.system import TetheredSystem
 
-from .limits import Limits, checked_limits, merged_weights
+from .limits import Limits, checked_limits, merged_weights, open_as_none
 
 RUPP_GAINS = {"k_length": 4.0, "k_rate": 1.4}
 LIBRATION_GAINS = {**RUPP_GAINS, "k_angle": 0.0, "k_angle_rate": 1.0}
@@ -105,6 +105,35 @@ class RuppTensionLaw(ContinuousController):
 
     def __post_init__(self) -> None:
         self.inputs = (f"tension_{self.tether}",)
+
+    @property
+    def design(self) -> RuppTensionLaw:
+        """The law is its own design: its numbers are its fields (:meth:`to_dict`)."""
+        return self
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``family`` (the class), ``input_names``, ``tether``, ``profile`` (its repr),
+        ``initial_length`` [m], ``effective_mass`` m* [kg], ``orbital_rate`` Omega [rad/s],
+        ``gains`` (dimensionless, by name), ``floor`` and ``ceiling`` [N] (None where open)."""
+        return {
+            "family": type(self).__name__,
+            "input_names": list(self.inputs),
+            "tether": self.tether,
+            "profile": repr(self.profile),
+            "initial_length": float(self.initial_length),
+            "effective_mass": float(self.effective_mass),
+            "orbital_rate": float(self.orbital_rate),
+            "gains": {name: float(value) for name, value in self.gains.items()},
+            "floor": open_as_none(self.floor),
+            "ceiling": open_as_none(self.ceiling),
+        }
+
+    def to_dataframe(self):
+        """The gains as a table: index ``gain`` (``k_length``, ``k_rate``, ...), column ``value``
+        (dimensionless)."""
+        import pandas as pd
+
+        return pd.DataFrame({"value": list(self.gains.values())}, index=pd.Index(list(self.gains), name="gain"))
 
     def structure(self) -> tuple:
         return (type(self).__name__, self.tether, repr(self.profile), self.initial_length)

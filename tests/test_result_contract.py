@@ -18,7 +18,7 @@ import pytest
 import tethercontrol as tc
 from tethercontrol.controllers import ClosedLoopComparison, key_figures
 from tethercontrol.floquet_analysis import FLOQUET_COLUMNS
-from tethercontrol.profiles import TabulatedProfile
+from tethercontrol.profiles import PaperEq32, TabulatedProfile
 from tethercontrol.sensitivity import equilibrium_sensitivity, mode_sensitivity
 
 from .closed_loop.test_deployment import DUMBBELL
@@ -61,6 +61,26 @@ def lqr_controller(circular):
 @pytest.fixture(scope="module")
 def sampled_lqr_controller(circular):
     return tc.controllers.lqr(circular[2], ["thrust_2_y"], sample_time=30.0)
+
+
+@pytest.fixture(scope="module")
+def mpc_controller(circular):
+    return tc.controllers.mpc(circular[2], ["thrust_2_x", "thrust_2_y"], sample_time=30.0, horizon=5)
+
+
+def reel_law(family):
+    """A reel law of ``family`` on the retrieval system, following Eq. (32) to 2 km."""
+    return family(tc.presets.retrieval_two_body(), ["tension_1"], profile=PaperEq32(final_length=2.0e3, duration=30000.0))
+
+
+@pytest.fixture(scope="module")
+def rupp_law():
+    return reel_law(tc.controllers.rupp)
+
+
+@pytest.fixture(scope="module")
+def libration_law():
+    return reel_law(tc.controllers.libration_feedback)
 
 
 @pytest.fixture(scope="module")
@@ -158,12 +178,16 @@ RESULTS = {
     "ModeSensitivity": (lambda get: get("mode_sens"), sensitivity_columns),
     "LQRDesign": (lambda get: get("lqr_controller").design, lambda design: list(design.lin.state_names)),
     "SampledLQRDesign": (lambda get: get("sampled_lqr_controller").design, lambda design: list(design.lin.state_names)),
+    "MPCDesign": (lambda get: get("mpc_controller").design, lambda design: list(design.lin.state_names)),
+    "RuppTensionLaw": (lambda get: get("rupp_law").design, lambda _: ["value"]),
+    "LibrationTensionLaw": (lambda get: get("libration_law").design, lambda _: ["value"]),
     "PeriodicLQRDesign": (lambda get: get("periodic_lqr_controller").design, lambda design: list(design.orbit.state_names)),
     "DeploymentSolution": (lambda get: get("deployment"), lambda solution: list(solution.columns())),
     "TransferSolution": (lambda get: get("transfer"), lambda solution: list(solution.columns())),
 }
 # A sensitivity is a table of numbers, one column per parameter: no picture a person would rather look at.
-WITHOUT_PLOT = {"EquilibriumSensitivity", "ModeSensitivity"}
+# An MPC's or a reel law's design is a few weights and bounds: a table, no picture either.
+WITHOUT_PLOT = {"EquilibriumSensitivity", "ModeSensitivity", "MPCDesign", "RuppTensionLaw", "LibrationTensionLaw"}
 
 
 def result_of(request, name: str):
@@ -207,7 +231,10 @@ def test_plot_returns_a_figure_with_data(request, name):
     assert axes_with_data(fig), f"{name}.plot(): no axis holds data"
 
 
-@pytest.mark.parametrize("fixture", ["lqr_controller", "sampled_lqr_controller", "periodic_lqr_controller"])
+@pytest.mark.parametrize(
+    "fixture",
+    ["lqr_controller", "sampled_lqr_controller", "mpc_controller", "rupp_law", "libration_law", "periodic_lqr_controller"],
+)
 def test_controllers_expose_their_design_with_the_contract(request, fixture):
     design = request.getfixturevalue(fixture).design
     data = json.loads(json.dumps(design.to_dict(), allow_nan=False))
@@ -326,3 +353,20 @@ def test_periodic_lqr_design_table_and_multipliers(periodic_lqr_controller):
     drawn = {line.get_label(): line for line in design.plot().axes[0].lines}
     np.testing.assert_array_equal(drawn["closed loop"].get_xdata(), design.multipliers.real)
     assert np.hypot(*drawn["closed loop"].get_xydata().T).max() < 1.0 <= np.hypot(*drawn["open loop"].get_xydata().T).max()
+
+
+def test_mpc_design_plans_with_the_lqr_weights_and_its_own_horizon(mpc_controller, lqr_controller):
+    design, data = mpc_controller.design, mpc_controller.design.to_dict()
+    np.testing.assert_array_equal(design.Q, lqr_controller.design.Q)  # same defaults, same inputs
+    assert (data["sample_time"], data["horizon"]) == (mpc_controller.sample_time, mpc_controller.horizon)
+    assert data["tension_window"] == [None, None] and data["length_excursion"] is None  # none asked
+    np.testing.assert_array_equal(design.to_dataframe().to_numpy(), mpc_controller.gain)
+
+
+@pytest.mark.parametrize("fixture", ["rupp_law", "libration_law"])
+def test_reel_law_design_is_its_gains_and_clip(request, fixture):
+    law = request.getfixturevalue(fixture)
+    data = law.design.to_dict()
+    assert data["gains"] == law.gains and data["family"] == type(law).__name__
+    assert (data["floor"], data["ceiling"]) == (law.floor, None)  # default: >= 0, no ceiling
+    assert law.to_dataframe()["value"].to_dict() == law.gains
