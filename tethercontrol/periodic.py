@@ -128,7 +128,7 @@ class Branch:
             {
                 "eccentricity": self.eccentricities,
                 "corrections": [p.corrections for p in self.points],
-                "max_modulus": [np.nan if p.max_modulus is None else p.max_modulus for p in self.points],
+                "max_modulus": [np.nan if modulus is None else modulus for modulus in (p.max_modulus for p in self.points)],
             }
         )
         if self.state_names and self.points:
