@@ -87,10 +87,13 @@ _LAZY = {
     "floquet": "floquet_analysis",
     "FloquetResult": "floquet_analysis",
     "Multiplier": "floquet_analysis",
+    "Sensor": "sensors",
+    "with_sensors": "sensors",
+    "output_model": "sensors",
 }
 # A module that shares its name with a function (simulate) is imported eagerly above: importing a
 # submodule binds it as an attribute of the package, which would hide a lazily loaded function.
-_LAZY_MODULES = ("controllers", "linear", "modal", "plotting", "sweeps", "truth")
+_LAZY_MODULES = ("controllers", "linear", "modal", "plotting", "sensors", "sweeps", "truth")
 
 
 def __getattr__(name: str):
