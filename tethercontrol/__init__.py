@@ -90,6 +90,7 @@ _LAZY = {
     "Sensor": "sensors",
     "with_sensors": "sensors",
     "output_model": "sensors",
+    "observability": "observation",
 }
 # A module that shares its name with a function (simulate) is imported eagerly above: importing a
 # submodule binds it as an attribute of the package, which would hide a lazily loaded function.
