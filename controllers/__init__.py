@@ -21,6 +21,7 @@ Every family is built the same way: from the linear model or the system, the ``i
                                     weights=..., limits=...)                           # transfer.py
     tc.controllers.transfer_lqr(system, ["drive_3", "tension_1"], profile=..., weights=..., limits=...)
     tc.controllers.periodic_lqr(orbit, inputs, weights=..., limits=..., samples=120)   # periodic_quadratic.py
+    tc.controllers.lqg(lin, inputs, sensors, weights=..., noise=..., limits=...)       # estimation.py
 
 The first four return controllers for ``tc.simulate(..., controller=...)``, and so do
 ``transfer_lqr`` (simulate its ``controller.model``, the crawler driven) and ``periodic_lqr``, which designs about a periodic solution on an elliptic orbit
@@ -64,6 +65,10 @@ _EXPORTS = {
     "periodic_lqr": "periodic_quadratic",
     "PeriodicLQRDesign": "periodic_quadratic",
     "PeriodicRiccatiError": "periodic_quadratic",
+    "lqg": "estimation",
+    "LQGDesign": "estimation",
+    "LQGController": "estimation",
+    "default_process_noise": "estimation",
 }
 
 

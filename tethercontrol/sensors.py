@@ -33,7 +33,7 @@ from .errors import InputError
 from .linear import LinearModel
 from .model import Model
 
-__all__ = ["Sensor", "output_model", "sensor_names", "sensor_values", "with_sensors"]
+__all__ = ["Sensor", "nominal_inputs", "output_model", "sensor_names", "sensor_values", "with_sensors"]
 
 _PATTERN = re.compile(
     r"^(tension)_(\d+)_(lower|upper)$|^(reel_length|reel_rate)_(\d+)$|^(position)_(\d+)_([xyz])$|^(los_theta|los_phi)_(\d+)$"
@@ -168,7 +168,7 @@ def output_model(model: Model, sensors: Sequence[str | Sensor]) -> ca.Function:
     return ca.Function("sensors", [x, u, t, c], [y, ca.jacobian(y, x), ca.jacobian(y, u)], ["x", "u", "t", "c"], ["y", "C", "D"])
 
 
-def _full_inputs(lin: LinearModel) -> np.ndarray:
+def nominal_inputs(lin: LinearModel) -> np.ndarray:
     """The model's full input vector at ``lin``'s operating point: the equilibrium's nominal inputs
     (zero without an equilibrium), with ``lin``'s own inputs at their ``u0``."""
     model = lin.model
@@ -182,7 +182,7 @@ def sensor_values(lin: LinearModel, sensors: Sequence[str | Sensor]) -> np.ndarr
     """h at ``lin``'s operating point (x0, u0, t0, c): the sensors' noise-free, bias-free readings [SI]."""
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     function = output_model(lin.model, sensors)
-    return np.array(function(lin.x0, _full_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
+    return np.array(function(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
 
 
 def with_sensors(lin: LinearModel, sensors: Sequence[str | Sensor]) -> LinearModel:
@@ -203,7 +203,7 @@ def with_sensors(lin: LinearModel, sensors: Sequence[str | Sensor]) -> LinearMod
     """
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     chosen = _as_sensors(sensors, lin.model)
-    _, c_full, d_full = output_model(lin.model, chosen)(lin.x0, _full_inputs(lin), lin.t0, lin.damping_coefficient)
+    _, c_full, d_full = output_model(lin.model, chosen)(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)
     columns = [lin.model.input_names.index(name) for name in lin.input_names]
     names = tuple(s.name for s in chosen)
     return dataclasses.replace(lin, C=np.array(c_full), D=np.array(d_full)[:, columns], output_names=names)

@@ -1,0 +1,274 @@
+"""LQG: the LQR gain on a steady-state Kalman filter's estimate, closing the loop through sensors.
+
+Built like every family (``tethercontrol.controllers``)::
+
+    controller = tc.controllers.lqg(lin, inputs, sensors, weights={...}, noise={...}, limits=Limits(...))
+
+``sensors`` are :class:`~tethercontrol.sensors.Sensor` objects (``tc.Sensor("los_phi_1", noise=1e-4,
+sample_period=5.0)``), every one with noise > 0 and the same sample period, which becomes the
+controller's sample time. The design is continuous-time on the Eq. (31) model with the sensors as
+outputs (``tc.with_sensors``):
+
+* the gain K is :func:`~tethercontrol.controllers.linear_quadratic.lqr`'s continuous design on
+  ``inputs`` with ``weights`` (its Bryson defaults; its reachability rules);
+* the filter gain L = P C^T R^-1, P the stabilising solution of A P + P A^T - P C^T R^-1 C P + G W G^T
+  = 0 (python-control ``lqe``). R = diag(sigma_i^2 T): a sensor sampled every T s with white noise of
+  standard deviation sigma_i has the continuous intensity sigma_i^2 T [unit^2 s]. The process noise is
+  an acceleration disturbance on every coordinate, G = [0; I], W = diag(w_k) [unit^2/s^3]; default
+  w_k = scale_k^2 Omega_c^3 (:func:`default_process_noise`): the white acceleration that moves a free
+  coordinate by its Bryson scale (0.01 rad for angles, 1 m for lengths and modal amplitudes) in
+  1/Omega_c seconds; ``noise`` overrides it by coordinate name.
+
+A mode no sensor sees (``tc.observability``) that is not asymptotically stable makes the filter
+impossible (no stabilising Riccati solution): refused with an InputError naming ``sensors`` and the
+modes. The linear closed loop of plant and filter has the eigenvalues of A - B K and of A - L C
+(separation; :meth:`LQGDesign.closed_loop_matrix`).
+
+The controller (:class:`LQGController`, a ``SampledController``): the simulator hands controllers the
+full state, so the measurement is made inside it: every T seconds y = h(x, u) + bias + sigma N(0, 1)
+(``tc.sensors.output_model`` at the state it is given, a seeded numpy Generator; restarted at t = 0),
+the estimate is propagated by the filter's ODE over the hold (exact zero-order-hold discretisation
+of x^' = (A - L C) x^ + B du + L (dy - D du_y), so the measurement acts with one sample of delay)
+and u = clip(u0 - K x^, low, high). Sensor latency is not modelled yet (a latency > 0 is refused).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import control
+import numpy as np
+import scipy.linalg
+
+from tethercontrol import checks
+from tethercontrol.errors import InputError
+from tethercontrol.linear import LinearModel
+from tethercontrol.observation import observability
+from tethercontrol.sensors import Sensor, nominal_inputs, output_model, with_sensors
+from tethercontrol.simulate import SampledController
+
+from .limits import Limits
+from .linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
+
+
+def default_process_noise(lin: LinearModel) -> dict[str, float]:
+    """The default process-noise intensities by coordinate name (module docstring).
+
+    Parameters
+    ----------
+    lin
+        The linear model (its coordinates and orbital rate).
+
+    Returns
+    -------
+    dict of str to float
+        Coordinate name -> w = scale^2 Omega_c^3 [rad^2/s^3 or m^2/s^3], scale 0.01 rad for theta and
+        phi, 1 m for every other coordinate.
+    """
+    noise = {}
+    for name in lin.model.names:
+        scale = DEFAULT_SCALES["angle"] if name.split("_")[0] in ("theta", "phi") else DEFAULT_SCALES["length"]
+        noise[name] = scale**2 * lin.orbital_rate**3
+    return noise
+
+
+def _checked_sensors(sensors: object) -> tuple[Sensor, ...]:
+    """Sensors with noise > 0, one common sample period and no latency; errors name the entry."""
+    if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence) or not sensors:
+        raise InputError("sensors", f"must be a non-empty list of tc.Sensor objects (got {sensors!r:.80})")
+    for k, sensor in enumerate(sensors):
+        checks.instance(sensor, f"sensors[{k}]", Sensor, "a tc.Sensor with noise and sample_period")
+        if sensor.noise <= 0.0:
+            raise InputError(f"sensors[{k}].noise", "must be > 0 for a Kalman filter (R must be positive definite)")
+        if sensor.sample_period is None:
+            raise InputError(f"sensors[{k}].sample_period", "must be set: it is the LQG controller's sample time")
+        if sensor.sample_period != sensors[0].sample_period:
+            raise InputError(f"sensors[{k}].sample_period", f"must equal the first sensor's {sensors[0].sample_period:g} s")
+        if sensor.latency != 0.0:
+            raise InputError(f"sensors[{k}].latency", "latency is not modelled by lqg yet; use 0")
+    return tuple(sensors)
+
+
+def _process_noise(lin: LinearModel, noise: Mapping[str, float] | None) -> np.ndarray:
+    """W (coordinates x coordinates, diagonal) from the defaults overridden by ``noise``."""
+    values = default_process_noise(lin)
+    if noise is not None and not isinstance(noise, Mapping):
+        raise InputError("noise", f"must be a mapping of coordinate names to intensities (got {noise!r:.80})")
+    for name, value in (noise or {}).items():
+        if name not in values:
+            raise InputError(f"noise[{name!r}]", f"unknown coordinate; known: {', '.join(values)}")
+        values[name] = checks.non_negative_number(value, f"noise[{name!r}]")
+    return np.diag([values[name] for name in lin.model.names])
+
+
+@dataclass
+class LQGDesign:
+    """An LQG design (``controller.design``; module docstring).
+
+    Attributes
+    ----------
+    lqr : LQRDesign
+        The state-feedback design (K, the model on the inputs, bounds).
+    lin : LinearModel
+        The model on the inputs with the sensors as outputs (C, D, ``output_names``).
+    sensors : tuple of Sensor
+        The sensors, in the rows of C.
+    L : numpy.ndarray
+        The filter gain, states x sensors.
+    P : numpy.ndarray
+        The steady-state estimation error covariance [SI^2].
+    W, R : numpy.ndarray
+        The process-noise intensity (coordinates, G = [0; I]) and the measurement-noise intensity
+        diag(sigma^2 T) [unit^2 s].
+    sample_time : float
+        The sensors' sample period [s].
+    y0 : numpy.ndarray
+        The sensors' readings at the operating point (noise- and bias-free) [SI].
+    """
+
+    lqr: LQRDesign
+    lin: LinearModel
+    sensors: tuple[Sensor, ...]
+    L: np.ndarray
+    P: np.ndarray
+    W: np.ndarray
+    R: np.ndarray
+    sample_time: float
+    y0: np.ndarray
+
+    @property
+    def K(self) -> np.ndarray:
+        """The LQR gain, inputs x states."""
+        return self.lqr.K
+
+    @property
+    def G(self) -> np.ndarray:
+        """Where the process noise enters: [0; I] (accelerations on every coordinate)."""
+        n = self.lin.model.n_q
+        return np.vstack([np.zeros((n, n)), np.eye(n)])
+
+    def closed_loop_matrix(self) -> np.ndarray:
+        """The linear closed loop of plant and filter in (x, x^): [[A, -B K], [L C, A - B K - L C]]."""
+        a, b, c, k, gain = self.lin.A, self.lin.B, self.lin.C, self.K, self.L
+        return np.block([[a, -b @ k], [gain @ c, a - b @ k - gain @ c]])
+
+
+def lqg(
+    lin: LinearModel,
+    inputs: Sequence[str],
+    sensors: Sequence[Sensor],
+    *,
+    weights: Mapping[str, float] | None = None,
+    noise: Mapping[str, float] | None = None,
+    limits: Limits | None = None,
+    seed: int = 0,
+) -> LQGController:
+    """LQG on the Eq. (31) model: LQR on ``inputs``, a Kalman filter on ``sensors`` (module docstring).
+
+    Parameters
+    ----------
+    lin
+        The linear model (``tc.linearize``).
+    inputs
+        The model inputs the controller sets, by name.
+    sensors
+        :class:`~tethercontrol.sensors.Sensor` objects, noise > 0, one common sample period [s].
+    weights
+        Q and R of the LQR by state or input name (``lqr``'s defaults).
+    noise
+        Process-noise intensity by coordinate name [unit^2/s^3] (:func:`default_process_noise`).
+    limits
+        Input bounds [N] (``lqr``'s rules).
+    seed
+        Seed of the measurement noise's numpy Generator (restarted at every t = 0).
+
+    Returns
+    -------
+    LQGController
+        A sampled controller for ``tc.simulate``; ``controller.design`` is the :class:`LQGDesign`.
+
+    Raises
+    ------
+    InputError
+        Bad sensors (named ``sensors[k].field``), a mode the sensors cannot see that is not
+        asymptotically stable (``sensors``), bad noise, or anything ``lqr`` refuses.
+    """
+    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
+    sensors = _checked_sensors(sensors)
+    sample_time = sample_time_within_orbit(sensors[0].sample_period, lin, "sensors[0].sample_period")
+    seed = checks.integer(seed, "seed", 0)
+    state_feedback = lqr(lin, inputs, weights=weights, limits=limits).design
+    measured = with_sensors(state_feedback.lin, sensors)
+    blind = [
+        o.mode
+        for o in observability(measured)
+        if not o.observed and o.mode.eigenvalue.real > -1e-9 * max(1.0, abs(o.mode.eigenvalue))
+    ]
+    if blind:
+        names = "; ".join(f"mode {m.index} ({m.kind}, tether {m.tether}, lambda/Omega = {m.eigenvalue:.4g})" for m in blind)
+        raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {names}")
+    w = _process_noise(lin, noise)
+    r = np.diag([s.noise**2 * sample_time for s in sensors])
+    n = lin.model.n_q
+    g = np.vstack([np.zeros((n, n)), np.eye(n)])
+    gain, covariance, _ = control.lqe(measured.A, g, measured.C, w, r)
+    y0 = np.array(
+        output_model(lin.model, sensors)(lin.x0, nominal_inputs(state_feedback.lin), lin.t0, lin.damping_coefficient)[0]
+    ).ravel()
+    design = LQGDesign(state_feedback, measured, sensors, np.asarray(gain), np.asarray(covariance), w, r, sample_time, y0)
+    return LQGController(design, seed)
+
+
+def _hold(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact zero-order hold of x' = F x + G v over dt: (e^{F dt}, int_0^dt e^{F s} ds G)."""
+    n, m = f.shape[0], g.shape[1]
+    block = np.zeros((n + m, n + m))
+    block[:n, :n], block[:n, n:] = f, g
+    exponential = scipy.linalg.expm(block * dt)
+    return exponential[:n, :n], exponential[:n, n:]
+
+
+class LQGController(SampledController):
+    """The LQG law every ``sample_time`` s: measure (with noise), propagate the estimate, feed back
+    (module docstring). ``estimate`` is the current x^ - x0 [SI]."""
+
+    def __init__(self, design: LQGDesign, seed: int = 0):
+        self.design = design
+        self.seed = seed
+        self.inputs = design.lqr.lin.input_names
+        self.state_names = design.lin.state_names
+        self.sample_time = design.sample_time
+        lin = design.lin
+        self._h = output_model(lin.model, design.sensors)
+        self._nominal = nominal_inputs(design.lqr.lin)
+        self._columns = [lin.model.input_names.index(name) for name in self.inputs]
+        self._bias = np.array([s.bias for s in design.sensors])
+        self._sigma = np.array([s.noise for s in design.sensors])
+        f = lin.A - design.L @ lin.C
+        self._phi, gamma = _hold(f, np.hstack([lin.B, design.L]), design.sample_time)
+        self._gamma_u, self._gamma_y = gamma[:, : len(self.inputs)], gamma[:, len(self.inputs) :]
+        self._restart()
+
+    def _restart(self) -> None:
+        self.estimate = np.zeros(self.design.lin.A.shape[0])
+        self._applied = np.zeros(len(self.inputs))  # du held since the last sample
+        self._rng = np.random.default_rng(self.seed)
+
+    def measure(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The sensors' readings at state x under the held inputs: h(x, u) + bias + noise [SI]."""
+        u = self._nominal.copy()
+        u[self._columns] += self._applied
+        y = np.array(self._h(x, u, t, self.design.lin.damping_coefficient)[0]).ravel()
+        return y + self._bias + self._sigma * self._rng.standard_normal(y.size)
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        if t == 0.0:
+            self._restart()
+        design, lin = self.design, self.design.lin
+        dy = self.measure(t, x) - design.y0
+        u = np.clip(lin.u0 - design.K @ self.estimate, design.lqr.low, design.lqr.high)
+        du_measured, self._applied = self._applied, u - lin.u0
+        innovation_input = dy - lin.D @ du_measured
+        self.estimate = self._phi @ self.estimate + self._gamma_u @ self._applied + self._gamma_y @ innovation_input
+        return u
