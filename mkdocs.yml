@@ -90,6 +90,7 @@ nav:
   - Model derivation: model.md
   - Architecture: architecture.md
   - Truth model (beads): truth-model.md
+  - Sensors and LQG: sensors.md
   - Conventions: conventions.md
   - Validation: validation.md
   - Sweeps: sweeps.md
@@ -104,6 +105,7 @@ nav:
       - Simulation: api/simulate.md
       - Length profiles: api/profiles.md
       - Controllers: api/controllers.md
+      - Sensors and observability: api/sensors.md
       - Crawlers: api/crawlers.md
       - Elliptic orbits and Floquet: api/floquet.md
       - Sweeps: api/sweeps.md

@@ -139,7 +139,8 @@ def _parse(name: str) -> tuple[str, int, str]:
 
 
 def output_model(model: Model, sensors: Sequence[str | Sensor]) -> ca.Function:
-    """h as a CasADi Function: ``(x, u, t, c) -> y``, one row per sensor, noise and bias excluded.
+    """h as a CasADi Function: ``(x, u, t, c) -> (y, C, D)``, one row per sensor, noise and bias
+    excluded; C = dy/dx and D = dy/du (exact, by CasADi).
 
     Parameters
     ----------
@@ -151,8 +152,8 @@ def output_model(model: Model, sensors: Sequence[str | Sensor]) -> ca.Function:
     Returns
     -------
     casadi.Function
-        Inputs x = [q; qdot] [SI], u (absolute inputs, model order) [N], t [s], c (Rayleigh
-        coefficient of Eq. 21) [s]; output y [SI of each sensor].
+        Inputs x = [q; qdot] (SI), u (absolute inputs, model order) [N], t [s], c (Rayleigh
+        coefficient of Eq. 21) [s]; outputs y (each sensor's SI unit), C and D.
     """
     checks.instance(model, "model", Model, "a Model (tc.Model(system))")
     chosen = _as_sensors(sensors, model)
