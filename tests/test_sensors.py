@@ -105,3 +105,45 @@ def test_sensor_checks_name_the_field(dumbbell):
     assert err.value.field == "sensors"
     fixed = tc.Model(tc.chain([1.0e3, 200.0], [5.0e3], 0.0, 1.0e9, model.system.orbit, tc.Modes(0, 0, 0)))
     assert "reel_length_1" not in sensor_names(fixed)
+
+
+def test_prescribed_reel_reads_its_length_law_and_a_rigid_tether_its_constraint_force(dumbbell):
+    """A prescribed length law (PaperEq32, 1 -> 6 km in 3000 s): reel_length and reel_rate equal the
+    profile's own length and rate at any t (measured to 1e-12 relative). A rigid reeled tether: the
+    tension sensors read tc.equilibrium's constraint force (measured to 1e-12), the reel input."""
+    from tethercontrol.profiles import PaperEq32
+
+    model, _ = dumbbell
+    profile = PaperEq32(final_length=6.0e3, duration=3000.0)
+    tether = tc.Tether(1.0e3, 1e-3, 1.0e9, tc.Modes(0, 0, 0), "prescribed", profile, "lower")
+    prescribed = tc.Model(tc.TetheredSystem((tc.Body(1.0e4), tc.Body(500.0)), (tether,), model.system.orbit))
+    h = output_model(prescribed, ["reel_length_1", "reel_rate_1"])
+    x = np.array([0.1, 0.05, 1e-4, -2e-4])
+    for t in (0.0, 700.0, 1800.0):
+        length, rate, _ = profile.evaluate(t, 1.0e3)
+        reading = np.array(h(x, np.zeros(prescribed.n_u), t, 0.0)[0]).ravel()
+        np.testing.assert_allclose(reading, [length[0], rate[0]], rtol=1e-12, atol=1e-12)
+    rigid_system = dataclasses.replace(
+        model.system, tethers=(dataclasses.replace(model.system.tethers[0], modes=tc.Modes(0, 0, 0)),)
+    )
+    rigid = tc.linearize(tc.Model(rigid_system))
+    readings = sensor_values(rigid, ["tension_1_lower", "tension_1_upper"])
+    np.testing.assert_allclose(readings, [rigid.equilibrium.tension[0], rigid.equilibrium.tension_upper[0]], rtol=1e-12)
+    # where the motion satisfies the length row, a rigid reeled tether's tension is the reel input:
+    # C = 0 and D = 1 on tension_1 (the sensor reads what the reel sets and sees no mode)
+    measured = with_sensors(rigid, ["tension_1_lower"])
+    assert np.abs(measured.C).max() < 1e-9  # measured 1.5e-11 N s: round-off of 2 m2 l Omega ~ 2e4 N s
+    np.testing.assert_allclose(measured.D[0], np.eye(rigid.model.n_u)[0], atol=1e-12)
+
+
+def test_d_follows_the_selected_inputs(dumbbell):
+    """with_sensors on a model with a selection of inputs keeps D's columns of those inputs."""
+    _, lin = dumbbell
+    names = ["tension_1_lower", "position_2_y"]
+    full = with_sensors(lin, names)
+    chosen = ["thrust_2_y", "tension_1"]
+    part = with_sensors(lin.select_inputs(chosen), names)
+    columns = [lin.input_names.index(name) for name in chosen]
+    np.testing.assert_array_equal(part.D, full.D[:, columns])
+    np.testing.assert_array_equal(part.C, full.C)
+    assert not full.D.any()  # an elastic tether's strain tension and a position depend on q alone
