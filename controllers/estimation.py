@@ -30,6 +30,9 @@ full state, so the measurement is made inside it: every T seconds y = h(x, u) + 
 the estimate is propagated by the filter's ODE over the hold (exact zero-order-hold discretisation
 of x^' = (A - L C) x^ + B du + L (dy - D du_y), so the measurement acts with one sample of delay)
 and u = clip(u0 - K x^, low, high). Sensor latency is not modelled yet (a latency > 0 is refused).
+The design is continuous, so the sample period must be short against the loop: a period whose
+sampled linear closed loop (:meth:`LQGDesign.sampled_closed_loop_matrix`, the loop exactly as the
+controller runs it) has a spectral radius >= 1 is refused, naming ``sensors[0].sample_period``.
 """
 
 from __future__ import annotations
@@ -153,6 +156,16 @@ class LQGDesign:
         a, b, c, k, gain = self.lin.A, self.lin.B, self.lin.C, self.K, self.L
         return np.block([[a, -b @ k], [gain @ c, a - b @ k - gain @ c]])
 
+    def sampled_closed_loop_matrix(self) -> np.ndarray:
+        """The linear closed loop as :class:`LQGController` runs it, from sample to sample, in (x, x^):
+        x_k+1 = A_d x_k - B_d K x^_k (the plant under the zero-order hold), x^_k+1 = Gamma_y C x_k +
+        (Phi - Gamma_u K) x^_k (the held filter; the D terms cancel, as the innovation removes them)."""
+        lin, k = self.lin, self.K
+        a_d, b_d = _hold(lin.A, lin.B, self.sample_time)
+        phi, gamma = _hold(lin.A - self.L @ lin.C, np.hstack([lin.B, self.L]), self.sample_time)
+        gamma_u, gamma_y = gamma[:, : lin.B.shape[1]], gamma[:, lin.B.shape[1] :]
+        return np.block([[a_d, -b_d @ k], [gamma_y @ lin.C, phi - gamma_u @ k]])
+
 
 def lqg(
     lin: LinearModel,
@@ -217,6 +230,14 @@ def lqg(
         output_model(lin.model, sensors)(lin.x0, nominal_inputs(state_feedback.lin), lin.t0, lin.damping_coefficient)[0]
     ).ravel()
     design = LQGDesign(state_feedback, measured, sensors, np.asarray(gain), np.asarray(covariance), w, r, sample_time, y0)
+    radius = np.abs(np.linalg.eigvals(design.sampled_closed_loop_matrix())).max()
+    if radius >= 1.0:
+        fastest = np.abs(np.linalg.eigvals(design.closed_loop_matrix())).max()
+        raise InputError(
+            "sensors[0].sample_period",
+            f"{sample_time:g} s is too long for this continuous design: the sampled closed loop has spectral radius "
+            f"{radius:.4g} >= 1 (its fastest pole is {fastest:.3g} 1/s); sample faster or weigh the inputs more",
+        )
     return LQGController(design, seed)
 
 

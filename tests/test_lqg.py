@@ -76,6 +76,26 @@ def test_kalman_covariance_is_the_riccati_solution(plant):
     assert np.linalg.eigvals(a - design.L @ c).real.max() < 0.0
 
 
+def test_the_sampled_loop_tends_to_the_continuous_one_and_a_long_period_is_refused(plant):
+    """The loop as the controller runs it (zero-order-hold plant, held filter, one sample of delay)
+    differs from exp(M T), M the continuous loop, at second order in T: halving T quarters the
+    largest difference (measured ratios 4.0). At the 5 s period its spectral radius is 0.9933; at
+    10 s it is 1.66 and lqg refuses the period (the nonlinear loop went slack at 25 s there)."""
+    _, lin, controller = plant
+    design = controller.design
+    loop = design.closed_loop_matrix()
+    errors = []
+    for period in (0.2, 0.1, 0.05):
+        sampled = dataclasses.replace(design, sample_time=period).sampled_closed_loop_matrix()
+        errors.append(np.abs(sampled - scipy.linalg.expm(loop * period)).max())
+    ratios = np.array(errors[:-1]) / np.array(errors[1:])
+    assert np.all((3.6 < ratios) & (ratios < 4.4)), ratios
+    assert np.abs(np.linalg.eigvals(design.sampled_closed_loop_matrix())).max() < 1.0
+    with pytest.raises(tc.InputError) as err:
+        tc.controllers.lqg(lin, INPUTS, _sensors(period=10.0))
+    assert err.value.field == "sensors[0].sample_period"
+
+
 def test_librations_decay_through_noisy_sensors(plant):
     """From theta = phi = 0.02 rad over 3000 s (0.55 orbit): the LQG through the sensors (noise 1e-4
     rad, 0.1 m, every 5 s) against the full-state discrete LQR on the same inputs. Measured: the
