@@ -251,6 +251,8 @@ def _simulate(args: argparse.Namespace) -> int:
     if result.status in STOPPED_EARLY:
         print(f"warning: {result.message}; results end there", file=sys.stderr)
         status = STOPPED_EARLY[result.status]
+        if result.status == "slack":
+            _slack_hint(system, args.file, duration)
     stats = result.stats
     print(
         f"{system.name}: {result.t[-1]:.6g} s simulated in {stats['wall_time']:.2f} s wall "
@@ -267,6 +269,67 @@ def _simulate(args: argparse.Namespace) -> int:
         plotting.save(plotting.stationkeeping_figure(result), args.plot)
         print(f"wrote {args.plot}")
     return status
+
+
+def _crosscheck(args: argparse.Namespace) -> int:
+    from . import plotting
+    from .truth.crosscheck import crosscheck
+
+    system = _system(args.file)
+    beads = args.beads or [4]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a design run that goes slack: its status is printed
+            result = crosscheck(system, beads, args.duration)
+    except InputError as exc:
+        if exc.field in ("beads", "duration"):
+            raise SystemDefinitionError(f"--{exc.field}", exc.reason) from None
+        raise
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        _print_crosscheck(result)
+    if args.plot:
+        plotting.save(result.plot(), args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _print_crosscheck(result) -> None:
+    """The matched frequency ratios (beads / design - 1 per K) and the histories' largest differences."""
+    counts = [table.per_tether for table in result.beads]
+    print(f"{result.system.name}: frequency ratios, design model (omega / Omega_c) vs beads (omega / w)")
+    head = "".join(f"{'K = ' + str(k):>22}" for k in counts) + (f"{'K -> inf':>14}" if len(counts) > 1 else "")
+    print(f"{'kind':<24}{'tether':>6}{'design':>14}{head}")
+    for pair in result.pairs:
+        cells = "".join(
+            f"{'-':>22}" if r is None else f"{r:>12.7f} ({d:+.1e})"
+            for r, d in zip(pair["beads"], pair["difference"], strict=True)
+        )
+        if len(counts) > 1:
+            limit = pair["extrapolated_difference"]
+            cells += f"{'-':>14}" if limit is None else f"{limit:>+14.2e}"
+        print(f"{pair['kind']:<24}{pair['tether']:>6}{pair['design']:>14.7f}{cells}")
+    h = result.histories
+    if h is None:
+        return
+    start = ", ".join(f"{k} = {v:g}" for k, v in h.initial.items())
+    print(f"\nfrom {start}: {h.t[-1]:.6g} s compared (design {h.design.status}, beads {h.beads.status}, K = {h.per_tether})")
+    for name, (value, at) in h.differences.items():
+        print(f"  largest |beads - design| of {name}: {value:.3e} at t = {at:.6g} s")
+
+
+def _slack_hint(system: TetheredSystem, path: str | None, duration: float) -> None:
+    """Where the bead truth model accepts the system: the command that runs it through the slack phase."""
+    from .truth.crosscheck import rerun_beads
+
+    k = rerun_beads(system, duration)
+    if k is not None:
+        print(
+            f"note: the bead truth model goes through slack phases: tethercontrol crosscheck {path or ''} "
+            f"--beads {k} --duration {duration:g}".replace("  ", " "),
+            file=sys.stderr,
+        )
 
 
 def _linearize(args: argparse.Namespace) -> int:
@@ -663,6 +726,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--distance", type=float, required=True, help="distance to travel [m], towards the body above when positive")
     p.add_argument("--duration", type=_positive, required=True, help="transfer time [s]")
     _ocp_arguments(p, "transfer.csv", "t, s, s_dot, s_ddot, predicted librations, tensions and drive force")
+    p = add("crosscheck", _crosscheck, "design model vs bead truth model: frequencies side by side, one scenario's histories")
+    p.add_argument(
+        "--beads",
+        type=_number(1, inclusive=True, integer=True),
+        nargs="+",
+        metavar="K",
+        help="beads per tether (>= 1; several: the convergence in K, histories with the last; default 4)",
+    )
+    p.add_argument("--duration", type=_positive, help="simulate the file's [initial] state (or theta_1 = 0.01) for S s in both")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
+    p.add_argument("--plot", type=_figure_file, help="write a figure: frequency differences, librations of both models")
     p = add(
         "linearize", _linearize, "Eq. (31) state-space model A, B, C, D with names, for MATLAB/Simulink (.mat) or numpy (.npz)"
     )
