@@ -141,16 +141,18 @@ def test_slack_message_points_to_the_bead_model_and_its_command_runs(tmp_path, c
     exits 3 and names the crosscheck command, which runs both models; the beads go through the slack
     phase to the end."""
     path = dumbbell(tmp_path, "[initial]\nxi = [[-50.0]]\n")
-    status = cli.main(["simulate", str(path), "--duration", "60", "--no-progress"])
+    status = cli.main(["simulate", str(path), "--duration", "600", "--no-progress"])
     err = capsys.readouterr().err
     assert status == cli.EXIT_SLACK
     hint = err.split("tethercontrol crosscheck ")[1].split()
-    assert hint[0] == str(path) and hint[1] == "--beads" and hint[3:5] == ["--duration", "60"]
-    assert int(hint[2]) == rerun_beads(tc.load_system(path), 60.0) >= 1
+    assert hint[0] == str(path) and hint[1] == "--beads" and hint[3:5] == ["--duration", "600"]
+    assert int(hint[2]) == rerun_beads(tc.load_system(path), 600.0) >= 1
     assert cli.main(["crosscheck", *hint, "--json"]) == 0
     h = json.loads(capsys.readouterr().out)["histories"]
     assert h["status"] == {"design": "slack", "beads": "completed"}
     assert h["initial"] == {"xi_1_1": -50.0}
+    assert h["t"][-1] == pytest.approx(600.0) and len(h["beads"]["stretch_1"]) == len(h["t"]) > len(h["design"]["stretch_1"])
+    assert h["snap_loads"] and min(h["beads"]["stretch_1"]) < 0.0  # slack (chord shorter than l), then retightened
 
 
 def test_rerun_beads_fits_the_resolution_guard_and_refuses_what_the_beads_refuse():

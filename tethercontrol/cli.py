@@ -317,6 +317,13 @@ def _print_crosscheck(result) -> None:
     print(f"\nfrom {start}: {h.t[-1]:.6g} s compared (design {h.design.status}, beads {h.beads.status}, K = {h.per_tether})")
     for name, (value, at) in h.differences.items():
         print(f"  largest |beads - design| of {name}: {value:.3e} at t = {at:.6g} s")
+    snaps = h.beads.snap_loads
+    if snaps:
+        peak = max(snaps, key=lambda snap: snap["peak_tension"])
+        print(
+            f"beads to {h.beads.t[-1]:.6g} s: {len(snaps)} retightenings, the largest snap load {peak['peak_tension']:.6g} N "
+            f"(tether {peak['tether']}, segment {peak['segment']}, t = {peak['peak_at']:.6g} s)"
+        )
 
 
 def _slack_hint(system: TetheredSystem, path: str | None, duration: float) -> None:

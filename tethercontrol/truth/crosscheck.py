@@ -70,34 +70,46 @@ class BeadTable:
 @dataclass(frozen=True)
 class Histories:
     """One scenario in both models: ``initial`` (coordinate name -> value), ``per_tether`` K of the
-    bead run, ``design`` and ``beads`` (the two results), ``t`` [s] (the common output times both
-    reached), ``differences`` (column -> (largest |beads - design|, its time [s]))."""
+    bead run, ``design`` and ``beads`` (the two results, on the same output times), ``compared``
+    (how many of the leading output times both reached: fewer than the bead run's where the design
+    model stopped early), ``differences`` (column -> (largest |beads - design| over the compared
+    times, its time [s]))."""
 
     initial: dict[str, float]
     per_tether: int | tuple[int, ...]
     design: SimulationResult
     beads: SimulationResult
-    t: np.ndarray
+    compared: int
     differences: dict[str, tuple[float, float]]
 
-    def columns(self, result: SimulationResult) -> dict[str, np.ndarray]:
-        """The compared columns of one result at the common times ``t``."""
-        n = len(self.t)
+    @property
+    def t(self) -> np.ndarray:
+        """The compared output times [s]."""
+        return np.asarray(self.beads.t)[: self.compared]
+
+    def columns(self, result: SimulationResult, count: int | None = None) -> dict[str, np.ndarray]:
+        """The compared columns (``theta_j``, ``phi_j`` [rad], ``stretch_j`` [m]) of one result, at its
+        first ``count`` output times (default: the compared ones)."""
+        count = self.compared if count is None else count
         tethers = result.system.n_tethers
-        return {f"{kind}_{j}": np.asarray(result[f"{kind}_{j}"])[:n] for kind in COMPARED for j in range(1, tethers + 1)}
+        return {f"{kind}_{j}": np.asarray(result[f"{kind}_{j}"])[:count] for kind in COMPARED for j in range(1, tethers + 1)}
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``initial``, ``per_tether``, ``status`` of each run, ``t`` [s], ``design`` and
-        ``beads`` (column -> values), ``largest_difference`` (column -> ``value``, ``at`` [s])."""
+        """JSON-ready: ``initial``, ``per_tether``, ``status`` of each run, ``t`` [s] (the bead run's
+        output times), ``design`` and ``beads`` (column -> values; the design's only up to where it
+        stopped, its first ``compared`` times), ``compared_until`` [s], ``largest_difference`` (column ->
+        ``value``, ``at`` [s]), ``snap_loads`` (the bead run's retightenings, ``BeadResult.snap_loads``)."""
         per_tether = list(self.per_tether) if isinstance(self.per_tether, tuple) else self.per_tether
         return {
             "initial": dict(self.initial),
             "per_tether": per_tether,
             "status": {"design": self.design.status, "beads": self.beads.status},
-            "t": self.t.tolist(),
+            "t": np.asarray(self.beads.t).tolist(),
             "design": {k: v.tolist() for k, v in self.columns(self.design).items()},
-            "beads": {k: v.tolist() for k, v in self.columns(self.beads).items()},
+            "beads": {k: v.tolist() for k, v in self.columns(self.beads, len(self.beads.t)).items()},
+            "compared_until": float(self.t[-1]),
             "largest_difference": {k: {"value": v, "at": at} for k, (v, at) in self.differences.items()},
+            "snap_loads": [dict(snap) for snap in getattr(self.beads, "snap_loads", [])],
         }
 
 
@@ -141,10 +153,11 @@ class CrossCheck:
 
     def plot(self):
         """A matplotlib Figure: the matched frequency ratios of both models (relative difference per
-        pair and K, log scale) and, with histories, theta_j of both models against time."""
+        pair and K, log scale) and, with histories, theta_j and stretch_j of both models against time
+        (the beads' to the end, through any slack phase)."""
         import matplotlib.pyplot as plt
 
-        rows = 2 if self.histories is not None else 1
+        rows = 3 if self.histories is not None else 1
         fig, axes = plt.subplots(rows, 1, figsize=(8, 3.5 * rows), squeeze=False)
         ax = axes[0, 0]
         for k, table in enumerate(self.beads):
@@ -162,8 +175,15 @@ class CrossCheck:
             for j in range(1, self.system.n_tethers + 1):
                 (line,) = ax.plot(h.t, design[f"theta_{j}"], label=f"theta_{j} design")
                 ax.plot(h.t, beads[f"theta_{j}"], "--", color=line.get_color(), label=f"theta_{j} beads")
-            ax.set_xlabel("t [s]")
             ax.set_ylabel("theta [rad]")
+            ax.legend(fontsize="small")
+            ax = axes[2, 0]
+            whole = h.columns(h.beads, len(h.beads.t))
+            for j in range(1, self.system.n_tethers + 1):
+                (line,) = ax.plot(h.t, design[f"stretch_{j}"], label=f"stretch_{j} design")
+                ax.plot(h.beads.t, whole[f"stretch_{j}"], "--", color=line.get_color(), label=f"stretch_{j} beads")
+            ax.set_xlabel("t [s]")
+            ax.set_ylabel("stretch [m]")
             ax.legend(fontsize="small")
         fig.suptitle(f"{self.system.name}: design model vs beads")
         fig.tight_layout()
@@ -289,14 +309,13 @@ def _histories(model: Model, k, duration: float, samples: int) -> Histories:
     design = simulate(model, duration, initial=initial, t_eval=times, progress=False)
     beads = simulate_beads(model, duration, beads=k, initial=initial, t_eval=times)
     n = _common(times, design.t, beads.t)
-    history = Histories(
-        dict(initial.q) | {f"{k}_dot": v for k, v in initial.qdot.items()}, _plain(k), design, beads, times[:n], {}
-    )
+    start = dict(initial.q) | {f"{name.removesuffix('_dot')}_dot": v for name, v in initial.qdot.items()}
+    history = Histories(start, _plain(k), design, beads, n, {})
     a, b = history.columns(design), history.columns(beads)
     for name in a:
         gap = np.abs(b[name] - a[name])
-        worst = int(np.argmax(gap)) if n else 0
-        history.differences[name] = (float(gap[worst]) if n else 0.0, float(times[worst]) if n else 0.0)
+        worst = int(np.argmax(gap))
+        history.differences[name] = (float(gap[worst]), float(times[worst]))
     return history
 
 
