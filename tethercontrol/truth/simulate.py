@@ -216,13 +216,15 @@ def integrate(
     atol: float = 1e-9,
     chunk: int = 400,
     max_steps: int = 10**8,
+    function: ca.Function | None = None,
 ) -> Run:
-    """Integrate the chain's equations (``dynamics.chain_functions``, compiled) from x0 at
-    ``outputs[0]`` through the output times [s] with CVODES, ``chunk`` outputs per call; a failure
-    ends the run early (status "failed") with what was computed up to there."""
+    """Integrate the chain's equations (``dynamics.chain_functions``, compiled; or ``function``, a
+    right-hand side of the same form) from x0 at ``outputs[0]`` through the output times [s] with
+    CVODES, ``chunk`` outputs per call; a failure ends the run early (status "failed") with what was
+    computed up to there."""
     if method not in METHODS:
         raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
-    function = _integrator_function(chain, method)
+    function = function if function is not None else _integrator_function(chain, method)
     options = _options(method, rtol, atol, max_steps)
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
     start = time.perf_counter()

@@ -1,0 +1,88 @@
+"""The design model's state (q, q') of a bead state, by the design model's own kinematics.
+
+The assumed-mode model puts the material point at s of tether j at r_t(q; s) (orbital frame,
+docs/model.md, Kinematics; ``Model.functions.tether_point``), which is what :mod:`truth.initial`
+places the beads at. The inverse used here: with rho_n the bead nodes' positions in the orbital frame
+of their centre of mass and rho_n' their velocities relative to that frame (``frames.orbital_frame``),
+q minimises sum_j sum_n |(r_t(q; s_n) - r_t(q; 0)) - (rho_n - rho_body j)|^2 over every node n of
+tether j (positions relative to the tether's lower body, so the translation drops out), solved by
+Gauss-Newton on the exact Jacobian from the stationkeeping equilibrium; q' is the linear least-squares
+solution of the same residual's rates, J q' = rho_n' - rho_body j'. A state that the design model can
+represent (the beads placed by :mod:`truth.initial`) comes back to round-off; for any other the result
+is its least-squares projection on the design model's shapes. Units: m, rad, m/s, rad/s.
+"""
+
+from __future__ import annotations
+
+import functools
+
+import casadi as ca
+import numpy as np
+
+from ..errors import SolverError
+from ..model import Model
+from .chain import BeadChain
+from .frames import centre_of_mass, orbital_frame
+
+MAX_ITERATIONS = 20
+STEP_TOLERANCE = 1e-9  # Gauss-Newton stops at a step below this times max(1, |q|) [m, rad]
+
+
+@functools.cache
+def _residual_function(functions, segment_s: tuple[tuple[float, ...], ...]) -> ca.Function:
+    """q, p -> (relative points, their Jacobian by q), stacked over the tethers' nodes (3 per node)."""
+    q = ca.MX.sym("q", functions.assembly.n_q)
+    p = ca.MX.sym("p", len(functions.parameter_names))
+    parts = []
+    for j, s_nodes in enumerate(segment_s):
+        base = functions.tether_point(q, 0.0, 0.0, p)[:, j]
+        for s in s_nodes:
+            parts.append(functions.tether_point(q, 0.0, s, p)[:, j] - base)
+    points = ca.vertcat(*parts)
+    return ca.Function("design_points", [q, p], [points, ca.jacobian(points, q)])
+
+
+def _relative(chain: BeadChain, values: np.ndarray) -> np.ndarray:
+    """Node vectors (nodes, 3) relative to each tether's lower body, stacked like the residual."""
+    parts = []
+    for j, s_nodes in enumerate(chain.segment_s):
+        low = chain.body_nodes[j]
+        parts.append(values[low : low + len(s_nodes)] - values[low])
+    return np.concatenate(parts).ravel()
+
+
+def orbital_states(chain: BeadChain, r: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Node positions [m] and velocities relative to the orbital frame [m/s] (nodes, 3), in that
+    frame, from inertial node states r, v (nodes, 3) (``frames``: the frame of their centre of mass)."""
+    position, velocity = centre_of_mass(chain.masses, r, v)
+    frame, rate = orbital_frame(position, velocity)
+    rho = r - position
+    rho_dot = v - velocity - np.cross(rate * frame[:, 2], rho)
+    return rho @ frame, rho_dot @ frame
+
+
+def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+    """x = [q; q'] of ``model`` (its coordinate order) for inertial bead states r, v (nodes, 3)
+    (module docstring); ``guess`` is a first q (default: the stationkeeping equilibrium's)."""
+    evaluate = _residual_function(model.functions, tuple(tuple(float(s) for s in nodes) for nodes in chain.segment_s))
+    rho, rho_dot = orbital_states(chain, np.asarray(r, float), np.asarray(v, float))
+    target, target_rate = _relative(chain, rho), _relative(chain, rho_dot)
+    if guess is None:
+        from ..equilibrium import equilibrium
+
+        guess = equilibrium(model).vector
+    q = np.array(guess, float)
+    for _ in range(MAX_ITERATIONS):
+        points, jacobian = (np.array(value) for value in evaluate(q, model.p))
+        step = np.linalg.lstsq(jacobian, target - points.ravel(), rcond=None)[0]
+        q = q + step
+        # Inertial positions (|r| ~ 7e6 m) carry ~1e-9 m of round-off: a step below STEP_TOLERANCE is noise.
+        if np.max(np.abs(step)) < STEP_TOLERANCE * max(1.0, float(np.max(np.abs(q)))):
+            break
+    else:
+        raise SolverError(
+            f"design_state: Gauss-Newton did not converge in {MAX_ITERATIONS} iterations (last step {np.max(np.abs(step)):.3e}, q {q})"
+        )
+    jacobian = np.array(evaluate(q, model.p)[1])
+    qdot = np.linalg.lstsq(jacobian, target_rate, rcond=None)[0]
+    return np.concatenate([q, qdot])

@@ -1,0 +1,186 @@
+"""Thrust on the bead model, constant or from a sampled controller in the design model's coordinates.
+
+Inputs are the design model's thrust inputs by name, ``thrust_i_x|y|z`` [N]: a force on body i with
+components along the orbital frame's axes (x radial, y along-track, z orbit normal; docs/model.md).
+In the bead model that frame is the one of the nodes' centre of mass (``frames.orbital_frame``: X along
+R_c, Z along R_c x V_c), evaluated from the state at every right-hand side, and the force acts on body
+i's node in the inertial frame: m a += F_x X + F_y Y + F_z Z. Unlike the design model (whose centre of
+mass follows a prescribed orbit) the net thrust also moves the centre of mass: the orbit is propagated.
+
+:func:`simulate_beads_controlled` integrates the bead model with thrust held constant (``thrust``, a
+mapping name -> N) and/or set by a ``SampledController`` (the design model's controller contract): at
+every sample time k T the controller receives t and the design model's state x = [q; q'] computed from
+the beads (:func:`design_state.design_state`, the design model's kinematics inverted), and its inputs
+are held until the next sample (zero-order hold, as in ``tc.simulate``). Inputs the controller does
+not set keep their ``thrust`` value (0 by default, the design model's nominal thrust).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from collections.abc import Mapping
+
+import casadi as ca
+import numpy as np
+
+from .. import checks
+from ..compiled import compiled
+from ..errors import InputError
+from ..model import Model
+from ..simulate import SampledController, SimulationError, _setup
+from ..system import TetheredSystem
+from .chain import BeadChain, bead_chain
+from .design_state import design_state
+from .dynamics import ChainSymbols
+from .initial import initial_state
+from .simulate import BeadResult, _output_times, _result, check_axial_resolution, integrate
+
+AXES = "xyz"
+
+
+def thrust_names(system: TetheredSystem) -> tuple[str, ...]:
+    """``thrust_i_x|y|z`` for every body i (1-based), in the order of the thrust vector."""
+    return tuple(f"thrust_{i}_{axis}" for i in range(1, system.n_bodies + 1) for axis in AXES)
+
+
+@functools.cache
+def thrust_function(n_nodes: int, body_nodes: tuple[int, ...]) -> ca.Function:
+    """``ode(t, x, z, p, u)`` as ``dynamics.chain_functions``'s, with the orbital-frame thrust of every
+    body appended to p (3 per body, :func:`thrust_names` order). In the inertial frame only (p's w = 0,
+    origin 0: the frame of ``simulate_beads``), where the nodes' mean velocity is the inertial V_c."""
+    sym = ChainSymbols(n_nodes)
+    thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
+    t, empty = ca.SX.sym("t"), ca.SX(0, 1)
+    masses = sym.masses
+    total = ca.sum2(masses)
+    position = ca.sum2(sym.absolute * ca.repmat(masses, 3, 1)) / total
+    velocity = ca.sum2(sym.v * ca.repmat(masses, 3, 1)) / total
+    x_axis = position / ca.norm_2(position)
+    normal = ca.cross(position, velocity)
+    z_axis = normal / ca.norm_2(normal)
+    y_axis = ca.cross(z_axis, x_axis)
+    acceleration = sym.acceleration()
+    for b, node in enumerate(body_nodes):
+        force = x_axis * thrust[3 * b] + y_axis * thrust[3 * b + 1] + z_axis * thrust[3 * b + 2]
+        acceleration[:, node] += force / masses[node]
+    derivative = ca.vertcat(sym.x[3 * n_nodes :], ca.vec(acceleration))
+    return ca.Function(
+        "tc_beads_thrust",
+        [t, sym.x, empty, ca.vertcat(sym.p, thrust), empty],
+        [derivative, empty, empty, empty],
+        ["t", "x", "z", "p", "u"],
+        ["ode", "alg", "quad", "zero"],
+    )  # fmt: skip
+
+
+def _compiled_thrust(chain: BeadChain, method: str) -> ca.Function:
+    body_nodes = tuple(int(k) for k in chain.body_nodes)
+    derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
+    build = functools.partial(thrust_function, chain.n_nodes, body_nodes)
+    return compiled("tc_beads_thrust", ("beads_thrust", chain.n_nodes, body_nodes), build, derivatives)
+
+
+def _thrust_vector(system: TetheredSystem, thrust: Mapping[str, float] | None) -> np.ndarray:
+    names = thrust_names(system)
+    vector = np.zeros(len(names))
+    for name, value in (thrust or {}).items():
+        if name not in names:
+            raise InputError("thrust", f"{name!r} is not a thrust input of this system ({names[0]} ... {names[-1]})")
+        vector[names.index(name)] = checks.finite_number(value, f"thrust[{name!r}]")
+    return vector
+
+
+def _controlled(model: Model, controller: SampledController | None) -> list[int]:
+    """Indices in the thrust vector of the controller's inputs (InputError naming ``controller``)."""
+    if controller is None:
+        return []
+    if not isinstance(controller, SampledController):
+        raise InputError("controller", "the bead model takes a SampledController (zero-order hold), e.g. lqr(..., sample_time=T)")
+    names = thrust_names(model.system)
+    unknown = [name for name in controller.inputs if name not in names]
+    if unknown:
+        raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are thrust_i_x|y|z only")
+    designed = controller.state_names
+    if designed is not None and tuple(designed) != model.state_names:
+        raise InputError("controller", "designed on another model's states; design it on this system's linear model")
+    checks.positive_number(controller.sample_time, "controller.sample_time")
+    return [names.index(name) for name in controller.inputs]
+
+
+def simulate_beads_controlled(
+    system: TetheredSystem | Model,
+    duration: float,
+    beads=20,
+    initial=None,
+    *,
+    thrust: Mapping[str, float] | None = None,
+    controller: SampledController | None = None,
+    t_eval=None,
+    damped: bool | None = None,
+    method: str | None = None,
+    rtol: float = 1e-12,
+    atol: float = 1e-9,
+    max_steps: int = 10**8,
+) -> BeadResult:
+    """``simulate_beads`` with thrust inputs (module docstring): the same arguments, plus ``thrust``
+    (constant inputs by name [N]) and ``controller`` (a ``SampledController`` on the design model's
+    state). The result's ``inputs`` hold every thrust input at the output times (the held value),
+    ``input_names`` their names; snap peaks are the sampled ones (not refined between outputs).
+
+    Raises
+    ------
+    InputError
+        As ``simulate_beads``; ``thrust`` (a name that is not a thrust input, a value not finite),
+        ``controller`` (not a SampledController, inputs other than thrust, designed on another model),
+        ``controller.sample_time``.
+    """
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
+    model = system if isinstance(system, Model) else Model(system)
+    system = model.system
+    chain = bead_chain(system, beads)
+    check_axial_resolution(chain, duration)
+    held = _thrust_vector(system, thrust)
+    rows = _controlled(model, controller)
+    setup = _setup(model, initial, None, damped)
+    n = model.n_q
+    x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
+    outputs = _output_times(duration, t_eval)
+    base = chain.parameters(setup.damping)
+    method = method or ("bdf" if setup.damping > 0.0 else "adams")
+    function = _compiled_thrust(chain, method)
+    sample = controller.sample_time if controller is not None else duration
+    edges = np.unique(np.concatenate([np.arange(0.0, duration, sample), [duration]]))
+    states, times, applied = [x], [0.0], []
+    stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0, "wall_time": 0.0}
+    status, message, guess = "completed", "", None
+    nodes = chain.n_nodes
+    for start, end in zip(edges[:-1], edges[1:], strict=True):
+        if rows:
+            design = design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
+            guess = design[:n]
+            held = held.copy()
+            held[rows] = np.asarray(controller.compute(float(start), design), float)
+        inside = outputs[(outputs > start) & (outputs < end)]
+        grid = np.concatenate([[start], inside, [end]])
+        run = integrate(chain, x, grid, np.concatenate([base, held]), method=method, rtol=rtol, atol=atol,
+                        chunk=len(grid), max_steps=max_steps, function=function)  # fmt: skip
+        for key in stats:
+            stats[key] += run.stats[key]
+        keep = np.isin(run.times[1:], outputs)
+        states += list(run.states[1:][keep])
+        times += list(run.times[1:][keep])
+        applied += [held] * (int(keep.sum()) + (1 if not applied else 0))
+        x = run.states[-1]
+        if run.status == "failed":
+            status, message = run.status, run.message
+            break
+    run = dataclasses.replace(run, times=np.array(times), states=np.array(states), status=status, message=message, stats=stats)
+    result = _result(chain, run, base, refine=False)
+    result.inputs = np.array(applied[: len(times)])
+    result.input_names = thrust_names(system)
+    if status == "failed":
+        raise SimulationError(f"{system.name} (beads): {message}", result)
+    return result
