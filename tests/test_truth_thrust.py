@@ -60,10 +60,12 @@ def test_constant_thrust_moves_both_models_alike(name):
     assert np.all(beads.inputs[:, beads.input_names.index(name)] == 1.0)
 
 
+@pytest.mark.slow  # about 15 s: the design model's sampled loop and 176 bead integrator calls
 def test_lqr_designed_on_the_design_model_damps_the_beads_alike():
     """Full-state LQR on thrust_2_y (sample time 10 s) from theta_1 = 0.1 rad over half an orbit: in the
-    design model theta_1 decays to 3.2e-3 rad; closed around the beads (K = 1) it follows within
-    2e-4 rad (measured 6.8e-5 over a whole orbit) and decays below 5e-3 rad as well."""
+    design model theta_1 decays to 4.36e-3 rad; closed around the beads (K = 1) it follows within
+    2e-4 rad (measured 6.8e-5; 4.36e-3 at the end) and decays below 5e-3 rad as well. (With K >= 2
+    the same loop diverges: docs/truth-model.md, Thrust and controllers in the loop.)"""
     system = soft_dumbbell()
     lqr = controllers.lqr(tc.linearize(system), ["thrust_2_y"], sample_time=10.0)
     duration = 0.5 * PERIOD
