@@ -170,3 +170,23 @@ def test_rerun_beads_fits_the_resolution_guard_and_refuses_what_the_beads_refuse
             with pytest.raises(tc.errors.InputError):
                 check_axial_resolution(bead_chain(system, k + 2), duration)
     assert rerun_beads(tc.presets.tecs_reeled(initial=None), 100.0) is None
+
+
+def test_three_body_chain_pairs_every_design_mode_and_librations_converge():
+    """1000, 300 and 500 kg on 2 km and 1.5 km: every design mode finds its bead partner of the same
+    kind and tether; the four librations differ by less than l_total / R = 5e-4 (the size of exact
+    gravity's first-order term, whose dumbbell form J / (R I) is below max |s| / R; measured 1.1e-4
+    at K = 4, and 1.8e-4 at K = 2 for the upper in-plane pair, which shrinks with K: discretisation);
+    the longitudinal pairs extrapolate (second order) to within 2e-6 of the Ritz values (measured
+    2.7e-7 and 1.1e-6)."""
+    system = tc.chain([1000.0, 300.0, 500.0], [2000.0, 1500.0], 1e-3, 1e3, tc.Orbit(radius=RADIUS))
+    result = crosscheck(system, [2, 4])
+    assert len(result.pairs) == len([m for m in result.design if m.eigenvalue.imag >= 0.0])
+    assert all(None not in pair["beads"] for pair in result.pairs)
+    librations = [p for p in result.pairs if p["kind"].endswith("libration")]
+    assert len(librations) == 4
+    for pair in librations:
+        assert abs(pair["difference"][1]) < 3500.0 / RADIUS
+        assert abs(pair["difference"][1]) <= abs(pair["difference"][0]) + 1e-7
+    for pair in (p for p in result.pairs if p["kind"] == "longitudinal"):
+        assert abs(pair["extrapolated_difference"]) < 2e-6
