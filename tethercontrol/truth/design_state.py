@@ -81,7 +81,7 @@ def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, g
             break
     else:
         raise SolverError(
-            f"design_state: Gauss-Newton did not converge in {MAX_ITERATIONS} iterations (last step {np.max(np.abs(step)):.3e}, q {q})"
+            f"design_state: Gauss-Newton did not converge in {MAX_ITERATIONS} iterations (last step {np.max(np.abs(step)):.3e})"
         )
     jacobian = np.array(evaluate(q, model.p)[1])
     qdot = np.linalg.lstsq(jacobian, target_rate, rcond=None)[0]
