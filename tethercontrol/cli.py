@@ -670,9 +670,7 @@ def _add_sweep_commands(sub) -> None:
     p = sub.add_parser("sweep-report", help="figures, limit table and worst cases of a sweep's results")
     p.add_argument("dir", help="results folder of tethercontrol sweep")
     p.add_argument("--out", type=_output_folder, help="folder for the report (default: DIR/_report)")
-    p.add_argument(
-        "--worst", type=_integer(0), default=5, help="worst cases listed per limit (>= 0)"
-    )
+    p.add_argument("--worst", type=_integer(0), default=5, help="worst cases listed per limit (>= 0)")
     p.set_defaults(handler=_sweep_report)
 
 
@@ -751,7 +749,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("crosscheck", _crosscheck, "design model vs bead truth model: frequencies side by side, one scenario's histories")
     p.add_argument(
         "--beads",
-        type=_number(1, inclusive=True, integer=True),
+        type=_integer(1),
         nargs="+",
         metavar="K",
         help="beads per tether (>= 1; several: the convergence in K, histories with the last; default 4)",
