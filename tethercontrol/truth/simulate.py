@@ -110,6 +110,35 @@ def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
     return options
 
 
+@dataclass(frozen=True)
+class PreparedRun:
+    """Where a bead run starts: its chain, the design model whose initial state it takes, the bead
+    state x (inertial, SI), the output times [s], the damping coefficient c [s] and the default
+    integration method (BDF when damped, whose axial modes are then overdamped; Adams otherwise)."""
+
+    chain: BeadChain
+    model: Model
+    x: np.ndarray
+    outputs: np.ndarray
+    damping: float
+    method: str
+
+
+def prepared_run(system, duration, beads, initial, damped, t_eval) -> PreparedRun:
+    """The checked start of a bead run: the duration, the chain of ``beads`` per tether (its axial wave
+    resolvable over ``duration``) and the initial state where ``tc.simulate`` would start."""
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
+    model = system if isinstance(system, Model) else Model(system)
+    chain = bead_chain(model.system, beads)
+    check_axial_resolution(chain, duration)
+    setup = _setup(model, initial, None, damped)
+    n = model.n_q
+    x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
+    method = "bdf" if setup.damping > 0.0 else "adams"
+    return PreparedRun(chain, model, x, _output_times(duration, t_eval), setup.damping, method)
+
+
 def simulate_beads(
     system: TetheredSystem | Model,
     duration: float,
@@ -170,26 +199,17 @@ def simulate_beads(
     SimulationError
         CVODES failed; ``error.result`` holds the result up to there.
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
     if method is not None and method not in METHODS:
         raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
-    design = system if isinstance(system, Model) else None
-    system = design.system if design is not None else system
-    chain = bead_chain(system, beads)
-    check_axial_resolution(chain, duration)
-    model = design if design is not None else Model(system)
-    setup = _setup(model, initial, None, damped)
-    n = model.n_q
-    x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
-    outputs = _output_times(duration, t_eval)
-    parameters = chain.parameters(setup.damping)
-    method = method or ("bdf" if setup.damping > 0.0 else "adams")
+    start = prepared_run(system, duration, beads, initial, damped, t_eval)
+    chain, x, outputs = start.chain, start.x, start.outputs
+    parameters = chain.parameters(start.damping)
+    method = method or start.method
     options = {"method": method, "rtol": rtol, "atol": atol, "max_steps": max_steps}
     run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
     result = _result(chain, run, parameters, refine_snaps, **options)
     if run.status == "failed":
-        raise SimulationError(f"{system.name} (beads): {run.message}", result)
+        raise SimulationError(f"{start.model.system.name} (beads): {run.message}", result)
     return result
 
 

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import math
 from collections.abc import Mapping
 
 import casadi as ca
@@ -29,13 +28,12 @@ from .. import checks
 from ..compiled import compiled
 from ..errors import InputError
 from ..model import Model
-from ..simulate import SampledController, SimulationError, _setup
+from ..simulate import SampledController, SimulationError
 from ..system import TetheredSystem
-from .chain import BeadChain, bead_chain
+from .chain import BeadChain
 from .design_state import design_state
 from .dynamics import ChainSymbols
-from .initial import initial_state
-from .simulate import BeadResult, _output_times, _result, check_axial_resolution, integrate
+from .simulate import BeadResult, _result, integrate, prepared_run
 
 AXES = "xyz"
 
@@ -136,20 +134,13 @@ def simulate_beads_controlled(
         ``controller`` (not a SampledController, inputs other than thrust, designed on another model),
         ``controller.sample_time``.
     """
-    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
-        raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
-    model = system if isinstance(system, Model) else Model(system)
-    system = model.system
-    chain = bead_chain(system, beads)
-    check_axial_resolution(chain, duration)
+    prepared = prepared_run(system, duration, beads, initial, damped, t_eval)
+    model, chain, x, outputs = prepared.model, prepared.chain, prepared.x, prepared.outputs
+    system, n = model.system, model.n_q
     held = _thrust_vector(system, thrust)
     rows = _controlled(model, controller)
-    setup = _setup(model, initial, None, damped)
-    n = model.n_q
-    x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
-    outputs = _output_times(duration, t_eval)
-    base = chain.parameters(setup.damping)
-    method = method or ("bdf" if setup.damping > 0.0 else "adams")
+    base = chain.parameters(prepared.damping)
+    method = method or prepared.method
     function = _compiled_thrust(chain, method)
     sample = controller.sample_time if controller is not None else duration
     edges = np.unique(np.concatenate([np.arange(0.0, duration, sample), [duration]]))
