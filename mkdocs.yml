@@ -89,6 +89,7 @@ nav:
       - Parameters and sensitivities: tutorials/sensitivities.md
   - Model derivation: model.md
   - Architecture: architecture.md
+  - Decisions: decisions.md
   - Truth model (beads): truth-model.md
   - Sensors and LQG: sensors.md
   - Conventions: conventions.md
