@@ -19,10 +19,10 @@ import casadi as ca
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.crawlers import crawling
-from tethercontrol.profiles import PaperEq32
+from tethercontrol.system.profiles import PaperEq32
+from tethercontrol.system.variants import crawling
 
-simulation = importlib.import_module("tethercontrol.simulate")
+simulation = importlib.import_module("tethercontrol.sim.simulator")
 
 
 class Climb(tc.ContinuousController):

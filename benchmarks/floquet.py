@@ -1,4 +1,4 @@
-"""Monodromy over one orbit: the variational equations of ``tethercontrol.flowmap`` against CasADi's
+"""Monodromy over one orbit: the variational equations of ``tethercontrol.analysis.flowmap`` against CasADi's
 forward-sensitivity integrator, the accuracy of the multipliers against the integrator tolerance,
 and the periodic LQR against the circular orbit's constant gain.
 
@@ -33,8 +33,8 @@ import casadi as ca
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.flowmap import FlowMap
-from tethercontrol.periodic import with_eccentricity
+from tethercontrol.analysis.flowmap import FlowMap
+from tethercontrol.analysis.periodic import with_eccentricity
 
 
 def flexible(e: float) -> tc.TetheredSystem:

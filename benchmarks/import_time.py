@@ -14,7 +14,7 @@ import argparse
 import subprocess
 import sys
 
-LAZY = "tethercontrol.linear, tethercontrol.modal, tethercontrol.sweeps, tethercontrol.controllers"
+LAZY = "tethercontrol.analysis.linear, tethercontrol.analysis.modal, tethercontrol.sweeps, tethercontrol.controllers"
 STATEMENTS = {
     "import tethercontrol (lazy)": "import tethercontrol",
     "eager: every lazy module too": "import tethercontrol, " + LAZY,

@@ -35,7 +35,7 @@ import numpy as np
 import scipy.optimize
 
 import tethercontrol as tc
-from tethercontrol.model import model_functions
+from tethercontrol.model.plant import model_functions
 
 PAPER_21_BODY_SECONDS = 80.0  # 486/66, the paper's eigen-analysis of the 21-body model
 GOALS = {21: 1.0, 81: 5.0, 201: 60.0}  # seconds, whole pipeline, this 2-core machine

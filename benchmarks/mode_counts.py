@@ -1,4 +1,4 @@
-"""Why the mode counts per tether are bounded (tethercontrol/system.py: MAX_LONGITUDINAL_MODES,
+"""Why the mode counts per tether are bounded (tethercontrol/system/definition.py: MAX_LONGITUDINAL_MODES,
 MAX_TRANSVERSE_MODES).
 
 Part 1, conditioning: the condition number of the Gram matrix of the longitudinal basis
@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol import shapes
+from tethercontrol.model import shapes
 
 
 def gram_condition(count: int, longitudinal: bool) -> float:
@@ -30,7 +30,7 @@ def gram_condition(count: int, longitudinal: bool) -> float:
 
 
 def pipeline_seconds(count: int) -> tuple[float, float, int]:
-    system = tc.presets.table2_two_body(1, segments=1, modes=tc.Modes(min(count, tc.system.MAX_LONGITUDINAL_MODES), count, count))
+    system = tc.presets.table2_two_body(1, segments=1, modes=tc.Modes(min(count, tc.system.definition.MAX_LONGITUDINAL_MODES), count, count))
     start = time.perf_counter()
     model = tc.Model(system)
     built = time.perf_counter()

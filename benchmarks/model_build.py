@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.model import model_functions
+from tethercontrol.model.plant import model_functions
 
 BODIES = (2, 4, 11, 21, 41, 81, 201)
 

@@ -25,8 +25,8 @@ import cvxpy as cp
 import numpy as np
 
 import tethercontrol as tc
+from tethercontrol.cases.circular import END_THRUSTERS, TECS_LIMITS, TENSIONS
 from tethercontrol.controllers.predictive import MPCController
-from tethercontrol.controllers.scenarios import END_THRUSTERS, TECS_LIMITS, TENSIONS
 
 INPUTS = TENSIONS + END_THRUSTERS
 LIMITS = dataclasses.replace(TECS_LIMITS, tension_window=(353.0, 407.0))

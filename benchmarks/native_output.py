@@ -1,4 +1,4 @@
-"""Cost of keeping native solver output off the console (tethercontrol/native_output.py).
+"""Cost of keeping native solver output off the console (tethercontrol/solver_output.py).
 
 Every integrator call of ``tc.simulate`` runs inside ``native_output.captured()`` (redirect of file
 descriptors 1 and 2 into a temporary file, and of sys.stdout/sys.stderr). Measured side by side:
@@ -17,7 +17,7 @@ import time
 import casadi as ca
 import numpy as np
 
-from tethercontrol.native_output import captured
+from tethercontrol.solver_output import captured
 
 REPEATS = 2000
 

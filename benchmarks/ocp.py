@@ -20,9 +20,9 @@ import casadi as ca
 import numpy as np
 
 import tethercontrol as tc
+from tethercontrol.cases.circular import tecs_one_km
 from tethercontrol.controllers import Limits
 from tethercontrol.controllers.deployment import REDUCED_TOLERANCE, DeploymentError, OcpModel, optimal_deployment
-from tethercontrol.controllers.scenarios import tecs_one_km
 
 
 def derivative_costs() -> None:

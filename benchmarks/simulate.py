@@ -31,7 +31,7 @@ import numpy as np
 import scipy.integrate
 
 import tethercontrol as tc
-from tethercontrol.linear import state_jacobians
+from tethercontrol.analysis.linear import state_jacobians
 
 
 def drift(model: tc.Model, t: np.ndarray, x: np.ndarray, h_eq: float) -> float:

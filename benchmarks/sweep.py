@@ -43,7 +43,7 @@ SWEEP = ROOT / "examples" / "sweeps" / "tecs_lqr.toml"
 NOOP_TASKS = 200
 WARM = f"""
 import tethercontrol as tc
-from tethercontrol import compiled
+from tethercontrol.model import compiled
 from tethercontrol.sweeps import runner
 runner.warm_up(tc.load_sweep({str(SWEEP)!r}))
 print(compiled.compilations["compiled"])

@@ -1,6 +1,6 @@
 """Controllers for tethercontrol plants: everything that decides an input.
 
-One contract (``tethercontrol.simulate``): a controller names the model inputs it sets
+One contract (``tethercontrol.sim.simulator``): a controller names the model inputs it sets
 (``controller.inputs``) and returns their absolute values [N]; the simulator holds every other input
 at its nominal (stationkeeping-equilibrium) value and adds nothing to what a controller returns.
 Continuous controllers are CasADi laws integrated inside the simulator's DAE (their numbers are DAE

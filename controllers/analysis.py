@@ -22,11 +22,11 @@ from functools import cached_property
 import casadi as ca
 import numpy as np
 
-from tethercontrol.equilibrium import equilibrium, reference_system
-from tethercontrol.linear import LinearModel
-from tethercontrol.modal import ModalResult
-from tethercontrol.simulate import ContinuousController, SimulationResult, controlled_rows
-from tethercontrol.system import InitialConditions, TetheredSystem
+from tethercontrol.analysis.equilibrium import equilibrium
+from tethercontrol.analysis.linear import LinearModel
+from tethercontrol.analysis.modal import ModalResult
+from tethercontrol.sim.simulator import ContinuousController, SimulationResult, controlled_rows
+from tethercontrol.system.variants import passive_system, reference_system
 
 TABLE_KINDS = ("in-plane libration", "out-of-plane libration", "length", "longitudinal")
 
@@ -65,33 +65,6 @@ def closed_loop_linear(lin: LinearModel, controller: ContinuousController, t: fl
     columns = list(controlled_rows(model, controller))
     return dataclasses.replace(lin, A=lin.A + lin.B[:, columns] @ jacobian)
 
-
-def passive_system(system: TetheredSystem) -> TetheredSystem:
-    """The open-loop reference of a design: every reel locked at its equilibrium length.
-
-    Parameters
-    ----------
-    system
-        The system.
-
-    Returns
-    -------
-    TetheredSystem
-        ``system`` with each tension-controlled tether a fixed tether of its unstretched length (the
-        length the stationkeeping equilibrium keeps), initial values of the locked lengths and their
-        rates dropped, named "..., reels locked"; ``system`` itself when it has no reel.
-    """
-    reels = {f"length_{j}" for j, t in enumerate(system.tethers, start=1) if t.length_control == "tension"}
-    if not reels:
-        return system
-    tethers = tuple(
-        dataclasses.replace(t, length_control="fixed") if t.length_control == "tension" else t for t in system.tethers
-    )
-    initial = InitialConditions(
-        {k: v for k, v in system.initial.q.items() if k.removesuffix("_dot") not in reels},
-        {k: v for k, v in system.initial.qdot.items() if k.removesuffix("_dot") not in reels},
-    )
-    return dataclasses.replace(system, tethers=tethers, initial=initial, name=f"{system.name}, reels locked")
 
 
 def decay_rate(t: np.ndarray, signal: np.ndarray) -> float:
@@ -296,7 +269,7 @@ class ClosedLoopComparison:
     def plot(self, panels: Sequence[str | Sequence[str]] | None = None, title: str = ""):
         """A matplotlib Figure of the runs' time histories, one panel per entry of ``panels`` (a signal
         name or names drawn together); default: every libration angle of the first run's system."""
-        from tethercontrol.plotting import time_histories
+        from tethercontrol.analysis.plotting import time_histories
 
         if panels is None:
             tethers = range(1, next(iter(self.runs.values())).system.n_tethers + 1)

@@ -71,15 +71,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from tethercontrol.compiled import compiled
-from tethercontrol.equilibrium import equilibrium, reference_system
+from tethercontrol.analysis.equilibrium import equilibrium
+from tethercontrol.analysis.linear import damping_coefficient
+from tethercontrol.controllers.limits import Limits, merged_weights
 from tethercontrol.errors import InputError, SolverError
-from tethercontrol.linear import damping_coefficient
-from tethercontrol.model import Model
-from tethercontrol.profiles import TabulatedProfile
-from tethercontrol.system import InitialConditions, Modes, TetheredSystem
-
-from .limits import Limits, merged_weights
+from tethercontrol.model.compiled import compiled
+from tethercontrol.model.plant import Model
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.system.profiles import TabulatedProfile
+from tethercontrol.system.variants import ocp_system, reference_system
 
 LIBRATION_SCALE = 0.01  # rad: the objective's unit of libration amplitude
 KS_SHARPNESS = 400.0  # smooth-minimum sharpness per tension scale: margin <= 1.2 % of it at 113 samples
@@ -224,17 +224,6 @@ class DeploymentSolution:
         fig.tight_layout()
         return fig
 
-
-def ocp_system(system: TetheredSystem, flexible: bool = False) -> TetheredSystem:
-    """The OCP's model of ``system``: every tether length a coordinate, no initial conditions.
-    Reduced (default): rigid tethers (mode counts 0), no damping; ``flexible``: the system's own
-    modes and structural damping."""
-    tethers = tuple(
-        dataclasses.replace(spec, length_control="tension", profile=None, modes=spec.modes if flexible else Modes(0, 0, 0))
-        for spec in system.tethers
-    )
-    damping = system.structural_damping_ratio if flexible else 0.0
-    return dataclasses.replace(system, tethers=tethers, initial=InitialConditions(), structural_damping_ratio=damping)
 
 
 def replay_damping(system: TetheredSystem, moved: Sequence[int]) -> float:

@@ -4,7 +4,7 @@ Built like every family (``tethercontrol.controllers``)::
 
     controller = tc.controllers.lqg(lin, inputs, sensors, weights={...}, noise={...}, limits=Limits(...))
 
-``sensors`` are :class:`~tethercontrol.sensors.Sensor` objects (``tc.Sensor("los_phi_1", noise=1e-4,
+``sensors`` are :class:`~tethercontrol.analysis.sensors.Sensor` objects (``tc.Sensor("los_phi_1", noise=1e-4,
 sample_period=5.0)``), every one with noise > 0 and the same sample period, which becomes the
 controller's sample time. The design is continuous-time on the Eq. (31) model with the sensors as
 outputs (``tc.with_sensors``):
@@ -45,14 +45,13 @@ import numpy as np
 import scipy.linalg
 
 from tethercontrol import checks
+from tethercontrol.analysis.linear import LinearModel
+from tethercontrol.analysis.observation import observability
+from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model, with_sensors
+from tethercontrol.controllers.limits import Limits
+from tethercontrol.controllers.linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
 from tethercontrol.errors import InputError
-from tethercontrol.linear import LinearModel
-from tethercontrol.observation import observability
-from tethercontrol.sensors import Sensor, nominal_inputs, output_model, with_sensors
-from tethercontrol.simulate import SampledController
-
-from .limits import Limits
-from .linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
+from tethercontrol.sim.simulator import SampledController
 
 
 def default_process_noise(lin: LinearModel) -> dict[str, float]:
@@ -186,7 +185,7 @@ def lqg(
     inputs
         The model inputs the controller sets, by name.
     sensors
-        :class:`~tethercontrol.sensors.Sensor` objects, noise > 0, one common sample period [s].
+        :class:`~tethercontrol.analysis.sensors.Sensor` objects, noise > 0, one common sample period [s].
     weights
         Q and R of the LQR by state or input name (``lqr``'s defaults).
     noise

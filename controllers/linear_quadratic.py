@@ -6,7 +6,7 @@ Built like every family (``tethercontrol.controllers``)::
 
 ``inputs`` picks the model inputs by name (``tension_j`` for tension-controlled tethers,
 ``thrust_i_x|y|z``). The design checks which modes those inputs can reach (modal PBH test,
-``tethercontrol.modal``) and works on the reachable subspace only: modes the inputs cannot move (e.g.
+``tethercontrol.analysis.modal``) and works on the reachable subspace only: modes the inputs cannot move (e.g.
 out-of-plane librations under reel tension alone) are named in ``controller.design.unreachable`` and
 keep their open-loop eigenvalues; if one of them is unstable the design stops with
 :class:`NotStabilizableError` instead of failing inside the Riccati solver.
@@ -41,13 +41,12 @@ import numpy as np
 import scipy.linalg
 
 from tethercontrol import checks
+from tethercontrol.analysis.linear import LinearModel
+from tethercontrol.analysis.modal import ModalResult, Mode, modal_analysis
+from tethercontrol.controllers.limits import Limits, checked_limits, merged_weights, weights_and_bounds
 from tethercontrol.errors import InputError
-from tethercontrol.linear import LinearModel
-from tethercontrol.modal import ModalResult, Mode, modal_analysis
-from tethercontrol.model import Model
-from tethercontrol.simulate import ContinuousController, SampledController
-
-from .limits import Limits, checked_limits, merged_weights, weights_and_bounds
+from tethercontrol.model.plant import Model
+from tethercontrol.sim.simulator import ContinuousController, SampledController
 
 DEFAULT_SCALES = {
     "angle": 0.01,  # rad
@@ -241,7 +240,7 @@ class LQRDesign:
 
     def plot(self):
         """A matplotlib Figure: log10 |K| (which input acts on which state), inputs and states named."""
-        from tethercontrol.plotting import log_magnitude_image
+        from tethercontrol.analysis.plotting import log_magnitude_image
 
         title = f"{self.lin.model.system.name}: LQR gain K"
         return log_magnitude_image(self.K, self.lin.input_names, self.lin.state_names, title)[0]

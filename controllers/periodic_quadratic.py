@@ -4,13 +4,13 @@ Built like every family (``tethercontrol.controllers``)::
 
     controller = tc.controllers.periodic_lqr(orbit, inputs, weights={...}, limits=Limits(...), samples=120)
 
-with ``orbit`` a :class:`~tethercontrol.periodic.PeriodicOrbit` (``tc.periodic_orbit``).
+with ``orbit`` a :class:`~tethercontrol.analysis.periodic.PeriodicOrbit` (``tc.periodic_orbit``).
 
 On an eccentric orbit the linearisation about the periodic solution x_p(t) is time-periodic, so the
 stationkeeping gain is too. The design is the discrete lifted problem over one period with a
 zero-order hold: N hold intervals of h = T / N; over interval k the deviation obeys exactly
 dx_{k+1} = A_k dx_k + B_k du_k, with A_k and B_k from the variational equations about x_p
-(``tethercontrol.flowmap``). The periodic discrete Riccati equation
+(``tethercontrol.analysis.flowmap``). The periodic discrete Riccati equation
 
     P_k = Q_h + A_k' P_{k+1} A_k - A_k' P_{k+1} B_k (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k,
     P_N = P_0,
@@ -50,15 +50,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from tethercontrol import checks
-from tethercontrol.equilibrium import reference_equilibrium
-from tethercontrol.floquet_analysis import STABILITY_MARGIN, FloquetResult, floquet
-from tethercontrol.floquet_analysis import _multipliers as orbit_multipliers
-from tethercontrol.linear import linearize
-from tethercontrol.periodic import PeriodicOrbit
-from tethercontrol.simulate import SampledController
-
-from .limits import Limits, checked_limits, weights_and_bounds
-from .linear_quadratic import NotStabilizableError, quadratic_weights
+from tethercontrol.analysis.equilibrium import reference_equilibrium
+from tethercontrol.analysis.floquet import STABILITY_MARGIN, FloquetResult, floquet
+from tethercontrol.analysis.floquet import _multipliers as orbit_multipliers
+from tethercontrol.analysis.linear import linearize
+from tethercontrol.analysis.periodic import PeriodicOrbit
+from tethercontrol.controllers.limits import Limits, checked_limits, weights_and_bounds
+from tethercontrol.controllers.linear_quadratic import NotStabilizableError, quadratic_weights
+from tethercontrol.sim.simulator import SampledController
 
 PERIODICITY_TOLERANCE = 1e-8  # one backward sweep must return to the lifted P_0 (relative)
 
@@ -158,7 +157,7 @@ class PeriodicLQRDesign:
 
     def plot(self):
         """A matplotlib Figure: the open-loop and closed-loop Floquet multipliers on the unit circle."""
-        from tethercontrol.plotting import unit_circle_figure
+        from tethercontrol.analysis.plotting import unit_circle_figure
 
         multipliers = {"open loop": np.linalg.eigvals(self.open_loop_monodromy), "closed loop": self.multipliers}
         return unit_circle_figure(multipliers, f"{self.orbit.model.system.name}, e = {self.orbit.eccentricity:g}: periodic LQR")

@@ -49,12 +49,11 @@ import numpy as np
 import scipy.sparse as sp
 
 from tethercontrol import checks
+from tethercontrol.analysis.linear import LinearModel
+from tethercontrol.controllers.limits import Bound, Limits, checked_limits, open_as_none, weights_and_bounds
+from tethercontrol.controllers.linear_quadratic import quadratic_weights, sample_time_within_orbit
 from tethercontrol.errors import InputError
-from tethercontrol.linear import LinearModel
-from tethercontrol.simulate import SampledController
-
-from .limits import Bound, Limits, checked_limits, open_as_none, weights_and_bounds
-from .linear_quadratic import quadratic_weights, sample_time_within_orbit
+from tethercontrol.sim.simulator import SampledController
 
 # Clarabel without iterative refinement of its KKT solves: in the scaled problem the refined and
 # unrefined inputs agree to 1e-9 N while the solve takes 0.7x the time (benchmarks/mpc.py); its

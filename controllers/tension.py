@@ -1,7 +1,7 @@
 """Classic reel-tension laws for one tension-controlled tether (``length_control = "tension"``).
 
 Both act on tether j's reel tension T_j [N] and follow a commanded length l_c(t) [m] given as a
-length profile (``tethercontrol.profiles``), e.g. a retrieval from 20 km to 2 km by Eq. (32).
+length profile (``tethercontrol.system.profiles``), e.g. a retrieval from 20 km to 2 km by Eq. (32).
 m* [kg] is the effective end mass, T_eq / (3 Omega^2 l) at the stationkeeping equilibrium, so that
 T = 3 m* Omega^2 l_c is the gravity-gradient tension that holds the commanded length.
 
@@ -45,14 +45,13 @@ import casadi as ca
 import numpy as np
 
 from tethercontrol import checks
-from tethercontrol.equilibrium import reference_equilibrium
+from tethercontrol.analysis.equilibrium import reference_equilibrium
+from tethercontrol.controllers.limits import Limits, checked_limits, merged_weights, open_as_none
 from tethercontrol.errors import InputError
-from tethercontrol.model import Model, model_of
-from tethercontrol.profiles import LengthProfile
-from tethercontrol.simulate import ContinuousController
-from tethercontrol.system import TetheredSystem
-
-from .limits import Limits, checked_limits, merged_weights, open_as_none
+from tethercontrol.model.plant import Model, model_of
+from tethercontrol.sim.simulator import ContinuousController
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.system.profiles import LengthProfile
 
 RUPP_GAINS = {"k_length": 4.0, "k_rate": 1.4}
 LIBRATION_GAINS = {**RUPP_GAINS, "k_angle": 0.0, "k_angle_rate": 1.0}
@@ -84,7 +83,7 @@ def checked_profile(profile: object, initial_length: float, field: str = "profil
     ``profile.<field>``."""
     if profile is None:
         raise InputError(field, "required: the commanded length l_c(t), e.g. PaperEq32(final_length=2e3, duration=6000.0)")
-    checks.instance(profile, field, LengthProfile, "a length profile (tethercontrol.profiles), e.g. PaperEq32(...)")
+    checks.instance(profile, field, LengthProfile, "a length profile (tethercontrol.system.profiles), e.g. PaperEq32(...)")
     profile.validate(field, initial_length)  # type: ignore[union-attr]
     return profile  # type: ignore[return-value]
 

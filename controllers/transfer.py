@@ -1,4 +1,4 @@
-"""Elevator transfer: a crawler's ride along its tether (``tethercontrol.crawlers``) by an optimal
+"""Elevator transfer: a crawler's ride along its tether (``tethercontrol.model.crawler_reduction``) by an optimal
 law s(t), the deployment OCP's machinery with the crawler's distance as the kinematic control.
 
 Built like every family (``tethercontrol.controllers``)::
@@ -33,19 +33,17 @@ import casadi as ca
 import numpy as np
 
 from tethercontrol import checks
-from tethercontrol.crawlers import crawling, shifted
-from tethercontrol.equilibrium import equilibrium
+from tethercontrol.analysis.equilibrium import equilibrium
+from tethercontrol.analysis.linear import linearize
+from tethercontrol.controllers.deployment import DeploymentSolution, OcpModel, OcpSettings, check_problem, solve_ocp, solved
+from tethercontrol.controllers.limits import Limits
+from tethercontrol.controllers.linear_quadratic import lqr
 from tethercontrol.errors import InputError
-from tethercontrol.linear import linearize
-from tethercontrol.model import Model
-from tethercontrol.profiles import LengthProfile, TabulatedProfile
-from tethercontrol.simulate import ContinuousController, SimulationResult, simulate
-from tethercontrol.system import InitialConditions, TetheredSystem
-
-from .analysis import passive_system
-from .deployment import DeploymentSolution, OcpModel, OcpSettings, check_problem, solve_ocp, solved
-from .limits import Limits
-from .linear_quadratic import lqr
+from tethercontrol.model.plant import Model
+from tethercontrol.sim.simulator import ContinuousController, SimulationResult, simulate
+from tethercontrol.system.definition import InitialConditions, TetheredSystem
+from tethercontrol.system.profiles import LengthProfile, TabulatedProfile
+from tethercontrol.system.variants import crawling, passive_system, shifted, transfer_system, without_crawler
 
 
 @dataclass
@@ -109,18 +107,6 @@ class TransferSolution(DeploymentSolution):
         tension.legend(fontsize=7, loc="upper right", ncol=3)
         return fig
 
-
-def without_crawler(system: TetheredSystem, body: int) -> TetheredSystem:
-    """``system`` without a crawler declaration of ``body`` (its tethers keep their lengths at t = 0)."""
-    crawlers = tuple(c for c in system.crawlers if c.body != body)
-    return dataclasses.replace(system, crawlers=crawlers) if len(crawlers) < len(system.crawlers) else system
-
-
-def transfer_system(system: TetheredSystem, body: int) -> TetheredSystem:
-    """The OCP's system: the tethers of ``body`` on reels with the crawler's alphas (0 below, 1 above),
-    independent tethers (no crawler declaration); the OCP model moves them together."""
-    driven = crawling(without_crawler(system, body), body, driven=True)
-    return without_crawler(driven, body)
 
 
 def optimal_transfer(

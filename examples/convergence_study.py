@@ -83,7 +83,7 @@ def paper_reference() -> tuple[list[float], list[float], str]:
     """Table 3 single probe: in_plane_lib_and_tran[1:6] and longitudinal[:3]."""
     probe = tc.presets.paper_tables()["table3_first_ten"]["single_probe"]
     in_plane, longitudinal = probe["in_plane_lib_and_tran"], probe["longitudinal"]
-    return in_plane[1 : 1 + N_TRANSVERSE], longitudinal[:N_LONGITUDINAL], "tethercontrol/data/paper_tables.json"
+    return in_plane[1 : 1 + N_TRANSVERSE], longitudinal[:N_LONGITUDINAL], "tethercontrol/system/data/paper_tables.json"
 
 
 # --- closed forms for the longitudinal modes of a uniform bar (no orbit, no gravity-gradient tension) -------

@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol import plotting
-from tethercontrol.controllers.scenarios import SCENARIOS, TRANSFER_BODY, TRANSFER_LAW, optimal_tecs_transfer, transfer_replay
-from tethercontrol.coriolis import chain_tilt, quasi_static_tilt
+from tethercontrol.analysis import plotting
+from tethercontrol.cases.circular import SCENARIOS, TRANSFER_BODY, TRANSFER_LAW, optimal_tecs_transfer, transfer_replay
+from tethercontrol.sim.tilt import chain_tilt, quasi_static_tilt
 
 PANELS = ["theta_1", "theta_2", "theta_3", "crawler_3", "drive_3", "tension_below_3"]
 

@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol import plotting
+from tethercontrol.analysis import plotting
 
 
 def dumbbell() -> tc.TetheredSystem:

@@ -20,7 +20,7 @@ import time
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.periodic import with_eccentricity
+from tethercontrol.analysis.periodic import with_eccentricity
 
 
 def on_orbit(system: tc.TetheredSystem, eccentricity: float) -> tc.TetheredSystem:

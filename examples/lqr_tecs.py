@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol import plotting
-from tethercontrol.controllers import scenarios
+from tethercontrol.analysis import plotting
+from tethercontrol.cases import circular as scenarios
 from tethercontrol.controllers.analysis import ClosedLoopComparison
 
 

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
-from tethercontrol import plotting
+from tethercontrol.analysis import plotting
+from tethercontrol.cases.circular import deployment_replays, tecs_one_km
 from tethercontrol.controllers.analysis import ClosedLoopComparison
 from tethercontrol.controllers.deployment import optimal_deployment
-from tethercontrol.controllers.scenarios import deployment_replays, tecs_one_km
 
 
 def main() -> None:

@@ -1,7 +1,7 @@
 """Which parameters move TECS's librations and lowest longitudinal modes most?
 
 Run: python examples/parameter_sensitivity.py [--out docs/figures]
-Exact sensitivities (tethercontrol.sensitivity: implicit function theorem through the equilibrium,
+Exact sensitivities (tethercontrol.analysis.sensitivity: implicit function theorem through the equilibrium,
 left and right eigenvectors) of every frequency ratio omega/Omega_c to every parameter of TECS, as the
 normalised elasticity (p / w) dw/dp: the relative change of the frequency per relative change of the
 parameter. Prints, for the in-plane and out-of-plane librations and the lowest longitudinal modes, the
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.sensitivity import mode_sensitivity
+from tethercontrol.analysis.sensitivity import mode_sensitivity
 
 KINDS = ("in-plane libration", "out-of-plane libration", "longitudinal")
 SHOWN = 5  # parameters listed per mode

@@ -1,7 +1,7 @@
 """Reproduce the paper's Tables 1-4: the paper's value, ours and the relative difference, side by side.
 
 Run: python examples/reproduce_tables.py [--tables 1 2 3 4]
-Paper values come from tethercontrol/data/paper_tables.json (transcribed as printed). docs/validation.md records
+Paper values come from tethercontrol/system/data/paper_tables.json (transcribed as printed). docs/validation.md records
 this output and explains every row that differs by more than 0.5 %.
 """
 

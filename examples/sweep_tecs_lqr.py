@@ -15,7 +15,7 @@ import dataclasses
 from pathlib import Path
 
 import tethercontrol as tc
-from tethercontrol import plotting
+from tethercontrol.analysis import plotting
 
 SWEEP = Path(__file__).resolve().parent / "sweeps" / "tecs_lqr.toml"
 

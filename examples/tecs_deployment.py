@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol import plotting
+from tethercontrol.analysis import plotting
 
 
 def main() -> None:

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol import plotting
+from tethercontrol.analysis import plotting
 
 
 def amplitudes(result: tc.SimulationResult, names: list[str], window: slice) -> str:

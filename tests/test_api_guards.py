@@ -16,13 +16,13 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.analysis.floquet import MIN_AMPLITUDE_SAMPLES
+from tethercontrol.analysis.sensitivity import mode_sensitivity
 from tethercontrol.controllers import Limits
 from tethercontrol.controllers.linear_quadratic import MAX_WEIGHT_RATIO, default_weights
-from tethercontrol.crawlers import crawling
 from tethercontrol.errors import InputError
-from tethercontrol.floquet_analysis import MIN_AMPLITUDE_SAMPLES
-from tethercontrol.profiles import PaperEq32
-from tethercontrol.sensitivity import mode_sensitivity
+from tethercontrol.system.profiles import PaperEq32
+from tethercontrol.system.variants import crawling
 
 ROOT = Path(__file__).resolve().parents[1]
 DURATION = 60.0  # s: short runs; the guards act before any integration

@@ -12,7 +12,7 @@ import pytest
 
 import tethercontrol as tc
 from tethercontrol import cli
-from tethercontrol.coordinates import input_names
+from tethercontrol.model.coordinates import input_names
 
 from .systems import DUMBBELL
 from .systems import REELED as REELED_TETHER
@@ -163,7 +163,7 @@ def no_work(monkeypatch):
         raise AssertionError("work started before the bad input was reported")
 
     monkeypatch.setattr(cli, "Model", started)
-    monkeypatch.setattr(importlib.import_module("tethercontrol.simulate"), "simulate", started)
+    monkeypatch.setattr(importlib.import_module("tethercontrol.sim.simulator"), "simulate", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.deployment"), "optimal_deployment", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.transfer"), "optimal_transfer", started)
 

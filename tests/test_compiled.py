@@ -12,7 +12,7 @@ from pathlib import Path
 import casadi as ca
 import pytest
 
-from tethercontrol import compiled
+from tethercontrol.model import compiled
 
 from .systems import DUMBBELL, RIGID
 
@@ -108,7 +108,7 @@ RIGID_DUMBBELL = DUMBBELL + RIGID
 CLOSED_LOOP = f"""
 import json
 import tethercontrol as tc
-from tethercontrol import compiled
+from tethercontrol.model import compiled
 system = tc.loads_system('''{RIGID_DUMBBELL}''')
 lin = tc.linearize(system, tc.equilibrium(system))
 result = tc.simulate(system, 300.0, initial={{"theta_1": 0.02}}, progress=False,
@@ -160,7 +160,7 @@ def test_editing_any_compiled_source_compiles_anew_and_a_changed_law_changes_the
 
 def test_the_digest_names_files_relative_to_the_package_and_covers_controllers_and_sweeps():
     names = set(compiled._source_files())
-    assert {"compiled.py", "sweeps/engine.py", "controllers/linear_quadratic.py", "version.py"} <= names
+    assert {"model/compiled.py", "sweeps/engine.py", "controllers/linear_quadratic.py", "version.py"} <= names
     assert not any(name.startswith("/") for name in names)
 
 

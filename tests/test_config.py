@@ -7,8 +7,8 @@ from pathlib import Path
 import pytest
 
 import tethercontrol as tc
-from tethercontrol import presets
 from tethercontrol.cli import main
+from tethercontrol.system import presets
 
 from .systems import DUMBBELL
 

@@ -9,7 +9,7 @@ import pytest
 
 import tethercontrol as tc
 from tethercontrol.controllers import Limits
-from tethercontrol.profiles import PaperEq32
+from tethercontrol.system.profiles import PaperEq32
 
 PUSH = 0.2  # N, radial thrust on the subsatellite
 DURATION = 300.0  # s: a twentieth of an orbit, short against the reel's length drift at constant tension
@@ -181,7 +181,7 @@ def test_controller_families_are_reached_through_tc_controllers():
         assert name in dir(tc.controllers)
         assert callable(getattr(tc.controllers, name)), name
     import tethercontrol.controllers.linear_quadratic  # noqa: F401  (importing a submodule hides no family)
-    from tethercontrol.simulate import ContinuousController, SampledController
+    from tethercontrol.sim.simulator import ContinuousController, SampledController
 
     assert callable(tc.controllers.lqr) and callable(tc.controllers.mpc)
     assert tc.ContinuousController is ContinuousController and tc.SampledController is SampledController

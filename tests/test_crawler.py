@@ -9,8 +9,8 @@ import sympy as sp
 from scipy.integrate import cumulative_simpson, solve_ivp
 
 import tethercontrol as tc
-from tethercontrol.crawlers import crawling
-from tethercontrol.profiles import ConstantSpeed, PaperEq32
+from tethercontrol.system.profiles import ConstantSpeed, PaperEq32
+from tethercontrol.system.variants import crawling
 
 from .conftest import random_state
 

@@ -2,7 +2,7 @@
 
 Tolerances: the flow map is integrated at CVODES tolerance 1e-14 in the scaled variables (mean
 anomaly, q'/n), which keeps the multipliers of a 180 Omega longitudinal mode within 1.3e-11 of the
-unit circle (1.5e-8 at 1e-12; tethercontrol/flowmap.py); the 1e-8 and 1e-10 of the checks below
+unit circle (1.5e-8 at 1e-12; tethercontrol/analysis/flowmap.py); the 1e-8 and 1e-10 of the checks below
 are the issue's, with that margin.
 """
 
@@ -18,10 +18,10 @@ import scipy.linalg
 import scipy.optimize
 
 import tethercontrol as tc
+from tethercontrol.analysis.flowmap import FlowMap
+from tethercontrol.analysis.periodic import in_plane_states, state_deviation, with_eccentricity
+from tethercontrol.cases.elliptic import PERIODIC_SCENARIOS, deviations, periodic_key_figures
 from tethercontrol.controllers.periodic_quadratic import PeriodicLQRController
-from tethercontrol.controllers.periodic_scenarios import PERIODIC_SCENARIOS, deviations, periodic_key_figures
-from tethercontrol.flowmap import FlowMap
-from tethercontrol.periodic import in_plane_states, state_deviation, with_eccentricity
 
 SEMI_MAJOR_AXIS = 4.2e7  # m: the perigee stays above the Earth up to e = 0.84 (the branch ends at 0.45)
 
@@ -165,7 +165,7 @@ def _dumbbell_rhs(e: float, n: float):
 def _independent_dumbbell(e: float, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Periodic (theta, theta') at perigee by Newton's method on DOP853 integrations of the pitch
     equation and its variation, with the pitch and roll multipliers."""
-    n = math.sqrt(tc.system.MU_EARTH / SEMI_MAJOR_AXIS**3)
+    n = math.sqrt(tc.system.definition.MU_EARTH / SEMI_MAJOR_AXIS**3)
     period = 2.0 * math.pi / n
     rhs = _dumbbell_rhs(e, n)
     _, nu_rate0, _ = _kepler(e, n, 0.0)
@@ -297,7 +297,7 @@ def test_cli_floquet_says_before_the_work_that_a_large_system_takes_minutes(tmp_
     def stop(*args, **kwargs):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr("tethercontrol.floquet_analysis.floquet", stop)
+    monkeypatch.setattr("tethercontrol.analysis.floquet.floquet", stop)
     with pytest.raises(KeyboardInterrupt):
         cli.main(["floquet", str(path), "--no-progress"])
     assert capsys.readouterr().err.startswith("note: 200 states: every corrector step integrates the 200 x 200")
@@ -306,7 +306,7 @@ def test_cli_floquet_says_before_the_work_that_a_large_system_takes_minutes(tmp_
 def test_cli_floquet_prints_the_json_of_a_dumbbell(capsys):
     """examples/floquet/dumbbell_elliptic.toml: a rigid dumbbell (modes all 0) on e = 0.1."""
     payload = _floquet_json(capsys, DUMBBELL_FILE)
-    assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.MU_EARTH / 8.0e6**3), rel=1e-12)
+    assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.definition.MU_EARTH / 8.0e6**3), rel=1e-12)
     assert len(payload["multipliers"]) == 4
     for entry in payload["multipliers"]:
         assert set(entry) == {"real", "imag", "modulus", "kind"}

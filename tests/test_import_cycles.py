@@ -102,11 +102,11 @@ def _path_through(graph: dict[str, set[str]], component: set[str]) -> list[str]:
 def test_the_import_graph_is_read():
     modules = _modules()
     graph = {name: _imports(name, path, modules) for name, path in modules.items()}
-    # Spot checks that relative, absolute and in-function imports are all seen.
-    assert "tethercontrol.system" in graph["tethercontrol.config"]
-    assert "tethercontrol.kinds" in graph["tethercontrol.linear"]
-    assert "tethercontrol.linear" in graph["tethercontrol.controllers.linear_quadratic"]
-    assert "tethercontrol.simulate" in graph["tethercontrol.cli"]  # imported inside _simulate
+    # Spot checks that absolute and in-function imports are all seen.
+    assert "tethercontrol.system.definition" in graph["tethercontrol.system.files"]
+    assert "tethercontrol.analysis.mode_kinds" in graph["tethercontrol.analysis.linear"]
+    assert "tethercontrol.analysis.linear" in graph["tethercontrol.controllers.linear_quadratic"]
+    assert "tethercontrol.sim.simulator" in graph["tethercontrol.cli"]  # imported inside _simulate
     assert "tethercontrol.sweeps.spec" in graph["tethercontrol.sweeps.engine"]  # a subpackage's modules too
 
 

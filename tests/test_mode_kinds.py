@@ -1,5 +1,5 @@
 """Mode kinds: participation fractions by kind, and kinds assigned so that every kind gets as many
-modes as it has degrees of freedom (tethercontrol/kinds.py)."""
+modes as it has degrees of freedom (tethercontrol/analysis/mode_kinds.py)."""
 
 import json
 from collections import Counter
@@ -9,7 +9,8 @@ import pytest
 import scipy.optimize
 
 import tethercontrol as tc
-from tethercontrol import cli, kinds
+from tethercontrol import cli
+from tethercontrol.analysis import mode_kinds as kinds
 
 ORBIT = tc.Orbit(radius=6.9e6)
 IN_PLANE = "in-plane libration"

@@ -6,7 +6,7 @@ import pytest
 import sympy as sp
 
 import tethercontrol as tc
-from tethercontrol import shapes
+from tethercontrol.model import shapes
 
 from .conftest import random_state
 

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
-from tethercontrol import shapes
-from tethercontrol.profiles import PaperEq32
+from tethercontrol.model import shapes
+from tethercontrol.system.profiles import PaperEq32
 
 from .conftest import random_state
 

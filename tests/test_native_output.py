@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
-from tethercontrol.native_output import NativeError, captured
+from tethercontrol.solver_output import NativeError, captured
 
 NATIVE_TEXT = ("CasADi", "NaN detected", "IDAS", "IDA_", "SUNDIALS")
 

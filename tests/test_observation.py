@@ -1,4 +1,4 @@
-"""Observability per sensor set (tethercontrol.observation) on a reeled dumbbell, against the PBH rank
+"""Observability per sensor set (tethercontrol.analysis.observation) on a reeled dumbbell, against the PBH rank
 test on [A - lambda I; C] computed directly (no eigenvectors)."""
 
 import dataclasses

@@ -8,8 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from tethercontrol import cli, compiled, paths
+from tethercontrol import cli, paths
 from tethercontrol.errors import InputError
+from tethercontrol.model import compiled
 
 from .systems import DUMBBELL
 from .test_bad_input import DEPLOY, OPTIMIZE, TECS, TRANSFER, _one_error_line, no_work  # noqa: F401 (a fixture)

@@ -1,4 +1,4 @@
-"""The paper's Tables 1-4 (tethercontrol/data/paper_tables.json), every printed row and column, against the model.
+"""The paper's Tables 1-4 (tethercontrol/system/data/paper_tables.json), every printed row and column, against the model.
 
 Each kind of row has a tolerance of its own, set from the measured agreement with the margin stated next to
 it; docs/validation.md section 4 ("The paper's tables") explains each difference and lists every tolerance

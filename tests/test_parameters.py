@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
-from tethercontrol import compiled
-from tethercontrol.model import model_functions
-from tethercontrol.parameters import parameter_names, parameter_table, structure_of, with_parameters
-from tethercontrol.profiles import PaperEq32
-from tethercontrol.sensitivity import equilibrium_sensitivity, mode_sensitivity
+from tethercontrol.analysis.sensitivity import equilibrium_sensitivity, mode_sensitivity
+from tethercontrol.model import compiled
+from tethercontrol.model.plant import model_functions
+from tethercontrol.system.parameters import parameter_names, parameter_table, structure_of, with_parameters
+from tethercontrol.system.profiles import PaperEq32
 
 from .conftest import random_state
 

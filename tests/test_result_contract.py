@@ -16,10 +16,10 @@ import pandas as pd
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.analysis.floquet import FLOQUET_COLUMNS
+from tethercontrol.analysis.sensitivity import equilibrium_sensitivity, mode_sensitivity
 from tethercontrol.controllers import ClosedLoopComparison, key_figures
-from tethercontrol.floquet_analysis import FLOQUET_COLUMNS
-from tethercontrol.profiles import PaperEq32, TabulatedProfile
-from tethercontrol.sensitivity import equilibrium_sensitivity, mode_sensitivity
+from tethercontrol.system.profiles import PaperEq32, TabulatedProfile
 
 from .closed_loop.test_deployment import DUMBBELL
 from .closed_loop.test_deployment import _dumbbell as reeled_dumbbell

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
-from tethercontrol.profiles import PaperEq32
+from tethercontrol.system.profiles import PaperEq32
 
 ORBIT = tc.Orbit(radius=6.9e6)
 RATE = ORBIT.mean_motion

@@ -1,4 +1,4 @@
-"""Sensors as named outputs of the model (tethercontrol.sensors): C and D against central finite
+"""Sensors as named outputs of the model (tethercontrol.analysis.sensors): C and D against central finite
 differences of h, readings at the equilibrium against independent closed forms, the checks."""
 
 import dataclasses
@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
-from tethercontrol.sensors import Sensor, output_model, sensor_names, sensor_values, with_sensors
+from tethercontrol.analysis.sensors import Sensor, output_model, sensor_names, sensor_values, with_sensors
 
 
 @pytest.fixture(scope="module")
@@ -111,7 +111,7 @@ def test_prescribed_reel_reads_its_length_law_and_a_rigid_tether_its_constraint_
     """A prescribed length law (PaperEq32, 1 -> 6 km in 3000 s): reel_length and reel_rate equal the
     profile's own length and rate at any t (measured to 1e-12 relative). A rigid reeled tether: the
     tension sensors read tc.equilibrium's constraint force (measured to 1e-12), the reel input."""
-    from tethercontrol.profiles import PaperEq32
+    from tethercontrol.system.profiles import PaperEq32
 
     model, _ = dumbbell
     profile = PaperEq32(final_length=6.0e3, duration=3000.0)

@@ -11,7 +11,7 @@ import scipy.integrate
 import scipy.linalg
 
 import tethercontrol as tc
-from tethercontrol.profiles import PaperEq32
+from tethercontrol.system.profiles import PaperEq32
 
 from .systems import DUMBBELL as GOOD
 
@@ -185,7 +185,7 @@ def test_result_exports(tecs_run, tmp_path):
 def test_tabulated_profile_replays_eq32(tmp_path):
     """Eq. (32) sampled at 41 points and replayed as a C2 spline from a CSV file: the deployment
     dynamics agree with the analytic law (spline error ~1e-4 m in l, ~1e-7 m/s^2 in l'')."""
-    from tethercontrol.profiles import TabulatedProfile
+    from tethercontrol.system.profiles import TabulatedProfile
 
     analytic = PaperEq32(final_length=6.0e3, duration=3000.0)
     times = np.linspace(0.0, 3000.0, 41)
@@ -223,7 +223,7 @@ def test_tabulated_rates_reproduce_a_piecewise_quadratic_exactly(tmp_path):
     """With a rate column the table is the C1 cubic Hermite interpolant through lengths and rates,
     which is a piecewise quadratic itself where the data come from one: l, l' and the jumping l''
     are reproduced to round-off between and at the knots (the C2 spline cannot follow the jumps)."""
-    from tethercontrol.profiles import TabulatedProfile
+    from tethercontrol.system.profiles import TabulatedProfile
 
     times, accel = np.array([0.0, 100.0, 250.0, 400.0]), np.array([2e-3, -1e-3, -0.5e-3])
     lengths, rates = [1.0e3], [0.0]

@@ -27,7 +27,7 @@ import pytest
 
 import tethercontrol as tc
 from tethercontrol.cli import main as cli_main
-from tethercontrol.config import ConfigError
+from tethercontrol.system.files import ConfigError
 
 ROOT = Path(__file__).resolve().parents[1]
 DUMBBELL = """name = "dumbbell"
@@ -327,7 +327,7 @@ def test_an_lqr_sweep_compiles_once_and_designs_at_each_runs_numbers(tmp_path, m
     write_case(tmp_path, LQR_SWEEP)
     one_run = f"""
 import tethercontrol as tc
-from tethercontrol import compiled
+from tethercontrol.model import compiled
 from tethercontrol.controllers import Limits, lqr
 model = tc.Model(tc.load_system({str(tmp_path / "dumbbell.toml")!r}))
 controller = lqr(tc.linearize(model), ["thrust_2_x", "thrust_2_y", "thrust_2_z"], limits=Limits(bounds={{"thrust": (-0.2, 0.2)}}))
@@ -628,7 +628,7 @@ def test_a_cache_that_cannot_be_written_is_refused_before_any_run(reference, tmp
     assert not (tmp_path / "out").exists()
 
 
-@pytest.mark.skipif(tc.compiled.compiler() is None, reason="no C compiler: nothing is compiled")
+@pytest.mark.skipif(tc.model.compiled.compiler() is None, reason="no C compiler: nothing is compiled")
 def test_runs_failed_for_the_environment_run_again_with_retry_failed(reference, tmp_path, monkeypatch):
     """A compiler flag the compiler refuses fails every run; a resume leaves them failed; a resume with
     retry_failed, the flags repaired, gives the uninterrupted sweep row by row."""

@@ -18,24 +18,23 @@ import importlib.util
 import sys
 from pathlib import Path
 
-from . import errors, paths, presets
-from .config import ConfigError, load_system, loads_system
-from .equilibrium import Equilibrium, EquilibriumError, equilibrium
-from .errors import InputError, SolverError, TetherControlError
-from .model import Model
-from .simulate import ContinuousController, SampledController, SimulationError, SimulationResult, SlackTetherError, simulate
-from .system import (
-    Body,
-    InitialConditions,
-    Modes,
-    Orbit,
-    SystemDefinitionError,
-    Tether,
-    TetheredSystem,
-    chain,
-    segmented,
+from tethercontrol import errors, paths
+from tethercontrol.analysis.equilibrium import Equilibrium, EquilibriumError, equilibrium
+from tethercontrol.errors import InputError, SolverError, TetherControlError
+from tethercontrol.model.plant import Model
+from tethercontrol.sim.simulator import (
+    ContinuousController,
+    SampledController,
+    SimulationError,
+    SimulationResult,
+    SlackTetherError,
+    simulate,
 )
-from .version import PACKAGE_VERSION
+from tethercontrol.system import presets
+from tethercontrol.system.definition import Body, InitialConditions, Modes, Orbit, SystemDefinitionError, Tether, TetheredSystem
+from tethercontrol.system.files import ConfigError, load_system, loads_system
+from tethercontrol.system.variants import chain, crawling, segmented
+from tethercontrol.version import PACKAGE_VERSION
 
 __version__ = PACKAGE_VERSION
 
@@ -65,43 +64,51 @@ def _find_checkout_controllers() -> None:
 
 _find_checkout_controllers()
 
-# Loaded on first access (PEP 562): name -> module that defines it.
+# Loaded on first access (PEP 562): name -> module that defines it (relative to the package).
 _LAZY = {
-    "LinearModel": "linear",
-    "linearize": "linear",
-    "linearize_at": "linear",
-    "ModalResult": "modal",
-    "Mode": "modal",
-    "modal_analysis": "modal",
+    "LinearModel": "analysis.linear",
+    "linearize": "analysis.linear",
+    "linearize_at": "analysis.linear",
+    "ModalResult": "analysis.modal",
+    "Mode": "analysis.modal",
+    "modal_analysis": "analysis.modal",
     "sweep": "sweeps",
     "load_sweep": "sweeps",
     "read_sweep": "sweeps",
     "SweepResult": "sweeps",
-    "crawling": "crawlers",
-    "periodic_orbit": "periodic",
-    "periodic_branch": "periodic",
-    "PeriodicOrbit": "periodic",
-    "PeriodicOrbitError": "periodic",
-    "Branch": "periodic",
-    "BranchPoint": "periodic",
-    "floquet": "floquet_analysis",
-    "FloquetResult": "floquet_analysis",
-    "Multiplier": "floquet_analysis",
-    "Sensor": "sensors",
-    "with_sensors": "sensors",
-    "output_model": "sensors",
-    "observability": "observation",
+    "periodic_orbit": "analysis.periodic",
+    "periodic_branch": "analysis.periodic",
+    "PeriodicOrbit": "analysis.periodic",
+    "PeriodicOrbitError": "analysis.periodic",
+    "Branch": "analysis.periodic",
+    "BranchPoint": "analysis.periodic",
+    "floquet": "analysis.floquet",
+    "FloquetResult": "analysis.floquet",
+    "Multiplier": "analysis.floquet",
+    "Sensor": "analysis.sensors",
+    "with_sensors": "analysis.sensors",
+    "output_model": "analysis.sensors",
+    "observability": "analysis.observation",
 }
-# A module that shares its name with a function (simulate) is imported eagerly above: importing a
-# submodule binds it as an attribute of the package, which would hide a lazily loaded function.
-_LAZY_MODULES = ("controllers", "linear", "modal", "plotting", "sensors", "sweeps", "truth")
+# Modules reached as attributes (tc.linear, tc.controllers, ...): attribute -> module.
+_LAZY_MODULES = {
+    "analysis": "analysis",
+    "cases": "cases",
+    "controllers": "controllers",
+    "linear": "analysis.linear",
+    "modal": "analysis.modal",
+    "plotting": "analysis.plotting",
+    "sensors": "analysis.sensors",
+    "sweeps": "sweeps",
+    "truth": "truth",
+}
 
 
 def __getattr__(name: str):
     if name in _LAZY:
         return getattr(importlib.import_module(f".{_LAZY[name]}", __name__), name)
     if name in _LAZY_MODULES:
-        return importlib.import_module(f".{name}", __name__)
+        return importlib.import_module(f".{_LAZY_MODULES[name]}", __name__)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -127,6 +134,7 @@ __all__ = [
     "Tether",
     "TetheredSystem",
     "chain",
+    "crawling",
     "ContinuousController",
     "SampledController",
     "SimulationError",

@@ -15,7 +15,7 @@ from collections.abc import Iterable, Sequence
 
 import numpy as np
 
-from .errors import InputError, UnknownNameError
+from tethercontrol.errors import InputError, UnknownNameError
 
 
 def _is_real(value: object) -> bool:

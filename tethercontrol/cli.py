@@ -21,16 +21,18 @@ from pathlib import Path
 
 import numpy as np
 
-from . import checks, compiled, paths, presets
-from .config import ConfigError, load_system
-from .coordinates import Coordinates, input_names
-from .equilibrium import EquilibriumError, equilibrium
-from .errors import InputError
-from .linear import linearize
-from .modal import modal_analysis
-from .model import Model
-from .simulate import RESULT_FORMATS
-from .system import SystemDefinitionError, TetheredSystem
+from tethercontrol import checks, paths
+from tethercontrol.analysis.equilibrium import EquilibriumError, equilibrium
+from tethercontrol.analysis.linear import linearize
+from tethercontrol.analysis.modal import modal_analysis
+from tethercontrol.errors import InputError
+from tethercontrol.model import compiled
+from tethercontrol.model.coordinates import Coordinates, input_names
+from tethercontrol.model.plant import Model
+from tethercontrol.sim.simulator import RESULT_FORMATS
+from tethercontrol.system import presets
+from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
+from tethercontrol.system.files import ConfigError, load_system
 
 EXIT_FAILED = 1
 EXIT_BAD_INPUT = 2
@@ -204,7 +206,7 @@ def _mode_sensitivities(lin, modes, paths: Sequence[str]) -> np.ndarray:
     """d(frequency_ratio)/dp per mode (rows) and parameter path (columns)."""
     if not paths:
         return np.zeros((len(modes), 0))
-    from .sensitivity import mode_sensitivity
+    from tethercontrol.analysis.sensitivity import mode_sensitivity
 
     try:
         return mode_sensitivity(lin, paths).for_modes(modes, lin.orbital_rate)
@@ -225,8 +227,8 @@ def _print_normalised_sensitivities(model: Model, modes, sensitivity: np.ndarray
 
 
 def _floquet(args: argparse.Namespace) -> int:
-    from .floquet_analysis import floquet
-    from .periodic import PeriodicOrbitError
+    from tethercontrol.analysis.floquet import floquet
+    from tethercontrol.analysis.periodic import PeriodicOrbitError
 
     try:
         system = _system(args.file)
@@ -246,8 +248,8 @@ def _floquet(args: argparse.Namespace) -> int:
 
 
 def _simulate(args: argparse.Namespace) -> int:
-    from . import plotting
-    from .simulate import SimulationError, simulate
+    from tethercontrol.analysis import plotting
+    from tethercontrol.sim.simulator import SimulationError, simulate
 
     system = _system(args.file)
     duration = args.duration if args.duration is not None else system.simulation_duration
@@ -287,8 +289,8 @@ def _simulate(args: argparse.Namespace) -> int:
 
 
 def _crosscheck(args: argparse.Namespace) -> int:
-    from . import plotting
-    from .truth.crosscheck import crosscheck
+    from tethercontrol.analysis import plotting
+    from tethercontrol.truth.crosscheck import crosscheck
 
     system = _system(args.file)
     beads = args.beads or [4]
@@ -343,7 +345,7 @@ def _print_crosscheck(result) -> None:
 
 def _slack_hint(system: TetheredSystem, path: str | None, duration: float) -> None:
     """Where the bead truth model accepts the system: the command that runs it through the slack phase."""
-    from .truth.crosscheck import rerun_beads
+    from tethercontrol.truth.crosscheck import rerun_beads
 
     k = rerun_beads(system, duration)
     if k is not None:
@@ -385,10 +387,10 @@ def _design(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from tethercontrol import controllers
-    from tethercontrol.controllers.analysis import ClosedLoopComparison, passive_system
-
-    from . import plotting
-    from .simulate import SimulationError, simulate
+    from tethercontrol.analysis import plotting
+    from tethercontrol.controllers.analysis import ClosedLoopComparison
+    from tethercontrol.sim.simulator import SimulationError, simulate
+    from tethercontrol.system.variants import passive_system
 
     if args.tension_ceiling <= args.tension_floor:
         raise SystemDefinitionError(
@@ -578,8 +580,8 @@ def _note(argument: str, text: str) -> None:
 
 
 def _sweep(args: argparse.Namespace) -> int:
-    from .sweeps import sweep
-    from .sweeps.store import describe_runs
+    from tethercontrol.sweeps import sweep
+    from tethercontrol.sweeps.store import describe_runs
 
     resume = args.resume or args.retry_failed  # --retry-failed resumes the sweep
     options = dict(workers=args.workers, scheduler=args.scheduler, resume=resume, chunk=args.chunk)
@@ -613,7 +615,7 @@ def _sweep(args: argparse.Namespace) -> int:
 
 
 def _sweep_report(args: argparse.Namespace) -> int:
-    from .sweeps import read_sweep
+    from tethercontrol.sweeps import read_sweep
 
     out = Path(args.out) if args.out else Path(args.dir) / "_report"
     try:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from .errors import InputError
+from tethercontrol.errors import InputError
 
 
 def writable_file(path: str | os.PathLike, field: str, suffixes: tuple[str, ...] = ()) -> Path:

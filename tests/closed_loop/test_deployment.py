@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.cases.circular import deployment_figures, deployment_replays, tecs_one_km
 from tethercontrol.cli import main
 from tethercontrol.controllers import Limits
 from tethercontrol.controllers.deployment import DeploymentError, optimal_deployment
-from tethercontrol.controllers.scenarios import deployment_figures, deployment_replays, tecs_one_km
-from tethercontrol.profiles import TabulatedProfile
+from tethercontrol.system.profiles import TabulatedProfile
 
 
 @pytest.fixture(scope="module")

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.cases.circular import END_THRUSTERS, SCENARIOS, TECS_LIMITS, TENSIONS, WINDOW
 from tethercontrol.controllers import Limits
-from tethercontrol.controllers.scenarios import END_THRUSTERS, SCENARIOS, TECS_LIMITS, TENSIONS, WINDOW
 
 WINDOWED = Limits(bounds=TECS_LIMITS.bounds, tension_window=(353.0, 407.0))
 

@@ -10,16 +10,10 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.cases.circular import SCENARIOS, TRANSFER_BODY, TRANSFER_LAW, optimal_tecs_transfer, transfer_replay
 from tethercontrol.cli import main
-from tethercontrol.controllers.scenarios import (
-    SCENARIOS,
-    TRANSFER_BODY,
-    TRANSFER_LAW,
-    optimal_tecs_transfer,
-    transfer_replay,
-)
-from tethercontrol.coriolis import chain_tilt, quasi_static_tilt
-from tethercontrol.profiles import ConstantSpeed, PaperEq32
+from tethercontrol.sim.tilt import chain_tilt, quasi_static_tilt
+from tethercontrol.system.profiles import ConstantSpeed, PaperEq32
 
 TETHERS = (1, 2, 3)
 

@@ -7,11 +7,11 @@ limits, worst cases, figures). A run is a registered scenario (``scenarios.py``)
 (``metrics.py``) by a worker (``runner.py``). docs/sweeps.md is the user's guide.
 """
 
-from .engine import SweepStats, sweep
-from .report import SweepResult, read_sweep
-from .runner import rerun
-from .scenarios import SCENARIOS, Scenario, register_scenario
-from .spec import Dispersion, Limit, SweepSpec, load_sweep, loads_sweep
+from tethercontrol.sweeps.engine import SweepStats, sweep
+from tethercontrol.sweeps.report import SweepResult, read_sweep
+from tethercontrol.sweeps.runner import rerun
+from tethercontrol.sweeps.scenarios import SCENARIOS, Scenario, register_scenario
+from tethercontrol.sweeps.spec import Dispersion, Limit, SweepSpec, load_sweep, loads_sweep
 
 __all__ = [
     "SCENARIOS",

@@ -35,14 +35,15 @@ from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .. import compiled, paths
-from ..compiled import _stop_with_parent
-from ..system import SystemDefinitionError
-from ..version import PACKAGE_VERSION
-from .report import SweepResult
-from .runner import ChunkResult, WorkerReport, run_chunk, warm_up
-from .spec import SweepSpec, load_sweep
-from .store import SweepStore, disk_free, human_bytes, results_size
+from tethercontrol import paths
+from tethercontrol.model import compiled
+from tethercontrol.model.compiled import _stop_with_parent
+from tethercontrol.sweeps.report import SweepResult
+from tethercontrol.sweeps.runner import ChunkResult, WorkerReport, run_chunk, warm_up
+from tethercontrol.sweeps.spec import SweepSpec, load_sweep
+from tethercontrol.sweeps.store import SweepStore, disk_free, human_bytes, results_size
+from tethercontrol.system.definition import SystemDefinitionError
+from tethercontrol.version import PACKAGE_VERSION
 
 CHUNKS_PER_WORKER = 25  # tasks per worker at least: the idle tail (about half a task per worker) stays ~2 %
 MAX_CHUNK = 50  # runs per task and file at most: bounds what a kill loses

@@ -17,8 +17,8 @@ import math
 
 import numpy as np
 
-from ..simulate import SimulationResult
-from ..system import TetheredSystem
+from tethercontrol.sim.simulator import SimulationResult
+from tethercontrol.system.definition import TetheredSystem
 
 ANGLES = ("theta", "phi")
 

@@ -32,7 +32,7 @@ class SweepResult:
     ``limits`` and, from ``tc.sweep``, the ``stats`` of the call that ran it (``SweepStats``)."""
 
     def __init__(self, frame: pd.DataFrame, manifest: dict | None, stats: Any = None):
-        from .spec import Limit
+        from tethercontrol.sweeps.spec import Limit
 
         manifest = manifest or {}
         self.frame = frame
@@ -180,7 +180,7 @@ class SweepResult:
     def write_report(self, folder: str | Path) -> list[Path]:
         """Histograms, one scatter figure per limited metric, the limit table and worst cases (CSV);
         ValueError if no run is recorded yet (there is nothing to draw)."""
-        from .. import plotting
+        from tethercontrol.analysis import plotting
 
         if not len(self.frame):
             raise ValueError(f"no runs recorded yet (of {self.runs}): nothing to report")
@@ -200,7 +200,7 @@ class SweepResult:
 def read_sweep(folder: str | Path) -> SweepResult:
     """The results recorded in a sweep's folder (complete or not); a damaged, stray or duplicate file
     there raises SystemDefinitionError naming ``folder``, the file and what to do."""
-    from .store import SweepStore
+    from tethercontrol.sweeps.store import SweepStore
 
     store = SweepStore(folder, argument="folder")
     manifest = store.manifest()

@@ -19,12 +19,12 @@ import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 
-from .. import compiled
-from ..simulate import SimulationError, SimulationResult
-from ..system import TetheredSystem
-from ..version import PACKAGE_VERSION
-from .metrics import metrics
-from .spec import SweepSpec
+from tethercontrol.model import compiled
+from tethercontrol.sim.simulator import SimulationError, SimulationResult
+from tethercontrol.sweeps.metrics import metrics
+from tethercontrol.sweeps.spec import SweepSpec
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.version import PACKAGE_VERSION
 
 # Warm-up length, as a fraction of the sweep's duration: enough to build and compile the DAE, which
 # does not depend on the duration.

@@ -23,13 +23,13 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from ..linear import linearize
-from ..model import Model
-from ..simulate import SimulationResult, simulate
-from ..system import SystemDefinitionError, TetheredSystem
+from tethercontrol.analysis.linear import linearize
+from tethercontrol.model.plant import Model
+from tethercontrol.sim.simulator import SimulationResult, simulate
+from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
 
 if TYPE_CHECKING:
-    from .spec import SweepSpec
+    from tethercontrol.sweeps.spec import SweepSpec
 
 LQR_LIMITS = ("tension_floor", "tension_ceiling", "thrust_limit")
 

@@ -48,13 +48,13 @@ from typing import Any
 
 import numpy as np
 
-from .. import presets
-from ..config import ConfigError, load_system
-from ..coordinates import Coordinates
-from ..parameters import parameter_names, with_parameters
-from ..system import InitialConditions, SystemDefinitionError, TetheredSystem
-from .metrics import metric_names
-from .scenarios import SCENARIOS, Scenario
+from tethercontrol.model.coordinates import Coordinates
+from tethercontrol.sweeps.metrics import metric_names
+from tethercontrol.sweeps.scenarios import SCENARIOS, Scenario
+from tethercontrol.system import presets
+from tethercontrol.system.definition import InitialConditions, SystemDefinitionError, TetheredSystem
+from tethercontrol.system.files import ConfigError, load_system
+from tethercontrol.system.parameters import parameter_names, with_parameters
 
 TOP_KEYS = {"system", "scenario", "duration", "runs", "seed", "rtol", "atol", "dispersions", "grid", "options", "limits"}
 DISTRIBUTIONS = ("normal", "uniform", "list")

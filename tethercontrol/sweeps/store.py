@@ -37,10 +37,10 @@ import pyarrow as pa
 import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
-from ..parameters import parameter_table, structure_of
-from ..system import SystemDefinitionError, TetheredSystem
-from ..version import PACKAGE_VERSION
-from .spec import SweepSpec
+from tethercontrol.sweeps.spec import SweepSpec
+from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
+from tethercontrol.system.parameters import parameter_table, structure_of
+from tethercontrol.version import PACKAGE_VERSION
 
 MANIFEST = "_manifest.json"
 LOCK = "_lock"

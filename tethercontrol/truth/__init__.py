@@ -14,11 +14,11 @@ tension-only spring-dampers, every node in the inertial frame under exact invers
 
 from __future__ import annotations
 
-from .chain import BeadChain, bead_chain
-from .equilibrium import BeadEquilibrium, bead_equilibrium
-from .modes import bead_modes
-from .simulate import BeadResult, simulate_beads
-from .thrust import simulate_beads_controlled
+from tethercontrol.truth.chain import BeadChain, bead_chain
+from tethercontrol.truth.equilibrium import BeadEquilibrium, bead_equilibrium
+from tethercontrol.truth.modes import bead_modes
+from tethercontrol.truth.simulate import BeadResult, simulate_beads
+from tethercontrol.truth.thrust import simulate_beads_controlled
 
 __all__ = [
     "BeadChain",

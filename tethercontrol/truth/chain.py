@@ -19,8 +19,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import InputError
-from ..system import TetheredSystem
+from tethercontrol.errors import InputError
+from tethercontrol.system.definition import TetheredSystem
 
 
 @dataclass(frozen=True)

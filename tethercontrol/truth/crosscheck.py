@@ -27,17 +27,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..equilibrium import equilibrium as design_equilibrium
-from ..errors import InputError
-from ..linear import linearize
-from ..modal import ModalResult, Mode, modal_analysis
-from ..model import Model
-from ..simulate import SimulationResult, simulate
-from ..system import InitialConditions, TetheredSystem
-from .chain import bead_chain, supported
-from .equilibrium import bead_equilibrium
-from .modes import bead_modes
-from .simulate import MAX_AXIAL_PERIODS, check_axial_resolution, simulate_beads
+from tethercontrol.analysis.equilibrium import equilibrium as design_equilibrium
+from tethercontrol.analysis.linear import linearize
+from tethercontrol.analysis.modal import ModalResult, Mode, modal_analysis
+from tethercontrol.errors import InputError
+from tethercontrol.model.plant import Model
+from tethercontrol.sim.simulator import SimulationResult, simulate
+from tethercontrol.system.definition import InitialConditions, TetheredSystem
+from tethercontrol.truth.chain import bead_chain, supported
+from tethercontrol.truth.equilibrium import bead_equilibrium
+from tethercontrol.truth.modes import bead_modes
+from tethercontrol.truth.simulate import MAX_AXIAL_PERIODS, check_axial_resolution, simulate_beads
 
 SMALL_LIBRATION = 0.01  # rad: theta_1's start when the system has no [initial] state
 HISTORY_SAMPLES = 401  # common output times of both runs

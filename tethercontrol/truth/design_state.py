@@ -19,10 +19,10 @@ import functools
 import casadi as ca
 import numpy as np
 
-from ..errors import SolverError
-from ..model import Model
-from .chain import BeadChain
-from .frames import centre_of_mass, orbital_frame
+from tethercontrol.errors import SolverError
+from tethercontrol.model.plant import Model
+from tethercontrol.truth.chain import BeadChain
+from tethercontrol.truth.frames import centre_of_mass, orbital_frame
 
 MAX_ITERATIONS = 20
 STEP_TOLERANCE = 1e-9  # Gauss-Newton stops at a step below this times max(1, |q|) [m, rad]
@@ -68,7 +68,7 @@ def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, g
     rho, rho_dot = orbital_states(chain, np.asarray(r, float), np.asarray(v, float))
     target, target_rate = _relative(chain, rho), _relative(chain, rho_dot)
     if guess is None:
-        from ..equilibrium import equilibrium
+        from tethercontrol.analysis.equilibrium import equilibrium
 
         guess = equilibrium(model).vector
     q = np.array(guess, float)

@@ -19,13 +19,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..equilibrium import equilibrium as design_equilibrium
-from ..errors import InputError, SolverError
-from ..model import Model
-from ..system import TetheredSystem
-from .chain import BeadChain, bead_chain
-from .dynamics import ChainSymbols
-from .initial import orbital_nodes
+from tethercontrol.analysis.equilibrium import equilibrium as design_equilibrium
+from tethercontrol.errors import InputError, SolverError
+from tethercontrol.model.plant import Model
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.truth.chain import BeadChain, bead_chain
+from tethercontrol.truth.dynamics import ChainSymbols
+from tethercontrol.truth.initial import orbital_nodes
 
 ROUND_OFF_STEPS = 16  # a Newton step below this many ulps of the node offsets ends the iteration
 

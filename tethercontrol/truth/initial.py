@@ -15,9 +15,9 @@ import functools
 import casadi as ca
 import numpy as np
 
-from ..model import Model
-from .chain import BeadChain
-from .frames import orbit_state, to_inertial
+from tethercontrol.model.plant import Model
+from tethercontrol.truth.chain import BeadChain
+from tethercontrol.truth.frames import orbit_state, to_inertial
 
 
 @functools.cache

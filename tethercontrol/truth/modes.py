@@ -8,7 +8,7 @@ Kinds (docs/conventions.md's vocabulary, plus ``orbit``): the three degrees of f
 of mass (the orbit's in-plane and out-of-plane oscillations at about w, and the pair at zero of the
 along-track drift and the family of equilibria) are the modes with the largest share of centre-of-mass
 motion, M |dR_c|^2 / sum m |dr|^2. The others are classified as the assumed-mode model's are
-(``tethercontrol.kinds``): the displacement of tether j's nodes relative to body j, w(s) in the
+(``tethercontrol.analysis.mode_kinds``): the displacement of tether j's nodes relative to body j, w(s) in the
 tether frame (e1 along the equilibrium chord, e2 in the orbital plane, e3), as mean squares over s
 (trapezoid rule on the nodes): libration = w2(1)^2 / 3 (the arc s c dtheta), in-plane transverse =
 mean (w2 - s w2(1))^2, the same out of plane with w3, longitudinal = mean w1^2; kinds are then
@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..kinds import VOCABULARY, assign, eigenmodes
-from ..modal import ModalResult, Mode
-from .equilibrium import BeadEquilibrium, static_functions
+from tethercontrol.analysis.modal import ModalResult, Mode
+from tethercontrol.analysis.mode_kinds import VOCABULARY, assign, eigenmodes
+from tethercontrol.truth.equilibrium import BeadEquilibrium, static_functions
 
 ORBIT = "orbit"
 

@@ -5,7 +5,7 @@ its segments' tensions (``dynamics.py``); the orbit of the centre of mass is pro
 prescribed. The initial state is the assumed-mode model's (its stationkeeping equilibrium with the
 system's or the given initial conditions, exactly as ``tc.simulate`` starts), mapped onto the beads
 (``initial.py``). Integration: SUNDIALS CVODES through CasADi, the right-hand side compiled to C once
-per node count (``tethercontrol.compiled``). Undamped, the chain's axial modes up to its highest,
+per node count (``tethercontrol.model.compiled``). Undamped, the chain's axial modes up to its highest,
 about 2 (K+1) sqrt(EA/rho) / l, are oscillatory and every multistep method must resolve them (BDF of
 order 3-5 is unstable on them otherwise), so the default there is ``method="adams"`` (non-stiff,
 functional iteration) and the cost grows as K times the duration (the guard
@@ -29,17 +29,17 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .. import native_output
-from ..compiled import compiled
-from ..errors import InputError
-from ..model import Model
-from ..simulate import DEFAULT_OUTPUTS, SimulationError, SimulationResult, _setup
-from ..system import TetheredSystem
-from ..tether_terms import TENSION_POINTS
-from .chain import BeadChain, bead_chain
-from .dynamics import chain_functions
-from .frames import chord_coordinates
-from .initial import initial_state
+from tethercontrol import solver_output
+from tethercontrol.errors import InputError
+from tethercontrol.model.compiled import compiled
+from tethercontrol.model.plant import Model
+from tethercontrol.model.tether_templates import TENSION_POINTS
+from tethercontrol.sim.simulator import DEFAULT_OUTPUTS, SimulationError, SimulationResult, _setup
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.truth.chain import BeadChain, bead_chain
+from tethercontrol.truth.dynamics import chain_functions
+from tethercontrol.truth.frames import chord_coordinates
+from tethercontrol.truth.initial import initial_state
 
 # The most periods of the chain's highest axial mode a run may span: a resolving integrator takes
 # about 22 steps per period, and CVODES (Adams, compiled right-hand side) makes about 38,000 steps a
@@ -254,7 +254,7 @@ def integrate(
         grid = outputs[first : first + chunk]
         integrator = ca.integrator("tc_beads_run", "cvodes", function, times[-1], list(grid), options)
         try:
-            with native_output.captured():
+            with solver_output.captured():
                 out = integrator(x0=states[-1], p=parameters)
         except RuntimeError as exc:
             status, message = "failed", f"CVODES failed after t = {times[-1]:.6g} s: {str(exc).splitlines()[-1]}"

@@ -24,16 +24,16 @@ from collections.abc import Mapping
 import casadi as ca
 import numpy as np
 
-from .. import checks
-from ..compiled import compiled
-from ..errors import InputError
-from ..model import Model
-from ..simulate import SampledController, SimulationError
-from ..system import TetheredSystem
-from .chain import BeadChain
-from .design_state import design_state
-from .dynamics import ChainSymbols
-from .simulate import BeadResult, _result, integrate, prepared_run
+from tethercontrol import checks
+from tethercontrol.errors import InputError
+from tethercontrol.model.compiled import compiled
+from tethercontrol.model.plant import Model
+from tethercontrol.sim.simulator import SampledController, SimulationError
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.truth.chain import BeadChain
+from tethercontrol.truth.design_state import design_state
+from tethercontrol.truth.dynamics import ChainSymbols
+from tethercontrol.truth.simulate import BeadResult, _result, integrate, prepared_run
 
 AXES = "xyz"
 

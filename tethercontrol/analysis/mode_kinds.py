@@ -1,0 +1,191 @@
+"""Mode kinds: which kind of motion each eigenmode of a linear model is (docs/conventions.md, "Mode kinds").
+
+A mode's **participation** is the share of its displacement field carried by each kind of coordinate,
+measured as mean-square displacement along the tether: an angle as the arc s c theta (c the chord
+length at the operating point, :func:`chord_lengths`), a length as s dl, the longitudinal amplitudes
+through the Gram matrix of X_k = s^(2k-1) (far from orthogonal, so raw amplitudes would mislead), the
+transverse ones directly (the sines are orthonormal). The fractions over the kind vocabulary sum to 1.
+
+The **kind** of each mode is then *assigned*, not just read off the largest share: every kind gets
+exactly as many modes as it has degrees of freedom (coordinates), and among those assignments the one
+with the largest total participation is chosen (a small integer program, ``scipy.optimize.milp``).
+A listed oscillatory mode stands for one degree of freedom (a conjugate pair, one member listed); a
+real eigenvalue is listed with its partner (an unstable reel length gives +-lambda, a neutral one a
+double zero), so a listed real mode counts half. So an N-body chain always has N-1 in-plane
+librations, even where a libration and a longitudinal mode are nearly degenerate and both lean the
+same way. A mode's tether is the one carrying most of its assigned kind.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from tethercontrol.model import shapes
+from tethercontrol.model.coordinates import Coordinates
+from tethercontrol.system.definition import TetheredSystem
+
+# Coordinate prefix -> mode kind, in the order of docs/conventions.md's vocabulary.
+KINDS = {
+    "theta": "in-plane libration",
+    "phi": "out-of-plane libration",
+    "xi": "longitudinal",
+    "eta": "in-plane transverse",
+    "nu": "out-of-plane transverse",
+    "length": "length",
+    "crawler": "length",
+}
+VOCABULARY = tuple(dict.fromkeys(KINDS.values()))  # each kind once
+
+
+@dataclass(frozen=True)
+class ModeKind:
+    """The assigned ``kind``, its dominant ``tether`` (1-based) and the ``participation`` fractions by
+    kind (every kind of :data:`VOCABULARY`, summing to 1)."""
+
+    kind: str
+    tether: int
+    participation: dict[str, float]
+
+
+@dataclass(frozen=True)
+class Eigenmodes:
+    """The listed eigenvalues of A [rad/s] (one per conjugate pair, Im > 0, and every real one), sorted
+    by imaginary then real part, with their right and left eigenvectors as columns; ``real`` marks the
+    real ones (each stands for half a degree of freedom)."""
+
+    eigenvalues: np.ndarray
+    right: np.ndarray
+    left: np.ndarray
+    real: np.ndarray
+
+
+def eigenmodes(a: np.ndarray, rate: float) -> Eigenmodes:
+    """Eigen-decomposition of a state matrix ``a`` [1/s]; an eigenvalue whose imaginary part is within
+    1e-12 of max(|lambda|, ``rate`` [rad/s]) counts as real."""
+    import scipy.linalg  # loaded on first use, like the rest of scipy (import time of the package)
+
+    eigenvalues, left, right = scipy.linalg.eig(a, left=True, right=True)
+    tolerance = 1e-12 * max(np.abs(eigenvalues).max(initial=0.0), rate)
+    real = np.abs(eigenvalues.imag) <= tolerance
+    keep = [k for k in range(len(eigenvalues)) if real[k] or eigenvalues[k].imag > 0]
+    keep.sort(key=lambda k: (eigenvalues[k].imag, eigenvalues[k].real))
+    return Eigenmodes(eigenvalues[keep], right[:, keep], left[:, keep], real[keep])
+
+
+def chord_lengths(coordinates: Coordinates, system: TetheredSystem, q: np.ndarray) -> list[float]:
+    """Each tether's chord length [m] at configuration ``q``: its unstretched length (the coordinate
+    where the length is a degree of freedom, else the length at t = 0) plus its stretch sum_k xi_j_k."""
+    chords = []
+    for sl, tether in zip(coordinates.tethers, system.tethers, strict=True):
+        if sl.length is not None:
+            unstretched = float(q[sl.length])
+        elif sl.crawler is not None:  # moved by a crawler
+            unstretched = tether.length + sl.crawler_sign * float(q[sl.crawler])
+        else:
+            unstretched = tether.length
+        chords.append(unstretched + float(np.sum(q[list(sl.xi)])))
+    return chords
+
+
+def displacement_weights(
+    coordinates: Coordinates, chords: Sequence[float], displacements: np.ndarray
+) -> dict[tuple[str, int], np.ndarray]:
+    """Mean-square displacement [m^2] of each (coordinate prefix, 1-based tether) group along its
+    tether, for every column of ``displacements`` (complex, in q order; one column per mode): each
+    weight an array over the columns. ``chords`` are the tethers' chord lengths [m]."""
+    d = np.asarray(displacements).reshape(len(coordinates), -1)
+    weights: dict[tuple[str, int], np.ndarray] = {}
+    for j, (sl, chord) in enumerate(zip(coordinates.tethers, chords, strict=True), start=1):
+        weights[("theta", j)] = chord**2 * np.abs(d[sl.theta]) ** 2 / 3.0
+        weights[("phi", j)] = chord**2 * np.abs(d[sl.phi]) ** 2 / 3.0
+        if sl.length is not None:
+            weights[("length", j)] = np.abs(d[sl.length]) ** 2 / 3.0
+        if sl.crawler is not None and sl.crawler_sign > 0:  # counted once, with the tether below it
+            weights[("crawler", j)] = np.abs(d[sl.crawler]) ** 2 / 3.0
+        if sl.xi:
+            xi = d[list(sl.xi)]
+            weights[("xi", j)] = np.real(np.einsum("im,ij,jm->m", xi.conj(), _longitudinal_gram(len(sl.xi)), xi))
+        for prefix, indices in (("eta", sl.eta), ("nu", sl.nu)):
+            if indices:
+                weights[(prefix, j)] = np.sum(np.abs(d[list(indices)]) ** 2, axis=0)
+    return weights
+
+
+@functools.cache
+def _longitudinal_gram(count: int) -> np.ndarray:
+    values = shapes.longitudinal(shapes.gauss_legendre_01()[0], count)
+    return shapes.gram(values, values)
+
+
+def degrees_of_freedom(coordinates: Coordinates) -> dict[str, int]:
+    """Number of coordinates of each kind."""
+    counts = dict.fromkeys(VOCABULARY, 0)
+    for name in coordinates.names:
+        counts[KINDS[name.split("_")[0]]] += 1
+    return counts
+
+
+def assign(shares: Sequence[dict[str, float]], real: Sequence[bool], dofs: dict[str, int]) -> list[str]:
+    """The kind of each mode: every kind k gets modes worth exactly ``dofs[k]`` degrees of freedom (an
+    oscillatory mode 1, a real one 1/2), maximising the total participation of the modes in their
+    kinds (weighted the same way). Raises ValueError when the modes do not add up to the degrees of
+    freedom."""
+    import scipy.optimize
+
+    kinds = [k for k in VOCABULARY if dofs.get(k, 0) > 0]
+    size = np.array([1 if r else 2 for r in real])  # half degrees of freedom per mode
+    if size.sum() != 2 * sum(dofs[k] for k in kinds):
+        raise ValueError(f"modes: {size.sum() / 2:g} degrees of freedom listed, the coordinates have {sum(dofs.values())}")
+    n, m = len(shares), len(kinds)
+    # x[i * m + c] = 1 when mode i is assigned kind c.
+    gain = np.array([[size[i] * shares[i][k] for k in kinds] for i in range(n)]).ravel()
+    one_kind_each = np.kron(np.eye(n), np.ones(m))
+    filled = np.kron(size[None, :], np.eye(m))
+    demand = np.array([2 * dofs[k] for k in kinds], float)
+    solution = scipy.optimize.milp(
+        -gain,
+        constraints=[
+            scipy.optimize.LinearConstraint(one_kind_each, 1.0, 1.0),
+            scipy.optimize.LinearConstraint(filled, demand, demand),
+        ],
+        integrality=np.ones(n * m),
+        bounds=scipy.optimize.Bounds(0.0, 1.0),
+    )
+    if not solution.success:  # not expected: with every demand even, sizes of 1 and 2 that add up always fit
+        raise ValueError(f"modes: no assignment of kinds to modes ({solution.message})")
+    chosen = np.round(solution.x).reshape(n, m).argmax(axis=1)
+    return [kinds[c] for c in chosen]
+
+
+def classify(coordinates: Coordinates, chords: Sequence[float], modes: Eigenmodes) -> list[ModeKind]:
+    """Participation, assigned kind and dominant tether of every listed mode (module docstring);
+    ``chords`` are the tethers' chord lengths [m] at the operating point."""
+    n_q = len(coordinates)
+    every = displacement_weights(coordinates, chords, modes.right[:n_q, :])
+    groups = list(every)
+    weights = np.array([every[group] for group in groups])  # (group, mode)
+    kind_of = np.array([KINDS[prefix] for prefix, _ in groups])
+    tether_of = np.array([j for _, j in groups])
+    fractions = {kind: weights[kind_of == kind].sum(axis=0) / weights.sum(axis=0) for kind in VOCABULARY}
+    shares = [{kind: float(fractions[kind][i]) for kind in VOCABULARY} for i in range(weights.shape[1])]
+    kinds = assign(shares, list(modes.real), degrees_of_freedom(coordinates))
+    result = []
+    for i, (share, kind) in enumerate(zip(shares, kinds, strict=True)):
+        rows = np.flatnonzero(kind_of == kind)  # one group per tether and kind
+        result.append(ModeKind(kind, int(tether_of[rows[np.argmax(weights[rows, i])]]), share))
+    return result
+
+
+def eigenvalues_of_kind(
+    a: np.ndarray, rate: float, coordinates: Coordinates, system: TetheredSystem, q: np.ndarray, kind: str
+) -> list[complex]:
+    """The eigenvalues lambda [rad/s] of the modes of state matrix ``a`` (linearised at configuration
+    ``q``, SI; ``rate`` the orbital rate [rad/s]) that are assigned ``kind``, by ascending |Im lambda|."""
+    modes = eigenmodes(a, rate)
+    kinds = classify(coordinates, chord_lengths(coordinates, system, q), modes)
+    chosen = [complex(lam) for lam, mk in zip(modes.eigenvalues, kinds, strict=True) if mk.kind == kind]
+    return sorted(chosen, key=lambda lam: abs(lam.imag))

@@ -1,0 +1,210 @@
+"""Sensors as named outputs of the model: y = h(x, u, t) from the same CasADi model (docs/sensors.md).
+
+Every sensor is one scalar output of the nonlinear model, x = [q; qdot] (model order, SI), u the
+absolute inputs [N], frames orbital (docs/conventions.md):
+
+* ``tension_j_lower`` / ``tension_j_upper`` [N]: tether j's tension at its lower (s = 0) / upper
+  (s = 1) end, ``Model.tether_tension`` with q'' = M^-1 f(q, q', u) (the strain tension of an
+  elastic tether, the constraint force of a rigid one);
+* ``reel_length_j`` [m], ``reel_rate_j`` [m/s]: tether j's unstretched length and its rate (tethers
+  whose length is a degree of freedom or prescribed, ``length_control`` other than ``fixed``);
+* ``position_i_x|y|z`` [m]: body i relative to the centre of mass, orbital frame;
+* ``los_theta_j`` / ``los_phi_j`` [rad]: the direction angles of tether j's chord (body j to body
+  j + 1) as a line of sight sees them, atan2(d_y, d_x) and atan2(d_z, |(d_x, d_y)|).
+
+:func:`output_model` returns h as a CasADi Function; :func:`with_sensors` gives a LinearModel whose C
+and D are the exact Jacobians of h at the operating point (Eq. 31's output equation) with
+``output_names`` the sensor names. A :class:`Sensor` adds what the measurement chain does: white noise
+(standard deviation), a bias, a sample period and a latency.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tethercontrol import checks
+from tethercontrol.analysis.linear import LinearModel
+from tethercontrol.errors import InputError
+from tethercontrol.model.plant import Model
+
+__all__ = ["Sensor", "nominal_inputs", "output_model", "sensor_names", "sensor_values", "with_sensors"]
+
+_PATTERN = re.compile(
+    r"^(tension)_(\d+)_(lower|upper)$|^(reel_length|reel_rate)_(\d+)$|^(position)_(\d+)_([xyz])$|^(los_theta|los_phi)_(\d+)$"
+)
+
+
+@dataclass(frozen=True)
+class Sensor:
+    """One measurement: the output ``name`` (module docstring) as a sensor reports it.
+
+    Attributes
+    ----------
+    name : str
+        The output measured (``tension_1_lower``, ``reel_length_2``, ``position_3_x``, ``los_phi_1``).
+    noise : float
+        Standard deviation of its white noise, in the output's unit (N, m, m/s, rad); >= 0. For a
+        sampled sensor it is the standard deviation of each sample; for a continuous one the
+        intensity is noise^2 [unit^2 s] (the Kalman filter's R).
+    bias : float
+        A constant offset added to every reading [unit].
+    sample_period : float or None
+        Time between readings [s]; None: continuous.
+    latency : float
+        Delay between the physical value and its reading [s]; >= 0.
+    """
+
+    name: str
+    noise: float = 0.0
+    bias: float = 0.0
+    sample_period: float | None = None
+    latency: float = 0.0
+
+    def __post_init__(self):
+        if not isinstance(self.name, str) or not _PATTERN.match(self.name):
+            raise InputError("name", f"must be a sensor name such as 'tension_1_lower' or 'los_phi_1' (got {self.name!r})")
+        object.__setattr__(self, "noise", checks.non_negative_number(self.noise, "noise"))
+        object.__setattr__(self, "bias", checks.finite_number(self.bias, "bias"))
+        if self.sample_period is not None:
+            object.__setattr__(self, "sample_period", checks.positive_number(self.sample_period, "sample_period"))
+        object.__setattr__(self, "latency", checks.non_negative_number(self.latency, "latency"))
+
+
+def sensor_names(model: Model) -> tuple[str, ...]:
+    """Every sensor name the model offers (module docstring), tethers then bodies.
+
+    Parameters
+    ----------
+    model
+        The nonlinear model.
+
+    Returns
+    -------
+    tuple of str
+        ``tension_j_lower``, ``tension_j_upper``, (``reel_length_j``, ``reel_rate_j``), ``los_theta_j``,
+        ``los_phi_j`` per tether, then ``position_i_x|y|z`` per body.
+    """
+    names = []
+    for j, tether in enumerate(model.system.tethers, start=1):
+        names += [f"tension_{j}_lower", f"tension_{j}_upper"]
+        if tether.length_control != "fixed":
+            names += [f"reel_length_{j}", f"reel_rate_{j}"]
+        names += [f"los_theta_{j}", f"los_phi_{j}"]
+    names += [f"position_{i}_{axis}" for i in range(1, model.system.n_bodies + 1) for axis in "xyz"]
+    return tuple(names)
+
+
+def _as_sensors(sensors: object, model: Model, field: str = "sensors") -> tuple[Sensor, ...]:
+    """``sensors`` (names or :class:`Sensor`, mixed) as Sensors, each a distinct name of the model."""
+    if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence):
+        raise InputError(field, f"must be a list of sensor names or Sensors (got {sensors!r:.80})")
+    chosen = tuple(s if isinstance(s, Sensor) else Sensor(s) if isinstance(s, str) and _PATTERN.match(s) else s for s in sensors)
+    names = [s.name if isinstance(s, Sensor) else s for s in chosen]
+    checks.names(names, field, sensor_names(model), what="sensor")
+    return chosen  # type: ignore[return-value]
+
+
+def _output(model: Model, name: str, x, a, u, t, c):
+    """The MX expression of one sensor at the symbols x, u, t, c (q'' = a; names checked before)."""
+    kind, number, rest = _parse(name)
+    n = model.n_q
+    q, v = x[:n], x[n:]
+    if kind == "tension":
+        row = model.tether_tension(q, v, a, u, t, c)[number - 1, :]
+        return row[0] if rest == "lower" else row[row.numel() - 1]
+    if kind == "reel_length":
+        return model.lengths(q, t)[number - 1]
+    if kind == "reel_rate":
+        lengths = model.lengths(q, t)
+        # dl/dt = dl/dq q' + dl/dt (a prescribed law's explicit time dependence)
+        return ca.jtimes(lengths, ca.vertcat(x, t), ca.vertcat(v, ca.MX.zeros(n), 1.0))[number - 1]
+    positions = model.body_positions(q, t)
+    if kind == "position":
+        return positions["xyz".index(rest), number - 1]
+    chord = positions[:, number] - positions[:, number - 1]
+    if kind == "los_theta":
+        return ca.atan2(chord[1], chord[0])
+    return ca.atan2(chord[2], ca.sqrt(chord[0] ** 2 + chord[1] ** 2))
+
+
+def _parse(name: str) -> tuple[str, int, str]:
+    groups = [g for g in _PATTERN.match(name).groups() if g is not None]  # type: ignore[union-attr]
+    return groups[0], int(groups[1]), groups[2] if len(groups) > 2 else ""
+
+
+def output_model(model: Model, sensors: Sequence[str | Sensor]) -> ca.Function:
+    """h as a CasADi Function: ``(x, u, t, c) -> (y, C, D)``, one row per sensor, noise and bias
+    excluded; C = dy/dx and D = dy/du (exact, by CasADi).
+
+    Parameters
+    ----------
+    model
+        The nonlinear model (its parameters are bound in).
+    sensors
+        Sensor names or :class:`Sensor` objects (module docstring).
+
+    Returns
+    -------
+    casadi.Function
+        Inputs x = [q; qdot] (SI), u (absolute inputs, model order) [N], t [s], c (Rayleigh
+        coefficient of Eq. 21) [s]; outputs y (each sensor's SI unit), C and D.
+    """
+    checks.instance(model, "model", Model, "a Model (tc.Model(system))")
+    chosen = _as_sensors(sensors, model)
+    n = model.n_q
+    x, u, t, c = ca.MX.sym("x", 2 * n), ca.MX.sym("u", model.n_u), ca.MX.sym("t"), ca.MX.sym("c")
+    q, v = x[:n], x[n:]
+    a = (
+        ca.solve(model.mass_matrix(q, t), model.forces(q, v, u, t, c))
+        if any(s.name.startswith("tension") for s in chosen)
+        else None
+    )
+    y = ca.vertcat(*[_output(model, s.name, x, a, u, t, c) for s in chosen])
+    return ca.Function("sensors", [x, u, t, c], [y, ca.jacobian(y, x), ca.jacobian(y, u)], ["x", "u", "t", "c"], ["y", "C", "D"])
+
+
+def nominal_inputs(lin: LinearModel) -> np.ndarray:
+    """The model's full input vector at ``lin``'s operating point: the equilibrium's nominal inputs
+    (zero without an equilibrium), with ``lin``'s own inputs at their ``u0``."""
+    model = lin.model
+    u = np.array(lin.equilibrium.inputs, float) if lin.equilibrium is not None else np.zeros(model.n_u)
+    for name, value in zip(lin.input_names, lin.u0, strict=True):
+        u[model.input_names.index(name)] = value
+    return u
+
+
+def sensor_values(lin: LinearModel, sensors: Sequence[str | Sensor]) -> np.ndarray:
+    """h at ``lin``'s operating point (x0, u0, t0, c): the sensors' noise-free, bias-free readings [SI]."""
+    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
+    function = output_model(lin.model, sensors)
+    return np.array(function(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
+
+
+def with_sensors(lin: LinearModel, sensors: Sequence[str | Sensor]) -> LinearModel:
+    """``lin`` with the sensors as its outputs: C = dh/dx and D = dh/du at the operating point.
+
+    Parameters
+    ----------
+    lin
+        The linear model (``tc.linearize`` or ``tc.linearize_at``; inputs may be a selection).
+    sensors
+        Sensor names or :class:`Sensor` objects.
+
+    Returns
+    -------
+    LinearModel
+        The same A, B and operating point; C (sensors x states) and D (sensors x ``lin``'s inputs)
+        exact CasADi Jacobians [SI]; ``output_names`` the sensor names.
+    """
+    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
+    chosen = _as_sensors(sensors, lin.model)
+    _, c_full, d_full = output_model(lin.model, chosen)(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)
+    columns = [lin.model.input_names.index(name) for name in lin.input_names]
+    names = tuple(s.name for s in chosen)
+    return dataclasses.replace(lin, C=np.array(c_full), D=np.array(d_full)[:, columns], output_names=names)

@@ -1,0 +1,13 @@
+"""The model layer: one CasADi model per structure, compiled once.
+
+``coordinates`` names the generalised coordinates of a system, ``shapes`` the assumed modes of
+Eq. (16), ``tether_templates`` one tether's energies and forces as CasADi Functions, ``assembly``
+their sum into the equations of motion M(q) q'' = f(q, q', t, u), ``crawler_reduction`` the driven
+crawler's coordinate, ``rigid_tension`` the tension of an inextensible tether, ``compiled`` the C
+libraries and their cache, ``plant`` the :class:`Model` that binds a system's parameters to them, and
+``surface`` the altitudes of its bodies and tether points.
+"""
+
+from tethercontrol.model.plant import Model
+
+__all__ = ["Model"]

@@ -1,0 +1,82 @@
+"""Keep native libraries' console output (CasADi, SUNDIALS IDAS/CVODES) off the console.
+
+CasADi's Python binding writes its warnings (``NaN detected for output ode``) to ``sys.stderr``;
+SUNDIALS and other C code write to file descriptors 1 and 2 directly. :func:`captured` redirects
+both levels into a buffer for the duration of a block, so the caller decides what the user sees:
+on success the text is dropped (logged at DEBUG level on the ``tethercontrol.native`` logger); a
+``RuntimeError`` raised inside the block (CasADi's report of a solver failure) is re-raised as a
+:class:`NativeError` whose message is one line: the solver's own verdict, with the last line of
+the captured output in parentheses.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import io
+import logging
+import os
+import re
+import sys
+import tempfile
+from collections.abc import Iterator
+
+from tethercontrol.errors import SolverError
+
+LOG = logging.getLogger("tethercontrol.native")
+_SOURCE_LOCATION = re.compile(r"^.*?\.(?:cpp|hpp|c):\d+:\s*")
+_CONSULT = re.compile(r"\s*Consult \w+ documentation\.\s*$")
+
+
+class NativeError(SolverError):
+    """A native solver failed; the message is one line (see module docstring)."""
+
+
+def _flush_c_streams() -> None:
+    """Flush C stdio buffers, so text a library printed inside the block lands in the capture."""
+    with contextlib.suppress(OSError, AttributeError):  # no C library to reach (e.g. some Windows builds)
+        ctypes.CDLL(None).fflush(None)
+
+
+def one_line(error: BaseException, captured: str) -> str:
+    """The solver's verdict (last line of ``error`` without its C++ source location) and the last
+    line of the captured native output, as one line."""
+    lines = str(error).strip().splitlines() or [type(error).__name__]
+    verdict = _CONSULT.sub("", _SOURCE_LOCATION.sub("", lines[-1])).rstrip(". ")
+    last = next((line.strip() for line in reversed(captured.splitlines()) if line.strip()), "")
+    return f"{verdict} ({last})" if last and last not in verdict else verdict
+
+
+@contextlib.contextmanager
+def captured() -> Iterator[io.StringIO]:
+    """Redirect ``sys.stdout``/``sys.stderr`` and file descriptors 1 and 2 into the yielded buffer
+    for the duration of the block (see module docstring)."""
+    buffer = io.StringIO()
+    for stream in (sys.stdout, sys.stderr):
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.flush()
+    _flush_c_streams()
+    saved = [os.dup(1), os.dup(2)]
+    with tempfile.TemporaryFile() as sink:
+        os.dup2(sink.fileno(), 1)
+        os.dup2(sink.fileno(), 2)
+        python_streams = sys.stdout, sys.stderr
+        sys.stdout = sys.stderr = buffer
+        failure: RuntimeError | None = None
+        try:
+            yield buffer
+        except RuntimeError as exc:
+            failure = exc
+        finally:
+            sys.stdout, sys.stderr = python_streams
+            _flush_c_streams()
+            for fd, copy in zip((1, 2), saved, strict=True):
+                os.dup2(copy, fd)
+                os.close(copy)
+            sink.seek(0)
+            buffer.write(sink.read().decode(errors="replace"))
+    text = buffer.getvalue()
+    if text:
+        LOG.debug("native output:\n%s", text)
+    if failure is not None:
+        raise NativeError(one_line(failure, text)) from failure

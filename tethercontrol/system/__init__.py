@@ -1,0 +1,52 @@
+"""The system layer: the validated description of a tethered system and everything that derives
+or reads one. ``definition`` holds the types (bodies, tethers, orbit, initial conditions, crawlers,
+:class:`TetheredSystem`), ``variants`` the systems derived from a system, ``files`` the system-file
+format, ``profiles`` the length laws, ``parameters`` the parameter vector of a structure and
+``presets`` the paper's systems (its tables in ``data/paper_tables.json``).
+"""
+
+from tethercontrol.system import presets
+from tethercontrol.system.definition import (
+    Body,
+    Crawler,
+    InitialConditions,
+    Modes,
+    Orbit,
+    SystemDefinitionError,
+    Tether,
+    TetheredSystem,
+)
+from tethercontrol.system.files import ConfigError, load_system, loads_system
+from tethercontrol.system.variants import (
+    chain,
+    crawling,
+    ocp_system,
+    passive_system,
+    reference_system,
+    segmented,
+    transfer_system,
+    without_crawler,
+)
+
+__all__ = [
+    "Body",
+    "ConfigError",
+    "Crawler",
+    "InitialConditions",
+    "Modes",
+    "Orbit",
+    "SystemDefinitionError",
+    "Tether",
+    "TetheredSystem",
+    "chain",
+    "crawling",
+    "load_system",
+    "loads_system",
+    "ocp_system",
+    "passive_system",
+    "presets",
+    "reference_system",
+    "segmented",
+    "transfer_system",
+    "without_crawler",
+]

@@ -1,0 +1,306 @@
+"""TOML system files <-> :class:`TetheredSystem` (format: README "System files").
+
+Every problem is reported as one line naming the file and the key, e.g.
+``tecs.toml: tethers[2].density: must be >= 0 (got -0.006)``, through :class:`ConfigError`.
+Arrays in ``[initial]`` refer to the model's tethers, i.e. after any ``segments`` splitting.
+"""
+
+from __future__ import annotations
+
+import math
+import tomllib
+from pathlib import Path
+from typing import Any
+
+from tethercontrol.system.definition import (
+    Body,
+    InitialConditions,
+    Modes,
+    Orbit,
+    SystemDefinitionError,
+    Tether,
+    TetheredSystem,
+    read_text,
+)
+from tethercontrol.system.profiles import profile_from_mapping
+from tethercontrol.system.variants import segmented
+
+TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "crawlers", "initial", "simulation"}
+CRAWLER_KEYS = {"body", "profile", "driven"}
+CRAWLER_SET = ("length_control", "profile", "deployer", "alpha")  # a crawler's tethers follow it
+ORBIT_KEYS = {"radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu", "surface_radius"}
+BODY_KEYS = {"name", "mass"}
+TETHER_KEYS = {"length", "density", "axial_stiffness", "modes", "segments", "length_control", "profile", "deployer", "alpha"}
+MODE_KEYS = {"longitudinal", "in_plane", "out_of_plane"}
+ANGLE_KEYS = ("theta", "phi", "length")
+MODAL_KEYS = ("xi", "eta", "nu")
+INITIAL_KEYS = {k + suffix for k in ANGLE_KEYS + MODAL_KEYS for suffix in ("", "_dot")}
+SIMULATION_KEYS = {"duration"}
+
+
+class ConfigError(SystemDefinitionError):
+    """A system file is invalid: ``str(err)`` is ``"<file>: <field>: <reason>"``."""
+
+    def __init__(self, source: str, field_name: str, message: str):
+        self.source = source
+        super().__init__(field_name, message)
+        self.args = (f"{source}: {field_name}: {message}",)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+
+def _table(value: Any, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise SystemDefinitionError(where, f"must be a table (got {type(value).__name__})")
+    return value
+
+
+def _check_keys(data: dict, allowed: set[str], where: str) -> None:
+    for key in data:
+        if key not in allowed:
+            prefix = f"{where}." if where else ""
+            raise SystemDefinitionError(f"{prefix}{key}", f"unknown key (allowed: {', '.join(sorted(allowed))})")
+
+
+def _number(data: dict, key: str, where: str, default: Any = None, *, required: bool = False) -> Any:
+    if key not in data:
+        if required:
+            raise SystemDefinitionError(f"{where}.{key}" if where else key, "required")
+        return default
+    value = data[key]
+    if isinstance(value, str) and value.strip().lower() in ("inf", "infinity"):
+        return math.inf
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise SystemDefinitionError(f"{where}.{key}" if where else key, f"must be a number (got {value!r})")
+    return float(value)
+
+
+def _string(data: dict, key: str, where: str, default: str) -> str:
+    value = data.get(key, default)
+    if not isinstance(value, str):
+        raise SystemDefinitionError(f"{where}.{key}" if where else key, f"must be a string (got {value!r})")
+    return value
+
+
+def _integer(data: dict, key: str, where: str, default: int) -> int:
+    value = data.get(key, default)
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise SystemDefinitionError(f"{where}.{key}", f"must be an integer (got {value!r})")
+    return value
+
+
+def _array_of_tables(data: dict, key: str) -> list[dict]:
+    value = data.get(key)
+    if value is None:
+        raise SystemDefinitionError(key, f"required (an array of tables [[{key}]])")
+    if not isinstance(value, list) or not all(isinstance(v, dict) for v in value):
+        raise SystemDefinitionError(key, f"must be an array of tables [[{key}]]")
+    return value
+
+
+def _orbit(data: dict) -> Orbit:
+    raw = _table(data.get("orbit"), "orbit") if "orbit" in data else None
+    if raw is None:
+        raise SystemDefinitionError("orbit", "required (a table with radius, or semi_major_axis + eccentricity)")
+    _check_keys(raw, ORBIT_KEYS, "orbit")
+    return Orbit(
+        radius=_number(raw, "radius", "orbit"),
+        semi_major_axis=_number(raw, "semi_major_axis", "orbit"),
+        eccentricity=_number(raw, "eccentricity", "orbit", 0.0),
+        true_anomaly=_number(raw, "true_anomaly", "orbit", 0.0),
+        mu=_number(raw, "mu", "orbit", Orbit().mu),
+        surface_radius=_number(raw, "surface_radius", "orbit"),
+    )
+
+
+def _bodies(data: dict) -> tuple[Body, ...]:
+    bodies = []
+    for i, raw in enumerate(_array_of_tables(data, "bodies"), start=1):
+        where = f"bodies[{i}]"
+        _check_keys(raw, BODY_KEYS, where)
+        body = Body(_number(raw, "mass", where, required=True), _string(raw, "name", where, f"body {i}"))
+        body.validate(where)
+        bodies.append(body)
+    return tuple(bodies)
+
+
+def _tether(raw: dict, where: str, base: Path | None) -> tuple[Tether, int]:
+    _check_keys(raw, TETHER_KEYS, where)
+    modes_raw = _table(raw.get("modes", {}), f"{where}.modes")
+    _check_keys(modes_raw, MODE_KEYS, f"{where}.modes")
+    modes = Modes(*(_integer(modes_raw, k, f"{where}.modes", 1) for k in ("longitudinal", "in_plane", "out_of_plane")))
+    profile = profile_from_mapping(raw["profile"], f"{where}.profile", base) if "profile" in raw else None
+    tether = Tether(
+        length=_number(raw, "length", where, required=True),
+        density=_number(raw, "density", where, required=True),
+        axial_stiffness=_number(raw, "axial_stiffness", where, required=True),
+        modes=modes,
+        length_control=_string(raw, "length_control", where, "fixed"),  # type: ignore[arg-type]
+        profile=profile,
+        deployer=_string(raw, "deployer", where, "lower"),  # type: ignore[arg-type]
+        alpha=_number(raw, "alpha", where, None),
+    )
+    tether.validate(where)
+    segments = _integer(raw, "segments", where, 1)
+    if segments < 1:
+        raise SystemDefinitionError(f"{where}.segments", f"must be >= 1 (got {segments})")
+    return tether, segments
+
+
+def _initial(raw: dict, system: TetheredSystem) -> InitialConditions:
+    _check_keys(raw, INITIAL_KEYS, "initial")
+    q: dict[str, float] = {}
+    qdot: dict[str, float] = {}
+    n = system.n_tethers
+    for key, value in raw.items():
+        base = key.removesuffix("_dot")
+        target = qdot if key.endswith("_dot") else q
+        where = f"initial.{key}"
+        if not isinstance(value, list) or len(value) != n:
+            raise SystemDefinitionError(where, f"must be an array with one entry per tether ({n})")
+        for j, entry in enumerate(value, start=1):
+            tether = system.tethers[j - 1]
+            if base in ANGLE_KEYS:
+                if isinstance(entry, bool) or not isinstance(entry, (int, float)):
+                    raise SystemDefinitionError(f"{where}[{j}]", f"must be a number (got {entry!r})")
+                if base == "length" and not tether.length_is_dof:
+                    raise SystemDefinitionError(
+                        f"{where}[{j}]", "tether length is not a degree of freedom (length_control != 'tension')"
+                    )
+                target[f"{base}_{j}"] = float(entry)
+                continue
+            count = {"xi": tether.modes.longitudinal, "eta": tether.modes.in_plane, "nu": tether.modes.out_of_plane}[base]
+            if not isinstance(entry, list) or len(entry) != count:
+                raise SystemDefinitionError(f"{where}[{j}]", f"must be an array of {count} modal amplitudes (got {entry!r})")
+            for k, amplitude in enumerate(entry, start=1):
+                if isinstance(amplitude, bool) or not isinstance(amplitude, (int, float)):
+                    raise SystemDefinitionError(f"{where}[{j}][{k}]", f"must be a number (got {amplitude!r})")
+                target[f"{base}_{j}_{k}"] = float(amplitude)
+    return InitialConditions(q=q, qdot=qdot)
+
+
+def _crawler(system: TetheredSystem, raw: dict, where: str, raw_tethers: list[dict], base: Path | None) -> TetheredSystem:
+    """``system`` with the crawler of a ``[[crawlers]]`` table (body, and profile or driven = true)."""
+    from tethercontrol.system.variants import crawling
+
+    _check_keys(raw, CRAWLER_KEYS, where)
+    body = _integer(raw, "body", where, 0)
+    if not 2 <= body <= system.n_bodies - 1:
+        raise SystemDefinitionError(
+            f"{where}.body", f"must be a body with a tether below and above it, 2..{system.n_bodies - 1} (got {body})"
+        )
+    driven = raw.get("driven", False)
+    if not isinstance(driven, bool):
+        raise SystemDefinitionError(f"{where}.driven", f"must be true or false (got {driven!r})")
+    if driven == ("profile" in raw):
+        raise SystemDefinitionError(f"{where}.profile", "give a profile of s(t) or driven = true (exactly one)")
+    for j in (body - 1, body):
+        for key in CRAWLER_SET:
+            if key in raw_tethers[j - 1]:
+                raise SystemDefinitionError(f"tethers[{j}].{key}", f"set by crawler {body} (its tethers follow it): remove it")
+    profile = None if driven else profile_from_mapping(raw["profile"], f"{where}.profile", base, crawler=True)
+    if profile is not None and getattr(profile, "final_length", 1.0) == 0.0:
+        raise SystemDefinitionError(f"{where}.profile.distance", "must not be 0")
+    try:
+        return crawling(system, body, profile, driven=driven)
+    except SystemDefinitionError as exc:  # a law's own key (duration, ramp, start) is the crawler's
+        for j in (body - 1, body):
+            prefix = f"tethers[{j}].profile."
+            if exc.field.startswith(prefix) and exc.field != prefix + "final_length":
+                raise SystemDefinitionError(f"{where}.profile.{exc.field.removeprefix(prefix)}", exc.reason) from None
+        raise
+
+
+def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
+    """Build and validate a system from a parsed TOML document (raises SystemDefinitionError);
+    ``base`` is the folder relative file names (profile tables) are read from."""
+    _check_keys(data, TOP_KEYS, "")
+    orbit = _orbit(data)
+    bodies = _bodies(data)
+    parsed = [_tether(raw, f"tethers[{j}]", base) for j, raw in enumerate(_array_of_tables(data, "tethers"), start=1)]
+    system = TetheredSystem(
+        bodies=bodies,
+        tethers=tuple(t for t, _ in parsed),
+        orbit=orbit,
+        name=_string(data, "name", "", "system"),
+        structural_damping_ratio=_number(data, "structural_damping_ratio", "", 0.0),
+    )
+    raw_tethers = _array_of_tables(data, "tethers")
+    for k, raw in enumerate(_array_of_tables(data, "crawlers") if "crawlers" in data else [], start=1):
+        system = _crawler(system, raw, f"crawlers[{k}]", raw_tethers, base)
+    # Split from the last tether down so that earlier tether numbers stay valid.
+    for j in range(len(parsed), 0, -1):
+        if parsed[j - 1][1] > 1:
+            system = segmented(system, j, parsed[j - 1][1])
+    if "initial" in data:
+        system = system.with_initial(_initial(_table(data["initial"], "initial"), system))
+    if "simulation" in data:
+        sim = _table(data["simulation"], "simulation")
+        _check_keys(sim, SIMULATION_KEYS, "simulation")
+        duration = _number(sim, "duration", "simulation")
+        system = TetheredSystem(
+            system.bodies, system.tethers, system.orbit, system.name, system.structural_damping_ratio, system.initial, duration
+        )
+    return system
+
+
+def loads_system(text: str, source: str = "<string>", base: Path | None = None) -> TetheredSystem:
+    """Parse a system from TOML text (the format of a system file).
+
+    Parameters
+    ----------
+    text
+        The TOML text.
+    source
+        The name errors give for it (a file name).
+    base
+        The folder relative paths in the text are read from (a profile table's ``file``).
+
+    Returns
+    -------
+    TetheredSystem
+        The validated system, tethers split where ``segments`` is given.
+
+    Raises
+    ------
+    ConfigError
+        One line ``"<source>: <key>: <reason>"`` for the first problem found.
+    """
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(source, "toml", f"not valid TOML ({exc})") from None
+    try:
+        return system_from_mapping(data, base)
+    except ConfigError:
+        raise
+    except SystemDefinitionError as exc:
+        raise ConfigError(source, exc.field, exc.reason) from None
+
+
+def load_system(path: str | Path) -> TetheredSystem:
+    """Load a TOML system file (the format: README "System files").
+
+    Parameters
+    ----------
+    path
+        The system file; relative paths inside it are read from its folder.
+
+    Returns
+    -------
+    TetheredSystem
+        The validated system.
+
+    Raises
+    ------
+    ConfigError
+        One line ``"<file>: <key>: <reason>"``: unreadable or non-UTF-8 file, invalid TOML, unknown
+        key, wrong type or a value outside its physical limits.
+    """
+    path = Path(path)
+    try:
+        text = read_text(path)
+    except SystemDefinitionError as exc:
+        raise ConfigError(str(path), exc.field, exc.reason) from None
+    return loads_system(text, str(path), path.parent)
