@@ -106,6 +106,7 @@ nav:
       - Simulation: api/simulate.md
       - Length profiles: api/profiles.md
       - Controllers: api/controllers.md
+      - Workflows and cases: api/workflows.md
       - Sensors and observability: api/sensors.md
       - Crawlers: api/crawlers.md
       - Elliptic orbits and Floquet: api/floquet.md

@@ -66,7 +66,6 @@ def closed_loop_linear(lin: LinearModel, controller: ContinuousController, t: fl
     return dataclasses.replace(lin, A=lin.A + lin.B[:, columns] @ jacobian)
 
 
-
 def decay_rate(t: np.ndarray, signal: np.ndarray) -> float:
     """The exponential decay rate of an oscillating signal.
 

@@ -225,7 +225,6 @@ class DeploymentSolution:
         return fig
 
 
-
 def replay_damping(system: TetheredSystem, moved: Sequence[int]) -> float:
     """The damping coefficient c [s] of Eq. (21) that ``tc.simulate`` uses when it replays a profile
     of the tethers ``moved`` in ``system`` (its stationkeeping model, those tethers at fixed length)."""

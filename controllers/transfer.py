@@ -108,7 +108,6 @@ class TransferSolution(DeploymentSolution):
         return fig
 
 
-
 def optimal_transfer(
     system: TetheredSystem,
     inputs: Sequence[str],

@@ -89,6 +89,8 @@ _LAZY = {
     "with_sensors": "analysis.sensors",
     "output_model": "analysis.sensors",
     "observability": "analysis.observation",
+    "design_lqr": "workflows",
+    "LQRStudy": "workflows",
 }
 # Modules reached as attributes (tc.linear, tc.controllers, ...): attribute -> module.
 _LAZY_MODULES = {

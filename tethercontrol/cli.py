@@ -388,9 +388,7 @@ def _design(args: argparse.Namespace) -> int:
 
     from tethercontrol import controllers
     from tethercontrol.analysis import plotting
-    from tethercontrol.controllers.analysis import ClosedLoopComparison
-    from tethercontrol.sim.simulator import SimulationError, simulate
-    from tethercontrol.system.variants import passive_system
+    from tethercontrol.workflows import CLOSED_LOOP, design_lqr
 
     if args.tension_ceiling <= args.tension_floor:
         raise SystemDefinitionError(
@@ -405,8 +403,23 @@ def _design(args: argparse.Namespace) -> int:
     _distinct(args.inputs, "--inputs")
     system = presets.tecs_reeled() if args.file is None else load_system(args.file)
     model = Model(system)
-    eq = equilibrium(model)
-    lin = linearize(model, eq)
+    inputs = args.inputs or _design_inputs(system, model)
+    duration = args.duration or 2.0 * 2.0 * math.pi / system.orbit.mean_motion
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a run that goes slack is reported below
+        try:
+            study = design_lqr(
+                model,
+                inputs,
+                limits,
+                duration=duration,
+                keep_failed=True,
+                progress=not args.no_progress,
+                t_eval=np.linspace(0.0, duration, 2001),
+            )
+        except (KeyError, controllers.NotStabilizableError) as exc:
+            raise SystemDefinitionError("--inputs", _reason(exc)) from None
+    eq, lin, design = study.equilibrium, study.lin, study.design
     print(f"{system.name}: {system.n_bodies} bodies, {model.n_q} DOF, Omega = {lin.orbital_rate:.6e} rad/s")
     print(
         "equilibrium: stretch [m] "
@@ -414,34 +427,18 @@ def _design(args: argparse.Namespace) -> int:
         + "; tension [N] "
         + ", ".join(f"{v:.3f}" for v in eq.tension)
     )
-    inputs = args.inputs or _design_inputs(system, model)
-    try:
-        lqr = controllers.lqr(lin, inputs, limits=limits)
-    except (KeyError, controllers.NotStabilizableError) as exc:
-        raise SystemDefinitionError("--inputs", _reason(exc)) from None
-    design = lqr.design
     print(f"\nopen-loop modes (reachability for inputs {', '.join(inputs)}):")
     print(design.modes)
     print("\nLQR closed loop:")
     print(design.closed_loop_modes())
-    duration = args.duration or 2.0 * 2.0 * math.pi / lin.orbital_rate
-    times = np.linspace(0.0, duration, 2001)
-    passive = passive_system(system)
-    runs = {}
-    for label, plant, controller in (("open loop (reels locked)", passive, None), ("LQR", model, lqr)):
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", RuntimeWarning)  # a run that goes slack is reported below
-            try:
-                runs[label] = simulate(plant, duration, controller=controller, t_eval=times, progress=not args.no_progress)
-            except SimulationError as exc:  # keep what was computed; its message is one line
-                runs[label] = exc.result
-    comparison = ClosedLoopComparison(runs, design.modes, design.closed_loop_modes())
+    comparison = study.comparison
+    runs = study.runs
     print("\n" + comparison.modes_table() + "\n\n" + comparison.figures_table())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plotting.save(comparison.plot(title=f"{system.name}: librations, open loop vs LQR"), out / "librations.png")
-    plotting.save(runs["LQR"].plot([[name] for name in design.lin.input_names], "LQR inputs [N]"), out / "inputs.png")
-    plotting.save(plotting.tension_figure(runs["LQR"]), out / "tensions.png")
+    plotting.save(runs[CLOSED_LOOP].plot([[name] for name in design.lin.input_names], "LQR inputs [N]"), out / "inputs.png")
+    plotting.save(plotting.tension_figure(runs[CLOSED_LOOP]), out / "tensions.png")
     print(f"wrote {out}/librations.png, inputs.png, tensions.png")
     return 0
 

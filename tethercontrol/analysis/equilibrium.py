@@ -317,7 +317,6 @@ def _require_tension(system: TetheredSystem, tension: np.ndarray, stretch: np.nd
             )
 
 
-
 def reference_equilibrium(model: Model) -> tuple[Model, Equilibrium]:
     """The stationkeeping model and its equilibrium, cached on ``model`` so that repeated simulations
     and controller set-ups do not rebuild them.

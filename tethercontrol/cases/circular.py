@@ -46,6 +46,7 @@ from tethercontrol.system import presets
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.profiles import ConstantSpeed, LengthProfile, PaperEq32
 from tethercontrol.system.variants import crawling
+from tethercontrol.workflows import design_lqr
 
 TECS_LIMITS = Limits(bounds={"tension": (1.0, 2000.0), "thrust": (-20.0, 20.0)})  # N
 RETRIEVAL_LIMITS = Limits(bounds={"tension": (1.0, None)})  # N: a reel keeps the tether taut
@@ -80,20 +81,10 @@ def _orbit(system: TetheredSystem) -> float:
 
 def tecs_lqr(inputs: list[str], name: str, orbits: float = 2.0) -> Scenario:
     system = presets.tecs_reeled()
-    model = Model(system)
-    lin = linearize(model)
-    controller = lqr(lin, inputs, limits=TECS_LIMITS)
     duration = orbits * _orbit(system)
-    result = simulate(
-        model,
-        duration,
-        controller=controller,
-        t_eval=np.linspace(0.0, duration, OUTPUTS),
-        rtol=RTOL,
-        atol=ATOL,
-        progress=False,
-    )
-    return Scenario(name, result, controller)
+    times = np.linspace(0.0, duration, OUTPUTS)
+    study = design_lqr(system, inputs, TECS_LIMITS, duration=duration, compare=False, t_eval=times, rtol=RTOL, atol=ATOL)
+    return Scenario(name, study.closed_loop, study.controller)
 
 
 def tecs_window(controller: str) -> Scenario:

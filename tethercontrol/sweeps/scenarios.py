@@ -23,7 +23,6 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
-from tethercontrol.analysis.linear import linearize
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.simulator import SimulationResult, simulate
 from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
@@ -70,11 +69,11 @@ def lqr_limits(options: Mapping[str, Any]):
 
 
 def lqr_closed_loop(system: TetheredSystem, spec: SweepSpec) -> SimulationResult:
-    from tethercontrol.controllers import lqr
+    from tethercontrol.workflows import design_lqr
 
-    model = Model(system)
-    controller = lqr(linearize(model), list(spec.options["inputs"]), limits=lqr_limits(spec.options))
-    return simulate(model, spec.duration, controller=controller, rtol=spec.rtol, atol=spec.atol, progress=False)
+    inputs, limits = list(spec.options["inputs"]), lqr_limits(spec.options)
+    study = design_lqr(system, inputs, limits, duration=spec.duration, compare=False, rtol=spec.rtol, atol=spec.atol)
+    return study.closed_loop
 
 
 def check_lqr_options(options: Mapping[str, Any], system: TetheredSystem) -> None:

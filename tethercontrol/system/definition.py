@@ -568,7 +568,7 @@ class TetheredSystem:
                     tether.length_control == control and tether.reel_alpha == alpha,
                     f"tethers[{j}].length_control",
                     f"follows crawler {crawler.body}: must be {control!r} with alpha = {alpha:g} "
-                    "(tethercontrol.model.crawler_reduction.crawling sets the pair up)",
+                    "(tethercontrol.system.variants.crawling sets the pair up)",
                 )
 
     @property
@@ -601,6 +601,3 @@ class TetheredSystem:
     def with_initial(self, initial: InitialConditions) -> TetheredSystem:
         """The same system with other initial conditions."""
         return replace(self, initial=initial)
-
-
-

@@ -194,7 +194,7 @@ def table2_two_body(case: int = 1, segments: int = 20, modes: Modes = Modes(1, 1
         21-body model); 2 and 3: l = 20 km, m1 held at the centre of mass (infinite), m2 = 576 and
         115.2 kg.
     segments
-        Sub-tethers of the one tether (:func:`tethercontrol.system.segmented`).
+        Sub-tethers of the one tether (:func:`tethercontrol.system.variants.segmented`).
     modes
         Assumed modes per direction of each segment.
 

@@ -1,0 +1,153 @@
+"""The LQR design workflow in one call: stationkeeping equilibrium -> Eq. (31) -> LQR -> the closed
+loop in the full nonlinear model, beside the passive system (every reel locked).
+
+``design_lqr(system, inputs, limits=...)`` is what ``tethercontrol design``, the closed-loop cases, the
+``lqr`` sweep scenario and the README run; it returns an :class:`LQRStudy` that holds every step
+(model, equilibrium, linear model, controller, runs) and compares the runs
+(``controllers.ClosedLoopComparison``). Inputs by model name, limits in N, durations in s; the
+runs start from the system's own initial conditions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from tethercontrol import checks
+from tethercontrol.analysis.equilibrium import Equilibrium, equilibrium
+from tethercontrol.analysis.linear import LinearModel, linearize
+from tethercontrol.controllers.analysis import ClosedLoopComparison
+from tethercontrol.controllers.limits import Limits
+from tethercontrol.controllers.linear_quadratic import LQRController, LQRDesign, SampledLQRController, lqr
+from tethercontrol.model.plant import Model, model_of
+from tethercontrol.sim.simulator import SimulationError, SimulationResult, simulate
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.system.variants import passive_system
+
+OPEN_LOOP = "open loop (reels locked)"
+CLOSED_LOOP = "LQR"
+
+
+@dataclass(frozen=True)
+class LQRStudy:
+    """Every step of :func:`design_lqr`.
+
+    Attributes
+    ----------
+    model, equilibrium, lin
+        The model, its stationkeeping equilibrium and its Eq. (31) linearisation there.
+    controller
+        The LQR controller (``controller.design`` is the :class:`LQRDesign`).
+    runs
+        The nonlinear runs by label: ``"LQR"`` and, when compared, ``"open loop (reels locked)"``;
+        empty when no duration was asked for. A run that failed holds what was computed (its
+        ``status`` says why) when ``keep_failed`` was set.
+    """
+
+    model: Model
+    equilibrium: Equilibrium
+    lin: LinearModel
+    controller: LQRController | SampledLQRController
+    runs: Mapping[str, SimulationResult] = field(default_factory=dict)
+
+    @property
+    def design(self) -> LQRDesign:
+        """The LQR design: gain, weights, open- and closed-loop modes."""
+        return self.controller.design
+
+    @property
+    def closed_loop(self) -> SimulationResult:
+        """The LQR run (a KeyError naming the fix when no run was asked for)."""
+        if CLOSED_LOOP not in self.runs:
+            raise KeyError("no closed-loop run: call design_lqr(..., duration=...)")
+        return self.runs[CLOSED_LOOP]
+
+    @property
+    def comparison(self) -> ClosedLoopComparison:
+        """The runs side by side with the design's open- and closed-loop modes."""
+        return ClosedLoopComparison(self.runs, self.design.modes, self.design.closed_loop_modes())
+
+    def to_dict(self) -> dict:
+        """JSON-ready: the system, the inputs, the design (``LQRDesign.to_dict``) and the comparison."""
+        return {
+            "system": self.model.system.name,
+            "input_names": list(self.design.lin.input_names),
+            "design": self.design.to_dict(),
+            "comparison": self.comparison.to_dict(),
+        }
+
+    def to_dataframe(self):
+        """The runs' key figures, one row per run (``ClosedLoopComparison.to_dataframe``)."""
+        return self.comparison.to_dataframe()
+
+    def plot(self, panels: Sequence[str | Sequence[str]] | None = None, title: str = ""):
+        """The runs' libration histories (``ClosedLoopComparison.plot``)."""
+        return self.comparison.plot(panels, title or f"{self.model.system.name}: librations, open loop vs LQR")
+
+
+def design_lqr(
+    system: TetheredSystem | Model,
+    inputs: Sequence[str],
+    limits: Limits | None = None,
+    weights: Mapping[str, float] | None = None,
+    *,
+    sample_time: float | None = None,
+    duration: float | None = None,
+    compare: bool = True,
+    keep_failed: bool = False,
+    progress: bool = False,
+    **simulate_options: Any,
+) -> LQRStudy:
+    """Design an LQR at the stationkeeping equilibrium and close it in the nonlinear model.
+
+    Parameters
+    ----------
+    system
+        The system or its model (a model is reused with what it has compiled).
+    inputs, limits, weights, sample_time
+        As ``tc.controllers.lqr``: the model inputs the LQR sets, their bounds [N], Q/R overrides and
+        a sample time [s] (default continuous).
+    duration
+        Length of the nonlinear runs [s]; default: none (the design only).
+    compare
+        Also run the passive system (every reel locked; the system itself when it has no reel).
+    keep_failed
+        Keep a run that stops early (its status and message say why) instead of raising.
+    progress
+        Show the simulator's progress bars.
+    **simulate_options
+        Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ...).
+
+    Returns
+    -------
+    LQRStudy
+        Model, equilibrium, linear model, controller and the runs.
+
+    Raises
+    ------
+    InputError
+        A bad argument (named), inputs that cannot stabilise the model (``NotStabilizableError``).
+    SimulationError
+        A run that stops early, unless ``keep_failed``.
+    """
+    model = model_of(system)
+    eq = equilibrium(model)
+    lin = linearize(model, eq)
+    controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time)
+    if duration is None:
+        return LQRStudy(model, eq, lin, controller)
+    duration = checks.positive_number(duration, "duration")
+    checks.boolean(compare, "compare")
+    checks.boolean(keep_failed, "keep_failed")
+    plants = [(OPEN_LOOP, passive_system(model.system), None)] if compare else []
+    plants.append((CLOSED_LOOP, model, controller))
+    runs = {}
+    for label, plant, law in plants:
+        try:
+            runs[label] = simulate(plant, duration, controller=law, progress=progress, **simulate_options)
+        except SimulationError as exc:
+            if not keep_failed:
+                raise
+            runs[label] = exc.result
+    return LQRStudy(model, eq, lin, controller, runs)
