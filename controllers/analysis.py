@@ -25,7 +25,8 @@ import numpy as np
 from tethercontrol.analysis.equilibrium import equilibrium
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.modal import ModalResult
-from tethercontrol.sim.simulator import ContinuousController, SimulationResult, controlled_rows
+from tethercontrol.sim.contract import ContinuousController, controlled_rows
+from tethercontrol.sim.result import SimulationResult
 from tethercontrol.system.variants import passive_system, reference_system
 
 TABLE_KINDS = ("in-plane libration", "out-of-plane libration", "length", "longitudinal")

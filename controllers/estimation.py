@@ -51,7 +51,7 @@ from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model,
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
 from tethercontrol.errors import InputError
-from tethercontrol.sim.simulator import SampledController
+from tethercontrol.sim.contract import SampledController
 
 
 def default_process_noise(lin: LinearModel) -> dict[str, float]:

@@ -46,7 +46,7 @@ from tethercontrol.analysis.modal import ModalResult, Mode, modal_analysis
 from tethercontrol.controllers.limits import Limits, checked_limits, merged_weights, weights_and_bounds
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import ContinuousController, SampledController
+from tethercontrol.sim.contract import ContinuousController, SampledController
 
 DEFAULT_SCALES = {
     "angle": 0.01,  # rad

@@ -57,7 +57,7 @@ from tethercontrol.analysis.linear import linearize
 from tethercontrol.analysis.periodic import PeriodicOrbit
 from tethercontrol.controllers.limits import Limits, checked_limits, weights_and_bounds
 from tethercontrol.controllers.linear_quadratic import NotStabilizableError, quadratic_weights
-from tethercontrol.sim.simulator import SampledController
+from tethercontrol.sim.contract import SampledController
 
 PERIODICITY_TOLERANCE = 1e-8  # one backward sweep must return to the lifted P_0 (relative)
 

@@ -53,7 +53,7 @@ from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.controllers.limits import Bound, Limits, checked_limits, open_as_none, weights_and_bounds
 from tethercontrol.controllers.linear_quadratic import quadratic_weights, sample_time_within_orbit
 from tethercontrol.errors import InputError
-from tethercontrol.sim.simulator import SampledController
+from tethercontrol.sim.contract import SampledController
 
 # Clarabel without iterative refinement of its KKT solves: in the scaled problem the refined and
 # unrefined inputs agree to 1e-9 N while the solve takes 0.7x the time (benchmarks/mpc.py); its

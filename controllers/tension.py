@@ -49,7 +49,7 @@ from tethercontrol.analysis.equilibrium import reference_equilibrium
 from tethercontrol.controllers.limits import Limits, checked_limits, merged_weights, open_as_none
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
-from tethercontrol.sim.simulator import ContinuousController
+from tethercontrol.sim.contract import ContinuousController
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.profiles import LengthProfile
 

@@ -40,7 +40,9 @@ from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import lqr
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import ContinuousController, SimulationResult, simulate
+from tethercontrol.sim.contract import ContinuousController
+from tethercontrol.sim.result import SimulationResult
+from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.system.profiles import LengthProfile, TabulatedProfile
 from tethercontrol.system.variants import crawling, passive_system, shifted, transfer_system, without_crawler

@@ -181,7 +181,7 @@ def test_controller_families_are_reached_through_tc_controllers():
         assert name in dir(tc.controllers)
         assert callable(getattr(tc.controllers, name)), name
     import tethercontrol.controllers.linear_quadratic  # noqa: F401  (importing a submodule hides no family)
-    from tethercontrol.sim.simulator import ContinuousController, SampledController
+    from tethercontrol.sim.contract import ContinuousController, SampledController
 
     assert callable(tc.controllers.lqr) and callable(tc.controllers.mpc)
     assert tc.ContinuousController is ContinuousController and tc.SampledController is SampledController

@@ -11,7 +11,7 @@ import pytest
 import tethercontrol as tc
 from tethercontrol import controllers
 from tethercontrol.errors import InputError
-from tethercontrol.sim.simulator import SampledController
+from tethercontrol.sim.contract import SampledController
 from tethercontrol.truth import bead_chain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.initial import initial_state

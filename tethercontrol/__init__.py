@@ -22,14 +22,9 @@ from tethercontrol import errors, paths
 from tethercontrol.analysis.equilibrium import Equilibrium, EquilibriumError, equilibrium
 from tethercontrol.errors import InputError, SolverError, TetherControlError
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import (
-    ContinuousController,
-    SampledController,
-    SimulationError,
-    SimulationResult,
-    SlackTetherError,
-    simulate,
-)
+from tethercontrol.sim.contract import ContinuousController, SampledController
+from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
+from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
 from tethercontrol.system.definition import Body, InitialConditions, Modes, Orbit, SystemDefinitionError, Tether, TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system, loads_system

@@ -29,7 +29,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.model import compiled
 from tethercontrol.model.coordinates import Coordinates, input_names
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import RESULT_FORMATS
+from tethercontrol.sim.result import RESULT_FORMATS
 from tethercontrol.system import presets
 from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system
@@ -249,7 +249,8 @@ def _floquet(args: argparse.Namespace) -> int:
 
 def _simulate(args: argparse.Namespace) -> int:
     from tethercontrol.analysis import plotting
-    from tethercontrol.sim.simulator import SimulationError, simulate
+    from tethercontrol.sim.result import SimulationError
+    from tethercontrol.sim.simulator import simulate
 
     system = _system(args.file)
     duration = args.duration if args.duration is not None else system.simulation_duration

@@ -21,7 +21,8 @@ from tethercontrol.controllers.analysis import ClosedLoopComparison
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import LQRController, LQRDesign, SampledLQRController, lqr
 from tethercontrol.model.plant import Model, model_of
-from tethercontrol.sim.simulator import SimulationError, SimulationResult, simulate
+from tethercontrol.sim.result import SimulationError, SimulationResult
+from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.variants import passive_system
 

@@ -16,7 +16,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 if TYPE_CHECKING:  # annotations only: simulate's results import this module for their .plot()
-    from tethercontrol.sim.simulator import SimulationResult
+    from tethercontrol.sim.result import SimulationResult
 
 UNITS = {"theta": "deg", "phi": "deg", "tension": "N", "thrust": "N", "drive": "N", "drive_power": "W"}
 

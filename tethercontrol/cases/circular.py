@@ -41,7 +41,9 @@ from tethercontrol.controllers.predictive import MPCController, mpc
 from tethercontrol.controllers.tension import libration_feedback, rupp
 from tethercontrol.controllers.transfer import TransferLQRController, TransferSolution, optimal_transfer, transfer_lqr
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import ContinuousController, SimulationResult, simulate
+from tethercontrol.sim.contract import ContinuousController
+from tethercontrol.sim.result import SimulationResult
+from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.profiles import ConstantSpeed, LengthProfile, PaperEq32

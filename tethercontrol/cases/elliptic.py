@@ -27,7 +27,8 @@ from tethercontrol.controllers.analysis import tension_figures
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.periodic_quadratic import PeriodicLQRDesign, periodic_lqr
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import SimulationResult, simulate
+from tethercontrol.sim.result import SimulationResult
+from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
 from tethercontrol.system.definition import Modes, Orbit, TetheredSystem
 from tethercontrol.system.variants import chain

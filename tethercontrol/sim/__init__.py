@@ -1,16 +1,12 @@
-"""The simulation layer: the controller contract, the nonlinear simulator of the full model and its
-result. ``simulator`` holds :func:`simulate`, :class:`SimulationResult` and the two controller kinds
-(:class:`ContinuousController`, integrated inside the DAE, and :class:`SampledController`, a
-zero-order hold); ``tilt`` the quasi-static tilt of a chain under the Coriolis force of reeling.
+"""The simulation layer: the nonlinear simulator of the full model (``simulator``: :func:`simulate`),
+the controller contract (``contract``: :class:`ContinuousController`, integrated inside the DAE, and
+:class:`SampledController`, a zero-order hold), the result and its errors (``result``), what a run
+records and the physical guards it checks (``recording``), and the quasi-static tilt of a chain
+whose inertia changes (``tilt``).
 """
 
-from tethercontrol.sim.simulator import (
-    ContinuousController,
-    SampledController,
-    SimulationError,
-    SimulationResult,
-    SlackTetherError,
-    simulate,
-)
+from tethercontrol.sim.contract import ContinuousController, SampledController
+from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
+from tethercontrol.sim.simulator import simulate
 
 __all__ = ["ContinuousController", "SampledController", "SimulationError", "SimulationResult", "SlackTetherError", "simulate"]

@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import SimulationResult
+from tethercontrol.sim.result import SimulationResult
 
 
 def chain_tilt(result: SimulationResult) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,7 @@ import math
 
 import numpy as np
 
-from tethercontrol.sim.simulator import SimulationResult
+from tethercontrol.sim.result import SimulationResult
 from tethercontrol.system.definition import TetheredSystem
 
 ANGLES = ("theta", "phi")

@@ -20,7 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 from tethercontrol.model import compiled
-from tethercontrol.sim.simulator import SimulationError, SimulationResult
+from tethercontrol.sim.result import SimulationError, SimulationResult
 from tethercontrol.sweeps.metrics import metrics
 from tethercontrol.sweeps.spec import SweepSpec
 from tethercontrol.system.definition import TetheredSystem

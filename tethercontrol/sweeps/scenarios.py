@@ -24,7 +24,8 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import SimulationResult, simulate
+from tethercontrol.sim.result import SimulationResult
+from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
 
 if TYPE_CHECKING:

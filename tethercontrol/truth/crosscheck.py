@@ -32,7 +32,8 @@ from tethercontrol.analysis.linear import linearize
 from tethercontrol.analysis.modal import ModalResult, Mode, modal_analysis
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import SimulationResult, simulate
+from tethercontrol.sim.result import SimulationResult
+from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.truth.chain import bead_chain, supported
 from tethercontrol.truth.equilibrium import bead_equilibrium

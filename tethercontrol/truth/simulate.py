@@ -34,7 +34,8 @@ from tethercontrol.errors import InputError
 from tethercontrol.model.compiled import compiled
 from tethercontrol.model.plant import Model
 from tethercontrol.model.tether_templates import TENSION_POINTS
-from tethercontrol.sim.simulator import DEFAULT_OUTPUTS, SimulationError, SimulationResult, _setup
+from tethercontrol.sim.result import SimulationError, SimulationResult
+from tethercontrol.sim.simulator import DEFAULT_OUTPUTS, _setup
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, bead_chain
 from tethercontrol.truth.dynamics import chain_functions

@@ -28,7 +28,8 @@ from tethercontrol import checks
 from tethercontrol.errors import InputError
 from tethercontrol.model.compiled import compiled
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.simulator import SampledController, SimulationError
+from tethercontrol.sim.contract import SampledController
+from tethercontrol.sim.result import SimulationError
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state

@@ -1,0 +1,133 @@
+"""The controller contract (docs/conventions.md "Inputs"): a controller names the model inputs it
+sets (``controller.inputs``) and returns their absolute values [N]; every other input keeps its
+nominal value (the stationkeeping equilibrium's reel tensions and zero thrust, or the ``inputs=``
+given to ``tc.simulate``), and the simulator adds nothing to what a controller returns.
+
+* :class:`ContinuousController`: CasADi expressions of (x, t), integrated inside the simulator's DAE;
+  its numbers are DAE parameters, so designs of one structure share one compiled DAE.
+* :class:`SampledController`: numpy, called every ``sample_time`` seconds with the state; its output
+  is held (zero-order hold) until the next sample.
+
+The checks here (a controller's inputs against a model, a sampled output's shape and finiteness)
+raise ``InputError`` naming ``controller``; the families are built by ``tethercontrol.controllers``.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import casadi as ca
+import numpy as np
+
+from tethercontrol import checks
+from tethercontrol.errors import InputError
+from tethercontrol.model.plant import Model
+
+
+class ContinuousController:
+    """A feedback law written as CasADi expressions of the state, integrated inside the DAE.
+
+    ``inputs`` names the model inputs it sets (e.g. ``("tension_1", "thrust_4_x")``); ``law`` returns
+    their absolute values [N] in that order; every other input keeps its nominal value. Numbers that
+    change between designs (gains, set points, limits) belong in ``parameters()``: the compiled DAE
+    depends only on ``structure()`` and ``inputs``, so a new gain reuses it.
+    """
+
+    inputs: tuple[str, ...] = ()
+    sample_time: float | None = None
+    state_names: tuple[str, ...] | None = None  # the states it was designed on; None: any model
+
+    def parameters(self) -> np.ndarray:
+        """The law's numbers (gains, set points, limits), passed to :meth:`law` as ``p``."""
+        return np.zeros(0)
+
+    def structure(self) -> tuple:
+        """Hashable description of the law's form; equal structures share one compiled DAE."""
+        return (type(self).__name__, id(self))
+
+    def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
+        """The absolute values of ``inputs`` [N] (a column of ``len(inputs)``) at state x = [q; q'],
+        time t [s] and parameters p (``parameters()``)."""
+        raise NotImplementedError
+
+
+class SampledController:
+    """A sampled-data law: ``compute(t, x)`` every ``sample_time`` s, held constant in between.
+
+    ``compute`` returns the absolute values [N] of the model inputs named by ``inputs``, in that
+    order; every other input keeps its nominal value.
+    """
+
+    inputs: tuple[str, ...] = ()
+    sample_time: float = 1.0
+    state_names: tuple[str, ...] | None = None  # the states it was designed on; None: any model
+
+    def take_events(self) -> list[tuple[float, str]]:
+        """(t [s], description) of what happened since the last call (e.g. a solver that failed and
+        the fallback applied); the simulator adds them to the result's ``events``."""
+        return []
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        """The absolute values [N] of ``inputs``, in that order, at time ``t`` [s] and state
+        x = [q; qdot] (model order, SI); held until the next sample."""
+        raise NotImplementedError
+
+
+def controlled_rows(model: Model, controller: ContinuousController | SampledController | None) -> tuple[int, ...]:
+    """Positions in ``model.input_names`` of the inputs a controller sets (``controller.inputs``)."""
+    if controller is None:
+        return ()
+    names = checks.names(controller.inputs, "controller.inputs", model.input_names, what="input")
+    return tuple(model.input_names.index(name) for name in names)
+
+
+def check_controller(model: Model, controller) -> None:
+    """Refuse, before any work, a controller that is not one, that sets inputs the model does not
+    have, that was designed on a model with other states, or whose sample time is not positive."""
+    if controller is None:
+        return
+    checks.instance(
+        controller, "controller", (ContinuousController, SampledController),
+        "a ContinuousController or a SampledController (e.g. from tethercontrol.controllers)",
+    )  # fmt: skip
+    controlled_rows(model, controller)
+    designed = controller.state_names
+    if designed is not None and tuple(designed) != model.state_names:
+        raise InputError(
+            "controller",
+            f"designed on a model with {len(designed)} states ({', '.join(designed[:4])}, ...), not this "
+            f"{model.system.name!r} model's {2 * model.n_q}; design it on this system's linear model",
+        )
+    if isinstance(controller, SampledController):
+        checks.positive_number(controller.sample_time, "controller.sample_time")
+
+
+def with_controlled(held, rows: tuple[int, ...], values):
+    """The input vector ``held`` (CasADi column) with the entries ``rows`` replaced by ``values``."""
+    entries = ca.vertsplit(held)
+    for k, row in enumerate(rows):
+        entries[row] = values[k]
+    return ca.vertcat(*entries)
+
+
+def controller_events(sampled: SampledController | None) -> list[tuple[float, str]]:
+    """The sampled controller's events of this run (``take_events``), with one warning that sums them up."""
+    events = [] if sampled is None else list(sampled.take_events())
+    if events:
+        first = events[0][1]
+        more = f" (and {len(events) - 1} more; see result.events)" if len(events) > 1 else ""
+        warnings.warn(f"controller: {first}{more}", RuntimeWarning, stacklevel=3)
+    return events
+
+
+def checked_input(sampled: SampledController, t: float, x: np.ndarray) -> np.ndarray:
+    """``sampled.compute(t, x)``: one finite value per ``sampled.inputs``."""
+    u = np.asarray(sampled.compute(t, x), float).ravel()
+    count = len(sampled.inputs)
+    if u.shape != (count,):
+        raise InputError(
+            "controller.compute", f"must return {count} inputs, one per controller.inputs, at t = {t} (got shape {u.shape})"
+        )
+    if not np.all(np.isfinite(u)):
+        raise InputError("controller.compute", f"returned a non-finite input at t = {t}")
+    return u
