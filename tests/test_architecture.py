@@ -36,7 +36,7 @@ def floor_of(module: str, placed: dict[str, tuple[int, str]]) -> tuple[int, str]
 
 def test_the_table_is_read():
     placed = floors()
-    assert placed["errors"] == (0, "foundation") and placed["cli"] == (10, "interface")
+    assert placed["errors"] == (0, "foundation") and floor_of("tethercontrol.cli.arguments", placed) == (10, "interface")
     assert floor_of("tethercontrol.controllers.linear_quadratic", placed) == (6, "controllers")
     assert floor_of("tethercontrol.cases.circular", placed) == (8, "cases")
     assert floor_of("tethercontrol.sweeps", placed) == (9, "sweeps")  # a package's __init__ is on its floor

@@ -14,6 +14,7 @@ import tethercontrol as tc
 from tethercontrol import cli
 from tethercontrol.model.coordinates import input_names
 
+from .cli_patch import patch_cli
 from .systems import DUMBBELL
 from .systems import REELED as REELED_TETHER
 
@@ -162,7 +163,7 @@ def no_work(monkeypatch):
     def started(*args, **kwargs):
         raise AssertionError("work started before the bad input was reported")
 
-    monkeypatch.setattr(cli, "Model", started)
+    patch_cli(monkeypatch, "Model", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.sim.simulator"), "simulate", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.deployment"), "optimal_deployment", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.transfer"), "optimal_transfer", started)

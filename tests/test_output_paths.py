@@ -12,6 +12,7 @@ from tethercontrol import cli, paths
 from tethercontrol.errors import InputError
 from tethercontrol.model import compiled
 
+from .cli_patch import patch_cli
 from .systems import DUMBBELL
 from .test_bad_input import DEPLOY, OPTIMIZE, TECS, TRANSFER, _one_error_line, no_work  # noqa: F401 (a fixture)
 
@@ -70,7 +71,7 @@ WRONG_PLACES = {
 @pytest.mark.parametrize("label", sorted(WRONG_PLACES))
 def test_a_wrong_output_or_repeated_name_is_refused_before_any_work(tmp_path, capsys, monkeypatch, label):
     arguments, flag = WRONG_PLACES[label]
-    monkeypatch.setattr(cli, "Model", _no_model)
+    patch_cli(monkeypatch, "Model", _no_model)
     _one_error_line(capsys, cli.main(_arguments(arguments, tmp_path)), flag)
     assert not (tmp_path / "m.npz").exists()
 
@@ -102,7 +103,7 @@ COMPILING = {
 @pytest.mark.parametrize("cache", sorted(BAD_CACHES))
 @pytest.mark.parametrize("command", sorted(COMPILING))
 def test_a_cache_that_cannot_be_written_is_named_before_any_work(tmp_path, capsys, monkeypatch, no_work, command, cache):  # noqa: F811
-    monkeypatch.setattr(cli, "Model", _no_model)
+    patch_cli(monkeypatch, "Model", _no_model)
     monkeypatch.setenv("TETHERCONTROL_CACHE", BAD_CACHES[cache].format(file=tmp_path / "a_file"))
     _one_error_line(capsys, cli.main(_arguments(COMPILING[command], tmp_path)), "TETHERCONTROL_CACHE")
     assert not (tmp_path / "sweep").exists()

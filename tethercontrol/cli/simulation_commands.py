@@ -1,0 +1,198 @@
+"""The commands that simulate: ``simulate`` (the file's initial state in the full model),
+``crosscheck`` (design model against the bead truth model) and ``design`` (``workflows.design_lqr``:
+LQR on Eq. (31), open against closed loop). Each returns the exit status; a run that stops early is
+written up to where it stopped and returns its status (slack 3, below surface 4)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from tethercontrol.cli.arguments import EXIT_FAILED, STOPPED_EARLY, distinct, read_system, reason
+from tethercontrol.errors import InputError
+from tethercontrol.model.plant import Model
+from tethercontrol.system import presets
+from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
+from tethercontrol.system.files import load_system
+
+
+def simulate_command(args: argparse.Namespace) -> int:
+    from tethercontrol.analysis import plotting
+    from tethercontrol.sim.result import SimulationError
+    from tethercontrol.sim.simulator import simulate
+
+    system = read_system(args.file)
+    duration = args.duration if args.duration is not None else system.simulation_duration
+    if duration is None:
+        raise SystemDefinitionError("simulation.duration", "not set in the file; pass --duration S")
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a stop (slack, surface) is reported below, in one line
+            result = simulate(system, duration, progress=not args.no_progress)
+    except SimulationError as exc:
+        result = exc.result
+        print(f"error: {exc}", file=sys.stderr)
+        status = EXIT_FAILED
+    else:
+        status = 0
+    if result.status in STOPPED_EARLY:
+        print(f"warning: {result.message}; results end there", file=sys.stderr)
+        status = STOPPED_EARLY[result.status]
+        if result.status == "slack":
+            _slack_hint(system, args.file, duration)
+    stats = result.stats
+    print(
+        f"{system.name}: {result.t[-1]:.6g} s simulated in {stats['wall_time']:.2f} s wall "
+        f"({stats['steps']} steps, {stats['residual_evaluations']} residual evaluations), status {result.status}"
+    )
+    if result.hamiltonian is not None:
+        drift = np.abs(result.hamiltonian - result.hamiltonian[0]).max()
+        print(f"Hamiltonian: H(0) = {result.hamiltonian[0]:.9e} J, max |H - H(0)| = {drift:.3e} J")
+    print("min tension along each tether [N]: " + ", ".join(f"{v:.3f}" for v in result.tension_min.min(axis=0)))
+    if args.out:
+        result.save(args.out)
+        print(f"wrote {args.out}")
+    if args.plot:
+        plotting.save(plotting.stationkeeping_figure(result), args.plot)
+        print(f"wrote {args.plot}")
+    return status
+
+
+def crosscheck_command(args: argparse.Namespace) -> int:
+    from tethercontrol.analysis import plotting
+    from tethercontrol.truth.crosscheck import crosscheck
+
+    system = read_system(args.file)
+    beads = args.beads or [4]
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # a design run that goes slack: its status is printed
+            result = crosscheck(system, beads, args.duration)
+    except InputError as exc:
+        if exc.field in ("beads", "duration"):
+            raise SystemDefinitionError(f"--{exc.field}", exc.reason) from None
+        raise
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        _print_crosscheck(result)
+    if args.plot:
+        plotting.save(result.plot(), args.plot)
+        print(f"wrote {args.plot}", file=sys.stderr if args.json else sys.stdout)
+    return 0
+
+
+def _print_crosscheck(result) -> None:
+    """The matched frequency ratios (beads / design - 1 per K) and the histories' largest differences."""
+    counts = [table.per_tether for table in result.beads]
+    print(f"{result.system.name}: frequency ratios, design model (omega / Omega_c) vs beads (omega / w)")
+    head = "".join(f"{'K = ' + str(k):>22}" for k in counts) + (f"{'K -> inf':>14}" if len(counts) > 1 else "")
+    print(f"{'kind':<24}{'tether':>6}{'design':>14}{head}")
+    for pair in result.pairs:
+        cells = "".join(
+            f"{'-':>22}" if r is None else f"{r:>12.7f} ({d:+.1e})"
+            for r, d in zip(pair["beads"], pair["difference"], strict=True)
+        )
+        if len(counts) > 1:
+            limit = pair["extrapolated_difference"]
+            cells += f"{'-':>14}" if limit is None else f"{limit:>+14.2e}"
+        print(f"{pair['kind']:<24}{pair['tether']:>6}{pair['design']:>14.7f}{cells}")
+    h = result.histories
+    if h is None:
+        return
+    start = ", ".join(f"{k} = {v:g}" for k, v in h.initial.items())
+    print(f"\nfrom {start}: {h.t[-1]:.6g} s compared (design {h.design.status}, beads {h.beads.status}, K = {h.per_tether})")
+    for name, (value, at) in h.differences.items():
+        print(f"  largest |beads - design| of {name}: {value:.3e} at t = {at:.6g} s")
+    snaps = h.beads.snap_loads
+    if snaps:
+        peak = max(snaps, key=lambda snap: snap["peak_tension"])
+        print(
+            f"beads to {h.beads.t[-1]:.6g} s: {len(snaps)} retightenings, the largest snap load {peak['peak_tension']:.6g} N "
+            f"(tether {peak['tether']}, segment {peak['segment']}, t = {peak['peak_at']:.6g} s)"
+        )
+
+
+def _slack_hint(system: TetheredSystem, path: str | None, duration: float) -> None:
+    """Where the bead truth model accepts the system: the command that runs it through the slack phase."""
+    from tethercontrol.truth.crosscheck import rerun_beads
+
+    k = rerun_beads(system, duration)
+    if k is not None:
+        print(
+            f"note: the bead truth model goes through slack phases: tethercontrol crosscheck {path or ''} "
+            f"--beads {k} --duration {duration:g}".replace("  ", " "),
+            file=sys.stderr,
+        )
+
+
+def _design_inputs(system: TetheredSystem, model: Model) -> list[str]:
+    """Every reel tension, and 3-axis thrust on both end bodies (unless held at the centre of mass)."""
+    ends = [i for i in (1, system.n_bodies) if not math.isinf(system.bodies[i - 1].mass)]
+    return [n for n in model.input_names if n.startswith("tension_")] + [f"thrust_{i}_{axis}" for i in ends for axis in "xyz"]
+
+
+def design_command(args: argparse.Namespace) -> int:
+    import warnings
+
+    from tethercontrol import controllers
+    from tethercontrol.analysis import plotting
+    from tethercontrol.workflows import CLOSED_LOOP, design_lqr
+
+    if args.tension_ceiling <= args.tension_floor:
+        raise SystemDefinitionError(
+            "--tension-ceiling", f"must exceed --tension-floor {args.tension_floor:g} (got {args.tension_ceiling:g})"
+        )
+    try:
+        limits = controllers.Limits(
+            bounds={"tension": (args.tension_floor, args.tension_ceiling), "thrust": (-args.thrust_limit, args.thrust_limit)}
+        )
+    except ValueError as exc:
+        raise SystemDefinitionError("--tension-floor, --tension-ceiling, --thrust-limit", str(exc)) from None
+    distinct(args.inputs, "--inputs")
+    system = presets.tecs_reeled() if args.file is None else load_system(args.file)
+    model = Model(system)
+    inputs = args.inputs or _design_inputs(system, model)
+    duration = args.duration or 2.0 * 2.0 * math.pi / system.orbit.mean_motion
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a run that goes slack is reported below
+        try:
+            study = design_lqr(
+                model,
+                inputs,
+                limits,
+                duration=duration,
+                keep_failed=True,
+                progress=not args.no_progress,
+                t_eval=np.linspace(0.0, duration, 2001),
+            )
+        except (KeyError, controllers.NotStabilizableError) as exc:
+            raise SystemDefinitionError("--inputs", reason(exc)) from None
+    eq, lin, design = study.equilibrium, study.lin, study.design
+    print(f"{system.name}: {system.n_bodies} bodies, {model.n_q} DOF, Omega = {lin.orbital_rate:.6e} rad/s")
+    print(
+        "equilibrium: stretch [m] "
+        + ", ".join(f"{v:.4f}" for v in eq.stretch)
+        + "; tension [N] "
+        + ", ".join(f"{v:.3f}" for v in eq.tension)
+    )
+    print(f"\nopen-loop modes (reachability for inputs {', '.join(inputs)}):")
+    print(design.modes)
+    print("\nLQR closed loop:")
+    print(design.closed_loop_modes())
+    comparison = study.comparison
+    runs = study.runs
+    print("\n" + comparison.modes_table() + "\n\n" + comparison.figures_table())
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    plotting.save(comparison.plot(title=f"{system.name}: librations, open loop vs LQR"), out / "librations.png")
+    plotting.save(runs[CLOSED_LOOP].plot([[name] for name in design.lin.input_names], "LQR inputs [N]"), out / "inputs.png")
+    plotting.save(plotting.tension_figure(runs[CLOSED_LOOP]), out / "tensions.png")
+    print(f"wrote {out}/librations.png, inputs.png, tensions.png")
+    return 0
