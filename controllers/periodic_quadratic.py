@@ -4,7 +4,7 @@ Built like every family (``tethercontrol.controllers``)::
 
     controller = tc.controllers.periodic_lqr(orbit, inputs, weights={...}, limits=Limits(...), samples=120)
 
-with ``orbit`` a :class:`~tethercontrol.analysis.periodic.PeriodicOrbit` (``tc.periodic_orbit``).
+with ``orbit`` a :class:`~tethercontrol.analysis.periodic_results.PeriodicOrbit` (``tc.periodic_orbit``).
 
 On an eccentric orbit the linearisation about the periodic solution x_p(t) is time-periodic, so the
 stationkeeping gain is too. The design is the discrete lifted problem over one period with a
@@ -54,7 +54,7 @@ from tethercontrol.analysis.equilibrium import reference_equilibrium
 from tethercontrol.analysis.floquet import STABILITY_MARGIN, FloquetResult, floquet
 from tethercontrol.analysis.floquet import _multipliers as orbit_multipliers
 from tethercontrol.analysis.linear import linearize
-from tethercontrol.analysis.periodic import PeriodicOrbit
+from tethercontrol.analysis.periodic_results import PeriodicOrbit
 from tethercontrol.controllers.limits import Limits, checked_limits, weights_and_bounds
 from tethercontrol.controllers.linear_quadratic import NotStabilizableError, quadratic_weights
 from tethercontrol.sim.contract import SampledController

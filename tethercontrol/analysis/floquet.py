@@ -27,7 +27,8 @@ import numpy as np
 
 from tethercontrol import checks
 from tethercontrol.analysis.mode_kinds import Eigenmodes, chord_lengths, classify
-from tethercontrol.analysis.periodic import PeriodicOrbit, in_plane_states, periodic_orbit
+from tethercontrol.analysis.periodic import in_plane_states, periodic_orbit
+from tethercontrol.analysis.periodic_results import PeriodicOrbit
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.system.definition import TetheredSystem
 

@@ -1,35 +1,20 @@
-"""Periodic librations on an elliptic orbit: ``tc.periodic_orbit(model)``.
+"""Periodic librations on an elliptic orbit: ``tc.periodic_orbit(model)``, ``tc.periodic_branch``.
 
-On an eccentric orbit the gravity gradient and the orbital rate vary with the true anomaly, so there
-is no equilibrium; the motion that continues the circular-orbit stationkeeping equilibrium is periodic
-with the orbit's period T = 2 pi / n. It is found by shooting: x(T; x0) = x0, solved by a Newton
-iteration on the monodromy dx(T)/dx0 (exact, from the variational equations of ``flowmap.py``), and
-continued in the eccentricity from the equilibrium at e = 0 by pseudo-arclength continuation, which
-follows the branch around folds.
-
-* Unknowns: the in-plane part of the state (theta, length, xi, eta and their rates). The orbital
-  plane is a mirror symmetry of the model (phi, nu -> -phi, -nu), so the solution through the
-  equilibrium stays in it. Shooting in the full state would be singular: on a circular orbit the
-  out-of-plane libration of a straight chain has exactly 2 Omega, a multiplier of exactly 1.
-* Continuation: unknowns X = (z, e), z the in-plane state y = [q; q'/n] at t = 0. Each step predicts
-  along the secant of the last two points and corrects on G(z, e) = 0 plus the arclength condition,
-  with the Jacobian [dG/dz, dG/de] updated by Broyden's rule. dG/dz starts exact at e = 0 (from the
-  Eq. (31) model, exp(2 pi A / n)) and is exact again at every point whose monodromy is computed;
-  dG/de starts from finite differences of the flow in e. A fold is where de/ds changes sign.
-* The eccentricity enters only through :func:`_flow_at` (a model per eccentricity); converged
-  solutions do not depend on how the Jacobian was approximated, only on the residual.
-* Residual measure: max_i w_i |y_i(T) - y_i(0)| over the in-plane unknowns, rates per radian of
-  mean anomaly (q'/n), with w = 1/rad for angles and 1/l_j for lengths and modal amplitudes of
-  tether j (so a displacement counts as a fraction of its tether's length). The same weights scale
-  the arclength. Absolute metres would not do: a 180 Omega longitudinal mode turns 1e-11 m of
-  integration error in xi into 2e-9 m per radian in its rate.
+On an eccentric orbit there is no equilibrium; the motion that continues the circular-orbit
+stationkeeping equilibrium is periodic with the orbit's period T = 2 pi / n. It is found by
+shooting, x(T; x0) = x0, with a Newton iteration on the exact monodromy (``flowmap.py``), in the
+in-plane part of the state only (the orbital plane is a mirror symmetry of the model), and
+continued in the eccentricity from e = 0 by pseudo-arclength continuation with Broyden updates,
+which follows the branch around folds. Residuals are weighted: angles in rad, displacements as
+fractions of their tether's length, rates per radian of mean anomaly. The method, its choices and
+why (the singular out-of-plane multiplier, the residual weights): docs/decisions.md, "Periodic
+orbits". Results: ``periodic_results.py``.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -37,7 +22,8 @@ from tethercontrol import checks
 from tethercontrol.analysis.equilibrium import equilibrium
 from tethercontrol.analysis.flowmap import FlowMap
 from tethercontrol.analysis.linear import damping_coefficient, linearize_at
-from tethercontrol.errors import InputError, SolverError
+from tethercontrol.analysis.periodic_results import Branch, BranchPoint, PeriodicOrbit, PeriodicOrbitError, error_norm
+from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.system.definition import Orbit, SystemDefinitionError, TetheredSystem
 from tethercontrol.system.variants import reference_system
@@ -53,208 +39,13 @@ RETURN_TO_CIRCULAR = 1e-3  # a returning branch that stalls below this e has rea
 SYMMETRY_TOLERANCE = 1e-9  # out-of-plane state after one orbit from an in-plane one
 
 
-class PeriodicOrbitError(SolverError):
-    """The branch from the circular-orbit equilibrium ends (a fold) or the solver fails before the
-    requested eccentricity; ``eccentricity`` is where, ``branch`` what was computed up to there."""
-
-    def __init__(self, message: str, eccentricity: float, branch: Branch):
-        super().__init__(message)
-        self.eccentricity = eccentricity
-        self.branch = branch
-
-
-@dataclass(frozen=True)
-class BranchPoint:
-    """A periodic solution on the branch: ``state`` x(0) = [q; q'], SI, at ``eccentricity``, its
-    ``monodromy`` dx(T)/dx(0) where computed (else None) and the ``corrections`` it took."""
-
-    eccentricity: float
-    state: np.ndarray
-    monodromy: np.ndarray | None
-    corrections: int
-
-    @property
-    def max_modulus(self) -> float | None:
-        """The largest Floquet multiplier modulus |mu| (dimensionless), None without a monodromy."""
-        return None if self.monodromy is None else float(np.abs(np.linalg.eigvals(self.monodromy)).max())
-
-    def as_dict(self) -> dict:
-        """JSON-ready: ``eccentricity``, ``corrections`` (Newton steps), ``max_modulus`` (None
-        where no monodromy was computed) and ``state``, x(0) = [q; q'] in SI units, as a list."""
-        return {
-            "eccentricity": float(self.eccentricity),
-            "corrections": int(self.corrections),
-            "max_modulus": self.max_modulus,
-            "state": np.asarray(self.state, float).tolist(),
-        }
-
-
-@dataclass
-class Branch:
-    """The continuation from the equilibrium (e = 0): ``points`` in arclength order, the ``folds``
-    (eccentricities where the branch turned back) and ``end``, why the continuation stopped."""
-
-    system: TetheredSystem
-    points: list[BranchPoint] = field(default_factory=list)
-    folds: list[float] = field(default_factory=list)
-    end: str = ""
-    family: _Family | None = field(default=None, repr=False)
-
-    @property
-    def eccentricities(self) -> np.ndarray:
-        return np.array([p.eccentricity for p in self.points])
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        """Names of x = [q; q'] of every point's ``state`` (empty for a branch without its family)."""
-        return () if self.family is None else self.family.reference.state_names
-
-    def to_dict(self) -> dict:
-        """JSON-ready: ``system`` (name), ``end`` (why the continuation stopped), ``folds``
-        (eccentricities), ``state_names`` and ``points`` (:meth:`BranchPoint.as_dict`, arclength order)."""
-        return {
-            "system": self.system.name,
-            "end": self.end,
-            "folds": [float(e) for e in self.folds],
-            "state_names": list(self.state_names),
-            "points": [p.as_dict() for p in self.points],
-        }
-
-    def to_dataframe(self):
-        """One row per point in arclength order: ``eccentricity``, ``corrections``, ``max_modulus``
-        (|mu|, dimensionless; NaN where no monodromy was computed) and x(0) by state name [SI]."""
-        import pandas as pd
-
-        frame = pd.DataFrame(
-            {
-                "eccentricity": self.eccentricities,
-                "corrections": [p.corrections for p in self.points],
-                "max_modulus": [np.nan if modulus is None else modulus for modulus in (p.max_modulus for p in self.points)],
-            }
-        )
-        if self.state_names and self.points:
-            states = pd.DataFrame(np.array([p.state for p in self.points]), columns=list(self.state_names))
-            frame = pd.concat([frame, states], axis=1)
-        return frame
-
-    def plot(self):
-        """A matplotlib Figure, the stability chart: max |mu| against the eccentricity (points with
-        a monodromy), |mu| = 1 dashed and the folds marked."""
-        from tethercontrol.analysis.plotting import stability_chart
-
-        frame = self.to_dataframe()
-        return stability_chart(frame["eccentricity"], frame["max_modulus"], self.folds, f"{self.system.name}: {self.end}")
-
-    def orbit(self, index: int) -> PeriodicOrbit:
-        """The periodic solution of point ``index`` (its monodromy must have been computed)."""
-        point = self.points[index]
-        if point.monodromy is None:
-            raise ValueError(f"branch point {index} (e = {point.eccentricity:g}): no monodromy; continue with monodromy=True")
-        family = self.family
-        flow = family.flow(point.eccentricity)
-        y = flow.to_scaled(point.state)
-        residual = _error_norm(flow.end(y)[family.plane] - y[family.plane], family.weights())
-        return PeriodicOrbit(flow.model, point.state, point.monodromy, family.inputs, family.damping, residual, self, flow)
-
-
-@dataclass
-class PeriodicOrbit:
-    """The periodic solution of ``model`` with the orbit's period: ``state`` x(0) = [q; q'], SI, at
-    t = 0, ``monodromy`` dx(T)/dx(0) [SI], the constant ``inputs`` and Rayleigh coefficient
-    ``damping_coefficient`` [s] it holds for, the shooting ``residual`` (module docstring) and the
-    ``branch`` it was continued along."""
-
-    model: Model
-    state: np.ndarray
-    monodromy: np.ndarray
-    inputs: np.ndarray
-    damping_coefficient: float
-    residual: float
-    branch: Branch
-    flow: FlowMap = field(repr=False)
-
-    @property
-    def eccentricity(self) -> float:
-        return self.model.system.orbit.eccentricity
-
-    @property
-    def period(self) -> float:
-        """T = 2 pi / n [s]."""
-        return self.flow.period
-
-    @property
-    def state_names(self) -> tuple[str, ...]:
-        return self.model.state_names
-
-    @property
-    def q(self) -> dict[str, float]:
-        return dict(zip(self.model.names, self.state[: self.model.n_q].tolist(), strict=True))
-
-    @property
-    def qdot(self) -> dict[str, float]:
-        return dict(zip(self.model.coordinates.velocity_names, self.state[self.model.n_q :].tolist(), strict=True))
-
-    def trajectory(self, samples: int = 2001) -> tuple[np.ndarray, np.ndarray]:
-        """(t [s], x [SI], one row per time): the solution at ``samples`` equally spaced times over
-        one period, from t = 0 to T inclusive."""
-        taus = np.linspace(0.0, 2.0 * math.pi, samples)
-        y0 = self.flow.to_scaled(self.state)
-        states = np.vstack([y0, self.flow.states(y0, taus[1:])])
-        return taus / self.flow.rate, states * self.flow.scale
-
-    def to_dict(self) -> dict:
-        """JSON-ready: ``system`` (name), ``eccentricity``, ``period`` [s], ``residual`` (module
-        docstring), ``damping_coefficient`` [s], the constant ``inputs`` by name [N], ``state``
-        x(0) by name [SI], ``state_names`` and ``monodromy`` dx(T)/dx(0) [SI] (rows, in that order)."""
-        return {
-            "system": self.model.system.name,
-            "eccentricity": float(self.eccentricity),
-            "period": float(self.period),
-            "residual": float(self.residual),
-            "damping_coefficient": float(self.damping_coefficient),
-            "inputs": dict(zip(self.model.input_names, np.asarray(self.inputs, float).tolist(), strict=True)),
-            "state": dict(zip(self.state_names, self.state.tolist(), strict=True)),
-            "state_names": list(self.state_names),
-            "monodromy": np.asarray(self.monodromy, float).tolist(),
-        }
-
-    def to_dataframe(self, samples: int = 201):
-        """The solution over one period (:meth:`trajectory`): column ``t`` [s] and one column per
-        state name [SI: rad, m, rad/s, m/s], one row per sample from t = 0 to T inclusive."""
-        import pandas as pd
-
-        t, states = self.trajectory(checks.integer(samples, "samples", 2))
-        return pd.concat([pd.DataFrame({"t": t}), pd.DataFrame(states, columns=list(self.state_names))], axis=1)
-
-    def plot(self, samples: int = 201):
-        """A matplotlib Figure: the in-plane and out-of-plane librations [deg] over one period [s]."""
-        from tethercontrol.analysis.plotting import time_histories
-
-        frame = self.to_dataframe(samples)
-        n = self.model.system.n_tethers
-        panels = [[f"{angle}_{j}" for j in range(1, n + 1)] for angle in ("theta", "phi")]
-        title = f"{self.model.system.name}: periodic solution, e = {self.eccentricity:g}"
-        return time_histories({"periodic": _Columns(frame)}, panels, title)
-
-
-class _Columns:
-    """A table's columns seen as a result (``.t`` and ``[name]``), for the time-history plots."""
-
-    def __init__(self, frame):
-        self.frame = frame
-        self.t = frame["t"].to_numpy()
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        return self.frame[name].to_numpy()
-
-
 def in_plane_states(model: Model) -> np.ndarray:
     """Indices into x = [q; q'] of the in-plane coordinates and their rates."""
     positions = [k for k, name in enumerate(model.names) if name.split("_")[0] in IN_PLANE]
     return np.array(positions + [model.n_q + k for k in positions])
 
 
-class _Family:
+class Family:
     """The flow maps of one system over the eccentricity, around its circular-orbit equilibrium."""
 
     def __init__(self, system: TetheredSystem, tolerance: float):
@@ -333,7 +124,7 @@ def state_deviation(model: Model, a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.abs(np.asarray(a) - np.asarray(b)) * scale))
 
 
-def _flow_at(family: _Family, eccentricity: float, model: Model | None = None) -> FlowMap:
+def _flow_at(family: Family, eccentricity: float, model: Model | None = None) -> FlowMap:
     """The flow map on the orbit of ``family.system`` with eccentricity ``eccentricity`` (same
     semi-major axis, true anomaly at t = 0 and mu). A model per eccentricity is only a parameter
     vector: the models of one structure share their Functions (an elliptic orbit and the circular one
@@ -369,10 +160,6 @@ def with_eccentricity(orbit: Orbit, eccentricity: float) -> Orbit:
     )
 
 
-def _error_norm(g: np.ndarray, weights: np.ndarray) -> float:
-    return float(np.max(np.abs(g) * weights, initial=0.0))
-
-
 def _broyden(jacobian: np.ndarray, step: np.ndarray, change: np.ndarray) -> np.ndarray:
     """Broyden's update of J so that J step = change."""
     return jacobian + np.outer(change - jacobian @ step, step) / float(step @ step)
@@ -381,7 +168,7 @@ def _broyden(jacobian: np.ndarray, step: np.ndarray, change: np.ndarray) -> np.n
 class _Continuation:
     """Pseudo-arclength continuation of G(z, e) = 0 from the equilibrium (module docstring)."""
 
-    def __init__(self, family: _Family, tolerance: float, max_step: float):
+    def __init__(self, family: Family, tolerance: float, max_step: float):
         self.family = family
         self.tolerance = tolerance
         self.max_step = max_step
@@ -430,7 +217,7 @@ class _Continuation:
                 return None
             self.jacobian = _broyden(self.jacobian, step, g_new - g)
             x, g = trial, g_new
-            if _error_norm(g, self.weight[:m]) <= self.tolerance:
+            if error_norm(g, self.weight[:m]) <= self.tolerance:
                 return x, iteration
         return None
 
@@ -539,7 +326,7 @@ def periodic_branch(
     checks.instance(system, "system", TetheredSystem, "a TetheredSystem (tc.load_system(path))")
     if stop is not None and not 0.0 <= checks.finite_number(stop, "stop") < 0.9:
         raise InputError("stop", f"must be an eccentricity in [0, 0.9) (got {stop})")
-    family = _Family(system, integrator_tolerance)
+    family = Family(system, integrator_tolerance)
     return _continue(family, stop, monodromy, tolerance, max_step, max_points, progress)
 
 
@@ -568,7 +355,7 @@ def _require_fixed_lengths(system: TetheredSystem) -> None:
 
 
 def _continue(
-    family: _Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int, progress: bool
+    family: Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int, progress: bool
 ) -> Branch:
     if stop is not None and not 0.0 <= stop < 0.9:
         raise ValueError(f"orbit.eccentricity: must be in [0, 0.9) (got {stop})")
@@ -585,9 +372,7 @@ def _continue(
         bar.close()
 
 
-def _walk(
-    family: _Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int, bar
-) -> Branch:
+def _walk(family: Family, stop: float | None, monodromy: bool, tolerance: float, max_step: float, max_points: int, bar) -> Branch:
     walk = _Continuation(family, tolerance, max_step)
     branch = walk.branch
     if monodromy or stop == 0.0:
@@ -670,7 +455,7 @@ def periodic_orbit(
     tolerance, integrator_tolerance, max_step = _continuation_options(tolerance, integrator_tolerance, max_step, progress)
     model = model_of(model, "model")
     target = model.system.orbit.eccentricity
-    family = _Family(model.system, integrator_tolerance)
+    family = Family(model.system, integrator_tolerance)
     family.flow(target, model)  # the caller's model serves the target eccentricity
     branch = _continue(family, target, False, tolerance, max_step, MAX_POINTS, progress)
     return branch.orbit(len(branch.points) - 1)

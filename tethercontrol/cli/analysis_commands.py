@@ -116,7 +116,7 @@ def _print_normalised_sensitivities(model: Model, modes, sensitivity: np.ndarray
 
 def floquet_command(args: argparse.Namespace) -> int:
     from tethercontrol.analysis.floquet import floquet
-    from tethercontrol.analysis.periodic import PeriodicOrbitError
+    from tethercontrol.analysis.periodic_results import PeriodicOrbitError
 
     try:
         system = read_system(args.file)
