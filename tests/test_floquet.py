@@ -165,7 +165,7 @@ def _dumbbell_rhs(e: float, n: float):
 def _independent_dumbbell(e: float, guess: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Periodic (theta, theta') at perigee by Newton's method on DOP853 integrations of the pitch
     equation and its variation, with the pitch and roll multipliers."""
-    n = math.sqrt(tc.system.definition.MU_EARTH / SEMI_MAJOR_AXIS**3)
+    n = math.sqrt(tc.system.orbit.MU_EARTH / SEMI_MAJOR_AXIS**3)
     period = 2.0 * math.pi / n
     rhs = _dumbbell_rhs(e, n)
     _, nu_rate0, _ = _kepler(e, n, 0.0)
@@ -306,7 +306,7 @@ def test_cli_floquet_says_before_the_work_that_a_large_system_takes_minutes(tmp_
 def test_cli_floquet_prints_the_json_of_a_dumbbell(capsys):
     """examples/floquet/dumbbell_elliptic.toml: a rigid dumbbell (modes all 0) on e = 0.1."""
     payload = _floquet_json(capsys, DUMBBELL_FILE)
-    assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.definition.MU_EARTH / 8.0e6**3), rel=1e-12)
+    assert payload["period"] == pytest.approx(2.0 * math.pi / math.sqrt(tc.system.orbit.MU_EARTH / 8.0e6**3), rel=1e-12)
     assert len(payload["multipliers"]) == 4
     for entry in payload["multipliers"]:
         assert set(entry) == {"real", "imag", "modulus", "kind"}

@@ -6,7 +6,7 @@ import pytest
 import tethercontrol as tc
 from tethercontrol import cli
 from tethercontrol.model import surface
-from tethercontrol.system.definition import EARTH_EQUATORIAL_RADIUS
+from tethercontrol.system.orbit import EARTH_EQUATORIAL_RADIUS
 from tethercontrol.system.profiles import PaperEq32
 
 M1, M2 = 1.0e4, 2.5e3  # kg: body 1 hangs m2 l / (m1 + m2) = l / 5 below the centre of mass (massless link)

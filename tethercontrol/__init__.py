@@ -26,8 +26,10 @@ from tethercontrol.sim.contract import ContinuousController, SampledController
 from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
-from tethercontrol.system.definition import Body, InitialConditions, Modes, Orbit, SystemDefinitionError, Tether, TetheredSystem
+from tethercontrol.system.definition import Body, InitialConditions, Modes, Tether, TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system, loads_system
+from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.system.variants import chain, crawling, segmented
 from tethercontrol.version import PACKAGE_VERSION
 

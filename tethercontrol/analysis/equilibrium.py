@@ -22,8 +22,9 @@ from tethercontrol.errors import InputError, SolverError
 from tethercontrol.model.coordinates import driven_crawlers
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
-from tethercontrol.system.definition import InitialConditions, SystemDefinitionError, TetheredSystem
+from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.system.parameters import parameter_table, structure_of
+from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.system.variants import reference_system
 
 

@@ -25,7 +25,9 @@ from tethercontrol.analysis.linear import damping_coefficient, linearize_at
 from tethercontrol.analysis.periodic_results import Branch, BranchPoint, PeriodicOrbit, PeriodicOrbitError, error_norm
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
-from tethercontrol.system.definition import Orbit, SystemDefinitionError, TetheredSystem
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.system.variants import reference_system
 
 IN_PLANE = ("theta", "length", "xi", "eta")

@@ -30,7 +30,8 @@ from tethercontrol.model.plant import Model
 from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
-from tethercontrol.system.definition import Modes, Orbit, TetheredSystem
+from tethercontrol.system.definition import Modes, TetheredSystem
+from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.variants import chain
 
 ORBITS = 3

@@ -18,7 +18,7 @@ from tethercontrol.analysis.modal import modal_analysis
 from tethercontrol.cli.arguments import EXIT_FAILED, distinct, read_system, reason
 from tethercontrol.model.coordinates import Coordinates, input_names
 from tethercontrol.model.plant import Model
-from tethercontrol.system.definition import SystemDefinitionError
+from tethercontrol.system.validation import SystemDefinitionError
 
 # floquet on the 21-body flexible chain (200 states) worked 300 s; TECS (30 states) takes seconds.
 LARGE_FLOQUET_STATES = 60

@@ -13,8 +13,9 @@ from collections.abc import Callable, Sequence
 from tethercontrol import checks, paths
 from tethercontrol.errors import InputError
 from tethercontrol.system import presets
-from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
+from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system
+from tethercontrol.system.validation import SystemDefinitionError
 
 EXIT_FAILED = 1
 

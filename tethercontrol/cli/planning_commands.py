@@ -10,7 +10,7 @@ import sys
 import numpy as np
 
 from tethercontrol.cli.arguments import EXIT_FAILED, integer_flag, non_negative_flag, output_file, read_system
-from tethercontrol.system.definition import SystemDefinitionError
+from tethercontrol.system.validation import SystemDefinitionError
 
 
 def optimize_deployment_command(args: argparse.Namespace) -> int:

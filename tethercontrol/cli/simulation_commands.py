@@ -18,8 +18,9 @@ from tethercontrol.cli.arguments import EXIT_FAILED, STOPPED_EARLY, distinct, re
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
 from tethercontrol.system import presets
-from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
+from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.files import load_system
+from tethercontrol.system.validation import SystemDefinitionError
 
 
 def simulate_command(args: argparse.Namespace) -> int:

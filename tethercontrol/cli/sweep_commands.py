@@ -17,8 +17,8 @@ from tethercontrol.cli.arguments import (
     note,
     output_folder,
 )
-from tethercontrol.system.definition import SystemDefinitionError
 from tethercontrol.system.files import ConfigError
+from tethercontrol.system.validation import SystemDefinitionError
 
 # tc.sweep's and read_sweep's arguments, as the sweep commands spell them
 

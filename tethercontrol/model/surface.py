@@ -21,7 +21,8 @@ import numpy as np
 
 from tethercontrol.model.plant import Model
 from tethercontrol.model.tether_templates import TENSION_POINTS
-from tethercontrol.system.definition import Orbit, SystemDefinitionError
+from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.validation import SystemDefinitionError
 
 INTERIOR = np.linspace(0.0, 1.0, TENSION_POINTS)[1:-1]  # s of the tether points between the bodies
 

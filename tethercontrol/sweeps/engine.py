@@ -42,7 +42,7 @@ from tethercontrol.sweeps.report import SweepResult
 from tethercontrol.sweeps.runner import ChunkResult, WorkerReport, run_chunk, warm_up
 from tethercontrol.sweeps.spec import SweepSpec, load_sweep
 from tethercontrol.sweeps.store import SweepStore, disk_free, human_bytes, results_size
-from tethercontrol.system.definition import SystemDefinitionError
+from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.version import PACKAGE_VERSION
 
 CHUNKS_PER_WORKER = 25  # tasks per worker at least: the idle tail (about half a task per worker) stays ~2 %

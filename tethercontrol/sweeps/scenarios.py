@@ -26,7 +26,8 @@ from typing import TYPE_CHECKING, Any
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
-from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.system.validation import SystemDefinitionError
 
 if TYPE_CHECKING:
     from tethercontrol.sweeps.spec import SweepSpec

@@ -52,9 +52,10 @@ from tethercontrol.model.coordinates import Coordinates
 from tethercontrol.sweeps.metrics import metric_names
 from tethercontrol.sweeps.scenarios import SCENARIOS, Scenario
 from tethercontrol.system import presets
-from tethercontrol.system.definition import InitialConditions, SystemDefinitionError, TetheredSystem
+from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system
 from tethercontrol.system.parameters import parameter_names, with_parameters
+from tethercontrol.system.validation import SystemDefinitionError
 
 TOP_KEYS = {"system", "scenario", "duration", "runs", "seed", "rtol", "atol", "dispersions", "grid", "options", "limits"}
 DISTRIBUTIONS = ("normal", "uniform", "list")

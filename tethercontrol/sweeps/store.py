@@ -38,8 +38,9 @@ import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from tethercontrol.sweeps.spec import SweepSpec
-from tethercontrol.system.definition import SystemDefinitionError, TetheredSystem
+from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.parameters import parameter_table, structure_of
+from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.version import PACKAGE_VERSION
 
 MANIFEST = "_manifest.json"

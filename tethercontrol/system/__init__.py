@@ -6,17 +6,10 @@ format, ``profiles`` the length laws, ``parameters`` the parameter vector of a s
 """
 
 from tethercontrol.system import presets
-from tethercontrol.system.definition import (
-    Body,
-    Crawler,
-    InitialConditions,
-    Modes,
-    Orbit,
-    SystemDefinitionError,
-    Tether,
-    TetheredSystem,
-)
+from tethercontrol.system.definition import Body, Crawler, InitialConditions, Modes, Tether, TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system, loads_system
+from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.system.variants import (
     chain,
     crawling,

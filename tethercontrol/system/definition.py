@@ -4,14 +4,11 @@ Conventions (docs/conventions.md): SI units; bodies are numbered from the lowest
 tether j joins body j and body j+1. A body mass of ``math.inf`` marks a body held at the centre of mass
 (the paper's Table 2, m1 = infinity); at most one body may have it.
 
-Every check raises :class:`SystemDefinitionError` naming the offending field, e.g.
-``tethers[2].density: must be >= 0 (got -1.0)``; the TOML loader prefixes the file name.
+Every check raises ``SystemDefinitionError`` naming the offending field (``validation.py``); the
+orbit and its limits are in ``orbit.py``.
 
-Physical limits checked here: an orbit slower than light whose gravity-gradient rate mu/r^3 is a
-finite, positive (normal) double everywhere on it, and a perigee above the surface
-(``orbit.surface_radius``; for Earth's mu, the default, :data:`EARTH_EQUATORIAL_RADIUS`); a chain shorter than the perigee radius; a
-massless tether (density 0) must be a rigid link (all mode counts 0: elastic modes without mass make
-the mass matrix singular); at most :data:`MAX_LONGITUDINAL_MODES` longitudinal and
+Physical limits checked here: a chain shorter than the perigee radius; a massless tether (density 0)
+must be a rigid link (all mode counts 0: elastic modes without mass make the mass matrix singular); at most :data:`MAX_LONGITUDINAL_MODES` longitudinal and
 :data:`MAX_TRANSVERSE_MODES` transverse modes per tether; finite initial conditions with positive
 lengths.
 """
@@ -21,14 +18,10 @@ from __future__ import annotations
 import math
 import sys
 from dataclasses import dataclass, field, replace
-from pathlib import Path
 from typing import Literal
 
-from tethercontrol.errors import InputError
-
-MU_EARTH = 3.986004418e14  # m^3/s^2
-EARTH_EQUATORIAL_RADIUS = 6378.137e3  # m (WGS-84); an orbit with Earth's mu must stay above it
-SPEED_OF_LIGHT = 299_792_458.0  # m/s; a Newtonian orbit must be far slower
+from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.validation import finite_field, require
 
 # Mode-count limits per tether and direction. Longitudinal: the basis s^(2k-1) is far from orthogonal;
 # its Gram matrix has condition number ~3e13 at 10 modes (~3e16 = 1/eps at 12), so beyond 10 the modal
@@ -40,48 +33,6 @@ MAX_TRANSVERSE_MODES = 20
 
 LengthControl = Literal["fixed", "prescribed", "tension"]
 Deployer = Literal["lower", "upper"]
-
-
-class SystemDefinitionError(InputError):
-    """A system definition is invalid; ``field`` names the offending key (e.g. ``bodies[1].mass``)."""
-
-
-def _require(condition: bool, field_name: str, message: str) -> None:
-    if not condition:
-        raise SystemDefinitionError(field_name, message)
-
-
-def _finite_number(value: object, field_name: str, *, allow_inf: bool = False) -> float:
-    _require(
-        isinstance(value, (int, float)) and not isinstance(value, bool),
-        field_name,
-        f"must be a number (got {value!r})",
-    )
-    number = float(value)  # type: ignore[arg-type]
-    _require(not math.isnan(number), field_name, "must not be NaN")
-    _require(allow_inf or math.isfinite(number), field_name, f"must be finite (got {number})")
-    return number
-
-
-def read_text(path: Path) -> str:
-    """The UTF-8 text of a file; raises :class:`SystemDefinitionError` (field ``file``) with the
-    reason when it cannot be read or is not UTF-8."""
-    try:
-        return path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise SystemDefinitionError("file", f"cannot be read ({exc.strerror})") from None
-    except UnicodeDecodeError as exc:
-        raise SystemDefinitionError(
-            "file", f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
-        ) from None
-
-
-def _gravity_gradient(mu: float, radius: float) -> float | None:
-    """mu / r^3 [1/s^2], or None where r^3 overflows."""
-    try:
-        return mu / radius**3
-    except (OverflowError, ZeroDivisionError):
-        return None
 
 
 @dataclass(frozen=True)
@@ -100,8 +51,8 @@ class Body:
     name: str = ""
 
     def validate(self, where: str) -> None:
-        mass = _finite_number(self.mass, f"{where}.mass", allow_inf=True)
-        _require(mass > 0.0, f"{where}.mass", f"must be positive (got {mass})")
+        mass = finite_field(self.mass, f"{where}.mass", allow_inf=True)
+        require(mass > 0.0, f"{where}.mass", f"must be positive (got {mass})")
 
 
 @dataclass(frozen=True)
@@ -123,14 +74,14 @@ class Modes:
     def validate(self, where: str) -> None:
         for name in ("longitudinal", "in_plane", "out_of_plane"):
             value = getattr(self, name)
-            _require(
+            require(
                 isinstance(value, int) and not isinstance(value, bool),
                 f"{where}.{name}",
                 f"must be an integer (got {value!r})",
             )
-            _require(value >= 0, f"{where}.{name}", f"must be >= 0 (got {value})")
+            require(value >= 0, f"{where}.{name}", f"must be >= 0 (got {value})")
             limit = MAX_LONGITUDINAL_MODES if name == "longitudinal" else MAX_TRANSVERSE_MODES
-            _require(
+            require(
                 value <= limit,
                 f"{where}.{name}",
                 f"must be <= {limit} (got {value}): "
@@ -192,35 +143,35 @@ class Tether:
         return 1.0 if self.deployer == "lower" else 0.0
 
     def validate(self, where: str) -> None:
-        length = _finite_number(self.length, f"{where}.length")
-        _require(length > 0.0, f"{where}.length", f"must be positive (got {length})")
+        length = finite_field(self.length, f"{where}.length")
+        require(length > 0.0, f"{where}.length", f"must be positive (got {length})")
         # Angles' inertia goes as m l^2: below ~1e-154 m it underflows and the mass matrix is singular.
-        _require(
+        require(
             length * length >= sys.float_info.min, f"{where}.length", f"too short: length^2 underflows a double (got {length})"
         )
-        density = _finite_number(self.density, f"{where}.density")
-        _require(density >= 0.0, f"{where}.density", f"must be >= 0 (got {density})")
-        stiffness = _finite_number(self.axial_stiffness, f"{where}.axial_stiffness")
-        _require(stiffness > 0.0, f"{where}.axial_stiffness", f"must be positive (got {stiffness})")
-        _require(isinstance(self.modes, Modes), f"{where}.modes", "must be a Modes")
+        density = finite_field(self.density, f"{where}.density")
+        require(density >= 0.0, f"{where}.density", f"must be >= 0 (got {density})")
+        stiffness = finite_field(self.axial_stiffness, f"{where}.axial_stiffness")
+        require(stiffness > 0.0, f"{where}.axial_stiffness", f"must be positive (got {stiffness})")
+        require(isinstance(self.modes, Modes), f"{where}.modes", "must be a Modes")
         self.modes.validate(f"{where}.modes")
-        _require(
+        require(
             self.length_control in ("fixed", "prescribed", "tension"),
             f"{where}.length_control",
             f"must be 'fixed', 'prescribed' or 'tension' (got {self.length_control!r})",
         )
-        _require(
+        require(
             self.deployer in ("lower", "upper"),
             f"{where}.deployer",
             f"must be 'lower' or 'upper' (got {self.deployer!r})",
         )
         if self.alpha is not None:
-            _finite_number(self.alpha, f"{where}.alpha")
+            finite_field(self.alpha, f"{where}.alpha")
         if self.length_control == "prescribed":
-            _require(self.profile is not None, f"{where}.profile", "required when length_control = 'prescribed'")
+            require(self.profile is not None, f"{where}.profile", "required when length_control = 'prescribed'")
             self.profile.validate(f"{where}.profile", initial_length=length)  # type: ignore[attr-defined]
         else:
-            _require(
+            require(
                 self.profile is None,
                 f"{where}.profile",
                 f"only allowed with length_control = 'prescribed' (got {self.length_control!r})",
@@ -230,7 +181,7 @@ class Tether:
         """Elastic modes need mass: without it the mass matrix is singular, so a massless tether
         (density 0) must be a rigid link (checked with the whole system, after the tether count)."""
         m = self.modes
-        _require(
+        require(
             self.density > 0.0 or m.total == 0,
             f"{where}.modes",
             "a massless tether (density = 0) must be a rigid link with every mode count 0 "
@@ -246,120 +197,6 @@ class Tether:
     def length_is_dof(self) -> bool:
         """Its length is a generalised coordinate (``length_control = "tension"``)."""
         return self.length_control == "tension"
-
-
-@dataclass(frozen=True)
-class Orbit:
-    """Keplerian orbit of the system's centre of mass: circular (``radius``) or elliptic
-    (``semi_major_axis`` and ``eccentricity``).
-
-    Attributes
-    ----------
-    radius : float or None
-        Radius of a circular orbit [m].
-    semi_major_axis : float or None
-        Semi-major axis of an elliptic orbit [m] (instead of ``radius``).
-    eccentricity : float
-        0 for a circular orbit.
-    true_anomaly : float
-        True anomaly at t = 0 [rad] (0: perigee).
-    mu : float
-        Gravitational parameter [m^3/s^2]; default: the Earth's.
-    surface_radius : float or None
-        Radius of the attracting body's surface [m], below which no body or tether point may go
-        (``surface.py``); default (None): the Earth's equatorial radius when ``mu`` is the Earth's, no
-        surface (0) for any other mu. ``surface`` gives the value in force.
-    """
-
-    radius: float | None = None
-    semi_major_axis: float | None = None
-    eccentricity: float = 0.0
-    true_anomaly: float = 0.0
-    mu: float = MU_EARTH
-    surface_radius: float | None = None
-
-    def validate(self, where: str = "orbit") -> None:
-        mu = _finite_number(self.mu, f"{where}.mu")
-        _require(mu > 0.0, f"{where}.mu", f"must be positive (got {mu})")
-        if self.radius is not None:
-            _require(
-                self.semi_major_axis is None,
-                f"{where}.semi_major_axis",
-                "give either radius (circular) or semi_major_axis + eccentricity, not both",
-            )
-            size_key = f"{where}.radius"
-            radius = _finite_number(self.radius, size_key)
-            _require(radius > 0.0, size_key, f"must be positive (got {radius})")
-            _require(self.eccentricity == 0.0, f"{where}.eccentricity", "a circular orbit (radius) has none")
-        else:
-            _require(self.semi_major_axis is not None, f"{where}.radius", "give radius or semi_major_axis")
-            size_key = f"{where}.semi_major_axis"
-            radius = _finite_number(self.semi_major_axis, size_key)
-            _require(radius > 0.0, size_key, f"must be positive (got {radius})")
-        ecc = _finite_number(self.eccentricity, f"{where}.eccentricity")
-        _require(0.0 <= ecc < 0.9, f"{where}.eccentricity", f"must be in [0, 0.9) (got {ecc})")
-        _finite_number(self.true_anomaly, f"{where}.true_anomaly")
-        if self.surface_radius is not None:
-            surface = _finite_number(self.surface_radius, f"{where}.surface_radius")
-            _require(surface >= 0.0, f"{where}.surface_radius", f"must be >= 0 (got {surface})")
-        perigee = radius * (1.0 - ecc)
-        _require(
-            perigee > self.surface,
-            size_key,
-            f"{'perigee ' if ecc else ''}radius {perigee:.6g} m is not above the surface ({self.surface_description})",
-        )
-        speed = math.sqrt(mu / perigee * (1.0 + ecc))  # at perigee (vis-viva)
-        _require(
-            speed < SPEED_OF_LIGHT,
-            size_key,
-            f"the orbital speed {speed:.3g} m/s (mu = {mu:.6g} m^3/s^2) is not below the speed of light: "
-            "Newtonian mechanics does not apply",
-        )
-        # mu/r^3 sets the orbital rate and the gravity gradient: it must be a finite, normal double
-        # from perigee (largest) to apogee (smallest), or the equations overflow or vanish.
-        for r in (perigee, radius * (1.0 + ecc)):
-            gradient = _gravity_gradient(mu, r)
-            _require(
-                gradient is not None and sys.float_info.min < gradient < math.inf,
-                size_key,
-                f"mu/r^3 at r = {r:.6g} m (mu = {mu:.6g} m^3/s^2) over- or underflows a double: no usable orbital rate",
-            )
-
-    @property
-    def a(self) -> float:
-        """Semi-major axis [m] (the radius of a circular orbit)."""
-        return float(self.radius if self.radius is not None else self.semi_major_axis)  # type: ignore[arg-type]
-
-    @property
-    def perigee(self) -> float:
-        """Perigee radius a (1 - e) [m] (the radius of a circular orbit)."""
-        return self.a * (1.0 - self.eccentricity)
-
-    @property
-    def surface(self) -> float:
-        """The surface radius in force [m] (``surface_radius``, or its default)."""
-        if self.surface_radius is not None:
-            return float(self.surface_radius)
-        return EARTH_EQUATORIAL_RADIUS if self.mu == MU_EARTH else 0.0
-
-    @property
-    def surface_description(self) -> str:
-        """The surface in words, for messages: its radius and where it comes from."""
-        if self.surface_radius is not None:
-            return f"orbit.surface_radius = {self.surface:.7g} m"
-        if self.mu == MU_EARTH:
-            return f"the Earth's equatorial radius {EARTH_EQUATORIAL_RADIUS:.7g} m, the default for Earth's mu"
-        return "none: mu is not the Earth's and orbit.surface_radius is not set"
-
-    @property
-    def is_circular(self) -> bool:
-        """Eccentricity 0."""
-        return self.eccentricity == 0.0
-
-    @property
-    def mean_motion(self) -> float:
-        """Mean motion n = sqrt(mu/a^3) [rad/s]; the orbital rate Omega_c of a circular orbit."""
-        return math.sqrt(self.mu / self.a**3)
 
 
 @dataclass(frozen=True)
@@ -384,9 +221,9 @@ class InitialConditions:
         rates = ((f"{name.removesuffix('_dot')}_dot", value) for name, value in self.qdot.items())
         for name, value in (*self.q.items(), *rates):
             where = initial_key(name)
-            number = _finite_number(value, where)
+            number = finite_field(value, where)
             if name.startswith("length_") and not name.endswith("_dot"):
-                _require(number > 0.0, where, f"must be positive (got {number})")
+                require(number > 0.0, where, f"must be positive (got {number})")
 
 
 @dataclass(frozen=True)
@@ -465,8 +302,8 @@ class TetheredSystem:
         self.validate()
 
     def validate(self) -> None:
-        _require(len(self.bodies) >= 2, "bodies", f"need at least 2 bodies (got {len(self.bodies)})")
-        _require(
+        require(len(self.bodies) >= 2, "bodies", f"need at least 2 bodies (got {len(self.bodies)})")
+        require(
             len(self.tethers) == len(self.bodies) - 1,
             "tethers",
             f"need exactly bodies-1 = {len(self.bodies) - 1} tethers (got {len(self.tethers)})",
@@ -477,25 +314,25 @@ class TetheredSystem:
             tether.validate(f"tethers[{j}]")
             tether.validate_mass(f"tethers[{j}]")
         infinite = [i for i, b in enumerate(self.bodies, start=1) if math.isinf(b.mass)]
-        _require(len(infinite) <= 1, "bodies", f"at most one body may have infinite mass (got {infinite})")
+        require(len(infinite) <= 1, "bodies", f"at most one body may have infinite mass (got {infinite})")
         self.orbit.validate("orbit")
         self._validate_chain_length()
-        zeta = _finite_number(self.structural_damping_ratio, "structural_damping_ratio")
-        _require(0.0 <= zeta < 1.0, "structural_damping_ratio", f"must be in [0, 1) (got {zeta})")
+        zeta = finite_field(self.structural_damping_ratio, "structural_damping_ratio")
+        require(0.0 <= zeta < 1.0, "structural_damping_ratio", f"must be in [0, 1) (got {zeta})")
         self._validate_deployer_masses()
         self._validate_crawlers()
         finite_mass = sum(b.mass for b in self.bodies if math.isfinite(b.mass)) + sum(t.density * t.length for t in self.tethers)
-        _require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
+        require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
         if zeta > 0.0:
-            _require(
+            require(
                 any(t.modes.longitudinal for t in self.tethers),
                 "structural_damping_ratio",
                 "needs a tether with a longitudinal mode (its lowest frequency sets the damping coefficient)",
             )
         self.initial.validate()
         if self.simulation_duration is not None:
-            duration = _finite_number(self.simulation_duration, "simulation.duration")
-            _require(duration > 0.0, "simulation.duration", f"must be positive (got {duration})")
+            duration = finite_field(self.simulation_duration, "simulation.duration")
+            require(duration > 0.0, "simulation.duration", f"must be positive (got {duration})")
 
     def _validate_chain_length(self) -> None:
         """The chain (its longest, over prescribed profiles) must be shorter than the perigee radius: a
@@ -503,7 +340,7 @@ class TetheredSystem:
         tethers far shorter than the orbit)."""
         longest = sum(t.length if t.profile is None else max(t.length, t.profile.max_length) for t in self.tethers)  # type: ignore[attr-defined]
         perigee = self.orbit.perigee
-        _require(
+        require(
             longest < perigee,
             "tethers",
             f"the chain is {longest:.6g} m long, not shorter than the perigee radius {perigee:.6g} m",
@@ -526,7 +363,7 @@ class TetheredSystem:
                 if least < 0.0:
                     worst += least
                     causes.append(j)
-            _require(
+            require(
                 worst > 0.0,
                 f"tethers[{causes[0]}].profile" if causes else f"bodies[{i}].mass",
                 f"paying out {body.mass - worst:.6g} kg of tether (tethers {causes}) empties body {i} (mass {body.mass:.6g} kg)",
@@ -537,26 +374,26 @@ class TetheredSystem:
         seen: set[int] = set()
         for k, crawler in enumerate(self.crawlers, start=1):
             where = f"crawlers[{k}]"
-            _require(isinstance(crawler, Crawler), where, "must be a Crawler")
-            _require(
+            require(isinstance(crawler, Crawler), where, "must be a Crawler")
+            require(
                 isinstance(crawler.body, int) and 2 <= crawler.body <= self.n_bodies - 1,
                 f"{where}.body",
                 f"must be a body with a tether below and above it, 2..{self.n_bodies - 1} (got {crawler.body!r})",
             )
-            _require(
+            require(
                 not seen & {crawler.below, crawler.above},
                 f"{where}.body",
                 f"body {crawler.body} shares a tether with another crawler",
             )
             seen |= {crawler.below, crawler.above}
-            _require(
+            require(
                 (crawler.profile is None) == crawler.driven,
                 f"{where}.profile",
                 "give a profile of s(t) or driven = true (exactly one)",
             )
             below, above = self.tethers[crawler.below - 1], self.tethers[crawler.above - 1]
             for name in ("density", "axial_stiffness"):
-                _require(
+                require(
                     getattr(below, name) == getattr(above, name),
                     f"tethers[{crawler.above}].{name}",
                     f"must equal tethers[{crawler.below}].{name} ({getattr(below, name):.6g}): crawler {crawler.body} rides one continuous tether",
@@ -564,7 +401,7 @@ class TetheredSystem:
             control = "tension" if crawler.driven else "prescribed"
             for j, alpha in ((crawler.below, 0.0), (crawler.above, 1.0)):
                 tether = self.tethers[j - 1]
-                _require(
+                require(
                     tether.length_control == control and tether.reel_alpha == alpha,
                     f"tethers[{j}].length_control",
                     f"follows crawler {crawler.body}: must be {control!r} with alpha = {alpha:g} "

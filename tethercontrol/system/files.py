@@ -12,17 +12,10 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-from tethercontrol.system.definition import (
-    Body,
-    InitialConditions,
-    Modes,
-    Orbit,
-    SystemDefinitionError,
-    Tether,
-    TetheredSystem,
-    read_text,
-)
+from tethercontrol.system.definition import Body, InitialConditions, Modes, Tether, TetheredSystem
+from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.profiles import profile_from_mapping
+from tethercontrol.system.validation import SystemDefinitionError, read_text
 from tethercontrol.system.variants import segmented
 
 TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "crawlers", "initial", "simulation"}

@@ -23,7 +23,8 @@ import re
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from tethercontrol.system.definition import SystemDefinitionError, Tether, TetheredSystem
+from tethercontrol.system.definition import Tether, TetheredSystem
+from tethercontrol.system.validation import SystemDefinitionError
 
 _PATH = re.compile(r"^(bodies|tethers)\[(\d+)\]\.(.+)$")
 

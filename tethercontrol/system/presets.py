@@ -17,7 +17,8 @@ import importlib.resources
 import json
 import math
 
-from tethercontrol.system.definition import Body, InitialConditions, Modes, Orbit, Tether, TetheredSystem
+from tethercontrol.system.definition import Body, InitialConditions, Modes, Tether, TetheredSystem
+from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.profiles import PaperEq32
 from tethercontrol.system.variants import chain, segmented
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from tethercontrol.system.definition import SystemDefinitionError, _finite_number, _require, read_text
+from tethercontrol.system.validation import SystemDefinitionError, finite_field, read_text, require
 
 
 class LengthProfile:
@@ -99,12 +99,12 @@ class _MonotonicLaw(LengthProfile):
         return dataclasses.replace(self, **{name: value})  # type: ignore[type-var]
 
     def validate(self, where: str, initial_length: float) -> None:
-        final = _finite_number(self.final_length, f"{where}.final_length")
-        _require(final > 0.0, f"{where}.final_length", f"must be positive (got {final})")
-        duration = _finite_number(self.duration, f"{where}.duration")
-        _require(duration > 0.0, f"{where}.duration", f"must be positive (got {duration})")
-        start = _finite_number(self.start, f"{where}.start")
-        _require(start >= 0.0, f"{where}.start", f"must be >= 0 (got {start})")
+        final = finite_field(self.final_length, f"{where}.final_length")
+        require(final > 0.0, f"{where}.final_length", f"must be positive (got {final})")
+        duration = finite_field(self.duration, f"{where}.duration")
+        require(duration > 0.0, f"{where}.duration", f"must be positive (got {duration})")
+        start = finite_field(self.start, f"{where}.start")
+        require(start >= 0.0, f"{where}.start", f"must be >= 0 (got {start})")
         del initial_length
 
     @property
@@ -194,8 +194,8 @@ class ConstantSpeed(_MonotonicLaw):
 
     def validate(self, where: str, initial_length: float) -> None:
         super().validate(where, initial_length)
-        ramp = _finite_number(self.ramp, f"{where}.ramp")
-        _require(0.0 < ramp <= 0.5 * self.duration, f"{where}.ramp", f"must be in (0, duration/2] (got {ramp})")
+        ramp = finite_field(self.ramp, f"{where}.ramp")
+        require(0.0 < ramp <= 0.5 * self.duration, f"{where}.ramp", f"must be in (0, duration/2] (got {ramp})")
 
     def breakpoints(self, initial_length: float) -> tuple[float, ...]:
         begin, end = self.start, self.start + self.duration
@@ -290,7 +290,7 @@ class TabulatedProfile(LengthProfile):
         origin = f" (in {self.source})" if self.source else ""
 
         def check(condition: bool, message: str) -> None:
-            _require(condition, f"{where}.file", message + origin)
+            require(condition, f"{where}.file", message + origin)
 
         check(len(self.times) == len(self.lengths), "times and lengths differ in number")
         if self.rates is not None:
@@ -400,20 +400,20 @@ def profile_from_mapping(data: dict, where: str, base: Path | None = None, *, cr
     SystemDefinitionError
         Unknown kind or key, bad number, unreadable or malformed table; the message names the key.
     """
-    _require(isinstance(data, dict), where, f"must be a table (got {type(data).__name__})")
+    require(isinstance(data, dict), where, f"must be a table (got {type(data).__name__})")
     kind = data.get("kind")
-    _require(
+    require(
         isinstance(kind, str) and kind in PROFILE_KINDS, f"{where}.kind", f"must be one of {sorted(PROFILE_KINDS)} (got {kind!r})"
     )
     end = "distance" if crawler else "final_length"
     allowed = {"file"} if kind == "table" else {end, *LAW_KEYS[kind]}
     required = {"file"} if kind == "table" else {end, *LAW_KEYS[kind]} - {"start"}
     unknown = set(data) - allowed - {"kind"}
-    _require(not unknown, f"{where}.{sorted(unknown)[0]}" if unknown else where, "unknown key")
+    require(not unknown, f"{where}.{sorted(unknown)[0]}" if unknown else where, "unknown key")
     missing = required - set(data)
-    _require(not missing, f"{where}.{sorted(missing)[0]}" if missing else where, "required")
+    require(not missing, f"{where}.{sorted(missing)[0]}" if missing else where, "required")
     if kind == "table":
-        _require(isinstance(data["file"], str), f"{where}.file", f"must be a file name (got {data['file']!r})")
+        require(isinstance(data["file"], str), f"{where}.file", f"must be a file name (got {data['file']!r})")
         path = Path(data["file"])
         if not path.is_absolute() and base is not None:
             path = base / path

@@ -19,18 +19,10 @@ import numbers
 from collections.abc import Sequence
 from dataclasses import replace
 
-from tethercontrol.system.definition import (
-    Body,
-    Crawler,
-    InitialConditions,
-    Modes,
-    Orbit,
-    SystemDefinitionError,
-    Tether,
-    TetheredSystem,
-    _require,
-)
+from tethercontrol.system.definition import Body, Crawler, InitialConditions, Modes, Tether, TetheredSystem
+from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.profiles import ConstantSpeed, LengthProfile, PaperEq32, TabulatedProfile
+from tethercontrol.system.validation import SystemDefinitionError, require
 
 
 def segmented(
@@ -59,11 +51,11 @@ def segmented(
     TetheredSystem
         ``segments - 1`` more bodies and tethers; initial conditions dropped (the indices moved).
     """
-    _require(isinstance(segments, int) and segments >= 1, "segments", f"must be an integer >= 1 (got {segments!r})")
-    _require(1 <= tether <= system.n_tethers, "tether", f"must be in 1..{system.n_tethers} (got {tether})")
-    _require(joint_mass > 0.0, "joint_mass", f"must be positive (got {joint_mass})")
+    require(isinstance(segments, int) and segments >= 1, "segments", f"must be an integer >= 1 (got {segments!r})")
+    require(1 <= tether <= system.n_tethers, "tether", f"must be in 1..{system.n_tethers} (got {tether})")
+    require(joint_mass > 0.0, "joint_mass", f"must be positive (got {joint_mass})")
     original = system.tethers[tether - 1]
-    _require(original.length_control == "fixed", f"tethers[{tether}].length_control", "only fixed tethers can be segmented")
+    require(original.length_control == "fixed", f"tethers[{tether}].length_control", "only fixed tethers can be segmented")
     piece = replace(original, length=original.length / segments)
     joints = tuple(Body(joint_mass, f"joint {tether}.{k}") for k in range(1, segments))
     bodies = system.bodies[:tether] + joints + system.bodies[tether:]

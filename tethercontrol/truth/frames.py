@@ -22,7 +22,7 @@ import math
 
 import numpy as np
 
-from tethercontrol.system.definition import Orbit
+from tethercontrol.system.orbit import Orbit
 
 
 def orbit_state(orbit: Orbit) -> tuple[np.ndarray, np.ndarray]:
