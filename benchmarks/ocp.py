@@ -22,7 +22,9 @@ import numpy as np
 import tethercontrol as tc
 from tethercontrol.cases.circular import tecs_one_km
 from tethercontrol.controllers import Limits
-from tethercontrol.controllers.deployment import REDUCED_TOLERANCE, DeploymentError, OcpModel, optimal_deployment
+from tethercontrol.controllers.deployment import optimal_deployment
+from tethercontrol.planning.ocp_model import REDUCED_TOLERANCE, OcpModel
+from tethercontrol.planning.solution import PlanningError
 
 
 def derivative_costs() -> None:
@@ -59,7 +61,7 @@ def solve(label: str, problem=(tecs_one_km, 2, 10.0e3, 5600.0), **options):
     try:
         reel = [f"tension_{tether}"]
         solution = optimal_deployment(system(), reel, final_length=final_length, duration=duration, progress=False, **options)
-    except DeploymentError as exc:
+    except PlanningError as exc:
         solution = exc.last
     elapsed = time.perf_counter() - began
     angles = [name for name in solution.state_names if name.startswith("theta_") and not name.endswith("_dot")]

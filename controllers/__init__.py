@@ -26,7 +26,7 @@ Every family is built the same way: from the linear model or the system, the ``i
 The first four return controllers for ``tc.simulate(..., controller=...)``, and so do
 ``transfer_lqr`` (simulate its ``controller.model``, the crawler driven) and ``periodic_lqr``, which designs about a periodic solution on an elliptic orbit
 (``tc.periodic_orbit``) and returns a sampled controller; the deployment OCP returns a
-:class:`~tethercontrol.controllers.deployment.DeploymentSolution` whose ``profile()`` is replayed
+:class:`~tethercontrol.planning.solution.DeploymentSolution` whose ``profile()`` is replayed
 as a prescribed length, or through a reel by ``rupp(..., profile=solution.profile())``; the
 transfer OCP a :class:`~tethercontrol.controllers.transfer.TransferSolution`, a crawler's law
 (``solution.system(system)`` replays it).
@@ -41,7 +41,8 @@ from __future__ import annotations
 
 import importlib
 
-# name -> module that defines it (PEP 562). The families are functions whose names differ from every
+# name -> module that defines it (PEP 562): a submodule, or a module of the package by its full name.
+# The families are functions whose names differ from every
 # submodule's: importing a submodule binds it as a package attribute, which would hide a function.
 _EXPORTS = {
     "Limits": "limits",
@@ -53,15 +54,16 @@ _EXPORTS = {
     "rupp": "tension",
     "libration_feedback": "tension",
     "optimal_deployment": "deployment",
-    "DeploymentError": "deployment",
-    "DeploymentSolution": "deployment",
+    "PlanningError": "tethercontrol.planning.solution",
+    "DeploymentError": "tethercontrol.planning.solution",  # PlanningError, by its former name
+    "DeploymentSolution": "tethercontrol.planning.solution",
     "optimal_transfer": "transfer",
     "TransferSolution": "transfer",
     "transfer_lqr": "transfer",
     "ClosedLoopComparison": "analysis",
     "closed_loop_linear": "analysis",
     "key_figures": "analysis",
-    "passive_system": "analysis",
+    "passive_system": "tethercontrol.system.variants",
     "periodic_lqr": "periodic_quadratic",
     "PeriodicLQRDesign": "periodic_quadratic",
     "PeriodicRiccatiError": "periodic_quadratic",
@@ -74,7 +76,8 @@ _EXPORTS = {
 
 def __getattr__(name: str):
     if name in _EXPORTS:
-        return getattr(importlib.import_module(f".{_EXPORTS[name]}", __name__), name)
+        module = _EXPORTS[name]
+        return getattr(importlib.import_module(module if module.startswith("tethercontrol.") else f".{module}", __name__), name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

@@ -28,6 +28,7 @@ import dataclasses
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import casadi as ca
 import numpy as np
@@ -35,11 +36,13 @@ import numpy as np
 from tethercontrol import checks
 from tethercontrol.analysis.equilibrium import equilibrium
 from tethercontrol.analysis.linear import linearize
-from tethercontrol.controllers.deployment import DeploymentSolution, OcpModel, OcpSettings, check_problem, solve_ocp, solved
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import lqr
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
+from tethercontrol.planning.ocp_model import OcpModel
+from tethercontrol.planning.solution import DeploymentSolution, solved
+from tethercontrol.planning.transcription import OcpOptions, OcpSettings, check_duration, solve_ocp
 from tethercontrol.sim.contract import ContinuousController
 from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
@@ -118,14 +121,7 @@ def optimal_transfer(
     duration: float,
     weights: Mapping[str, float] | None = None,
     limits: Limits | None = None,
-    intervals: int = 28,
-    samples: int = 4,
-    free_final_time: bool = False,
-    time_bounds: tuple[float, float] | None = None,
-    warm_start: DeploymentSolution | None = None,
-    flexible: bool = False,
-    max_iterations: int = 100,
-    progress: bool = True,
+    **options: Any,
 ) -> TransferSolution:
     """Solve the transfer OCP (module docstring): the crawler from rest at the stationkeeping
     equilibrium to rest ``distance`` further along its tether.
@@ -139,9 +135,9 @@ def optimal_transfer(
     distance
         The distance s to cover [m], towards body k + 1 when positive; the crawler must stay strictly
         between bodies k - 1 and k + 1.
-    duration, weights, limits, intervals, samples, free_final_time, time_bounds, warm_start, flexible,
-    max_iterations, progress
-        As :func:`~tethercontrol.controllers.deployment.optimal_deployment`; the reel rate and
+    duration, weights, limits, **options
+        As :func:`~tethercontrol.controllers.deployment.optimal_deployment` (``max_iterations``
+        default 100); the reel rate and
         acceleration limits bound |s'| [m/s] and |s''| [m/s^2], the tension floor every tension the
         OCP model reports (not the drive).
 
@@ -152,7 +148,7 @@ def optimal_transfer(
 
     Raises
     ------
-    DeploymentError
+    PlanningError
         IPOPT did not solve the problem; ``error.last`` holds the last iterate.
     ValueError
         A bad input name, distance, weight, limit or problem size (the message names it).
@@ -164,15 +160,12 @@ def optimal_transfer(
             f"distance: must be nonzero and keep body {body} between bodies {body - 1} and {body + 1}, "
             f"in ({-below:g}, {above:g}) m (got {distance!r})"
         )
-    check_problem(duration, intervals, samples, time_bounds, max_iterations)
+    check_duration(duration)
+    transcription = OcpOptions.of("optimal_transfer", MAX_ITERATIONS, options)
     settings = OcpSettings.of("optimal_transfer", weights, limits, distance, duration)
     began = time.perf_counter()
-    ocp = OcpModel(transfer_system(system, body), {body - 1: 1.0, body: -1.0}, flexible, crawlers=(body,))
-    fields, drives = solve_ocp(
-        ocp, 0.0, distance, duration, settings, intervals=intervals, samples=samples, free_final_time=free_final_time,
-        time_bounds=time_bounds, warm_start=warm_start, max_iterations=max_iterations, progress=progress,
-        acceptable=ACCEPTABLE,
-    )  # fmt: skip
+    ocp = OcpModel(transfer_system(system, body), {body - 1: 1.0, body: -1.0}, transcription.flexible, crawlers=(body,))
+    fields, drives = solve_ocp(ocp, 0.0, distance, duration, settings, transcription, acceptable=ACCEPTABLE)
     solution = TransferSolution(**fields, solve_time=time.perf_counter() - began, body=body, drive=drives[:, 0])
     return solved(solution)
 
@@ -182,6 +175,7 @@ def optimal_transfer(
 # valley of three lightly damped librations; measured), so tol = 1e-6 is never met. Accept once three
 # successive iterates change the objective by < 1e-3 (its unit: the residual of a 0.01 rad libration)
 # with a scaled NLP error < 1e-2.
+MAX_ITERATIONS = 100  # IPOPT's default iteration cap for a transfer
 ACCEPTABLE = {"acceptable_tol": 1e-2, "acceptable_obj_change_tol": 1e-3, "acceptable_iter": 3}
 
 

@@ -14,7 +14,8 @@ import tethercontrol as tc
 from tethercontrol.cases.circular import deployment_figures, deployment_replays, tecs_one_km
 from tethercontrol.cli import main
 from tethercontrol.controllers import Limits
-from tethercontrol.controllers.deployment import DeploymentError, optimal_deployment
+from tethercontrol.controllers.deployment import optimal_deployment
+from tethercontrol.planning.solution import PlanningError
 from tethercontrol.system.profiles import TabulatedProfile
 
 
@@ -157,7 +158,7 @@ def flexible_pair():
     reduced = optimal_deployment(_flexible_dumbbell(), **FLEXIBLE)
     try:
         flexible = optimal_deployment(_flexible_dumbbell(), **FLEXIBLE, flexible=True, warm_start=reduced, max_iterations=5)
-    except DeploymentError as exc:
+    except PlanningError as exc:
         assert "Maximum_Iterations_Exceeded" in str(exc)
         flexible = exc.last
     return reduced, flexible

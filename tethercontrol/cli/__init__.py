@@ -193,4 +193,3 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (EquilibriumError, ValueError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_FAILED
-

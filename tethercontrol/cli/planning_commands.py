@@ -15,7 +15,8 @@ from tethercontrol.system.validation import SystemDefinitionError
 
 def optimize_deployment_command(args: argparse.Namespace) -> int:
     from tethercontrol.controllers import Limits
-    from tethercontrol.controllers.deployment import DeploymentError, optimal_deployment
+    from tethercontrol.controllers.deployment import optimal_deployment
+    from tethercontrol.planning.solution import PlanningError
 
     system = read_system(args.file)
     if not 1 <= args.tether <= system.n_tethers:
@@ -36,7 +37,7 @@ def optimize_deployment_command(args: argparse.Namespace) -> int:
         solution = optimal_deployment(system, reel, **options)
         if args.flexible:  # refine on the flexible model from the reduced optimum
             solution = optimal_deployment(system, reel, flexible=True, warm_start=solution, **options)
-    except DeploymentError as exc:
+    except PlanningError as exc:
         print(f"error: {exc}", file=sys.stderr)
         solution, status = exc.last, EXIT_FAILED
     else:
@@ -47,8 +48,8 @@ def optimize_deployment_command(args: argparse.Namespace) -> int:
 
 def optimize_transfer_command(args: argparse.Namespace) -> int:
     from tethercontrol.controllers import Limits
-    from tethercontrol.controllers.deployment import DeploymentError
     from tethercontrol.controllers.transfer import optimal_transfer
+    from tethercontrol.planning.solution import PlanningError
 
     system = read_system(args.file)
     if not 2 <= args.crawler <= system.n_bodies - 1:
@@ -71,7 +72,7 @@ def optimize_transfer_command(args: argparse.Namespace) -> int:
     )
     try:
         solution = optimal_transfer(system, [f"drive_{args.crawler}"], **options)
-    except DeploymentError as exc:
+    except PlanningError as exc:
         print(f"error: {exc}", file=sys.stderr)
         solution, status = exc.last, EXIT_FAILED
     else:
@@ -85,7 +86,7 @@ def optimize_transfer_command(args: argparse.Namespace) -> int:
 
 def ocp_arguments(parser: argparse.ArgumentParser, out: str, columns: str) -> None:
     """The flags every kinematic OCP command shares (intervals, floor, iterations, output, progress)."""
-    from tethercontrol.controllers.deployment import MAX_INTERVALS
+    from tethercontrol.planning.transcription import MAX_INTERVALS
 
     parser.add_argument(
         "--intervals",
