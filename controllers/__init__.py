@@ -31,7 +31,7 @@ as a prescribed length, or through a reel by ``rupp(..., profile=solution.profil
 transfer OCP a :class:`~tethercontrol.controllers.transfer.TransferSolution`, a crawler's law
 (``solution.system(system)`` replays it).
 Closed-loop analysis (``analysis.py``): :func:`passive_system` (the open-loop reference, reels
-locked), :class:`ClosedLoopComparison`, :func:`closed_loop_linear`, :func:`key_figures`.
+locked), :class:`ClosedLoopComparison`, :func:`closed_loop_linear`, :func:`key_figures` (``sim/metrics.py``).
 
 Names load on first use, so ``tc.controllers`` costs nothing until a family is used (python-control
 for LQR and MPC, cvxpy for MPC).
@@ -62,7 +62,7 @@ _EXPORTS = {
     "transfer_lqr": "transfer",
     "ClosedLoopComparison": "analysis",
     "closed_loop_linear": "analysis",
-    "key_figures": "analysis",
+    "key_figures": "tethercontrol.sim.metrics",
     "passive_system": "tethercontrol.system.variants",
     "periodic_lqr": "periodic_quadratic",
     "PeriodicLQRDesign": "periodic_quadratic",

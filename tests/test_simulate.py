@@ -11,9 +11,11 @@ import scipy.integrate
 import scipy.linalg
 
 import tethercontrol as tc
+from tethercontrol.sim.metrics import key_figures
 from tethercontrol.system.profiles import PaperEq32
 
 from .systems import DUMBBELL as GOOD
+from .systems import REELED
 
 ORBIT_RADIUS = 6.9e6
 
@@ -254,3 +256,17 @@ def test_bad_profile_table_names_the_field(tmp_path):
 
 
 GOOD_PRESCRIBED = GOOD + 'length_control = "prescribed"\nPROFILE\n'
+
+
+def test_the_result_carries_the_nominal_inputs_its_control_energy_is_measured_from():
+    """Every input no controller sets is held at the run's nominal value: the equilibrium's reel
+    tension, or the value given; a run held there spends no control energy (exactly 0)."""
+    model = tc.Model(tc.loads_system(GOOD + REELED))
+    eq = tc.equilibrium(model)
+    held = tc.simulate(model, 60.0, progress=False)
+    np.testing.assert_array_equal(held.nominal_inputs, eq.inputs)
+    assert held.to_dict()["nominal_inputs"]["tension_1"] == eq.inputs[0]
+    given = {"tension_1": 1.1 * eq.inputs[0]}
+    pushed = tc.simulate(model, 60.0, inputs=given, progress=False)
+    assert pushed.nominal_inputs[0] == given["tension_1"]
+    assert key_figures(pushed)["control_energy_tension"] == 0.0

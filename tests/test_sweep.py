@@ -321,7 +321,7 @@ def test_an_lqr_sweep_compiles_once_and_designs_at_each_runs_numbers(tmp_path, m
     (the gains differ per run; they are DAE parameters). Each row equals a design by hand on a system
     written with the row's numbers, and the saturated LQR damps the libration."""
     from tethercontrol.controllers import Limits, lqr
-    from tethercontrol.controllers.analysis import key_figures
+    from tethercontrol.sim.metrics import key_figures
 
     limits = Limits(bounds={"thrust": (-0.2, 0.2)})
     write_case(tmp_path, LQR_SWEEP)

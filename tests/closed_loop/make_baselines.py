@@ -26,8 +26,8 @@ os.environ.setdefault("TETHERCONTROL_OPT", "-O0")
 
 from tethercontrol.cases.circular import SCENARIOS, deployment_figures, deployment_replays, tecs_one_km  # noqa: E402
 from tethercontrol.cases.elliptic import PERIODIC_SCENARIOS, periodic_key_figures  # noqa: E402
-from tethercontrol.controllers.analysis import key_figures  # noqa: E402
 from tethercontrol.controllers.deployment import optimal_deployment  # noqa: E402
+from tethercontrol.sim.metrics import key_figures  # noqa: E402
 
 BASELINES = Path(__file__).with_name("baselines.json")
 DEPLOYMENT = "tecs_optimal_deployment"

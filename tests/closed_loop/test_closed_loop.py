@@ -19,8 +19,9 @@ import scipy.linalg
 
 import tethercontrol as tc
 from tethercontrol.cases.circular import END_THRUSTERS, SCENARIOS, TECS_LIMITS, TENSIONS
-from tethercontrol.controllers.analysis import ClosedLoopComparison, closed_loop_linear, decay_rate, key_figures
+from tethercontrol.controllers.analysis import ClosedLoopComparison, closed_loop_linear
 from tethercontrol.controllers.linear_quadratic import NotStabilizableError, lqr
+from tethercontrol.sim.metrics import decay_rate, key_figures
 
 BASELINES = json.loads((Path(__file__).with_name("baselines.json")).read_text())
 RELATIVE = 1e-4

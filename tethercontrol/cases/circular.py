@@ -18,7 +18,7 @@ Each scenario is a nonlinear simulation of a controller in the full model:
   fixed-length TECS, and ``transfer_lqr`` on the drive force and the reel of tether 1
   (controllers/transfer.py).
 
-``analysis.key_figures`` reduces a result to the numbers the regression tests compare: settling time
+``sim.metrics.key_figures`` reduces a result to the numbers the regression tests compare: settling time
 of each libration angle (last time |angle| exceeds 10 % of its initial value; for an angle still
 outside that band at the end, its tail amplitude instead), peak tension and the least dip of the
 tension, and control energy (integral of the squared input deviation, per input kind).
@@ -34,7 +34,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from tethercontrol.analysis.linear import linearize
-from tethercontrol.controllers.analysis import least_dip
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import LQRController, lqr
 from tethercontrol.controllers.predictive import MPCController, mpc
@@ -42,6 +41,7 @@ from tethercontrol.controllers.tension import libration_feedback, rupp
 from tethercontrol.controllers.transfer import TransferLQRController, TransferSolution, optimal_transfer, transfer_lqr
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.contract import ContinuousController
+from tethercontrol.sim.metrics import least_dip
 from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
@@ -133,7 +133,7 @@ def deployment_replays(solution) -> dict[str, SimulationResult]:
 def deployment_figures(solution, runs: dict[str, SimulationResult]) -> dict[str, float]:
     """Key figures of an optimal deployment (a DeploymentSolution) and its replays
     (:func:`deployment_replays`): the largest |theta_j| after deployment per replay [rad], the least
-    dip of each replay's tension [N] (``analysis.least_dip``) and the optimal profile's peak rate [m/s]."""
+    dip of each replay's tension [N] (``sim.metrics.least_dip``) and the optimal profile's peak rate [m/s]."""
     figures = {"peak_rate": float(np.abs(solution.rate).max())}
     for label, run in runs.items():
         key = "optimal" if label == "optimal" else "eq32"

@@ -22,11 +22,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tethercontrol.analysis.periodic import periodic_orbit, state_deviation
-from tethercontrol.controllers.analysis import tension_figures
+from tethercontrol.analysis.periodic import periodic_orbit
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.periodic_quadratic import PeriodicLQRDesign, periodic_lqr
 from tethercontrol.model.plant import Model
+from tethercontrol.sim.metrics import periodic_deviations, periodic_figures
 from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
@@ -93,18 +93,9 @@ PERIODIC_SCENARIOS: dict[str, Callable[[], PeriodicScenario]] = {
 
 def deviations(scenario: PeriodicScenario) -> np.ndarray:
     """Deviation from the periodic solution at t = 0, T, 2T, ... (module docstring's measure)."""
-    result, orbit = scenario.result, scenario.design.orbit
-    ends = [int(np.argmin(np.abs(result.t - k * orbit.period))) for k in range(ORBITS + 1)]
-    return np.array([state_deviation(orbit.model, result.x[i], orbit.state) for i in ends])
+    return periodic_deviations(scenario.result, scenario.design.orbit, ORBITS)
 
 
 def periodic_key_figures(scenario: PeriodicScenario) -> dict[str, float]:
-    result = scenario.result
-    figures = {f"deviation_orbit_{k}": float(v) for k, v in enumerate(deviations(scenario)) if k > 0}
-    thrust = [k for k, n in enumerate(result.input_names) if n.startswith("thrust")]
-    figures["peak_thrust"] = float(np.abs(result.inputs[:, thrust]).max())
-    figures["control_energy_thrust"] = float(np.trapezoid((result.inputs[:, thrust] ** 2).sum(axis=1), result.t))
-    if any(t.modes.longitudinal for t in result.system.tethers):
-        figures.update(tension_figures(result))
-    figures["final_time"] = float(result.t[-1])
-    return figures
+    """The figures the regression test compares (``sim.metrics.periodic_figures`` over ``ORBITS``)."""
+    return periodic_figures(scenario.result, scenario.design.orbit, ORBITS)

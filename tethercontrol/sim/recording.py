@@ -218,6 +218,7 @@ class Recorder:
             list(self.events),
             stats,
             signals,
+            self.integ.setup.inputs.copy(),
         )
 
     def _crawler_signals(self, t, x, a, applied, tension) -> dict[str, np.ndarray]:

@@ -70,6 +70,10 @@ class SimulationResult:
         [m/s] when prescribed (else they are coordinates), ``drive_k`` [N] when prescribed (else it is
         an input), ``drive_power_k`` = drive s' [W], ``tension_below_k`` and ``tension_above_k`` [N]
         on both sides of it.
+    nominal_inputs : numpy.ndarray or None
+        The inputs the run held every input at that no controller set [N], (n_u,), columns
+        ``input_names``: the stationkeeping equilibrium's reel tensions and zero thrust, or the
+        ``inputs=`` the run was given (None for a result built without them).
     """
 
     system: TetheredSystem
@@ -88,6 +92,7 @@ class SimulationResult:
     events: list[tuple[float, str]] = field(default_factory=list)
     stats: dict = field(default_factory=dict)
     signals: dict[str, np.ndarray] = field(default_factory=dict)
+    nominal_inputs: np.ndarray | None = None
 
     def __getitem__(self, name: str) -> np.ndarray:
         """Time history by name: coordinate (``theta_1``), velocity (``theta_1_dot``), input
@@ -159,8 +164,8 @@ class SimulationResult:
         return pd.DataFrame(self.columns())
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``system``, ``status``, ``message``, ``events`` [{t [s], description}], ``stats``
-        and ``columns`` (name -> list, as :meth:`columns`; ``hamiltonian`` is None on an elliptic orbit)."""
+        """JSON-ready: ``system``, ``status``, ``message``, ``events`` [{t [s], description}], ``stats``,
+        ``nominal_inputs`` (name -> N) and ``columns`` (name -> list, as :meth:`columns`; ``hamiltonian`` is None on an elliptic orbit)."""
         columns = {name: values.tolist() for name, values in self.columns().items()}
         if self.hamiltonian is None:
             columns["hamiltonian"] = None
@@ -170,6 +175,9 @@ class SimulationResult:
             "message": self.message,
             "events": [{"t": float(t), "description": text} for t, text in self.events],
             "stats": {key: float(value) for key, value in self.stats.items()},
+            "nominal_inputs": None
+            if self.nominal_inputs is None
+            else dict(zip(self.input_names, self.nominal_inputs.tolist(), strict=True)),
             "columns": columns,
         }
 

@@ -8,7 +8,7 @@ exceeds 10 % of its initial value; NaN for an angle that starts at 0 or is still
 at the end of the run, e.g. a run that stops slack: such a run does not meet a settling limit) and
 the control energy
 ``control_energy_tension``, ``control_energy_thrust`` [N^2 s] (integral of the squared input
-deviation from the nominal inputs), both from ``controllers.analysis.key_figures``.
+deviation from the nominal inputs), both from ``sim.metrics.key_figures``.
 """
 
 from __future__ import annotations
@@ -45,7 +45,7 @@ def metrics(result: SimulationResult, controlled: bool) -> dict[str, float]:
     values["max_tension"] = float(result.tension.max())
     values["final_time"] = float(result.t[-1])
     if controlled:
-        from tethercontrol.controllers.analysis import key_figures
+        from tethercontrol.sim.metrics import key_figures
 
         figures = key_figures(result)
         for name in metric_names(result.system, True):

@@ -300,7 +300,7 @@ def _result(chain: BeadChain, run: Run, parameters: np.ndarray, refine: bool = T
     events = slack_events(phases)
     return BeadResult(
         system, t, q, qdot, names, lengths, chord - lengths, _tension_points(chain, tension), None,
-        np.zeros((count, 0)), (), run.status, run.message, events, run.stats, signals,
+        np.zeros((count, 0)), (), run.status, run.message, events, run.stats, signals, np.zeros(0),
         chain=chain, positions=r, velocities=v, segment_tension=tension, snap_loads=snaps,
     )  # fmt: skip
 

@@ -139,6 +139,7 @@ def simulate_beads_controlled(
     model, chain, x, outputs = prepared.model, prepared.chain, prepared.x, prepared.outputs
     system, n = model.system, model.n_q
     held = _thrust_vector(system, thrust)
+    nominal = held.copy()  # what an input no controller sets is held at
     rows = _controlled(model, controller)
     base = chain.parameters(prepared.damping)
     method = method or prepared.method
@@ -173,6 +174,7 @@ def simulate_beads_controlled(
     result = _result(chain, run, base, refine=False)
     result.inputs = np.array(applied[: len(times)])
     result.input_names = thrust_names(system)
+    result.nominal_inputs = nominal
     if status == "failed":
         raise SimulationError(f"{system.name} (beads): {message}", result)
     return result
