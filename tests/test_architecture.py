@@ -1,6 +1,7 @@
 """Imports flow down only: docs/architecture.md places every module on a floor, and no module imports
 one of a higher floor (imports inside functions included, ``if TYPE_CHECKING:`` blocks excluded)."""
 
+import ast
 import re
 from pathlib import Path
 
@@ -59,3 +60,18 @@ def test_imports_flow_down_only():
             if own and theirs and theirs[0] > own[0]:
                 upward.append(f"{name} ({own[1]}) imports {target} ({theirs[1]})")
     assert not upward, "imports that go up a floor: " + "; ".join(sorted(upward))
+
+
+MAX_LINES = 480  # "about 450 lines" (issue 22): a module longer than that says why at its top
+LENGTH_REASON = "Length:"
+
+
+def test_no_module_is_long_without_a_reason_at_its_top():
+    long = []
+    for name, path in _modules().items():
+        text = path.read_text(encoding="utf-8")
+        lines = text.count("\n")
+        docstring = ast.get_docstring(ast.parse(text)) or ""
+        if lines > MAX_LINES and LENGTH_REASON not in docstring:
+            long.append(f"{name} ({lines} lines)")
+    assert not long, f"split these modules or give the reason in their docstring ({LENGTH_REASON} ...): {long}"
