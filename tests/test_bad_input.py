@@ -325,3 +325,13 @@ def test_info_on_200_bodies_in_a_real_process(tmp_path):
     proc = _real_process("info", str(path), timeout=60.0)
     assert proc.returncode == 0, proc.stderr
     assert "(200 bodies, 199 tethers, 995 DOF)" in proc.stdout
+
+
+def test_a_preset_name_stands_for_a_system_file(capsys):
+    assert cli.main(["info", "tecs-reeled"]) == 0
+    assert "TECS (reeled)" in capsys.readouterr().out
+
+
+def test_a_name_that_is_neither_a_file_nor_a_preset_lists_the_presets(capsys):
+    line = _one_error_line(capsys, cli.main(["info", "tecs-upside-down"]), "file", "neither a .toml system file nor a preset")
+    assert "tecs-reeled" in line

@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
             epilog=EXIT_STATUSES,
             formatter_class=argparse.RawDescriptionHelpFormatter,
         )
-        p.add_argument("file", nargs="?", help="system file (TOML); default: the built-in TECS")
+        p.add_argument("file", nargs="?", help="system file (TOML) or preset name (e.g. tecs-reeled); default: the built-in TECS")
         p.set_defaults(handler=handler)
         return p
 

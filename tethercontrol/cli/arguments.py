@@ -14,7 +14,7 @@ from tethercontrol import checks, paths
 from tethercontrol.errors import InputError
 from tethercontrol.system import presets
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.system.files import ConfigError, load_system
+from tethercontrol.system.files import ConfigError
 from tethercontrol.system.validation import SystemDefinitionError
 
 EXIT_FAILED = 1
@@ -125,7 +125,8 @@ EXIT_INTERRUPTED = 130  # the shell's code for SIGINT
 
 
 def read_system(path: str | None) -> TetheredSystem:
-    return presets.tecs() if path is None else load_system(path)
+    """The FILE argument's system: a system file or a preset name; without one, the built-in TECS."""
+    return presets.tecs() if path is None else presets.resolve_system(path, field="file")
 
 
 def located(exc: InputError, path: str | None) -> str:

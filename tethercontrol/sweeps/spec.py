@@ -51,10 +51,10 @@ import numpy as np
 from tethercontrol.model.coordinates import Coordinates
 from tethercontrol.sweeps.metrics import metric_names
 from tethercontrol.sweeps.scenarios import SCENARIOS, Scenario
-from tethercontrol.system import presets
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
-from tethercontrol.system.files import ConfigError, load_system
+from tethercontrol.system.files import ConfigError
 from tethercontrol.system.parameters import parameter_names, with_parameters
+from tethercontrol.system.presets import resolve_system
 from tethercontrol.system.validation import SystemDefinitionError
 
 TOP_KEYS = {"system", "scenario", "duration", "runs", "seed", "rtol", "atol", "dispersions", "grid", "options", "limits"}
@@ -229,7 +229,7 @@ def _spec(data: dict, source: str, digest: str, base: Path) -> SweepSpec:
         if key not in TOP_KEYS:
             raise SystemDefinitionError(key, f"unknown key (allowed: {', '.join(sorted(TOP_KEYS))})")
     system_name = _string(data, "system", None)
-    system = _system(system_name, base)
+    system = resolve_system(system_name, base)
     scenario_name = _string(data, "scenario", "simulate")
     if scenario_name not in SCENARIOS:
         raise SystemDefinitionError("scenario", f"unknown scenario {scenario_name!r} (scenarios: {', '.join(SCENARIOS)})")
@@ -272,16 +272,6 @@ def _spec(data: dict, source: str, digest: str, base: Path) -> SweepSpec:
         options=options,
         limits=limits,
     )
-
-
-def _system(name: str, base: Path) -> TetheredSystem:
-    if name.endswith(".toml"):
-        return load_system(base / name)
-    if name not in presets.PRESETS:
-        raise SystemDefinitionError(
-            "system", f"{name!r} is neither a .toml system file nor a preset ({', '.join(presets.PRESETS)})"
-        )
-    return presets.PRESETS[name]()
 
 
 def _check_path(path: str, system: TetheredSystem, where: str) -> None:

@@ -16,10 +16,13 @@ import functools
 import importlib.resources
 import json
 import math
+from pathlib import Path
 
 from tethercontrol.system.definition import Body, InitialConditions, Modes, Tether, TetheredSystem
+from tethercontrol.system.files import load_system
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.profiles import PaperEq32
+from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.system.variants import chain, segmented
 
 TABLE2_ORBIT_RADIUS = 6657.0e3  # m
@@ -248,3 +251,16 @@ PRESETS = {
     "table2-case3": lambda: table2_two_body(3),
     "table3-ten-probe": table3_ten_probe,
 }
+
+
+def resolve_system(name: str | Path, base: Path | None = None, field: str = "system") -> TetheredSystem:
+    """The system a name gives, as the command line and sweep files read it: a system file (a path
+    ending in ``.toml``, or any existing file; relative to ``base`` when given) or a preset name
+    (:data:`PRESETS`). Otherwise a SystemDefinitionError naming ``field``."""
+    text = str(name)
+    path = Path(text) if base is None else base / text
+    if text.endswith(".toml") or path.is_file():
+        return load_system(path)
+    if text in PRESETS:
+        return PRESETS[text]()
+    raise SystemDefinitionError(field, f"{text!r} is neither a .toml system file nor a preset ({', '.join(PRESETS)})")
