@@ -24,12 +24,12 @@ impossible (no stabilising Riccati solution): refused with an InputError naming 
 modes. The linear closed loop of plant and filter has the eigenvalues of A - B K and of A - L C
 (separation; :meth:`LQGDesign.closed_loop_matrix`).
 
-The controller (:class:`LQGController`, a ``SampledController``): the simulator hands controllers the
-full state, so the measurement is made inside it: every T seconds y = h(x, u) + bias + sigma N(0, 1)
-(``tc.sensors.output_model`` at the state it is given, a seeded numpy Generator; restarted at t = 0),
-the estimate is propagated by the filter's ODE over the hold (exact zero-order-hold discretisation
-of x^' = (A - L C) x^ + B du + L (dy - D du_y), so the measurement acts with one sample of delay)
-and u = clip(u0 - K x^, low, high). Sensor latency is not modelled yet (a latency > 0 is refused).
+The controller (:class:`LQGController`, a ``MeasuredController``) sees the plant only through the
+sensors: every T seconds the simulator hands it the readings y = h(x, u) + bias + sigma N(0, 1)
+(``tc.simulate(..., seed=)`` seeds the noise); the estimate is propagated by the filter's ODE over
+the hold (exact zero-order-hold discretisation of x^' = (A - L C) x^ + B du + L (dy - D du_y), so the
+measurement acts with one sample of delay) and u = clip(u0 - K x^, low, high). The filter does not model a sensor latency, so a latency > 0 is
+refused (the simulator itself delivers delayed readings to any ``MeasuredController``).
 The design is continuous, so the sample period must be short against the loop: a period whose
 sampled linear closed loop (:meth:`LQGDesign.sampled_closed_loop_matrix`, the loop exactly as the
 controller runs it) has a spectral radius >= 1 is refused, naming ``sensors[0].sample_period``.
@@ -51,7 +51,7 @@ from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model,
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
 from tethercontrol.errors import InputError
-from tethercontrol.sim.contract import SampledController
+from tethercontrol.sim.contract import MeasuredController
 
 
 def default_process_noise(lin: LinearModel) -> dict[str, float]:
@@ -174,7 +174,6 @@ def lqg(
     weights: Mapping[str, float] | None = None,
     noise: Mapping[str, float] | None = None,
     limits: Limits | None = None,
-    seed: int = 0,
 ) -> LQGController:
     """LQG on the Eq. (31) model: LQR on ``inputs``, a Kalman filter on ``sensors`` (module docstring).
 
@@ -192,8 +191,6 @@ def lqg(
         Process-noise intensity by coordinate name [unit^2/s^3] (:func:`default_process_noise`).
     limits
         Input bounds [N] (``lqr``'s rules).
-    seed
-        Seed of the measurement noise's numpy Generator (restarted at every t = 0).
 
     Returns
     -------
@@ -209,7 +206,6 @@ def lqg(
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     sensors = _checked_sensors(sensors)
     sample_time = sample_time_within_orbit(sensors[0].sample_period, lin, "sensors[0].sample_period")
-    seed = checks.integer(seed, "seed", 0)
     state_feedback = lqr(lin, inputs, weights=weights, limits=limits).design
     measured = with_sensors(state_feedback.lin, sensors)
     blind = [
@@ -237,7 +233,7 @@ def lqg(
             f"{sample_time:g} s is too long for this continuous design: the sampled closed loop has spectral radius "
             f"{radius:.4g} >= 1 (its fastest pole is {fastest:.3g} 1/s); sample faster or weigh the inputs more",
         )
-    return LQGController(design, seed)
+    return LQGController(design)
 
 
 def _hold(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -249,22 +245,18 @@ def _hold(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarr
     return exponential[:n, :n], exponential[:n, n:]
 
 
-class LQGController(SampledController):
-    """The LQG law every ``sample_time`` s: measure (with noise), propagate the estimate, feed back
-    (module docstring). ``estimate`` is the current x^ - x0 [SI]."""
+class LQGController(MeasuredController):
+    """The LQG law every ``sample_time`` s from the sensors' readings: feed back the estimate, then
+    propagate it over the hold with the readings (module docstring). ``estimate`` is the current
+    x^ - x0 [SI]; ``state_estimate()`` the absolute estimate the last inputs were computed from."""
 
-    def __init__(self, design: LQGDesign, seed: int = 0):
+    def __init__(self, design: LQGDesign):
         self.design = design
-        self.seed = seed
         self.inputs = design.lqr.lin.input_names
         self.state_names = design.lin.state_names
         self.sample_time = design.sample_time
+        self.sensors = design.sensors
         lin = design.lin
-        self._h = output_model(lin.model, design.sensors)
-        self._nominal = nominal_inputs(design.lqr.lin)
-        self._columns = [lin.model.input_names.index(name) for name in self.inputs]
-        self._bias = np.array([s.bias for s in design.sensors])
-        self._sigma = np.array([s.noise for s in design.sensors])
         f = lin.A - design.L @ lin.C
         self._phi, gamma = _hold(f, np.hstack([lin.B, design.L]), design.sample_time)
         self._gamma_u, self._gamma_y = gamma[:, : len(self.inputs)], gamma[:, len(self.inputs) :]
@@ -272,23 +264,20 @@ class LQGController(SampledController):
 
     def _restart(self) -> None:
         self.estimate = np.zeros(self.design.lin.A.shape[0])
+        self._used = self.estimate  # the estimate the last inputs came from
         self._applied = np.zeros(len(self.inputs))  # du held since the last sample
-        self._rng = np.random.default_rng(self.seed)
 
-    def measure(self, t: float, x: np.ndarray) -> np.ndarray:
-        """The sensors' readings at state x under the held inputs: h(x, u) + bias + noise [SI]."""
-        u = self._nominal.copy()
-        u[self._columns] += self._applied
-        y = np.array(self._h(x, u, t, self.design.lin.damping_coefficient)[0]).ravel()
-        return y + self._bias + self._sigma * self._rng.standard_normal(y.size)
-
-    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+    def update(self, t: float, y: np.ndarray) -> np.ndarray:
         if t == 0.0:
             self._restart()
         design, lin = self.design, self.design.lin
-        dy = self.measure(t, x) - design.y0
+        dy = np.asarray(y, float) - design.y0
         u = np.clip(lin.u0 - design.K @ self.estimate, design.lqr.low, design.lqr.high)
         du_measured, self._applied = self._applied, u - lin.u0
         innovation_input = dy - lin.D @ du_measured
+        self._used = self.estimate
         self.estimate = self._phi @ self.estimate + self._gamma_u @ self._applied + self._gamma_y @ innovation_input
         return u
+
+    def state_estimate(self) -> np.ndarray:
+        return self.design.lin.x0 + self._used

@@ -22,7 +22,7 @@ from tethercontrol import errors, paths
 from tethercontrol.analysis.equilibrium import Equilibrium, EquilibriumError, equilibrium
 from tethercontrol.errors import InputError, SolverError, TetherControlError
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.contract import ContinuousController, SampledController
+from tethercontrol.sim.contract import ContinuousController, MeasuredController, SampledController
 from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
@@ -136,6 +136,7 @@ __all__ = [
     "crawling",
     "ContinuousController",
     "SampledController",
+    "MeasuredController",
     "SimulationError",
     "SimulationResult",
     "SlackTetherError",

@@ -73,6 +73,32 @@ class SampledController:
         raise NotImplementedError
 
 
+class MeasuredController(SampledController):
+    """A sampled-data law that sees the plant only through its ``sensors``: every ``sample_time`` s
+    the simulator hands ``update(t, y)`` the latest readings y of the sensors, in that order (each
+    read ``latency`` s before t as h(x, u) + bias + noise, the noise from the run's seeded generator:
+    ``tc.simulate(..., seed=)``), and holds what it returns. ``compute`` is not called.
+
+    ``state_estimate()`` may give its estimate of x = [q; qdot] (model order, SI) after the last
+    update; the result then records it with the estimation error (``estimate_<state>``,
+    ``estimation_error_<state>``), beside the readings (``measured_<sensor>``).
+    """
+
+    sensors: tuple = ()  # tethercontrol.analysis.sensors.Sensor, each a distinct output of the model
+
+    def update(self, t: float, y: np.ndarray) -> np.ndarray:
+        """The absolute values [N] of ``inputs``, in that order, at time ``t`` [s] from the readings
+        ``y`` (one per sensor, SI); held until the next sample."""
+        raise NotImplementedError
+
+    def state_estimate(self) -> np.ndarray | None:
+        """The controller's estimate of the state after the last update (None: it keeps none)."""
+        return None
+
+    def compute(self, t: float, x: np.ndarray) -> np.ndarray:
+        raise InputError("controller", "a MeasuredController is given readings, not the state: the simulator calls update(t, y)")
+
+
 def controlled_rows(model: Model, controller: ContinuousController | SampledController | None) -> tuple[int, ...]:
     """Positions in ``model.input_names`` of the inputs a controller sets (``controller.inputs``)."""
     if controller is None:
@@ -100,6 +126,13 @@ def check_controller(model: Model, controller) -> None:
         )
     if isinstance(controller, SampledController):
         checks.positive_number(controller.sample_time, "controller.sample_time")
+    if isinstance(controller, MeasuredController):
+        from tethercontrol.analysis.sensors import Sensor, sensor_names
+
+        sensors = controller.sensors
+        if not sensors or any(not isinstance(s, Sensor) for s in sensors):
+            raise InputError("controller.sensors", f"must be a non-empty tuple of tc.Sensor (got {sensors!r:.80})")
+        checks.names([s.name for s in sensors], "controller.sensors", sensor_names(model), what="sensor")
 
 
 def with_controlled(held, rows: tuple[int, ...], values):
@@ -120,14 +153,15 @@ def controller_events(sampled: SampledController | None) -> list[tuple[float, st
     return events
 
 
-def checked_input(sampled: SampledController, t: float, x: np.ndarray) -> np.ndarray:
-    """``sampled.compute(t, x)``: one finite value per ``sampled.inputs``."""
-    u = np.asarray(sampled.compute(t, x), float).ravel()
+def checked_input(sampled: SampledController, t: float, x: np.ndarray, readings: np.ndarray | None = None) -> np.ndarray:
+    """``sampled.compute(t, x)`` (``update(t, readings)`` for a :class:`MeasuredController`): one
+    finite value per ``sampled.inputs``."""
+    measured = isinstance(sampled, MeasuredController)
+    method = "controller.update" if measured else "controller.compute"
+    u = np.asarray(sampled.update(t, readings) if measured else sampled.compute(t, x), float).ravel()
     count = len(sampled.inputs)
     if u.shape != (count,):
-        raise InputError(
-            "controller.compute", f"must return {count} inputs, one per controller.inputs, at t = {t} (got shape {u.shape})"
-        )
+        raise InputError(method, f"must return {count} inputs, one per controller.inputs, at t = {t} (got shape {u.shape})")
     if not np.all(np.isfinite(u)):
-        raise InputError("controller.compute", f"returned a non-finite input at t = {t}")
+        raise InputError(method, f"returned a non-finite input at t = {t}")
     return u

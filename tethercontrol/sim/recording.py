@@ -26,9 +26,11 @@ import numpy as np
 from tethercontrol.model.plant import Model
 from tethercontrol.model.rigid_tension import rigid_tethers
 from tethercontrol.model.surface import first_below
+from tethercontrol.sim.contract import MeasuredController
 from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
 
 if TYPE_CHECKING:
+    from tethercontrol.sim.measurement import Readings
     from tethercontrol.sim.simulator import Integrator
 
 EVENT_BISECTIONS = 40
@@ -130,8 +132,9 @@ def bisect(integ: Integrator, crossed: Callable, t_lo, t_hi, x_lo, z_lo, u):
 class Recorder:
     """Accumulates samples and derives the tether quantities of the result."""
 
-    def __init__(self, model: Model, integ: Integrator):
-        self.model, self.integ = model, integ
+    def __init__(self, model: Model, integ: Integrator, readings: Readings | None = None):
+        self.model, self.integ, self.readings = model, integ, readings
+        self.estimates: list[tuple[float, np.ndarray]] = []
         self.times: list[float] = []
         self.states: list[np.ndarray] = []
         self.accelerations: list[np.ndarray] = []
@@ -145,6 +148,12 @@ class Recorder:
             self.states.append(np.asarray(x, float))
             self.accelerations.append(np.asarray(a, float))
             self.held.append(np.asarray(u, float))
+
+    def estimated(self, t: float, controller: object) -> None:
+        """Keep a measured controller's state estimate after its update at ``t`` [s], if it gives one."""
+        estimate = controller.state_estimate() if isinstance(controller, MeasuredController) else None
+        if estimate is not None:
+            self.estimates.append((float(t), np.asarray(estimate, float).ravel()))
 
     def applied(self, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> np.ndarray:
         """The inputs the plant saw (held inputs with the controller's set), samples x inputs."""
@@ -196,7 +205,7 @@ class Recorder:
         stretch = np.array(model.stretches.map(count)(q.T)).T
         tension = self.tensions(t, x, a, held)
         applied = self.applied(t, x, held)
-        signals = self._crawler_signals(t, x, a, applied, tension)
+        signals = self._crawler_signals(t, x, a, applied, tension) | self._measurement_signals(t, x)
         hamiltonian = None
         if system.orbit.is_circular:
             hamiltonian = np.array(model.hamiltonian.map(count)(q.T, qdot.T, t)).ravel()
@@ -220,6 +229,23 @@ class Recorder:
             signals,
             self.integ.setup.inputs.copy(),
         )
+
+    def _measurement_signals(self, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
+        """Under a measured controller, held from each reading or sample to the next: every sensor's
+        reading ``measured_<sensor>``, and, where the controller gives one, its state estimate
+        ``estimate_<state>`` and ``estimation_error_<state>`` = estimate - true state."""
+        if self.readings is None or not self.readings.history or not len(t):
+            return {}
+        times, values = zip(*self.readings.history, strict=True)
+        latest = np.maximum(np.searchsorted(times, t, side="right") - 1, 0)
+        signals = {f"measured_{name}": np.array(values)[latest, i] for i, name in enumerate(self.readings.names)}
+        if self.estimates:
+            times, values = zip(*self.estimates, strict=True)
+            held = np.array(values)[np.maximum(np.searchsorted(times, t, side="right") - 1, 0)]
+            for k, name in enumerate(self.model.state_names):
+                signals[f"estimate_{name}"] = held[:, k]
+                signals[f"estimation_error_{name}"] = held[:, k] - x[:, k]
+        return signals
 
     def _crawler_signals(self, t, x, a, applied, tension) -> dict[str, np.ndarray]:
         """s, s', drive force, its power and the tensions on both sides of every crawler."""

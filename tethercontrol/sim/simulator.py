@@ -32,6 +32,7 @@ from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
 from tethercontrol.sim.contract import (
     ContinuousController,
+    MeasuredController,
     SampledController,
     check_controller,
     checked_input,
@@ -39,6 +40,7 @@ from tethercontrol.sim.contract import (
     controller_events,
     with_controlled,
 )
+from tethercontrol.sim.measurement import Readings
 from tethercontrol.sim.recording import Recorder, record_chunk, run_guards
 from tethercontrol.sim.result import SimulationError, SimulationResult
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
@@ -232,6 +234,7 @@ def simulate(
     on_slack: str = "stop",
     chunk: int = 400,
     max_steps: int = 500000,
+    seed: int = 0,
 ) -> SimulationResult:
     """Integrate the full nonlinear model for ``duration`` seconds from t = 0 (module docstring).
 
@@ -270,6 +273,9 @@ def simulate(
         Output times per integrator call (the slack check runs after each call), an integer >= 1.
     max_steps
         Integrator steps allowed per call, an integer >= 1.
+    seed
+        Seed of the sensor noise a ``MeasuredController`` is given (an integer >= 0): the same seed,
+        the same readings.
 
     Returns
     -------
@@ -292,6 +298,7 @@ def simulate(
     damped = checks.boolean(damped, "damped", allow_none=True)
     checks.one_of(on_slack, "on_slack", ("stop", "warn", "raise"))
     chunk, max_steps = checks.integer(chunk, "chunk", 1), checks.integer(max_steps, "max_steps", 1)
+    seed = checks.integer(seed, "seed", 0)
     outputs = _output_times(duration, t_eval)
     model = model_of(system)
     system = model.system
@@ -305,15 +312,30 @@ def simulate(
     sampled_rows = list(controlled_rows(model, sampled))
     integ = Integrator(model, dae, setup, rtol, atol, max_steps)
     breaks = [b for t in system.tethers if t.profile is not None for b in t.profile.breakpoints(t.length)]
-    boundaries = _segment_boundaries(outputs, duration, sampled, chunk, breaks)
+    samples = _sample_times(duration, sampled)
+    readings = Readings(model, sampled.sensors, seed, setup.damping) if isinstance(sampled, MeasuredController) else None
+    reading_times = set(readings.instants(samples)) if readings is not None else set()
+    boundaries = _segment_boundaries(outputs, duration, samples, chunk, [*breaks, *reading_times])
+    sample_set = set(samples)
 
     start = time.perf_counter()
     x = setup.x0.copy()
     u_held = setup.inputs.copy()
-    if sampled is not None:
-        u_held[sampled_rows] = checked_input(sampled, 0.0, x)
+    record = Recorder(model, integ, readings)
+
+    def sample(t: float) -> None:
+        """Read the sensors due at ``t`` (under the inputs held until then), then, at a sample time,
+        the controller's new inputs."""
+        nonlocal u_held
+        if t in reading_times:
+            readings.read(t, x, u_held)  # type: ignore[union-attr]
+        if t in sample_set:
+            u_held = setup.inputs.copy()
+            u_held[sampled_rows] = checked_input(sampled, t, x, readings.at_sample(t) if readings else None)  # type: ignore[arg-type]
+            record.estimated(t, sampled)
+
+    sample(0.0)
     z = integ.consistent_z(0.0, x, u_held)
-    record = Recorder(model, integ)
     record.add([0.0], x[None, :], z[None, :], u_held)
     guards = run_guards(record, on_slack)
 
@@ -326,9 +348,8 @@ def simulate(
     bar = tqdm(total=duration, unit="s", desc=system.name, delay=2.0, disable=not progress, leave=False)
     try:
         for t_a, t_b in zip(boundaries[:-1], boundaries[1:], strict=False):
-            if sampled is not None:
-                u_held = setup.inputs.copy()
-                u_held[sampled_rows] = checked_input(sampled, t_a, x)
+            if t_a > 0.0:
+                sample(t_a)
             # Restart consistently: the held input or a length law's acceleration may jump here.
             z = integ.consistent_z(t_a, x, u_held)
             times = np.concatenate([outputs[(outputs > t_a) & (outputs < t_b)], [t_b]])
@@ -355,17 +376,15 @@ def simulate(
     return result
 
 
-def _segment_boundaries(
-    outputs: np.ndarray, duration: float, sampled: SampledController | None, chunk: int, breaks=()
-) -> np.ndarray:
-    """Integrator restart times: output chunks (or samples), and the breakpoints of length laws,
-    where a rate or acceleration jumps and BDF must not step across."""
+def _sample_times(duration: float, sampled: SampledController | None) -> np.ndarray:
+    """The times [s] a sampled controller acts: 0, T, 2T, ... before ``duration``."""
+    return np.arange(0.0, duration, sampled.sample_time) if sampled is not None else np.zeros(0)
+
+
+def _segment_boundaries(outputs: np.ndarray, duration: float, samples: np.ndarray, chunk: int, breaks=()) -> np.ndarray:
+    """Integrator restart times: output chunks (or, under a sampled controller, its samples and its
+    sensors' reading times), and the breakpoints of length laws, where a rate or acceleration jumps
+    and BDF must not step across."""
     inner = [b for b in breaks if 0.0 < b < duration]
-    return np.unique(np.concatenate([_base_boundaries(outputs, duration, sampled, chunk), inner]))
-
-
-def _base_boundaries(outputs: np.ndarray, duration: float, sampled: SampledController | None, chunk: int) -> np.ndarray:
-    if sampled is not None:
-        steps = np.arange(0.0, duration, sampled.sample_time)
-        return np.unique(np.concatenate([steps, [duration]]))
-    return np.unique(np.concatenate([outputs[::chunk], [duration]]))
+    base = samples if samples.size else outputs[::chunk]
+    return np.unique(np.concatenate([base, [duration], inner]))
