@@ -4,7 +4,7 @@ Built like every family (``tethercontrol.controllers``)::
 
     controller = tc.controllers.lqg(lin, inputs, sensors, weights={...}, noise={...}, limits=Limits(...))
 
-``sensors`` are :class:`~tethercontrol.analysis.sensors.Sensor` objects (``tc.Sensor("los_phi_1", noise=1e-4,
+``sensors`` are :class:`~tethercontrol.system.sensor_declarations.Sensor` objects (``tc.Sensor("los_phi_1", noise=1e-4,
 sample_period=5.0)``), every one with noise > 0 and the same sample period, which becomes the
 controller's sample time. The design is continuous-time on the Eq. (31) model with the sensors as
 outputs (``tc.with_sensors``):
@@ -185,7 +185,7 @@ def lqg(
     inputs
         The model inputs the controller sets, by name.
     sensors
-        :class:`~tethercontrol.analysis.sensors.Sensor` objects, noise > 0, one common sample period [s].
+        :class:`~tethercontrol.system.sensor_declarations.Sensor` objects, noise > 0, one common sample period [s].
     weights
         Q and R of the LQR by state or input name (``lqr``'s defaults).
     noise

@@ -82,7 +82,7 @@ _LAZY = {
     "floquet": "analysis.floquet",
     "FloquetResult": "analysis.floquet",
     "Multiplier": "analysis.floquet",
-    "Sensor": "analysis.sensors",
+    "Sensor": "system.sensor_declarations",
     "with_sensors": "analysis.sensors",
     "output_model": "analysis.sensors",
     "observability": "analysis.observation",

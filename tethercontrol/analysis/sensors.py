@@ -15,15 +15,14 @@ absolute inputs [N], frames orbital (docs/conventions.md):
 :func:`output_model` returns h as a CasADi Function; :func:`with_sensors` gives a LinearModel whose C
 and D are the exact Jacobians of h at the operating point (Eq. 31's output equation) with
 ``output_names`` the sensor names. A :class:`Sensor` adds what the measurement chain does: white noise
-(standard deviation), a bias, a sample period and a latency.
+(standard deviation), a bias, a sample period and a latency; it is declared with the system
+(``tethercontrol.system.sensor_declarations``, re-exported here), as are the names a system offers.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import re
 from collections.abc import Sequence
-from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -32,48 +31,9 @@ from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
+from tethercontrol.system.sensor_declarations import Sensor, available_sensors, parse_sensor_name
 
 __all__ = ["Sensor", "nominal_inputs", "output_model", "sensor_names", "sensor_values", "with_sensors"]
-
-_PATTERN = re.compile(
-    r"^(tension)_(\d+)_(lower|upper)$|^(reel_length|reel_rate)_(\d+)$|^(position)_(\d+)_([xyz])$|^(los_theta|los_phi)_(\d+)$"
-)
-
-
-@dataclass(frozen=True)
-class Sensor:
-    """One measurement: the output ``name`` (module docstring) as a sensor reports it.
-
-    Attributes
-    ----------
-    name : str
-        The output measured (``tension_1_lower``, ``reel_length_2``, ``position_3_x``, ``los_phi_1``).
-    noise : float
-        Standard deviation of its white noise, in the output's unit (N, m, m/s, rad); >= 0. For a
-        sampled sensor it is the standard deviation of each sample; for a continuous one the
-        intensity is noise^2 [unit^2 s] (the Kalman filter's R).
-    bias : float
-        A constant offset added to every reading [unit].
-    sample_period : float or None
-        Time between readings [s]; None: continuous.
-    latency : float
-        Delay between the physical value and its reading [s]; >= 0.
-    """
-
-    name: str
-    noise: float = 0.0
-    bias: float = 0.0
-    sample_period: float | None = None
-    latency: float = 0.0
-
-    def __post_init__(self):
-        if not isinstance(self.name, str) or not _PATTERN.match(self.name):
-            raise InputError("name", f"must be a sensor name such as 'tension_1_lower' or 'los_phi_1' (got {self.name!r})")
-        object.__setattr__(self, "noise", checks.non_negative_number(self.noise, "noise"))
-        object.__setattr__(self, "bias", checks.finite_number(self.bias, "bias"))
-        if self.sample_period is not None:
-            object.__setattr__(self, "sample_period", checks.positive_number(self.sample_period, "sample_period"))
-        object.__setattr__(self, "latency", checks.non_negative_number(self.latency, "latency"))
 
 
 def sensor_names(model: Model) -> tuple[str, ...]:
@@ -90,21 +50,16 @@ def sensor_names(model: Model) -> tuple[str, ...]:
         ``tension_j_lower``, ``tension_j_upper``, (``reel_length_j``, ``reel_rate_j``), ``los_theta_j``,
         ``los_phi_j`` per tether, then ``position_i_x|y|z`` per body.
     """
-    names = []
-    for j, tether in enumerate(model.system.tethers, start=1):
-        names += [f"tension_{j}_lower", f"tension_{j}_upper"]
-        if tether.length_control != "fixed":
-            names += [f"reel_length_{j}", f"reel_rate_{j}"]
-        names += [f"los_theta_{j}", f"los_phi_{j}"]
-    names += [f"position_{i}_{axis}" for i in range(1, model.system.n_bodies + 1) for axis in "xyz"]
-    return tuple(names)
+    return available_sensors(model.system)
 
 
 def _as_sensors(sensors: object, model: Model, field: str = "sensors") -> tuple[Sensor, ...]:
     """``sensors`` (names or :class:`Sensor`, mixed) as Sensors, each a distinct name of the model."""
     if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence):
         raise InputError(field, f"must be a list of sensor names or Sensors (got {sensors!r:.80})")
-    chosen = tuple(s if isinstance(s, Sensor) else Sensor(s) if isinstance(s, str) and _PATTERN.match(s) else s for s in sensors)
+    chosen = tuple(
+        s if isinstance(s, Sensor) else Sensor(s) if isinstance(s, str) and parse_sensor_name(s) else s for s in sensors
+    )
     names = [s.name if isinstance(s, Sensor) else s for s in chosen]
     checks.names(names, field, sensor_names(model), what="sensor")
     return chosen  # type: ignore[return-value]
@@ -112,7 +67,7 @@ def _as_sensors(sensors: object, model: Model, field: str = "sensors") -> tuple[
 
 def _output(model: Model, name: str, x, a, u, t, c):
     """The MX expression of one sensor at the symbols x, u, t, c (q'' = a; names checked before)."""
-    kind, number, rest = _parse(name)
+    kind, number, rest = parse_sensor_name(name)  # type: ignore[misc]
     n = model.n_q
     q, v = x[:n], x[n:]
     if kind == "tension":
@@ -131,11 +86,6 @@ def _output(model: Model, name: str, x, a, u, t, c):
     if kind == "los_theta":
         return ca.atan2(chord[1], chord[0])
     return ca.atan2(chord[2], ca.sqrt(chord[0] ** 2 + chord[1] ** 2))
-
-
-def _parse(name: str) -> tuple[str, int, str]:
-    groups = [g for g in _PATTERN.match(name).groups() if g is not None]  # type: ignore[union-attr]
-    return groups[0], int(groups[1]), groups[2] if len(groups) > 2 else ""
 
 
 def output_model(model: Model, sensors: Sequence[str | Sensor]) -> ca.Function:

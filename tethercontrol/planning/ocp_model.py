@@ -33,7 +33,8 @@ def replay_damping(system: TetheredSystem, moved: Sequence[int]) -> float:
     tethers = list(system.tethers)
     for tether in moved:
         tethers[tether - 1] = dataclasses.replace(tethers[tether - 1], length_control="fixed", profile=None)
-    reference = Model(reference_system(dataclasses.replace(system, tethers=tuple(tethers))))
+    # no sensors: a reel sensor of a tether now fixed would not be one the system offers
+    reference = Model(reference_system(dataclasses.replace(system, tethers=tuple(tethers), sensors=())))
     return damping_coefficient(reference, equilibrium(reference))
 
 

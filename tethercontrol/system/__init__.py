@@ -1,14 +1,16 @@
 """The system layer: the validated description of a tethered system and everything that derives
 or reads one. ``definition`` holds the types (bodies, tethers, orbit, initial conditions, crawlers,
-:class:`TetheredSystem`), ``variants`` the systems derived from a system, ``files`` the system-file
-format, ``profiles`` the length laws, ``parameters`` the parameter vector of a structure and
-``presets`` the paper's systems (its tables in ``data/paper_tables.json``).
+:class:`TetheredSystem`), ``sensor_declarations`` the sensors a system declares and the names it
+offers, ``variants`` the systems derived from a system, ``files`` the system-file format,
+``profiles`` the length laws, ``parameters`` the parameter vector of a structure and ``presets`` the
+paper's systems (its tables in ``data/paper_tables.json``).
 """
 
 from tethercontrol.system import presets
 from tethercontrol.system.definition import Body, Crawler, InitialConditions, Modes, Tether, TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system, loads_system
 from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.sensor_declarations import Sensor
 from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.system.variants import (
     chain,
@@ -28,6 +30,7 @@ __all__ = [
     "InitialConditions",
     "Modes",
     "Orbit",
+    "Sensor",
     "SystemDefinitionError",
     "Tether",
     "TetheredSystem",

@@ -5,7 +5,8 @@ tether j joins body j and body j+1. A body mass of ``math.inf`` marks a body hel
 (the paper's Table 2, m1 = infinity); at most one body may have it.
 
 Every check raises ``SystemDefinitionError`` naming the offending field (``validation.py``); the
-orbit and its limits are in ``orbit.py``.
+orbit and its limits are in ``orbit.py``, the sensor declarations and their names in
+``sensor_declarations.py``.
 
 Physical limits checked here: a chain shorter than the perigee radius; a massless tether (density 0)
 must be a rigid link (all mode counts 0: elastic modes without mass make the mass matrix singular); at most :data:`MAX_LONGITUDINAL_MODES` longitudinal and
@@ -17,10 +18,12 @@ from __future__ import annotations
 
 import math
 import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
 from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import finite_field, require
 
 # Mode-count limits per tether and direction. Longitudinal: the basis s^(2k-1) is far from orthogonal;
@@ -284,6 +287,11 @@ class TetheredSystem:
         Initial state of simulations (over the equilibrium).
     simulation_duration : float or None
         Default simulated time [s] of ``tethercontrol simulate``.
+    crawlers : tuple of Crawler
+        Bodies that ride their tethers (``variants.crawling`` sets them up).
+    sensors : tuple of Sensor
+        The sensors the system declares (the system file's ``[[sensors]]``, :meth:`with_sensors`):
+        each name one the system offers (``sensor_declarations.available_sensors``), each once.
     """
 
     bodies: tuple[Body, ...]
@@ -294,11 +302,13 @@ class TetheredSystem:
     initial: InitialConditions = field(default_factory=InitialConditions)
     simulation_duration: float | None = None
     crawlers: tuple[Crawler, ...] = ()
+    sensors: tuple[Sensor, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
         object.__setattr__(self, "tethers", tuple(self.tethers))
         object.__setattr__(self, "crawlers", tuple(self.crawlers))
+        object.__setattr__(self, "sensors", tuple(self.sensors))
         self.validate()
 
     def validate(self) -> None:
@@ -321,6 +331,7 @@ class TetheredSystem:
         require(0.0 <= zeta < 1.0, "structural_damping_ratio", f"must be in [0, 1) (got {zeta})")
         self._validate_deployer_masses()
         self._validate_crawlers()
+        self._validate_sensors()
         finite_mass = sum(b.mass for b in self.bodies if math.isfinite(b.mass)) + sum(t.density * t.length for t in self.tethers)
         require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
         if zeta > 0.0:
@@ -408,6 +419,21 @@ class TetheredSystem:
                     "(tethercontrol.system.variants.crawling sets the pair up)",
                 )
 
+    def _validate_sensors(self) -> None:
+        """Each declaration a Sensor of a body or tether the system has (a reel sensor's tether varies in
+        length), each name declared once."""
+        first: dict[str, int] = {}
+        for k, sensor in enumerate(self.sensors, start=1):
+            where = f"sensors[{k}]"
+            require(isinstance(sensor, Sensor), where, f"must be a tc.Sensor (got {sensor!r:.80}); with_sensors takes names too")
+            check_sensor_name(sensor.name, self, f"{where}.name")
+            require(
+                sensor.name not in first,
+                f"{where}.name",
+                f"{sensor.name!r} is declared twice (sensors[{first.get(sensor.name)}] and sensors[{k}])",
+            )
+            first[sensor.name] = k
+
     @property
     def n_bodies(self) -> int:
         """Number of bodies."""
@@ -438,3 +464,29 @@ class TetheredSystem:
     def with_initial(self, initial: InitialConditions) -> TetheredSystem:
         """The same system with other initial conditions."""
         return replace(self, initial=initial)
+
+    def with_sensors(self, sensors: Sequence[str | Sensor]) -> TetheredSystem:
+        """The same system declaring ``sensors`` instead of its own.
+
+        Parameters
+        ----------
+        sensors
+            Sensor names (a noise-free, continuous :class:`Sensor` each) or Sensor objects, mixed; ``()``
+            declares none.
+
+        Returns
+        -------
+        TetheredSystem
+            The system with those declarations; a name it does not offer, or one given twice, is a
+            SystemDefinitionError naming ``sensors[k].name`` (1-based).
+        """
+        require(
+            isinstance(sensors, Sequence) and not isinstance(sensors, (str, Sensor)),
+            "sensors",
+            f"must be a list of sensor names or Sensors (got {sensors!r:.80})",
+        )
+        declared = tuple(
+            Sensor(check_sensor_name(s, self, f"sensors[{k}].name")) if isinstance(s, str) else s
+            for k, s in enumerate(sensors, start=1)
+        )
+        return replace(self, sensors=declared)

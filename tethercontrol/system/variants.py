@@ -49,7 +49,8 @@ def segmented(
     Returns
     -------
     TetheredSystem
-        ``segments - 1`` more bodies and tethers; initial conditions dropped (the indices moved).
+        ``segments - 1`` more bodies and tethers; initial conditions and sensors dropped (the indices
+        moved).
     """
     require(isinstance(segments, int) and segments >= 1, "segments", f"must be an integer >= 1 (got {segments!r})")
     require(1 <= tether <= system.n_tethers, "tether", f"must be in 1..{system.n_tethers} (got {tether})")
@@ -62,7 +63,7 @@ def segmented(
     tethers = system.tethers[: tether - 1] + (piece,) * segments + system.tethers[tether:]
     # Bodies above the split move up by the joints inserted below them.
     crawlers = tuple(replace(c, body=c.body + segments - 1) if c.body > tether else c for c in system.crawlers)
-    return replace(system, bodies=bodies, tethers=tethers, initial=InitialConditions(), crawlers=crawlers)
+    return replace(system, bodies=bodies, tethers=tethers, initial=InitialConditions(), crawlers=crawlers, sensors=())
 
 
 def chain(
@@ -176,7 +177,7 @@ def reference_system(system: TetheredSystem) -> TetheredSystem:
     TetheredSystem
         ``system`` with prescribed lengths frozen at their initial value (``length_control =
         "fixed"``), an elliptic orbit replaced by the circular one of the same semi-major axis, and no
-        initial conditions.
+        initial conditions or sensors.
     """
     tethers = tuple(
         dataclasses.replace(t, length_control="fixed", profile=None) if t.length_control == "prescribed" else t
@@ -188,7 +189,7 @@ def reference_system(system: TetheredSystem) -> TetheredSystem:
         else Orbit(radius=system.orbit.a, mu=system.orbit.mu, surface_radius=system.orbit.surface_radius)
     )
     crawlers = tuple(c for c in system.crawlers if c.driven)  # a prescribed crawler stands still too
-    return dataclasses.replace(system, tethers=tethers, orbit=orbit, initial=InitialConditions(), crawlers=crawlers)
+    return dataclasses.replace(system, tethers=tethers, orbit=orbit, initial=InitialConditions(), crawlers=crawlers, sensors=())
 
 
 def passive_system(system: TetheredSystem) -> TetheredSystem:
@@ -204,9 +205,11 @@ def passive_system(system: TetheredSystem) -> TetheredSystem:
     TetheredSystem
         ``system`` with each tension-controlled tether a fixed tether of its unstretched length (the
         length the stationkeeping equilibrium keeps), initial values of the locked lengths and their
-        rates dropped, named "..., reels locked"; ``system`` itself when it has no reel.
+        rates dropped, and so are the reel sensors of the locked tethers, named "..., reels locked";
+        ``system`` itself when it has no reel.
     """
-    reels = {f"length_{j}" for j, t in enumerate(system.tethers, start=1) if t.length_control == "tension"}
+    locked = [j for j, t in enumerate(system.tethers, start=1) if t.length_control == "tension"]
+    reels = {f"length_{j}" for j in locked}
     if not reels:
         return system
     tethers = tuple(
@@ -216,7 +219,9 @@ def passive_system(system: TetheredSystem) -> TetheredSystem:
         {k: v for k, v in system.initial.q.items() if k.removesuffix("_dot") not in reels},
         {k: v for k, v in system.initial.qdot.items() if k.removesuffix("_dot") not in reels},
     )
-    return dataclasses.replace(system, tethers=tethers, initial=initial, name=f"{system.name}, reels locked")
+    reel_sensors = {f"reel_{kind}_{j}" for j in locked for kind in ("length", "rate")}
+    sensors = tuple(s for s in system.sensors if s.name not in reel_sensors)
+    return dataclasses.replace(system, tethers=tethers, initial=initial, sensors=sensors, name=f"{system.name}, reels locked")
 
 
 def ocp_system(system: TetheredSystem, flexible: bool = False) -> TetheredSystem:
