@@ -2,23 +2,27 @@
 
 Every problem is reported as one line naming the file and the key, e.g.
 ``tecs.toml: tethers[2].density: must be >= 0 (got -0.006)``, through :class:`ConfigError`.
-Arrays in ``[initial]`` refer to the model's tethers, i.e. after any ``segments`` splitting.
+Arrays in ``[initial]`` and the names of ``[[sensors]]`` refer to the model's tethers and bodies, i.e.
+after any ``segments`` splitting.
 """
 
 from __future__ import annotations
 
 import math
 import tomllib
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from tethercontrol.errors import InputError
 from tethercontrol.system.definition import Body, InitialConditions, Modes, Tether, TetheredSystem
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.profiles import profile_from_mapping
+from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import SystemDefinitionError, read_text
 from tethercontrol.system.variants import segmented
 
-TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "crawlers", "initial", "simulation"}
+TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "crawlers", "sensors", "initial", "simulation"}
 CRAWLER_KEYS = {"body", "profile", "driven"}
 CRAWLER_SET = ("length_control", "profile", "deployer", "alpha")  # a crawler's tethers follow it
 ORBIT_KEYS = {"radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu", "surface_radius"}
@@ -29,6 +33,8 @@ ANGLE_KEYS = ("theta", "phi", "length")
 MODAL_KEYS = ("xi", "eta", "nu")
 INITIAL_KEYS = {k + suffix for k in ANGLE_KEYS + MODAL_KEYS for suffix in ("", "_dot")}
 SIMULATION_KEYS = {"duration"}
+# a [[sensors]] key -> the Sensor field it sets
+SENSOR_KEYS = {"name": "name", "noise": "noise", "bias": "bias", "sample_time": "sample_period", "latency": "latency"}
 
 
 class ConfigError(SystemDefinitionError):
@@ -205,6 +211,19 @@ def _crawler(system: TetheredSystem, raw: dict, where: str, raw_tethers: list[di
         raise
 
 
+def _sensor(raw: dict, where: str, system: TetheredSystem) -> Sensor:
+    """The :class:`Sensor` of a ``[[sensors]]`` table (name, and noise, bias, sample_time, latency)."""
+    _check_keys(raw, set(SENSOR_KEYS), where)
+    if "name" not in raw:
+        raise SystemDefinitionError(f"{where}.name", "required (a sensor name such as 'tension_1_lower')")
+    name = check_sensor_name(raw["name"], system, f"{where}.name")
+    try:
+        return Sensor(name, **{SENSOR_KEYS[key]: value for key, value in raw.items() if key != "name"})
+    except InputError as exc:  # the Sensor's own field -> the file's key
+        key = next(key for key, attribute in SENSOR_KEYS.items() if attribute == exc.field)
+        raise SystemDefinitionError(f"{where}.{key}", exc.reason) from None
+
+
 def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
     """Build and validate a system from a parsed TOML document (raises SystemDefinitionError);
     ``base`` is the folder relative file names (profile tables) are read from."""
@@ -231,10 +250,10 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
     if "simulation" in data:
         sim = _table(data["simulation"], "simulation")
         _check_keys(sim, SIMULATION_KEYS, "simulation")
-        duration = _number(sim, "duration", "simulation")
-        system = TetheredSystem(
-            system.bodies, system.tethers, system.orbit, system.name, system.structural_damping_ratio, system.initial, duration
-        )
+        system = replace(system, simulation_duration=_number(sim, "duration", "simulation"))
+    if "sensors" in data:
+        raw_sensors = _array_of_tables(data, "sensors")
+        system = system.with_sensors([_sensor(raw, f"sensors[{k}]", system) for k, raw in enumerate(raw_sensors, start=1)])
     return system
 
 
