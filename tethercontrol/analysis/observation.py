@@ -46,10 +46,21 @@ class ModeObservation:
     observed: bool
     by_sensor: dict[str, float]
 
+    def as_dict(self) -> dict:
+        """JSON-ready: the mode's :meth:`~tethercontrol.analysis.modal.Mode.as_dict` (index, lambda /
+        Omega_c, kind, tether, ...) with ``observability``, ``observed`` and ``by_sensor``."""
+        return {
+            **self.mode.as_dict(),
+            "observability": self.observability,
+            "observed": self.observed,
+            "by_sensor": dict(self.by_sensor),
+        }
+
 
 class Observability(Sequence[ModeObservation]):
     """The modes of a linear model with their observability through its sensors, in modal-table
-    order; ``ranked`` best seen first, ``unseen`` the modes no sensor sees; ``str`` is a table."""
+    order; ``ranked`` best seen first, ``unseen`` the modes no sensor sees; ``str`` is a table,
+    ``to_dict()`` its data."""
 
     def __init__(self, observations: list[ModeObservation], sensor_names: tuple[str, ...]):
         self._observations = observations
@@ -74,6 +85,16 @@ class Observability(Sequence[ModeObservation]):
         """The modes the sensors do not see (their states cannot be estimated from the outputs)."""
         return [o.mode for o in self._observations if not o.observed]
 
+    def to_dict(self) -> dict:
+        """JSON-ready (the ``observability --json`` output): ``sensors`` (their names), ``modes`` (each
+        :meth:`ModeObservation.as_dict`, in modal-table order) and ``unseen`` (the indices of the modes
+        no sensor sees)."""
+        return {
+            "sensors": list(self.sensor_names),
+            "modes": [o.as_dict() for o in self._observations],
+            "unseen": [m.index for m in self.unseen],
+        }
+
     def __str__(self) -> str:
         lines = [f"{'mode':>4} {'Re/Omega':>10} {'Im/Omega':>10}  {'kind':<24} {'tether':>6} {'observability':>13}  best sensor"]
         for o in self.ranked:
@@ -94,7 +115,7 @@ def observability(lin: LinearModel, sensors: Sequence[str | Sensor] | None = Non
     lin
         The linear model (``tc.linearize``).
     sensors
-        Sensor names or :class:`~tethercontrol.analysis.sensors.Sensor` objects; default: ``lin``'s own
+        Sensor names or :class:`~tethercontrol.system.sensor_declarations.Sensor` objects; default: ``lin``'s own
         outputs (C as it stands, e.g. from ``tc.with_sensors``).
     tolerance
         A mode is seen when its observability exceeds this times the best-seen mode's.

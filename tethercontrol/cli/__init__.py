@@ -7,7 +7,7 @@ key, or the flag, and exits with status 2, before any work starts; output paths 
 the arguments are parsed. Exit statuses: :data:`EXIT_STATUSES`.
 
 The parser and ``main`` are here; the commands are in ``analysis_commands`` (info, equilibrium,
-modes, floquet, linearize), ``simulation_commands`` (simulate, crosscheck, design),
+modes, floquet, linearize, observability), ``simulation_commands`` (simulate, crosscheck, design),
 ``planning_commands`` (optimize-deployment, optimize-transfer) and ``sweep_commands`` (sweep,
 sweep-report); ``arguments`` holds the flag types, the exit statuses and the library-to-flag names.
 """
@@ -27,6 +27,7 @@ from tethercontrol.cli.analysis_commands import (
     info_command,
     linearize_command,
     modes_command,
+    observability_command,
 )
 from tethercontrol.cli.arguments import (
     EXIT_BAD_INPUT,
@@ -77,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
         p.set_defaults(handler=handler)
         return p
 
-    add("info", info_command, "summarise a system: bodies, tethers, coordinates, inputs")
+    add("info", info_command, "summarise a system: bodies, tethers, sensors, coordinates, inputs")
     p = add("equilibrium", equilibrium_command, "stationkeeping equilibrium: stretches, tensions, Hamiltonian")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p = add("modes", modes_command, "eigenvalues, frequency and damping ratios, mode kinds (Eq. 31)")
@@ -155,6 +156,20 @@ def build_parser() -> argparse.ArgumentParser:
         type=output_file(".mat", ".npz"),
         help="model file: .mat (MATLAB, names as cell arrays) or .npz (numpy)",
     )
+    p.add_argument(
+        "--sensors",
+        nargs="*",
+        metavar="NAME",
+        help="outputs: C and D of these sensors (e.g. tension_1_lower reel_length_1), or with no name the file's [[sensors]] "
+        "(default: the full state, C = I)",
+    )
+    p = add(
+        "observability",
+        observability_command,
+        "which modes a sensor set sees: the PBH measure |C v| / |v| of every mode, its kind, the modes no sensor sees",
+    )
+    p.add_argument("--sensors", nargs="*", metavar="NAME", help="sensor names (default, or with no name: the file's [[sensors]])")
+    p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p = add(
         "design",
         design_command,

@@ -1,6 +1,6 @@
 """The commands that analyse a system without simulating it: ``info``, ``equilibrium``, ``modes``
-(with ``--sensitivity``), ``floquet`` and ``linearize``. Each takes the parsed arguments, prints or
-writes its result and returns the exit status."""
+(with ``--sensitivity``), ``floquet``, ``linearize`` (with ``--sensors``) and ``observability``. Each
+takes the parsed arguments, prints or writes its result and returns the exit status."""
 
 from __future__ import annotations
 
@@ -15,7 +15,9 @@ import numpy as np
 from tethercontrol.analysis.equilibrium import equilibrium
 from tethercontrol.analysis.linear import linearize
 from tethercontrol.analysis.modal import modal_analysis
-from tethercontrol.cli.arguments import EXIT_FAILED, distinct, read_system, reason
+from tethercontrol.analysis.observation import observability
+from tethercontrol.analysis.sensors import with_sensors
+from tethercontrol.cli.arguments import EXIT_FAILED, chosen_sensors, distinct, read_system, reason
 from tethercontrol.model.coordinates import Coordinates, input_names
 from tethercontrol.model.plant import Model
 from tethercontrol.system.validation import SystemDefinitionError
@@ -41,6 +43,12 @@ def info_command(args: argparse.Namespace) -> int:
     for crawler in system.crawlers:
         motion = f"driven (input drive_{crawler.body})" if crawler.driven else f"prescribed ({crawler.profile.kind})"  # type: ignore[union-attr]
         print(f"  crawler on body {crawler.body}: tethers {crawler.below} and {crawler.above}, {motion}")
+    for sensor in system.sensors:
+        period = "continuous" if sensor.sample_period is None else f"{sensor.sample_period:g} s"
+        print(
+            f"  sensor {sensor.name}: noise {sensor.noise:g} {sensor.unit}, bias {sensor.bias:g} {sensor.unit}, "
+            f"sample time {period}, latency {sensor.latency:g} s"
+        )
     print("coordinates: " + ", ".join(coordinates.names))
     print("inputs: " + ", ".join(input_names(system)))
     return 0
@@ -139,6 +147,7 @@ def linearize_command(args: argparse.Namespace) -> int:
     out = Path(args.out)
     distinct(args.inputs, "--inputs")
     system = read_system(args.file)
+    sensors = None if args.sensors is None else chosen_sensors(args.sensors, system)
     model = Model(system)
     lin = linearize(model, equilibrium(model))
     if args.inputs:
@@ -146,10 +155,28 @@ def linearize_command(args: argparse.Namespace) -> int:
             lin = lin.select_inputs(args.inputs)
         except KeyError as exc:
             raise SystemDefinitionError("--inputs", reason(exc)) from None
+    if sensors is not None:
+        lin = with_sensors(lin, sensors)
     lin.save(out)
+    outputs = "" if sensors is None else f" ({', '.join(lin.output_names)})"
     print(
         f"wrote {out}: A ({lin.A.shape[0]}x{lin.A.shape[1]}), B, C, D for {len(lin.state_names)} states, "
-        f"{len(lin.input_names)} inputs ({', '.join(lin.input_names)}), {len(lin.output_names)} outputs; "
+        f"{len(lin.input_names)} inputs ({', '.join(lin.input_names)}), {len(lin.output_names)} outputs{outputs}; "
         "names in state_names, input_names, output_names"
     )
+    return 0
+
+
+def observability_command(args: argparse.Namespace) -> int:
+    system = read_system(args.file)
+    sensors = chosen_sensors(args.sensors, system)
+    model = Model(system)
+    result = observability(linearize(model, equilibrium(model)), sensors)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+        return 0
+    print(f"{system.name}: which modes {', '.join(result.sensor_names)} see (PBH: |C v| / |v| per mode, docs/sensors.md)")
+    print(result)
+    unseen = [f"mode {m.index} ({m.kind}, tether {m.tether})" for m in result.unseen]
+    print("not seen by any sensor: " + "; ".join(unseen) if unseen else "every mode is seen")
     return 0

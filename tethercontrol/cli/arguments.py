@@ -1,8 +1,8 @@
 """What every command shares: the exit statuses, argparse with one-line errors (:class:`Parser`),
 the flag types that check a value while the arguments are parsed (numbers through ``checks``,
 output files and folders through ``paths``), the system a FILE argument names (default: the built-in
-TECS), and how a library error that names an argument is told in the flag's name (``located``,
-``SWEEP_FLAGS``)."""
+TECS) and the sensors ``--sensors`` chooses in it, and how a library error that names an argument is
+told in the flag's name (``located``, ``SWEEP_FLAGS``)."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.system import presets
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system
+from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import SystemDefinitionError
 
 EXIT_FAILED = 1
@@ -126,6 +127,18 @@ EXIT_INTERRUPTED = 130  # the shell's code for SIGINT
 
 def read_system(path: str | None) -> TetheredSystem:
     return presets.tecs() if path is None else load_system(path)
+
+
+def chosen_sensors(names: Sequence[str] | None, system: TetheredSystem) -> tuple[str | Sensor, ...]:
+    """``--sensors NAME ...``: the names, each one the system offers (checked before any model is built);
+    ``--sensors`` alone or absent: the sensors the system declares (``[[sensors]]``). None at all is bad
+    input naming ``--sensors``."""
+    if names:
+        distinct(names, "--sensors")
+        return tuple(check_sensor_name(name, system, "--sensors") for name in names)
+    if not system.sensors:
+        raise InputError("--sensors", "no sensors: declare [[sensors]] in the system file or pass --sensors NAME ...")
+    return system.sensors
 
 
 def located(exc: InputError, path: str | None) -> str:
