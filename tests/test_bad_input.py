@@ -164,6 +164,9 @@ def no_work(monkeypatch):
         raise AssertionError("work started before the bad input was reported")
 
     patch_cli(monkeypatch, "Model", started)
+    # workflows binds simulate when first imported: patch it there first, so that it is imported (and
+    # restored) with the real one.
+    monkeypatch.setattr(importlib.import_module("tethercontrol.workflows"), "simulate", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.sim.simulator"), "simulate", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.deployment"), "optimal_deployment", started)
     monkeypatch.setattr(importlib.import_module("tethercontrol.controllers.transfer"), "optimal_transfer", started)

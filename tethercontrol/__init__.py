@@ -26,7 +26,8 @@ from tethercontrol.sim.contract import ContinuousController, MeasuredController,
 from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
-from tethercontrol.system.definition import Body, InitialConditions, Modes, Tether, TetheredSystem
+from tethercontrol.system.components import Body, Modes, Tether
+from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.system.files import ConfigError, load_system, loads_system
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.validation import SystemDefinitionError
@@ -82,7 +83,7 @@ _LAZY = {
     "floquet": "analysis.floquet",
     "FloquetResult": "analysis.floquet",
     "Multiplier": "analysis.floquet",
-    "Sensor": "analysis.sensors",
+    "Sensor": "system.sensor_declarations",
     "with_sensors": "analysis.sensors",
     "output_model": "analysis.sensors",
     "observability": "analysis.observation",

@@ -30,7 +30,8 @@ from tethercontrol.sim.metrics import periodic_deviations, periodic_figures
 from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
-from tethercontrol.system.definition import Modes, TetheredSystem
+from tethercontrol.system.components import Modes
+from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.variants import chain
 

@@ -1,202 +1,27 @@
-"""System definition: bodies, tethers, orbit, and the N-body chain they form.
+"""System definition: the N-body chain, its orbit, initial conditions, crawlers and sensors
+(:class:`TetheredSystem`, immutable, validated when built).
 
 Conventions (docs/conventions.md): SI units; bodies are numbered from the lowest (body 1) upwards and
 tether j joins body j and body j+1. A body mass of ``math.inf`` marks a body held at the centre of mass
 (the paper's Table 2, m1 = infinity); at most one body may have it.
 
-Every check raises ``SystemDefinitionError`` naming the offending field (``validation.py``); the
-orbit and its limits are in ``orbit.py``.
-
-Physical limits checked here: a chain shorter than the perigee radius; a massless tether (density 0)
-must be a rigid link (all mode counts 0: elastic modes without mass make the mass matrix singular); at most :data:`MAX_LONGITUDINAL_MODES` longitudinal and
-:data:`MAX_TRANSVERSE_MODES` transverse modes per tether; finite initial conditions with positive
-lengths.
+Every check raises ``SystemDefinitionError`` naming the offending field (``validation.py``). The
+parts and their own limits are in ``components.py`` (bodies, mode counts, tethers; a massless tether
+must be a rigid link), the orbit in ``orbit.py``, the sensor names in ``sensor_declarations.py``.
+Checked here: a chain shorter than the perigee radius, deployer masses, crawlers and their tethers,
+distinct sensors of this system, finite initial conditions with positive lengths.
 """
 
 from __future__ import annotations
 
 import math
-import sys
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
-from typing import Literal
 
+from tethercontrol.system.components import Body, Tether
 from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import finite_field, require
-
-# Mode-count limits per tether and direction. Longitudinal: the basis s^(2k-1) is far from orthogonal;
-# its Gram matrix has condition number ~3e13 at 10 modes (~3e16 = 1/eps at 12), so beyond 10 the modal
-# coordinates carry no significant digits. Transverse (orthonormal sines): cost, since the quartic
-# elastic energy couples every pair of pairs (~n^4 terms): 20 modes per direction on one tether take
-# 1.5-2 minutes to build and analyse on a 2-core machine (benchmarks/mode_counts.py).
-MAX_LONGITUDINAL_MODES = 10
-MAX_TRANSVERSE_MODES = 20
-
-LengthControl = Literal["fixed", "prescribed", "tension"]
-Deployer = Literal["lower", "upper"]
-
-
-@dataclass(frozen=True)
-class Body:
-    """A point body.
-
-    Attributes
-    ----------
-    mass : float
-        Mass [kg], positive; ``math.inf`` holds the body at the system's centre of mass (at most one).
-    name : str
-        A label for tables and plots.
-    """
-
-    mass: float
-    name: str = ""
-
-    def validate(self, where: str) -> None:
-        mass = finite_field(self.mass, f"{where}.mass", allow_inf=True)
-        require(mass > 0.0, f"{where}.mass", f"must be positive (got {mass})")
-
-
-@dataclass(frozen=True)
-class Modes:
-    """Number of assumed modes (Eq. 16) per direction of one tether; all 0 makes it a rigid link.
-
-    Attributes
-    ----------
-    longitudinal : int
-        Longitudinal modes, X_k(s) = s^(2k-1): 0 to 10.
-    in_plane, out_of_plane : int
-        Transverse modes in and out of the orbital plane, sqrt(2) sin(k pi s): 0 to 20 each.
-    """
-
-    longitudinal: int = 1
-    in_plane: int = 1
-    out_of_plane: int = 1
-
-    def validate(self, where: str) -> None:
-        for name in ("longitudinal", "in_plane", "out_of_plane"):
-            value = getattr(self, name)
-            require(
-                isinstance(value, int) and not isinstance(value, bool),
-                f"{where}.{name}",
-                f"must be an integer (got {value!r})",
-            )
-            require(value >= 0, f"{where}.{name}", f"must be >= 0 (got {value})")
-            limit = MAX_LONGITUDINAL_MODES if name == "longitudinal" else MAX_TRANSVERSE_MODES
-            require(
-                value <= limit,
-                f"{where}.{name}",
-                f"must be <= {limit} (got {value}): "
-                + (
-                    "the basis s^(2k-1) is too ill-conditioned beyond that; segment the tether instead"
-                    if name == "longitudinal"
-                    else "the model's size grows as the fourth power of the count; segment the tether instead"
-                ),
-            )
-
-    @property
-    def total(self) -> int:
-        """Elastic coordinates of the tether (all directions)."""
-        return self.longitudinal + self.in_plane + self.out_of_plane
-
-
-@dataclass(frozen=True)
-class Tether:
-    """An elastic, massive tether joining bodies j and j+1.
-
-    Attributes
-    ----------
-    length : float
-        Unstretched length at t = 0 [m].
-    density : float
-        Mass per unstretched length [kg/m]; 0 only for a rigid link (all mode counts 0).
-    axial_stiffness : float
-        EA [N].
-    modes : Modes
-        Assumed modes per direction.
-    length_control : str
-        ``"fixed"`` (constant length), ``"prescribed"`` (``profile`` gives l(t)) or ``"tension"``
-        (the length is a degree of freedom driven by the reel-tension input ``tension_j``).
-    profile : LengthProfile or None
-        The length law of a prescribed tether (``tethercontrol.system.profiles``).
-    deployer : str
-        The common shorthand for ``alpha``: ``"lower"`` (body j pays the tether out, the paper's
-        choice, alpha = 1) or ``"upper"`` (body j+1 does, alpha = 0).
-    alpha : float or None
-        How a length change is shared between the end bodies (Eq. 1): body j pays out rho alpha l'
-        and body j+1 takes in rho beta l', alpha - beta = 1; any real number (the material moves at
-        alpha l' relative to body j). When given, it decides over ``deployer``.
-    """
-
-    length: float
-    density: float
-    axial_stiffness: float
-    modes: Modes = field(default_factory=Modes)
-    length_control: LengthControl = "fixed"
-    profile: object | None = None  # a profiles.LengthProfile for "prescribed"
-    deployer: Deployer = "lower"
-    alpha: float | None = None
-
-    @property
-    def reel_alpha(self) -> float:
-        """alpha of Eq. (1): given, or 1 for ``deployer = "lower"`` and 0 for ``"upper"``."""
-        if self.alpha is not None:
-            return float(self.alpha)
-        return 1.0 if self.deployer == "lower" else 0.0
-
-    def validate(self, where: str) -> None:
-        length = finite_field(self.length, f"{where}.length")
-        require(length > 0.0, f"{where}.length", f"must be positive (got {length})")
-        # Angles' inertia goes as m l^2: below ~1e-154 m it underflows and the mass matrix is singular.
-        require(
-            length * length >= sys.float_info.min, f"{where}.length", f"too short: length^2 underflows a double (got {length})"
-        )
-        density = finite_field(self.density, f"{where}.density")
-        require(density >= 0.0, f"{where}.density", f"must be >= 0 (got {density})")
-        stiffness = finite_field(self.axial_stiffness, f"{where}.axial_stiffness")
-        require(stiffness > 0.0, f"{where}.axial_stiffness", f"must be positive (got {stiffness})")
-        require(isinstance(self.modes, Modes), f"{where}.modes", "must be a Modes")
-        self.modes.validate(f"{where}.modes")
-        require(
-            self.length_control in ("fixed", "prescribed", "tension"),
-            f"{where}.length_control",
-            f"must be 'fixed', 'prescribed' or 'tension' (got {self.length_control!r})",
-        )
-        require(
-            self.deployer in ("lower", "upper"),
-            f"{where}.deployer",
-            f"must be 'lower' or 'upper' (got {self.deployer!r})",
-        )
-        if self.alpha is not None:
-            finite_field(self.alpha, f"{where}.alpha")
-        if self.length_control == "prescribed":
-            require(self.profile is not None, f"{where}.profile", "required when length_control = 'prescribed'")
-            self.profile.validate(f"{where}.profile", initial_length=length)  # type: ignore[attr-defined]
-        else:
-            require(
-                self.profile is None,
-                f"{where}.profile",
-                f"only allowed with length_control = 'prescribed' (got {self.length_control!r})",
-            )
-
-    def validate_mass(self, where: str) -> None:
-        """Elastic modes need mass: without it the mass matrix is singular, so a massless tether
-        (density 0) must be a rigid link (checked with the whole system, after the tether count)."""
-        m = self.modes
-        require(
-            self.density > 0.0 or m.total == 0,
-            f"{where}.modes",
-            "a massless tether (density = 0) must be a rigid link with every mode count 0 "
-            f"(got longitudinal = {m.longitudinal}, in_plane = {m.in_plane}, out_of_plane = {m.out_of_plane})",
-        )
-
-    @property
-    def varies_in_length(self) -> bool:
-        """Its length changes (prescribed or reel-controlled)."""
-        return self.length_control != "fixed"
-
-    @property
-    def length_is_dof(self) -> bool:
-        """Its length is a generalised coordinate (``length_control = "tension"``)."""
-        return self.length_control == "tension"
 
 
 @dataclass(frozen=True)
@@ -284,6 +109,11 @@ class TetheredSystem:
         Initial state of simulations (over the equilibrium).
     simulation_duration : float or None
         Default simulated time [s] of ``tethercontrol simulate``.
+    crawlers : tuple of Crawler
+        Bodies that ride their tethers (``variants.crawling`` sets them up).
+    sensors : tuple of Sensor
+        The sensors the system declares (the system file's ``[[sensors]]``, :meth:`with_sensors`):
+        each name one the system offers (``sensor_declarations.available_sensors``), each once.
     """
 
     bodies: tuple[Body, ...]
@@ -294,11 +124,13 @@ class TetheredSystem:
     initial: InitialConditions = field(default_factory=InitialConditions)
     simulation_duration: float | None = None
     crawlers: tuple[Crawler, ...] = ()
+    sensors: tuple[Sensor, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
         object.__setattr__(self, "tethers", tuple(self.tethers))
         object.__setattr__(self, "crawlers", tuple(self.crawlers))
+        object.__setattr__(self, "sensors", tuple(self.sensors))
         self.validate()
 
     def validate(self) -> None:
@@ -321,6 +153,7 @@ class TetheredSystem:
         require(0.0 <= zeta < 1.0, "structural_damping_ratio", f"must be in [0, 1) (got {zeta})")
         self._validate_deployer_masses()
         self._validate_crawlers()
+        self._validate_sensors()
         finite_mass = sum(b.mass for b in self.bodies if math.isfinite(b.mass)) + sum(t.density * t.length for t in self.tethers)
         require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
         if zeta > 0.0:
@@ -408,6 +241,21 @@ class TetheredSystem:
                     "(tethercontrol.system.variants.crawling sets the pair up)",
                 )
 
+    def _validate_sensors(self) -> None:
+        """Each declaration a Sensor of a body or tether the system has (a reel sensor's tether varies in
+        length), each name declared once."""
+        first: dict[str, int] = {}
+        for k, sensor in enumerate(self.sensors, start=1):
+            where = f"sensors[{k}]"
+            require(isinstance(sensor, Sensor), where, f"must be a tc.Sensor (got {sensor!r:.80}); with_sensors takes names too")
+            check_sensor_name(sensor.name, self, f"{where}.name")
+            require(
+                sensor.name not in first,
+                f"{where}.name",
+                f"{sensor.name!r} is declared twice (sensors[{first.get(sensor.name)}] and sensors[{k}])",
+            )
+            first[sensor.name] = k
+
     @property
     def n_bodies(self) -> int:
         """Number of bodies."""
@@ -438,3 +286,29 @@ class TetheredSystem:
     def with_initial(self, initial: InitialConditions) -> TetheredSystem:
         """The same system with other initial conditions."""
         return replace(self, initial=initial)
+
+    def with_sensors(self, sensors: Sequence[str | Sensor]) -> TetheredSystem:
+        """The same system declaring ``sensors`` instead of its own.
+
+        Parameters
+        ----------
+        sensors
+            Sensor names (a noise-free, continuous :class:`Sensor` each) or Sensor objects, mixed; ``()``
+            declares none.
+
+        Returns
+        -------
+        TetheredSystem
+            The system with those declarations; a name it does not offer, or one given twice, is a
+            SystemDefinitionError naming ``sensors[k].name`` (1-based).
+        """
+        require(
+            isinstance(sensors, Sequence) and not isinstance(sensors, (str, Sensor)),
+            "sensors",
+            f"must be a list of sensor names or Sensors (got {sensors!r:.80})",
+        )
+        declared = tuple(
+            Sensor(check_sensor_name(s, self, f"sensors[{k}].name")) if isinstance(s, str) else s
+            for k, s in enumerate(sensors, start=1)
+        )
+        return replace(self, sensors=declared)

@@ -18,7 +18,8 @@ import json
 import math
 from pathlib import Path
 
-from tethercontrol.system.definition import Body, InitialConditions, Modes, Tether, TetheredSystem
+from tethercontrol.system.components import Body, Modes, Tether
+from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.system.files import load_system
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.profiles import PaperEq32
