@@ -6,45 +6,15 @@ Built like every family (``tethercontrol.controllers``)::
     solution = tc.controllers.optimal_deployment(system, ["tension_2"], final_length=10e3, duration=5600.0,
                                                  weights={...}, limits=Limits(...))
 
-``inputs``: the reel of the deployed tether, ``tension_j`` (in the OCP model every tether is on a
-reel). ``weights`` (:data:`OBJECTIVE_WEIGHTS`): the objective terms below. ``limits``:
-``tension_window`` low side = the tension floor (default: none), ``reel_rate`` and
-``reel_acceleration`` (defaults for the same change dl in T: Eq. (32)'s peak rate 2 |dl| / T and
-twice its peak acceleration, 4 pi |dl| / T^2);
-input bounds, a tension ceiling and a length excursion are refused. The result, a
-:class:`DeploymentSolution`, replays as a prescribed length (``solution.profile()``), or through a reel
-with ``tc.controllers.rupp(..., profile=solution.profile())``.
-
-Problem: tether j's unstretched length is driven kinematically, l'' = a(t)
-with a piecewise constant on ``intervals`` control intervals; every other coordinate follows Eq. (26)
-with every tether length a coordinate, held by l'' = 0 except tether j's. The rows of M q'' = f
-without the length rows give the other accelerations, and the length rows give each reel force
-u = f_l - M_l q''. Two models (:func:`ocp_system`):
-
-* reduced (default): rigid tethers (mode counts 0), no damping. The floor applies to the reel
-  forces, the tension where each tether leaves its deployer; a rigid tether has no strain, so its
-  far end is not part of this model (the nonlinear replay checks both ends, ``deployment_replays``);
-* ``flexible``: the system's own modes and structural damping, the same equations that
-  ``tc.simulate`` replays (agreement to the integrator tolerance, tested). The floor applies to the
-  strain tension at both ends of every tether. Warm-start it from the reduced optimum
-  (``warm_start=optimal_deployment(system, ...)``).
-
-Transcription (``tethercontrol.planning``): single shooting through CVODES, IPOPT with a full-memory
-L-BFGS, adjoint derivatives; the alternatives measured and why they lost: docs/decisions.md, "Optimal
-deployment: the transcription".
-
-Length and rate are polynomial in the controls, so their limits need no integration. Constraints:
-start at rest at the stationkeeping equilibrium of the initial length; end at ``final_length`` with
-l' = 0; |l'| <= reel rate at the knots (where a piecewise-linear rate peaks); |a| <= reel
-acceleration; tensions >= the floor at ``samples`` points per interval and on both sides of every
-knot (a flexible tether's longitudinal oscillation between samples is not bounded: the replay checks
-it).
-Objective, weighted and scale-free (each term is O(1) for a deployment that leaves 0.01 rad of
-libration, so the weights compare directly): ``terminal_libration``, the libration energy left at
-the end, sum_j (theta_j^2 + phi_j^2 + (theta_j'^2 + phi_j'^2)/Omega^2) / (0.01 rad)^2;
-``integrated_libration``, the time average of sum_j (theta_j^2 + phi_j^2) / (0.01 rad)^2;
-``effort``, the mean of (a T^2/dl)^2; ``final_time``, T/``duration``. With ``free_final_time`` T is a
-variable in ``time_bounds`` (default [``duration``/2, ``duration``]).
+``inputs``: the reel of the deployed tether, ``tension_j`` (in the OCP model every tether is on a reel).
+``weights`` (:data:`~tethercontrol.planning.transcription.OBJECTIVE_WEIGHTS`): ``terminal_libration``,
+``integrated_libration``, ``effort``, ``final_time``. ``limits``: ``tension_window`` low side = the tension floor
+(default: none), ``reel_rate`` and ``reel_acceleration`` (defaults for the same change dl in T: Eq. (32)'s peak
+rate 2 |dl| / T and twice its peak acceleration, 4 pi |dl| / T^2); input bounds, a tension ceiling and a length
+excursion are refused. The result, a :class:`DeploymentSolution`, replays as a prescribed length
+(``solution.profile()``), or through a reel with ``tc.controllers.rupp(..., profile=solution.profile())``.
+The problem (its two models, constraints and objective): docs/tutorials/optimal-deployment.md, "The problem
+solved"; its transcription and the alternatives measured: docs/decisions.md, "Optimal deployment: the transcription".
 """
 
 from __future__ import annotations

@@ -9,17 +9,13 @@ Built like every family (``tethercontrol.controllers``)::
 
 ``inputs``: the crawler's drive, ``drive_k`` (body k rides the tether its tethers k - 1 and k form;
 ``system`` need not declare it a crawler). ``weights`` and ``limits`` are those of
-``optimal_deployment`` (:data:`~tethercontrol.controllers.deployment.OBJECTIVE_WEIGHTS`; the reel
+``optimal_deployment`` (:data:`~tethercontrol.planning.transcription.OBJECTIVE_WEIGHTS`; the reel
 limits bound the crawler's speed and acceleration, by default Eq. (32)'s for the same distance).
-
-The OCP model is the deployment OCP's (``controllers/deployment.py``): every tether length a
-coordinate, rigid tethers by default, and the crawler's tethers moved kinematically together,
-l''_{k-1} = a, l''_k = -a, with the material passing through the crawler (alpha 0 below, 1 above,
-so every body mass stays constant). The drive force along +s (towards body k + 1) that the law needs
-is the difference of the forces the two length rows need, F = R_k - R_{k-1}; it is predicted at the
-tension samples (``solution.drive``). Above the system's centre of mass the gravity gradient pulls the
-crawler outwards, so a crawler that rides up there brakes: F < 0 throughout (the tether below carries
-|F| more than the tether above).
+The OCP model is the deployment OCP's with the crawler's tethers moved kinematically together, l''_{k-1} = a,
+l''_k = -a; ``solution.drive`` is the drive force along +s (towards body k + 1) that the law needs,
+F = R_k - R_{k-1}, predicted at the tension samples. The model and the signs (a crawler that rides up above the
+centre of mass brakes, F < 0): docs/decisions.md, "Optimal transfer: the deployment OCP with the crawler's two
+tethers moved together".
 """
 
 from __future__ import annotations

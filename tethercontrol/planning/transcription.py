@@ -3,8 +3,8 @@ coordinate (a deployed tether's length, a crawler's distance) driven by a piecew
 acceleration on ``intervals`` control intervals, single shooting through CVODES, IPOPT with a
 full-memory L-BFGS and reverse-mode (adjoint) derivatives. :class:`OcpOptions` holds how it is
 transcribed and solved, :class:`OcpSettings` the objective weights and limits, :func:`solve_ocp`
-builds and solves it. Constraints, objective and the measurements behind the choices:
-``controllers/deployment.py`` and docs/decisions.md.
+builds and solves it. Constraints and objective: docs/tutorials/optimal-deployment.md, "The problem
+solved"; the measurements behind the choices: docs/decisions.md.
 """
 
 from __future__ import annotations
