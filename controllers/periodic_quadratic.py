@@ -4,40 +4,19 @@ Built like every family (``tethercontrol.controllers``)::
 
     controller = tc.controllers.periodic_lqr(orbit, inputs, weights={...}, limits=Limits(...), samples=120)
 
-with ``orbit`` a :class:`~tethercontrol.analysis.periodic_results.PeriodicOrbit` (``tc.periodic_orbit``).
-
-On an eccentric orbit the linearisation about the periodic solution x_p(t) is time-periodic, so the
-stationkeeping gain is too. The design is the discrete lifted problem over one period with a
-zero-order hold: N hold intervals of h = T / N; over interval k the deviation obeys exactly
-dx_{k+1} = A_k dx_k + B_k du_k, with A_k and B_k from the variational equations about x_p
-(``tethercontrol.analysis.flowmap``). The periodic discrete Riccati equation
-
-    P_k = Q_h + A_k' P_{k+1} A_k - A_k' P_{k+1} B_k (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k,
-    P_N = P_0,
-
-is solved through the lifted problem: over one period x_N = Phi x_0 + Gamma U with U the N held
-inputs, and the period's stage cost is a quadratic form in (x_0, U) with a cross term, so P_0 is
-the stabilising solution of one algebraic Riccati equation (scipy's solve_discrete_are, with the
-cross term); one backward sweep from P_N = P_0 then gives every P_k and
-K_k = (R_h + B_k' P_{k+1} B_k)^-1 B_k' P_{k+1} A_k, and must return to P_0 (checked). Sweeping the
-recursion until P_0 repeats does the same in principle, but converges only as fast as the closed
-loop's slowest mode: on TECS, whose undamped transverse modes the end thrusters reach weakly, P_0
-was still changing after 20,000 sweeps. ``weights``: the defaults of ``controllers.lqr`` (Bryson's
-rule, :func:`~tethercontrol.controllers.linear_quadratic.default_weights` of the circular orbit's
-model) overridden by name, times h as for its sampled designs. The closed loop's multipliers are the eigenvalues of
-(A_{N-1} - B_{N-1} K_{N-1}) ... (A_0 - B_0 K_0): exact for the sampled-data loop, not an
-approximation of a continuous one.
-
-Why the discrete form rather than the periodic Riccati ODE: it gives the gain the sampled
-controller applies, with the hold included, and needs only the N transition matrices, which cost one
-orbit of the variational equations in all; the ODE would need A(t) and B(t) along the orbit and
-several backward periods to converge, and then a continuous gain to be interpolated inside the
-simulator's DAE.
-
-``PeriodicLQRController`` is the thin sampled controller: it returns the absolute inputs
-u = clip(u_0 - K_k (x - x_p(t_k)), low, high), k = round(t / h) mod N, with u_0 the nominal inputs
-the periodic solution holds for and the bounds of ``limits`` (only ``bounds``; default: reel
-tensions >= 0).
+with ``orbit`` a :class:`~tethercontrol.analysis.periodic_results.PeriodicOrbit` (``tc.periodic_orbit``). On an
+eccentric orbit the linearisation about the periodic solution x_p(t) is time-periodic, so the gain is too: one K_k
+per hold interval, N = ``samples`` intervals of h = T / N per orbit, from the periodic discrete Riccati equation on
+the exact zero-order-hold transitions dx_{k+1} = A_k dx_k + B_k du_k about x_p (``tethercontrol.analysis.flowmap``).
+``weights``: the defaults of ``controllers.lqr`` (Bryson's rule,
+:func:`~tethercontrol.controllers.linear_quadratic.default_weights` of the circular orbit's model) overridden by
+name, times h as for its sampled designs. The closed loop's multipliers are the eigenvalues of
+(A_{N-1} - B_{N-1} K_{N-1}) ... (A_0 - B_0 K_0): exact for the sampled-data loop, not an approximation of a
+continuous one. ``PeriodicLQRController``, the thin sampled controller, returns the absolute inputs
+u = clip(u_0 - K_k (x - x_p(t_k)), low, high), k = round(t / h) mod N, with u_0 the nominal inputs the periodic
+solution holds for and the bounds of ``limits`` (only ``bounds``; default: reel tensions >= 0).
+How the Riccati equation is solved, and why the discrete form: docs/decisions.md, "Periodic LQR: the lifted
+discrete Riccati equation, not the periodic Riccati ODE".
 """
 
 from __future__ import annotations
@@ -198,7 +177,7 @@ def _lifted(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple
 
 
 def _periodic_riccati(a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(P_k, K_k) of the periodic discrete Riccati equation (module docstring): P_0 from the
+    """(P_k, K_k) of the periodic discrete Riccati equation (docs/decisions.md, "Periodic LQR"): P_0 from the
     algebraic Riccati equation of the lifted problem, then one backward sweep from P_N = P_0."""
     import scipy.linalg
 

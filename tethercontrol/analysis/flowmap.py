@@ -5,26 +5,15 @@ y = [q; q'/n], where q' = dq/dt: one orbit is tau in [0, 2 pi], and angles and t
 O(1). :meth:`FlowMap.to_scaled` and :meth:`FlowMap.to_si` convert states; a sensitivity matrix S in
 y becomes ``D S D^-1`` in x = [q; q'] with D = diag(1, n).
 
-Integrator: CVODES, Adams-Moulton with functional (fixed-point) iteration. The undamped tether modes
-are oscillations that the sensitivities must resolve anyway (TECS: up to 720 Omega), so nothing is
-stiff in the sense BDF exploits, and functional iteration needs no Jacobian of the right-hand side.
-
-Sensitivities: the variational equations dS/dtau = A(tau, y) S are integrated beside y (columns of S
-are the directions asked for, plus optional input directions with dS_u/dtau = A S_u + dy'/du). A
-comes from the exact structured Jacobians of the model's residual (``residual_jacobians``, the pieces
-of Eq. 30) in the scaled variables, r = M(q, t) a - f(q, q', u, t, c)/n^2: a = M^-1 f/n^2 and
-dA = -M^-1 (dr/dq, dr/dw). CasADi's own forward-sensitivity integrators were not used: building
-them needs the second derivatives of the model (for the Newton matrices of the augmented system,
-even under functional iteration), and on TECS one orbit with them did not finish in 15 minutes,
-against 25 s here (benchmarks/floquet.py).
-
-Compilation: the flow's functions take the parameter vector p, the mean motion and the damping
-coefficient as inputs, so they are built once per structure (``model.functions.cached``) and serve
-every eccentricity of a continuation (an elliptic and a circular orbit are two structures). A
-structure whose Jacobians have more than ``COMPILE_ABOVE`` instructions gets them compiled to C
-(``compiled.py``, cached on disk by structure); smaller ones run interpreted. Measured on one orbit
-with sensitivities before model core v2 (benchmarks/floquet.py): a rigid dumbbell interpreted
-0.04 s; TECS interpreted 274 s, compiled 25 s after a 24 s compile (-O1).
+Sensitivities: the variational equations dS/dtau = A(tau, y) S are integrated beside y (CVODES, Adams-Moulton with
+functional iteration); the columns of S are the directions asked for, plus optional input directions with
+dS_u/dtau = A S_u + dy'/du, and A comes from the exact structured Jacobians of the model's residual
+(``residual_jacobians``). The flow's functions take the parameter vector p, the mean motion and the damping
+coefficient as inputs, so they are built once per structure (``model.functions.cached``) and serve every
+eccentricity of a continuation (an elliptic and a circular orbit are two structures); Jacobians of more than
+``COMPILE_ABOVE`` instructions are compiled to C (``compiled.py``, cached on disk by structure), smaller ones run
+interpreted. Derivation, integrator and measurements: docs/decisions.md, "Flow map: variational equations of our
+own under Adams-Moulton, compiled above a size".
 """
 
 from __future__ import annotations
