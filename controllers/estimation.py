@@ -5,34 +5,17 @@ Built like every family (``tethercontrol.controllers``)::
     controller = tc.controllers.lqg(lin, inputs, sensors, weights={...}, noise={...}, limits=Limits(...))
 
 ``sensors`` are :class:`~tethercontrol.analysis.sensors.Sensor` objects (``tc.Sensor("los_phi_1", noise=1e-4,
-sample_period=5.0)``), every one with noise > 0 and the same sample period, which becomes the
-controller's sample time. The design is continuous-time on the Eq. (31) model with the sensors as
-outputs (``tc.with_sensors``):
-
-* the gain K is :func:`~tethercontrol.controllers.linear_quadratic.lqr`'s continuous design on
-  ``inputs`` with ``weights`` (its Bryson defaults; its reachability rules);
-* the filter gain L = P C^T R^-1, P the stabilising solution of A P + P A^T - P C^T R^-1 C P + G W G^T
-  = 0 (python-control ``lqe``). R = diag(sigma_i^2 T): a sensor sampled every T s with white noise of
-  standard deviation sigma_i has the continuous intensity sigma_i^2 T [unit^2 s]. The process noise is
-  an acceleration disturbance on every coordinate, G = [0; I], W = diag(w_k) [unit^2/s^3]; default
-  w_k = scale_k^2 Omega_c^3 (:func:`default_process_noise`): the white acceleration that moves a free
-  coordinate by its Bryson scale (0.01 rad for angles, 1 m for lengths and modal amplitudes) in
-  1/Omega_c seconds; ``noise`` overrides it by coordinate name.
-
-A mode no sensor sees (``tc.observability``) that is not asymptotically stable makes the filter
-impossible (no stabilising Riccati solution): refused with an InputError naming ``sensors`` and the
-modes. The linear closed loop of plant and filter has the eigenvalues of A - B K and of A - L C
-(separation; :meth:`LQGDesign.closed_loop_matrix`).
-
-The controller (:class:`LQGController`, a ``SampledController``): the simulator hands controllers the
-full state, so the measurement is made inside it: every T seconds y = h(x, u) + bias + sigma N(0, 1)
-(``tc.sensors.output_model`` at the state it is given, a seeded numpy Generator; restarted at t = 0),
-the estimate is propagated by the filter's ODE over the hold (exact zero-order-hold discretisation
-of x^' = (A - L C) x^ + B du + L (dy - D du_y), so the measurement acts with one sample of delay)
-and u = clip(u0 - K x^, low, high). Sensor latency is not modelled yet (a latency > 0 is refused).
-The design is continuous, so the sample period must be short against the loop: a period whose
-sampled linear closed loop (:meth:`LQGDesign.sampled_closed_loop_matrix`, the loop exactly as the
-controller runs it) has a spectral radius >= 1 is refused, naming ``sensors[0].sample_period``.
+sample_period=5.0)``), every one with noise > 0 and the same sample period T, the controller's sample time. The
+design is continuous-time on the Eq. (31) model with the sensors as outputs (``tc.with_sensors``): K is
+:func:`~tethercontrol.controllers.linear_quadratic.lqr`'s design on ``inputs`` with ``weights``, L the Kalman filter
+gain (python-control ``lqe``) for R = diag(sigma_i^2 T) and process noise W = diag(w_k) [unit^2/s^3] on every
+coordinate's acceleration (:func:`default_process_noise`, overridden by ``noise`` by coordinate name). The controller
+(:class:`LQGController`) makes the measurement itself every T seconds, y = h(x, u) + bias + sigma N(0, 1),
+propagates the estimate over the hold and returns u = clip(u0 - K x^, low, high). Refused (InputError): a mode no
+sensor sees (``tc.observability``) that is not asymptotically stable (naming ``sensors`` and the modes), a sensor
+latency > 0 (not modelled yet), and a sample period whose sampled linear closed loop
+(:meth:`LQGDesign.sampled_closed_loop_matrix`) has a spectral radius >= 1 (naming ``sensors[0].sample_period``).
+The filter, the noise model, the measurement and the measured checks: docs/sensors.md, "LQG (tests/test_lqg.py)".
 """
 
 from __future__ import annotations

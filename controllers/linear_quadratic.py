@@ -4,29 +4,18 @@ Built like every family (``tethercontrol.controllers``)::
 
     controller = tc.controllers.lqr(lin, inputs, weights={...}, limits=Limits(...), sample_time=None)
 
-``inputs`` picks the model inputs by name (``tension_j`` for tension-controlled tethers,
-``thrust_i_x|y|z``). The design checks which modes those inputs can reach (modal PBH test,
-``tethercontrol.analysis.modal``) and works on the reachable subspace only: modes the inputs cannot move (e.g.
-out-of-plane librations under reel tension alone) are named in ``controller.design.unreachable`` and
-keep their open-loop eigenvalues; if one of them is unstable the design stops with
-:class:`NotStabilizableError` instead of failing inside the Riccati solver.
-
-``weights``: the diagonals of Q and R by state or input name (:data:`DEFAULT_SCALES`, Bryson's rule
-w = 1/scale^2): 1/(0.01 rad)^2 for angles, 1/(1 m)^2 for lengths and modal amplitudes, angle rates as
-a 0.01 rad swing at the orbital rate, reel speeds 1/(0.1 m/s)^2, elastic rates 0 (their modes are
-20-5000 times faster than the orbit: an orbital-rate scale would demand needlessly fast, saturating
-control; the same holds for a reel, whose length coordinate carries only the tether's own inertia);
-inputs 1/(10 N)^2 per reel tension or crawler drive and 1/(1 N)^2 per thrust component. A crawler's
-distance weighs like a length, its speed like a reel speed.
-
-``limits`` (:class:`~tethercontrol.controllers.limits.Limits`): ``bounds`` clip each input (default:
-reel tensions >= 0). A linear state feedback cannot hold a tension window or a length excursion; those
-are refused (``tc.controllers.mpc`` holds them).
-
-The controller returns absolute inputs u = clip(u0 - K (x - x0), low, high) about the operating point
-(x0, u0) of ``lin``. Continuous: integrated inside the simulator's DAE, with K, x0, u0 and the bounds
-as DAE parameters, so every design on the same inputs shares one compiled DAE. ``sample_time`` [s]:
-a discrete design (control.dlqr on the zero-order-hold model), applied as a sampled controller.
+``inputs`` picks the model inputs by name (``tension_j`` for tension-controlled tethers, ``thrust_i_x|y|z``). The
+design works on the subspace those inputs reach (modal PBH test, ``tethercontrol.analysis.modal``): modes they cannot
+move (e.g. out-of-plane librations under reel tension alone) are named in ``controller.design.unreachable`` and keep
+their open-loop eigenvalues; an unstable one stops the design with :class:`NotStabilizableError` instead of failing
+inside the Riccati solver. ``weights``: the diagonals of Q and R by state or input name, over the defaults of Bryson's
+rule w = 1/scale^2 (:func:`default_weights`). ``limits.bounds`` clip each input (default: reel tensions >= 0); a
+tension window or a length excursion is refused (a linear state feedback cannot hold them; ``tc.controllers.mpc``
+does). The controller returns absolute inputs u = clip(u0 - K (x - x0), low, high) about the operating point (x0, u0)
+of ``lin``, integrated inside the simulator's DAE with K, x0, u0 and the bounds as DAE parameters (every design on
+the same inputs shares one compiled DAE); ``sample_time`` [s]: a discrete design (control.dlqr on the zero-order-hold
+model), applied as a sampled controller. Why the default scales: docs/decisions.md, "LQR default weights: elastic
+rates unweighted, reel speeds at 0.1 m/s".
 """
 
 from __future__ import annotations

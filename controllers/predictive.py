@@ -6,33 +6,15 @@ Built like every family (``tethercontrol.controllers``)::
 
 ``inputs`` and ``weights`` as for ``tc.controllers.lqr`` (the same default Q and R by state and input
 name), plus ``weights["slack"]``: the penalty per unit of soft-constraint violation (default 1e6).
-``limits``: ``bounds`` are hard input bounds (default: reel tensions >= 0), ``tension_window`` and
-``length_excursion`` soft state constraints; reel rate and acceleration limits are refused. The
-controller is sampled: every ``sample_time`` s it returns the absolute inputs u0 + du_0 of the plan.
-
-The model is discretised exactly with a zero-order hold (``control.c2d``). Each sample solves
-
-    min  sum_k dx_k' Q dx_k + du_k' R du_k + dx_N' P dx_N + rho * sum(slacks)
-    s.t. dx_{k+1} = Ad dx_k + Bd du_k,   dx_0 = x - x0            (x0, u0: the operating point)
-         input limits on u0 + du_k (hard: reel tension floor/ceiling, thrust limit)
-         tension window on T0 + C_T dx_k and length excursion |dl_k| (soft: slack >= 0)
-
-with P from the discrete Riccati equation of the same weights (the LQR cost-to-go). Only dx_0 is a
-cvxpy Parameter, so the problem is DPP and is compiled once; every sample re-solves it with Clarabel
-by default. The problem is written stacked over the horizon with block-sparse constant matrices
-(one state and one input vector variable), in scaled variables (dx = S z, du = T w, S = diag(P)^-1/2,
-T = diag(R)^-1/2); ``benchmarks/mpc.py`` measures each choice against its alternative: the
-per-stage writing with matrix-variable slices is 1.24x slower, Clarabel's iterative refinement 1.38x,
-and OSQP needs the scaling (27x slower without it). The tension rows C_T are the exact Jacobian of
-the tension at both ends of every tether.
-Soft constraints keep the problem feasible; the largest slack of each solve is recorded in
-``violations`` so a run can report by how much the window could not be held (Clarabel's
-infeasibility tests are set so that it does not take a far window's large slacks for
-infeasibility, :data:`SOLVER_OPTIONS`). If the solver fails, the controller falls back to the
-LQR gain of the same weights for that sample, counts the failure and reports it: every fallback is
-an event of the run (``result.events``, with the solver's status) and the run warns once.
-``solver`` must be installed (``cvxpy.installed_solvers()``); it is checked when the controller is
-built.
+``limits``: ``bounds`` are hard input bounds (default: reel tensions >= 0), ``tension_window`` (at both ends of every
+tether) and ``length_excursion`` soft state constraints; reel rate and acceleration limits are refused. The
+controller is sampled: every ``sample_time`` s it plans ``horizon`` samples on the zero-order-hold model and returns
+the absolute inputs u0 + du_0 of the plan. The largest slack of each solve is recorded in ``violations``. If the
+solver fails, the controller falls back to the LQR gain of the same weights for that sample, counts the failure and
+reports it: every fallback is an event of the run (``result.events``, with the solver's status) and the run warns
+once. ``solver`` must be installed (``cvxpy.installed_solvers()``); it is checked when the controller is built.
+The problem each sample solves: docs/tutorials/mpc.md, "The problem each sample solves"; how it is written and
+solved, as measured: docs/decisions.md, "MPC: one compiled problem, stacked and scaled, solved by Clarabel".
 """
 
 from __future__ import annotations

@@ -1,39 +1,22 @@
 """Classic reel-tension laws for one tension-controlled tether (``length_control = "tension"``).
 
-Both act on tether j's reel tension T_j [N] and follow a commanded length l_c(t) [m] given as a
-length profile (``tethercontrol.system.profiles``), e.g. a retrieval from 20 km to 2 km by Eq. (32).
-m* [kg] is the effective end mass, T_eq / (3 Omega^2 l) at the stationkeeping equilibrium, so that
-T = 3 m* Omega^2 l_c is the gravity-gradient tension that holds the commanded length.
-
-* :class:`RuppTensionLaw` — length and length-rate feedback in the form of Rupp's law
-  (C. C. Rupp, "A tether tension control law for tethered subsatellites deployed along local
-  vertical", NASA TM X-64963, 1975; also Rupp & Kissel, 1976):
-  T = m* Omega^2 [3 l_c + k_l (l - l_c) + k_r (l' - l_c')/Omega].
-  Linearised about the vertical, the radial motion obeys dl'' + k_r Omega dl' + (k_l - 3) Omega^2
-  dl = (libration coupling), so k_l > 3, k_r > 0 are needed; the defaults k_l = 4, k_r = 1.4 give a
-  radial mode at Omega with 70 % damping. (These defaults are set here from that analysis, not
-  quoted from the report.) Like all length-rate laws it cannot damp the libration: the Coriolis
-  term -2 (l'/l)(Omega + theta') still pumps it during retrieval.
-* :class:`LibrationTensionLaw` — adds in-plane libration feedback, the form used for retrieval by
-  e.g. Vadali & Kim (J. Guidance 14(6), 1991) and Fujii & Ishijima (J. Guidance 12(2), 1989):
-  T = Rupp - m* Omega^2 l [k_a theta + k_w theta'/Omega]. Easing the tension while the tether swings
-  forward (theta' > 0) lets it pay out then and reels it in on the way back; through the Coriolis
-  term -2 (l'/l)(Omega + theta') that removes libration energy. Defaults k_a = 0, k_w = 1 (ours, from the linear model of
-  the 20 km retrieval system: the libration decay rate rises from 0.35 Omega_c under Rupp's law to
-  0.41 Omega_c; larger k_w mixes libration and length modes; tests check the closed-loop eigenvalues).
-
-Built like every family (``tethercontrol.controllers``), on one reel::
+Both act on tether j's reel tension T_j [N] and follow a commanded length l_c(t) [m] given as a length profile
+(``tethercontrol.system.profiles``); m* [kg] = T_eq / (3 Omega^2 l) is the effective end mass at the stationkeeping
+equilibrium. :class:`RuppTensionLaw`, Rupp's length/rate law:
+T = m* Omega^2 [3 l_c + k_l (l - l_c) + k_r (l' - l_c')/Omega]; :class:`LibrationTensionLaw` adds in-plane
+libration feedback: T = Rupp - m* Omega^2 l [k_a theta + k_w theta'/Omega]. Built like every family
+(``tethercontrol.controllers``), on one reel::
 
     law = tc.controllers.rupp(system, ["tension_1"], profile=PaperEq32(...), weights={...}, limits=Limits(...))
     law = tc.controllers.libration_feedback(system, ["tension_1"], profile=..., weights={...}, limits=...)
 
-``system``: the system or its Model; ``inputs``: the one reel tension ``tension_j`` of a
-tension-controlled tether; ``weights``: the gains (:data:`RUPP_GAINS`, :data:`LIBRATION_GAINS`:
-k_length, k_rate, and k_angle, k_angle_rate); ``limits.bounds`` clip the tension (default: >= 0, a
-tether can only pull); other limits are refused. A tabulated profile replays an optimal deployment
-(``tc.controllers.optimal_deployment(...).profile()``) through the reel. The law returns the absolute
-reel tension and is integrated inside the simulator's DAE; gains, m*, Omega and the bounds are DAE
-parameters.
+``system``: the system or its Model; ``inputs``: the one reel tension ``tension_j`` of a tension-controlled tether;
+``weights``: the gains (:data:`RUPP_GAINS`, :data:`LIBRATION_GAINS`: k_length, k_rate, and k_angle, k_angle_rate);
+``limits.bounds`` clip the tension (default: >= 0, a tether can only pull); other limits are refused. A tabulated
+profile replays an optimal deployment (``tc.controllers.optimal_deployment(...).profile()``) through the reel. The law
+returns the absolute reel tension and is integrated inside the simulator's DAE; gains, m*, Omega and the bounds are
+DAE parameters. The laws' sources and why the default gains: docs/decisions.md, "Tension laws: default gains from the
+linearised radial and libration motion".
 """
 
 from __future__ import annotations
