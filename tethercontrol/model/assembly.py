@@ -1,24 +1,16 @@
 """The equations of motion of a structure, assembled from per-tether templates (CasADi MX).
 
-Every energy of the chain is a sum of tether self terms and of couplings E = c sum_jk P_jk <X_j, Y_k>
-between local vectors of two tethers (``tether_templates.py``), with a constant pattern matrix P:
-
-* kinetic (docs/model.md): T = (m/2)|sum_k g_k|^2 + sum_jk S_jk (lam w)_j . (mu w)_k
-  + sum_jk n_j . (B w)_k - sum_{k >= j} n_j . w_k + sum_jk n_j . g_k + sum_j T_self,j, which is
-  (1/2) sum F_jk w_j . w_k + (1/2) m |g|^2 + sum_j rho_j l_j (V_j . mean_j + quad_j / 2) with the body
-  velocity V_j = sum_k A_jk w_k + g, A_jk = B_k - [k >= j], and F_jk = lam_j mu_k (j <= k, one group);
-* gravity gradient (Eq. 12, metric G(a, b) = a . b - 3 a_x b_x, times alpha_0): the same couplings of
-  the chords, first moments and centre-of-mass offset;
-* thrust on body i: virtual work F_i . R_i with R_i = -sum_k (rho_k/m) b_k + sum_k (B_k - [k >= i]) r_k.
-
-S_jk = [j < k, same group] + [j = k]/2; a group is the whole chain, or with a body held at the
-centre of mass the tethers below it and those above it (the mass coefficients vanish between them).
-
-Each tether structure's templates are mapped over its tethers (so the graph does not grow with N),
-the pattern sums are products with constant N x N matrices, and a second mapped template turns
+Every energy of the chain (kinetic, gravity gradient, the virtual work of thrust) is a sum of tether self terms and
+of couplings E = c sum_jk P_jk <X_j, Y_k> between local vectors of two tethers (``tether_templates.py``), with a
+constant pattern matrix P. Each tether structure's templates are mapped over its tethers (so the graph does not
+grow with N), the pattern sums are products with constant N x N matrices, and a second mapped template turns
 them into the tether's rows of the residual R(q, q', q'', u, t, c, p) = M q'' - f. M = dR/dq'' and
 every Jacobian follow by automatic differentiation of R. All inputs are CasADi MX symbols; p is the
 parameter vector of ``parameters.py``.
+
+Each energy's couplings written out (the kinetic energy's factorisation, the pattern matrices and their groups, the
+gravity-gradient metric, the thrust's lever R_i): docs/model.md, "Implementation: parameters as data, assembly from
+per-tether pieces".
 """
 
 from __future__ import annotations

@@ -1,27 +1,22 @@
 """One tether's share of the equations of motion, as small CasADi templates (SX Functions).
 
-The model (docs/model.md) writes every energy as a sum of per-tether terms and of bilinear couplings
-between tethers, sum_jk P_jk <X_j, Y_k>, with a constant pattern matrix P and local vectors X_j, Y_k
-that depend only on tether j's (tether k's) own coordinates q_j, their rates v_j, time and parameters
-(``assembly.py``). One tether therefore needs two templates, built once per tether structure
-(``parameters.TetherStructure``) and mapped over all tethers of that structure:
+Every energy is a sum of per-tether terms and of couplings sum_jk P_jk <X_j, Y_k> (P constant) between local
+vectors of tether j's (tether k's) own coordinates q_j, rates v_j, time and parameters (``assembly.py``). One tether
+therefore needs two templates, built once per tether structure (``parameters.TetherStructure``) and mapped over all
+tethers of that structure:
 
 * ``geometry``, ``motion`` -> the local vectors (3-vectors: position ones of q and t, kinetic ones
   of q, v and t), the tether's own (self) energies, its tension along the tether and its unstretched
   length; ``rates`` -> the kinetic vectors' total time derivatives with q_j'' = a_j;
-* ``contract`` -> tether j's rows of the residual R = M q'' - f, given the sums
-  that the couplings deliver to its local vectors (``Z`` for each kinetic vector X, with its time
-  derivative ``Zdot``, and ``Zq`` for each position vector).
+* ``contract`` -> tether j's rows of the residual R = M q'' - f, given the sums that the couplings deliver to its
+  local vectors (``Z`` for each kinetic vector X, with its time derivative ``Zdot``, and ``Zq`` for each position
+  vector): the local Lagrange operator of the scalar X . Z with Z held fixed.
 
-For a kinetic coupling E = sum_jk P_jk X_j . Y_k, Lagrange's operator d/dt dE/dv_j - dE/dq_j is
-D_j^T Z_j + J_j^T Zdot_j with J = dX/dv, D = dJ/dt - dX/dq, Z_j = sum_k P_jk Y_k (plus the same with
-X and Y exchanged): the template computes it as the local Lagrange operator of the scalar X . Z with
-Z held fixed, so every derivative is local and every coupling costs O(1) per tether pair.
-
-Local inputs (each template takes those it needs, ``*_INPUTS``): q, v, a (the tether's coordinates,
-rates and accelerations, in the order of ``coordinates.py``), t [s], the orbit's rate Omega [rad/s], its
-derivative Omega' [rad/s^2], alpha_0 = mu/R_c^3 [1/s^2], and the tether's parameter column
-(:data:`LOCAL_PARAMETERS`, then the profile's parameters).
+Local inputs (each template takes those it needs, ``*_INPUTS``): q, v, a (the tether's coordinates, rates and
+accelerations, in the order of ``coordinates.py``), t [s], the orbit's rate Omega [rad/s], its derivative Omega'
+[rad/s^2], alpha_0 = mu/R_c^3 [1/s^2], and the tether's parameter column (:data:`LOCAL_PARAMETERS`, then the
+profile's parameters). The couplings and why the contract is local: docs/model.md, "Implementation: parameters as
+data, assembly from per-tether pieces".
 """
 
 from __future__ import annotations
