@@ -2,26 +2,21 @@
 
 Each scenario is a nonlinear simulation of a controller in the full model:
 
-* ``tecs_lqr_tensions`` — TECS with all three reels, Fig. 3 initial conditions, LQR on the three reel
-  tensions only, two orbits;
-* ``tecs_lqr_tensions_thrusters`` — the same with 3-axis thrusters on both end platforms;
-* ``retrieval_prescribed`` — the 500 kg subsatellite retrieved from 20 km to 2 km in six orbits by a
-  prescribed Eq. (32) length law (no feedback), then one orbit of stationkeeping;
-* ``retrieval_rupp`` / ``retrieval_libration`` — the same retrieval commanded to the reel through
-  Rupp's length/rate law and through the law with libration feedback (controllers/tension.py);
-* ``tecs_window_lqr`` / ``tecs_window_mpc`` — TECS with reels and the paper's 1.2 % structural
-  damping, one orbit from the Fig. 3 initial conditions, under a tension window of
-  [350, 410] N: saturated LQR, and linear MPC holding the window (3 N margin inside it);
-* ``tecs_transfer_open_loop`` / ``tecs_transfer_lqr`` — TECS's elevator (body 3) from 1 km above the
-  station to 1 km below the upper platform (8 km in 5,600 s at constant speed, 560 s ramps), then
-  one orbit at rest, from 0.02 rad in-plane librations of every tether: the prescribed law on the
-  fixed-length TECS, and ``transfer_lqr`` on the drive force and the reel of tether 1
-  (controllers/transfer.py).
+* ``tecs_lqr_tensions`` / ``tecs_lqr_tensions_thrusters`` — TECS with all three reels, Fig. 3 initial conditions,
+  two orbits: LQR on the three reel tensions only / the same with 3-axis thrusters on both end platforms;
+* ``retrieval_prescribed`` / ``retrieval_rupp`` / ``retrieval_libration`` — the 500 kg subsatellite retrieved from
+  20 km to 2 km in six orbits, then one orbit of stationkeeping: by a prescribed Eq. (32) length law (no feedback),
+  and commanded to the reel through Rupp's length/rate law and through the law with libration feedback
+  (controllers/tension.py);
+* ``tecs_window_lqr`` / ``tecs_window_mpc`` — TECS with reels and the paper's 1.2 % structural damping, one orbit
+  from the Fig. 3 initial conditions, under a tension window of [350, 410] N: saturated LQR, and linear MPC holding
+  the window (3 N margin inside it);
+* ``tecs_transfer_open_loop`` / ``tecs_transfer_lqr`` — TECS's elevator (body 3) from 1 km above the station to 1 km
+  below the upper platform (8 km in 5,600 s at constant speed, 560 s ramps), then one orbit at rest, from 0.02 rad
+  in-plane librations of every tether: the prescribed law on the fixed-length TECS, and ``transfer_lqr`` on the drive
+  force and the reel of tether 1 (controllers/transfer.py).
 
-``sim.metrics.key_figures`` reduces a result to the numbers the regression tests compare: settling time
-of each libration angle (last time |angle| exceeds 10 % of its initial value; for an angle still
-outside that band at the end, its tail amplitude instead), peak tension and the least dip of the
-tension, and control energy (integral of the squared input deviation, per input kind).
+Key figures: ``sim.metrics.key_figures``; what a baseline holds and when it may move: docs/validation.md, section 9.
 """
 
 from __future__ import annotations

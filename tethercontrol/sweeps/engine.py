@@ -1,24 +1,20 @@
 """Dispatching a sweep: chunks of runs to an executor, rows to the results folder as chunks finish.
 
-Engines (docs/sweeps.md has the measurements behind the choice):
+Engines:
 
-* local (default): ``workers`` spawned processes (each ends with this process), no server, at most
-  one per CPU this process may use. Each is a ``concurrent.futures.ProcessPoolExecutor`` of one
-  process, given one task at a time: a worker killed (out of memory, a signal, a crash in native
-  code) fails its own task only, and is replaced; the other workers go on. Measured against a dask
-  ``LocalCluster`` of the same size in benchmarks/sweep.py: the same run time, a faster start and no
-  scheduler or nanny processes.
+* local (default): ``workers`` spawned processes (each ends with this process), no server, at most one per CPU this
+  process may use. Each is a ``concurrent.futures.ProcessPoolExecutor`` of one process, given one task at a time: a
+  worker killed (out of memory, a signal, a crash in native code) fails its own task only, and is replaced.
 * ``scheduler="tcp://host:8786"``: an existing dask.distributed cluster, through its Client's
   ``concurrent.futures`` executor (``Client.get_executor``); the same code path as the pool (dask
   retries a task whose worker died, then fails that task alone).
 
-Before the runs, one warm-up task compiles the scenario's library on a worker (``runner.warm_up``), so
-that workers sharing the compile cache (``TETHERCONTROL_CACHE``) load it instead of compiling it each;
-it also checks that the workers run this process's code. Runs go out in chunks (``chunk`` runs per
-task and per file), drawn lazily from the run numbers (a sweep of 10^9 runs holds no list of them),
-with a bounded number in flight: a killed sweep loses at most the chunks in flight, a killed worker
-its chunk, which ``resume=True`` runs again. The results folder is created only once the workers are
-up, so a sweep that cannot start leaves nothing behind.
+Before the runs, one warm-up task compiles the scenario's library on a worker (``runner.warm_up``) for the workers
+that share the compile cache and checks that they run this process's code. Runs go out lazily in chunks (``chunk``
+runs per task and per file) with a bounded number in flight: a killed sweep loses at most the chunks in flight, a
+killed worker its chunk, which ``resume=True`` runs again. The results folder is created only once the workers are
+up. The measurements behind the local default, the warm-up and the chunk size: docs/sweeps.md, "Engines, and the
+choice of the local default", "One compile per structure" and "Chunk size".
 """
 
 from __future__ import annotations
