@@ -20,11 +20,11 @@ from pathlib import Path
 
 from tethercontrol import errors, paths
 from tethercontrol.analysis.equilibrium import Equilibrium, EquilibriumError, equilibrium
+from tethercontrol.dispatch import simulate
 from tethercontrol.errors import InputError, SolverError, TetherControlError
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.contract import ContinuousController, MeasuredController, SampledController
 from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
-from tethercontrol.sim.simulator import simulate
 from tethercontrol.system import presets
 from tethercontrol.system.components import Body, Modes, Tether
 from tethercontrol.system.definition import InitialConditions, TetheredSystem

@@ -137,7 +137,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=integer_flag(1),
         nargs="+",
         metavar="K",
-        help="beads per tether (>= 1; several: the convergence in K, histories with the last; default 4)",
+        help="beads per tether (>= 1; several: the convergence in K, histories with the last; default: the file's [truth] beads, else 4)",
     )
     p.add_argument(
         "--duration", type=positive_flag, help="simulate the file's [initial] state (or theta_1 = 0.01) for S s in both"

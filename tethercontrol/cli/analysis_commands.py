@@ -49,6 +49,8 @@ def info_command(args: argparse.Namespace) -> int:
             f"  sensor {sensor.name}: noise {sensor.noise:g} {sensor.unit}, bias {sensor.bias:g} {sensor.unit}, "
             f"sample time {period}, latency {sensor.latency:g} s"
         )
+    if system.truth_beads:
+        print("truth model: beads per tether " + ", ".join(str(k) for k in system.truth_beads))
     print("coordinates: " + ", ".join(coordinates.names))
     print("inputs: " + ", ".join(input_names(system)))
     return 0

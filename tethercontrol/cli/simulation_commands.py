@@ -65,12 +65,16 @@ def simulate_command(args: argparse.Namespace) -> int:
     return status
 
 
+DEFAULT_CROSSCHECK_BEADS = 4  # beads per tether when neither --beads nor the file's [truth] beads (one count) say
+
+
 def crosscheck_command(args: argparse.Namespace) -> int:
     from tethercontrol.analysis import plotting
     from tethercontrol.truth.crosscheck import crosscheck
 
     system = read_system(args.file)
-    beads = args.beads or [4]
+    declared = set(system.truth_beads)
+    beads = args.beads or ([declared.pop()] if len(declared) == 1 else [DEFAULT_CROSSCHECK_BEADS])
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a design run that goes slack: its status is printed

@@ -114,6 +114,9 @@ class TetheredSystem:
     sensors : tuple of Sensor
         The sensors the system declares (the system file's ``[[sensors]]``, :meth:`with_sensors`):
         each name one the system offers (``sensor_declarations.available_sensors``), each once.
+    truth_beads : tuple of int
+        Beads per tether of the bead truth model (the system file's ``[truth] beads``), one integer
+        >= 1 per tether; empty: not declared (``tc.simulate(..., truth="beads")`` then uses 20).
     """
 
     bodies: tuple[Body, ...]
@@ -125,12 +128,14 @@ class TetheredSystem:
     simulation_duration: float | None = None
     crawlers: tuple[Crawler, ...] = ()
     sensors: tuple[Sensor, ...] = ()
+    truth_beads: tuple[int, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
         object.__setattr__(self, "tethers", tuple(self.tethers))
         object.__setattr__(self, "crawlers", tuple(self.crawlers))
         object.__setattr__(self, "sensors", tuple(self.sensors))
+        object.__setattr__(self, "truth_beads", tuple(self.truth_beads))
         self.validate()
 
     def validate(self) -> None:
@@ -154,6 +159,7 @@ class TetheredSystem:
         self._validate_deployer_masses()
         self._validate_crawlers()
         self._validate_sensors()
+        self._validate_truth_beads()
         finite_mass = sum(b.mass for b in self.bodies if math.isfinite(b.mass)) + sum(t.density * t.length for t in self.tethers)
         require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
         if zeta > 0.0:
@@ -255,6 +261,21 @@ class TetheredSystem:
                 f"{sensor.name!r} is declared twice (sensors[{first.get(sensor.name)}] and sensors[{k}])",
             )
             first[sensor.name] = k
+
+    def _validate_truth_beads(self) -> None:
+        if not self.truth_beads:
+            return
+        require(
+            len(self.truth_beads) == self.n_tethers,
+            "truth.beads",
+            f"needs one count per tether, {self.n_tethers} (got {len(self.truth_beads)}), or one integer for all",
+        )
+        for count in self.truth_beads:
+            require(
+                isinstance(count, int) and not isinstance(count, bool) and count >= 1,
+                "truth.beads",
+                f"must be integers >= 1, beads per tether (got {count!r})",
+            )
 
     @property
     def n_bodies(self) -> int:

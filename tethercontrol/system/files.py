@@ -23,7 +23,18 @@ from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import SystemDefinitionError, read_text
 from tethercontrol.system.variants import segmented
 
-TOP_KEYS = {"name", "structural_damping_ratio", "orbit", "bodies", "tethers", "crawlers", "sensors", "initial", "simulation"}
+TOP_KEYS = {
+    "name",
+    "structural_damping_ratio",
+    "orbit",
+    "bodies",
+    "tethers",
+    "crawlers",
+    "sensors",
+    "initial",
+    "simulation",
+    "truth",
+}
 CRAWLER_KEYS = {"body", "profile", "driven"}
 CRAWLER_SET = ("length_control", "profile", "deployer", "alpha")  # a crawler's tethers follow it
 ORBIT_KEYS = {"radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu", "surface_radius"}
@@ -34,6 +45,7 @@ ANGLE_KEYS = ("theta", "phi", "length")
 MODAL_KEYS = ("xi", "eta", "nu")
 INITIAL_KEYS = {k + suffix for k in ANGLE_KEYS + MODAL_KEYS for suffix in ("", "_dot")}
 SIMULATION_KEYS = {"duration"}
+TRUTH_KEYS = {"beads"}
 # a [[sensors]] key -> the Sensor field it sets
 SENSOR_KEYS = {"name": "name", "noise": "noise", "bias": "bias", "sample_time": "sample_period", "latency": "latency"}
 
@@ -255,7 +267,20 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
     if "sensors" in data:
         raw_sensors = _array_of_tables(data, "sensors")
         system = system.with_sensors([_sensor(raw, f"sensors[{k}]", system) for k, raw in enumerate(raw_sensors, start=1)])
+    if "truth" in data:
+        system = replace(system, truth_beads=_truth_beads(_table(data["truth"], "truth"), system.n_tethers))
     return system
+
+
+def _truth_beads(data: dict, tethers: int) -> tuple[int, ...]:
+    """``[truth] beads``: one integer for every tether, or a list of one per tether (after ``segments``)."""
+    _check_keys(data, TRUTH_KEYS, "truth")
+    value = data.get("beads")
+    if value is None:
+        raise SystemDefinitionError(
+            "truth.beads", "required in [truth]: beads per tether (an integer, or a list of one per tether)"
+        )
+    return tuple(value) if isinstance(value, list) else (value,) * tethers
 
 
 def loads_system(text: str, source: str = "<string>", base: Path | None = None) -> TetheredSystem:

@@ -256,11 +256,11 @@ PRESETS = {
 
 def resolve_system(name: str | Path, base: Path | None = None, field: str = "system") -> TetheredSystem:
     """The system a name gives, as the command line and sweep files read it: a system file (a path
-    ending in ``.toml``, or any existing file; relative to ``base`` when given) or a preset name
-    (:data:`PRESETS`). Otherwise a SystemDefinitionError naming ``field``."""
+    that exists or ends in ``.toml``; relative to ``base`` when given) or a preset name
+    (:data:`PRESETS`; a file of that name wins). Otherwise a SystemDefinitionError naming ``field``."""
     text = str(name)
     path = Path(text) if base is None else base / text
-    if text.endswith(".toml") or path.is_file():
+    if path.exists() or text.endswith(".toml"):
         return load_system(path)
     if text in PRESETS:
         return PRESETS[text]()

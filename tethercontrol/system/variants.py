@@ -50,7 +50,7 @@ def segmented(
     Returns
     -------
     TetheredSystem
-        ``segments - 1`` more bodies and tethers; initial conditions and sensors dropped (the indices
+        ``segments - 1`` more bodies and tethers; initial conditions, sensors and truth beads dropped (the indices
         moved).
     """
     require(isinstance(segments, int) and segments >= 1, "segments", f"must be an integer >= 1 (got {segments!r})")
@@ -64,7 +64,9 @@ def segmented(
     tethers = system.tethers[: tether - 1] + (piece,) * segments + system.tethers[tether:]
     # Bodies above the split move up by the joints inserted below them.
     crawlers = tuple(replace(c, body=c.body + segments - 1) if c.body > tether else c for c in system.crawlers)
-    return replace(system, bodies=bodies, tethers=tethers, initial=InitialConditions(), crawlers=crawlers, sensors=())
+    return replace(
+        system, bodies=bodies, tethers=tethers, initial=InitialConditions(), crawlers=crawlers, sensors=(), truth_beads=()
+    )
 
 
 def chain(
