@@ -106,6 +106,20 @@ def test_bad_sensors_are_refused_before_any_work(model, controller, field):
     assert error.value.field == field
 
 
+@pytest.mark.parametrize(
+    ("sensor", "field"),
+    [
+        (tc.Sensor("los_theta_1", latency=DURATION), "controller.sensors[0].latency"),
+        (tc.Sensor("los_theta_1", sample_period=2 * PERIOD), "controller.sensors[0].sample_period"),
+    ],
+)
+def test_a_latency_past_the_run_or_a_period_of_its_own_is_refused(model, sensor, field):
+    with pytest.raises(tc.InputError) as error:
+        _run(model, Recording([sensor]))
+    assert error.value.field == field
+    _run(model, Recording([tc.Sensor("los_theta_1", sample_period=PERIOD, latency=DURATION / 2)]))  # both fine
+
+
 def test_an_update_of_the_wrong_shape_names_update(model):
     class Wrong(Recording):
         def update(self, t, y):

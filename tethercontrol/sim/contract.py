@@ -133,6 +133,25 @@ def check_controller(model: Model, controller) -> None:
         if not sensors or any(not isinstance(s, Sensor) for s in sensors):
             raise InputError("controller.sensors", f"must be a non-empty tuple of tc.Sensor (got {sensors!r:.80})")
         checks.names([s.name for s in sensors], "controller.sensors", sensor_names(model), what="sensor")
+        for k, sensor in enumerate(sensors):
+            # Every sensor is read at the controller's samples: a period of its own would be ignored.
+            if sensor.sample_period is not None and sensor.sample_period != controller.sample_time:
+                raise InputError(
+                    f"controller.sensors[{k}].sample_period",
+                    f"{sensor.sample_period:g} s: a measured controller reads every sensor at its own samples "
+                    f"(sample_time {controller.sample_time:g} s); give the same period or none",
+                )
+
+
+def check_latencies(controller: object, duration: float) -> None:
+    """Refuse a measured controller's sensor whose latency is not shorter than the run [s]: it would
+    only ever deliver the reading at t = 0."""
+    for k, sensor in enumerate(getattr(controller, "sensors", ()) if isinstance(controller, MeasuredController) else ()):
+        if sensor.latency >= duration:
+            raise InputError(
+                f"controller.sensors[{k}].latency",
+                f"{sensor.latency:g} s is not shorter than the run ({duration:g} s): every sample would get the reading at t = 0",
+            )
 
 
 def with_controlled(held, rows: tuple[int, ...], values):

@@ -35,6 +35,7 @@ from tethercontrol.sim.contract import (
     MeasuredController,
     SampledController,
     check_controller,
+    check_latencies,
     checked_input,
     controlled_rows,
     controller_events,
@@ -303,6 +304,7 @@ def simulate(
     model = model_of(system)
     system = model.system
     check_controller(model, controller)
+    check_latencies(controller, duration)
     setup = _setup(model, initial, inputs, damped)
     continuous = controller if isinstance(controller, ContinuousController) else None
     sampled = controller if isinstance(controller, SampledController) else None
