@@ -62,7 +62,7 @@ def run_one(spec: SweepSpec, run: int) -> dict:
     row.update(dict.fromkeys(spec.metrics, math.nan))
     result: SimulationResult | None = None
     try:
-        result = _scenario_run(spec.run_system(values), spec)
+        result = _scenario_run(spec.run_system(values), spec, spec.run_seed(run))
         if result.status != "completed":
             row["status"], row["message"] = result.status, result.message
     except SimulationError as exc:
@@ -82,12 +82,14 @@ def run_one(spec: SweepSpec, run: int) -> dict:
 def rerun(spec: SweepSpec, run: int) -> SimulationResult:
     """The whole SimulationResult of run ``run`` (the sweep keeps its metrics only), recomputed from
     the master seed and ``run``: equal to what the sweep's worker computed. Errors propagate."""
-    return _scenario_run(spec.run_system(spec.values(run)), spec)
+    return _scenario_run(spec.run_system(spec.values(run)), spec, spec.run_seed(run))
 
 
-def _scenario_run(system: TetheredSystem, spec: SweepSpec) -> SimulationResult:
+def _scenario_run(system: TetheredSystem, spec: SweepSpec, seed: int) -> SimulationResult:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a slack tether is the result's status
+        if spec.scenario.seeded:
+            return spec.scenario.run(system, spec, seed=seed)
         return spec.scenario.run(system, spec)
 
 

@@ -12,6 +12,10 @@ it (``metrics.py``). Registered scenarios (``SCENARIOS``):
   ``tension_floor``, ``tension_ceiling``, ``thrust_limit`` [N] (the bounds of ``Limits``; default:
   reel tensions >= 0, thrust unlimited). Every run's DAE has the same structure (the gains are parameters), so the
   sweep compiles one library.
+* ``lqg`` -- closed loop through the system's ``[[sensors]]`` (``tc.controllers.lqg``: LQR and a
+  Kalman filter at the run's parameters and sensor noise), the noise drawn from the run's seed; the
+  options of ``lqr``. Sensor values are dispersions by path: ``sensors[k].noise``, ``.bias``,
+  ``.latency``.
 
 Add a scenario with :func:`register_scenario`; its functions must be importable by the workers
 (module-level functions of an installed module), since each worker looks nothing up by name.
@@ -40,12 +44,14 @@ class Scenario:
     """``run(system, spec)`` -> the run's SimulationResult (raise to fail the run: the sweep records
     the message); ``check(options, system)`` validates the sweep file's ``[options]`` (raise
     SystemDefinitionError naming ``options.<key>``); ``controlled``: the run has a controller, so
-    its metrics include settling times and control energy."""
+    its metrics include settling times and control energy; ``seeded``: ``run`` also takes
+    ``seed=`` (the run's own seed, for its sensor noise)."""
 
     name: str
-    run: Callable[[TetheredSystem, SweepSpec], SimulationResult]
+    run: Callable[..., SimulationResult]
     check: Callable[[Mapping[str, Any], TetheredSystem], None]
     controlled: bool
+    seeded: bool = False
 
 
 def open_loop(system: TetheredSystem, spec: SweepSpec) -> SimulationResult:
@@ -95,6 +101,23 @@ def check_lqr_options(options: Mapping[str, Any], system: TetheredSystem) -> Non
             raise SystemDefinitionError(f"options.{key}", f"must be a number >= 0 [N] (got {value!r})")
 
 
+def lqg_closed_loop(system: TetheredSystem, spec: SweepSpec, seed: int) -> SimulationResult:
+    """LQG (``tc.controllers.lqg``) through the system's declared sensors, designed at the run's own
+    parameters and sensor noise, the noise drawn from the run's seed."""
+    from tethercontrol.analysis.linear import linearize
+    from tethercontrol.controllers.estimation import lqg
+
+    model = Model(system)
+    controller = lqg(linearize(model), list(spec.options["inputs"]), system.sensors, limits=lqr_limits(spec.options))
+    return simulate(model, spec.duration, controller=controller, rtol=spec.rtol, atol=spec.atol, progress=False, seed=seed)
+
+
+def check_lqg_options(options: Mapping[str, Any], system: TetheredSystem) -> None:
+    check_lqr_options(options, system)
+    if not system.sensors:
+        raise SystemDefinitionError("options", "the lqg scenario measures the system's sensors: declare [[sensors]] in its file")
+
+
 SCENARIOS: dict[str, Scenario] = {}
 
 
@@ -105,3 +128,4 @@ def register_scenario(scenario: Scenario) -> None:
 
 register_scenario(Scenario("simulate", open_loop, check_no_options, controlled=False))
 register_scenario(Scenario("lqr", lqr_closed_loop, check_lqr_options, controlled=True))
+register_scenario(Scenario("lqg", lqg_closed_loop, check_lqg_options, controlled=True, seeded=True))

@@ -18,6 +18,7 @@ Every problem is one line naming the file and the key, like system files:
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import math
 import re
@@ -30,6 +31,7 @@ from typing import Any
 
 import numpy as np
 
+from tethercontrol.errors import InputError
 from tethercontrol.model.coordinates import Coordinates
 from tethercontrol.sweeps.metrics import metric_names
 from tethercontrol.sweeps.scenarios import SCENARIOS, Scenario
@@ -133,10 +135,11 @@ class SweepSpec:
 
     def run_system(self, values: Mapping[str, float]) -> TetheredSystem:
         """The system with ``values`` applied: parameters through ``with_parameters`` (validated, a
-        bad value raises SystemDefinitionError naming the path) and initial values over the system's
-        ``[initial]`` state."""
-        parameters = {p: v for p, v in values.items() if not p.startswith("initial.")}
+        bad value raises SystemDefinitionError naming the path), sensor values (``sensors[k].noise``,
+        ``.bias``, ``.latency``) and initial values over the system's ``[initial]`` state."""
+        parameters = {p: v for p, v in values.items() if not p.startswith(("initial.", "sensors["))}
         system = with_parameters(self.system, parameters) if parameters else self.system
+        system = with_sensor_values(system, {p: v for p, v in values.items() if p.startswith("sensors[")})
         initial = {p: v for p, v in values.items() if p.startswith("initial.")}
         if not initial:
             return system
@@ -256,7 +259,46 @@ def _spec(data: dict, source: str, digest: str, base: Path) -> SweepSpec:
     )
 
 
+SENSOR_PATH = re.compile(r"^sensors\[(\d+)\]\.(noise|bias|latency)$")
+
+
+def sensor_field(path: str, system: TetheredSystem) -> tuple[int, str]:
+    """(0-based index into ``system.sensors``, field) that the path ``sensors[k].noise|bias|latency``
+    (k 1-based, a sensor the system file declares) sets; SystemDefinitionError naming ``path`` otherwise."""
+    match = SENSOR_PATH.match(path)
+    if match is None:
+        raise SystemDefinitionError(
+            path, "not a sensor value: sensors[k].noise, sensors[k].bias or sensors[k].latency (k 1-based)"
+        )
+    k = int(match.group(1))
+    if not 1 <= k <= len(system.sensors):
+        declared = len(system.sensors)
+        raise SystemDefinitionError(path, f"the system declares {declared} sensor(s) ([[sensors]]), not sensor {k}")
+    return k - 1, match.group(2)
+
+
+def with_sensor_values(system: TetheredSystem, values: Mapping[str, float]) -> TetheredSystem:
+    """``system`` with the sensor values ``values`` (path -> value, SI) applied, each checked by the
+    sensor's own rules (a negative noise raises SystemDefinitionError naming the path)."""
+    if not values:
+        return system
+    sensors = list(system.sensors)
+    for path, value in values.items():
+        k, name = sensor_field(path, system)
+        try:
+            sensors[k] = dataclasses.replace(sensors[k], **{name: value})
+        except InputError as exc:
+            raise SystemDefinitionError(path, exc.reason) from None
+    return dataclasses.replace(system, sensors=tuple(sensors))
+
+
 def _check_path(path: str, system: TetheredSystem, where: str) -> None:
+    if path.startswith("sensors["):
+        try:
+            sensor_field(path, system)
+        except SystemDefinitionError as exc:
+            raise SystemDefinitionError(where, exc.reason) from None
+        return
     if path.startswith("initial."):
         try:
             initial_coordinate(path, system)
