@@ -100,6 +100,13 @@ def runs(circular, lqr_controller):
 
 
 @pytest.fixture(scope="module")
+def study(circular):
+    """tc.design_lqr on the same model and inputs as ``runs``."""
+    times = np.linspace(0.0, 600.0, 31)
+    return tc.design_lqr(circular[0], ["thrust_2_x", "thrust_2_y"], duration=600.0, initial={"theta_1": 0.02}, t_eval=times)
+
+
+@pytest.fixture(scope="module")
 def deployment():
     return tc.controllers.optimal_deployment(reeled_dumbbell(), **DUMBBELL)
 
@@ -171,6 +178,7 @@ RESULTS = {
     "ModalResult": (lambda get: get("modes"), modal_columns),
     "SimulationResult": (lambda get: get("runs")["LQR"], lambda run: list(run.columns())),
     "ClosedLoopComparison": (lambda get: get("comparison"), comparison_columns),
+    "LQRStudy": (lambda get: get("study"), lambda study: comparison_columns(study.comparison)),
     "PeriodicOrbit": (lambda get: get("periodic"), lambda orbit: ["t", *orbit.state_names]),
     "Branch": (lambda get: get("branch"), lambda b: ["eccentricity", "corrections", "max_modulus", *b.state_names]),
     "FloquetResult": (lambda get: get("floquet_result"), lambda _: FLOQUET_COLUMNS),
