@@ -70,3 +70,10 @@ def test_bad_arguments_are_named(options, field):
     with pytest.raises(tc.InputError) as error:
         tc.design_lqr(SYSTEM, INPUTS, **options)
     assert error.value.field == field
+
+
+def test_a_design_run_later_is_the_design_run_at_once(study):
+    alone = tc.design_lqr(SYSTEM, INPUTS)
+    later = alone.run(study.closed_loop.t[-1], initial=DISTURBANCE, t_eval=study.closed_loop.t)
+    assert alone.runs == {} and set(later.runs) == set(study.runs)
+    np.testing.assert_array_equal(later.closed_loop.x, study.closed_loop.x)

@@ -10,6 +10,7 @@ runs start from the system's own initial conditions.
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -42,8 +43,8 @@ class LQRStudy:
         The LQR controller (``controller.design`` is the :class:`LQRDesign`).
     runs
         The nonlinear runs by label: ``"LQR"`` and, when compared, ``"open loop (reels locked)"``;
-        empty when no duration was asked for. A run that failed holds what was computed (its
-        ``status`` says why) when ``keep_failed`` was set.
+        empty when no duration was asked for (:meth:`run` adds them). A run that failed holds what
+        was computed (its ``status`` says why) when ``keep_failed`` was set.
     """
 
     model: Model
@@ -68,6 +69,26 @@ class LQRStudy:
     def comparison(self) -> ClosedLoopComparison:
         """The runs side by side with the design's open- and closed-loop modes."""
         return ClosedLoopComparison(self.runs, self.design.modes, self.design.closed_loop_modes())
+
+    def run(
+        self, duration: float, *, compare: bool = True, keep_failed: bool = False, progress: bool = False, **simulate_options: Any
+    ) -> LQRStudy:
+        """This design closed in the nonlinear model for ``duration`` [s] (beside the passive system
+        when ``compare``): a new study with those runs (arguments as :func:`design_lqr`)."""
+        duration = checks.positive_number(duration, "duration")
+        checks.boolean(compare, "compare")
+        checks.boolean(keep_failed, "keep_failed")
+        plants = [(OPEN_LOOP, passive_system(self.model.system), None)] if compare else []
+        plants.append((CLOSED_LOOP, self.model, self.controller))
+        runs = {}
+        for label, plant, law in plants:
+            try:
+                runs[label] = simulate(plant, duration, controller=law, progress=progress, **simulate_options)
+            except SimulationError as exc:
+                if not keep_failed:
+                    raise
+                runs[label] = exc.result
+        return dataclasses.replace(self, runs=runs)
 
     def to_dict(self) -> dict:
         """JSON-ready: the system, the inputs, the design (``LQRDesign.to_dict``) and the comparison."""
@@ -136,19 +157,7 @@ def design_lqr(
     eq = equilibrium(model)
     lin = linearize(model, eq)
     controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time)
+    study = LQRStudy(model, eq, lin, controller)
     if duration is None:
-        return LQRStudy(model, eq, lin, controller)
-    duration = checks.positive_number(duration, "duration")
-    checks.boolean(compare, "compare")
-    checks.boolean(keep_failed, "keep_failed")
-    plants = [(OPEN_LOOP, passive_system(model.system), None)] if compare else []
-    plants.append((CLOSED_LOOP, model, controller))
-    runs = {}
-    for label, plant, law in plants:
-        try:
-            runs[label] = simulate(plant, duration, controller=law, progress=progress, **simulate_options)
-        except SimulationError as exc:
-            if not keep_failed:
-                raise
-            runs[label] = exc.result
-    return LQRStudy(model, eq, lin, controller, runs)
+        return study
+    return study.run(duration, compare=compare, keep_failed=keep_failed, progress=progress, **simulate_options)

@@ -19,7 +19,6 @@ from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
 from tethercontrol.system import presets
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.system.files import load_system
 from tethercontrol.system.validation import SystemDefinitionError
 
 
@@ -161,24 +160,13 @@ def design_command(args: argparse.Namespace) -> int:
     except ValueError as exc:
         raise SystemDefinitionError("--tension-floor, --tension-ceiling, --thrust-limit", str(exc)) from None
     distinct(args.inputs, "--inputs")
-    system = presets.tecs_reeled() if args.file is None else load_system(args.file)
+    system = presets.tecs_reeled() if args.file is None else presets.resolve_system(args.file, field="file")
     model = Model(system)
     inputs = args.inputs or _design_inputs(system, model)
-    duration = args.duration or 2.0 * 2.0 * math.pi / system.orbit.mean_motion
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", RuntimeWarning)  # a run that goes slack is reported below
-        try:
-            study = design_lqr(
-                model,
-                inputs,
-                limits,
-                duration=duration,
-                keep_failed=True,
-                progress=not args.no_progress,
-                t_eval=np.linspace(0.0, duration, 2001),
-            )
-        except (KeyError, controllers.NotStabilizableError) as exc:
-            raise SystemDefinitionError("--inputs", reason(exc)) from None
+    try:
+        study = design_lqr(model, inputs, limits)
+    except (KeyError, controllers.NotStabilizableError) as exc:
+        raise SystemDefinitionError("--inputs", reason(exc)) from None
     eq, lin, design = study.equilibrium, study.lin, study.design
     print(f"{system.name}: {system.n_bodies} bodies, {model.n_q} DOF, Omega = {lin.orbital_rate:.6e} rad/s")
     print(
@@ -191,6 +179,11 @@ def design_command(args: argparse.Namespace) -> int:
     print(design.modes)
     print("\nLQR closed loop:")
     print(design.closed_loop_modes())
+    duration = args.duration or 2.0 * 2.0 * math.pi / lin.orbital_rate
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a run that goes slack is reported below
+        times = np.linspace(0.0, duration, 2001)
+        study = study.run(duration, keep_failed=True, progress=not args.no_progress, t_eval=times)
     comparison = study.comparison
     runs = study.runs
     print("\n" + comparison.modes_table() + "\n\n" + comparison.figures_table())
