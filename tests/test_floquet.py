@@ -338,7 +338,7 @@ def test_flow_map_converts_between_si_and_scaled_states():
 
 BASELINES = json.loads((Path(__file__).parent / "closed_loop" / "baselines.json").read_text())
 RELATIVE = 1e-4  # the closed-loop baselines' tolerance (tests/closed_loop/test_closed_loop.py)
-# The integration error of the deviations at the end of an orbit (periodic_scenarios' tolerances),
+# The integration error of the deviations at the end of an orbit (the tolerances of tethercontrol.cases.elliptic),
 # below which they are compared absolutely. Dumbbell (rtol 1e-12): the third orbit's deviation moves
 # by 5.4e-12 from rtol 1e-12 to 1e-13, stated with 3x. TECS (rtol 1e-10): not measured (a slow
 # scenario), 1e-9 as before, under a tenth of its smallest deviation (6e-6).

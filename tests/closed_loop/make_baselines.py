@@ -6,8 +6,8 @@ Run from the repository root:
     python -m tests.closed_loop.make_baselines                   # recompute all, print the diff, write nothing
     python -m tests.closed_loop.make_baselines --write-all       # recompute all, print the diff, write all
 
-(names: the scenarios of controllers.scenarios.SCENARIOS, ``tecs_optimal_deployment`` and the periodic
-LQR scenarios of controllers.periodic_scenarios.PERIODIC_SCENARIOS). Every recomputed entry is printed
+(names: the scenarios of tethercontrol.cases.circular.SCENARIOS, ``tecs_optimal_deployment`` and the periodic
+LQR scenarios of tethercontrol.cases.elliptic.PERIODIC_SCENARIOS). Every recomputed entry is printed
 figure by figure, old -> new with the relative change; entries not named are never rewritten.
 Run it only when a change of closed-loop behaviour is intended, and say in the commit message which
 entries moved and why (docs/validation.md, section 9).
