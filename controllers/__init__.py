@@ -22,6 +22,7 @@ Every family is built the same way: from the linear model or the system, the ``i
     tc.controllers.transfer_lqr(system, ["drive_3", "tension_1"], profile=..., weights=..., limits=...)
     tc.controllers.periodic_lqr(orbit, inputs, weights=..., limits=..., samples=120)   # periodic_quadratic.py
     tc.controllers.lqg(lin, inputs, sensors, weights=..., noise=..., limits=...)       # estimation.py
+    tc.controllers.with_estimator(sampled_controller, lin, sensors, noise=...)         # output_feedback.py
 
 The first four return controllers for ``tc.simulate(..., controller=...)``, and so do
 ``transfer_lqr`` (simulate its ``controller.model``, the crawler driven) and ``periodic_lqr``, which designs about a periodic solution on an elliptic orbit
@@ -71,6 +72,9 @@ _EXPORTS = {
     "LQGDesign": "estimation",
     "LQGController": "estimation",
     "default_process_noise": "estimation",
+    "with_estimator": "output_feedback",
+    "EstimatorDesign": "output_feedback",
+    "EstimatedController": "output_feedback",
 }
 
 

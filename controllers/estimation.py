@@ -76,7 +76,7 @@ def _checked_sensors(sensors: object) -> tuple[Sensor, ...]:
     return tuple(sensors)
 
 
-def _process_noise(lin: LinearModel, noise: Mapping[str, float] | None) -> np.ndarray:
+def process_noise(lin: LinearModel, noise: Mapping[str, float] | None) -> np.ndarray:
     """W (coordinates x coordinates, diagonal) from the defaults overridden by ``noise``."""
     values = default_process_noise(lin)
     if noise is not None and not isinstance(noise, Mapping):
@@ -86,6 +86,18 @@ def _process_noise(lin: LinearModel, noise: Mapping[str, float] | None) -> np.nd
             raise InputError(f"noise[{name!r}]", f"unknown coordinate; known: {', '.join(values)}")
         values[name] = checks.non_negative_number(value, f"noise[{name!r}]")
     return np.diag([values[name] for name in lin.model.names])
+
+
+def blind_modes(measured: LinearModel) -> str:
+    """The modes the outputs of ``measured`` do not see that are not asymptotically stable, described
+    ("mode 3 (length, tether 1, lambda/Omega = ...); ..."), or "" when there is none: a filter for them
+    is impossible (no stabilising Riccati solution)."""
+    blind = [
+        o.mode
+        for o in observability(measured)
+        if not o.observed and o.mode.eigenvalue.real > -1e-9 * max(1.0, abs(o.mode.eigenvalue))
+    ]
+    return "; ".join(f"mode {m.index} ({m.kind}, tether {m.tether}, lambda/Omega = {m.eigenvalue:.4g})" for m in blind)
 
 
 @dataclass
@@ -192,15 +204,10 @@ def lqg(
     sample_time = sample_time_within_orbit(sensors[0].sample_period, lin, "sensors[0].sample_period")
     state_feedback = lqr(lin, inputs, weights=weights, limits=limits).design
     measured = with_sensors(state_feedback.lin, sensors)
-    blind = [
-        o.mode
-        for o in observability(measured)
-        if not o.observed and o.mode.eigenvalue.real > -1e-9 * max(1.0, abs(o.mode.eigenvalue))
-    ]
+    blind = blind_modes(measured)
     if blind:
-        names = "; ".join(f"mode {m.index} ({m.kind}, tether {m.tether}, lambda/Omega = {m.eigenvalue:.4g})" for m in blind)
-        raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {names}")
-    w = _process_noise(lin, noise)
+        raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
+    w = process_noise(lin, noise)
     r = np.diag([s.noise**2 * sample_time for s in sensors])
     n = lin.model.n_q
     g = np.vstack([np.zeros((n, n)), np.eye(n)])

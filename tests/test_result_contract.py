@@ -100,6 +100,13 @@ def runs(circular, lqr_controller):
 
 
 @pytest.fixture(scope="module")
+def estimated_controller(circular, sampled_lqr_controller):
+    """The sampled LQR behind a Kalman filter of the chord's two angles."""
+    sensors = [tc.Sensor("los_theta_1", noise=1e-4), tc.Sensor("los_phi_1", noise=1e-4)]
+    return tc.controllers.with_estimator(sampled_lqr_controller, circular[2], sensors)
+
+
+@pytest.fixture(scope="module")
 def study(circular):
     """tc.design_lqr on the same model and inputs as ``runs``."""
     times = np.linspace(0.0, 600.0, 31)
@@ -187,6 +194,7 @@ RESULTS = {
     "LQRDesign": (lambda get: get("lqr_controller").design, lambda design: list(design.lin.state_names)),
     "SampledLQRDesign": (lambda get: get("sampled_lqr_controller").design, lambda design: list(design.lin.state_names)),
     "MPCDesign": (lambda get: get("mpc_controller").design, lambda design: list(design.lin.state_names)),
+    "EstimatorDesign": (lambda get: get("estimated_controller").design, lambda design: [s.name for s in design.sensors]),
     "RuppTensionLaw": (lambda get: get("rupp_law").design, lambda _: ["value"]),
     "LibrationTensionLaw": (lambda get: get("libration_law").design, lambda _: ["value"]),
     "PeriodicLQRDesign": (lambda get: get("periodic_lqr_controller").design, lambda design: list(design.orbit.state_names)),
@@ -194,8 +202,8 @@ RESULTS = {
     "TransferSolution": (lambda get: get("transfer"), lambda solution: list(solution.columns())),
 }
 # A sensitivity is a table of numbers, one column per parameter: no picture a person would rather look at.
-# An MPC's or a reel law's design is a few weights and bounds: a table, no picture either.
-WITHOUT_PLOT = {"EquilibriumSensitivity", "ModeSensitivity", "MPCDesign", "RuppTensionLaw", "LibrationTensionLaw"}
+# An MPC's or a reel law's design is a few weights and bounds, a filter's a gain: a table, no picture either.
+WITHOUT_PLOT = {"EquilibriumSensitivity", "ModeSensitivity", "MPCDesign", "RuppTensionLaw", "LibrationTensionLaw", "EstimatorDesign"}
 
 
 def result_of(request, name: str):

@@ -1,0 +1,208 @@
+"""Output feedback for any sampled controller: a steady-state discrete Kalman filter in front of it.
+
+Built from a sampled controller designed on ``lin``'s model (``lqr(..., sample_time=T)``, ``mpc``)::
+
+    controller = tc.controllers.with_estimator(mpc_controller, lin, sensors, noise={...})
+
+The result is a ``MeasuredController``: every T seconds (the wrapped controller's sample time, which
+every sensor's ``sample_period`` must equal or leave unset) the simulator hands it the readings; it
+corrects its prediction with them (filter gain K_f = P C^T (C P C^T + R)^-1, P the a-priori
+covariance of the discrete Riccati equation on the zero-order-hold Eq. (31) model), lets the wrapped
+controller compute its inputs from the estimate, and predicts the next sample's state with them.
+Noise: R = diag(sigma_i^2), each reading's variance; the process noise is the LQG's acceleration
+disturbance on every coordinate (``estimation.default_process_noise``, overridden by ``noise``),
+integrated over the hold (Van Loan). Refused (InputError): a controller that is not sampled, a
+sensor without noise or with another period or a latency, and sensors that do not see a mode that
+is not asymptotically stable (naming ``sensors`` and the modes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.linalg
+
+from tethercontrol import checks
+from tethercontrol.analysis.linear import LinearModel
+from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model, with_sensors
+from tethercontrol.controllers.estimation import blind_modes, process_noise
+from tethercontrol.errors import InputError
+from tethercontrol.sim.contract import MeasuredController, SampledController
+
+
+@dataclass
+class EstimatorDesign:
+    """The discrete Kalman filter of :func:`with_estimator` (``controller.design``).
+
+    Attributes
+    ----------
+    lin : LinearModel
+        The model on the wrapped controller's inputs with the sensors as outputs (C, D, names).
+    sensors : tuple of Sensor
+        The sensors, in the rows of C.
+    A_d, B_d : numpy.ndarray
+        The zero-order-hold model over one sample.
+    Q_d, R_d : numpy.ndarray
+        Process-noise covariance over one sample [SI^2] and each reading's variance [unit^2].
+    P : numpy.ndarray
+        The a-priori (predicted) error covariance of the steady-state filter [SI^2].
+    K_f : numpy.ndarray
+        The filter (correction) gain, states x sensors.
+    sample_time : float
+        [s].
+    y0 : numpy.ndarray
+        The readings at the operating point (noise- and bias-free) [SI].
+    """
+
+    lin: LinearModel
+    sensors: tuple[Sensor, ...]
+    A_d: np.ndarray
+    B_d: np.ndarray
+    Q_d: np.ndarray
+    R_d: np.ndarray
+    P: np.ndarray
+    K_f: np.ndarray
+    sample_time: float
+    y0: np.ndarray
+
+    def error_matrix(self) -> np.ndarray:
+        """The estimation error from one prediction to the next, e-_k+1 = A_d (I - K_f C) e-_k (stable:
+        spectral radius < 1)."""
+        return self.A_d @ (np.eye(self.A_d.shape[0]) - self.K_f @ self.lin.C)
+
+    def to_dict(self) -> dict:
+        """JSON-ready: ``system``, ``state_names``, ``input_names``, ``sensor_names``, ``sample_time`` [s],
+        ``gain`` (K_f rows by state) and the filter's spectral radius."""
+        return {
+            "system": self.lin.model.system.name,
+            "state_names": list(self.lin.state_names),
+            "input_names": list(self.lin.input_names),
+            "sensor_names": [s.name for s in self.sensors],
+            "sample_time": self.sample_time,
+            "gain": self.K_f.tolist(),
+            "spectral_radius": float(np.abs(np.linalg.eigvals(self.error_matrix())).max()),
+        }
+
+    def to_dataframe(self):
+        """The filter gain K_f: one row per state (index ``state``), one column per sensor."""
+        import pandas as pd
+
+        frame = pd.DataFrame(self.K_f, index=list(self.lin.state_names), columns=[s.name for s in self.sensors])
+        frame.index.name = "state"
+        return frame
+
+
+def _checked(sensors: object, sample_time: float) -> tuple[Sensor, ...]:
+    if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence) or not sensors:
+        raise InputError("sensors", f"must be a non-empty list of tc.Sensor objects (got {sensors!r:.80})")
+    for k, sensor in enumerate(sensors):
+        checks.instance(sensor, f"sensors[{k}]", Sensor, "a tc.Sensor with noise")
+        if sensor.noise <= 0.0:
+            raise InputError(f"sensors[{k}].noise", "must be > 0 for a Kalman filter (R must be positive definite)")
+        if sensor.sample_period is not None and sensor.sample_period != sample_time:
+            raise InputError(f"sensors[{k}].sample_period", f"must be the controller's sample time {sample_time:g} s, or unset")
+        if sensor.latency != 0.0:
+            raise InputError(f"sensors[{k}].latency", "latency is not modelled by the filter yet; use 0")
+    return tuple(sensors)
+
+
+def _discrete_noise(a: np.ndarray, g: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
+    """int_0^dt e^{A s} G W G^T e^{A^T s} ds (Van Loan's block exponential)."""
+    n = a.shape[0]
+    block = np.zeros((2 * n, 2 * n))
+    block[:n, :n], block[:n, n:], block[n:, n:] = -a, g @ w @ g.T, a.T
+    exponential = scipy.linalg.expm(block * dt)
+    phi = exponential[n:, n:].T
+    return phi @ exponential[:n, n:]
+
+
+def with_estimator(
+    controller: SampledController,
+    lin: LinearModel,
+    sensors: Sequence[Sensor],
+    *,
+    noise: Mapping[str, float] | None = None,
+) -> EstimatedController:
+    """Wrap a sampled controller in a steady-state discrete Kalman filter (module docstring).
+
+    Parameters
+    ----------
+    controller
+        A ``SampledController`` designed on ``lin``'s model (its ``inputs`` among ``lin``'s).
+    lin
+        The linear model (``tc.linearize``); the filter estimates the deviation from its operating point.
+    sensors
+        ``tc.Sensor`` objects with noise > 0, sampled at the controller's sample time (or unset), no latency.
+    noise
+        Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
+
+    Returns
+    -------
+    EstimatedController
+        A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EstimatorDesign`,
+        ``.controller`` the wrapped controller.
+    """
+    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
+    checks.instance(controller, "controller", SampledController, "a SampledController (e.g. lqr(..., sample_time=T) or mpc(...))")
+    if isinstance(controller, MeasuredController):
+        raise InputError("controller", "already measures its sensors: wrap a controller that computes from the state")
+    sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
+    sensors = _checked(sensors, sample_time)
+    inputs = checks.names(controller.inputs, "controller.inputs", lin.input_names, what="input")
+    measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
+    blind = blind_modes(measured)
+    if blind:
+        raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
+    n = lin.model.n_q
+    g = np.vstack([np.zeros((n, n)), np.eye(n)])
+    a_d = scipy.linalg.expm(measured.A * sample_time)
+    block = scipy.linalg.expm(
+        np.block([[measured.A, measured.B], [np.zeros((measured.B.shape[1], 2 * n + measured.B.shape[1]))]]) * sample_time
+    )
+    b_d = block[: 2 * n, 2 * n :]
+    q_d = _discrete_noise(measured.A, g, process_noise(lin, noise), sample_time)
+    q_d = 0.5 * (q_d + q_d.T)
+    r_d = np.diag([s.noise**2 for s in sensors])
+    p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
+    gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
+    y0 = np.array(output_model(lin.model, sensors)(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
+    design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0)
+    return EstimatedController(controller, design)
+
+
+class EstimatedController(MeasuredController):
+    """The wrapped controller fed with the filter's estimate (module docstring); ``estimate`` is the
+    current x^ - x0 [SI]."""
+
+    def __init__(self, controller: SampledController, design: EstimatorDesign):
+        self.controller, self.design = controller, design
+        self.inputs = tuple(controller.inputs)
+        self.sample_time = design.sample_time
+        self.sensors = design.sensors
+        self.state_names = design.lin.state_names
+        self._restart()
+
+    def _restart(self) -> None:
+        size = self.design.A_d.shape[0]
+        self._predicted = np.zeros(size)
+        self.estimate = np.zeros(size)
+        self._held = np.zeros(len(self.inputs))  # du held since the last sample
+
+    def take_events(self) -> list[tuple[float, str]]:
+        return self.controller.take_events()
+
+    def update(self, t: float, y: np.ndarray) -> np.ndarray:
+        if t == 0.0:
+            self._restart()
+        design, lin = self.design, self.design.lin
+        innovation = np.asarray(y, float) - design.y0 - lin.D @ self._held - lin.C @ self._predicted
+        self.estimate = self._predicted + design.K_f @ innovation
+        u = np.asarray(self.controller.compute(t, lin.x0 + self.estimate), float).ravel()
+        self._held = u - lin.u0
+        self._predicted = design.A_d @ self.estimate + design.B_d @ self._held
+        return u
+
+    def state_estimate(self) -> np.ndarray:
+        return self.design.lin.x0 + self.estimate
