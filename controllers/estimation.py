@@ -59,20 +59,24 @@ def default_process_noise(lin: LinearModel) -> dict[str, float]:
     return noise
 
 
-def _checked_sensors(sensors: object) -> tuple[Sensor, ...]:
-    """Sensors with noise > 0, one common sample period and no latency; errors name the entry."""
+def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[Sensor, ...]:
+    """The sensors of a Kalman filter, checked (errors name the entry): noise > 0, no latency, and a
+    common sample period: the given ``sample_time`` [s] (a sensor may leave its period unset), or,
+    without one, the first sensor's (every sensor must set it: it is the controller's sample time)."""
     if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence) or not sensors:
         raise InputError("sensors", f"must be a non-empty list of tc.Sensor objects (got {sensors!r:.80})")
     for k, sensor in enumerate(sensors):
         checks.instance(sensor, f"sensors[{k}]", Sensor, "a tc.Sensor with noise and sample_period")
         if sensor.noise <= 0.0:
             raise InputError(f"sensors[{k}].noise", "must be > 0 for a Kalman filter (R must be positive definite)")
-        if sensor.sample_period is None:
+        if sample_time is None and sensor.sample_period is None:
             raise InputError(f"sensors[{k}].sample_period", "must be set: it is the LQG controller's sample time")
-        if sensor.sample_period != sensors[0].sample_period:
-            raise InputError(f"sensors[{k}].sample_period", f"must equal the first sensor's {sensors[0].sample_period:g} s")
+        period = sensors[0].sample_period if sample_time is None else sample_time
+        if sensor.sample_period is not None and sensor.sample_period != period:
+            which = "the first sensor's" if sample_time is None else "the controller's sample time"
+            raise InputError(f"sensors[{k}].sample_period", f"must equal {which} {period:g} s")
         if sensor.latency != 0.0:
-            raise InputError(f"sensors[{k}].latency", "latency is not modelled by lqg yet; use 0")
+            raise InputError(f"sensors[{k}].latency", "latency is not modelled by the filter yet; use 0")
     return tuple(sensors)
 
 
@@ -200,7 +204,7 @@ def lqg(
         asymptotically stable (``sensors``), bad noise, or anything ``lqr`` refuses.
     """
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
-    sensors = _checked_sensors(sensors)
+    sensors = filter_sensors(sensors)
     sample_time = sample_time_within_orbit(sensors[0].sample_period, lin, "sensors[0].sample_period")
     state_feedback = lqr(lin, inputs, weights=weights, limits=limits).design
     measured = with_sensors(state_feedback.lin, sensors)

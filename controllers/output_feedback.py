@@ -27,7 +27,7 @@ import scipy.linalg
 from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model, with_sensors
-from tethercontrol.controllers.estimation import blind_modes, process_noise
+from tethercontrol.controllers.estimation import blind_modes, filter_sensors, process_noise
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
 
@@ -94,20 +94,6 @@ class EstimatorDesign:
         return frame
 
 
-def _checked(sensors: object, sample_time: float) -> tuple[Sensor, ...]:
-    if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence) or not sensors:
-        raise InputError("sensors", f"must be a non-empty list of tc.Sensor objects (got {sensors!r:.80})")
-    for k, sensor in enumerate(sensors):
-        checks.instance(sensor, f"sensors[{k}]", Sensor, "a tc.Sensor with noise")
-        if sensor.noise <= 0.0:
-            raise InputError(f"sensors[{k}].noise", "must be > 0 for a Kalman filter (R must be positive definite)")
-        if sensor.sample_period is not None and sensor.sample_period != sample_time:
-            raise InputError(f"sensors[{k}].sample_period", f"must be the controller's sample time {sample_time:g} s, or unset")
-        if sensor.latency != 0.0:
-            raise InputError(f"sensors[{k}].latency", "latency is not modelled by the filter yet; use 0")
-    return tuple(sensors)
-
-
 def _discrete_noise(a: np.ndarray, g: np.ndarray, w: np.ndarray, dt: float) -> np.ndarray:
     """int_0^dt e^{A s} G W G^T e^{A^T s} ds (Van Loan's block exponential)."""
     n = a.shape[0]
@@ -149,7 +135,7 @@ def with_estimator(
     if isinstance(controller, MeasuredController):
         raise InputError("controller", "already measures its sensors: wrap a controller that computes from the state")
     sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
-    sensors = _checked(sensors, sample_time)
+    sensors = filter_sensors(sensors, sample_time)
     inputs = checks.names(controller.inputs, "controller.inputs", lin.input_names, what="input")
     measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
     blind = blind_modes(measured)
