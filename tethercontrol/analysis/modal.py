@@ -18,7 +18,7 @@ import numpy as np
 
 from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
-from tethercontrol.analysis.mode_kinds import KINDS, VOCABULARY, chord_lengths, classify, eigenmodes
+from tethercontrol.analysis.mode_kinds import KINDS, VOCABULARY, chord_lengths, classify, eigenmodes, lowest_eigenmodes
 
 __all__ = ["KINDS", "Mode", "ModalResult", "modal_analysis"]
 
@@ -205,7 +205,7 @@ def _state_scale(lin: LinearModel) -> np.ndarray:
     return np.concatenate([position, position / lin.orbital_rate])
 
 
-def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9) -> ModalResult:
+def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9, lowest: int | None = None) -> ModalResult:
     """Eigen-analysis of ``lin.A`` (module docstring).
 
     Parameters
@@ -216,6 +216,11 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9)
         A mode counts as reachable by ``lin.B`` when its controllability exceeds this times that of
         the best-reached mode (unreachable modes sit at round-off, ~1e-12 of it; weakly reachable ones
         at 1e-7 and above).
+    lowest
+        Only the ``lowest`` modes nearest zero (a conjugate pair is one mode), by a sparse
+        shift-invert eigensolver (ARPACK) instead of the dense decomposition: for large chains. Each
+        then gets the kind it participates in most (the full list balances the kinds against the
+        degrees of freedom). Default: every mode (dense).
 
     Returns
     -------
@@ -225,10 +230,15 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9)
     """
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize(system))")
     controllability_tolerance = checks.positive_number(controllability_tolerance, "controllability_tolerance")
-    listed = eigenmodes(lin.A, lin.orbital_rate)
+    size = lin.A.shape[0]
+    if lowest is not None:
+        lowest = checks.integer(lowest, "lowest", 1, max(1, size // 2 - 2))
+    partial = lowest is not None and 2 * lowest + 2 < size
+    listed = lowest_eigenmodes(lin.A, lin.orbital_rate, lowest) if partial else eigenmodes(lin.A, lin.orbital_rate)
     rate = lin.orbital_rate
     coordinates = lin.model.coordinates
-    kinds = classify(coordinates, chord_lengths(coordinates, lin.model.system, lin.x0[: lin.model.n_q]), listed)
+    chords = chord_lengths(coordinates, lin.model.system, lin.x0[: lin.model.n_q])
+    kinds = classify(coordinates, chords, listed, balanced=not partial)
     scale = _state_scale(lin)
     scaled_b = lin.B * scale[:, None]
     reaches = [None] * len(listed.eigenvalues)

@@ -76,6 +76,26 @@ def eigenmodes(a: np.ndarray, rate: float) -> Eigenmodes:
     return Eigenmodes(eigenvalues[keep], right[:, keep], left[:, keep], real[keep])
 
 
+def lowest_eigenmodes(a: np.ndarray, rate: float, count: int) -> Eigenmodes:
+    """The ``count`` listed modes of ``a`` nearest zero (lowest |lambda|; a conjugate pair is one
+    mode), by shift-invert Arnoldi (scipy's ARPACK) on A and A^T for the left eigenvectors, listed
+    as :func:`eigenmodes` lists them. The shift sits just off zero, where A may be singular."""
+    import scipy.sparse.linalg
+
+    size = a.shape[0]
+    wanted = min(size - 2, 2 * count + 2)  # both members of every pair, and a margin for a split pair at the edge
+    shift = -1e-6 * rate
+    values, right = scipy.sparse.linalg.eigs(a, k=wanted, sigma=shift)
+    transposed, left = scipy.sparse.linalg.eigs(a.T, k=wanted, sigma=shift)
+    tolerance = 1e-12 * max(np.abs(values).max(initial=0.0), rate)
+    real = np.abs(values.imag) <= tolerance
+    keep = [k for k in np.argsort(np.abs(values)) if real[k] or values[k].imag > 0][:count]
+    keep.sort(key=lambda k: (values[k].imag, values[k].real))
+    # A^T w = conj(lambda) w for the left eigenvector w of lambda (A real): match each by its eigenvalue.
+    partner = [int(np.argmin(np.abs(transposed - np.conj(values[k])))) for k in keep]
+    return Eigenmodes(values[keep], right[:, keep], left[:, partner], real[keep])
+
+
 def chord_lengths(coordinates: Coordinates, system: TetheredSystem, q: np.ndarray) -> list[float]:
     """Each tether's chord length [m] at configuration ``q``: its unstretched length (the coordinate
     where the length is a degree of freedom, else the length at t = 0) plus its stretch sum_k xi_j_k."""
@@ -161,9 +181,11 @@ def assign(shares: Sequence[dict[str, float]], real: Sequence[bool], dofs: dict[
     return [kinds[c] for c in chosen]
 
 
-def classify(coordinates: Coordinates, chords: Sequence[float], modes: Eigenmodes) -> list[ModeKind]:
+def classify(coordinates: Coordinates, chords: Sequence[float], modes: Eigenmodes, *, balanced: bool = True) -> list[ModeKind]:
     """Participation, assigned kind and dominant tether of every listed mode (module docstring);
-    ``chords`` are the tethers' chord lengths [m] at the operating point."""
+    ``chords`` are the tethers' chord lengths [m] at the operating point. ``balanced``: the modes are
+    all of them, and every kind gets as many as it has degrees of freedom (:func:`assign`); else (a
+    subset, e.g. the lowest) each mode gets the kind it participates in most."""
     n_q = len(coordinates)
     every = displacement_weights(coordinates, chords, modes.right[:n_q, :])
     groups = list(every)
@@ -172,7 +194,10 @@ def classify(coordinates: Coordinates, chords: Sequence[float], modes: Eigenmode
     tether_of = np.array([j for _, j in groups])
     fractions = {kind: weights[kind_of == kind].sum(axis=0) / weights.sum(axis=0) for kind in VOCABULARY}
     shares = [{kind: float(fractions[kind][i]) for kind in VOCABULARY} for i in range(weights.shape[1])]
-    kinds = assign(shares, list(modes.real), degrees_of_freedom(coordinates))
+    if balanced:
+        kinds = assign(shares, list(modes.real), degrees_of_freedom(coordinates))
+    else:
+        kinds = [max(share, key=share.get) for share in shares]
     result = []
     for i, (share, kind) in enumerate(zip(shares, kinds, strict=True)):
         rows = np.flatnonzero(kind_of == kind)  # one group per tether and kind

@@ -83,7 +83,7 @@ def modes_command(args: argparse.Namespace) -> int:
     model = Model(system)
     eq = equilibrium(model)
     lin = linearize(model, eq, damped=args.damped)
-    modes = modal_analysis(lin)
+    modes = modal_analysis(lin, lowest=args.lowest)
     sensitivity = _mode_sensitivities(lin, modes, args.sensitivity or [])
     if args.json:
         payload = modes.to_dict()
