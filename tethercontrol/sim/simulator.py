@@ -197,6 +197,7 @@ class Integrator:
         if model.structure.driven_crawlers:
             self.options["suppress_algebraic"] = True
         self.stats = {"steps": 0, "residual_evaluations": 0, "jacobian_evaluations": 0, "integrator_calls": 0}
+        self.step: float | None = None  # the step size [s] the last call ended with
 
     def applied(self, x: np.ndarray, t: float, u: np.ndarray) -> np.ndarray:
         return np.array(self.dae.applied(x, t, self.dae.parameters, u)).ravel()
@@ -209,10 +210,17 @@ class Integrator:
         # Consistent initial derivatives [v; a]: IDAS would otherwise start from zero and can exhaust its
         # error-test failures at t0 when the accelerations are large.
         options = dict(self.options, init_xdot=np.concatenate([x[self.model.n_q :], z]).tolist())
+        if self.step is not None:
+            # Start from the step size the last call ended with: a restart otherwise ramps up from
+            # IDAS's tiny first step again (the 21-body probe at rest: 200 steps and 170 Jacobian
+            # setups per orbit in ten calls, against 23 and 21 in one; docs/decisions.md).
+            options["step0"] = self.step
         integrator = ca.integrator("tc_sim", "idas", self.dae.compiled, t0, list(times), options)
         with solver_output.captured():
             out = integrator(x0=x, z0=z, p=self.parameters, u=np.tile(u[:, None], (1, len(times))))
         stats = integrator.stats()
+        last = float(stats.get("hcur", np.nan))
+        self.step = last if np.isfinite(last) and last > 0.0 else None
         self.stats["steps"] += int(stats.get("nsteps", 0))
         self.stats["residual_evaluations"] += int(stats.get("nfevals", 0))
         self.stats["jacobian_evaluations"] += int(stats.get("nlinsetups", 0))  # IDAS linear-solver setups
