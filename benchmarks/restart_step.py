@@ -50,9 +50,13 @@ def main() -> None:
     rows = {label: run(model, orbit, keep) for label, keep in (("step kept", True), ("step forgotten", False))}
     for label, (seconds, result) in rows.items():
         s = result.stats
-        print(f"{label:<15} {seconds:6.2f} s  steps {s['steps']:5d}  Jacobian setups {s['jacobian_evaluations']:5d}  calls {s['integrator_calls']}")
+        print(
+            f"{label:<15} {seconds:6.2f} s  steps {s['steps']:5d}  Jacobian setups {s['jacobian_evaluations']:5d}  calls {s['integrator_calls']}"
+        )
     kept, forgotten = rows["step kept"], rows["step forgotten"]
-    print(f"ratio forgotten / kept: {forgotten[0] / kept[0]:.2f}; largest |x| difference {np.abs(kept[1].x - forgotten[1].x).max():.2e}")
+    print(
+        f"ratio forgotten / kept: {forgotten[0] / kept[0]:.2f}; largest |x| difference {np.abs(kept[1].x - forgotten[1].x).max():.2e}"
+    )
 
 
 if __name__ == "__main__":
