@@ -2,7 +2,7 @@
 
 Run: python benchmarks/restart_step.py [--segments 20]
 The simulator restarts IDAS at every output chunk (400 outputs by default), controller sample and
-length-law breakpoint; each call starts from the step size the previous one ended with
+length-law breakpoint; where nothing jumps (an output chunk's end) it starts from the step size the previous call ended with
 (``sim/simulator.py``, ``Integrator.step``). The alternative, every call ramping up from IDAS's tiny
 first step again, is obtained here by forgetting the step before each call. Case: the paper's 100 km
 probe segmented into ``--segments`` tethers, one orbit from rest at its equilibrium (nothing moves, so

@@ -206,14 +206,18 @@ class Integrator:
         n = self.model.n_q
         return self.model.acceleration(x[:n], x[n:], self.applied(x, t, u), t, self.setup.damping)
 
-    def run(self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def run(
+        self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray, *, keep_step: bool = False
+    ) -> tuple[np.ndarray, np.ndarray]:
         # Consistent initial derivatives [v; a]: IDAS would otherwise start from zero and can exhaust its
         # error-test failures at t0 when the accelerations are large.
         options = dict(self.options, init_xdot=np.concatenate([x[self.model.n_q :], z]).tolist())
-        if self.step is not None:
-            # Start from the step size the last call ended with: a restart otherwise ramps up from
-            # IDAS's tiny first step again (the 21-body probe at rest: 200 steps and 170 Jacobian
-            # setups per orbit in ten calls, against 23 and 21 in one; docs/decisions.md).
+        if keep_step and self.step is not None:
+            # Where nothing jumps (an output chunk's end), start from the step size the last call ended
+            # with: a restart otherwise ramps up from IDAS's tiny first step again (the 21-body probe at
+            # rest: 200 steps and 170 Jacobian setups per orbit in ten calls, 46 and 33 kept;
+            # docs/decisions.md). After an input or a law's acceleration jumps, IDAS starts afresh: a
+            # large first step there can exhaust its error-test failures.
             options["step0"] = self.step
         integrator = ca.integrator("tc_sim", "idas", self.dae.compiled, t0, list(times), options)
         with solver_output.captured():
@@ -327,6 +331,7 @@ def simulate(
     reading_times = set(readings.instants(samples)) if readings is not None else set()
     boundaries = _segment_boundaries(outputs, duration, samples, chunk, [*breaks, *reading_times])
     sample_set = set(samples)
+    jumps = sample_set | set(breaks)  # where an input or a length law's acceleration may jump
 
     start = time.perf_counter()
     x = setup.x0.copy()
@@ -364,7 +369,7 @@ def simulate(
             z = integ.consistent_z(t_a, x, u_held)
             times = np.concatenate([outputs[(outputs > t_a) & (outputs < t_b)], [t_b]])
             try:
-                xs, zs = integ.run(t_a, times, x, z, u_held)
+                xs, zs = integ.run(t_a, times, x, z, u_held, keep_step=t_a not in jumps)
             except RuntimeError as exc:
                 status, message = (
                     "failed",
