@@ -160,8 +160,8 @@ class LQGDesign:
         x_k+1 = A_d x_k - B_d K x^_k (the plant under the zero-order hold), x^_k+1 = Gamma_y C x_k +
         (Phi - Gamma_u K) x^_k (the held filter; the D terms cancel, as the innovation removes them)."""
         lin, k = self.lin, self.K
-        a_d, b_d = _hold(lin.A, lin.B, self.sample_time)
-        phi, gamma = _hold(lin.A - self.L @ lin.C, np.hstack([lin.B, self.L]), self.sample_time)
+        a_d, b_d = zero_order_hold(lin.A, lin.B, self.sample_time)
+        phi, gamma = zero_order_hold(lin.A - self.L @ lin.C, np.hstack([lin.B, self.L]), self.sample_time)
         gamma_u, gamma_y = gamma[:, : lin.B.shape[1]], gamma[:, lin.B.shape[1] :]
         return np.block([[a_d, -b_d @ k], [gamma_y @ lin.C, phi - gamma_u @ k]])
 
@@ -231,7 +231,7 @@ def lqg(
     return LQGController(design)
 
 
-def _hold(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+def zero_order_hold(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
     """Exact zero-order hold of x' = F x + G v over dt: (e^{F dt}, int_0^dt e^{F s} ds G)."""
     n, m = f.shape[0], g.shape[1]
     block = np.zeros((n + m, n + m))
@@ -253,7 +253,7 @@ class LQGController(MeasuredController):
         self.sensors = design.sensors
         lin = design.lin
         f = lin.A - design.L @ lin.C
-        self._phi, gamma = _hold(f, np.hstack([lin.B, design.L]), design.sample_time)
+        self._phi, gamma = zero_order_hold(f, np.hstack([lin.B, design.L]), design.sample_time)
         self._gamma_u, self._gamma_y = gamma[:, : len(self.inputs)], gamma[:, len(self.inputs) :]
         self._restart()
 

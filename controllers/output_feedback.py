@@ -27,7 +27,7 @@ import scipy.linalg
 from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model, with_sensors
-from tethercontrol.controllers.estimation import blind_modes, filter_sensors, process_noise
+from tethercontrol.controllers.estimation import blind_modes, filter_sensors, process_noise, zero_order_hold
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
 
@@ -143,11 +143,7 @@ def with_estimator(
         raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
     n = lin.model.n_q
     g = np.vstack([np.zeros((n, n)), np.eye(n)])
-    a_d = scipy.linalg.expm(measured.A * sample_time)
-    block = scipy.linalg.expm(
-        np.block([[measured.A, measured.B], [np.zeros((measured.B.shape[1], 2 * n + measured.B.shape[1]))]]) * sample_time
-    )
-    b_d = block[: 2 * n, 2 * n :]
+    a_d, b_d = zero_order_hold(measured.A, measured.B, sample_time)
     q_d = _discrete_noise(measured.A, g, process_noise(lin, noise), sample_time)
     q_d = 0.5 * (q_d + q_d.T)
     r_d = np.diag([s.noise**2 for s in sensors])

@@ -66,6 +66,35 @@ class Mode:
     controllable: bool | None
     participation: dict[str, float]
 
+    @classmethod
+    def of(
+        cls,
+        index: int,
+        eigenvalue: complex,
+        rate: float,
+        kind: str,
+        tether: int,
+        vector: np.ndarray,
+        participation: dict[str, float],
+        controllability: float | None = None,
+    ) -> Mode:
+        """The mode of eigenvalue lambda [1/s] of a model whose orbital rate is ``rate`` [rad/s]: its
+        ratios to Omega_c and damping ratio derived here (``controllable`` decided by the caller)."""
+        magnitude = abs(eigenvalue)
+        return cls(
+            index=index,
+            eigenvalue=complex(eigenvalue) / rate,
+            frequency=float(abs(eigenvalue.imag)),
+            frequency_ratio=float(abs(eigenvalue.imag) / rate),
+            damping_ratio=float(-eigenvalue.real / magnitude) if magnitude > 0 else 0.0,
+            kind=kind,
+            tether=tether,
+            vector=vector,
+            controllability=controllability,
+            controllable=None,
+            participation=participation,
+        )
+
     def as_dict(self) -> dict:
         """JSON-ready: ``index``, ``real`` and ``imag`` (of lambda / Omega_c), ``frequency_ratio``,
         ``damping_ratio``, ``kind``, ``tether``, ``participation``."""
@@ -248,24 +277,10 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9,
         scaled_b = scaled_b / np.linalg.norm(scaled_b, axis=0, keepdims=True).clip(1e-300)
         w = listed.left / scale[:, None]
         reaches = (np.linalg.norm(w.conj().T @ scaled_b, axis=1) / np.linalg.norm(w, axis=0)).tolist()
-    modes = []
-    for index, (lam, mode_kind, reach) in enumerate(zip(listed.eigenvalues, kinds, reaches, strict=True), start=1):
-        magnitude = abs(lam)
-        modes.append(
-            Mode(
-                index=index,
-                eigenvalue=complex(lam) / rate,
-                frequency=float(abs(lam.imag)),
-                frequency_ratio=float(abs(lam.imag) / rate),
-                damping_ratio=float(-lam.real / magnitude) if magnitude > 0 else 0.0,
-                kind=mode_kind.kind,
-                tether=mode_kind.tether,
-                vector=listed.right[:, index - 1],
-                controllability=reach,
-                controllable=None,  # decided below, relative to the best-reached mode
-                participation=mode_kind.participation,
-            )
-        )
+    modes = [
+        Mode.of(index, lam, rate, kind.kind, kind.tether, listed.right[:, index - 1], kind.participation, reach)
+        for index, (lam, kind, reach) in enumerate(zip(listed.eigenvalues, kinds, reaches, strict=True), start=1)
+    ]  # controllable: decided below, relative to the best-reached mode
     if scaled_b.size:
         threshold = controllability_tolerance * max(m.controllability for m in modes)
         modes = [dataclasses.replace(m, controllable=m.controllability > threshold) for m in modes]

@@ -293,15 +293,10 @@ def with_sensor_values(system: TetheredSystem, values: Mapping[str, float]) -> T
 
 
 def _check_path(path: str, system: TetheredSystem, where: str) -> None:
-    if path.startswith("sensors["):
+    special = sensor_field if path.startswith("sensors[") else initial_coordinate if path.startswith("initial.") else None
+    if special is not None:
         try:
-            sensor_field(path, system)
-        except SystemDefinitionError as exc:
-            raise SystemDefinitionError(where, exc.reason) from None
-        return
-    if path.startswith("initial."):
-        try:
-            initial_coordinate(path, system)
+            special(path, system)
         except SystemDefinitionError as exc:
             raise SystemDefinitionError(where, exc.reason) from None
         return

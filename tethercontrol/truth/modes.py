@@ -103,26 +103,9 @@ def bead_modes(eq: BeadEquilibrium, damping: float = 0.0) -> tuple[ModalResult, 
     table = []
     for index, (k, kind, share) in enumerate(zip(tether_modes, kinds, shares, strict=True), start=1):
         own = {j: v for (kk, j), v in weights[k].items() if kk == kind}
-        table.append(_mode(index, listed.eigenvalues[k], rate, kind, max(own, key=own.get), listed.right[:, k], share))
+        table.append(Mode.of(index, listed.eigenvalues[k], rate, kind, max(own, key=own.get), listed.right[:, k], share))
     orbit_modes = [
-        _mode(i, listed.eigenvalues[k], rate, ORBIT, 0, listed.right[:, k], {ORBIT: orbit_share[k]})
+        Mode.of(i, listed.eigenvalues[k], rate, ORBIT, 0, listed.right[:, k], {ORBIT: orbit_share[k]})
         for i, k in enumerate(orbit, start=1)
     ]
     return ModalResult(table, rate, ()), orbit_modes
-
-
-def _mode(index: int, lam: complex, rate: float, kind: str, tether: int, vector: np.ndarray, participation: dict) -> Mode:
-    magnitude = abs(lam)
-    return Mode(
-        index=index,
-        eigenvalue=complex(lam) / rate,
-        frequency=float(abs(lam.imag)),
-        frequency_ratio=float(abs(lam.imag) / rate),
-        damping_ratio=float(-lam.real / magnitude) if magnitude > 0 else 0.0,
-        kind=kind,
-        tether=tether,
-        vector=vector,
-        controllability=None,
-        controllable=None,
-        participation=participation,
-    )
