@@ -26,7 +26,7 @@ simulation = importlib.import_module("tethercontrol.sim.simulator")
 
 
 class Climb(tc.ContinuousController):
-    inputs = ("drive_3",)
+    input_names = ("drive_3",)
 
     def __init__(self, hold: float, law: PaperEq32):
         self.hold, self.target = hold, law

@@ -236,7 +236,7 @@ def finite_differences(kept: dict[int, tuple], repeats: int) -> None:
         _, model, eq, lin, _ = kept[bodies]
         exact_time, _ = median_time(lambda model=model, eq=eq: tc.linearize(model, eq), repeats)
         jac_build = jacobian_build(bodies)
-        x0 = np.concatenate([eq.vector, np.zeros(model.n_q)])
+        x0 = eq.state
         fd_time, a_fd = median_time(
             lambda model=model, x0=x0, eq=eq, lin=lin: central_difference_a(model, x0, eq.inputs, lin.damping_coefficient),
             repeats,

@@ -30,7 +30,9 @@ def gram_condition(count: int, longitudinal: bool) -> float:
 
 
 def pipeline_seconds(count: int) -> tuple[float, float, int]:
-    system = tc.presets.table2_two_body(1, segments=1, modes=tc.Modes(min(count, tc.system.components.MAX_LONGITUDINAL_MODES), count, count))
+    system = tc.presets.table2_two_body(
+        1, segments=1, modes=tc.Modes(min(count, tc.system.components.MAX_LONGITUDINAL_MODES), count, count)
+    )
     start = time.perf_counter()
     model = tc.Model(system)
     built = time.perf_counter()

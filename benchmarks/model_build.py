@@ -59,7 +59,7 @@ def row(bodies: int) -> str:
     j_build, jacobians = timed(lambda: functions.residual_jacobians)
     eq = tc.equilibrium(model)
     zero = np.zeros(model.n_q)
-    point = (eq.vector + 1e-3, zero + 1e-5, zero, np.zeros(model.n_u), 0.0, 0.0, model.p)
+    point = (eq.state[: model.n_q] + 1e-3, zero + 1e-5, zero, np.zeros(model.n_u), 0.0, 0.0, model.p)
     r_eval = best_of(lambda: residual(*point))
     j_eval = best_of(lambda: jacobians(*point), 3)
     line = (

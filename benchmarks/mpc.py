@@ -74,7 +74,7 @@ def drive(lin, x: np.ndarray, variants: dict[str, MPCController]) -> dict[str, f
         reference = next(iter(inputs.values()))
         for label, u in inputs.items():
             deviation[label] = max(deviation[label], float(np.abs(u - reference).max()))
-        x = lin.x0 + ad @ (x - lin.x0) + bd @ (reference - sub.u0)
+        x = lin.state + ad @ (x - lin.state) + bd @ (reference - sub.inputs)
     return deviation
 
 
@@ -88,7 +88,7 @@ def repeat_medians(mpc: MPCController) -> np.ndarray:
 def main() -> None:
     system = dataclasses.replace(tc.presets.tecs_reeled(), structural_damping_ratio=0.012)
     lin = tc.linearize(tc.Model(system))
-    x = lin.x0.copy()
+    x = lin.state.copy()
     x[0] += 0.05
 
     def mpc(cls=MPCController, horizon: int = 20, **options) -> MPCController:

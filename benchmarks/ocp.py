@@ -17,7 +17,6 @@ import argparse
 import time
 
 import casadi as ca
-import numpy as np
 
 import tethercontrol as tc
 from tethercontrol.cases.circular import tecs_one_km
@@ -30,7 +29,7 @@ from tethercontrol.planning.solution import PlanningError
 def derivative_costs() -> None:
     ocp = OcpModel(tecs_one_km(), {2: 1.0})
     flow = ocp.flow(4, REDUCED_TOLERANCE)
-    start = np.concatenate([ocp.equilibrium.vector, np.zeros(ocp.n)])
+    start = ocp.equilibrium.state.copy()
     x0, a = ca.MX.sym("x0", 2 * ocp.n), ca.MX.sym("a")
     end = flow(x0=x0, p=ca.vertcat(a, 200.0, 0.0))["xf"][:, -1]
     variables = ca.vertcat(x0, a)

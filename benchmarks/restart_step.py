@@ -55,7 +55,7 @@ def main() -> None:
         )
     kept, forgotten = rows["step kept"], rows["step forgotten"]
     print(
-        f"ratio forgotten / kept: {forgotten[0] / kept[0]:.2f}; largest |x| difference {np.abs(kept[1].x - forgotten[1].x).max():.2e}"
+        f"ratio forgotten / kept: {forgotten[0] / kept[0]:.2f}; largest |x| difference {np.abs(kept[1].state - forgotten[1].state).max():.2e}"
     )
 
 

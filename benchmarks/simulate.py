@@ -43,7 +43,7 @@ def drift(model: tc.Model, t: np.ndarray, x: np.ndarray, h_eq: float) -> float:
 
 def angle_and_stretch(model: tc.Model, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     n = model.n_q
-    angles = np.array([k for k, name in enumerate(model.names) if name.split("_")[0] in ("theta", "phi")])
+    angles = np.array([k for k, name in enumerate(model.coordinate_names) if name.split("_")[0] in ("theta", "phi")])
     return x[angles], np.array(model.stretches(x[:n])).ravel()
 
 
@@ -93,7 +93,7 @@ def main() -> None:
     model = tc.Model(system)
     build = time.perf_counter() - start
     eq = tc.equilibrium(model)
-    h_eq = float(model.hamiltonian(eq.vector, np.zeros(model.n_q), 0.0))
+    h_eq = float(model.hamiltonian(eq.state[: model.n_q], np.zeros(model.n_q), 0.0))
     t_eval = np.unique(np.concatenate([np.linspace(0.0, duration, 4001), [scipy_duration]]))
     print(f"TECS: N = {system.n_bodies} bodies, {model.n_q} DOF, {2 * model.n_q} states; Model build {build:.3f} s")
     print(f"simulated time {duration:g} s, rtol = {args.rtol:g}, atol = {args.atol:g}, {len(t_eval)} output times")
@@ -121,7 +121,7 @@ def main() -> None:
     stats = result.stats
     if result.status != "completed":
         print(f"tc.simulate status {result.status}: {result.message}")
-    x_tc = result.x
+    x_tc = result.state
     h_tc = drift(model, result.t, x_tc, h_eq)
     k_end = int(np.searchsorted(result.t, scipy_duration))
     x_ref_end = x_tc[k_end]

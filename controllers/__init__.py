@@ -1,7 +1,7 @@
 """Controllers for tethercontrol plants: everything that decides an input.
 
 One contract (``tethercontrol.sim.simulator``): a controller names the model inputs it sets
-(``controller.inputs``) and returns their absolute values [N]; the simulator holds every other input
+(``controller.input_names``) and returns their absolute values [N]; the simulator holds every other input
 at its nominal (stationkeeping-equilibrium) value and adds nothing to what a controller returns.
 Continuous controllers are CasADi laws integrated inside the simulator's DAE (their numbers are DAE
 parameters, so designs of the same structure share one compiled DAE); sampled ones are numpy, held

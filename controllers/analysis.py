@@ -58,7 +58,7 @@ def closed_loop_linear(lin: LinearModel, controller: ContinuousController, t: fl
     p = ca.SX.sym("p", values.size)
     ts = ca.SX.sym("t")
     law = controller.law(model, x, ts, p)
-    jacobian = np.array(ca.Function("dlaw", [x, ts, p], [ca.jacobian(law, x)])(lin.x0, t, values))
+    jacobian = np.array(ca.Function("dlaw", [x, ts, p], [ca.jacobian(law, x)])(lin.state, t, values))
     columns = list(controlled_rows(model, controller))
     return dataclasses.replace(lin, A=lin.A + lin.B[:, columns] @ jacobian)
 

@@ -53,7 +53,7 @@ def default_process_noise(lin: LinearModel) -> dict[str, float]:
         phi, 1 m for every other coordinate.
     """
     noise = {}
-    for name in lin.model.names:
+    for name in lin.model.coordinate_names:
         scale = DEFAULT_SCALES["angle"] if name.split("_")[0] in ("theta", "phi") else DEFAULT_SCALES["length"]
         noise[name] = scale**2 * lin.orbital_rate**3
     return noise
@@ -89,7 +89,7 @@ def process_noise(lin: LinearModel, noise: Mapping[str, float] | None) -> np.nda
         if name not in values:
             raise InputError(f"noise[{name!r}]", f"unknown coordinate; known: {', '.join(values)}")
         values[name] = checks.non_negative_number(value, f"noise[{name!r}]")
-    return np.diag([values[name] for name in lin.model.names])
+    return np.diag([values[name] for name in lin.model.coordinate_names])
 
 
 def blind_modes(measured: LinearModel) -> str:
@@ -217,7 +217,7 @@ def lqg(
     g = np.vstack([np.zeros((n, n)), np.eye(n)])
     gain, covariance, _ = control.lqe(measured.A, g, measured.C, w, r)
     y0 = np.array(
-        output_model(lin.model, sensors)(lin.x0, nominal_inputs(state_feedback.lin), lin.t0, lin.damping_coefficient)[0]
+        output_model(lin.model, sensors)(lin.state, nominal_inputs(state_feedback.lin), lin.t0, lin.damping_coefficient)[0]
     ).ravel()
     design = LQGDesign(state_feedback, measured, sensors, np.asarray(gain), np.asarray(covariance), w, r, sample_time, y0)
     radius = np.abs(np.linalg.eigvals(design.sampled_closed_loop_matrix())).max()
@@ -247,32 +247,32 @@ class LQGController(MeasuredController):
 
     def __init__(self, design: LQGDesign):
         self.design = design
-        self.inputs = design.lqr.lin.input_names
+        self.input_names = design.lqr.lin.input_names
         self.state_names = design.lin.state_names
         self.sample_time = design.sample_time
         self.sensors = design.sensors
         lin = design.lin
         f = lin.A - design.L @ lin.C
         self._phi, gamma = zero_order_hold(f, np.hstack([lin.B, design.L]), design.sample_time)
-        self._gamma_u, self._gamma_y = gamma[:, : len(self.inputs)], gamma[:, len(self.inputs) :]
+        self._gamma_u, self._gamma_y = gamma[:, : len(self.input_names)], gamma[:, len(self.input_names) :]
         self._restart()
 
     def _restart(self) -> None:
         self.estimate = np.zeros(self.design.lin.A.shape[0])
         self._used = self.estimate  # the estimate the last inputs came from
-        self._applied = np.zeros(len(self.inputs))  # du held since the last sample
+        self._applied = np.zeros(len(self.input_names))  # du held since the last sample
 
     def update(self, t: float, y: np.ndarray) -> np.ndarray:
         if t == 0.0:
             self._restart()
         design, lin = self.design, self.design.lin
         dy = np.asarray(y, float) - design.y0
-        u = np.clip(lin.u0 - design.K @ self.estimate, design.lqr.low, design.lqr.high)
-        du_measured, self._applied = self._applied, u - lin.u0
+        u = np.clip(lin.inputs - design.K @ self.estimate, design.lqr.low, design.lqr.high)
+        du_measured, self._applied = self._applied, u - lin.inputs
         innovation_input = dy - lin.D @ du_measured
         self._used = self.estimate
         self.estimate = self._phi @ self.estimate + self._gamma_u @ self._applied + self._gamma_y @ innovation_input
         return u
 
     def state_estimate(self) -> np.ndarray:
-        return self.design.lin.x0 + self._used
+        return self.design.lin.state + self._used

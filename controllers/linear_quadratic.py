@@ -200,7 +200,7 @@ class LQRDesign:
 
     def inputs_at(self, x: np.ndarray) -> np.ndarray:
         """The absolute inputs [N] the design applies at state x: clip(u0 - K (x - x0), low, high)."""
-        return np.clip(self.lin.u0 - self.K @ (x - self.lin.x0), self.low, self.high)
+        return np.clip(self.lin.inputs - self.K @ (x - self.lin.state), self.low, self.high)
 
     def to_dict(self) -> dict:
         """JSON-ready: ``system`` (name), ``state_names``, ``input_names``, the gain ``K`` (rows:
@@ -307,15 +307,15 @@ class LQRController(ContinuousController):
 
     def __init__(self, design: LQRDesign):
         self.design = design
-        self.inputs = design.lin.input_names
+        self.input_names = design.lin.input_names
         self.state_names = design.lin.state_names
 
     def structure(self) -> tuple:
-        return ("lqr", self.inputs, self.design.K.shape)
+        return ("lqr", self.input_names, self.design.K.shape)
 
     def parameters(self) -> np.ndarray:
         design = self.design
-        return np.concatenate([design.K.ravel(order="F"), design.lin.x0, design.lin.u0, design.low, design.high])
+        return np.concatenate([design.K.ravel(order="F"), design.lin.state, design.lin.inputs, design.low, design.high])
 
     def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
         m, n = self.design.K.shape
@@ -331,7 +331,7 @@ class SampledLQRController(SampledController):
 
     def __init__(self, design: LQRDesign):
         self.design = design
-        self.inputs = design.lin.input_names
+        self.input_names = design.lin.input_names
         self.state_names = design.lin.state_names
         self.sample_time = float(design.sample_time)  # type: ignore[arg-type]
 

@@ -136,7 +136,7 @@ def with_estimator(
         raise InputError("controller", "already measures its sensors: wrap a controller that computes from the state")
     sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
     sensors = filter_sensors(sensors, sample_time)
-    inputs = checks.names(controller.inputs, "controller.inputs", lin.input_names, what="input")
+    inputs = checks.names(controller.input_names, "controller.input_names", lin.input_names, what="input")
     measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
     blind = blind_modes(measured)
     if blind:
@@ -149,7 +149,7 @@ def with_estimator(
     r_d = np.diag([s.noise**2 for s in sensors])
     p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
     gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
-    y0 = np.array(output_model(lin.model, sensors)(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
+    y0 = np.array(output_model(lin.model, sensors)(lin.state, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
     design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0)
     return EstimatedController(controller, design)
 
@@ -160,7 +160,7 @@ class EstimatedController(MeasuredController):
 
     def __init__(self, controller: SampledController, design: EstimatorDesign):
         self.controller, self.design = controller, design
-        self.inputs = tuple(controller.inputs)
+        self.input_names = tuple(controller.input_names)
         self.sample_time = design.sample_time
         self.sensors = design.sensors
         self.state_names = design.lin.state_names
@@ -170,7 +170,7 @@ class EstimatedController(MeasuredController):
         size = self.design.A_d.shape[0]
         self._predicted = np.zeros(size)
         self.estimate = np.zeros(size)
-        self._held = np.zeros(len(self.inputs))  # du held since the last sample
+        self._held = np.zeros(len(self.input_names))  # du held since the last sample
 
     def take_events(self) -> list[tuple[float, str]]:
         return self.controller.take_events()
@@ -181,10 +181,10 @@ class EstimatedController(MeasuredController):
         design, lin = self.design, self.design.lin
         innovation = np.asarray(y, float) - design.y0 - lin.D @ self._held - lin.C @ self._predicted
         self.estimate = self._predicted + design.K_f @ innovation
-        u = np.asarray(self.controller.compute(t, lin.x0 + self.estimate), float).ravel()
-        self._held = u - lin.u0
+        u = np.asarray(self.controller.compute(t, lin.state + self.estimate), float).ravel()
+        self._held = u - lin.inputs
         self._predicted = design.A_d @ self.estimate + design.B_d @ self._held
         return u
 
     def state_estimate(self) -> np.ndarray:
-        return self.design.lin.x0 + self.estimate
+        return self.design.lin.state + self.estimate

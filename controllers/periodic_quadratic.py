@@ -297,7 +297,7 @@ class PeriodicLQRController(SampledController):
 
     def __init__(self, design: PeriodicLQRDesign):
         self.design = design
-        self.inputs = design.input_names
+        self.input_names = design.input_names
         self.sample_time = design.sample_time
         model = design.orbit.model
         self.state_names = model.state_names

@@ -215,7 +215,7 @@ class MPCController(SampledController):
     """
 
     lin: LinearModel
-    inputs: Sequence[str]
+    input_names: Sequence[str]
     sample_time: float
     horizon: int = 20
     weights: Mapping[str, float] | None = None
@@ -233,13 +233,13 @@ class MPCController(SampledController):
         self.sample_time = sample_time_within_orbit(self.sample_time, self.lin)
         self.limits = checked_limits(self.limits)
         self.limits.check("mpc", ("bounds", "tension_window", "length_excursion"))
-        self.inputs = checks.names(self.inputs, "inputs", self.lin.input_names, what="input")
+        self.input_names = checks.names(self.input_names, "inputs", self.lin.input_names, what="input")
         self.state_names = self.lin.state_names
         self.solver = installed_solver(self.solver)
         if self.solver_options is not None and not isinstance(self.solver_options, Mapping):
             raise InputError("solver_options", f"must be a mapping of option names to values (got {self.solver_options!r})")
         self._events: list[tuple[float, str]] = []
-        self.sub = self.lin.select_inputs(list(self.inputs))
+        self.sub = self.lin.select_inputs(list(self.input_names))
         self._options = SOLVER_OPTIONS.get(self.solver, {}) if self.solver_options is None else dict(self.solver_options)
         self._low, self._high = self.limits.input_bounds(self.sub.input_names)
         self._q, self._r, extra = quadratic_weights(self.sub, self.weights, {"slack": SLACK_WEIGHT})
@@ -273,8 +273,8 @@ class MPCController(SampledController):
         q = ca.SX.sym("q", model.n_q)
         tension = model.tension(q, 0.0)
         ends = ca.vertcat(tension[:, 0], tension[:, -1])
-        rows = np.array(ca.Function("dT", [q], [ca.jacobian(ends, q)])(self.sub.x0[: model.n_q]))
-        nominal = np.array(ca.Function("T", [q], [ends])(self.sub.x0[: model.n_q])).ravel()
+        rows = np.array(ca.Function("dT", [q], [ca.jacobian(ends, q)])(self.sub.state[: model.n_q]))
+        nominal = np.array(ca.Function("T", [q], [ends])(self.sub.state[: model.n_q])).ravel()
         return np.hstack([rows, np.zeros_like(rows)]), nominal
 
     def _scaled_stage(self) -> ScaledStage:
@@ -298,8 +298,8 @@ class MPCController(SampledController):
             q_z=np.diag(qd) * s_x**2,
             r_w=np.diag(rd) * s_u**2,
             p_z=np.outer(s_x, s_x) * terminal,
-            w_low=(self._low - sub.u0) / s_u,
-            w_high=(self._high - sub.u0) / s_u,
+            w_low=(self._low - sub.inputs) / s_u,
+            w_high=(self._high - sub.inputs) / s_u,
             soft_rows=soft_rows * s_x[None, :],
             soft_bounds=soft_bounds,
             s_x=s_x,
@@ -375,7 +375,7 @@ class MPCController(SampledController):
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
         sub = self.sub
-        self.dx0.value = x - sub.x0
+        self.dx0.value = x - sub.state
         start = time.perf_counter()
         try:
             # warm_start: OSQP starts from the last solution; Clarabel's solver object is updated, not rebuilt
@@ -389,10 +389,10 @@ class MPCController(SampledController):
             self.violations.append(0.0 if self._slack is None else float(self._slack.value.max()))
         else:
             self.failures += 1
-            du = -self.gain @ (x - sub.x0)
+            du = -self.gain @ (x - sub.state)
             self.violations.append(np.nan)
             self._events.append((float(t), f"mpc: {self.solver} {outcome} at t = {t:.6g} s; the LQR gain was applied instead"))
-        return np.clip(sub.u0 + du, self._low, self._high)
+        return np.clip(sub.inputs + du, self._low, self._high)
 
     def take_events(self) -> list[tuple[float, str]]:
         """The solves that failed since the last call, (t [s], what the solver said), each sample

@@ -86,7 +86,7 @@ class RuppTensionLaw(ContinuousController):
     ceiling: float
 
     def __post_init__(self) -> None:
-        self.inputs = (f"tension_{self.tether}",)
+        self.input_names = (f"tension_{self.tether}",)
 
     @property
     def design(self) -> RuppTensionLaw:
@@ -99,7 +99,7 @@ class RuppTensionLaw(ContinuousController):
         ``gains`` (dimensionless, by name), ``floor`` and ``ceiling`` [N] (None where open)."""
         return {
             "family": type(self).__name__,
-            "input_names": list(self.inputs),
+            "input_names": list(self.input_names),
             "tether": self.tether,
             "profile": repr(self.profile),
             "initial_length": float(self.initial_length),

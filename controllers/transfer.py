@@ -304,13 +304,13 @@ class TransferLQRController(ContinuousController):
 
     def __init__(self, model: Model, body: int, profile: LengthProfile, distances: np.ndarray, designs: list):
         self.model, self.body, self.profile, self.distances, self.designs = model, body, profile, distances, designs
-        self.inputs = designs[0].lin.input_names
-        crawler = model.names.index(f"crawler_{body}")
-        self._slots = (model.n_q + crawler, self.inputs.index(f"drive_{body}"))
+        self.input_names = designs[0].lin.input_names
+        crawler = model.coordinate_names.index(f"crawler_{body}")
+        self._slots = (model.n_q + crawler, self.input_names.index(f"drive_{body}"))
         self._mass = model.system.bodies[body - 1].mass
         references = []
         for s, design in zip(distances, designs, strict=True):
-            x0 = design.lin.x0.copy()
+            x0 = design.lin.state.copy()
             x0[crawler] = s  # each station's own coordinate starts at its s
             references.append(x0)
         self._references = np.array(references)
@@ -321,14 +321,14 @@ class TransferLQRController(ContinuousController):
         """Take the libration reference from ``nominal`` (at its output times), ending at rest."""
         self.nominal = nominal
         names = self.model.state_names
-        start = self.designs[0].lin.x0[self._angles]
+        start = self.designs[0].lin.state[self._angles]
         table = np.column_stack([nominal[names[k]] for k in self._angles]) - start
         table[-1] = 0.0  # rest after the transfer
         self._times, self._librations = nominal.t, table
 
     def structure(self) -> tuple:
         sizes = (len(self.distances), len(self._times), self.designs[0].K.shape)
-        return ("transfer_lqr", self.inputs, sizes, self.profile.kind, len(self.profile.parameter_values()))
+        return ("transfer_lqr", self.input_names, sizes, self.profile.kind, len(self.profile.parameter_values()))
 
     def parameters(self) -> np.ndarray:
         first = self.designs[0]
@@ -336,7 +336,7 @@ class TransferLQRController(ContinuousController):
             [
                 self.distances,
                 self._references.ravel(),
-                np.concatenate([d.lin.u0 for d in self.designs]),
+                np.concatenate([d.lin.inputs for d in self.designs]),
                 np.concatenate([d.K.ravel(order="F") for d in self.designs]),
                 first.low,
                 first.high,

@@ -27,7 +27,7 @@ def random_state(model: tc.Model, rng: np.random.Generator, eq_vector=None, angl
     base = np.zeros(model.n_q) if eq_vector is None else np.asarray(eq_vector, float)
     q = base.copy()
     qdot = np.zeros(model.n_q)
-    for position, name in enumerate(model.names):
+    for position, name in enumerate(model.coordinate_names):
         kind = name.split("_")[0]
         if kind in ("theta", "phi"):
             q[position] += rng.uniform(-angle, angle)

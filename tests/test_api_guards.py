@@ -102,10 +102,10 @@ CASES = {
     "a string for a controller": (lambda s: _simulate(s, controller="lqr"), "controller"),
     "controller of another model": (lambda s: _simulate(s, controller=s.other.lqr), "controller"),
     "equilibrium of another model": (lambda s: tc.linearize(s.other.model, s.eq), "eq"),
-    "equilibrium as a vector": (lambda s: tc.linearize(s.model, s.eq.vector), "eq"),
+    "equilibrium as a vector": (lambda s: tc.linearize(s.model, s.eq.state[: s.model.n_q]), "eq"),
     "linearize damped as a string": (lambda s: tc.linearize(s.model, damped="yes"), "damped"),
-    "linearize_at a short q": (lambda s: tc.linearize_at(s.model, s.eq.vector[:2]), "q"),
-    "linearize_at a NaN input": (lambda s: tc.linearize_at(s.model, s.eq.vector, u=[math.nan] * s.model.n_u), "u"),
+    "linearize_at a short q": (lambda s: tc.linearize_at(s.model, s.eq.state[: s.model.n_q][:2]), "q"),
+    "linearize_at a NaN input": (lambda s: tc.linearize_at(s.model, s.eq.state[: s.model.n_q], u=[math.nan] * s.model.n_u), "u"),
     "negative Newton tolerance": (lambda s: tc.equilibrium(s.model, tolerance=-1e-10), "tolerance"),
     "zero Newton iterations": (lambda s: tc.equilibrium(s.model, max_iterations=0), "max_iterations"),
     "modal analysis of a model": (lambda s: tc.modal_analysis(s.model), "lin"),
@@ -288,7 +288,7 @@ import numpy as np
 import tethercontrol as tc
 model, controller, initial, duration = pickle.loads(open(sys.argv[1], "rb").read())
 result = tc.simulate(model, duration, initial, controller=controller, progress=False)
-np.save(sys.argv[2], result.x)
+np.save(sys.argv[2], result.state)
 """
 
 
@@ -303,14 +303,14 @@ def test_pickled_model_and_controller_simulate_bit_identically_in_another_proces
     copy_model, copy_controller, _, _ = pickle.loads(parcel.read_bytes())
     here = _simulate(api, initial=initial, controller=controller)
     again = tc.simulate(copy_model, DURATION, initial, controller=copy_controller, progress=False)
-    np.testing.assert_array_equal(again.x, here.x)
+    np.testing.assert_array_equal(again.state, here.state)
     states = tmp_path / "states.npy"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}  # the same compiler flags and cache as this process
     proc = subprocess.run(
         [sys.executable, "-c", LOAD_AND_SIMULATE, str(parcel), str(states)], capture_output=True, text=True, env=env, timeout=300
     )
     assert proc.returncode == 0, proc.stderr
-    np.testing.assert_array_equal(np.load(states), here.x)
+    np.testing.assert_array_equal(np.load(states), here.state)
 
 
 def test_a_linear_model_pickles_with_its_model(api):
@@ -318,5 +318,6 @@ def test_a_linear_model_pickles_with_its_model(api):
     np.testing.assert_array_equal(copy.A, api.lin.A)
     assert copy.model.system == api.model.system and copy.state_names == api.lin.state_names
     np.testing.assert_array_equal(
-        np.array(copy.model.mass_matrix(api.eq.vector, 0.0)), np.array(api.model.mass_matrix(api.eq.vector, 0.0))
+        np.array(copy.model.mass_matrix(api.eq.state[: api.model.n_q], 0.0)),
+        np.array(api.model.mass_matrix(api.eq.state[: api.model.n_q], 0.0)),
     )

@@ -291,7 +291,7 @@ def test_simulate_rejects_non_finite_programmatic_initial_states(initial, key):
 
 def test_simulate_rejects_a_full_state_with_a_zero_length():
     model = tc.Model(tc.presets.tecs_reeled(initial=None))
-    x0 = tc.equilibrium(model).vector.tolist() + [0.0] * model.n_q
+    x0 = tc.equilibrium(model).state[: model.n_q].tolist() + [0.0] * model.n_q
     x0[model.coordinates.index("length_3")] = 0.0
     with pytest.raises(tc.SystemDefinitionError, match=r"initial\.length\[3\]: must be positive"):
         tc.simulate(model, 10.0, x0, progress=False)

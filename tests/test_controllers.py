@@ -25,26 +25,26 @@ def reel():
 
 
 class ConstantLaw(tc.ContinuousController):
-    """Sets ``inputs`` to the constant absolute ``values`` (DAE parameters)."""
+    """Sets ``input_names`` to the constant absolute ``values`` (DAE parameters)."""
 
     def __init__(self, inputs, values):
-        self.inputs, self.values = tuple(inputs), np.asarray(values, float)
+        self.input_names, self.values = tuple(inputs), np.asarray(values, float)
 
     def structure(self):
-        return ("constant", self.inputs)
+        return ("constant", self.input_names)
 
     def parameters(self):
         return self.values
 
     def law(self, model, x, t, p):
-        return ca.vertcat(*[p[k] for k in range(len(self.inputs))])
+        return ca.vertcat(*[p[k] for k in range(len(self.input_names))])
 
 
 class ConstantSampled(tc.SampledController):
     sample_time = 50.0
 
     def __init__(self, inputs, values):
-        self.inputs, self.values = tuple(inputs), np.asarray(values, float)
+        self.input_names, self.values = tuple(inputs), np.asarray(values, float)
 
     def compute(self, t, x):
         return self.values
@@ -80,18 +80,18 @@ def test_controllers_set_absolute_named_inputs_and_nothing_is_added(reel):
 
 def test_a_controller_that_breaks_the_contract_is_told_so(reel):
     model, _ = reel
-    with pytest.raises(ValueError, match=r"controller.inputs: unknown inputs \['thrust_3_x'\]"):
+    with pytest.raises(ValueError, match=r"controller.input_names: unknown inputs \['thrust_3_x'\]"):
         _run(model, controller=ConstantSampled(["thrust_3_x"], [PUSH]))
-    with pytest.raises(ValueError, match="controller.inputs: thrust_2_x given more than once"):
+    with pytest.raises(ValueError, match="controller.input_names: thrust_2_x given more than once"):
         _run(model, controller=ConstantSampled(["thrust_2_x", "thrust_2_x"], [PUSH, PUSH]))
-    with pytest.raises(ValueError, match="controller.inputs: choose at least one input"):
+    with pytest.raises(ValueError, match="controller.input_names: choose at least one input"):
         _run(model, controller=ConstantSampled([], []))
-    with pytest.raises(ValueError, match=r"controller.compute: must return 1 inputs, one per controller.inputs"):
+    with pytest.raises(ValueError, match=r"controller.compute: must return 1 inputs, one per controller.input_names"):
         _run(model, controller=ConstantSampled(["thrust_2_x"], [PUSH, PUSH]))
     short = ConstantLaw(["tension_1", "thrust_2_x"], [1.0, PUSH])
     short.law, short.structure = (lambda model, x, t, p: p[0]), (lambda: ("short law",))
     with pytest.raises(
-        ValueError, match=r"controller.law: must return 2 inputs, one per controller.inputs \(got shape \(1, 1\)\)"
+        ValueError, match=r"controller.law: must return 2 inputs, one per controller.input_names \(got shape \(1, 1\)\)"
     ):
         _run(model, controller=short)
 
@@ -111,7 +111,7 @@ def test_lqr_default_weights_are_the_documented_scales(reeled_tecs):
     assert q["length_2"] == q["xi_2_1"] == pytest.approx(1.0)
     assert q["length_2_dot"] == pytest.approx(1 / 0.1**2) and q["xi_2_1_dot"] == q["eta_1_1_dot"] == 0.0
     np.testing.assert_allclose(np.diag(design.R), [1 / 10.0**2, 1.0])
-    assert controller.inputs == ("tension_2", "thrust_4_y")
+    assert controller.input_names == ("tension_2", "thrust_4_y")
     tuned = tc.controllers.lqr(lin, ["tension_2", "thrust_4_y"], weights={"theta_1": 5.0, "thrust_4_y": 2.0}).design
     assert tuned.Q[0, 0] == 5.0 and tuned.R[1, 1] == 2.0
     with pytest.raises(ValueError, match=r"weights: unknown name 'theta_9'"):
@@ -130,15 +130,15 @@ def test_lqr_limits_clip_absolute_inputs(reeled_tecs):
     np.testing.assert_array_equal(low, [300.0, -2.0, -0.5])
     np.testing.assert_array_equal(high, [450.0, 2.0, 0.5])
     for sign in (1.0, -1.0):
-        x = lin.x0.copy()
+        x = lin.state.copy()
         x[lin.state_names.index("theta_2")] += sign * 0.5
         x[lin.state_names.index("phi_3")] += sign * 0.5
         u = controller.compute(0.0, x)
-        unclipped = lin.select_inputs(inputs).u0 - controller.design.K @ (x - lin.x0)
+        unclipped = lin.select_inputs(inputs).inputs - controller.design.K @ (x - lin.state)
         assert np.any((unclipped < low) | (unclipped > high))  # the limits bind here
         np.testing.assert_array_equal(u, np.clip(unclipped, low, high))
-    near = controller.compute(0.0, lin.x0)
-    np.testing.assert_allclose(near, lin.select_inputs(inputs).u0, rtol=0, atol=1e-12)  # absolute: u0 at x0
+    near = controller.compute(0.0, lin.state)
+    np.testing.assert_allclose(near, lin.select_inputs(inputs).inputs, rtol=0, atol=1e-12)  # absolute: u0 at x0
 
 
 def test_limits_are_checked_and_a_limit_a_family_cannot_hold_is_refused(reeled_tecs):
@@ -162,7 +162,12 @@ def test_reel_laws_drive_one_reel_with_documented_default_gains():
     system = tc.presets.retrieval_two_body()
     profile = PaperEq32(final_length=2.0e3, duration=30000.0)
     law = tc.controllers.libration_feedback(system, ["tension_1"], profile=profile)
-    assert law.inputs == ("tension_1",) and law.gains == {"k_length": 4.0, "k_rate": 1.4, "k_angle": 0.0, "k_angle_rate": 1.0}
+    assert law.input_names == ("tension_1",) and law.gains == {
+        "k_length": 4.0,
+        "k_rate": 1.4,
+        "k_angle": 0.0,
+        "k_angle_rate": 1.0,
+    }
     assert (law.floor, law.ceiling) == (0.0, math.inf)  # default: a tether can only pull
     tuned = tc.controllers.rupp(
         system, ["tension_1"], profile=profile, weights={"k_rate": 2.0}, limits=Limits({"tension": (1.0, 60.0)})

@@ -90,7 +90,7 @@ def test_a_driven_crawler_moved_along_a_law_has_the_prescribed_equations():
     base = tc.presets.tecs(initial=None)
     law = PaperEq32(final_length=7000.0, duration=5600.0, start=100.0)
     driven, prescribed = tc.Model(crawling(base, 3, driven=True)), tc.Model(crawling(base, 3, law))
-    slot = driven.names.index("crawler_3")
+    slot = driven.coordinate_names.index("crawler_3")
     rng = np.random.default_rng(4)
     for t in (50.0, 900.0, 3000.0, 5600.0):
         s, rate, acceleration = (float(v[0]) for v in law.evaluate(t, 0.0))
@@ -214,7 +214,7 @@ def test_a_constant_speed_crawler_in_a_system_file_and_its_bad_ramp_named():
 class Climb(tc.ContinuousController):
     """Drive force tracking an Eq. (32) climb: F = F_hold + m (w^2 (s_ref - s) + 1.4 w (s_ref' - s'))."""
 
-    inputs = ("drive_3",)
+    input_names = ("drive_3",)
 
     def __init__(self, hold: float, law: PaperEq32, mass: float = 5.0e3, period: float = 600.0):
         self.hold, self.target, self.mass, self.rate = hold, law, mass, 2.0 * math.pi / period
@@ -250,7 +250,7 @@ def test_the_hamiltonian_changes_by_the_work_of_the_drive_force():
 class ClimbAndReel(Climb):
     """Climb, with reel 1 at its equilibrium tension + 20 N sin(2 pi t / 1500 s)."""
 
-    inputs = ("drive_3", "tension_1")
+    input_names = ("drive_3", "tension_1")
 
     def __init__(self, hold: float, reel: float, law: PaperEq32):
         super().__init__(hold, law)
@@ -381,7 +381,7 @@ def test_a_driven_crawler_on_rigid_links_has_the_tensions_of_its_prescribed_twin
     law = PaperEq32(final_length=3.0e3, duration=3.0e3)
     chain = tc.chain([1.0e4, 5.0e3, 1.0e4], [1.0e3, 9.0e3], 0.0, 1.0e5, ORBIT, tc.Modes(0, 0, 0))
     driven, prescribed = tc.Model(crawling(chain, 2, driven=True)), tc.Model(crawling(chain, 2, law))
-    slot = driven.names.index("crawler_2")
+    slot = driven.coordinate_names.index("crawler_2")
     rng = np.random.default_rng(7)
     for t in (300.0, 1500.0, 2700.0):
         s, rate, acceleration = (float(v[0]) for v in law.evaluate(t, 0.0))

@@ -66,7 +66,7 @@ def test_circular_orbit_periodic_solution_is_the_equilibrium_with_multipliers_ex
     model = tc.Model(system)
     result = tc.floquet(model)
     eq = tc.equilibrium(model)
-    np.testing.assert_allclose(result.orbit.state, np.concatenate([eq.vector, np.zeros(model.n_q)]), atol=1e-12)
+    np.testing.assert_allclose(result.orbit.state, eq.state, atol=1e-12)
     lin = tc.linearize(model, eq)
     period = 2.0 * math.pi / system.orbit.mean_motion
     expected = np.exp(np.linalg.eigvals(lin.A) * period)
@@ -84,7 +84,7 @@ def test_periodic_solution_returns_to_its_start_after_one_period(orbits, name):
     orbit = orbits(name, system)
     assert orbit.residual < 1e-10
     run = tc.simulate(orbit.model, orbit.period, orbit.state, t_eval=[orbit.period], rtol=1e-13, atol=1e-16, progress=False)
-    returned = state_deviation(orbit.model, run.x[-1], orbit.state)
+    returned = state_deviation(orbit.model, run.state[-1], orbit.state)
     print(f"{name}: shooting residual {orbit.residual:.1e}, tc.simulate returns within {returned:.1e}")
     assert returned < 1e-10
 
@@ -365,7 +365,7 @@ def _check_periodic_lqr(scenario):
     assert closed.max() < 1.0
     deviation = deviations(scenario)
     assert deviation[-1] < 1e-3 * deviation[0]
-    offset = scenario.result.x[0] - orbit.state
+    offset = scenario.result.state[0] - orbit.state
     for k, found in enumerate(deviation):
         predicted = state_deviation(orbit.model, np.linalg.matrix_power(design.closed_loop_monodromy, k) @ offset, 0.0)
         print(f"{scenario.name}: orbit {k}: deviation {found:.4e}, linear closed loop {predicted:.4e}")
@@ -403,7 +403,7 @@ def test_periodic_controller_holds_and_indexes_the_gain_by_time(dumbbell_scenari
     the hold interval (periodic in t), clipped to the design's bounds."""
     design = dumbbell_scenario.design
     controller = PeriodicLQRController(design)
-    assert controller.inputs == ("thrust_2_y", "thrust_2_z")
+    assert controller.input_names == ("thrust_2_y", "thrust_2_z")
     assert controller.sample_time == pytest.approx(design.orbit.period / 60)
     k = 7
     t = k * design.sample_time + design.orbit.period  # one period later: the same gain

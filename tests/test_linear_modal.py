@@ -58,7 +58,7 @@ def test_equilibrium_linearisation_equals_general_operating_point_route(tecs_mod
     """Eq. (31) from the static Jacobians vs Eq. (30) at the same point (two code paths)."""
     for c in (0.0, 0.9):
         at_rest = tc.linear._linearize_at_equilibrium(tecs_model, tecs_equilibrium, c)
-        general = tc.linearize_at(tecs_model, tecs_equilibrium.vector, None, tecs_equilibrium.inputs, 0.0, c)
+        general = tc.linearize_at(tecs_model, tecs_equilibrium.state[: tecs_model.n_q], None, tecs_equilibrium.inputs, 0.0, c)
         np.testing.assert_allclose(at_rest.A, general.A, rtol=1e-9, atol=1e-12 * np.abs(general.A).max())
         np.testing.assert_allclose(at_rest.B, general.B, rtol=1e-9, atol=1e-12 * np.abs(general.B).max())
 

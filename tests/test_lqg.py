@@ -59,7 +59,7 @@ def test_kalman_covariance_is_the_riccati_solution(plant):
     design = controller.design
     n = lin.model.n_q
     omega = lin.orbital_rate
-    w = np.diag([(0.01 if name.startswith(("theta", "phi")) else 1.0) ** 2 * omega**3 for name in lin.model.names])
+    w = np.diag([(0.01 if name.startswith(("theta", "phi")) else 1.0) ** 2 * omega**3 for name in lin.model.coordinate_names])
     r = np.diag([1e-4**2 * PERIOD, 1e-4**2 * PERIOD, 0.1**2 * PERIOD])
     g = np.vstack([np.zeros((n, n)), np.eye(n)])
     np.testing.assert_allclose(design.W, w, rtol=1e-15)

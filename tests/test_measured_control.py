@@ -19,7 +19,7 @@ INITIAL = {"theta_1": 0.03, "phi_1": 0.02}  # rad
 class Recording(MeasuredController):
     """Holds thrust_2_y at 0 and keeps every (t, y) it is given; its 'estimate' is a fixed vector."""
 
-    inputs = ("thrust_2_y",)
+    input_names = ("thrust_2_y",)
     sample_time = PERIOD
 
     def __init__(self, sensors, estimate=None):
@@ -49,7 +49,7 @@ def _true(model, result, name, t):
     """The sensor's noiseless output at output time t, from the recorded state."""
     h = tc.output_model(model, [name])
     k = int(np.flatnonzero(result.t == t)[0])
-    return float(np.array(h(result.x[k], result.inputs[k], t, 0.0)[0]).ravel()[0])
+    return float(np.array(h(result.state[k], result.inputs[k], t, 0.0)[0]).ravel()[0])
 
 
 def test_readings_are_the_model_outputs_read_latency_before_the_sample_plus_the_bias(model):
@@ -89,7 +89,7 @@ def test_the_estimate_and_its_error_are_recorded_held_between_samples(model):
     result = _run(model, Recording([tc.Sensor("los_theta_1")], estimate=guess))
     theta = model.state_names.index("theta_1")
     np.testing.assert_array_equal(result["estimate_theta_1"], np.zeros(len(result.t)))
-    np.testing.assert_array_equal(result["estimation_error_theta_1"], -result.x[:, theta])
+    np.testing.assert_array_equal(result["estimation_error_theta_1"], -result.state[:, theta])
 
 
 @pytest.mark.parametrize(

@@ -96,7 +96,7 @@ def _hamiltonian_rate(model, q, qdot, c):
 def test_hamiltonian_is_conserved_by_the_undamped_flow(tecs_model, tecs_equilibrium):
     rng = np.random.default_rng(11)
     for _ in range(5):
-        q, qdot = random_state(tecs_model, rng, tecs_equilibrium.vector)
+        q, qdot = random_state(tecs_model, rng, tecs_equilibrium.state[: tecs_model.n_q])
         rate, scale = _hamiltonian_rate(tecs_model, q, qdot, 0.0)
         assert abs(rate) < 1e-10 * scale
 
@@ -124,7 +124,7 @@ def test_damping_dissipates_exactly_the_rayleigh_function(tecs_model, tecs_equil
     rng = np.random.default_rng(12)
     c = 0.9
     for _ in range(5):
-        q, qdot = random_state(tecs_model, rng, tecs_equilibrium.vector)
+        q, qdot = random_state(tecs_model, rng, tecs_equilibrium.state[: tecs_model.n_q])
         rate, scale = _hamiltonian_rate(tecs_model, q, qdot, c)
         expected = -2.0 * c * _strain_rate_rayleigh(tecs_model, q, qdot)
         print(f"dH/dt {rate:.6e}, -2cD {expected:.6e}, relative {abs(rate / expected - 1):.1e}, terms up to {scale:.1e}")

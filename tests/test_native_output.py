@@ -46,7 +46,7 @@ def test_c_and_python_level_writes_inside_the_block_are_captured(capfd):
 class NanThrust(tc.ContinuousController):
     """A thrust that turns into NaN after 1 s (log of a negative number)."""
 
-    inputs = ("thrust_2_x",)
+    input_names = ("thrust_2_x",)
 
     def structure(self):
         return ("nan thrust",)

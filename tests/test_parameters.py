@@ -62,7 +62,7 @@ def test_a_circular_orbit_written_as_semi_major_axis_has_the_radius_parameter():
     assert parameter_table(axis_form) == parameter_table(radius_form)
     moved = with_parameters(axis_form, {"orbit.radius": 6.9e6})
     assert moved.orbit.a == 6.9e6 and moved.orbit.is_circular
-    np.testing.assert_array_equal(tc.equilibrium(tc.Model(axis_form)).vector, tc.equilibrium(tc.Model(radius_form)).vector)
+    np.testing.assert_array_equal(tc.equilibrium(tc.Model(axis_form)).state, tc.equilibrium(tc.Model(radius_form)).state)
 
 
 def test_a_variant_generates_nothing_and_equals_the_model_with_numbers_as_constants(tmp_path, monkeypatch):
@@ -86,7 +86,7 @@ def test_a_variant_generates_nothing_and_equals_the_model_with_numbers_as_consta
 
     reference = tc.Model(variant, specialise=True)
     eq_ref = tc.equilibrium(reference)
-    np.testing.assert_allclose(eq.vector, eq_ref.vector, rtol=1e-10, atol=1e-10 * np.abs(eq_ref.vector).max())
+    np.testing.assert_allclose(eq.state, eq_ref.state, rtol=1e-10, atol=1e-10 * np.abs(eq_ref.state).max())
     np.testing.assert_allclose(eq.tension, eq_ref.tension, rtol=1e-10)
     modes_ref = tc.modal_analysis(tc.linearize(reference, eq_ref)).eigenvalues
     np.testing.assert_allclose(modes, modes_ref, rtol=1e-10)

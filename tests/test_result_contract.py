@@ -203,7 +203,14 @@ RESULTS = {
 }
 # A sensitivity is a table of numbers, one column per parameter: no picture a person would rather look at.
 # An MPC's or a reel law's design is a few weights and bounds, a filter's a gain: a table, no picture either.
-WITHOUT_PLOT = {"EquilibriumSensitivity", "ModeSensitivity", "MPCDesign", "RuppTensionLaw", "LibrationTensionLaw", "EstimatorDesign"}
+WITHOUT_PLOT = {
+    "EquilibriumSensitivity",
+    "ModeSensitivity",
+    "MPCDesign",
+    "RuppTensionLaw",
+    "LibrationTensionLaw",
+    "EstimatorDesign",
+}
 
 
 def result_of(request, name: str):
@@ -254,7 +261,7 @@ def test_plot_returns_a_figure_with_data(request, name):
 def test_controllers_expose_their_design_with_the_contract(request, fixture):
     design = request.getfixturevalue(fixture).design
     data = json.loads(json.dumps(design.to_dict(), allow_nan=False))
-    assert data["input_names"] == list(request.getfixturevalue(fixture).inputs)
+    assert data["input_names"] == list(request.getfixturevalue(fixture).input_names)
     assert isinstance(design.to_dataframe(), pd.DataFrame)
 
 
@@ -334,7 +341,7 @@ def test_sensitivity_tables_are_the_derivatives_by_name(eq_sensitivity, mode_sen
     model = circular[0]
     eq_sens = eq_sensitivity
     frame = eq_sens.to_dataframe()
-    for k, name in enumerate(model.names):
+    for k, name in enumerate(model.coordinate_names):
         np.testing.assert_array_equal(frame.loc[("q", name)], eq_sens.q[k])
     np.testing.assert_array_equal(frame.loc[("tension_upper", "1")], eq_sens.tension_upper[0])
     assert eq_sens.to_dict()["inputs"] == {n: row.tolist() for n, row in zip(model.input_names, eq_sens.inputs, strict=True)}
@@ -386,3 +393,101 @@ def test_reel_law_design_is_its_gains_and_clip(request, fixture):
     assert data["gains"] == law.gains and data["family"] == type(law).__name__
     assert (data["floor"], data["ceiling"]) == (law.floor, None)  # default: >= 0, no ceiling
     assert law.to_dataframe()["value"].to_dict() == law.gains
+
+
+# ---------------------------------------------------------------- one vocabulary (docs/conventions.md "Names")
+
+CONTROLLERS = [
+    "lqr_controller",
+    "sampled_lqr_controller",
+    "mpc_controller",
+    "rupp_law",
+    "libration_law",
+    "periodic_lqr_controller",
+    "estimated_controller",
+    "lqg_controller",
+]
+
+
+@pytest.fixture(scope="module")
+def lqg_controller(circular):
+    sensors = [tc.Sensor(name, noise=1e-4, sample_period=0.5) for name in ("los_theta_1", "los_phi_1")]
+    return tc.controllers.lqg(circular[2], PERIODIC_INPUTS, sensors)
+
+
+@pytest.mark.parametrize("fixture", CONTROLLERS)
+def test_every_controller_names_its_inputs_input_names(request, fixture):
+    controller = request.getfixturevalue(fixture)
+    names = controller.input_names
+    assert isinstance(names, tuple) and names and all(isinstance(name, str) for name in names)
+    with pytest.warns(DeprecationWarning, match=r"\.inputs is deprecated .* use \w+\.input_names"):
+        assert controller.inputs == names
+
+
+def test_every_state_is_called_state_and_is_x_in_model_order(circular, runs, periodic):
+    model, eq, lin = circular
+    n = model.n_q
+    np.testing.assert_array_equal(eq.state, np.concatenate([list(eq.q.values()), np.zeros(n)]))
+    np.testing.assert_array_equal(lin.state, eq.state)  # the operating point is the equilibrium
+    run = runs["open loop"]
+    assert run.state.shape == (len(run.t), 2 * n)
+    np.testing.assert_array_equal(run.state, np.hstack([run.q, run.qdot]))
+    assert periodic.state.shape == (2 * n,) and periodic.branch.points[-1].state.shape == (2 * n,)
+    assert model.coordinate_names == eq.coordinate_names == run.coordinate_names == lin.state_names[:n]
+    np.testing.assert_array_equal(lin.inputs, eq.inputs)  # values: the nominal inputs
+
+
+@pytest.mark.parametrize(
+    ("owner", "old", "new"),
+    [
+        ("model", "names", "coordinate_names"),
+        ("eq", "names", "coordinate_names"),
+        ("run", "names", "coordinate_names"),
+        ("run", "x", "state"),
+        ("lin", "x0", "state"),
+        ("lin", "u0", "inputs"),
+    ],
+)
+def test_old_names_still_read_the_new_ones_with_a_warning(circular, runs, owner, old, new):
+    model, eq, lin = circular
+    obj = {"model": model, "eq": eq, "lin": lin, "run": runs["open loop"]}[owner]
+    with pytest.warns(DeprecationWarning, match=rf"{type(obj).__name__}\.{old} is deprecated .* use {type(obj).__name__}\.{new}"):
+        value = getattr(obj, old)
+    np.testing.assert_array_equal(np.asarray(value), np.asarray(getattr(obj, new)))
+
+
+def test_equilibrium_vector_is_q_alone_with_a_warning(circular):
+    model, eq, _ = circular
+    with pytest.warns(DeprecationWarning, match=r"Equilibrium\.vector .* use Equilibrium\.state\[:n_q\]"):
+        np.testing.assert_array_equal(eq.vector, eq.state[: model.n_q])
+
+
+def test_a_controller_written_with_the_old_inputs_attribute_still_runs_the_same(circular):
+    """Declared in the class body, or assigned in ``__init__``: ``inputs`` becomes ``input_names``, with
+    a warning, and the closed loop is the one written with the new name (exactly: the same law)."""
+    model = circular[0]
+    nominal = float(tc.equilibrium(model).inputs[model.input_names.index("thrust_2_y")])
+
+    with pytest.warns(DeprecationWarning, match=r"OldBody\.inputs is deprecated"):
+
+        class OldBody(tc.SampledController):
+            inputs = ("thrust_2_y",)
+            sample_time = 60.0
+
+            def compute(self, t, x):
+                return np.array([nominal - 0.1 * x[1]])
+
+    class OldInit(OldBody):
+        def __init__(self):
+            self.inputs = ("thrust_2_y",)
+
+    class New(OldBody):
+        input_names = ("thrust_2_y",)
+
+    assert OldBody.input_names == ("thrust_2_y",) and "inputs" not in OldBody.__dict__
+    with pytest.warns(DeprecationWarning, match=r"OldInit\.inputs is deprecated"):
+        old_init = OldInit()
+    assert old_init.input_names == ("thrust_2_y",)
+    runs = [tc.simulate(model, 300.0, {"theta_1": 0.02}, c, progress=False) for c in (OldBody(), old_init, New())]
+    for run in runs[:2]:
+        np.testing.assert_array_equal(run.state, runs[2].state)

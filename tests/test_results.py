@@ -44,7 +44,7 @@ def test_equilibrium_as_data(tecs_model, tecs_equilibrium, capsys):
     eq = tecs_equilibrium
     data = eq.to_dict()
     assert set(data) == {"system", "orbital_rate", "q", "stretch", "tension", "hamiltonian"}
-    assert data["hamiltonian"] == float(tecs_model.hamiltonian(eq.vector, np.zeros(tecs_model.n_q), 0.0))
+    assert data["hamiltonian"] == float(tecs_model.hamiltonian(eq.state[: tecs_model.n_q], np.zeros(tecs_model.n_q), 0.0))
     assert main(["equilibrium", str(SYSTEMS / "tecs.toml"), "--json"]) == 0
     assert json.loads(capsys.readouterr().out) == json.loads(json.dumps(data))  # the same computation, printed
     frame = eq.to_dataframe()

@@ -36,14 +36,14 @@ def test_c_and_d_are_the_jacobians_of_h(dumbbell, where):
     names = sensor_names(model)
     if where == "moving":  # a point off the equilibrium, inputs and rates nonzero: every term of h counts
         rng = np.random.default_rng(3)
-        x = lin.x0 + np.concatenate([[0.05, -0.03, 10.0, 0.2], [1e-4, -2e-4, 0.3, 1e-2]])
-        u = lin.u0 + rng.uniform(-1.0, 1.0, model.n_u)
+        x = lin.state + np.concatenate([[0.05, -0.03, 10.0, 0.2], [1e-4, -2e-4, 0.3, 1e-2]])
+        u = lin.inputs + rng.uniform(-1.0, 1.0, model.n_u)
         lin = tc.linearize_at(model, x[: model.n_q], x[model.n_q :], u, t=0.0)
     measured = with_sensors(lin, names)
     assert measured.output_names == names
     scale = np.array([1e-4, 1e-4, 1e-2, 1e-2] + [1e-6, 1e-6, 1e-4, 1e-4])
-    u_full = lin.u0 if where == "moving" else lin.equilibrium.inputs
-    c_fd, d_fd = _central_differences(output_model(model, names), lin.x0, u_full, lin.t0, 0.0, scale, np.full(model.n_u, 1e-3))
+    u_full = lin.inputs if where == "moving" else lin.equilibrium.inputs
+    c_fd, d_fd = _central_differences(output_model(model, names), lin.state, u_full, lin.t0, 0.0, scale, np.full(model.n_u, 1e-3))
     for row in range(len(names)):
         reference = max(np.abs(c_fd[row]).max(), np.abs(d_fd[row]).max(), 1e-12)
         assert np.abs(measured.C[row] - c_fd[row]).max() / reference < 1e-7, names[row]

@@ -29,7 +29,7 @@ def tecs_run(tecs_model):
 def test_hamiltonian_is_conserved_over_three_orbits(tecs_run, tecs_model, tecs_equilibrium):
     """Fig. 3 initial conditions, fixed lengths, undamped: |H(t) - H(0)| < 1e-6 (H(0) - H_eq)."""
     h = tecs_run.hamiltonian
-    h_eq = float(tecs_model.hamiltonian(tecs_equilibrium.vector, np.zeros(tecs_model.n_q), 0.0))
+    h_eq = float(tecs_model.hamiltonian(tecs_equilibrium.state[: tecs_model.n_q], np.zeros(tecs_model.n_q), 0.0))
     assert tecs_run.status == "completed"
     assert np.abs(h - h[0]).max() < 1e-6 * (h[0] - h_eq)
 
@@ -49,7 +49,7 @@ def test_damping_removes_the_longitudinal_oscillation_at_its_linear_rate():
     h = run.hamiltonian
     still = tc.Model(tc.presets.tecs(0.012, initial=None))
     eq = tc.equilibrium(still)
-    perturbation = h[0] - float(model.hamiltonian(eq.vector, np.zeros(model.n_q), 0.0))
+    perturbation = h[0] - float(model.hamiltonian(eq.state[: model.n_q], np.zeros(model.n_q), 0.0))
     # Integration noise is ~1e-8 of the perturbation energy (see the undamped test); damping removes
     # a finite fraction, so every step must go down or stay within that noise.
     assert np.diff(h).max() < 1e-7 * perturbation
@@ -82,9 +82,9 @@ def test_linear_and_nonlinear_responses_agree_to_first_order(tecs_model, tecs_eq
     errors = []
     for eps in (1e-3, 5e-4):
         dx0 = eps * direction
-        run = tc.simulate(tecs_model, period, initial=lin.x0 + dx0, t_eval=times, progress=False, rtol=1e-11, atol=1e-11)
+        run = tc.simulate(tecs_model, period, initial=lin.state + dx0, t_eval=times, progress=False, rtol=1e-11, atol=1e-11)
         linear = np.array([scipy.linalg.expm(lin.A * t) @ dx0 for t in times])
-        deviation = run.x - lin.x0
+        deviation = run.state - lin.state
         errors.append(np.abs(deviation - linear).max(axis=0) / np.abs(linear).max(axis=0).clip(1e-300))
         worst_angle = np.abs(deviation[:, [0, 5, 10]] - linear[:, [0, 5, 10]]).max() / eps
         assert worst_angle < 5e-2  # first order: relative error ~ eps * O(1)

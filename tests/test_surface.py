@@ -158,7 +158,7 @@ def test_a_sagging_tether_is_found_below_the_ground_between_its_bodies():
     system = tc.chain([M1, M1], [2.0e4], 6.0e-3, 1.0e5, tc.Orbit(radius=EARTH_EQUATORIAL_RADIUS + 300.0), tc.Modes(0, 1, 0))
     model = tc.Model(system)
     q = np.zeros(model.n_q)
-    q[model.names.index("theta_1")], q[model.names.index("eta_1_1")] = np.pi / 2, 600.0
+    q[model.coordinate_names.index("theta_1")], q[model.coordinate_names.index("eta_1_1")] = np.pi / 2, 600.0
     bodies = np.array(model.body_positions(q, 0.0))
     middle = bodies.mean(axis=1) + np.sqrt(2.0) * 600.0 * np.array([-1.0, 0.0, 0.0])
     expected = np.hypot(EARTH_EQUATORIAL_RADIUS + 300.0 + middle[0], middle[1]) - EARTH_EQUATORIAL_RADIUS
@@ -167,5 +167,5 @@ def test_a_sagging_tether_is_found_below_the_ground_between_its_bodies():
     assert heights[:2].min() > 0.0 and expected < -500.0
     assert heights[labels.index("tethers[1] at s = 0.50")] == pytest.approx(expected, abs=1e-6)
     assert surface.first_below(model, np.zeros(1), q[None, :]) == (0, labels[int(np.argmin(heights))])
-    q[model.names.index("eta_1_1")] = 100.0  # 141 m of sag: everything up
+    q[model.coordinate_names.index("eta_1_1")] = 100.0  # 141 m of sag: everything up
     assert surface.first_below(model, np.zeros(1), q[None, :]) is None

@@ -135,12 +135,12 @@ def test_initial_state_round_trip():
     and the chords' angles, rates and stretches those of the design coordinates."""
     system = tc.presets.tecs(initial=None)
     model = tc.Model(system)
-    q = tc.equilibrium(model).vector.copy()
+    q = tc.equilibrium(model).state[: model.n_q].copy()
     qdot = np.zeros(model.n_q)
     for name, value in {"theta_1": 0.05, "phi_2": -0.02, "theta_3": 0.01}.items():
-        q[model.names.index(name)] = value
+        q[model.coordinate_names.index(name)] = value
     for name, value in {"theta_1": 1e-4, "phi_3": -2e-4, "xi_2_1": 0.01}.items():
-        qdot[model.names.index(name)] = value
+        qdot[model.coordinate_names.index(name)] = value
     chain = bead_chain(system, 6)
     x = initial_state(model, chain, q, qdot)
     n = chain.n_nodes
@@ -149,7 +149,7 @@ def test_initial_state_round_trip():
     centre, centre_rate = centre_of_mass(chain.masses, r, v)
     assert np.allclose(centre, position, rtol=0, atol=1e-8) and np.allclose(centre_rate, velocity, rtol=0, atol=1e-11)
     theta, phi, theta_dot, phi_dot, chord = chord_coordinates(chain.masses, chain.body_nodes, r, v)
-    index = [[model.names.index(f"{kind}_{j}") for j in (1, 2, 3)] for kind in ("theta", "phi")]
+    index = [[model.coordinate_names.index(f"{kind}_{j}") for j in (1, 2, 3)] for kind in ("theta", "phi")]
     assert np.allclose(theta[0], q[index[0]], atol=1e-12) and np.allclose(phi[0], q[index[1]], atol=1e-12)
     assert np.allclose(theta_dot[0], qdot[index[0]], atol=1e-14) and np.allclose(phi_dot[0], qdot[index[1]], atol=1e-14)
     stretch = np.array(model.stretches(q)).ravel()
@@ -164,7 +164,7 @@ def test_elliptic_orbit_state_is_keplerian():
     system = tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, orbit)
     model = tc.Model(system)
     chain = bead_chain(system, 3)
-    q = tc.equilibrium(tc.Model(tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, tc.Orbit(radius=7200e3)))).vector
+    q = tc.equilibrium(tc.Model(tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, tc.Orbit(radius=7200e3)))).state[: model.n_q]
     x = initial_state(model, chain, q, np.zeros(model.n_q))
     n = chain.n_nodes
     centre, rate = centre_of_mass(chain.masses, x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3))

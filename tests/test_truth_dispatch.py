@@ -49,7 +49,7 @@ def test_truth_beads_is_the_bead_model_with_the_declared_beads(model):
     through = tc.simulate(model, 300.0, START, t_eval=TIMES, truth="beads")
     direct = simulate_beads(model, 300.0, 3, START, t_eval=TIMES)
     assert through.chain.beads == (3,)
-    np.testing.assert_array_equal(through.x, direct.x)
+    np.testing.assert_array_equal(through.state, direct.state)
     # The two models agree on this slow libration: measured 7.3e-7 rad over 300 s at K = 3 (bound 1e-5).
     design = tc.simulate(model, 300.0, START, t_eval=TIMES, progress=False)
     assert np.abs(design["theta_1"] - through["theta_1"]).max() < 1e-5
@@ -61,7 +61,7 @@ def test_beads_given_win_and_a_sampled_controller_runs_through_the_thrust_model(
     through = tc.simulate(model, 300.0, START, controller=lqr, t_eval=TIMES, truth="beads", beads=2)
     direct = simulate_beads_controlled(model, 300.0, 2, START, controller=lqr, t_eval=TIMES)
     assert through.chain.beads == (2,)
-    np.testing.assert_array_equal(through.x, direct.x)
+    np.testing.assert_array_equal(through.state, direct.state)
     np.testing.assert_array_equal(through.inputs, direct.inputs)
 
 

@@ -33,7 +33,7 @@ def test_design_state_inverts_the_initial_mapping():
     system = soft_dumbbell()
     model = tc.Model(system)
     chain = bead_chain(system, 4)
-    q = tc.equilibrium(model).vector + np.array([0.05, -0.03, 2.0, 5.0, -3.0])
+    q = tc.equilibrium(model).state[: model.n_q] + np.array([0.05, -0.03, 2.0, 5.0, -3.0])
     qdot = np.array([1e-4, 2e-4, 0.01, 0.02, -0.03])
     x = initial_state(model, chain, q, qdot)
     n = chain.n_nodes
@@ -87,7 +87,7 @@ def test_bad_inputs_name_the_argument():
         simulate_beads_controlled(system, 10.0, beads=1, thrust={"thrust_1_x": math.nan})
     for inputs, states in ((("tension_1",), None), (("thrust_2_y",), ("theta_1", "theta_2"))):
         law = Fixed()
-        law.inputs, law.state_names = inputs, states
+        law.input_names, law.state_names = inputs, states
         with pytest.raises(InputError, match="controller"):
             simulate_beads_controlled(system, 10.0, beads=1, controller=law)
     with pytest.raises(InputError, match="controller"):
@@ -95,8 +95,8 @@ def test_bad_inputs_name_the_argument():
 
 
 class Fixed(SampledController):
-    inputs = ("thrust_2_y",)
+    input_names = ("thrust_2_y",)
     sample_time = 5.0
 
     def compute(self, t, x):
-        return np.zeros(len(self.inputs))
+        return np.zeros(len(self.input_names))

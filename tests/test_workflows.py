@@ -31,7 +31,7 @@ def test_the_workflow_is_its_steps(study):
         model, study.closed_loop.t[-1], initial=DISTURBANCE, controller=controller, t_eval=study.closed_loop.t, progress=False
     )
     # The same compiled DAE from the same state: only the integrator's round-off may differ.
-    np.testing.assert_allclose(study.closed_loop.x, manual.x, rtol=0.0, atol=1e-10)
+    np.testing.assert_allclose(study.closed_loop.state, manual.state, rtol=0.0, atol=1e-10)
 
 
 def test_the_passive_run_locks_the_reel_and_the_lqr_damps_what_it_leaves(study):
@@ -76,4 +76,4 @@ def test_a_design_run_later_is_the_design_run_at_once(study):
     alone = tc.design_lqr(SYSTEM, INPUTS)
     later = alone.run(study.closed_loop.t[-1], initial=DISTURBANCE, t_eval=study.closed_loop.t)
     assert alone.runs == {} and set(later.runs) == set(study.runs)
-    np.testing.assert_array_equal(later.closed_loop.x, study.closed_loop.x)
+    np.testing.assert_array_equal(later.closed_loop.state, study.closed_loop.state)

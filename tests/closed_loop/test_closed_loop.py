@@ -114,12 +114,12 @@ def test_linear_closed_loop_predicts_nonlinear_decay():
     dx0 = 1e-3 * vector / np.abs(vector[0])
     duration = 3.0 / (-mode.eigenvalue.real * lin.orbital_rate)
     times = np.linspace(0.0, duration, 3001)
-    result = tc.simulate(model, duration, lin.x0 + dx0, controller, t_eval=times, progress=False, rtol=1e-9, atol=1e-10)
-    measured = decay_rate(result.t, result["theta_1"] - lin.x0[0])
+    result = tc.simulate(model, duration, lin.state + dx0, controller, t_eval=times, progress=False, rtol=1e-9, atol=1e-10)
+    measured = decay_rate(result.t, result["theta_1"] - lin.state[0])
     predicted = -mode.eigenvalue.real * lin.orbital_rate
     assert measured == pytest.approx(predicted, rel=0.2)
     linear = np.array([(scipy.linalg.expm(closed.A * t) @ dx0)[0] for t in times[::100]])
-    assert np.abs(result["theta_1"][::100] - lin.x0[0] - linear).max() < 0.05 * 1e-3
+    assert np.abs(result["theta_1"][::100] - lin.state[0] - linear).max() < 0.05 * 1e-3
 
 
 def test_cli_design_compares_the_passive_system_and_prints_no_native_text(tmp_path):

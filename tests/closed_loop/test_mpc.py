@@ -25,7 +25,7 @@ def mpc_setup():
 def test_mpc_problem_is_dpp_and_respects_its_constraints(mpc_setup):
     _, lin, mpc = mpc_setup
     assert mpc.problem.is_dpp()
-    x = lin.x0.copy()
+    x = lin.state.copy()
     x[0] += 0.05
     applied = mpc.compute(0.0, x)
     assert mpc.problem.status == "optimal"
@@ -42,7 +42,7 @@ def test_mpc_plan_follows_the_zoh_model_and_is_lqr_when_no_limit_binds(mpc_setup
     """Two independent routes: the plan against control.c2d's model, and the planned inputs against
     control.dlqr's gain (with the DARE terminal cost and no active constraint, MPC is exactly LQR)."""
     _, lin, mpc = mpc_setup
-    x = lin.x0.copy()
+    x = lin.state.copy()
     x[0] += 1e-3  # 0.06 deg: every tension stays well inside the window, thrusts far below 20 N
     mpc.compute(0.0, x)
     sub = mpc.sub
@@ -53,15 +53,15 @@ def test_mpc_plan_follows_the_zoh_model_and_is_lqr_when_no_limit_binds(mpc_setup
     assert np.abs(step - dx[:, 1:]).max() <= 1e-12 * np.abs(dx).max()
     # The whole plan is the LQR recursion du_k = -K dx_k, up to the interior point's 1e-8 relative
     # gap (3e-9 for du_0 and 5e-8 over the plan, measured).
-    scale = np.abs(mpc.gain @ (x - sub.x0)).max()
-    assert np.abs(du[:, 0] + mpc.gain @ (x - sub.x0)).max() <= 1e-7 * scale
+    scale = np.abs(mpc.gain @ (x - sub.state)).max()
+    assert np.abs(du[:, 0] + mpc.gain @ (x - sub.state)).max() <= 1e-7 * scale
     assert np.abs(du + mpc.gain @ dx[:, :-1]).max() <= 1e-6 * scale
     assert mpc.violations[-1] < 1e-9
 
 
 def test_unattainable_window_is_reported_and_solver_failure_falls_back_to_lqr(mpc_setup):
     _, lin, _ = mpc_setup
-    x = lin.x0.copy()
+    x = lin.state.copy()
     x[0] += 0.05
     # Reels capped at 420 N cannot hold a 450-460 N window: the soft rows give way and the largest
     # slack is exactly how far the prediction falls short of the window.
@@ -77,7 +77,7 @@ def test_unattainable_window_is_reported_and_solver_failure_falls_back_to_lqr(mp
     with pytest.warns(UserWarning, match="inaccurate"):
         u = stopped.compute(0.0, x)
     assert stopped.failures == 1 and np.isnan(stopped.violations[-1])
-    np.testing.assert_allclose(u, stopped.sub.u0 - stopped.gain @ (x - lin.x0), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(u, stopped.sub.inputs - stopped.gain @ (x - lin.state), rtol=0, atol=1e-12)
 
 
 def test_mpc_stabilises_the_nonlinear_loop(mpc_setup):

@@ -22,6 +22,7 @@ from tethercontrol.errors import InputError, SolverError
 from tethercontrol.model.coordinates import driven_crawlers
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
+from tethercontrol.renamed import renamed, warn_renamed
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.system.parameters import parameter_table, structure_of
 from tethercontrol.system.validation import SystemDefinitionError
@@ -44,12 +45,13 @@ class Equilibrium:
     ----------
     system : TetheredSystem
         The system it belongs to.
-    vector : numpy.ndarray
-        q at equilibrium [rad, m], in model order (``names``); ``q`` gives it by name.
+    state : numpy.ndarray
+        x = [q; q'] at equilibrium [SI], q in model order (``coordinate_names``), q' = 0; ``q``
+        gives q by name. (``vector``, the old name of q alone, is deprecated.)
     inputs : numpy.ndarray
         The nominal inputs [N]: the reel tension of every tension-controlled tether, zero thrust.
-    names : tuple of str
-        Coordinate names (docs/conventions.md).
+    coordinate_names : tuple of str
+        Coordinate names (docs/conventions.md); ``names`` is its old, deprecated name.
     stretch : numpy.ndarray
         Static stretch of every tether [m].
     tension : numpy.ndarray
@@ -63,9 +65,9 @@ class Equilibrium:
     """
 
     system: TetheredSystem
-    vector: np.ndarray
+    state: np.ndarray
     inputs: np.ndarray
-    names: tuple[str, ...]
+    coordinate_names: tuple[str, ...]
     stretch: np.ndarray
     tension: np.ndarray
     tension_upper: np.ndarray
@@ -75,7 +77,15 @@ class Equilibrium:
     @property
     def q(self) -> dict[str, float]:
         """q at equilibrium by coordinate name [rad, m]."""
-        return dict(zip(self.names, self.vector.tolist(), strict=False))
+        return dict(zip(self.coordinate_names, self.state.tolist(), strict=False))
+
+    names = renamed("names", "coordinate_names")
+
+    @property
+    def vector(self) -> np.ndarray:
+        """Deprecated: q alone, ``state[:n_q]``."""
+        warn_renamed("Equilibrium", "vector", "state[:n_q]")
+        return self.state[: len(self.coordinate_names)]
 
     @property
     def orbital_rate(self) -> float:
@@ -257,7 +267,7 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     else:
         raise EquilibriumError(
             f"equilibrium: Newton did not converge in {max_iterations} iterations (residual {norm:.3e} m/s^2)",
-            dict(zip(model.names, iterate.tolist(), strict=False)),
+            dict(zip(model.coordinate_names, iterate.tolist(), strict=False)),
         )
     q_eq = iterate.copy()
     inputs = np.zeros(model.n_u)
@@ -270,9 +280,9 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
     require_above_surface(model, q_eq, system.orbit, "at the stationkeeping equilibrium")
     return Equilibrium(
         system=system,
-        vector=q_eq,
+        state=np.concatenate([q_eq, np.zeros(model.n_q)]),
         inputs=inputs,
-        names=model.names,
+        coordinate_names=model.coordinate_names,
         stretch=np.array(model.stretches(q_eq)).ravel(),
         tension=tension[:, 0],
         tension_upper=tension[:, -1],

@@ -19,12 +19,14 @@ from tethercontrol.analysis.equilibrium import Equilibrium, equilibrium, equilib
 from tethercontrol.analysis.mode_kinds import eigenvalues_of_kind
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
+from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
 
 
 @dataclass
 class LinearModel:
-    """dx/dt = A dx + B du, y = C dx + D du about an operating point (x0, u0, t0), with names;
+    """dx/dt = A dx + B du, y = C dx + D du about an operating point (``state``, ``inputs``,
+    ``t0``), with names;
     ``ss`` is the python-control StateSpace. SI units throughout (rad, m, N, s).
 
     Attributes
@@ -36,8 +38,10 @@ class LinearModel:
         Names of x = [q; qdot] (``theta_1``, ..., ``theta_1_dot``, ...), of u and of y.
     orbital_rate : float
         Omega_c [rad/s], the scale of the modal table's eigenvalues.
-    x0, u0 : numpy.ndarray
-        The operating point: state [SI] and absolute inputs [N].
+    state, inputs : numpy.ndarray
+        The operating point: x0 = [q; qdot] (SI) and the absolute inputs u0 [N] (``x0`` and ``u0``
+        are their old, deprecated names; the exported files and ``to_dict`` keep the keys ``x0`` and
+        ``u0``).
     t0 : float
         Time of the operating point [s].
     damping_coefficient : float
@@ -57,12 +61,15 @@ class LinearModel:
     input_names: tuple[str, ...]
     output_names: tuple[str, ...]
     orbital_rate: float
-    x0: np.ndarray
-    u0: np.ndarray
+    state: np.ndarray
+    inputs: np.ndarray
     t0: float
     damping_coefficient: float
     model: Model = field(repr=False)
     equilibrium: Equilibrium | None = field(default=None, repr=False)
+
+    x0 = renamed("x0", "state")
+    u0 = renamed("u0", "inputs")
 
     @property
     def ss(self):
@@ -90,7 +97,7 @@ class LinearModel:
         Returns
         -------
         LinearModel
-            B, D and u0 with those columns only.
+            B, D and ``inputs`` with those columns only.
 
         Raises
         ------
@@ -103,12 +110,12 @@ class LinearModel:
         idx = [self.input_names.index(n) for n in names]
         return LinearModel(
             self.A, self.B[:, idx], self.C, self.D[:, idx], self.state_names, tuple(names), self.output_names,
-            self.orbital_rate, self.x0, self.u0[idx], self.t0, self.damping_coefficient, self.model, self.equilibrium,
+            self.orbital_rate, self.state, self.inputs[idx], self.t0, self.damping_coefficient, self.model, self.equilibrium,
         )  # fmt: skip
 
     def _named_arrays(self) -> dict[str, np.ndarray]:
         return {
-            "A": self.A, "B": self.B, "C": self.C, "D": self.D, "x0": self.x0, "u0": self.u0,
+            "A": self.A, "B": self.B, "C": self.C, "D": self.D, "x0": self.state, "u0": self.inputs,
             "state_names": np.array(self.state_names, dtype=object), "input_names": np.array(self.input_names, dtype=object),
             "output_names": np.array(self.output_names, dtype=object), "orbital_rate": np.array(self.orbital_rate),
         }  # fmt: skip
@@ -138,15 +145,15 @@ class LinearModel:
 
     def to_dict(self) -> dict:
         """JSON-ready: ``system``, ``A``, ``B``, ``C``, ``D`` (lists of rows), the names, operating point
-        ``x0``, ``u0`` [SI], ``t0`` [s], ``orbital_rate`` [rad/s], ``damping_coefficient`` [s]."""
+        ``x0`` (``state``), ``u0`` (``inputs``) [SI], ``t0`` [s], ``orbital_rate`` [rad/s], ``damping_coefficient`` [s]."""
         return {
             "system": self.model.system.name,
             **{key: getattr(self, key).tolist() for key in ("A", "B", "C", "D")},
             "state_names": list(self.state_names),
             "input_names": list(self.input_names),
             "output_names": list(self.output_names),
-            "x0": self.x0.tolist(),
-            "u0": self.u0.tolist(),
+            "x0": self.state.tolist(),
+            "u0": self.inputs.tolist(),
             "t0": self.t0,
             "orbital_rate": self.orbital_rate,
             "damping_coefficient": self.damping_coefficient,
@@ -287,8 +294,8 @@ def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, 
 def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float) -> LinearModel:
     """Eq. (31): M dq'' = K dq + C dq' + B du at rest (qdot = qddot = 0)."""
     n = model.n_q
-    a, b = _first_order_form(model, eq.vector, np.zeros(n), np.zeros(n), eq.inputs, 0.0, coefficient)
-    x0 = np.concatenate([eq.vector, np.zeros(n)])
+    a, b = _first_order_form(model, eq.state[: model.n_q], np.zeros(n), np.zeros(n), eq.inputs, 0.0, coefficient)
+    x0 = eq.state.copy()
     names = model.state_names
     rate = model.system.orbit.mean_motion
     size = 2 * n
@@ -356,7 +363,7 @@ def lowest_longitudinal(model: Model, eq: Equilibrium) -> complex:
     """
     undamped = _linearize_at_equilibrium(model, eq, 0.0)
     longitudinal = eigenvalues_of_kind(
-        undamped.A, undamped.orbital_rate, model.coordinates, model.system, eq.vector, "longitudinal"
+        undamped.A, undamped.orbital_rate, model.coordinates, model.system, eq.state[: model.n_q], "longitudinal"
     )
     if not longitudinal:
         raise ValueError("structural_damping_ratio: the system has no longitudinal mode to base the damping on")

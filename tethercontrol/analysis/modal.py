@@ -266,7 +266,7 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9,
     listed = lowest_eigenmodes(lin.A, lin.orbital_rate, lowest) if partial else eigenmodes(lin.A, lin.orbital_rate)
     rate = lin.orbital_rate
     coordinates = lin.model.coordinates
-    chords = chord_lengths(coordinates, lin.model.system, lin.x0[: lin.model.n_q])
+    chords = chord_lengths(coordinates, lin.model.system, lin.state[: lin.model.n_q])
     kinds = classify(coordinates, chords, listed, balanced=not partial)
     scale = _state_scale(lin)
     scaled_b = lin.B * scale[:, None]

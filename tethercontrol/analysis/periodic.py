@@ -43,7 +43,7 @@ SYMMETRY_TOLERANCE = 1e-9  # out-of-plane state after one orbit from an in-plane
 
 def in_plane_states(model: Model) -> np.ndarray:
     """Indices into x = [q; q'] of the in-plane coordinates and their rates."""
-    positions = [k for k, name in enumerate(model.names) if name.split("_")[0] in IN_PLANE]
+    positions = [k for k, name in enumerate(model.coordinate_names) if name.split("_")[0] in IN_PLANE]
     return np.array(positions + [model.n_q + k for k in positions])
 
 
@@ -95,11 +95,11 @@ class Family:
         import scipy.linalg
 
         model, eq = self.reference, self.equilibrium
-        lin = linearize_at(model, eq.vector, u=eq.inputs, damping_coefficient=self.damping)
+        lin = linearize_at(model, eq.state[: model.n_q], u=eq.inputs, damping_coefficient=self.damping)
         flow = self.flow(0.0, model)
         scaled = lin.A / flow.rate * flow.scale[None, :] / flow.scale[:, None]
         transition = scipy.linalg.expm(2.0 * math.pi * scaled)
-        z = flow.to_scaled(lin.x0)[self.plane]
+        z = flow.to_scaled(lin.state)[self.plane]
         return z, transition[np.ix_(self.plane, self.plane)] - np.eye(len(self.plane))
 
     def weights(self) -> np.ndarray:

@@ -175,7 +175,7 @@ class PeriodicOrbit:
 
     @property
     def q(self) -> dict[str, float]:
-        return dict(zip(self.model.names, self.state[: self.model.n_q].tolist(), strict=True))
+        return dict(zip(self.model.coordinate_names, self.state[: self.model.n_q].tolist(), strict=True))
 
     @property
     def qdot(self) -> dict[str, float]:

@@ -59,7 +59,7 @@ def time_histories(runs: Mapping[str, SimulationResult], panels: Sequence[str | 
 def _panel(ax, result: SimulationResult, names: list[str], ylabel: str, degrees: bool = False, labels: list[str] | None = None):
     scale = 180.0 / np.pi if degrees else 1.0
     for name, label in zip(names, labels or names, strict=False):
-        if name in result.names:
+        if name in result.coordinate_names:
             ax.plot(result.t, scale * result[name], lw=0.8, label=label)
     ax.set_ylabel(ylabel)
     ax.grid(alpha=0.3)

@@ -202,8 +202,10 @@ def equilibrium_sensitivity(model: Model, eq: Equilibrium, parameters: Sequence[
     for k, j in enumerate(model.tension_tethers):
         fixed[held[k][0]] = seeds_p[model.parameter_names.index(f"tethers[{j}].length")]
     static = model.functions.static
-    nominal = static(eq.vector, eq.inputs, model.p)
-    forward = static.forward(count)(eq.vector, eq.inputs, model.p, *nominal, fixed, np.zeros((model.n_u, count)), seeds_p)
+    nominal = static(eq.state[: model.n_q], eq.inputs, model.p)
+    forward = static.forward(count)(
+        eq.state[: model.n_q], eq.inputs, model.p, *nominal, fixed, np.zeros((model.n_u, count)), seeds_p
+    )
     force_change = np.array(forward[0])
     stiffness, inputs = np.array(nominal[1]), np.array(nominal[2])
     jacobian = stiffness.copy()
@@ -216,13 +218,17 @@ def equilibrium_sensitivity(model: Model, eq: Equilibrium, parameters: Sequence[
         dq[slot] = fixed[slot]
     tension_fn = model.functions.tether_tension
     zero, zeros, scalar = np.zeros(model.n_q), np.zeros((model.n_q, count)), np.zeros((1, count))
-    point = (eq.vector, zero, zero, eq.inputs, 0.0, 0.0, model.p)
+    point = (eq.state[: model.n_q], zero, zero, eq.inputs, 0.0, 0.0, model.p)
     tensions = tension_fn(*point)
     dt = np.array(tension_fn.forward(count)(*point, tensions, dq, zeros, zeros, du, scalar, scalar, seeds_p))
     n_t = model.system.n_tethers
     dt = dt.reshape(n_t, count, -1)  # tethers x parameters x points (forward seeds side by side)
-    stretch = np.array(model.functions.stretches.forward(count)(eq.vector, model.stretches(eq.vector), dq))
-    return EquilibriumSensitivity(parameters, dq, du, stretch, dt[:, :, 0], dt[:, :, -1], model.names, model.input_names)
+    stretch = np.array(
+        model.functions.stretches.forward(count)(eq.state[: model.n_q], model.stretches(eq.state[: model.n_q]), dq)
+    )
+    return EquilibriumSensitivity(
+        parameters, dq, du, stretch, dt[:, :, 0], dt[:, :, -1], model.coordinate_names, model.input_names
+    )
 
 
 def mode_sensitivity(lin: LinearModel, parameters: Sequence[str], gain: np.ndarray | None = None) -> ModeSensitivity:
@@ -292,7 +298,7 @@ def _matrix_change(lin: LinearModel, eq_sens: EquilibriumSensitivity, damping: n
     n = model.n_q
     jac = model.functions.residual_jacobians
     zero = np.zeros(n)
-    args = (eq.vector, zero, zero, eq.inputs, 0.0, lin.damping_coefficient, model.p)
+    args = (eq.state[: model.n_q], zero, zero, eq.inputs, 0.0, lin.damping_coefficient, model.p)
     nominal = jac(*args)
     seeds = (eq_sens.q[:, k], zero, zero, eq_sens.inputs[:, k], 0.0, damping[k], seeds_p[:, k])
     d_q, d_v, d_u, d_mass = (np.array(v) for v in jac.forward(1)(*args, *nominal, *seeds))

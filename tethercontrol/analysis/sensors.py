@@ -124,7 +124,7 @@ def nominal_inputs(lin: LinearModel) -> np.ndarray:
     (zero without an equilibrium), with ``lin``'s own inputs at their ``u0``."""
     model = lin.model
     u = np.array(lin.equilibrium.inputs, float) if lin.equilibrium is not None else np.zeros(model.n_u)
-    for name, value in zip(lin.input_names, lin.u0, strict=True):
+    for name, value in zip(lin.input_names, lin.inputs, strict=True):
         u[model.input_names.index(name)] = value
     return u
 
@@ -133,7 +133,7 @@ def sensor_values(lin: LinearModel, sensors: Sequence[str | Sensor]) -> np.ndarr
     """h at ``lin``'s operating point (x0, u0, t0, c): the sensors' noise-free, bias-free readings [SI]."""
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     function = output_model(lin.model, sensors)
-    return np.array(function(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
+    return np.array(function(lin.state, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
 
 
 def with_sensors(lin: LinearModel, sensors: Sequence[str | Sensor]) -> LinearModel:
@@ -154,7 +154,7 @@ def with_sensors(lin: LinearModel, sensors: Sequence[str | Sensor]) -> LinearMod
     """
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     chosen = _as_sensors(sensors, lin.model)
-    _, c_full, d_full = output_model(lin.model, chosen)(lin.x0, nominal_inputs(lin), lin.t0, lin.damping_coefficient)
+    _, c_full, d_full = output_model(lin.model, chosen)(lin.state, nominal_inputs(lin), lin.t0, lin.damping_coefficient)
     columns = [lin.model.input_names.index(name) for name in lin.input_names]
     names = tuple(s.name for s in chosen)
     return dataclasses.replace(lin, C=np.array(c_full), D=np.array(d_full)[:, columns], output_names=names)

@@ -64,7 +64,7 @@ def _run(
     orbit = periodic_orbit(model)
     controller = periodic_lqr(orbit, inputs, limits=limits, samples=samples)
     start = orbit.state.copy()
-    for k, coordinate in enumerate(model.names):
+    for k, coordinate in enumerate(model.coordinate_names):
         if coordinate.split("_")[0] in ("theta", "phi"):
             start[k] += offset
     duration = ORBITS * orbit.period

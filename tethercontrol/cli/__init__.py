@@ -95,7 +95,9 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="PATH",
         help="exact d(frequency ratio)/d(parameter) per SI unit for these parameters (e.g. bodies[3].mass orbit.radius)",
     )
-    p.add_argument("--lowest", type=integer_flag(1), metavar="K", help="only the K modes nearest zero (sparse solver, for large chains)")
+    p.add_argument(
+        "--lowest", type=integer_flag(1), metavar="K", help="only the K modes nearest zero (sparse solver, for large chains)"
+    )
     p = add("floquet", floquet_command, "periodic solution on the file's (elliptic) orbit and its Floquet multipliers")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (on stderr, over the eccentricity)")

@@ -30,6 +30,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.model.assembly import Assembly
 from tethercontrol.model.coordinates import Coordinates, input_names, tension_tethers
 from tethercontrol.model.tether_templates import TENSION_POINTS
+from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.parameters import Structure, parameter_table, structure_of
 
@@ -395,9 +396,11 @@ class Model:
         return self.system.orbit.is_circular and all(t.length_control != "prescribed" for t in self.system.tethers)
 
     @property
-    def names(self) -> tuple[str, ...]:
+    def coordinate_names(self) -> tuple[str, ...]:
         """Coordinate names in model order (``theta_1``, ``phi_1``, ``xi_1_1``, ...)."""
         return self.coordinates.names
+
+    names = renamed("names", "coordinate_names")
 
     @property
     def state_names(self) -> tuple[str, ...]:

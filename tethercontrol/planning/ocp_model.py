@@ -63,7 +63,7 @@ class OcpModel:
         self.length_index = lengths = [model.coordinates.tethers[j - 1].length for j in model.tension_tethers]
         self.motion = {model.tension_tethers.index(j): sign for j, sign in motion.items()}
         self.equilibrium = equilibrium(model)
-        self.angles = [i for i, name in enumerate(model.names) if name.split("_")[0] in ("theta", "phi")]
+        self.angles = [i for i, name in enumerate(model.coordinate_names) if name.split("_")[0] in ("theta", "phi")]
         damping = replay_damping(system, tuple(motion)) if flexible else 0.0
         x, w, a, t = ca.SX.sym("x", 2 * self.n), ca.SX.sym("w", self.n), ca.SX.sym("a"), ca.SX.sym("t")
         q, v = x[: self.n], x[self.n :]

@@ -83,7 +83,7 @@ def solve_ocp(
         (options.time_bounds or (0.5 * duration, duration)) if options.free_final_time else (duration, duration)
     )
     n, omega = ocp.n, ocp.system.orbit.mean_motion
-    start = np.concatenate([ocp.equilibrium.vector, np.zeros(n)])
+    start = ocp.equilibrium.state.copy()
     flow = ocp.flow(options.samples, FLEXIBLE_TOLERANCE if ocp.flexible else REDUCED_TOLERANCE)
     n_tensions = len(ocp.tension_names)
 

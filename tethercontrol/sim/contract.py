@@ -1,5 +1,5 @@
 """The controller contract (docs/conventions.md "Inputs"): a controller names the model inputs it
-sets (``controller.inputs``) and returns their absolute values [N]; every other input keeps its
+sets (``controller.input_names``) and returns their absolute values [N]; every other input keeps its
 nominal value (the stationkeeping equilibrium's reel tensions and zero thrust, or the ``inputs=``
 given to ``tc.simulate``), and the simulator adds nothing to what a controller returns.
 
@@ -22,18 +22,36 @@ import numpy as np
 from tethercontrol import checks
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
+from tethercontrol.renamed import renamed, warn_renamed
 
 
-class ContinuousController:
+class NamedInputs:
+    """What every controller shares: ``input_names``, the model inputs it sets, in the order its law
+    returns them. ``input_names`` is the old name of the attribute: it still reads and writes
+    ``input_names``, and a subclass that sets ``inputs = (...)`` in its body gets ``input_names``,
+    each with a ``DeprecationWarning``."""
+
+    input_names: tuple[str, ...] = ()
+    inputs = renamed("inputs", "input_names", settable=True)
+
+    def __init_subclass__(cls, **kwargs) -> None:
+        super().__init_subclass__(**kwargs)
+        declared = cls.__dict__.get("inputs")
+        if declared is not None and not isinstance(declared, property):
+            warn_renamed(cls.__name__, "inputs", "input_names")
+            delattr(cls, "inputs")
+            cls.input_names = tuple(declared)
+
+
+class ContinuousController(NamedInputs):
     """A feedback law written as CasADi expressions of the state, integrated inside the DAE.
 
-    ``inputs`` names the model inputs it sets (e.g. ``("tension_1", "thrust_4_x")``); ``law`` returns
+    ``input_names`` names the model inputs it sets (e.g. ``("tension_1", "thrust_4_x")``); ``law`` returns
     their absolute values [N] in that order; every other input keeps its nominal value. Numbers that
     change between designs (gains, set points, limits) belong in ``parameters()``: the compiled DAE
-    depends only on ``structure()`` and ``inputs``, so a new gain reuses it.
+    depends only on ``structure()`` and ``input_names``, so a new gain reuses it.
     """
 
-    inputs: tuple[str, ...] = ()
     sample_time: float | None = None
     state_names: tuple[str, ...] | None = None  # the states it was designed on; None: any model
 
@@ -46,19 +64,18 @@ class ContinuousController:
         return (type(self).__name__, id(self))
 
     def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
-        """The absolute values of ``inputs`` [N] (a column of ``len(inputs)``) at state x = [q; q'],
+        """The absolute values of ``input_names`` [N] (a column of ``len(input_names)``) at state x = [q; q'],
         time t [s] and parameters p (``parameters()``)."""
         raise NotImplementedError
 
 
-class SampledController:
+class SampledController(NamedInputs):
     """A sampled-data law: ``compute(t, x)`` every ``sample_time`` s, held constant in between.
 
-    ``compute`` returns the absolute values [N] of the model inputs named by ``inputs``, in that
+    ``compute`` returns the absolute values [N] of the model inputs named by ``input_names``, in that
     order; every other input keeps its nominal value.
     """
 
-    inputs: tuple[str, ...] = ()
     sample_time: float = 1.0
     state_names: tuple[str, ...] | None = None  # the states it was designed on; None: any model
 
@@ -68,7 +85,7 @@ class SampledController:
         return []
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
-        """The absolute values [N] of ``inputs``, in that order, at time ``t`` [s] and state
+        """The absolute values [N] of ``input_names``, in that order, at time ``t`` [s] and state
         x = [q; qdot] (model order, SI); held until the next sample."""
         raise NotImplementedError
 
@@ -87,7 +104,7 @@ class MeasuredController(SampledController):
     sensors: tuple = ()  # tethercontrol.analysis.sensors.Sensor, each a distinct output of the model
 
     def update(self, t: float, y: np.ndarray) -> np.ndarray:
-        """The absolute values [N] of ``inputs``, in that order, at time ``t`` [s] from the readings
+        """The absolute values [N] of ``input_names``, in that order, at time ``t`` [s] from the readings
         ``y`` (one per sensor, SI); held until the next sample."""
         raise NotImplementedError
 
@@ -100,10 +117,10 @@ class MeasuredController(SampledController):
 
 
 def controlled_rows(model: Model, controller: ContinuousController | SampledController | None) -> tuple[int, ...]:
-    """Positions in ``model.input_names`` of the inputs a controller sets (``controller.inputs``)."""
+    """Positions in ``model.input_names`` of the inputs a controller sets (``controller.input_names``)."""
     if controller is None:
         return ()
-    names = checks.names(controller.inputs, "controller.inputs", model.input_names, what="input")
+    names = checks.names(controller.input_names, "controller.input_names", model.input_names, what="input")
     return tuple(model.input_names.index(name) for name in names)
 
 
@@ -174,13 +191,13 @@ def controller_events(sampled: SampledController | None) -> list[tuple[float, st
 
 def checked_input(sampled: SampledController, t: float, x: np.ndarray, readings: np.ndarray | None = None) -> np.ndarray:
     """``sampled.compute(t, x)`` (``update(t, readings)`` for a :class:`MeasuredController`): one
-    finite value per ``sampled.inputs``."""
+    finite value per ``sampled.input_names``."""
     measured = isinstance(sampled, MeasuredController)
     method = "controller.update" if measured else "controller.compute"
     u = np.asarray(sampled.update(t, readings) if measured else sampled.compute(t, x), float).ravel()
-    count = len(sampled.inputs)
+    count = len(sampled.input_names)
     if u.shape != (count,):
-        raise InputError(method, f"must return {count} inputs, one per controller.inputs, at t = {t} (got shape {u.shape})")
+        raise InputError(method, f"must return {count} inputs, one per controller.input_names, at t = {t} (got shape {u.shape})")
     if not np.all(np.isfinite(u)):
         raise InputError(method, f"returned a non-finite input at t = {t}")
     return u

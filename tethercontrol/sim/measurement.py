@@ -23,7 +23,7 @@ class Readings:
 
     def __init__(self, model: Model, sensors: tuple, seed: int, damping: float):
         self.sensors = tuple(sensors)
-        self.names = tuple(s.name for s in self.sensors)
+        self.sensor_names = tuple(s.name for s in self.sensors)
         self._h = output_model(model, self.sensors)
         self._bias = np.array([s.bias for s in self.sensors])
         self._sigma = np.array([s.noise for s in self.sensors])

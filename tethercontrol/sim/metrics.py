@@ -124,7 +124,7 @@ def key_figures(result: SimulationResult) -> dict[str, float]:
         run's nominal inputs, :func:`control_energy`) and ``final_time`` [s].
     """
     figures: dict[str, float] = {}
-    for name in result.names:
+    for name in result.coordinate_names:
         if name.split("_")[0] in ("theta", "phi") and abs(result[name][0]) > 0:
             settled = settling_time(result.t, result[name])
             if settled < result.t[-1]:
@@ -152,7 +152,7 @@ def periodic_deviations(result: SimulationResult, orbit: PeriodicOrbit, orbits: 
     """The periodic solver's measure (``analysis.periodic.state_deviation``) between the state at the
     output time nearest t = k T and the solution's, k = 0..``orbits``."""
     ends = [int(np.argmin(np.abs(result.t - k * orbit.period))) for k in range(orbits + 1)]
-    return np.array([state_deviation(orbit.model, result.x[i], orbit.state) for i in ends])
+    return np.array([state_deviation(orbit.model, result.state[i], orbit.state) for i in ends])
 
 
 def periodic_figures(result: SimulationResult, orbit: PeriodicOrbit, orbits: int) -> dict[str, float]:

@@ -215,7 +215,7 @@ class Recorder:
             t,
             q,
             qdot,
-            model.names,
+            model.coordinate_names,
             lengths,
             stretch,
             tension,
@@ -238,7 +238,7 @@ class Recorder:
             return {}
         times, values = zip(*self.readings.history, strict=True)
         latest = np.maximum(np.searchsorted(times, t, side="right") - 1, 0)
-        signals = {f"measured_{name}": np.array(values)[latest, i] for i, name in enumerate(self.readings.names)}
+        signals = {f"measured_{name}": np.array(values)[latest, i] for i, name in enumerate(self.readings.sensor_names)}
         if self.estimates:
             times, values = zip(*self.estimates, strict=True)
             held = np.array(values)[np.maximum(np.searchsorted(times, t, side="right") - 1, 0)]

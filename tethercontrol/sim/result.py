@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from tethercontrol.errors import InputError, SolverError, UnknownNameError
+from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
 
 
@@ -42,8 +43,8 @@ class SimulationResult:
         Output times [s], shape (n_t,).
     q, qdot : numpy.ndarray
         Generalised coordinates [rad, m] and their rates [rad/s, m/s], (n_t, n_q), columns ``names``.
-    names : tuple of str
-        Coordinate names (docs/conventions.md).
+    coordinate_names : tuple of str
+        Coordinate names (docs/conventions.md); ``names`` is its old, deprecated name.
     lengths, stretch : numpy.ndarray
         Unstretched length and total stretch of every tether [m], (n_t, tethers).
     tension : numpy.ndarray
@@ -80,7 +81,7 @@ class SimulationResult:
     t: np.ndarray
     q: np.ndarray
     qdot: np.ndarray
-    names: tuple[str, ...]
+    coordinate_names: tuple[str, ...]
     lengths: np.ndarray
     stretch: np.ndarray
     tension: np.ndarray
@@ -94,15 +95,17 @@ class SimulationResult:
     signals: dict[str, np.ndarray] = field(default_factory=dict)
     nominal_inputs: np.ndarray | None = None
 
+    names = renamed("names", "coordinate_names")
+
     def __getitem__(self, name: str) -> np.ndarray:
         """Time history by name: coordinate (``theta_1``), velocity (``theta_1_dot``), input
         (``tension_2``, ``thrust_1_x``), ``length_j``, ``stretch_j`` or a derived signal (``signals``)."""
         if name in self.signals:
             return self.signals[name]
-        if name in self.names:
-            return self.q[:, self.names.index(name)]
-        if name.endswith("_dot") and name[:-4] in self.names:
-            return self.qdot[:, self.names.index(name[:-4])]
+        if name in self.coordinate_names:
+            return self.q[:, self.coordinate_names.index(name)]
+        if name.endswith("_dot") and name[:-4] in self.coordinate_names:
+            return self.qdot[:, self.coordinate_names.index(name[:-4])]
         if name in self.input_names:
             return self.inputs[:, self.input_names.index(name)]
         prefix, _, number = name.rpartition("_")
@@ -111,9 +114,11 @@ class SimulationResult:
         raise UnknownNameError("name", f"unknown signal {name!r}; available: {', '.join(self.signal_names())}")
 
     @property
-    def x(self) -> np.ndarray:
+    def state(self) -> np.ndarray:
         """The state x = [q, qdot] at every output time, (n_t, 2 n_q) [SI]."""
         return np.hstack([self.q, self.qdot])
+
+    x = renamed("x", "state")
 
     @property
     def tension_lower(self) -> np.ndarray:
@@ -141,9 +146,9 @@ class SimulationResult:
         ``length_j`` and ``stretch_j`` [m], ``tension_j`` at the deployer end [N], ``u_<input>`` [N]
         for every input that is not zero throughout, and ``hamiltonian`` [J] (NaN on an elliptic orbit)."""
         data: dict[str, np.ndarray] = {"t": self.t}
-        for k, name in enumerate(self.names):
+        for k, name in enumerate(self.coordinate_names):
             data[name] = self.q[:, k]
-        for k, name in enumerate(self.names):
+        for k, name in enumerate(self.coordinate_names):
             data[f"{name}_dot"] = self.qdot[:, k]
         tensions = self.deployer_tension()
         for j in range(self.system.n_tethers):
@@ -195,9 +200,9 @@ class SimulationResult:
         """Every name ``result[name]`` answers: coordinates and their ``_dot``, inputs, ``length_j``,
         ``stretch_j`` and the derived signals."""
         tethers = range(1, self.system.n_tethers + 1)
-        velocities = [f"{name}_dot" for name in self.names]
+        velocities = [f"{name}_dot" for name in self.coordinate_names]
         return [
-            *self.names,
+            *self.coordinate_names,
             *velocities,
             *self.input_names,
             *(f"{k}_{j}" for k in ("length", "stretch") for j in tethers),

@@ -60,10 +60,12 @@ def _setup(model: Model, initial, inputs, damped: bool | None) -> _Setup:
     system = model.system
     reference, eq = reference_equilibrium(model)
     if not system.orbit.is_circular:  # the equilibrium checked its circular orbit; this one dips to perigee
-        require_above_surface(reference, eq.vector, system.orbit, "at the stationkeeping equilibrium at perigee")
-    x0 = _initial_state(model, system.initial if initial is None else initial, eq.vector)
+        require_above_surface(reference, eq.state[: model.n_q], system.orbit, "at the stationkeeping equilibrium at perigee")
+    x0 = _initial_state(model, system.initial if initial is None else initial, eq.state[: model.n_q])
     n = model.n_q
-    InitialConditions(dict(zip(model.names, x0[:n], strict=True)), dict(zip(model.names, x0[n:], strict=True))).validate()
+    InitialConditions(
+        dict(zip(model.coordinate_names, x0[:n], strict=True)), dict(zip(model.coordinate_names, x0[n:], strict=True))
+    ).validate()
     u = eq.inputs.copy() if inputs is None else _input_vector(model, inputs, eq.inputs)
     use_damping = system.structural_damping_ratio > 0.0 if damped is None else damped
     c = damping_coefficient(reference, eq, system.structural_damping_ratio or None) if use_damping else 0.0
@@ -96,7 +98,7 @@ def _initial_state(model: Model, initial, q_equilibrium: np.ndarray) -> np.ndarr
         values = dict(initial)
     else:
         raise InputError("initial", f"must be {INITIAL_FORMS} (got {type(initial).__name__}: {initial!r:.80})")
-    known = (*model.names, *model.coordinates.velocity_names)
+    known = (*model.coordinate_names, *model.coordinates.velocity_names)
     unknown = [name for name in values if name not in known]
     if unknown:
         raise InputError("initial", f"unknown coordinates {unknown}; available: {', '.join(known)}")
@@ -148,7 +150,9 @@ def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae
         x, t, p_c, u = ca.SX.sym("x", 2 * n), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
         law = ca.SX(0, 1) if controller is None else controller.law(model, x, t, p_c)
         if law.shape != (len(rows), 1):
-            raise ValueError(f"controller.law: must return {len(rows)} inputs, one per controller.inputs (got shape {law.shape})")
+            raise ValueError(
+                f"controller.law: must return {len(rows)} inputs, one per controller.input_names (got shape {law.shape})"
+            )
         return ca.Function("applied", [x, t, p_c, u], [with_controlled(u, rows, law)], ["x", "t", "p_c", "u"], ["u_applied"])
 
     def dae_function(applied: ca.Function) -> ca.Function:
@@ -263,7 +267,7 @@ def simulate(
         start at equilibrium), an InitialConditions, or a full state x = [q; qdot] in model order.
     controller
         A ContinuousController (integrated inside the DAE) or a SampledController (zero-order hold),
-        e.g. from ``tethercontrol.controllers``; it sets the inputs it names (``controller.inputs``).
+        e.g. from ``tethercontrol.controllers``; it sets the inputs it names (``controller.input_names``).
         One designed on a model with other states (``controller.state_names``) is refused. What a
         sampled controller reports (``take_events``, e.g. an MPC's LQR fallback) joins ``events``.
     t_eval

@@ -70,7 +70,7 @@ def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, g
     if guess is None:
         from tethercontrol.analysis.equilibrium import equilibrium
 
-        guess = equilibrium(model).vector
+        guess = equilibrium(model).state[: model.n_q]
     q = np.array(guess, float)
     for _ in range(MAX_ITERATIONS):
         points, jacobian = (np.array(value) for value in evaluate(q, model.p))

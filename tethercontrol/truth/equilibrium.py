@@ -115,7 +115,7 @@ def bead_equilibrium(
     chain = bead_chain(system, beads)
     n = chain.n_nodes
     eq = design_equilibrium(model)
-    rho, _ = orbital_nodes(model, chain, eq.vector, np.zeros(model.n_q))
+    rho, _ = orbital_nodes(model, chain, eq.state[: model.n_q], np.zeros(model.n_q))
     weights = chain.masses / chain.masses.sum()
     radius = system.orbit.a
     origin = np.array([radius, 0.0, 0.0])

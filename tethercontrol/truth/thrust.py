@@ -98,14 +98,14 @@ def _controlled(model: Model, controller: SampledController | None) -> list[int]
     if not isinstance(controller, SampledController):
         raise InputError("controller", "the bead model takes a SampledController (zero-order hold), e.g. lqr(..., sample_time=T)")
     names = thrust_names(model.system)
-    unknown = [name for name in controller.inputs if name not in names]
+    unknown = [name for name in controller.input_names if name not in names]
     if unknown:
         raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are thrust_i_x|y|z only")
     designed = controller.state_names
     if designed is not None and tuple(designed) != model.state_names:
         raise InputError("controller", "designed on another model's states; design it on this system's linear model")
     checks.positive_number(controller.sample_time, "controller.sample_time")
-    return [names.index(name) for name in controller.inputs]
+    return [names.index(name) for name in controller.input_names]
 
 
 def simulate_beads_controlled(
