@@ -4,8 +4,9 @@
 Eq. (16), ``tether_templates`` one tether's energies and forces as CasADi Functions, ``assembly``
 their sum into the equations of motion M(q) q'' = f(q, q', t, u), ``crawler_reduction`` the driven
 crawler's coordinate, ``rigid_tension`` the tension of an inextensible tether, ``compiled`` the C
-libraries and their cache, ``plant`` the :class:`Model` that binds a system's parameters to them, and
-``surface`` the altitudes of its bodies and tether points.
+libraries and their cache, ``plant`` the :class:`Model` that binds a system's parameters to them,
+``surface`` the altitudes of its bodies and tether points, and ``sample_outputs`` a run's per-sample
+Hamiltonian, lengths, stretches, tensions and positions in one (compiled) call.
 """
 
 from tethercontrol.model.plant import Model

@@ -60,6 +60,11 @@ def _altitudes_of(model: Model, which: str, t: np.ndarray, q: np.ndarray, radius
     """Altitude r - R_s [m] of the ``which`` points (:func:`_positions`), samples x points."""
     count = len(t)
     points = np.array(_positions(model, which).map(count)(q.T, t[None, :])).reshape(3, count, -1)
+    return _altitudes(model, points, radius)
+
+
+def _altitudes(model: Model, points: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """Altitude r - R_s [m] of ``points`` (3 x samples x points, orbital frame) at R_c = ``radius``."""
     x, y, z = points
     return np.sqrt((radius[:, None] + x) ** 2 + y**2 + z**2) - model.system.orbit.surface
 
@@ -78,16 +83,23 @@ def altitudes(model: Model, t: np.ndarray, q: np.ndarray, radius: np.ndarray | N
     return np.hstack([_altitudes_of(model, which, t, q, radius) for which in ("bodies", "interior")])
 
 
-def first_below(model: Model, t: np.ndarray, q: np.ndarray) -> tuple[int, str] | None:
+def first_below(
+    model: Model, t: np.ndarray, q: np.ndarray, known: tuple[np.ndarray, np.ndarray] | None = None
+) -> tuple[int, str] | None:
     """(sample, name of the lowest point) of the first sample (times ``t`` [s], coordinates ``q``,
     samples x n_q) with a body or tether point below the surface, or None. The tether points are
     evaluated only where they could be below: altitude changes by at most the distance moved, so a point
     of tether j is at least min(h_j, h_j+1) - S_j / 2 high, S_j its arc length, taken as at most twice
-    its unstretched length l_j (strain and transverse slopes far below 1)."""
+    its unstretched length l_j (strain and transverse slopes far below 1). ``known``: the body positions
+    (samples x 3 x bodies) [m] and unstretched lengths (samples x tethers) [m] where already evaluated."""
     t, q = np.asarray(t, float), np.asarray(q, float)
     radius = _radius(model, t)
-    bodies = _altitudes_of(model, "bodies", t, q, radius)
-    lengths = np.array(model.lengths.map(len(t))(q.T, t[None, :])).T  # samples x tethers
+    if known is None:
+        bodies = _altitudes_of(model, "bodies", t, q, radius)
+        lengths = np.array(model.lengths.map(len(t))(q.T, t[None, :])).T  # samples x tethers
+    else:
+        positions, lengths = known
+        bodies = _altitudes(model, positions.transpose(1, 0, 2), radius)
     reach = np.minimum(bodies[:, :-1], bodies[:, 1:]) - lengths
     candidates = np.flatnonzero((bodies.min(axis=1) < 0.0) | (reach.min(axis=1) < 0.0))
     if candidates.size == 0:

@@ -25,6 +25,7 @@ import numpy as np
 
 from tethercontrol.model.plant import Model
 from tethercontrol.model.rigid_tension import rigid_tethers
+from tethercontrol.model.sample_outputs import COMPILED_FROM, SampleOutputs, sample_outputs
 from tethercontrol.model.surface import first_below
 from tethercontrol.sim.contract import MeasuredController
 from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
@@ -130,10 +131,14 @@ def bisect(integ: Integrator, crossed: Callable, t_lo, t_hi, x_lo, z_lo, u):
 
 
 class Recorder:
-    """Accumulates samples and derives the tether quantities of the result."""
+    """Accumulates samples and derives the tether quantities of the result. A run of ``outputs``
+    output times evaluates them compiled from ``COMPILED_FROM`` on (``model/sample_outputs.py``), the
+    slack guard's tensions included."""
 
-    def __init__(self, model: Model, integ: Integrator, readings: Readings | None = None):
+    def __init__(self, model: Model, integ: Integrator, readings: Readings | None = None, outputs: int = 0):
         self.model, self.integ, self.readings = model, integ, readings
+        self.compiled_outputs = outputs >= COMPILED_FROM
+        self._checked: tuple[np.ndarray, np.ndarray, SampleOutputs] | None = None  # the chunk the guards saw last
         self.estimates: list[tuple[float, np.ndarray]] = []
         self.times: list[float] = []
         self.states: list[np.ndarray] = []
@@ -161,18 +166,23 @@ class Recorder:
         parameters = np.tile(dae.parameters[:, None], (1, count))
         return np.array(dae.applied.map(count)(x.T, np.asarray(t)[None, :], parameters, held.T)).T
 
-    def tensions(self, t: np.ndarray, x: np.ndarray, a: np.ndarray, held: np.ndarray) -> np.ndarray:
-        """Tension along every tether [N], samples x tethers x points: the strain tension, and for a
-        rigid tether the constraint force (which needs the accelerations and the applied inputs)."""
+    def tensions(self, t: np.ndarray, x: np.ndarray, a: np.ndarray, held: np.ndarray, strain=None) -> np.ndarray:
+        """Tension along every tether [N], samples x tethers x points: the strain tension (``strain``
+        where already evaluated), and for a rigid tether the constraint force (which needs the
+        accelerations and the applied inputs)."""
         model, count = self.model, len(t)
         n = model.n_q
         times = np.asarray(t)[None, :]
-        if self.rigid:
-            damping = np.full((1, count), self.integ.setup.damping)
-            u = self.applied(t, x, held)
-            values = model.tether_tension.map(count)(x[:, :n].T, x[:, n:].T, a.T, u.T, times, damping)
-        else:
+        if not self.rigid:
+            if strain is not None:
+                return strain
+            if self.compiled_outputs:
+                return self._chunk_outputs(t, x).tension
             values = model.tension.map(count)(x[:, :n].T, times)
+            return np.array(values).reshape(model.system.n_tethers, count, -1).transpose(1, 0, 2)
+        damping = np.full((1, count), self.integ.setup.damping)
+        u = self.applied(t, x, held)
+        values = model.tether_tension.map(count)(x[:, :n].T, x[:, n:].T, a.T, u.T, times, damping)
         return np.array(values).reshape(model.system.n_tethers, count, -1).transpose(1, 0, 2)
 
     def first_slack(
@@ -189,7 +199,19 @@ class Recorder:
     def first_below_surface(self, times, states, accelerations, u) -> tuple[int, str] | None:
         """(sample, name of the lowest point) of the first sample where a body or tether point is below
         the surface (``surface.first_below``), or None."""
-        return first_below(self.model, np.asarray(times), np.asarray(states)[:, : self.model.n_q])
+        known = None
+        if self.compiled_outputs:
+            outputs = self._chunk_outputs(times, states)
+            known = (outputs.positions, outputs.lengths)
+        return first_below(self.model, np.asarray(times), np.asarray(states)[:, : self.model.n_q], known)
+
+    def _chunk_outputs(self, times: np.ndarray, states: np.ndarray) -> SampleOutputs:
+        """The compiled outputs at the samples the guards check, evaluated once for all the guards."""
+        if self._checked is None or self._checked[0] is not times or self._checked[1] is not states:
+            n = self.model.n_q
+            values = np.asarray(states)
+            self._checked = (times, states, sample_outputs(self.model, times, values[:, :n], values[:, n:], compiled_form=True))
+        return self._checked[2]
 
     def result(self, system, status, message, stats, start, outputs=None) -> SimulationResult:
         model = self.model
@@ -199,16 +221,15 @@ class Recorder:
         if outputs is not None and status == "completed":
             keep = np.isin(t, outputs)
             t, x, a, held = t[keep], x[keep], a[keep], held[keep]
-        count = len(t)
         q, qdot = x[:, :n], x[:, n:]
-        lengths = np.array(model.lengths.map(count)(q.T, t)).T
-        stretch = np.array(model.stretches.map(count)(q.T)).T
-        tension = self.tensions(t, x, a, held)
+        outputs_at = sample_outputs(model, t, q, qdot, compiled_form=self.compiled_outputs)
+        lengths, stretch = outputs_at.lengths, outputs_at.stretch
+        tension = self.tensions(t, x, a, held, strain=outputs_at.tension)
         applied = self.applied(t, x, held)
         signals = self._crawler_signals(t, x, a, applied, tension) | self._measurement_signals(t, x)
         hamiltonian = None
         if system.orbit.is_circular:
-            hamiltonian = np.array(model.hamiltonian.map(count)(q.T, qdot.T, t)).ravel()
+            hamiltonian = outputs_at.hamiltonian
         stats = dict(stats, wall_time=time.perf_counter() - start)
         return SimulationResult(
             system,

@@ -340,7 +340,7 @@ def simulate(
     start = time.perf_counter()
     x = setup.x0.copy()
     u_held = setup.inputs.copy()
-    record = Recorder(model, integ, readings)
+    record = Recorder(model, integ, readings, len(outputs))
 
     def sample(t: float) -> None:
         """Read the sensors due at ``t`` (under the inputs held until then), then, at a sample time,
