@@ -120,16 +120,26 @@ def compiled(
     compiled and cached. The library also holds the ``derivatives`` (``forward``: the first forward
     derivative, enough for integrators' Jacobians; ``jacobian``; ``reverse``: the first reverse
     derivative, for adjoint sensitivities). Without a compiler, ``build()`` itself (interpreted)."""
+    library = compiled_library(name, key, build, derivatives)
+    return build() if library is None else ca.external(name, str(library))
+
+
+def compiled_library(
+    name: str, key: Hashable, build: Callable[[], ca.Function], derivatives: tuple[str, ...] = (), appended: str = ""
+) -> Path | None:
+    """The verified library of :func:`compiled` (None without a compiler), with the C source
+    ``appended`` after the generated code (it may call the Function ``name``; e.g. a loop over
+    samples called through ctypes, which passes numpy buffers without CasADi's conversions)."""
     cc = compiler()
     if cc is None:
-        return build()
-    library = library_path(name, (key, derivatives))
+        return None
+    library = library_path(name, (key, derivatives) if not appended else (key, derivatives, appended))
     if not _verified(library):
         function = build()
         if function.name() != name:
             raise ValueError(f"compiled: the built Function is named {function.name()!r}, expected {name!r}")
-        _compile(cc, _generate(function, derivatives), name, library)
-    return ca.external(name, str(library))
+        _compile(cc, _generate(function, derivatives) + appended, name, library)
+    return library
 
 
 def _generate(function: ca.Function, derivatives: tuple[str, ...]) -> str:

@@ -163,6 +163,8 @@ class Recorder:
     def applied(self, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> np.ndarray:
         """The inputs the plant saw (held inputs with the controller's set), samples x inputs."""
         dae, count = self.integ.dae, len(t)
+        if not dae.sets_inputs:
+            return np.array(held, float)
         parameters = np.tile(dae.parameters[:, None], (1, count))
         return np.array(dae.applied.map(count)(x.T, np.asarray(t)[None, :], parameters, held.T)).T
 

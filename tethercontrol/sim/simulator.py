@@ -133,6 +133,7 @@ class _Dae:
     compiled: ca.Function  # (t, x, z, p, u) -> (ode, alg, quad, zero); p = [c; model parameters; controller parameters]
     applied: ca.Function  # (x, t, p_c, u) -> the input the plant sees: u with the controller's inputs set
     parameters: np.ndarray  # the controller's parameter values
+    sets_inputs: bool  # a continuous law sets inputs: else the plant sees the held inputs as they are
 
 
 def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae:
@@ -177,7 +178,7 @@ def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae
         return dae, applied
 
     dae, applied = functions.cached(("dae", key, rows, values_key), build)
-    return _Dae(dae, applied, values)
+    return _Dae(dae, applied, values, bool(rows))
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:
@@ -204,6 +205,8 @@ class Integrator:
         self.step: float | None = None  # the step size [s] the last call ended with
 
     def applied(self, x: np.ndarray, t: float, u: np.ndarray) -> np.ndarray:
+        if not self.dae.sets_inputs:
+            return np.array(u, float)
         return np.array(self.dae.applied(x, t, self.dae.parameters, u)).ravel()
 
     def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
