@@ -107,7 +107,7 @@ nav:
       - Length profiles: api/profiles.md
       - Controllers: api/controllers.md
       - Workflows and cases: api/workflows.md
-      - Sensors and observability: api/sensors.md
+      - Sensors, observability and actuators: api/sensors.md
       - Crawlers: api/crawlers.md
       - Elliptic orbits and Floquet: api/floquet.md
       - Sweeps: api/sweeps.md

@@ -30,12 +30,14 @@ import numpy as np
 import scipy.linalg
 
 from tethercontrol import checks
+from tethercontrol.analysis.actuation import ActuatorCheck, actuated_loop
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.modal import ModalResult, Mode, modal_analysis
 from tethercontrol.controllers.limits import Limits, checked_limits, merged_weights, weights_and_bounds
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.contract import ContinuousController, SampledController
+from tethercontrol.system.actuator_declarations import Actuator
 
 DEFAULT_SCALES = {
     "angle": 0.01,  # rad
@@ -197,6 +199,16 @@ class LQRDesign:
     def closed_loop_modes(self) -> ModalResult:
         """The modal analysis of :attr:`closed_loop` (eigenvalues of A - B K / Omega_c)."""
         return modal_analysis(self.closed_loop)
+
+    def actuator_check(self, actuators: Sequence[Actuator]) -> ActuatorCheck:
+        """This continuous design closed through the first-order lags of ``actuators`` (one per input
+        it commands at most): the poles with and without them, and the actuators it outruns
+        (``tethercontrol.analysis.actuation``)."""
+        if self.sample_time is not None:
+            raise InputError(
+                "actuators", f"the lag check is for continuous designs (this one samples every {self.sample_time:g} s)"
+            )
+        return actuated_loop(self.lin, self.K, actuators)
 
     def inputs_at(self, x: np.ndarray) -> np.ndarray:
         """The absolute inputs [N] the design applies at state x: clip(u0 - K (x - x0), low, high)."""

@@ -198,6 +198,10 @@ RESULTS = {
     "RuppTensionLaw": (lambda get: get("rupp_law").design, lambda _: ["value"]),
     "LibrationTensionLaw": (lambda get: get("libration_law").design, lambda _: ["value"]),
     "PeriodicLQRDesign": (lambda get: get("periodic_lqr_controller").design, lambda design: list(design.orbit.state_names)),
+    "ActuatorCheck": (
+        lambda get: get("lqr_controller").design.actuator_check([tc.Actuator("thrust_2_x", 0.01)]),
+        lambda _: ["bandwidth", "fastest_pole", "beyond"],
+    ),
     "DeploymentSolution": (lambda get: get("deployment"), lambda solution: list(solution.columns())),
     "TransferSolution": (lambda get: get("transfer"), lambda solution: list(solution.columns())),
 }

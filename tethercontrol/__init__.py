@@ -84,6 +84,8 @@ _LAZY = {
     "FloquetResult": "analysis.floquet",
     "Multiplier": "analysis.floquet",
     "Sensor": "system.sensor_declarations",
+    "Actuator": "system.actuator_declarations",
+    "actuated_loop": "analysis.actuation",
     "with_sensors": "analysis.sensors",
     "output_model": "analysis.sensors",
     "observability": "analysis.observation",

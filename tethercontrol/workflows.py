@@ -11,11 +11,13 @@ runs start from the system's own initial conditions.
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
 from tethercontrol import checks
+from tethercontrol.analysis.actuation import ActuatorCheck
 from tethercontrol.analysis.equilibrium import Equilibrium, equilibrium
 from tethercontrol.analysis.linear import LinearModel, linearize
 from tethercontrol.controllers.analysis import ClosedLoopComparison
@@ -24,6 +26,7 @@ from tethercontrol.controllers.linear_quadratic import LQRController, LQRDesign,
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.sim.result import SimulationError, SimulationResult
 from tethercontrol.sim.simulator import simulate
+from tethercontrol.system.actuator_declarations import Actuator
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.variants import passive_system
 
@@ -45,6 +48,9 @@ class LQRStudy:
         The nonlinear runs by label: ``"LQR"`` and, when compared, ``"open loop (reels locked)"``;
         empty when no duration was asked for (:meth:`run` adds them). A run that failed holds what
         was computed (its ``status`` says why) when ``keep_failed`` was set.
+    actuator_check
+        The design closed through the declared actuators' lags (``LQRDesign.actuator_check``); None
+        when none were declared.
     """
 
     model: Model
@@ -52,6 +58,7 @@ class LQRStudy:
     lin: LinearModel
     controller: LQRController | SampledLQRController
     runs: Mapping[str, SimulationResult] = field(default_factory=dict)
+    actuator_check: ActuatorCheck | None = None
 
     @property
     def design(self) -> LQRDesign:
@@ -91,13 +98,17 @@ class LQRStudy:
         return dataclasses.replace(self, runs=runs)
 
     def to_dict(self) -> dict:
-        """JSON-ready: the system, the inputs, the design (``LQRDesign.to_dict``) and the comparison."""
-        return {
+        """JSON-ready: the system, the inputs, the design (``LQRDesign.to_dict``), the comparison and,
+        where actuators were declared, ``actuator_check`` (``ActuatorCheck.to_dict``)."""
+        data = {
             "system": self.model.system.name,
             "input_names": list(self.design.lin.input_names),
             "design": self.design.to_dict(),
             "comparison": self.comparison.to_dict(),
         }
+        if self.actuator_check is not None:
+            data["actuator_check"] = self.actuator_check.to_dict()
+        return data
 
     def to_dataframe(self):
         """The runs' key figures, one row per run (``ClosedLoopComparison.to_dataframe``)."""
@@ -119,6 +130,7 @@ def design_lqr(
     compare: bool = True,
     keep_failed: bool = False,
     progress: bool = False,
+    actuators: Sequence[Actuator] = (),
     **simulate_options: Any,
 ) -> LQRStudy:
     """Design an LQR at the stationkeeping equilibrium and close it in the nonlinear model.
@@ -138,6 +150,10 @@ def design_lqr(
         Keep a run that stops early (its status and message say why) instead of raising.
     progress
         Show the simulator's progress bars.
+    actuators
+        The actuators of the inputs (``tc.Actuator``: input and bandwidth [rad/s]): the design is
+        checked against their lags (``LQRStudy.actuator_check``), with a ``RuntimeWarning`` when a
+        pole is beyond a bandwidth or the loop through the lags is unstable. A continuous design only.
     **simulate_options
         Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ...).
 
@@ -157,7 +173,10 @@ def design_lqr(
     eq = equilibrium(model)
     lin = linearize(model, eq)
     controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time)
-    study = LQRStudy(model, eq, lin, controller)
+    check = controller.design.actuator_check(actuators) if actuators else None
+    if check is not None and (check.beyond or not check.stable):
+        warnings.warn(f"{model.system.name}: {check.summary()}", RuntimeWarning, stacklevel=2)
+    study = LQRStudy(model, eq, lin, controller, actuator_check=check)
     if duration is None:
         return study
     return study.run(duration, compare=compare, keep_failed=keep_failed, progress=progress, **simulate_options)

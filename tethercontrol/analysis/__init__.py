@@ -4,7 +4,8 @@
 ``modal`` and ``mode_kinds`` (eigen-analysis and the kind of each mode), ``sensitivity`` (derivatives
 of the equilibrium and the modes in the parameters), ``flowmap``, ``periodic`` and ``floquet``
 (periodic orbits on elliptic orbits and their multipliers), ``sensors`` and ``observation``
-(measured outputs and what they see), ``plotting`` (the figures of every result's ``plot()``).
+(measured outputs and what they see), ``actuation`` (a state feedback through its actuators'
+lags), ``plotting`` (the figures of every result's ``plot()``).
 
 The package itself imports nothing, so that loading the equilibrium does not load python-control,
 scipy's sparse solvers or matplotlib; ``import tethercontrol as tc`` gives the public names.

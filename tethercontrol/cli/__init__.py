@@ -37,6 +37,7 @@ from tethercontrol.cli.arguments import (
     EXIT_STATUSES,
     Parser,
     UsageError,
+    actuator_flag,
     figure_file,
     integer_flag,
     located,
@@ -184,6 +185,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tension-floor", type=non_negative_flag, default=1.0, help="reel tension floor [N]")
     p.add_argument("--tension-ceiling", type=positive_flag, default=2000.0, help="reel tension ceiling [N]")
     p.add_argument("--thrust-limit", type=positive_flag, default=20.0, help="thrust limit per axis [N]")
+    p.add_argument(
+        "--actuator",
+        type=actuator_flag,
+        action="append",
+        default=[],
+        metavar="INPUT=BANDWIDTH",
+        help="an input's actuator lag bandwidth [rad/s] (repeatable): the design is checked against it",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_sweep_commands(sub)
     return parser

@@ -13,6 +13,7 @@ from collections.abc import Callable, Sequence
 from tethercontrol import checks, paths
 from tethercontrol.errors import InputError
 from tethercontrol.system import presets
+from tethercontrol.system.actuator_declarations import Actuator
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.files import ConfigError
 from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
@@ -78,6 +79,21 @@ positive_flag = flag_type(lambda value: checks.positive_number(value, "value"))
 
 
 non_negative_flag = flag_type(lambda value: checks.non_negative_number(value, "value"))
+
+
+def actuator_flag(text: str) -> Actuator:
+    """argparse type: ``INPUT=BANDWIDTH`` (``tension_1=10``) read as a ``tc.Actuator``, bandwidth in rad/s."""
+    name, sign, number = text.partition("=")
+    if not sign:
+        raise argparse.ArgumentTypeError(f"must be INPUT=BANDWIDTH, e.g. tension_1=10 (rad/s) (got {text!r})")
+    try:
+        bandwidth = float(number)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"the bandwidth must be a number in rad/s (got {number!r})") from None
+    try:
+        return Actuator(name, bandwidth)
+    except InputError as exc:
+        raise argparse.ArgumentTypeError(f"{exc.field}: {exc.reason}") from None
 
 
 def output_file(*suffixes: str) -> Callable[[str], str]:

@@ -164,9 +164,15 @@ def design_command(args: argparse.Namespace) -> int:
     model = Model(system)
     inputs = args.inputs or _design_inputs(system, model)
     try:
-        study = design_lqr(model, inputs, limits)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)  # the actuator check is printed below
+            study = design_lqr(model, inputs, limits, actuators=args.actuator)
     except (KeyError, controllers.NotStabilizableError) as exc:
         raise SystemDefinitionError("--inputs", reason(exc)) from None
+    except InputError as exc:
+        if exc.field.startswith("actuators"):
+            raise SystemDefinitionError("--actuator", exc.reason) from None
+        raise
     eq, lin, design = study.equilibrium, study.lin, study.design
     print(f"{system.name}: {system.n_bodies} bodies, {model.n_q} DOF, Omega = {lin.orbital_rate:.6e} rad/s")
     print(
@@ -179,6 +185,9 @@ def design_command(args: argparse.Namespace) -> int:
     print(design.modes)
     print("\nLQR closed loop:")
     print(design.closed_loop_modes())
+    if study.actuator_check is not None:
+        print("\nactuators: " + ", ".join(f"{a.input} {a.bandwidth:g} rad/s" for a in study.actuator_check.actuators))
+        print(study.actuator_check.summary())
     duration = args.duration or 2.0 * 2.0 * math.pi / lin.orbital_rate
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # a run that goes slack is reported below

@@ -1,7 +1,7 @@
 """The system layer: the validated description of a tethered system and everything that derives
 or reads one. ``definition`` holds the types (bodies, tethers, orbit, initial conditions, crawlers,
 :class:`TetheredSystem`), ``sensor_declarations`` the sensors a system declares and the names it
-offers, ``variants`` the systems derived from a system, ``files`` the system-file format,
+offers, ``actuator_declarations`` the lags of its actuators, ``variants`` the systems derived from a system, ``files`` the system-file format,
 ``profiles`` the length laws, ``parameters`` the parameter vector of a structure and ``presets`` the
 paper's systems (its tables in ``data/paper_tables.json``).
 """
