@@ -41,8 +41,9 @@ PARTIAL = re.compile(r"^\.partial-(\d+)-")
 compilations = {"generated": 0, "compiled": 0}
 
 
-def compiler_flags() -> tuple[str, ...]:
-    return (os.environ.get("TETHERCONTROL_OPT", DEFAULT_OPTIMISATION), "-fPIC", "-shared")
+def compiler_flags(optimisation: str | None = None) -> tuple[str, ...]:
+    """gcc's flags: ``optimisation`` (default ``$TETHERCONTROL_OPT`` or -O1), position-independent, shared."""
+    return (optimisation or os.environ.get("TETHERCONTROL_OPT", DEFAULT_OPTIMISATION), "-fPIC", "-shared")
 
 
 def cache_dir() -> Path:
@@ -98,9 +99,9 @@ def _source_files() -> dict[str, Path]:
     return files
 
 
-def library_path(name: str, key: Hashable) -> Path:
+def library_path(name: str, key: Hashable, optimisation: str | None = None) -> Path:
     """Where the library of ``name`` for ``key`` (a structure description) lives."""
-    flags = " ".join(compiler_flags())
+    flags = " ".join(compiler_flags(optimisation))
     text = f"{name}|{key!r}|{source_digest()}|{ca.__version__}|{flags}"
     return cache_dir() / f"{name}_{hashlib.sha256(text.encode()).hexdigest()[:24]}.so"
 
@@ -125,20 +126,26 @@ def compiled(
 
 
 def compiled_library(
-    name: str, key: Hashable, build: Callable[[], ca.Function], derivatives: tuple[str, ...] = (), appended: str = ""
+    name: str,
+    key: Hashable,
+    build: Callable[[], ca.Function],
+    derivatives: tuple[str, ...] = (),
+    appended: str = "",
+    optimisation: str | None = None,
 ) -> Path | None:
     """The verified library of :func:`compiled` (None without a compiler), with the C source
     ``appended`` after the generated code (it may call the Function ``name``; e.g. a loop over
-    samples called through ctypes, which passes numpy buffers without CasADi's conversions)."""
+    samples called through ctypes, which passes numpy buffers without CasADi's conversions), compiled
+    at ``optimisation`` (a gcc flag; default :func:`compiler_flags`')."""
     cc = compiler()
     if cc is None:
         return None
-    library = library_path(name, (key, derivatives) if not appended else (key, derivatives, appended))
+    library = library_path(name, (key, derivatives) if not appended else (key, derivatives, appended), optimisation)
     if not _verified(library):
         function = build()
         if function.name() != name:
             raise ValueError(f"compiled: the built Function is named {function.name()!r}, expected {name!r}")
-        _compile(cc, _generate(function, derivatives) + appended, name, library)
+        _compile(cc, _generate(function, derivatives) + appended, name, library, optimisation)
     return library
 
 
@@ -151,11 +158,11 @@ def _generate(function: ca.Function, derivatives: tuple[str, ...]) -> str:
     return generator.dump()
 
 
-def _compile(cc: str, source: str, name: str, library: Path) -> None:
+def _compile(cc: str, source: str, name: str, library: Path, optimisation: str | None = None) -> None:
     partial = library.with_name(f".partial-{os.getpid()}-{library.name}")
     try:
         result = subprocess.run(
-            [cc, *compiler_flags(), "-x", "c", "-", "-o", str(partial), "-lm"],
+            [cc, *compiler_flags(optimisation), "-x", "c", "-", "-o", str(partial), "-lm"],
             input=source,
             capture_output=True,
             text=True,

@@ -24,7 +24,10 @@ import numpy as np
 from tethercontrol.model.compiled import compiled_library
 from tethercontrol.model.plant import TENSION_POINTS, Model
 
-COMPILED_FROM = 2000  # samples: ~1 s of compilation (TECS) against ~0.1 ms a sample interpreted
+COMPILED_FROM = 2000  # samples: ~0.3 s of compilation (TECS) against ~30 us a sample interpreted
+# Compiled without optimisation: on the 21-body probe -O1 takes 15.5 s to compile and evaluates 4,001
+# samples in 99 ms, -O0 1.4 s and 147 ms (interpreted: 1.1 s); docs/decisions.md.
+OPTIMISATION = "-O0"
 
 
 @dataclass(frozen=True)
@@ -114,7 +117,7 @@ def outputs_function(model: Model, compiled_form: bool) -> Callable[[np.ndarray,
 def _compiled_loop(model: Model, function: ca.Function) -> _CompiledLoop | None:
     n_out = function.size1_out(0)
     source = SAMPLES_LOOP % {"n_q": model.n_q, "n_out": n_out}
-    library = compiled_library("tc_outputs", model.structure, lambda: function, appended=source)
+    library = compiled_library("tc_outputs", model.structure, lambda: function, appended=source, optimisation=OPTIMISATION)
     return None if library is None else _CompiledLoop(library, n_out)
 
 
