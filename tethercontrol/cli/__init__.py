@@ -170,9 +170,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = add(
         "observability",
         observability_command,
-        "which modes a sensor set sees: the PBH measure |C v| / |v| of every mode, its kind, the modes no sensor sees",
+        "which modes a sensor set sees: the PBH measure |C v| / |v| and the Gramian output energy of every mode, its kind, the modes no sensor sees",
     )
     p.add_argument("--sensors", nargs="*", metavar="NAME", help="sensor names (default, or with no name: the file's [[sensors]])")
+    p.add_argument("--horizon", type=positive_flag, help="horizon of the Gramian measure [s] (default: one orbit)")
     p.add_argument("--json", action="store_true", help="print JSON on stdout")
     p = add(
         "design",

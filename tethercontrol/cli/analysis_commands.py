@@ -173,11 +173,14 @@ def observability_command(args: argparse.Namespace) -> int:
     system = read_system(args.file)
     sensors = chosen_sensors(args.sensors, system)
     model = Model(system)
-    result = observability(linearize(model, equilibrium(model)), sensors)
+    result = observability(linearize(model, equilibrium(model)), sensors, horizon=args.horizon)
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
         return 0
-    print(f"{system.name}: which modes {', '.join(result.sensor_names)} see (PBH: |C v| / |v| per mode, docs/sensors.md)")
+    print(
+        f"{system.name}: which modes {', '.join(result.sensor_names)} see (PBH: |C v| / |v| per mode; gramian: "
+        f"output energy over {result.horizon:.6g} s from unit amplitude; docs/sensors.md)"
+    )
     print(result)
     unseen = [f"mode {m.index} ({m.kind}, tether {m.tether})" for m in result.unseen]
     print("not seen by any sensor: " + "; ".join(unseen) if unseen else "every mode is seen")
