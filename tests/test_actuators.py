@@ -128,4 +128,97 @@ def test_tecs_default_design_through_slow_reels_warns_and_the_cli_prints_it(caps
     code = main(["design", "--actuator", "tension_1=0.1", "--duration", "100", "--no-progress", "--out", str(tmp_path)])
     assert code == 0
     out = capsys.readouterr().out
-    assert "actuators: tension_1 0.1 rad/s" in out and "the loop is UNSTABLE" in out
+    assert "tension_1 0.1 rad/s" in out and "the loop is UNSTABLE" in out
+
+
+# ---------------------------------------------------------------- the lags in the nonlinear loop
+
+
+class ConstantThrust(tc.SampledController):
+    """Commands 0.5 N on thrust_2_y from t = 0 (the actuator starts at the held 0 N)."""
+
+    input_names = ("thrust_2_y",)
+    sample_time = 1.0e4
+
+    def compute(self, t, x):
+        return np.array([0.5])
+
+
+@pytest.fixture(scope="module")
+def dumbbell_model():
+    from .test_floquet import dumbbell
+
+    return tc.Model(dumbbell(0.0))
+
+
+def test_a_command_step_reaches_the_plant_through_the_lag(dumbbell_model):
+    """w(t) = 0.5 (1 - e^(-omega t)) N: measured within 7e-8 N at the default tolerances (1e-8);
+    tolerance 1e-6 N. The commands are kept as ``command_thrust_2_y``."""
+    omega, times = 0.02, np.linspace(0.0, 600.0, 601)
+    run = tc.simulate(
+        dumbbell_model, 600.0, None, ConstantThrust(), t_eval=times, progress=False, actuators=[tc.Actuator("thrust_2_y", omega)]
+    )
+    np.testing.assert_allclose(run["thrust_2_y"], 0.5 * -np.expm1(-omega * run.t), rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(run["command_thrust_2_y"], 0.5)
+
+
+def test_a_rate_limit_ramps_the_force_then_the_lag_takes_over(dumbbell_model):
+    """Rate limit 1e-3 N/s under omega = 0.02 rad/s: w = 1e-3 t until omega (0.5 - w) = 1e-3, i.e.
+    w = 0.45 N at t = 450 s; the ramp's slope is 1e-3 N/s to 1e-9, then w approaches 0.5 N."""
+    times = np.linspace(0.0, 900.0, 901)
+    actuator = tc.Actuator("thrust_2_y", 0.02, rate_limit=1e-3)
+    run = tc.simulate(dumbbell_model, 900.0, None, ConstantThrust(), t_eval=times, progress=False, actuators=[actuator])
+    force = run["thrust_2_y"]
+    np.testing.assert_allclose(np.diff(force[:440]), 1e-3, rtol=0, atol=1e-9)
+    after = run.t[460:] - 450.0
+    np.testing.assert_allclose(force[460:], 0.5 - 0.05 * np.exp(-0.02 * after), rtol=0, atol=1e-6)
+
+
+def test_the_nonlinear_loop_through_lags_is_the_linear_loops_response(dumbbell_model):
+    """The dumbbell's LQR on thrust_2_y, thrust_2_z through lags of 1e-4 and 5e-5 rad/s (slower than
+    its librations' control: the lags change phi by 3.5 % of its peak), from 1e-3 rad over 120,000 s:
+    theta, phi and the forces follow expm of the block matrix [[A, B], [-W K, -W]] (here written
+    out). Measured, relative to each peak: theta 1.1e-7, phi 1.7e-6, the forces 1.7e-5 and 4.7e-5;
+    a tenth of the amplitude (at tighter tolerances) gives a tenth of each, the model's nonlinearity.
+    Tolerances 1e-5 (angles) and 1e-4 (forces), far below the lags' own effect."""
+    import scipy.linalg
+
+    lin = tc.linearize(dumbbell_model)
+    inputs = ["thrust_2_y", "thrust_2_z"]
+    controller = tc.controllers.lqr(lin, inputs)
+    design = controller.design
+    lags = {"thrust_2_y": 1e-4, "thrust_2_z": 5e-5}
+    actuators = [tc.Actuator(name, omega) for name, omega in lags.items()]
+    start, times = {"theta_1": 1e-3, "phi_1": 5e-4}, np.linspace(0.0, 120000.0, 601)
+    options = {"t_eval": times, "progress": False, "rtol": 1e-10, "atol": 1e-12}
+    lagged = tc.simulate(dumbbell_model, 120000.0, start, controller, actuators=actuators, **options)
+    direct = tc.simulate(dumbbell_model, 120000.0, start, controller, **options)
+    omega = np.diag(list(lags.values()))
+    block = np.block([[design.lin.A, design.lin.B], [-omega @ design.K, -omega]])
+    z0 = np.concatenate([lagged.state[0] - lin.state, np.zeros(2)])
+    linear = np.array([scipy.linalg.expm(block * t) @ z0 for t in times])
+    columns = [*range(2), *range(block.shape[0] - 2, block.shape[0])]
+    nonlinear = np.column_stack(
+        [
+            lagged["theta_1"] - lin.state[0],
+            lagged["phi_1"] - lin.state[1],
+            *(lagged[name] - design.lin.inputs[k] for k, name in enumerate(inputs)),
+        ]
+    )
+    for k, (column, tolerance) in enumerate(zip(columns, (1e-5, 1e-5, 1e-4, 1e-4), strict=True)):
+        peak = np.abs(linear[:, column]).max()
+        assert np.abs(nonlinear[:, k] - linear[:, column]).max() <= tolerance * peak
+    assert np.abs(lagged["phi_1"] - direct["phi_1"]).max() > 1e-2 * np.abs(linear[:, 1]).max()
+
+
+def test_actuators_are_checked_against_the_model_and_refused_by_the_bead_model(dumbbell_model):
+    with pytest.raises(InputError, match=r"^actuators\[0\]\.input: 'tension_1' is not an input of the model"):
+        tc.simulate(dumbbell_model, 10.0, progress=False, actuators=[tc.Actuator("tension_1", 1.0)])
+    with pytest.raises(InputError, match=r"^actuators\[1\]\.input: 'thrust_2_y' has two actuators"):
+        tc.simulate(dumbbell_model, 10.0, progress=False, actuators=[tc.Actuator("thrust_2_y", 1.0)] * 2)
+    with pytest.raises(InputError, match="^actuators: must be a list of tc.Actuator"):
+        tc.simulate(dumbbell_model, 10.0, progress=False, actuators=tc.Actuator("thrust_2_y", 1.0))
+    with pytest.raises(InputError, match="^actuators: applies to the design model only"):
+        tc.simulate(dumbbell_model, 10.0, progress=False, truth="beads", actuators=[tc.Actuator("thrust_2_y", 1.0)])
+    with pytest.raises(InputError, match="^rate_limit: "):
+        tc.Actuator("thrust_2_y", 1.0, rate_limit=0.0)

@@ -7,7 +7,7 @@ else :data:`DEFAULT_BEADS`; a sampled controller and thrust ``inputs`` run throu
 ``simulate_beads_controlled``, the rest through ``simulate_beads`` (their own tolerances unless
 ``rtol``/``atol`` are given). What the bead model cannot run is refused before any work, naming the
 argument: a continuous controller, inputs other than thrust, and the design simulator's own options
-(``on_slack``, ``chunk``, ``seed``). The bead model shows no progress bar (``progress`` is accepted).
+(``on_slack``, ``chunk``, ``seed``, ``actuators``). The bead model shows no progress bar (``progress`` is accepted).
 """
 
 from __future__ import annotations
@@ -22,7 +22,7 @@ from tethercontrol.sim.simulator import simulate as simulate_design
 
 TRUTH_MODELS = ("beads",)
 DEFAULT_BEADS = 20
-DESIGN_ONLY = ("on_slack", "chunk", "seed")  # options of the design simulator the bead model has no use for
+DESIGN_ONLY = ("on_slack", "chunk", "seed", "actuators")  # options of the design simulator the bead model has no use for
 PASSED_ON = ("initial", "t_eval", "damped", "rtol", "atol", "max_steps")
 
 

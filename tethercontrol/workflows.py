@@ -24,6 +24,7 @@ from tethercontrol.controllers.analysis import ClosedLoopComparison
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import LQRController, LQRDesign, SampledLQRController, lqr
 from tethercontrol.model.plant import Model, model_of
+from tethercontrol.sim.actuation import checked_actuators
 from tethercontrol.sim.result import SimulationError, SimulationResult
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.actuator_declarations import Actuator
@@ -48,9 +49,11 @@ class LQRStudy:
         The nonlinear runs by label: ``"LQR"`` and, when compared, ``"open loop (reels locked)"``;
         empty when no duration was asked for (:meth:`run` adds them). A run that failed holds what
         was computed (its ``status`` says why) when ``keep_failed`` was set.
+    actuators
+        The actuators (``tc.Actuator``) the LQR run integrates between its commands and the plant.
     actuator_check
-        The design closed through the declared actuators' lags (``LQRDesign.actuator_check``); None
-        when none were declared.
+        The design closed through the actuators' lags (``LQRDesign.actuator_check``); None when none
+        were declared or the design is sampled.
     """
 
     model: Model
@@ -58,6 +61,7 @@ class LQRStudy:
     lin: LinearModel
     controller: LQRController | SampledLQRController
     runs: Mapping[str, SimulationResult] = field(default_factory=dict)
+    actuators: tuple[Actuator, ...] = ()
     actuator_check: ActuatorCheck | None = None
 
     @property
@@ -89,8 +93,9 @@ class LQRStudy:
         plants.append((CLOSED_LOOP, self.model, self.controller))
         runs = {}
         for label, plant, law in plants:
+            lags = self.actuators if law is not None else None  # the passive system commands nothing
             try:
-                runs[label] = simulate(plant, duration, controller=law, progress=progress, **simulate_options)
+                runs[label] = simulate(plant, duration, controller=law, progress=progress, actuators=lags, **simulate_options)
             except SimulationError as exc:
                 if not keep_failed:
                     raise
@@ -151,9 +156,10 @@ def design_lqr(
     progress
         Show the simulator's progress bars.
     actuators
-        The actuators of the inputs (``tc.Actuator``: input and bandwidth [rad/s]): the design is
-        checked against their lags (``LQRStudy.actuator_check``), with a ``RuntimeWarning`` when a
-        pole is beyond a bandwidth or the loop through the lags is unstable. A continuous design only.
+        The actuators of the inputs (``tc.Actuator``: input, bandwidth [rad/s], rate limit): a
+        continuous design is checked against their lags (``LQRStudy.actuator_check``), with a
+        ``RuntimeWarning`` when a pole is beyond a bandwidth or the loop through the lags is unstable;
+        the LQR run integrates them (``tc.simulate(..., actuators=)``).
     **simulate_options
         Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ...).
 
@@ -173,10 +179,11 @@ def design_lqr(
     eq = equilibrium(model)
     lin = linearize(model, eq)
     controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time)
-    check = controller.design.actuator_check(actuators) if actuators else None
+    actuators = checked_actuators(model, actuators)
+    check = controller.design.actuator_check(actuators) if actuators and sample_time is None else None
     if check is not None and (check.beyond or not check.stable):
         warnings.warn(f"{model.system.name}: {check.summary()}", RuntimeWarning, stacklevel=2)
-    study = LQRStudy(model, eq, lin, controller, actuator_check=check)
+    study = LQRStudy(model, eq, lin, controller, actuators=actuators, actuator_check=check)
     if duration is None:
         return study
     return study.run(duration, compare=compare, keep_failed=keep_failed, progress=progress, **simulate_options)

@@ -161,7 +161,8 @@ class Recorder:
             self.estimates.append((float(t), np.asarray(estimate, float).ravel()))
 
     def applied(self, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> np.ndarray:
-        """The inputs the plant saw (held inputs with the controller's set), samples x inputs."""
+        """The inputs the plant saw (held inputs with the controller's set, the actuators' forces where
+        lagged), samples x inputs."""
         dae, count = self.integ.dae, len(t)
         if not dae.sets_inputs:
             return np.array(held, float)
@@ -184,7 +185,7 @@ class Recorder:
             return np.array(values).reshape(model.system.n_tethers, count, -1).transpose(1, 0, 2)
         damping = np.full((1, count), self.integ.setup.damping)
         u = self.applied(t, x, held)
-        values = model.tether_tension.map(count)(x[:, :n].T, x[:, n:].T, a.T, u.T, times, damping)
+        values = model.tether_tension.map(count)(x[:, :n].T, x[:, n : 2 * n].T, a.T, u.T, times, damping)
         return np.array(values).reshape(model.system.n_tethers, count, -1).transpose(1, 0, 2)
 
     def first_slack(
@@ -212,7 +213,8 @@ class Recorder:
         if self._checked is None or self._checked[0] is not times or self._checked[1] is not states:
             n = self.model.n_q
             values = np.asarray(states)
-            self._checked = (times, states, sample_outputs(self.model, times, values[:, :n], values[:, n:], compiled_form=True))
+            outputs = sample_outputs(self.model, times, values[:, :n], values[:, n : 2 * n], compiled_form=True)
+            self._checked = (times, states, outputs)
         return self._checked[2]
 
     def result(self, system, status, message, stats, start, outputs=None) -> SimulationResult:
@@ -223,12 +225,14 @@ class Recorder:
         if outputs is not None and status == "completed":
             keep = np.isin(t, outputs)
             t, x, a, held = t[keep], x[keep], a[keep], held[keep]
-        q, qdot = x[:, :n], x[:, n:]
+        q, qdot = x[:, :n], x[:, n : 2 * n]  # the actuators' forces, where any, follow
         outputs_at = sample_outputs(model, t, q, qdot, compiled_form=self.compiled_outputs)
         lengths, stretch = outputs_at.lengths, outputs_at.stretch
         tension = self.tensions(t, x, a, held, strain=outputs_at.tension)
         applied = self.applied(t, x, held)
-        signals = self._crawler_signals(t, x, a, applied, tension) | self._measurement_signals(t, x)
+        signals = (
+            self._crawler_signals(t, x, a, applied, tension) | self._measurement_signals(t, x) | self._command_signals(t, x, held)
+        )
         hamiltonian = None
         if system.orbit.is_circular:
             hamiltonian = outputs_at.hamiltonian
@@ -252,6 +256,16 @@ class Recorder:
             signals,
             self.integ.setup.inputs.copy(),
         )
+
+    def _command_signals(self, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> dict[str, np.ndarray]:
+        """Under actuators, ``command_<input>``: what each lagged input was commanded [N] (the
+        result's ``inputs`` hold the forces the plant saw)."""
+        dae, count = self.integ.dae, len(t)
+        if not dae.lagged or not count:
+            return {}
+        parameters = np.tile(dae.parameters[:, None], (1, count))
+        commands = np.array(dae.commanded.map(count)(x.T, np.asarray(t)[None, :], parameters, held.T)).T
+        return {f"command_{self.model.input_names[k]}": commands[:, k] for k in dae.lagged}
 
     def _measurement_signals(self, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:
         """Under a measured controller, held from each reading or sample to the next: every sensor's
@@ -277,7 +291,9 @@ class Recorder:
             return {}
         n, count = model.n_q, len(t)
         damping = np.full((1, count), self.integ.setup.damping)
-        drives = np.array(model.crawler_drive.map(count)(x[:, :n].T, x[:, n:].T, a.T, applied.T, np.asarray(t)[None, :], damping))
+        drives = np.array(
+            model.crawler_drive.map(count)(x[:, :n].T, x[:, n : 2 * n].T, a.T, applied.T, np.asarray(t)[None, :], damping)
+        )
         signals: dict[str, np.ndarray] = {}
         for k, crawler in enumerate(system.crawlers):
             body, below = crawler.body, system.tethers[crawler.below - 1]

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numbers
 import time
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import casadi as ca
@@ -30,6 +30,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.model.compiled import compiled
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
+from tethercontrol.sim.actuation import actuator_parameters, checked_actuators, lag_rate, lagged_rows
 from tethercontrol.sim.contract import (
     ContinuousController,
     MeasuredController,
@@ -44,6 +45,7 @@ from tethercontrol.sim.contract import (
 from tethercontrol.sim.measurement import Readings
 from tethercontrol.sim.recording import Recorder, record_chunk, run_guards
 from tethercontrol.sim.result import SimulationError, SimulationResult
+from tethercontrol.system.actuator_declarations import Actuator
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 
 DEFAULT_OUTPUTS = 4001
@@ -130,55 +132,74 @@ def _input_vector(model: Model, inputs, nominal: np.ndarray) -> np.ndarray:
 
 @dataclass(frozen=True)
 class _Dae:
-    compiled: ca.Function  # (t, x, z, p, u) -> (ode, alg, quad, zero); p = [c; model parameters; controller parameters]
-    applied: ca.Function  # (x, t, p_c, u) -> the input the plant sees: u with the controller's inputs set
+    compiled: ca.Function  # (t, x, z, p, u) -> (ode, alg, quad, zero); p = [c; model parameters; controller's; actuators']
+    applied: ca.Function  # (x, t, p_c, u) -> the input the plant sees: the commands, the actuators' forces where lagged
+    commanded: ca.Function  # (x, t, p_c, u) -> the commands: u with the controller's inputs set
     parameters: np.ndarray  # the controller's parameter values
-    sets_inputs: bool  # a continuous law sets inputs: else the plant sees the held inputs as they are
+    sets_inputs: bool  # a continuous law or an actuator: else the plant sees the held inputs as they are
+    lagged: tuple[int, ...]  # the inputs the actuators drive (their forces are the states after [q; v])
+    actuator_parameters: np.ndarray  # [omega; rate limit] (sim/actuation.py)
 
 
-def _dae_function(model: Model, controller: ContinuousController | None) -> _Dae:
+def _dae_function(model: Model, controller: ContinuousController | None, actuators: tuple[Actuator, ...] = ()) -> _Dae:
     """The DAE x = [q; v], z = a: q' = v, v' = a, 0 = R(q, v, a, u', t, c, p) with the model's residual
     R = M a - f, where u' is the held input u with the controller's inputs set to law(x, t, p_c); DAE
-    parameters [c; p; p_c]. Built and compiled once per model structure and controller structure
-    (``compiled.py``), shared by every model of that structure."""
+    parameters [c; p; p_c]. With actuators, x = [q; v; w] and u' has the forces w on the lagged inputs,
+    w' the lags of ``sim/actuation.py`` (parameters [c; p; p_c; p_a]). Built and compiled once per model
+    structure, controller structure and lagged inputs (``compiled.py``), shared by every model of that
+    structure."""
     values = np.zeros(0) if controller is None else np.asarray(controller.parameters(), float).ravel()
     rows = controlled_rows(model, controller)
+    lagged = lagged_rows(model, actuators)
     key = None if controller is None else controller.structure()
     functions = model.functions
-    n = model.n_q
+    n, m = model.n_q, len(lagged)
 
-    def applied_function() -> ca.Function:
-        x, t, p_c, u = ca.SX.sym("x", 2 * n), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
-        law = ca.SX(0, 1) if controller is None else controller.law(model, x, t, p_c)
+    def commanded_function() -> ca.Function:
+        x, t, p_c, u = ca.SX.sym("x", 2 * n + m), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
+        law = ca.SX(0, 1) if controller is None else controller.law(model, x[: 2 * n], t, p_c)
         if law.shape != (len(rows), 1):
             raise ValueError(
                 f"controller.law: must return {len(rows)} inputs, one per controller.input_names (got shape {law.shape})"
             )
         return ca.Function("applied", [x, t, p_c, u], [with_controlled(u, rows, law)], ["x", "t", "p_c", "u"], ["u_applied"])
 
-    def dae_function(applied: ca.Function) -> ca.Function:
-        x, a, u = ca.SX.sym("x", 2 * n), ca.SX.sym("a", n), ca.SX.sym("u", model.n_u)
+    def applied_function(commanded: ca.Function) -> ca.Function:
+        if not lagged:
+            return commanded
+        x, t, p_c, u = commanded.sx_in()
+        forces = ca.vertsplit(x[2 * n :])
+        return ca.Function("applied", [x, t, p_c, u], [with_controlled(commanded(x, t, p_c, u), lagged, forces)])
+
+    def dae_function(commanded: ca.Function, applied: ca.Function) -> ca.Function:
+        x, a, u = ca.SX.sym("x", 2 * n + m), ca.SX.sym("a", n), ca.SX.sym("u", model.n_u)
         t, c, p, p_c = ca.SX.sym("t"), ca.SX.sym("c"), ca.SX.sym("p", model.p.size), ca.SX.sym("p_c", values.size)
-        residual = functions.expanded("residual")(x[:n], x[n:], a, applied(x, t, p_c, u), t, c, p)
+        p_a = ca.SX.sym("p_a", 2 * m)
+        residual = functions.expanded("residual")(x[:n], x[n : 2 * n], a, applied(x, t, p_c, u), t, c, p)
         if model.specialise:  # the numbers as constants, folded into the code
             residual = ca.substitute(residual, p, ca.DM(model.p))
         # Common subexpressions of the inlined tether templates shared: half the instructions.
         residual = ca.cse(residual)
         empty = ca.SX(0, 1)
+        ode = ca.vertcat(x[n : 2 * n], a)
+        if lagged:
+            command = commanded(x, t, p_c, u)
+            ode = ca.vertcat(ode, lag_rate(ca.vertcat(*[command[k] for k in lagged]), x[2 * n :], p_a))
         return ca.Function(
-            "tc_dae", [t, x, a, ca.vertcat(c, p, p_c), u], [ca.vertcat(x[n:], a), residual, empty, empty],
+            "tc_dae", [t, x, a, ca.vertcat(c, p, p_c, p_a), u], [ode, residual, empty, empty],
             ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
         )  # fmt: skip
 
     values_key = tuple(model.p) if model.specialise else None
 
-    def build() -> tuple[ca.Function, ca.Function]:
-        applied = applied_function()
-        dae = compiled("tc_dae", (model.structure, key, rows, values_key), lambda: dae_function(applied))
-        return dae, applied
+    def build() -> tuple[ca.Function, ca.Function, ca.Function]:
+        commanded = commanded_function()
+        applied = applied_function(commanded)
+        dae = compiled("tc_dae", (model.structure, key, rows, values_key, lagged), lambda: dae_function(commanded, applied))
+        return dae, applied, commanded
 
-    dae, applied = functions.cached(("dae", key, rows, values_key), build)
-    return _Dae(dae, applied, values, bool(rows))
+    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, lagged), build)
+    return _Dae(dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators))
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:
@@ -193,7 +214,7 @@ class Integrator:
 
     def __init__(self, model: Model, dae: _Dae, setup: _Setup, rtol: float, atol: float, max_steps: int):
         self.model, self.dae, self.setup = model, dae, setup
-        self.parameters = np.concatenate([[setup.damping], model.p, dae.parameters])
+        self.parameters = np.concatenate([[setup.damping], model.p, dae.parameters, dae.actuator_parameters])
         self.options = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps, "calc_ic": False}
         # The accelerations (algebraic) follow from q and q'. With a driven crawler they are left out of
         # IDAS's error test: kept in, restarts of a climb crawled (16,700 steps and 27,000 Jacobians
@@ -211,14 +232,22 @@ class Integrator:
 
     def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         n = self.model.n_q
-        return self.model.acceleration(x[:n], x[n:], self.applied(x, t, u), t, self.setup.damping)
+        return self.model.acceleration(x[:n], x[n : 2 * n], self.applied(x, t, u), t, self.setup.damping)
+
+    def state_rate(self, t: float, x: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """x' = [v; a; w'] at (t, x, z) under the held ``u``: IDAS's consistent initial derivatives."""
+        n, dae = self.model.n_q, self.dae
+        if not dae.lagged:
+            return np.concatenate([x[n:], z])
+        command = np.array(dae.commanded(x, t, dae.parameters, u)).ravel()[list(dae.lagged)]
+        return np.concatenate([x[n : 2 * n], z, lag_rate(command, x[2 * n :], dae.actuator_parameters)])
 
     def run(
         self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray, *, keep_step: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
-        # Consistent initial derivatives [v; a]: IDAS would otherwise start from zero and can exhaust its
-        # error-test failures at t0 when the accelerations are large.
-        options = dict(self.options, init_xdot=np.concatenate([x[self.model.n_q :], z]).tolist())
+        # Consistent initial derivatives [v; a; w']: IDAS would otherwise start from zero and can exhaust
+        # its error-test failures at t0 when the accelerations are large.
+        options = dict(self.options, init_xdot=self.state_rate(t0, x, z, u).tolist())
         if keep_step and self.step is not None:
             # Where nothing jumps (an output chunk's end), start from the step size the last call ended
             # with: a restart otherwise ramps up from IDAS's tiny first step again (the 21-body probe at
@@ -255,6 +284,7 @@ def simulate(
     chunk: int = 400,
     max_steps: int = 500000,
     seed: int = 0,
+    actuators: Sequence[Actuator] | None = None,
 ) -> SimulationResult:
     """Integrate the full nonlinear model for ``duration`` seconds from t = 0 (module docstring).
 
@@ -296,6 +326,10 @@ def simulate(
     seed
         Seed of the sensor noise a ``MeasuredController`` is given (an integer >= 0): the same seed,
         the same readings.
+    actuators
+        ``tc.Actuator`` lags (and rate limits) between the commands and the forces the plant sees, at
+        most one per input (``sim/actuation.py``); the result's ``inputs`` are the forces, its
+        ``command_<input>`` signals the commands. Default: none, the commands act as they are.
 
     Returns
     -------
@@ -322,6 +356,7 @@ def simulate(
     outputs = _output_times(duration, t_eval)
     model = model_of(system)
     system = model.system
+    actuators = checked_actuators(model, actuators)
     check_controller(model, controller)
     check_latencies(controller, duration)
     setup = _setup(model, initial, inputs, damped)
@@ -329,7 +364,7 @@ def simulate(
     sampled = controller if isinstance(controller, SampledController) else None
     if sampled is not None:
         sampled.take_events()  # what an earlier run left
-    dae = _dae_function(model, continuous)
+    dae = _dae_function(model, continuous, actuators)
     sampled_rows = list(controlled_rows(model, sampled))
     integ = Integrator(model, dae, setup, rtol, atol, max_steps)
     breaks = [b for t in system.tethers if t.profile is not None for b in t.profile.breakpoints(t.length)]
@@ -341,8 +376,9 @@ def simulate(
     jumps = sample_set | set(breaks)  # where an input or a length law's acceleration may jump
 
     start = time.perf_counter()
-    x = setup.x0.copy()
+    x = np.concatenate([setup.x0, setup.inputs[list(dae.lagged)]])  # the actuators at rest at the held inputs
     u_held = setup.inputs.copy()
+    plant = slice(0, 2 * model.n_q)  # x = [q; v] of the plant, before the actuators' forces
     record = Recorder(model, integ, readings, len(outputs))
 
     def sample(t: float) -> None:
@@ -350,10 +386,10 @@ def simulate(
         the controller's new inputs."""
         nonlocal u_held
         if t in reading_times:
-            readings.read(t, x, u_held)  # type: ignore[union-attr]
+            readings.read(t, x[plant], integ.applied(x, t, u_held))  # type: ignore[union-attr]
         if t in sample_set:
             u_held = setup.inputs.copy()
-            u_held[sampled_rows] = checked_input(sampled, t, x, readings.at_sample(t) if readings else None)  # type: ignore[arg-type]
+            u_held[sampled_rows] = checked_input(sampled, t, x[plant], readings.at_sample(t) if readings else None)  # type: ignore[arg-type]
             record.estimated(t, sampled)
 
     sample(0.0)
