@@ -316,9 +316,24 @@ def test_a_row_equals_an_independent_tethercontrol_simulate(reference, tmp_path)
     assert row["min_tension"] == pytest.approx(float(printed.split(":")[1]), abs=5e-4)
 
 
+def test_the_warm_up_runs_the_scenario_and_compiles_its_libraries(tmp_path):
+    """The warm-up task, alone in an empty cache, compiles the LQR scenario's DAE and sample outputs
+    (a warm-up that failed would compile nothing and leave the workers to compile side by side)."""
+    write_case(tmp_path, LQR_SWEEP)
+    code = f"""
+import tethercontrol as tc
+from tethercontrol.sweeps.runner import warm_up
+print(warm_up(tc.load_sweep({str(tmp_path / "mc.toml")!r})).compilations)
+"""
+    env = dict(os.environ, TETHERCONTROL_CACHE=str(tmp_path / "cache"))
+    done = subprocess.run([sys.executable, "-c", code], cwd=ROOT, env=env, capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "{'generated': 2, 'compiled': 2}"
+
+
 def test_an_lqr_sweep_compiles_once_and_designs_at_each_runs_numbers(tmp_path, monkeypatch):
-    """In an empty cache: one closed-loop run compiles what the whole 4-run sweep on 2 workers compiles
-    (the gains differ per run; they are DAE parameters). Each row equals a design by hand on a system
+    """In an empty cache: one closed-loop run compiles what the whole 4-run sweep on 2 workers compiles,
+    its DAE and its sample outputs, both in the warm-up (the gains differ per run; they are DAE
+    parameters). Each row equals a design by hand on a system
     written with the row's numbers, and the saturated LQR damps the libration."""
     from tethercontrol.controllers import Limits, lqr
     from tethercontrol.sim.metrics import key_figures
@@ -338,8 +353,8 @@ print(compiled.compilations)
     counted = subprocess.run([sys.executable, "-c", one_run], cwd=ROOT, env=env, capture_output=True, text=True, check=True)
     monkeypatch.setenv("TETHERCONTROL_CACHE", str(tmp_path / "cache-sweep"))
     result = tc.sweep(tmp_path / "mc.toml", tmp_path / "out", workers=2, chunk=1, progress=False)
-    assert str(result.stats.compilations) == counted.stdout.strip() == "{'generated': 1, 'compiled': 1}"
-    assert len(list((tmp_path / "cache-sweep").glob("*.so"))) == 1
+    assert str(result.stats.compilations) == counted.stdout.strip() == "{'generated': 2, 'compiled': 2}"
+    assert len(list((tmp_path / "cache-sweep").glob("*.so"))) == 2
 
     rows = result.to_dataframe()
     assert (rows["status"] == "ok").all()

@@ -107,7 +107,7 @@ def warm_up(spec: SweepSpec) -> WorkerReport:
     before = _clocks()
     try:
         short = _shortened(spec)
-        _scenario_run(short.system, short)
+        _scenario_run(short.system, short, short.run_seed(0))
     except Exception:  # noqa: BLE001, S110 (see the docstring)
         pass
     return _report(before)
