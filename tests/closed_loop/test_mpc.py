@@ -29,7 +29,7 @@ def test_mpc_problem_is_dpp_and_respects_its_constraints(mpc_setup):
     x[0] += 0.05
     applied = mpc.compute(0.0, x)
     assert mpc.problem.status == "optimal"
-    low, high = TECS_LIMITS.input_bounds(mpc.inputs)
+    low, high = TECS_LIMITS.input_bounds(mpc.input_names)
     assert np.all(applied >= low - 1e-9) and np.all(applied <= high + 1e-9)
     rows, nominal = mpc._tension_rows()
     predicted = nominal[:, None] + rows @ mpc.predicted_states[:, 1:]
