@@ -91,3 +91,19 @@ def test_the_threshold_picks_the_compiled_form(moving, monkeypatch):
     sample_outputs(model, run.t[: COMPILED_FROM - 1], run.q[: COMPILED_FROM - 1], run.qdot[: COMPILED_FROM - 1])
     sample_outputs(model, run.t[:COMPILED_FROM], run.q[:COMPILED_FROM], run.qdot[:COMPILED_FROM])
     assert asked == [False, True]
+
+
+def test_without_a_compiler_the_compiled_form_runs_interpreted(monkeypatch):
+    """``TETHERCONTROL_COMPILE=0``: the compiled route falls back to the interpreted Function, same
+    numbers (a four-body chain, a structure no other test compiles)."""
+    monkeypatch.setenv("TETHERCONTROL_COMPILE", "0")
+    model = tc.Model(tc.chain([1.0e3, 300.0, 200.0, 100.0], [1.0e3, 1.5e3, 2.0e3], 5e-3, 5e4, tc.Orbit(radius=7.2e6)))
+    rng = np.random.default_rng(3)
+    t = np.linspace(0.0, 100.0, 7)
+    q = tc.equilibrium(model).state[: model.n_q]
+    q = q + 1e-3 * rng.standard_normal((7, model.n_q))
+    v = 1e-4 * rng.standard_normal((7, model.n_q))
+    got = sample_outputs(model, t, q, v, compiled_form=True)
+    assert not isinstance(outputs_module.outputs_function(model, True), outputs_module._CompiledLoop)
+    for name, reference in _reference(model, t, q, v).items():
+        _close(getattr(got, name), reference)
