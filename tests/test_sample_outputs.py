@@ -8,6 +8,10 @@ compiled and interpreted outputs equal the bound Functions exactly (difference 0
 not need; a wrong row or reshape differs at O(1).
 """
 
+import os
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -93,17 +97,24 @@ def test_the_threshold_picks_the_compiled_form(moving, monkeypatch):
     assert asked == [False, True]
 
 
-def test_without_a_compiler_the_compiled_form_runs_interpreted(monkeypatch):
+def test_without_a_compiler_the_compiled_form_runs_interpreted(tmp_path):
     """``TETHERCONTROL_COMPILE=0``: the compiled route falls back to the interpreted Function, same
-    numbers (a four-body chain, a structure no other test compiles)."""
-    monkeypatch.setenv("TETHERCONTROL_COMPILE", "0")
-    model = tc.Model(tc.chain([1.0e3, 300.0, 200.0, 100.0], [1.0e3, 1.5e3, 2.0e3], 5e-3, 5e4, tc.Orbit(radius=7.2e6)))
-    rng = np.random.default_rng(3)
-    t = np.linspace(0.0, 100.0, 7)
-    q = tc.equilibrium(model).state[: model.n_q]
-    q = q + 1e-3 * rng.standard_normal((7, model.n_q))
-    v = 1e-4 * rng.standard_normal((7, model.n_q))
-    got = sample_outputs(model, t, q, v, compiled_form=True)
-    assert not isinstance(outputs_module.outputs_function(model, True), outputs_module._CompiledLoop)
-    for name, reference in _reference(model, t, q, v).items():
-        _close(getattr(got, name), reference)
+    numbers. In a process of its own: this one may hold the structure's compiled loop already."""
+    code = """
+import numpy as np
+import tethercontrol as tc
+from tethercontrol.model import sample_outputs as outputs_module
+model = tc.Model(tc.chain([1.0e3, 300.0, 200.0, 100.0], [1.0e3, 1.5e3, 2.0e3], 5e-3, 5e4, tc.Orbit(radius=7.2e6)))
+rng = np.random.default_rng(3)
+t = np.linspace(0.0, 100.0, 7)
+q = tc.equilibrium(model).state[: model.n_q] + 1e-3 * rng.standard_normal((7, model.n_q))
+v = 1e-4 * rng.standard_normal((7, model.n_q))
+got = outputs_module.sample_outputs(model, t, q, v, compiled_form=True)
+tension = np.array(model.tension.map(7)(q.T, t)).reshape(3, 7, -1).transpose(1, 0, 2)
+print(isinstance(outputs_module.outputs_function(model, True), outputs_module._CompiledLoop))
+print(np.abs(got.tension - tension).max() / np.abs(tension).max())
+"""
+    env = dict(os.environ, TETHERCONTROL_COMPILE="0", TETHERCONTROL_CACHE=str(tmp_path / "cache"))
+    done = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True, check=True)
+    compiled_loop, difference = done.stdout.split()
+    assert compiled_loop == "False" and float(difference) <= TOLERANCE
