@@ -24,10 +24,9 @@ from tethercontrol.controllers.analysis import ClosedLoopComparison
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import LQRController, LQRDesign, SampledLQRController, lqr
 from tethercontrol.model.plant import Model, model_of
-from tethercontrol.sim.actuation import checked_actuators
 from tethercontrol.sim.result import SimulationError, SimulationResult
 from tethercontrol.sim.simulator import simulate
-from tethercontrol.system.actuator_declarations import Actuator
+from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.variants import passive_system
 
@@ -179,7 +178,7 @@ def design_lqr(
     eq = equilibrium(model)
     lin = linearize(model, eq)
     controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time)
-    actuators = checked_actuators(model, actuators)
+    actuators = checked_actuators(actuators, model.input_names, "model")
     check = controller.design.actuator_check(actuators) if actuators and sample_time is None else None
     if check is not None and (check.beyond or not check.stable):
         warnings.warn(f"{model.system.name}: {check.summary()}", RuntimeWarning, stacklevel=2)

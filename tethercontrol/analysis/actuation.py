@@ -21,7 +21,7 @@ import numpy as np
 
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.errors import InputError
-from tethercontrol.system.actuator_declarations import Actuator
+from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 
 
 @dataclass(frozen=True)
@@ -138,7 +138,7 @@ def actuated_loop(lin: LinearModel, gain: np.ndarray, actuators: Sequence[Actuat
     n, m = lin.A.shape[0], lin.B.shape[1]
     if gain.shape != (m, n):
         raise InputError("gain", f"must be inputs x states, {m} x {n} for this model (got {gain.shape})")
-    chosen = _checked(lin, actuators)
+    chosen = checked_actuators(actuators, lin.input_names, "design")
     rows = [lin.input_names.index(a.input) for a in chosen]
     direct = [k for k in range(m) if k not in rows]
     omega = np.diag([a.bandwidth for a in chosen])
@@ -152,19 +152,3 @@ def actuated_loop(lin: LinearModel, gain: np.ndarray, actuators: Sequence[Actuat
     fastest = design_poles[np.argmax(np.abs(design_poles))]
     beyond = tuple((a.input, a.bandwidth, complex(fastest)) for a in chosen if abs(fastest) > a.bandwidth)
     return ActuatorCheck(tuple(chosen), design_poles, np.linalg.eigvals(closed), lin.orbital_rate, beyond)
-
-
-def _checked(lin: LinearModel, actuators: Sequence[Actuator]) -> list[Actuator]:
-    if isinstance(actuators, (str, bytes)) or not all(isinstance(a, Actuator) for a in actuators):
-        raise InputError("actuators", f"must be a list of tc.Actuator (got {actuators!r:.80})")
-    seen: set[str] = set()
-    for k, actuator in enumerate(actuators):
-        if actuator.input not in lin.input_names:
-            raise InputError(
-                f"actuators[{k}].input",
-                f"{actuator.input!r} is not an input of the design (inputs: {', '.join(lin.input_names)})",
-            )
-        if actuator.input in seen:
-            raise InputError(f"actuators[{k}].input", f"{actuator.input!r} has two actuators")
-        seen.add(actuator.input)
-    return list(actuators)

@@ -14,34 +14,11 @@ bandwidth compiles nothing; a rate limit of None is +inf.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-
 import casadi as ca
 import numpy as np
 
-from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
 from tethercontrol.system.actuator_declarations import Actuator
-
-
-def checked_actuators(model: Model, actuators: Sequence[Actuator] | None) -> tuple[Actuator, ...]:
-    """``actuators`` as a tuple, each on an input of ``model`` and at most one per input; else an
-    InputError naming ``actuators`` or ``actuators[k].input``."""
-    if actuators is None:
-        return ()
-    if isinstance(actuators, (str, bytes, Actuator)) or not all(isinstance(a, Actuator) for a in actuators):
-        raise InputError("actuators", f"must be a list of tc.Actuator (got {actuators!r:.80})")
-    seen: set[str] = set()
-    for k, actuator in enumerate(actuators):
-        if actuator.input not in model.input_names:
-            raise InputError(
-                f"actuators[{k}].input",
-                f"{actuator.input!r} is not an input of the model (inputs: {', '.join(model.input_names)})",
-            )
-        if actuator.input in seen:
-            raise InputError(f"actuators[{k}].input", f"{actuator.input!r} has two actuators")
-        seen.add(actuator.input)
-    return tuple(actuators)
 
 
 def lagged_rows(model: Model, actuators: tuple[Actuator, ...]) -> tuple[int, ...]:

@@ -163,11 +163,16 @@ class Recorder:
     def applied(self, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> np.ndarray:
         """The inputs the plant saw (held inputs with the controller's set, the actuators' forces where
         lagged), samples x inputs."""
-        dae, count = self.integ.dae, len(t)
-        if not dae.sets_inputs:
+        if not self.integ.dae.sets_inputs:
             return np.array(held, float)
+        return self._inputs_by(self.integ.dae.applied, t, x, held)
+
+    def _inputs_by(self, function, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> np.ndarray:
+        """``function`` (x, t, p_c, u) -> inputs (the DAE's ``applied`` or ``commanded``) at every
+        sample, samples x inputs."""
+        dae, count = self.integ.dae, len(t)
         parameters = np.tile(dae.parameters[:, None], (1, count))
-        return np.array(dae.applied.map(count)(x.T, np.asarray(t)[None, :], parameters, held.T)).T
+        return np.array(function.map(count)(x.T, np.asarray(t)[None, :], parameters, held.T)).T
 
     def tensions(self, t: np.ndarray, x: np.ndarray, a: np.ndarray, held: np.ndarray, strain=None) -> np.ndarray:
         """Tension along every tether [N], samples x tethers x points: the strain tension (``strain``
@@ -260,11 +265,10 @@ class Recorder:
     def _command_signals(self, t: np.ndarray, x: np.ndarray, held: np.ndarray) -> dict[str, np.ndarray]:
         """Under actuators, ``command_<input>``: what each lagged input was commanded [N] (the
         result's ``inputs`` hold the forces the plant saw)."""
-        dae, count = self.integ.dae, len(t)
-        if not dae.lagged or not count:
+        dae = self.integ.dae
+        if not dae.lagged or not len(t):
             return {}
-        parameters = np.tile(dae.parameters[:, None], (1, count))
-        commands = np.array(dae.commanded.map(count)(x.T, np.asarray(t)[None, :], parameters, held.T)).T
+        commands = self._inputs_by(dae.commanded, t, x, held)
         return {f"command_{self.model.input_names[k]}": commands[:, k] for k in dae.lagged}
 
     def _measurement_signals(self, t: np.ndarray, x: np.ndarray) -> dict[str, np.ndarray]:

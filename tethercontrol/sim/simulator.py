@@ -30,7 +30,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.model.compiled import compiled
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
-from tethercontrol.sim.actuation import actuator_parameters, checked_actuators, lag_rate, lagged_rows
+from tethercontrol.sim.actuation import actuator_parameters, lag_rate, lagged_rows
 from tethercontrol.sim.contract import (
     ContinuousController,
     MeasuredController,
@@ -45,7 +45,7 @@ from tethercontrol.sim.contract import (
 from tethercontrol.sim.measurement import Readings
 from tethercontrol.sim.recording import Recorder, record_chunk, run_guards
 from tethercontrol.sim.result import SimulationError, SimulationResult
-from tethercontrol.system.actuator_declarations import Actuator
+from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 
 DEFAULT_OUTPUTS = 4001
@@ -356,7 +356,7 @@ def simulate(
     outputs = _output_times(duration, t_eval)
     model = model_of(system)
     system = model.system
-    actuators = checked_actuators(model, actuators)
+    actuators = checked_actuators(actuators, model.input_names, "model")
     check_controller(model, controller)
     check_latencies(controller, duration)
     setup = _setup(model, initial, inputs, damped)

@@ -9,12 +9,13 @@ bandwidth of the first-order lag between the command and the force the plant see
 from __future__ import annotations
 
 import re
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 from tethercontrol import checks
 from tethercontrol.errors import InputError
 
-__all__ = ["Actuator"]
+__all__ = ["Actuator", "checked_actuators"]
 
 _INPUT = re.compile(r"^(tension_\d+|drive_\d+|thrust_\d+_[xyz])$")
 
@@ -45,3 +46,23 @@ class Actuator:
         object.__setattr__(self, "bandwidth", checks.positive_number(self.bandwidth, "bandwidth"))
         if self.rate_limit is not None:
             object.__setattr__(self, "rate_limit", checks.positive_number(self.rate_limit, "rate_limit"))
+
+
+def checked_actuators(actuators: Sequence[Actuator] | None, input_names: Sequence[str], owner: str) -> tuple[Actuator, ...]:
+    """``actuators`` (None: none) as a tuple, each on one of ``input_names`` (the inputs of the
+    ``owner``: "model", "design") and at most one per input; else an InputError naming
+    ``actuators`` or ``actuators[k].input``."""
+    if actuators is None:
+        return ()
+    if isinstance(actuators, (str, bytes, Actuator)) or not all(isinstance(a, Actuator) for a in actuators):
+        raise InputError("actuators", f"must be a list of tc.Actuator (got {actuators!r:.80})")
+    seen: set[str] = set()
+    for k, actuator in enumerate(actuators):
+        if actuator.input not in input_names:
+            raise InputError(
+                f"actuators[{k}].input", f"{actuator.input!r} is not an input of the {owner} (inputs: {', '.join(input_names)})"
+            )
+        if actuator.input in seen:
+            raise InputError(f"actuators[{k}].input", f"{actuator.input!r} has two actuators")
+        seen.add(actuator.input)
+    return tuple(actuators)
