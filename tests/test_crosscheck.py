@@ -144,7 +144,7 @@ def test_slack_message_points_to_the_bead_model_and_its_command_runs(tmp_path, c
     status = cli.main(["simulate", str(path), "--duration", "600", "--no-progress"])
     err = capsys.readouterr().err
     assert status == cli.EXIT_SLACK
-    hint = err.split("tethercontrol crosscheck ")[1].split()
+    hint = err.split("tethercontrol crosscheck ")[1].splitlines()[0].split()
     assert hint[0] == str(path) and hint[1] == "--beads" and hint[3:5] == ["--duration", "600"]
     assert int(hint[2]) == rerun_beads(tc.load_system(path), 600.0) >= 1
     assert cli.main(["crosscheck", *hint, "--json"]) == 0

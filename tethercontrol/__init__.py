@@ -85,6 +85,8 @@ _LAZY = {
     "Multiplier": "analysis.floquet",
     "Sensor": "system.sensor_declarations",
     "Actuator": "system.actuator_declarations",
+    "Perturbations": "system.perturbations",
+    "Atmosphere": "system.perturbations",
     "actuated_loop": "analysis.actuation",
     "with_sensors": "analysis.sensors",
     "output_model": "analysis.sensors",

@@ -74,13 +74,22 @@ def _kind_names(result: SimulationResult, prefix: str, mode: int = 1) -> list[st
 
 def stationkeeping_figure(result: SimulationResult, title: str = "") -> plt.Figure:
     """Fig. 3 panels: in-plane and out-of-plane librations, longitudinal, in-plane and out-of-plane
-    transverse oscillations (first mode of every tether)."""
-    fig, axes = plt.subplots(5, 1, figsize=(8, 11), sharex=True)
+    transverse oscillations (first mode of every tether). A result without modal coordinates (the
+    bead truth model's) shows the librations and every tether's stretch."""
+    modal = any(name.startswith("xi_") for name in result.coordinate_names)
+    fig, axes = plt.subplots(5 if modal else 3, 1, figsize=(8, 11 if modal else 7), sharex=True)
     _panel(axes[0], result, _kind_names(result, "theta"), "theta [deg]", degrees=True)
     _panel(axes[1], result, _kind_names(result, "phi"), "phi [deg]", degrees=True)
-    _panel(axes[2], result, _kind_names(result, "xi"), "xi [m]")
-    _panel(axes[3], result, _kind_names(result, "eta"), "eta [m]")
-    _panel(axes[4], result, _kind_names(result, "nu"), "nu [m]")
+    if modal:
+        _panel(axes[2], result, _kind_names(result, "xi"), "xi [m]")
+        _panel(axes[3], result, _kind_names(result, "eta"), "eta [m]")
+        _panel(axes[4], result, _kind_names(result, "nu"), "nu [m]")
+    else:
+        for j in range(1, result.system.n_tethers + 1):
+            axes[2].plot(result.t, result[f"stretch_{j}"], lw=0.8, label=f"stretch_{j}")
+        axes[2].set_ylabel("stretch [m]")
+        axes[2].grid(alpha=0.3)
+        axes[2].legend(loc="upper right", fontsize=7, ncol=min(result.system.n_tethers, 3))
     axes[-1].set_xlabel("t [s]")
     fig.suptitle(title or result.system.name)
     fig.tight_layout()

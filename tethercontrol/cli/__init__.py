@@ -111,6 +111,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--plot", type=figure_file, help="write a figure (PNG) of librations and tether oscillations")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--beads",
+        type=integer_flag(1),
+        metavar="K",
+        help="run the bead truth model (K beads per tether, >= 1; with the file's [perturbations]) instead of the design model",
+    )
     p = add(
         "optimize-deployment",
         optimize_deployment_command,

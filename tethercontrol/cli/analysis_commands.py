@@ -51,9 +51,25 @@ def info_command(args: argparse.Namespace) -> int:
         )
     if system.truth_beads:
         print("truth model: beads per tether " + ", ".join(str(k) for k in system.truth_beads))
+    if system.perturbations.any:
+        print("perturbations (bead model only): " + perturbations_line(system))
     print("coordinates: " + ", ".join(coordinates.names))
     print("inputs: " + ", ".join(input_names(system)))
     return 0
+
+
+def perturbations_line(system) -> str:
+    """J2, the atmosphere and who feels drag, in one line for ``info``."""
+    perturbations, orbit = system.perturbations, system.orbit
+    parts = [f"J2 = {perturbations.j2:g}, i = {orbit.inclination:g} rad"] if perturbations.j2 else []
+    air = perturbations.atmosphere
+    if air is not None:
+        turning = f"turning at {air.rotation_rate:g} rad/s" if air.rotating else "still"
+        parts.append(f"air {air.density:g} kg/m^3 at {air.altitude:g} m, scale height {air.scale_height:g} m, {turning}")
+        dragged = [f"body {i}" for i, b in enumerate(system.bodies, start=1) if b.drag_area > 0.0]
+        dragged += [f"tether {j}" for j, t in enumerate(system.tethers, start=1) if t.diameter > 0.0]
+        parts.append("drag on " + (", ".join(dragged) or "nothing"))
+    return "; ".join(parts)
 
 
 def equilibrium_command(args: argparse.Namespace) -> int:

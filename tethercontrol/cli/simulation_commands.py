@@ -24,17 +24,27 @@ from tethercontrol.system.validation import SystemDefinitionError
 
 def simulate_command(args: argparse.Namespace) -> int:
     from tethercontrol.analysis import plotting
+    from tethercontrol.dispatch import simulate
     from tethercontrol.sim.result import SimulationError
-    from tethercontrol.sim.simulator import simulate
 
     system = read_system(args.file)
     duration = args.duration if args.duration is not None else system.simulation_duration
     if duration is None:
         raise SystemDefinitionError("simulation.duration", "not set in the file; pass --duration S")
+    truth = {"truth": "beads", "beads": args.beads} if args.beads else {}
+    if system.perturbations.any and not truth:
+        print(
+            "note: the design model leaves out the file's [perturbations]; --beads K runs the bead truth model with them",
+            file=sys.stderr,
+        )
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # a stop (slack, surface) is reported below, in one line
-            result = simulate(system, duration, progress=not args.no_progress)
+            result = simulate(system, duration, progress=not args.no_progress, **truth)
+    except InputError as exc:
+        if exc.field == "beads":
+            raise SystemDefinitionError("--beads", exc.reason) from None
+        raise
     except SimulationError as exc:
         result = exc.result
         print(f"error: {exc}", file=sys.stderr)
@@ -55,6 +65,11 @@ def simulate_command(args: argparse.Namespace) -> int:
         drift = np.abs(result.hamiltonian - result.hamiltonian[0]).max()
         print(f"Hamiltonian: H(0) = {result.hamiltonian[0]:.9e} J, max |H - H(0)| = {drift:.3e} J")
     print("min tension along each tether [N]: " + ", ".join(f"{v:.3f}" for v in result.tension_min.min(axis=0)))
+    for snap in getattr(result, "snap_loads", []):
+        print(
+            f"snap load: tether {snap['tether']} segment {snap['segment']} slack at {snap['slack_at']:.6g} s, "
+            f"taut at {snap['taut_at']:.6g} s, peak {snap['peak_tension']:.6g} N at {snap['peak_at']:.6g} s"
+        )
     if args.out:
         result.save(args.out)
         print(f"wrote {args.out}")
@@ -131,6 +146,7 @@ def _slack_hint(system: TetheredSystem, path: str | None, duration: float) -> No
     if k is not None:
         print(
             f"note: the bead truth model goes through slack phases: tethercontrol crosscheck {path or ''} "
+            f"--beads {k} --duration {duration:g}\n(both models), or the beads alone: tethercontrol simulate {path or ''} "
             f"--beads {k} --duration {duration:g}".replace("  ", " "),
             file=sys.stderr,
         )

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numbers
 import time
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -356,6 +357,13 @@ def simulate(
     outputs = _output_times(duration, t_eval)
     model = model_of(system)
     system = model.system
+    if system.perturbations.any:
+        warnings.warn(
+            f"{system.name} declares perturbations (J2, drag), which the assumed-mode model does not apply: "
+            'run it with truth="beads" to include them',
+            RuntimeWarning,
+            stacklevel=2,
+        )
     actuators = checked_actuators(actuators, model.input_names, "model")
     check_controller(model, controller)
     check_latencies(controller, duration)

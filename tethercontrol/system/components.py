@@ -31,6 +31,15 @@ LengthControl = Literal["fixed", "prescribed", "tension"]
 Deployer = Literal["lower", "upper"]
 
 
+DEFAULT_DRAG_COEFFICIENT = 2.2  # free-molecular flow on a compact body or a wire (the usual LEO figure)
+
+
+def non_negative(value: object, where: str) -> float:
+    number = finite_field(value, where)
+    require(number >= 0.0, where, f"must be >= 0 (got {number})")
+    return number
+
+
 @dataclass(frozen=True)
 class Body:
     """A point body.
@@ -41,14 +50,27 @@ class Body:
         Mass [kg], positive; ``math.inf`` holds the body at the system's centre of mass (at most one).
     name : str
         A label for tables and plots.
+    drag_area : float
+        Area the air meets [m^2], >= 0 (0: no drag; needs an atmosphere, ``perturbations.py``).
+    drag_coefficient : float
+        C_D, >= 0: the drag force is -C_D A rho |v_r| v_r / 2, v_r the velocity relative to the air.
     """
 
     mass: float
     name: str = ""
+    drag_area: float = 0.0
+    drag_coefficient: float = DEFAULT_DRAG_COEFFICIENT
 
     def validate(self, where: str) -> None:
         mass = finite_field(self.mass, f"{where}.mass", allow_inf=True)
         require(mass > 0.0, f"{where}.mass", f"must be positive (got {mass})")
+        non_negative(self.drag_area, f"{where}.drag_area")
+        non_negative(self.drag_coefficient, f"{where}.drag_coefficient")
+
+    @property
+    def drag_factor(self) -> float:
+        """C_D A / 2 [m^2]."""
+        return 0.5 * self.drag_coefficient * self.drag_area
 
 
 @dataclass(frozen=True)
@@ -120,6 +142,11 @@ class Tether:
         How a length change is shared between the end bodies (Eq. 1): body j pays out rho alpha l'
         and body j+1 takes in rho beta l', alpha - beta = 1; any real number (the material moves at
         alpha l' relative to body j). When given, it decides over ``deployer``.
+    diameter : float
+        The width the air meets [m], >= 0 (0: no drag; needs an atmosphere).
+    drag_coefficient : float
+        C_D of the cross flow, >= 0: an element of length ds feels -C_D d rho |v_n| v_n ds / 2, v_n
+        the air-relative velocity normal to the tether.
     """
 
     length: float
@@ -130,6 +157,13 @@ class Tether:
     profile: object | None = None  # a profiles.LengthProfile for "prescribed"
     deployer: Deployer = "lower"
     alpha: float | None = None
+    diameter: float = 0.0
+    drag_coefficient: float = DEFAULT_DRAG_COEFFICIENT
+
+    @property
+    def drag_factor(self) -> float:
+        """C_D d / 2 [m]."""
+        return 0.5 * self.drag_coefficient * self.diameter
 
     @property
     def reel_alpha(self) -> float:
@@ -149,6 +183,8 @@ class Tether:
         require(density >= 0.0, f"{where}.density", f"must be >= 0 (got {density})")
         stiffness = finite_field(self.axial_stiffness, f"{where}.axial_stiffness")
         require(stiffness > 0.0, f"{where}.axial_stiffness", f"must be positive (got {stiffness})")
+        non_negative(self.diameter, f"{where}.diameter")
+        non_negative(self.drag_coefficient, f"{where}.drag_coefficient")
         require(isinstance(self.modes, Modes), f"{where}.modes", "must be a Modes")
         self.modes.validate(f"{where}.modes")
         require(

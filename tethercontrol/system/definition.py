@@ -9,7 +9,8 @@ Every check raises ``SystemDefinitionError`` naming the offending field (``valid
 parts and their own limits are in ``components.py`` (bodies, mode counts, tethers; a massless tether
 must be a rigid link), the orbit in ``orbit.py``, the sensor names in ``sensor_declarations.py``.
 Checked here: a chain shorter than the perigee radius, deployer masses, crawlers and their tethers,
-distinct sensors of this system, finite initial conditions with positive lengths.
+distinct sensors of this system, finite initial conditions with positive lengths, drag only with an
+atmosphere and J2 only with a surface radius (``perturbations.py``).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ from dataclasses import dataclass, field, replace
 
 from tethercontrol.system.components import Body, Tether
 from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.perturbations import Perturbations
 from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import finite_field, require
 
@@ -117,6 +119,9 @@ class TetheredSystem:
     truth_beads : tuple of int
         Beads per tether of the bead truth model (the system file's ``[truth] beads``), one integer
         >= 1 per tether; empty: not declared (``tc.simulate(..., truth="beads")`` then uses 20).
+    perturbations : Perturbations
+        J2 and the atmosphere (the system file's ``[perturbations]``); the bead truth model applies
+        them, the assumed-mode model does not (docs/truth-model.md, Perturbations).
     """
 
     bodies: tuple[Body, ...]
@@ -129,6 +134,7 @@ class TetheredSystem:
     crawlers: tuple[Crawler, ...] = ()
     sensors: tuple[Sensor, ...] = ()
     truth_beads: tuple[int, ...] = ()
+    perturbations: Perturbations = field(default_factory=Perturbations)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
@@ -160,6 +166,7 @@ class TetheredSystem:
         self._validate_crawlers()
         self._validate_sensors()
         self._validate_truth_beads()
+        self._validate_perturbations()
         finite_mass = sum(b.mass for b in self.bodies if math.isfinite(b.mass)) + sum(t.density * t.length for t in self.tethers)
         require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
         if zeta > 0.0:
@@ -172,6 +179,21 @@ class TetheredSystem:
         if self.simulation_duration is not None:
             duration = finite_field(self.simulation_duration, "simulation.duration")
             require(duration > 0.0, "simulation.duration", f"must be positive (got {duration})")
+
+    def _validate_perturbations(self) -> None:
+        """Drag needs a density model, and J2 a surface radius (the R of its potential)."""
+        require(isinstance(self.perturbations, Perturbations), "perturbations", "must be a Perturbations")
+        self.perturbations.validate("perturbations")
+        if self.perturbations.atmosphere is None:
+            dragged = [f"bodies[{i}].drag_area" for i, b in enumerate(self.bodies, start=1) if b.drag_area > 0.0]
+            dragged += [f"tethers[{j}].diameter" for j, t in enumerate(self.tethers, start=1) if t.diameter > 0.0]
+            require(not dragged, dragged[0] if dragged else "", "drag needs a density model: declare [perturbations.atmosphere]")
+        if self.perturbations.j2:
+            require(
+                self.orbit.surface > 0.0,
+                "perturbations.j2",
+                "needs the attracting body's radius: set orbit.surface_radius (mu is not the Earth's)",
+            )
 
     def _validate_chain_length(self) -> None:
         """The chain (its longest, over prescribed profiles) must be shorter than the perigee radius: a

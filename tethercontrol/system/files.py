@@ -15,9 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from tethercontrol.errors import InputError
-from tethercontrol.system.components import Body, Modes, Tether
+from tethercontrol.system.components import DEFAULT_DRAG_COEFFICIENT, Body, Modes, Tether
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.system.orbit import Orbit
+from tethercontrol.system.perturbations import EARTH_ROTATION_RATE, Atmosphere, Perturbations
 from tethercontrol.system.profiles import profile_from_mapping
 from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import SystemDefinitionError, read_text
@@ -34,18 +35,26 @@ TOP_KEYS = {
     "initial",
     "simulation",
     "truth",
+    "perturbations",
 }
 CRAWLER_KEYS = {"body", "profile", "driven"}
 CRAWLER_SET = ("length_control", "profile", "deployer", "alpha")  # a crawler's tethers follow it
-ORBIT_KEYS = {"radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu", "surface_radius"}
-BODY_KEYS = {"name", "mass"}
-TETHER_KEYS = {"length", "density", "axial_stiffness", "modes", "segments", "length_control", "profile", "deployer", "alpha"}
+ORBIT_KEYS = {
+    "radius", "semi_major_axis", "eccentricity", "true_anomaly", "mu", "surface_radius", "inclination", "argument_of_latitude",
+}  # fmt: skip
+BODY_KEYS = {"name", "mass", "drag_area", "drag_coefficient"}
+TETHER_KEYS = {
+    "length", "density", "axial_stiffness", "modes", "segments", "length_control", "profile", "deployer", "alpha",
+    "diameter", "drag_coefficient",
+}  # fmt: skip
 MODE_KEYS = {"longitudinal", "in_plane", "out_of_plane"}
 ANGLE_KEYS = ("theta", "phi", "length")
 MODAL_KEYS = ("xi", "eta", "nu")
 INITIAL_KEYS = {k + suffix for k in ANGLE_KEYS + MODAL_KEYS for suffix in ("", "_dot")}
 SIMULATION_KEYS = {"duration"}
 TRUTH_KEYS = {"beads"}
+PERTURBATION_KEYS = {"j2", "atmosphere"}
+ATMOSPHERE_KEYS = {"density", "altitude", "scale_height", "rotating", "rotation_rate"}
 # a [[sensors]] key -> the Sensor field it sets
 SENSOR_KEYS = {"name": "name", "noise": "noise", "bias": "bias", "sample_time": "sample_period", "latency": "latency"}
 
@@ -123,6 +132,8 @@ def _orbit(data: dict) -> Orbit:
         true_anomaly=_number(raw, "true_anomaly", "orbit", 0.0),
         mu=_number(raw, "mu", "orbit", Orbit().mu),
         surface_radius=_number(raw, "surface_radius", "orbit"),
+        inclination=_number(raw, "inclination", "orbit", 0.0),
+        argument_of_latitude=_number(raw, "argument_of_latitude", "orbit", 0.0),
     )
 
 
@@ -131,7 +142,12 @@ def _bodies(data: dict) -> tuple[Body, ...]:
     for i, raw in enumerate(_array_of_tables(data, "bodies"), start=1):
         where = f"bodies[{i}]"
         _check_keys(raw, BODY_KEYS, where)
-        body = Body(_number(raw, "mass", where, required=True), _string(raw, "name", where, f"body {i}"))
+        body = Body(
+            _number(raw, "mass", where, required=True),
+            _string(raw, "name", where, f"body {i}"),
+            drag_area=_number(raw, "drag_area", where, 0.0),
+            drag_coefficient=_number(raw, "drag_coefficient", where, DEFAULT_DRAG_COEFFICIENT),
+        )
         body.validate(where)
         bodies.append(body)
     return tuple(bodies)
@@ -152,6 +168,8 @@ def _tether(raw: dict, where: str, base: Path | None) -> tuple[Tether, int]:
         profile=profile,
         deployer=_string(raw, "deployer", where, "lower"),  # type: ignore[arg-type]
         alpha=_number(raw, "alpha", where, None),
+        diameter=_number(raw, "diameter", where, 0.0),
+        drag_coefficient=_number(raw, "drag_coefficient", where, DEFAULT_DRAG_COEFFICIENT),
     )
     tether.validate(where)
     segments = _integer(raw, "segments", where, 1)
@@ -250,6 +268,9 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
         orbit=orbit,
         name=_string(data, "name", "", "system"),
         structural_damping_ratio=_number(data, "structural_damping_ratio", "", 0.0),
+        perturbations=_perturbations(_table(data["perturbations"], "perturbations"))
+        if "perturbations" in data
+        else Perturbations(),
     )
     raw_tethers = _array_of_tables(data, "tethers")
     for k, raw in enumerate(_array_of_tables(data, "crawlers") if "crawlers" in data else [], start=1):
@@ -270,6 +291,27 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
     if "truth" in data:
         system = replace(system, truth_beads=_truth_beads(_table(data["truth"], "truth"), system.n_tethers))
     return system
+
+
+def _perturbations(data: dict) -> Perturbations:
+    """``[perturbations]``: ``j2`` and the exponential ``[perturbations.atmosphere]``."""
+    _check_keys(data, PERTURBATION_KEYS, "perturbations")
+    atmosphere = None
+    if "atmosphere" in data:
+        where = "perturbations.atmosphere"
+        raw = _table(data["atmosphere"], where)
+        _check_keys(raw, ATMOSPHERE_KEYS, where)
+        rotating = raw.get("rotating", True)
+        if not isinstance(rotating, bool):
+            raise SystemDefinitionError(f"{where}.rotating", f"must be true or false (got {rotating!r})")
+        atmosphere = Atmosphere(
+            density=_number(raw, "density", where, required=True),
+            altitude=_number(raw, "altitude", where, required=True),
+            scale_height=_number(raw, "scale_height", where, required=True),
+            rotating=rotating,
+            rotation_rate=_number(raw, "rotation_rate", where, EARTH_ROTATION_RATE),
+        )
+    return Perturbations(j2=_number(data, "j2", "perturbations", 0.0), atmosphere=atmosphere)
 
 
 def _truth_beads(data: dict, tethers: int) -> tuple[int, ...]:

@@ -1,6 +1,8 @@
 """The Keplerian orbit of the system's centre of mass: circular (``radius``) or elliptic
 (``semi_major_axis``, ``eccentricity``, the true anomaly at t = 0), with ``mu`` [m^3/s^2] and the
-``surface_radius`` [m] nothing may go below.
+``surface_radius`` [m] nothing may go below. Its ``inclination`` and ``argument_of_latitude`` place the
+attracting body's pole in the orbit's perifocal frame (``pole``), which only the perturbations
+(J2, a rotating atmosphere) need.
 
 Physical limits checked here: an orbit slower than light whose gravity-gradient rate mu/r^3 is a
 finite, positive (normal) double everywhere on it, and a perigee above the surface (for Earth's mu,
@@ -61,6 +63,8 @@ class Orbit:
     true_anomaly: float = 0.0
     mu: float = MU_EARTH
     surface_radius: float | None = None
+    inclination: float = 0.0
+    argument_of_latitude: float = 0.0
 
     def validate(self, where: str = "orbit") -> None:
         mu = finite_field(self.mu, f"{where}.mu")
@@ -83,6 +87,9 @@ class Orbit:
         ecc = finite_field(self.eccentricity, f"{where}.eccentricity")
         require(0.0 <= ecc < 0.9, f"{where}.eccentricity", f"must be in [0, 0.9) (got {ecc})")
         finite_field(self.true_anomaly, f"{where}.true_anomaly")
+        inclination = finite_field(self.inclination, f"{where}.inclination")
+        require(0.0 <= inclination <= math.pi, f"{where}.inclination", f"must be in [0, pi] rad (got {inclination})")
+        finite_field(self.argument_of_latitude, f"{where}.argument_of_latitude")
         if self.surface_radius is not None:
             surface = finite_field(self.surface_radius, f"{where}.surface_radius")
             require(surface >= 0.0, f"{where}.surface_radius", f"must be >= 0 (got {surface})")
@@ -144,3 +151,12 @@ class Orbit:
     def mean_motion(self) -> float:
         """Mean motion n = sqrt(mu/a^3) [rad/s]; the orbital rate Omega_c of a circular orbit."""
         return math.sqrt(self.mu / self.a**3)
+
+    @property
+    def pole(self) -> tuple[float, float, float]:
+        """The attracting body's pole (unit vector) in the perifocal frame (x towards perigee, z along
+        the orbit normal): (sin i sin w, sin i cos w, cos i), w = argument_of_latitude - true_anomaly
+        the argument of perigee."""
+        w = self.argument_of_latitude - self.true_anomaly
+        i = self.inclination
+        return (math.sin(i) * math.sin(w), math.sin(i) * math.cos(w), math.cos(i))

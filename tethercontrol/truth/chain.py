@@ -66,11 +66,34 @@ class BeadChain:
         """For every tether, the unstretched coordinate s = x / l of its K_j + 2 nodes (0 at body j)."""
         return [np.linspace(0.0, 1.0, k + 2) for k in self.beads]
 
-    def parameters(self, damping: float = 0.0, rate: float = 0.0, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
+    @property
+    def perturbed(self) -> bool:
+        """The system declares J2 or an atmosphere: its runs use the perturbed equations."""
+        return self.system.perturbations.any
+
+    def parameters(self, damping: float = 0.0, rate: float = 0.0, origin=(0.0, 0.0, 0.0), perturbed: bool = False) -> np.ndarray:
         """The parameter vector of ``dynamics.chain_functions``: [mu, c [s], frame rate w [rad/s],
-        origin o [m], node masses, segment EA, segment L0]."""
+        origin o [m], node masses, segment EA, segment L0], and with ``perturbed`` the perturbation
+        parameters (:meth:`perturbation_parameters`)."""
         head = [self.system.orbit.mu, damping, rate, *origin]
-        return np.concatenate([head, self.masses, self.stiffness, self.rest_lengths])
+        vector = np.concatenate([head, self.masses, self.stiffness, self.rest_lengths])
+        return np.concatenate([vector, self.perturbation_parameters()]) if perturbed else vector
+
+    def perturbation_parameters(self) -> np.ndarray:
+        """[C_J2 = mu J2 R^2, the pole (3, perifocal), the air's rate, rho_0, r_0, H, node drag
+        factors C_D A / 2 [m^2], segment drag factors C_D d / 2 [m]] (``dynamics``); an absent
+        atmosphere is rho_0 = 0."""
+        system = self.system
+        orbit, perturbations = system.orbit, system.perturbations
+        air = perturbations.atmosphere
+        density = (
+            [0.0, 0.0, 0.0, 1.0] if air is None else [air.air_rate, air.density, orbit.surface + air.altitude, air.scale_height]
+        )
+        nodes = np.zeros(self.n_nodes)
+        nodes[self.body_nodes] = [body.drag_factor for body in system.bodies]
+        segments = np.array([system.tethers[j].drag_factor for j in self.tether_of_segment])
+        head = [orbit.mu * perturbations.j2 * orbit.surface**2, *orbit.pole, *density]
+        return np.concatenate([head, nodes, segments])
 
     def tether_segments(self, j: int) -> np.ndarray:
         """0-based segment indices of tether j (0-based), from body j up."""

@@ -16,6 +16,15 @@ segment, e <= 0, carries nothing, and a tether cannot push). Node m feels + T d 
 - T d / |d|. The strain energy is EA L0 max(e, 0)^2 / 2 (C^1 in r: the force is continuous at the
 slack limit, its derivative jumps). Each node also feels - mu m r / |r|^3 and, for w != 0, the
 Coriolis and centrifugal forces - 2 m w x v - m w x (w x r).
+
+Perturbed chains (``perturbed=True``, the inertial frame only: w = 0) append to p the perturbation
+parameters [C_J2 = mu J2 R^2, the pole k (3), the air's rate w_a, rho_0, r_0, H, the drag factors
+C_D A / 2 of the nodes, the drag factors C_D d / 2 of the segments] and add to every node
+- (3 C_J2 / (2 r^5)) ((1 - 5 (r.k)^2 / r^2) r + 2 (r.k) k) (the gradient of the J2 potential, whose
+energy C_J2 m (3 (r.k)^2 / r^2 - 1) / (2 r^3) ``energy`` then includes) and the drag
+- rho |v_r| v_r C_D A / 2 of the air rho = rho_0 exp(-(|r| - r_0) / H) moving at w_a k x r; a segment
+feels the cross-flow drag - rho |v_n| v_n |d| C_D d / 2 at its midpoint (v_n the midpoint's air-
+relative velocity normal to d), half on each end node.
 """
 
 from __future__ import annotations
@@ -25,24 +34,35 @@ import functools
 import casadi as ca
 
 FIXED_PARAMETERS = 6  # mu, c, w, o
+PERTURBATION_PARAMETERS = 8  # C_J2, k (3), w_a, rho_0, r_0, H
 
 
-def parameter_count(n_nodes: int) -> int:
-    return FIXED_PARAMETERS + n_nodes + 2 * (n_nodes - 1)
+def parameter_count(n_nodes: int, perturbed: bool = False) -> int:
+    count = FIXED_PARAMETERS + n_nodes + 2 * (n_nodes - 1)
+    return count + PERTURBATION_PARAMETERS + 2 * n_nodes - 1 if perturbed else count
 
 
 class ChainSymbols:
-    """SX symbols and the shared sub-expressions of a chain of ``n_nodes`` nodes."""
+    """SX symbols and the shared sub-expressions of a chain of ``n_nodes`` nodes (``perturbed``:
+    with the perturbation parameters, module docstring)."""
 
-    def __init__(self, n_nodes: int):
+    def __init__(self, n_nodes: int, perturbed: bool = False):
         n, s = n_nodes, n_nodes - 1
         self.n_nodes = n
+        self.perturbed = perturbed
         self.x = ca.SX.sym("x", 6 * n)
-        self.p = ca.SX.sym("p", parameter_count(n))
+        self.p = ca.SX.sym("p", parameter_count(n, perturbed))
         self.mu, self.c, self.w, origin = self.p[0], self.p[1], self.p[2], self.p[3:6]
         self.masses = self.p[FIXED_PARAMETERS : FIXED_PARAMETERS + n].T
         self.stiffness = self.p[FIXED_PARAMETERS + n : FIXED_PARAMETERS + n + s].T
-        self.rest = self.p[FIXED_PARAMETERS + n + s :].T
+        base = FIXED_PARAMETERS + n + 2 * s
+        self.rest = self.p[FIXED_PARAMETERS + n + s : base].T
+        if perturbed:
+            self.j2, self.pole, self.air_rate = self.p[base], self.p[base + 1 : base + 4], self.p[base + 4]
+            self.rho_0, self.r_0, self.scale_height = self.p[base + 5], self.p[base + 6], self.p[base + 7]
+            drag = base + PERTURBATION_PARAMETERS
+            self.node_drag = self.p[drag : drag + n].T
+            self.segment_drag = self.p[drag + n :].T
         self.r = ca.reshape(self.x[: 3 * n], 3, n)
         self.v = ca.reshape(self.x[3 * n :], 3, n)
         self.d = self.r[:, 1:] - self.r[:, :-1]
@@ -66,23 +86,65 @@ class ChainSymbols:
         frame = ca.SX.zeros(3, self.n_nodes)
         for k in range(self.n_nodes):
             frame[:, k] = -2.0 * ca.cross(axis, self.v[:, k]) - ca.cross(axis, ca.cross(axis, self.absolute[:, k]))
+        if self.perturbed:
+            force += self.drag_force()
+            gravity += self.j2_acceleration()
         return force / ca.repmat(self.masses, 3, 1) + gravity + frame
+
+    def _along_pole(self, r: ca.SX) -> ca.SX:
+        return ca.mtimes(self.pole.T, r)  # 1 x columns: r . k
+
+    def j2_acceleration(self) -> ca.SX:
+        """3 x nodes [m/s^2]: minus the gradient of the J2 potential (module docstring)."""
+        radius, along = self.radius, self._along_pole(self.absolute)
+        radial = 1.0 - 5.0 * along**2 / radius**2
+        factor = -1.5 * self.j2 / radius**5
+        return ca.repmat(factor * radial, 3, 1) * self.absolute + ca.repmat(factor * 2.0 * along, 3, 1) * ca.repmat(
+            self.pole, 1, self.n_nodes
+        )
+
+    def _air_relative(self, r: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
+        """(rho [kg/m^3], v_r [m/s]) at absolute positions r with velocities v (3 x columns)."""
+        radius = ca.sqrt(ca.sum1(r * r))
+        rho = self.rho_0 * ca.exp(-(radius - self.r_0) / self.scale_height)
+        air = ca.SX.zeros(r.shape)
+        for k in range(r.shape[1]):
+            air[:, k] = self.air_rate * ca.cross(self.pole, r[:, k])
+        return rho, v - air
+
+    def drag_force(self) -> ca.SX:
+        """3 x nodes [N]: the drag of the nodes and the cross-flow drag of the segments."""
+        rho, relative = self._air_relative(self.absolute, self.v)
+        speed = ca.sqrt(ca.sum1(relative * relative))
+        force = -ca.repmat(self.node_drag * rho * speed, 3, 1) * relative
+        middle = 0.5 * (self.absolute[:, 1:] + self.absolute[:, :-1])
+        rho_m, relative_m = self._air_relative(middle, 0.5 * (self.v[:, 1:] + self.v[:, :-1]))
+        unit = self.d / ca.repmat(self.length, 3, 1)
+        normal = relative_m - ca.repmat(ca.sum1(relative_m * unit), 3, 1) * unit
+        normal_speed = ca.sqrt(ca.sum1(normal * normal))
+        half = -0.5 * ca.repmat(self.segment_drag * rho_m * normal_speed * self.length, 3, 1) * normal
+        zero = ca.SX.zeros(3, 1)
+        return force + ca.horzcat(half, zero) + ca.horzcat(zero, half)
 
     def energy(self) -> ca.SX:
         """Kinetic (velocities relative to the frame) + gravitational + strain energy [J]."""
         kinetic = 0.5 * ca.sum2(self.masses * ca.sum1(self.v * self.v))
         gravity = -ca.sum2(self.mu * self.masses / self.radius)
         strain = 0.5 * ca.sum2(self.stiffness * self.rest * ca.fmax(self.strain, 0.0) ** 2)
+        if self.perturbed:
+            along = self._along_pole(self.absolute)
+            gravity += ca.sum2(self.masses * self.j2 * (3.0 * along**2 / self.radius**2 - 1.0) / (2.0 * self.radius**3))
         return kinetic + gravity + strain
 
 
 @functools.cache
-def chain_functions(n_nodes: int) -> dict[str, ca.Function]:
-    """The SX Functions of a chain of ``n_nodes`` nodes (module docstring), built once per count:
+def chain_functions(n_nodes: int, perturbed: bool = False) -> dict[str, ca.Function]:
+    """The SX Functions of a chain of ``n_nodes`` nodes (module docstring; ``perturbed``: with J2
+    and drag), built once per count:
     ``ode(t, x, z, p, u) -> ([v; a], alg, quad, zero)`` (CasADi's integrator form; z, u and the
     other outputs empty), ``tension(x, p)`` -> segment tensions [N]
     (1 x segments), ``energy(x, p)`` [J]."""
-    sym = ChainSymbols(n_nodes)
+    sym = ChainSymbols(n_nodes, perturbed)
     t, empty = ca.SX.sym("t"), ca.SX(0, 1)
     derivative = ca.vertcat(sym.x[3 * n_nodes :], ca.vec(sym.acceleration()))
     return {

@@ -99,9 +99,10 @@ def _integrator_function(chain: BeadChain, method: str) -> ca.Function:
     """The compiled right-hand side: with its forward derivative (Adams needs none, it is cheap to
     compile), and for BDF its exact sparse Jacobian too (CVODES's Newton iteration; from forward
     derivatives alone CasADi would build it densely, one direction per state)."""
-    function = chain_functions(chain.n_nodes)["ode"]
+    function = chain_functions(chain.n_nodes, chain.perturbed)["ode"]
     derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
-    return compiled("tc_beads", ("beads", chain.n_nodes), lambda: function, derivatives)
+    key = ("beads", chain.n_nodes) + (("perturbed",) if chain.perturbed else ())
+    return compiled("tc_beads", key, lambda: function, derivatives)
 
 
 def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
@@ -204,7 +205,7 @@ def simulate_beads(
         raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
     start = prepared_run(system, duration, beads, initial, damped, t_eval)
     chain, x, outputs = start.chain, start.x, start.outputs
-    parameters = chain.parameters(start.damping)
+    parameters = chain.parameters(start.damping, perturbed=chain.perturbed)
     method = method or start.method
     options = {"method": method, "rtol": rtol, "atol": atol, "max_steps": max_steps}
     run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
@@ -284,7 +285,7 @@ def _result(chain: BeadChain, run: Run, parameters: np.ndarray, refine: bool = T
     count = len(t)
     r, v = x[:, : 3 * nodes].reshape(count, nodes, 3), x[:, 3 * nodes :].reshape(count, nodes, 3)
     theta, phi, theta_dot, phi_dot, chord = chord_coordinates(chain.masses, chain.body_nodes, r, v)
-    functions = chain_functions(nodes)
+    functions = chain_functions(nodes, chain.perturbed)
     tension = np.array(functions["tension"].map(count)(x.T, parameters)).reshape(count, chain.n_segments)
     energy = np.array(functions["energy"].map(count)(x.T, parameters)).ravel()
     momentum = np.einsum("n,snk->sk", chain.masses, np.cross(r, v))
@@ -356,7 +357,7 @@ def refine_peaks(
     for phase in phases:
         if "peak_sample" in phase:
             by_sample.setdefault(phase["peak_sample"], []).append(phase)
-    tension = chain_functions(chain.n_nodes)["tension"]
+    tension = chain_functions(chain.n_nodes, chain.perturbed)["tension"]
     last = len(run.times) - 1
     for sample, members in by_sample.items():
         first, final = max(sample - 1, 0), min(sample + 1, last)

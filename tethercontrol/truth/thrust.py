@@ -45,11 +45,11 @@ def thrust_names(system: TetheredSystem) -> tuple[str, ...]:
 
 
 @functools.cache
-def thrust_function(n_nodes: int, body_nodes: tuple[int, ...]) -> ca.Function:
+def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], perturbed: bool = False) -> ca.Function:
     """``ode(t, x, z, p, u)`` as ``dynamics.chain_functions``'s, with the orbital-frame thrust of every
     body appended to p (3 per body, :func:`thrust_names` order). In the inertial frame only (p's w = 0,
     origin 0: the frame of ``simulate_beads``), where the nodes' mean velocity is the inertial V_c."""
-    sym = ChainSymbols(n_nodes)
+    sym = ChainSymbols(n_nodes, perturbed)
     thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
     t, empty = ca.SX.sym("t"), ca.SX(0, 1)
     masses = sym.masses
@@ -77,8 +77,9 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...]) -> ca.Function:
 def _compiled_thrust(chain: BeadChain, method: str) -> ca.Function:
     body_nodes = tuple(int(k) for k in chain.body_nodes)
     derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
-    build = functools.partial(thrust_function, chain.n_nodes, body_nodes)
-    return compiled("tc_beads_thrust", ("beads_thrust", chain.n_nodes, body_nodes), build, derivatives)
+    build = functools.partial(thrust_function, chain.n_nodes, body_nodes, chain.perturbed)
+    key = ("beads_thrust", chain.n_nodes, body_nodes) + (("perturbed",) if chain.perturbed else ())
+    return compiled("tc_beads_thrust", key, build, derivatives)
 
 
 def _thrust_vector(system: TetheredSystem, thrust: Mapping[str, float] | None) -> np.ndarray:
@@ -141,7 +142,7 @@ def simulate_beads_controlled(
     held = _thrust_vector(system, thrust)
     nominal = held.copy()  # what an input no controller sets is held at
     rows = _controlled(model, controller)
-    base = chain.parameters(prepared.damping)
+    base = chain.parameters(prepared.damping, perturbed=chain.perturbed)
     method = method or prepared.method
     function = _compiled_thrust(chain, method)
     sample = controller.sample_time if controller is not None else duration
