@@ -197,9 +197,10 @@ def test_slack_chain_nodes_fly_kepler_orbits():
 
 
 def test_energy_and_momentum_conserved_through_slack(stationkeeping):
-    """Undamped: inertial energy and angular momentum drift < 1e-8 relative per orbit (the issue's
-    bound), taut (measured 4e-12, 2e-12) and with every segment slack and retightening (a 0.5 m/s
-    inward stretch rate; measured 1.3e-10, 6e-11)."""
+    """Undamped (velocity Verlet, the default): inertial energy and angular momentum drift < 1e-8
+    relative per orbit (the issue's bound), taut (measured 5.6e-14, 2.8e-14; CVODES Adams at rtol
+    1e-12: 4e-12, 2e-12) and with every segment slack and retightening (a 0.5 m/s inward stretch
+    rate; measured 2.0e-11, 2.2e-14; Adams 1.3e-10, 6e-11)."""
     beads, _ = stationkeeping
     assert relative_drift(beads["energy"]) < 1e-10 and not beads.snap_loads
     assert np.max(np.linalg.norm(momentum(beads) - momentum(beads)[0], axis=1)) / np.linalg.norm(momentum(beads)[0]) < 1e-10
@@ -218,11 +219,13 @@ def test_energy_and_momentum_conserved_through_slack(stationkeeping):
 def test_snap_peak_located_between_output_times():
     """The first snap of the slack run (outputs 11 s apart): its peak, refined between the output
     times, is the one a run with outputs 0.1 s apart samples, to 1e-4 (measured 3.8e-5; sampled every
-    11 s it was 4.4 % low)."""
+    11 s it was 4.4 % low). With CVODES Adams at rtol 1e-12, whose trajectory does not depend on the
+    output times (Verlet's fixed steps are cut to fit them, which moves this peak by 0.2 %)."""
     initial = {"theta_1": 0.1, "xi_1_1_dot": -0.5}
-    coarse = simulate_beads(soft_dumbbell(), 300.0, beads=4, initial=initial, t_eval=np.linspace(0, 300.0, 28))
+    adams = {"method": "adams"}
+    coarse = simulate_beads(soft_dumbbell(), 300.0, beads=4, initial=initial, t_eval=np.linspace(0, 300.0, 28), **adams)
     fine = simulate_beads(
-        soft_dumbbell(), 300.0, beads=4, initial=initial, t_eval=np.linspace(0, 300.0, 3001), refine_snaps=False
+        soft_dumbbell(), 300.0, beads=4, initial=initial, t_eval=np.linspace(0, 300.0, 3001), refine_snaps=False, **adams
     )
     first = [snap for snap in coarse.snap_loads if snap["segment"] == 1][0]
     reference = [snap for snap in fine.snap_loads if snap["segment"] == 1 and snap["taut_at"] < first["peak_at"]][-1]

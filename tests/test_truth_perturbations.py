@@ -40,11 +40,14 @@ def angular_momentum(result) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def j2_run():
-    """Three orbits of the dumbbell at 50 deg inclination under J2 (2 beads)."""
+    """Three orbits of the dumbbell at 50 deg inclination under J2 (2 beads), with CVODES Adams at
+    rtol 1e-12: the conservation checks below ask more than Verlet's bounded energy error (2.4e-10 of
+    E here, from its fixed step on the orbit) would show."""
     orbit = tc.Orbit(radius=7000e3, inclination=math.radians(50.0), argument_of_latitude=0.3)
     period = 2.0 * math.pi / orbit.mean_motion
     system = dumbbell(orbit, j2=EARTH_J2)
-    return orbit, simulate_beads(system, 3.0 * period, beads=2, t_eval=np.linspace(0.0, 3.0 * period, 301))
+    times = np.linspace(0.0, 3.0 * period, 301)
+    return orbit, simulate_beads(system, 3.0 * period, beads=2, t_eval=times, method="adams")
 
 
 def test_j2_regresses_the_node_at_the_textbook_rate(j2_run):

@@ -4,15 +4,16 @@ Every node (bodies and beads) moves under the exact inverse-square gravity of th
 its segments' tensions (``dynamics.py``); the orbit of the centre of mass is propagated, not
 prescribed. The initial state is the assumed-mode model's (its stationkeeping equilibrium with the
 system's or the given initial conditions, exactly as ``tc.simulate`` starts), mapped onto the beads
-(``initial.py``). Integration: SUNDIALS CVODES through CasADi, the right-hand side compiled to C once
-per node count (``tethercontrol.model.compiled``). Undamped, the chain's axial modes up to its highest,
-about 2 (K+1) sqrt(EA/rho) / l, are oscillatory and every multistep method must resolve them (BDF of
-order 3-5 is unstable on them otherwise), so the default there is ``method="adams"`` (non-stiff,
-functional iteration) and the cost grows as K times the duration (the guard
-:data:`MAX_AXIAL_PERIODS`). Damped, the high axial modes are overdamped (damping ratio zeta omega_k /
-omega_L1) and very stiff, and the default is ``method="bdf"`` (Newton on the exact sparse Jacobian,
-compiled with the right-hand side): 100 times fewer steps than Adams needs undamped (measured on
-TECS, docs/truth-model.md).
+(``initial.py``). Undamped, the chain's axial modes up to its highest, about 2 (K+1) sqrt(EA/rho) / l,
+are oscillatory and every integrator must resolve them, so the cost grows as K times the duration
+(the guard :data:`MAX_AXIAL_PERIODS`). The default there is velocity Verlet at a fixed step under
+that mode's stability limit, in one compiled C loop (``method="verlet"``, ``explicit.py``: 18 times
+faster than CVODES Adams on a TECS orbit, docs/truth-model.md); given tolerances, CVODES Adams
+(``"adams"``, non-stiff, functional iteration; BDF of order 3-5 is unstable on those modes). Damped,
+the high axial modes are overdamped (damping ratio zeta omega_k / omega_L1) and very stiff, and the
+default is CVODES BDF (``"bdf"``, Newton on the exact sparse Jacobian, compiled with the right-hand
+side): 100 times fewer steps than Adams needs undamped (measured on TECS, docs/truth-model.md).
+The right-hand side is compiled to C once per node count (``tethercontrol.model.compiled``).
 
 The result is a :class:`BeadResult`, a ``tc.SimulationResult`` whose coordinates are the librations
 ``theta_j``, ``phi_j`` of the chords (``frames.py``) and whose ``stretch_j`` is the chord length minus
@@ -23,7 +24,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -39,6 +40,7 @@ from tethercontrol.sim.simulator import DEFAULT_OUTPUTS, _setup
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, bead_chain
 from tethercontrol.truth.dynamics import chain_functions
+from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
 
@@ -47,7 +49,7 @@ from tethercontrol.truth.initial import initial_state
 # second for TECS's 64 nodes here (benchmarks/truth_beads.py), so this is a run of about 20 minutes.
 MAX_AXIAL_PERIODS = 2.0e6
 REFINE_POINTS = 50  # per output interval, where a snap's peak is located between the output times
-METHODS = ("adams", "bdf")
+METHODS = ("adams", "bdf", "verlet")
 
 
 @dataclass
@@ -95,14 +97,27 @@ def check_axial_resolution(chain: BeadChain, duration: float) -> None:
     )
 
 
-def _integrator_function(chain: BeadChain, method: str) -> ca.Function:
-    """The compiled right-hand side: with its forward derivative (Adams needs none, it is cheap to
-    compile), and for BDF its exact sparse Jacobian too (CVODES's Newton iteration; from forward
-    derivatives alone CasADi would build it densely, one direction per state)."""
-    function = chain_functions(chain.n_nodes, chain.perturbed)["ode"]
-    derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
+@dataclass(frozen=True)
+class RightHandSide:
+    """A chain's ``ode(t, x, z, p, u)`` to integrate: the Function's ``name``, the cache ``key`` of
+    its compiled forms and ``build``, which makes it."""
+
+    name: str
+    key: tuple
+    build: Callable[[], ca.Function]
+
+    def for_cvodes(self, method: str) -> ca.Function:
+        """Compiled with its forward derivative (Adams needs none, it is cheap to compile), and for BDF
+        its exact sparse Jacobian too (CVODES's Newton iteration; from forward derivatives alone
+        CasADi would build it densely, one direction per state)."""
+        derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
+        return compiled(self.name, self.key, self.build, derivatives)
+
+
+def chain_right_hand_side(chain: BeadChain) -> RightHandSide:
+    """The chain's own equations (``dynamics.chain_functions``; perturbed where the system says)."""
     key = ("beads", chain.n_nodes) + (("perturbed",) if chain.perturbed else ())
-    return compiled("tc_beads", key, lambda: function, derivatives)
+    return RightHandSide("tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.perturbed)["ode"])
 
 
 def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
@@ -115,15 +130,30 @@ def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
 @dataclass(frozen=True)
 class PreparedRun:
     """Where a bead run starts: its chain, the design model whose initial state it takes, the bead
-    state x (inertial, SI), the output times [s], the damping coefficient c [s] and the default
-    integration method (BDF when damped, whose axial modes are then overdamped; Adams otherwise)."""
+    state x (inertial, SI), the output times [s] and the damping coefficient c [s]."""
 
     chain: BeadChain
     model: Model
     x: np.ndarray
     outputs: np.ndarray
     damping: float
-    method: str
+
+    def integration(self, method: str | None, rtol: float | None, atol: float | None) -> dict:
+        """The checked ``method``, ``rtol`` and ``atol`` of the run (module docstring): by default
+        BDF when damped (its axial modes are then overdamped), Adams when tolerances are given,
+        Verlet otherwise; Verlet refuses a damped chain and tolerances (it has a fixed step)."""
+        if method is not None and method not in METHODS:
+            raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
+        given = rtol is not None or atol is not None
+        method = method or ("bdf" if self.damping > 0.0 else "adams" if given else "verlet")
+        if method == "verlet":
+            if self.damping > 0.0:
+                raise InputError(
+                    "method", '"verlet" needs an undamped chain (its overdamped axial modes are stiff): use "bdf" or damped=False'
+                )
+            if given:
+                raise InputError("rtol" if rtol is not None else "atol", 'sets a CVODES tolerance: "verlet" has a fixed step')
+        return {"method": method, "rtol": 1e-12 if rtol is None else rtol, "atol": 1e-9 if atol is None else atol}
 
 
 def prepared_run(system, duration, beads, initial, damped, t_eval) -> PreparedRun:
@@ -137,8 +167,7 @@ def prepared_run(system, duration, beads, initial, damped, t_eval) -> PreparedRu
     setup = _setup(model, initial, None, damped)
     n = model.n_q
     x = initial_state(model, chain, setup.x0[:n], setup.x0[n:])
-    method = "bdf" if setup.damping > 0.0 else "adams"
-    return PreparedRun(chain, model, x, _output_times(duration, t_eval), setup.damping, method)
+    return PreparedRun(chain, model, x, _output_times(duration, t_eval), setup.damping)
 
 
 def simulate_beads(
@@ -150,8 +179,8 @@ def simulate_beads(
     t_eval=None,
     damped: bool | None = None,
     method: str | None = None,
-    rtol: float = 1e-12,
-    atol: float = 1e-9,
+    rtol: float | None = None,
+    atol: float | None = None,
     chunk: int = 400,
     max_steps: int = 10**8,
     refine_snaps: bool = True,
@@ -176,9 +205,11 @@ def simulate_beads(
         Segment damping c EA e' with the design model's c = 2 zeta / omega_L1 (``tc.linear``);
         default: when the system has a damping ratio.
     method
-        ``"adams"`` or ``"bdf"``; default: ``"bdf"`` when damped, else ``"adams"`` (module docstring).
+        ``"verlet"``, ``"adams"`` or ``"bdf"``; default: ``"bdf"`` when damped, else ``"adams"`` when
+        ``rtol`` or ``atol`` is given, else ``"verlet"`` (module docstring).
     rtol, atol
-        CVODES relative and absolute tolerances (states in m and m/s, inertial: |r| ~ 7e6 m).
+        CVODES relative and absolute tolerances (states in m and m/s, inertial: |r| ~ 7e6 m);
+        default 1e-12 and 1e-9.
     chunk
         Output times per integrator call.
     max_steps
@@ -201,13 +232,10 @@ def simulate_beads(
     SimulationError
         CVODES failed; ``error.result`` holds the result up to there.
     """
-    if method is not None and method not in METHODS:
-        raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
     start = prepared_run(system, duration, beads, initial, damped, t_eval)
     chain, x, outputs = start.chain, start.x, start.outputs
     parameters = chain.parameters(start.damping, perturbed=chain.perturbed)
-    method = method or start.method
-    options = {"method": method, "rtol": rtol, "atol": atol, "max_steps": max_steps}
+    options = {**start.integration(method, rtol, atol), "max_steps": max_steps}
     run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
     result = _result(chain, run, parameters, refine_snaps, **options)
     if run.status == "failed":
@@ -238,15 +266,19 @@ def integrate(
     atol: float = 1e-9,
     chunk: int = 400,
     max_steps: int = 10**8,
-    function: ca.Function | None = None,
+    right_hand_side: RightHandSide | None = None,
 ) -> Run:
-    """Integrate the chain's equations (``dynamics.chain_functions``, compiled; or ``function``, a
-    right-hand side of the same form) from x0 at ``outputs[0]`` through the output times [s] with
-    CVODES, ``chunk`` outputs per call; a failure ends the run early (status "failed") with what was
-    computed up to there."""
+    """Integrate the chain's equations (``chain_right_hand_side``, compiled; or ``right_hand_side``,
+    one of the same form) from x0 at ``outputs[0]`` through the output times [s]: with CVODES
+    (``"adams"``, ``"bdf"``), ``chunk`` outputs per call, or with velocity Verlet (``"verlet"``,
+    ``explicit.py``; the tolerances and ``chunk`` do not apply); a failure ends the run early (status
+    "failed") with what was computed up to there."""
     if method not in METHODS:
         raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
-    function = function if function is not None else _integrator_function(chain, method)
+    right_hand_side = right_hand_side or chain_right_hand_side(chain)
+    if method == "verlet":
+        return _integrate_verlet(chain, x0, outputs, parameters, right_hand_side)
+    function = right_hand_side.for_cvodes(method)
     options = _options(method, rtol, atol, max_steps)
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
     start = time.perf_counter()
@@ -269,6 +301,19 @@ def integrate(
         times += list(grid)
     stats["wall_time"] = time.perf_counter() - start
     return Run(np.array(times), np.array(states), status, message, stats)
+
+
+def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.ndarray, rhs: RightHandSide) -> Run:
+    start = time.perf_counter()
+    rate = chain.highest_axial_rate()
+    states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate)
+    steps = int(step_plan(outputs[: reached + 1], rate)[0].sum())
+    stats = {"steps": steps, "residual_evaluations": steps + 1, "integrator_calls": 1}
+    status, message = "completed", ""
+    if reached < len(outputs) - 1:
+        status, message = "failed", f"Verlet steps left finite numbers after t = {outputs[reached]:.6g} s"
+    stats["wall_time"] = time.perf_counter() - start
+    return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats)
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:

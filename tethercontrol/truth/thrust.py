@@ -26,7 +26,6 @@ import numpy as np
 
 from tethercontrol import checks
 from tethercontrol.errors import InputError
-from tethercontrol.model.compiled import compiled
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.contract import SampledController
 from tethercontrol.sim.result import SimulationError
@@ -34,7 +33,7 @@ from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import ChainSymbols
-from tethercontrol.truth.simulate import BeadResult, _result, integrate, prepared_run
+from tethercontrol.truth.simulate import BeadResult, RightHandSide, _result, integrate, prepared_run
 
 AXES = "xyz"
 
@@ -74,12 +73,11 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], perturbed: bool =
     )  # fmt: skip
 
 
-def _compiled_thrust(chain: BeadChain, method: str) -> ca.Function:
+def _thrust_right_hand_side(chain: BeadChain) -> RightHandSide:
     body_nodes = tuple(int(k) for k in chain.body_nodes)
-    derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
     build = functools.partial(thrust_function, chain.n_nodes, body_nodes, chain.perturbed)
     key = ("beads_thrust", chain.n_nodes, body_nodes) + (("perturbed",) if chain.perturbed else ())
-    return compiled("tc_beads_thrust", key, build, derivatives)
+    return RightHandSide("tc_beads_thrust", key, build)
 
 
 def _thrust_vector(system: TetheredSystem, thrust: Mapping[str, float] | None) -> np.ndarray:
@@ -120,8 +118,8 @@ def simulate_beads_controlled(
     t_eval=None,
     damped: bool | None = None,
     method: str | None = None,
-    rtol: float = 1e-12,
-    atol: float = 1e-9,
+    rtol: float | None = None,
+    atol: float | None = None,
     max_steps: int = 10**8,
 ) -> BeadResult:
     """``simulate_beads`` with thrust inputs (module docstring): the same arguments, plus ``thrust``
@@ -143,8 +141,8 @@ def simulate_beads_controlled(
     nominal = held.copy()  # what an input no controller sets is held at
     rows = _controlled(model, controller)
     base = chain.parameters(prepared.damping, perturbed=chain.perturbed)
-    method = method or prepared.method
-    function = _compiled_thrust(chain, method)
+    integration = prepared.integration(method, rtol, atol)
+    right_hand_side = _thrust_right_hand_side(chain)
     sample = controller.sample_time if controller is not None else duration
     edges = np.unique(np.concatenate([np.arange(0.0, duration, sample), [duration]]))
     states, times, applied = [x], [0.0], []
@@ -159,8 +157,8 @@ def simulate_beads_controlled(
             held[rows] = np.asarray(controller.compute(float(start), design), float)
         inside = outputs[(outputs > start) & (outputs < end)]
         grid = np.concatenate([[start], inside, [end]])
-        run = integrate(chain, x, grid, np.concatenate([base, held]), method=method, rtol=rtol, atol=atol,
-                        chunk=len(grid), max_steps=max_steps, function=function)  # fmt: skip
+        run = integrate(chain, x, grid, np.concatenate([base, held]), **integration,
+                        chunk=len(grid), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
         for key in stats:
             stats[key] += run.stats[key]
         keep = np.isin(run.times[1:], outputs)
