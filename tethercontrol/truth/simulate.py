@@ -44,9 +44,9 @@ from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
 
-# The most periods of the chain's highest axial mode a run may span: a resolving integrator takes
-# about 22 steps per period, and CVODES (Adams, compiled right-hand side) makes about 38,000 steps a
-# second for TECS's 64 nodes here (benchmarks/truth_beads.py), so this is a run of about 20 minutes.
+# The most periods of the chain's highest axial mode a run may span: CVODES Adams takes about 22
+# steps per period at about 38,000 steps a second for TECS's 64 nodes here, a run of about 20
+# minutes; Verlet 7.9 steps per period at about 400,000 a second, about 40 s (benchmarks/truth_beads.py).
 MAX_AXIAL_PERIODS = 2.0e6
 REFINE_POINTS = 50  # per output interval, where a snap's peak is located between the output times
 METHODS = ("adams", "bdf", "verlet")
