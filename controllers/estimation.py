@@ -52,11 +52,16 @@ def default_process_noise(lin: LinearModel) -> dict[str, float]:
         Coordinate name -> w = scale^2 Omega_c^3 [rad^2/s^3 or m^2/s^3], scale 0.01 rad for theta and
         phi, 1 m for every other coordinate.
     """
-    noise = {}
-    for name in lin.model.coordinate_names:
-        scale = DEFAULT_SCALES["angle"] if name.split("_")[0] in ("theta", "phi") else DEFAULT_SCALES["length"]
-        noise[name] = scale**2 * lin.orbital_rate**3
-    return noise
+    scales = coordinate_scales(lin)
+    return {name: float(scale**2 * lin.orbital_rate**3) for name, scale in zip(lin.model.coordinate_names, scales, strict=True)}
+
+
+def coordinate_scales(lin: LinearModel) -> np.ndarray:
+    """Each coordinate's scale, model order: 0.01 rad for theta and phi, 1 m for every other
+    coordinate (``linear_quadratic.DEFAULT_SCALES``)."""
+    return np.array(
+        [DEFAULT_SCALES["angle" if name.split("_")[0] in ("theta", "phi") else "length"] for name in lin.model.coordinate_names]
+    )
 
 
 def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[Sensor, ...]:

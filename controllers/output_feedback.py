@@ -104,6 +104,36 @@ def _discrete_noise(a: np.ndarray, g: np.ndarray, w: np.ndarray, dt: float) -> n
     return phi @ exponential[:n, n:]
 
 
+def held_process_noise(measured: LinearModel, noise: Mapping[str, float] | None, sample_time: float) -> np.ndarray:
+    """Q_d [SI^2]: the process noise (an acceleration on every coordinate, G = [0; I], intensity
+    ``estimation.process_noise``) integrated over one hold of ``sample_time`` [s] on ``measured``'s A
+    (Van Loan), symmetrised."""
+    n = measured.model.n_q
+    g = np.vstack([np.zeros((n, n)), np.eye(n)])
+    q_d = _discrete_noise(measured.A, g, process_noise(measured, noise), sample_time)
+    return 0.5 * (q_d + q_d.T)
+
+
+def wrapped_sensors(
+    controller: SampledController, lin: LinearModel, sensors: Sequence[Sensor]
+) -> tuple[float, tuple[Sensor, ...], LinearModel]:
+    """The checks of a filter in front of ``controller`` (module docstring; InputError naming the
+    argument): (its sample time [s], the sensors, ``lin`` on the controller's inputs with the
+    sensors as outputs)."""
+    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
+    checks.instance(controller, "controller", SampledController, "a SampledController (e.g. lqr(..., sample_time=T) or mpc(...))")
+    if isinstance(controller, MeasuredController):
+        raise InputError("controller", "already measures its sensors: wrap a controller that computes from the state")
+    sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
+    sensors = filter_sensors(sensors, sample_time)
+    inputs = checks.names(controller.input_names, "controller.input_names", lin.input_names, what="input")
+    measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
+    blind = blind_modes(measured)
+    if blind:
+        raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
+    return sample_time, sensors, measured
+
+
 def with_estimator(
     controller: SampledController,
     lin: LinearModel,
@@ -130,22 +160,9 @@ def with_estimator(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EstimatorDesign`,
         ``.controller`` the wrapped controller.
     """
-    checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
-    checks.instance(controller, "controller", SampledController, "a SampledController (e.g. lqr(..., sample_time=T) or mpc(...))")
-    if isinstance(controller, MeasuredController):
-        raise InputError("controller", "already measures its sensors: wrap a controller that computes from the state")
-    sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
-    sensors = filter_sensors(sensors, sample_time)
-    inputs = checks.names(controller.input_names, "controller.input_names", lin.input_names, what="input")
-    measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
-    blind = blind_modes(measured)
-    if blind:
-        raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
-    n = lin.model.n_q
-    g = np.vstack([np.zeros((n, n)), np.eye(n)])
+    sample_time, sensors, measured = wrapped_sensors(controller, lin, sensors)
     a_d, b_d = zero_order_hold(measured.A, measured.B, sample_time)
-    q_d = _discrete_noise(measured.A, g, process_noise(lin, noise), sample_time)
-    q_d = 0.5 * (q_d + q_d.T)
+    q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.noise**2 for s in sensors])
     p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
     gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)

@@ -68,7 +68,7 @@ class FlowMap:
         """y at the increasing mean anomalies ``taus`` (> 0) from y0 at tau = 0, one row each."""
         taus = np.asarray(taus, float)
         integrator = self._integrator(0, tuple(taus.tolist()))
-        out = integrator(x0=np.asarray(y0, float), p=0.0)
+        out = integrator(x0=np.asarray(y0, float), p=np.concatenate([[0.0], self.inputs]))
         self.last_steps = int(integrator.stats()["nsteps"])
         return np.array(out["xf"]).T
 
@@ -83,16 +83,19 @@ class FlowMap:
         inputs: tuple[int, ...] = (),
         start: float = 0.0,
         span: float = 2.0 * math.pi,
+        held: np.ndarray | None = None,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """From y0 at mean anomaly ``start`` over ``span`` [rad]: (y_end, d y_end/d y0 along the
         ``directions`` (columns; default all), d y_end/d u for the input indices ``inputs`` held
-        constant over the span [per N])."""
+        constant over the span [per N]); the inputs are ``held`` (all ``model.n_u``, SI; default the
+        flow's own ``inputs``), so one integrator serves every held input."""
         size = 2 * self.n_q
         directions = np.eye(size) if directions is None else np.asarray(directions, float).reshape(size, -1)
         columns = directions.shape[1]
         integrator = self._integrator(columns, (float(span),), tuple(inputs))
         start_state = np.concatenate([y0, directions.ravel(order="F"), np.zeros(size * len(inputs))])
-        end = np.array(integrator(x0=start_state, p=float(start))["xf"]).ravel()
+        u = self.inputs if held is None else np.asarray(held, float).ravel()
+        end = np.array(integrator(x0=start_state, p=np.concatenate([[float(start)], u]))["xf"]).ravel()
         self.last_steps = int(integrator.stats()["nsteps"])
         state = end[:size]
         sens = end[size : size * (1 + columns)].reshape(size, columns, order="F")
@@ -100,10 +103,10 @@ class FlowMap:
         return state, sens, input_sens
 
     # ------------------------------------------------------------------ construction
-    def _right_hand_side(self, y: ca.MX, tau: ca.MX, sens: ca.MX, inputs: tuple[int, ...]) -> ca.MX:
+    def _right_hand_side(self, y: ca.MX, tau: ca.MX, u: ca.MX, sens: ca.MX, inputs: tuple[int, ...]) -> ca.MX:
         count = self.n_q
         q, w = y[:count], y[count:]
-        u, p = ca.DM(self.inputs), ca.DM(self.model.p)
+        p = ca.DM(self.model.p)
         forces, jacobians = _flow_functions(self.model)
         mass, force = forces(q, w, tau, u, self.rate, self.damping, p)
         acceleration = ca.solve(mass, force, SOLVER)
@@ -118,8 +121,9 @@ class FlowMap:
         return ca.vertcat(w, acceleration, ca.vec(sens_rate))
 
     def _integrator(self, columns: int, taus: tuple[float, ...], inputs: tuple[int, ...] = ()) -> ca.Function:
-        """CVODES over the mean anomalies ``taus`` from p (the start) for y and ``columns`` state
-        directions plus the directions of the input indices ``inputs``; built once per key."""
+        """CVODES over the mean anomalies ``taus`` from p = [start; u] (the start and the held inputs)
+        for y and ``columns`` state directions plus the directions of the input indices ``inputs``;
+        built once per key."""
         key = (columns, taus, inputs)
         if key not in self._integrators:
             self._integrators[key] = self._new_integrator(columns, taus, inputs)
@@ -129,9 +133,9 @@ class FlowMap:
         size = 2 * self.n_q
         y = ca.MX.sym("y", size)
         sens = ca.MX.sym("S", size, columns + len(inputs))
-        start = ca.MX.sym("start")
+        start, u = ca.MX.sym("start"), ca.MX.sym("u", self.model.n_u)
         s = ca.MX.sym("s")
-        rhs = self._right_hand_side(y, start + s, sens, inputs)
+        rhs = self._right_hand_side(y, start + s, u, sens, inputs)
         state = ca.vertcat(y, ca.vec(sens))
         tolerance = self.tolerance * (SENSITIVITY_TIGHTENING if columns + len(inputs) else 1.0)
         options = {
@@ -141,7 +145,8 @@ class FlowMap:
             "linear_multistep_method": "adams",
             "nonlinear_solver_iteration": "functional",
         }
-        return ca.integrator("tc_flow", "cvodes", {"x": state, "t": s, "p": start, "ode": rhs}, 0.0, list(taus), options)
+        problem = {"x": state, "t": s, "p": ca.vertcat(start, u), "ode": rhs}
+        return ca.integrator("tc_flow", "cvodes", problem, 0.0, list(taus), options)
 
 
 def _flow_functions(model: Model) -> tuple[ca.Function, ca.Function]:

@@ -1,0 +1,226 @@
+"""Output feedback on the nonlinear model: an extended Kalman filter in front of any sampled controller.
+
+Built like :func:`~tethercontrol.controllers.output_feedback.with_estimator`, from a sampled controller
+designed on ``lin``'s model (``lqr(..., sample_time=T)``, ``mpc``)::
+
+    controller = tc.controllers.with_ekf(sampled_controller, lin, sensors, noise={...})
+
+The result is a ``MeasuredController``. Every T seconds (the wrapped controller's sample time) it
+
+1. corrects its prediction x^- (x = [q; q'], model order, SI, orbital frame) and covariance P- with
+   the readings y: the innovation y - h(x^-, u, t) with h the nonlinear sensor model
+   (``analysis.sensors.output_model``) under the inputs u held until then, H = dh/dx at x^- (exact,
+   CasADi), K = P- H^T (H P- H^T + R)^-1, x^ = x^- + K (y - h), P = (I - K H) P- (I - K H)^T + K R K^T
+   (Joseph form);
+2. lets the wrapped controller compute its inputs from x^;
+3. predicts the next sample: x^- the nonlinear flow over the hold from x^ under those inputs
+   (``analysis.flowmap.FlowMap``), P- = Phi P Phi^T + Q_d with Phi = dx(t + T)/dx(t), the flow's exact
+   sensitivity integrated beside it.
+
+R and Q_d are ``with_estimator``'s: R = diag(sigma_i^2), Q_d the LQG's acceleration noise on every
+coordinate integrated over the hold on the linear model (``output_feedback.held_process_noise``).
+It starts from the operating point (or ``initial``) with P- = ``covariance``, by default diagonal with
+the process noise's scales: (0.01 rad)^2 for angles, (1 m)^2 for lengths and modal amplitudes, those
+times Omega_c^2 for their rates. Refused (InputError naming the argument): what ``with_estimator``
+refuses, a bad ``initial`` or ``covariance``, a tolerance that is not a number > 0.
+Measured numbers and the choice of the flow's sensitivities: docs/sensors.md, docs/decisions.md.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from tethercontrol import checks
+from tethercontrol.analysis.flowmap import FlowMap
+from tethercontrol.analysis.linear import LinearModel
+from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model
+from tethercontrol.controllers.estimation import coordinate_scales
+from tethercontrol.controllers.output_feedback import held_process_noise, wrapped_sensors
+from tethercontrol.errors import InputError
+from tethercontrol.sim.contract import MeasuredController, SampledController
+
+DEFAULT_TOLERANCE = 1e-8  # the flow's, in its scaled variables (tc.simulate's rtol and atol); P's is a tenth
+
+
+@dataclass
+class EKFDesign:
+    """The extended Kalman filter of :func:`with_ekf` (``controller.design``).
+
+    Attributes
+    ----------
+    lin : LinearModel
+        The operating point's model on the wrapped controller's inputs with the sensors as outputs.
+    sensors : tuple of Sensor
+        The sensors, in the order of the readings.
+    Q_d, R_d : numpy.ndarray
+        Process-noise covariance over one sample [SI^2] and each reading's variance [unit^2].
+    initial_state : numpy.ndarray
+        The first prediction x^-_0 = [q; q'] (absolute, model order, SI).
+    initial_covariance : numpy.ndarray
+        Its covariance P-_0 [SI^2].
+    sample_time : float
+        [s].
+    tolerance : float
+        The flow's integration tolerance (scaled variables; sensitivities a tenth of it).
+    """
+
+    lin: LinearModel
+    sensors: tuple[Sensor, ...]
+    Q_d: np.ndarray
+    R_d: np.ndarray
+    initial_state: np.ndarray
+    initial_covariance: np.ndarray
+    sample_time: float
+    tolerance: float
+
+
+def default_covariance(lin: LinearModel) -> np.ndarray:
+    """P-_0 by default (module docstring): diag(s_k^2, (s_k Omega_c)^2) [SI^2], s_k 0.01 rad for the
+    angles theta and phi, 1 m for every other coordinate."""
+    scales = coordinate_scales(lin)
+    return np.diag(np.concatenate([scales, scales * lin.orbital_rate]) ** 2)
+
+
+def _initial_state(lin: LinearModel, initial: Mapping[str, float] | None) -> np.ndarray:
+    state = np.array(lin.state, float)
+    if initial is None:
+        return state
+    if not isinstance(initial, Mapping):
+        raise InputError("initial", f"must be a mapping of state names to offsets from the operating point (got {initial!r:.80})")
+    for name, value in initial.items():
+        if name not in lin.state_names:
+            raise InputError(f"initial[{name!r}]", f"unknown state; known: {', '.join(lin.state_names)}")
+        state[lin.state_names.index(name)] += checks.finite_number(value, f"initial[{name!r}]")
+    return state
+
+
+def _initial_covariance(lin: LinearModel, covariance: np.ndarray | None) -> np.ndarray:
+    if covariance is None:
+        return default_covariance(lin)
+    size = 2 * lin.model.n_q
+    try:
+        p = np.array(covariance, float)
+    except (TypeError, ValueError):
+        p = None
+    if p is None or p.shape != (size, size) or not np.all(np.isfinite(p)):
+        raise InputError("covariance", f"must be a finite {size} x {size} matrix (states of lin, SI^2)")
+    if np.abs(p - p.T).max() > 1e-12 * np.abs(p).max() or np.linalg.eigvalsh(0.5 * (p + p.T)).min() < 0.0:
+        raise InputError("covariance", "must be symmetric positive semidefinite")
+    return 0.5 * (p + p.T)
+
+
+def with_ekf(
+    controller: SampledController,
+    lin: LinearModel,
+    sensors: Sequence[Sensor],
+    *,
+    noise: Mapping[str, float] | None = None,
+    initial: Mapping[str, float] | None = None,
+    covariance: np.ndarray | None = None,
+    tolerance: float = DEFAULT_TOLERANCE,
+) -> ExtendedKalmanController:
+    """Wrap a sampled controller in an extended Kalman filter on the nonlinear model (module docstring).
+
+    Parameters
+    ----------
+    controller
+        A ``SampledController`` designed on ``lin``'s model (its ``inputs`` among ``lin``'s).
+    lin
+        The linear model (``tc.linearize``): its model, operating point (the first prediction), nominal
+        inputs (held on the inputs the controller does not set) and damping coefficient.
+    sensors
+        ``tc.Sensor`` objects with noise > 0, sampled at the controller's sample time (or unset), no latency.
+    noise
+        Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
+    initial
+        The first prediction's offsets from the operating point by state name [rad, m, rad/s, m/s].
+    covariance
+        P-_0, states x states [SI^2] (symmetric positive semidefinite); default :func:`default_covariance`.
+    tolerance
+        The flow's integration tolerance in its scaled variables (> 0).
+
+    Returns
+    -------
+    ExtendedKalmanController
+        A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EKFDesign`,
+        ``.controller`` the wrapped controller.
+    """
+    sample_time, sensors, measured = wrapped_sensors(controller, lin, sensors)
+    q_d = held_process_noise(measured, noise, sample_time)
+    r_d = np.diag([s.noise**2 for s in sensors])
+    design = EKFDesign(
+        measured,
+        sensors,
+        q_d,
+        r_d,
+        _initial_state(lin, initial),
+        _initial_covariance(lin, covariance),
+        sample_time,
+        checks.positive_number(tolerance, "tolerance"),
+    )
+    return ExtendedKalmanController(controller, design)
+
+
+class ExtendedKalmanController(MeasuredController):
+    """The wrapped controller fed with the extended Kalman filter's estimate (module docstring).
+
+    ``estimate`` is the corrected x^ of the last sample, ``covariance`` its P [SI^2], ``gain`` its K
+    (states x sensors); ``predicted`` and ``predicted_covariance`` are the next sample's x^- and P-."""
+
+    def __init__(self, controller: SampledController, design: EKFDesign):
+        self.controller, self.design = controller, design
+        self.input_names = tuple(controller.input_names)
+        self.sample_time = design.sample_time
+        self.sensors = design.sensors
+        self.state_names = design.lin.state_names
+        lin = design.lin
+        self._nominal = nominal_inputs(lin)
+        self._rows = [lin.model.input_names.index(name) for name in self.input_names]
+        self._h = output_model(lin.model, design.sensors)
+        self._flow = FlowMap(lin.model, self._nominal, lin.damping_coefficient, design.tolerance)
+        self._restart()
+
+    def _restart(self) -> None:
+        self.predicted = self.design.initial_state.copy()
+        self.predicted_covariance = self.design.initial_covariance.copy()
+        self.estimate, self.covariance = self.predicted.copy(), self.predicted_covariance.copy()
+        self.gain = np.zeros((self.predicted.size, len(self.sensors)))
+        self._held = self._nominal.copy()  # every model input, held since the last sample [N]
+
+    def take_events(self) -> list[tuple[float, str]]:
+        return self.controller.take_events()
+
+    def update(self, t: float, y: np.ndarray) -> np.ndarray:
+        if t == 0.0:
+            self._restart()
+        design, c = self.design, self.design.lin.damping_coefficient
+        h, big_h, _ = self._h(self.predicted, self._held, t, c)
+        big_h, p = np.array(big_h), self.predicted_covariance
+        innovation = np.asarray(y, float) - np.array(h).ravel()
+        gain = np.linalg.solve(big_h @ p @ big_h.T + design.R_d, big_h @ p).T  # P H^T S^-1 (S symmetric)
+        self.estimate = self.predicted + gain @ innovation
+        keep = np.eye(p.shape[0]) - gain @ big_h
+        self.covariance = keep @ p @ keep.T + gain @ design.R_d @ gain.T
+        self.gain = gain
+        u = np.asarray(self.controller.compute(t, self.estimate), float).ravel()
+        self._held = self._nominal.copy()
+        self._held[self._rows] = u
+        self._predict(t)
+        return u
+
+    def _predict(self, t: float) -> None:
+        """x^- and P- at t + T from x^ and P at t under the held inputs (module docstring, step 3)."""
+        flow, rate = self._flow, self._flow.rate
+        end, sens, _ = flow.sensitivities(
+            flow.to_scaled(self.estimate), start=rate * t, span=rate * self.sample_time, held=self._held
+        )
+        phi = flow.sensitivity_to_si(sens)
+        self.predicted = flow.to_si(end)
+        covariance = phi @ self.covariance @ phi.T + self.design.Q_d
+        self.predicted_covariance = 0.5 * (covariance + covariance.T)
+
+    def state_estimate(self) -> np.ndarray:
+        return self.estimate
