@@ -31,6 +31,7 @@ from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
+from tethercontrol.model.rigid_tension import rigid_tethers
 from tethercontrol.system.sensor_declarations import Sensor, available_sensors, parse_sensor_name
 
 __all__ = ["Sensor", "nominal_inputs", "output_model", "sensor_names", "sensor_values", "with_sensors"]
@@ -71,7 +72,9 @@ def _output(model: Model, name: str, x, a, u, t, c):
     n = model.n_q
     q, v = x[:n], x[n:]
     if kind == "tension":
-        row = model.tether_tension(q, v, a, u, t, c)[number - 1, :]
+        # An elastic tether's tension is its strain (q alone); a rigid one's the constraint force (q'').
+        rigid = number - 1 in rigid_tethers(model.structure)
+        row = (model.tether_tension(q, v, a, u, t, c) if rigid else model.tension(q, t))[number - 1, :]
         return row[0] if rest == "lower" else row[row.numel() - 1]
     if kind == "reel_length":
         return model.lengths(q, t)[number - 1]
@@ -88,9 +91,10 @@ def _output(model: Model, name: str, x, a, u, t, c):
     return ca.atan2(chord[2], ca.sqrt(chord[0] ** 2 + chord[1] ** 2))
 
 
-def output_model(model: Model, sensors: Sequence[str | Sensor]) -> ca.Function:
+def output_model(model: Model, sensors: Sequence[str | Sensor], *, jacobians: bool = True) -> ca.Function:
     """h as a CasADi Function: ``(x, u, t, c) -> (y, C, D)``, one row per sensor, noise and bias
-    excluded; C = dy/dx and D = dy/du (exact, by CasADi).
+    excluded; C = dy/dx and D = dy/du (exact, by CasADi); ``(x, u, t, c) -> y`` alone without
+    ``jacobians`` (a reading: the Jacobians cost most of a call).
 
     Parameters
     ----------
@@ -110,13 +114,17 @@ def output_model(model: Model, sensors: Sequence[str | Sensor]) -> ca.Function:
     n = model.n_q
     x, u, t, c = ca.MX.sym("x", 2 * n), ca.MX.sym("u", model.n_u), ca.MX.sym("t"), ca.MX.sym("c")
     q, v = x[:n], x[n:]
+    rigid = rigid_tethers(model.structure)
     a = (
         ca.solve(model.mass_matrix(q, t), model.forces(q, v, u, t, c))
-        if any(s.name.startswith("tension") for s in chosen)
+        if any(s.name.startswith("tension") and parse_sensor_name(s.name)[1] - 1 in rigid for s in chosen)
         else None
     )
     y = ca.vertcat(*[_output(model, s.name, x, a, u, t, c) for s in chosen])
-    return ca.Function("sensors", [x, u, t, c], [y, ca.jacobian(y, x), ca.jacobian(y, u)], ["x", "u", "t", "c"], ["y", "C", "D"])
+    outputs = [y, ca.jacobian(y, x), ca.jacobian(y, u)] if jacobians else [y]
+    function = ca.Function("sensors", [x, u, t, c], outputs, ["x", "u", "t", "c"], ["y", "C", "D"][: len(outputs)])
+    # Without a rigid tether's tension (its linear solve) h expands to SX: 60x faster to call on TECS.
+    return function if a is not None else function.expand()
 
 
 def nominal_inputs(lin: LinearModel) -> np.ndarray:

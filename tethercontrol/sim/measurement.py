@@ -24,7 +24,7 @@ class Readings:
     def __init__(self, model: Model, sensors: tuple, seed: int, damping: float):
         self.sensors = tuple(sensors)
         self.sensor_names = tuple(s.name for s in self.sensors)
-        self._h = output_model(model, self.sensors)
+        self._h = output_model(model, self.sensors, jacobians=False)
         self._bias = np.array([s.bias for s in self.sensors])
         self._sigma = np.array([s.noise for s in self.sensors])
         self._latency = np.array([s.latency for s in self.sensors])
@@ -41,7 +41,7 @@ class Readings:
 
     def read(self, t: float, x: np.ndarray, u: np.ndarray) -> None:
         """Take the readings at time ``t`` [s] of state ``x`` under the applied inputs ``u`` [N]."""
-        y = np.array(self._h(x, u, t, self._damping)[0]).ravel()
+        y = np.array(self._h(x, u, t, self._damping)).ravel()
         y = y + self._bias + self._sigma * self._rng.standard_normal(y.size)
         self._taken[float(t)] = y
         self.history.append((float(t), y))
