@@ -50,9 +50,12 @@ class Timed:
         controller.update = update
 
 
-def best_run(model, duration, controller, repeats):
-    """(best wall time [s], its result) of ``repeats`` timed runs after one untimed."""
+def best_run(model, duration, controller, repeats, timer=None):
+    """(best wall time [s], its result) of ``repeats`` timed runs after one short untimed one
+    (``timer``, if given, is reset after it)."""
     tc.simulate(model, min(duration, 10 * controller.sample_time), controller=controller, progress=False)
+    if timer is not None:
+        timer.seconds, timer.calls = 0.0, 0
     best, result = np.inf, None
     for _ in range(repeats):
         begin = time.perf_counter()
@@ -83,12 +86,11 @@ def main() -> None:
     full, full_result = best_run(model, duration, state_feedback, args.repeats)
     print(f"  full state:  {full:8.2f} s ({full_result.status})")
     timer = Timed(ekf)
-    estimated, result = best_run(model, duration, ekf, args.repeats)
-    per_run_calls = timer.calls / (args.repeats + 1)
+    estimated, result = best_run(model, duration, ekf, args.repeats, timer)
     print(f"  through EKF: {estimated:8.2f} s ({result.status}); ratio {estimated / full:.2f}x (target <= 3x)")
     print(
-        f"  EKF updates over all runs: {timer.seconds:.2f} s in {timer.calls} calls "
-        f"({1e3 * timer.seconds / timer.calls:.2f} ms each, about {per_run_calls:.0f} per run); "
+        f"  EKF updates in the timed runs: {timer.seconds / args.repeats:.2f} s a run, "
+        f"{1e3 * timer.seconds / timer.calls:.2f} ms each of {timer.calls // args.repeats}; "
         f"flow steps in the last sample: {ekf._flow.last_steps}"
     )
     half = result.t >= 0.5 * duration
