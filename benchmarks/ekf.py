@@ -2,7 +2,14 @@
 (``tc.presets.tecs()``, 15 coordinates, 30 states) for one orbit with a sampled LQR on the end bodies'
 thrusters at 1 Hz, fed by the EKF from noisy readings, against the same LQR fed the true state.
 
-Run: python benchmarks/ekf.py [--orbits 1.0] [--period 1.0] [--tolerance 1e-8] [--repeats 1]
+Run: python benchmarks/ekf.py [--orbits 1.0] [--period 1.0] [--tolerance 1e-8] [--repeats 1] [--part transition|loop|both]
+
+Part "transition" (seconds): the EKF's transition matrix over one hold beside its alternatives, from
+0.05 rad in theta_1 and phi_1: the flow's sensitivities at the EKF's tolerance (what it uses), the
+exponential of the Jacobian at the estimate, and forward differences of the flow (step 1e-6 in the
+scaled state); cost (median of 20, differences once) and error against the flow at 1e-12.
+
+Part "loop" (minutes):
 
 Sensors: every body's relative position (5 cm), every tether's tensions at both ends (0.1 N) and
 chord angles (1e-4 rad): with the undamped preset every mode must be seen (``with_ekf`` refuses a
@@ -20,10 +27,14 @@ import argparse
 import time
 
 import numpy as np
+import scipy.linalg
 
 import tethercontrol as tc
+from tethercontrol.analysis.flowmap import FlowMap
+from tethercontrol.analysis.linear import state_jacobians
 from tethercontrol.analysis.sensors import sensor_names
 from tethercontrol.cases.circular import END_THRUSTERS
+from tethercontrol.controllers.extended_kalman import DEFAULT_TOLERANCE
 
 
 def sensors(model: tc.Model, period: float) -> list[tc.Sensor]:
@@ -64,16 +75,62 @@ def best_run(model, duration, controller, repeats, timer=None):
     return best, result
 
 
+def median_ms(work, repeats: int = 20) -> tuple[float, object]:
+    work()
+    times, out = [], None
+    for _ in range(repeats):
+        begin = time.perf_counter()
+        out = work()
+        times.append(time.perf_counter() - begin)
+    return 1e3 * float(np.median(times)), out
+
+
+def transition(model: tc.Model, lin, period: float, tolerance: float) -> None:
+    u = np.array(lin.equilibrium.inputs, float)
+    x = lin.state.copy()
+    x[[model.coordinate_names.index("theta_1"), model.coordinate_names.index("phi_1")]] += 0.05
+    reference_flow = FlowMap(model, u, 0.0, 1e-12)
+    _, s, _ = reference_flow.sensitivities(reference_flow.to_scaled(x), span=reference_flow.rate * period, held=u)
+    reference = reference_flow.sensitivity_to_si(s)
+    flow = FlowMap(model, u, 0.0, tolerance)
+    y, span = flow.to_scaled(x), flow.rate * period
+
+    def sensitivities():
+        return flow.sensitivity_to_si(flow.sensitivities(y, span=span, held=u)[1])
+
+    def local():
+        return scipy.linalg.expm(np.array(state_jacobians(model, x, u, 0.0, 0.0)[0]) * period)
+
+    def differences():
+        base = flow.states(y, np.array([span]))[-1]
+        columns = [(flow.states(y + 1e-6 * e, np.array([span]))[-1] - base) / 1e-6 for e in np.eye(y.size)]
+        return flow.sensitivity_to_si(np.array(columns).T)
+
+    print(f"Transition matrix over {period:g} s from 0.05 rad (TECS, {x.size} states): cost, error against the flow at 1e-12")
+    for label, work, repeats in (
+        (f"flow sensitivities, tolerance {tolerance:g}", sensitivities, 20),
+        ("expm(A(x) T), A the Jacobian at x", local, 20),
+        ("forward differences of the flow", differences, 1),
+    ):
+        ms, phi = median_ms(work, repeats)
+        print(f"  {label:42s} {ms:8.2f} ms  {np.abs(phi - reference).max() / np.abs(reference).max():.1e}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--orbits", type=float, default=1.0, help="simulated orbits (default 1)")
     parser.add_argument("--period", type=float, default=1.0, help="sample period [s] (default 1)")
     parser.add_argument("--tolerance", type=float, default=None, help="the EKF flow's tolerance (default with_ekf's)")
     parser.add_argument("--repeats", type=int, default=1)
+    parser.add_argument("--part", choices=("transition", "loop", "both"), default="both")
     args = parser.parse_args()
 
     model = tc.Model(tc.presets.tecs())
     lin = tc.linearize(model)
+    if args.part != "loop":
+        transition(model, lin, args.period, args.tolerance or DEFAULT_TOLERANCE)
+    if args.part == "transition":
+        return
     duration = args.orbits * 2.0 * np.pi / lin.orbital_rate
     state_feedback = tc.controllers.lqr(lin, END_THRUSTERS, sample_time=args.period)
     options = {} if args.tolerance is None else {"tolerance": args.tolerance}

@@ -107,7 +107,8 @@ def _initial_covariance(lin: LinearModel, covariance: np.ndarray | None) -> np.n
         p = None
     if p is None or p.shape != (size, size) or not np.all(np.isfinite(p)):
         raise InputError("covariance", f"must be a finite {size} x {size} matrix (states of lin, SI^2)")
-    if np.abs(p - p.T).max() > 1e-12 * np.abs(p).max() or np.linalg.eigvalsh(0.5 * (p + p.T)).min() < 0.0:
+    scale = np.abs(p).max()
+    if np.abs(p - p.T).max() > 1e-12 * scale or np.linalg.eigvalsh(0.5 * (p + p.T)).min() < -1e-12 * scale:
         raise InputError("covariance", "must be symmetric positive semidefinite")
     return 0.5 * (p + p.T)
 
