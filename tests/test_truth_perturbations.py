@@ -84,12 +84,13 @@ def test_j2_keeps_the_energy_and_the_polar_angular_momentum(j2_run):
 def test_j2_term_is_the_textbook_acceleration():
     """A lone node (its segment slack) at a point off the equator: a = -mu r/r^3 - 3/2 mu J2 R^2/r^4
     [(1 - 5 z^2/r^2) x/r, (1 - 5 z^2/r^2) y/r, (3 - 5 z^2/r^2) z/r] in axes with z along the pole."""
-    sym = ChainSymbols(2, perturbed=True)
+    sym = ChainSymbols(2, air_points=2)
     acceleration = ca.Function("a", [sym.x, sym.p], [sym.acceleration()[:, 0]])
     mu, radius, j2 = 3.986e14, 6378e3, EARTH_J2
     r, pole = np.array([5e6, 2e6, 4e6]), np.array([0.0, 0.0, 1.0])
     x = [*r, *(r + 1.0), *np.zeros(6)]  # the segment of 100 m is slack at 1.7 m
-    p = [mu, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 5.0, 1e3, 100.0, mu * j2 * radius**2, *pole, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, 0.0]
+    no_air = [0.0, 1.0, 2.0, -1000.0, -1000.0]  # w_a, two radii, two ln densities: rho = 0
+    p = [mu, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 5.0, 1e3, 100.0, mu * j2 * radius**2, *pole, *no_air, 0.0, 0.0, 0.0]
     d = np.linalg.norm(r)
     ratio = (r[2] / d) ** 2
     expected = -mu * r / d**3 - 1.5 * mu * j2 * radius**2 / d**4 * np.array(
@@ -104,32 +105,15 @@ def test_j2_term_is_the_textbook_acceleration():
 def test_drag_terms_are_their_closed_forms():
     """Body drag -beta rho |v_r| v_r with the air turning at w_a k x r, and a segment's cross-flow drag
     -beta_t rho(mid) |v_n|^2 L on its normal, half to each end; along the wind a segment feels none."""
-    sym = ChainSymbols(2, perturbed=True)
+    sym = ChainSymbols(2, air_points=2)
     force = ca.Function("f", [sym.x, sym.p], [sym.drag_force()])
     rho_0, r_0, height, w_a, beta, beta_t = 1e-11, 6.8e6, 6e4, 7.29e-5, 3.0, 0.01
     pole = np.array([0.0, 0.6, 0.8])
 
     def parameters(node_drag, segment_drag):
-        return [
-            3.986e14,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            0.0,
-            5.0,
-            5.0,
-            1e3,
-            100.0,
-            0.0,
-            *pole,
-            w_a,
-            rho_0,
-            r_0,
-            height,
-            *node_drag,
-            segment_drag,
-        ]
+        table = [r_0, r_0 + height, math.log(rho_0), math.log(rho_0) - 1.0]  # the exponential as two points
+        head = [3.986e14, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0, 5.0, 1e3, 100.0, 0.0, *pole, w_a]
+        return [*head, *table, *node_drag, segment_drag]
 
     def density(r):
         return rho_0 * math.exp(-(np.linalg.norm(r) - r_0) / height)
@@ -313,3 +297,91 @@ def test_simulate_beads_runs_the_truth_model_with_the_perturbations(tmp_path, ca
     assert "leaves out the file's [perturbations]" in err and f"tethercontrol simulate {path} --beads" in err
     assert cli.main(["simulate", str(path), "--duration", "600", "--beads", "0"]) == cli.EXIT_BAD_INPUT
     assert "--beads" in capsys.readouterr().err
+
+
+# ---------------------------------------------------------------- density tables
+
+
+def test_a_table_is_log_linear_between_and_beyond_its_points():
+    """The model's density (CasADi, through the chain's drag) at altitudes inside, between and beyond
+    a three-point table with two scale heights equals the closed form rho_k (rho_k+1 / rho_k)^((h - h_k)
+    / (h_k+1 - h_k)) of the interval (the end one beyond the ends), to 1e-13."""
+    air = tc.Atmosphere(altitudes=(3e5, 4e5, 6e5), densities=(2e-11, 3e-12, 1e-13), rotating=False)
+    system = dataclasses.replace(dumbbell(atmosphere=air), bodies=(tc.Body(1000.0, drag_area=2.0), tc.Body(500.0)))
+    chain = tc.truth.bead_chain(system, 1)
+    sym = ChainSymbols(chain.n_nodes, chain.air_points)
+    force = ca.Function("f", [sym.x, sym.p], [sym.drag_force()[:, 0]])
+    p = chain.parameters(perturbed=True)
+    heights, densities = np.array(air.altitudes), np.array(air.densities)
+    for h in (2.5e5, 3e5, 3.3e5, 4e5, 5.1e5, 6e5, 7e5):
+        k = int(np.clip(np.searchsorted(heights, h) - 1, 0, 1))
+        expected = densities[k] * (densities[k + 1] / densities[k]) ** ((h - heights[k]) / (heights[k + 1] - heights[k]))
+        r = np.array([ORBIT.surface + h, 0.0, 0.0])
+        x = [*r, *(r + [0.0, 0.0, 3.0]), *(r + [0.0, 0.0, 6.0]), 0.0, 7.5e3, 0.0, *np.zeros(6)]  # body 1 moves
+        drag = np.array(force(x, p)).ravel()
+        assert drag[1] == pytest.approx(-1.0 * 2.2 * expected * 7.5e3**2, rel=1e-13)
+        assert air.density_at(h) == pytest.approx(expected, rel=1e-13)
+
+
+def test_an_exponential_as_a_table_runs_the_same_orbit():
+    """The trailing dumbbell's atmosphere sampled as a five-point table (log-linear: exact for an
+    exponential) gives the same orbit as the exponential model, to 1e-9 rad in theta (round-off in the
+    log-linear interpolation)."""
+    system = trailing_system()
+    air = system.perturbations.atmosphere
+    heights = air.altitude + np.linspace(-2e4, 2e4, 5)
+    table = tc.Atmosphere(altitudes=tuple(heights), densities=tuple(air.density_at(heights)), rotating=False)
+    tabled = dataclasses.replace(system, perturbations=tc.Perturbations(atmosphere=table))
+    times = np.linspace(0.0, 3000.0, 101)
+    a, b = (simulate_beads(s, 3000.0, beads=2, t_eval=times) for s in (system, tabled))
+    assert np.max(np.abs(a["theta_1"] - b["theta_1"])) < 1e-9
+    assert np.max(np.abs(a["theta_1"])) > 1e-3  # drag moved it
+
+
+def test_the_system_file_reads_a_density_table(tmp_path):
+    table = tmp_path / "density.csv"
+    table.write_text("altitude,density\n3.0e5,2.0e-11\n5.0e5,6.0e-13\n8.0e5,1.0e-14\n")
+    text = PERTURBED.replace("density = 1e-11\naltitude = 5.2e5\nscale_height = 6e4\n", 'table = "density.csv"\n')
+    path = tmp_path / "system.toml"
+    path.write_text(text)
+    air = tc.load_system(path).perturbations.atmosphere
+    assert air.altitudes == (3e5, 5e5, 8e5) and air.densities == (2e-11, 6e-13, 1e-14)
+    inline = PERTURBED.replace(
+        "density = 1e-11\naltitude = 5.2e5\nscale_height = 6e4\n",
+        "altitudes = [3e5, 5e5, 8e5]\ndensities = [2e-11, 6e-13, 1e-14]\n",
+    )
+    assert tc.loads_system(inline).perturbations.atmosphere.densities == air.densities
+
+
+@pytest.mark.parametrize(
+    ("rows", "field", "words"),
+    [
+        ("altitude,density\n3e5,2e-11\n5e5,6e-13\n4e5,1e-12\n", "perturbations.atmosphere.table", "must increase"),
+        ("altitude,density\n3e5,2e-11\n5e5,-6e-13\n", "perturbations.atmosphere.table", "not positive"),
+        ("altitude,density\n3e5,2e-11\n", "perturbations.atmosphere.table", "at least two"),
+        ("height,density\n3e5,2e-11\n5e5,6e-13\n", "perturbations.atmosphere.table", "needs columns"),
+        ("altitude,density\n6e5,2e-11\n8e5,6e-13\n", "perturbations.atmosphere.table", "below the table's lowest"),
+    ],
+)
+def test_bad_density_tables_name_the_key(tmp_path, rows, field, words):
+    (tmp_path / "density.csv").write_text(rows)
+    path = tmp_path / "system.toml"
+    path.write_text(PERTURBED.replace("density = 1e-11\naltitude = 5.2e5\nscale_height = 6e4\n", 'table = "density.csv"\n'))
+    with pytest.raises(tc.InputError) as error:
+        tc.load_system(path)
+    assert error.value.field == field and words in str(error.value)
+
+
+def test_an_atmosphere_is_exponential_or_a_table_not_both():
+    both = PERTURBED.replace("scale_height = 6e4\n", "scale_height = 6e4\naltitudes = [3e5, 5e5]\ndensities = [1e-11, 1e-12]\n")
+    with pytest.raises(tc.InputError) as error:
+        tc.loads_system(both)
+    assert error.value.field == "perturbations.atmosphere.density"
+
+
+def test_info_lists_the_perturbations(tmp_path, capsys):
+    path = tmp_path / "dragged.toml"
+    path.write_text(PERTURBED)
+    assert cli.main(["info", str(path)]) == 0
+    line = [text for text in capsys.readouterr().out.splitlines() if text.startswith("perturbations")][0]
+    assert "J2 = 0.00108263" in line and "scale height 60000 m" in line and "drag on body 1, tether 1" in line

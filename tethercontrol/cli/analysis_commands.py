@@ -65,7 +65,12 @@ def perturbations_line(system) -> str:
     air = perturbations.atmosphere
     if air is not None:
         turning = f"turning at {air.rotation_rate:g} rad/s" if air.rotating else "still"
-        parts.append(f"air {air.density:g} kg/m^3 at {air.altitude:g} m, scale height {air.scale_height:g} m, {turning}")
+        if air.is_table:
+            origin = f" ({air.source})" if air.source else ""
+            density = f"air from a table of {len(air.altitudes)} points{origin}, {air.altitudes[0]:g} to {air.altitudes[-1]:g} m"
+        else:
+            density = f"air {air.density:g} kg/m^3 at {air.altitude:g} m, scale height {air.scale_height:g} m"
+        parts.append(f"{density}, {turning}")
         dragged = [f"body {i}" for i, b in enumerate(system.bodies, start=1) if b.drag_area > 0.0]
         dragged += [f"tether {j}" for j, t in enumerate(system.tethers, start=1) if t.diameter > 0.0]
         parts.append("drag on " + (", ".join(dragged) or "nothing"))

@@ -188,6 +188,14 @@ class TetheredSystem:
             dragged = [f"bodies[{i}].drag_area" for i, b in enumerate(self.bodies, start=1) if b.drag_area > 0.0]
             dragged += [f"tethers[{j}].diameter" for j, t in enumerate(self.tethers, start=1) if t.diameter > 0.0]
             require(not dragged, dragged[0] if dragged else "", "drag needs a density model: declare [perturbations.atmosphere]")
+        air = self.perturbations.atmosphere
+        if air is not None and air.lowest_altitude is not None:
+            perigee = self.orbit.perigee - self.orbit.surface
+            require(
+                perigee >= air.lowest_altitude,
+                "perturbations.atmosphere.table" if air.source else "perturbations.atmosphere.altitudes",
+                f"the orbit's perigee altitude {perigee:.6g} m is below the table's lowest altitude {air.lowest_altitude:.6g} m",
+            )
         if self.perturbations.j2:
             require(
                 self.orbit.surface > 0.0,

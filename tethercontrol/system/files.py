@@ -54,7 +54,7 @@ INITIAL_KEYS = {k + suffix for k in ANGLE_KEYS + MODAL_KEYS for suffix in ("", "
 SIMULATION_KEYS = {"duration"}
 TRUTH_KEYS = {"beads"}
 PERTURBATION_KEYS = {"j2", "atmosphere"}
-ATMOSPHERE_KEYS = {"density", "altitude", "scale_height", "rotating", "rotation_rate"}
+ATMOSPHERE_KEYS = {"density", "altitude", "scale_height", "table", "altitudes", "densities", "rotating", "rotation_rate"}
 # a [[sensors]] key -> the Sensor field it sets
 SENSOR_KEYS = {"name": "name", "noise": "noise", "bias": "bias", "sample_time": "sample_period", "latency": "latency"}
 
@@ -268,7 +268,7 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
         orbit=orbit,
         name=_string(data, "name", "", "system"),
         structural_damping_ratio=_number(data, "structural_damping_ratio", "", 0.0),
-        perturbations=_perturbations(_table(data["perturbations"], "perturbations"))
+        perturbations=_perturbations(_table(data["perturbations"], "perturbations"), base)
         if "perturbations" in data
         else Perturbations(),
     )
@@ -293,25 +293,41 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
     return system
 
 
-def _perturbations(data: dict) -> Perturbations:
-    """``[perturbations]``: ``j2`` and the exponential ``[perturbations.atmosphere]``."""
+def _perturbations(data: dict, base: Path | None) -> Perturbations:
+    """``[perturbations]``: ``j2`` and ``[perturbations.atmosphere]``."""
     _check_keys(data, PERTURBATION_KEYS, "perturbations")
-    atmosphere = None
-    if "atmosphere" in data:
-        where = "perturbations.atmosphere"
-        raw = _table(data["atmosphere"], where)
-        _check_keys(raw, ATMOSPHERE_KEYS, where)
-        rotating = raw.get("rotating", True)
-        if not isinstance(rotating, bool):
-            raise SystemDefinitionError(f"{where}.rotating", f"must be true or false (got {rotating!r})")
-        atmosphere = Atmosphere(
-            density=_number(raw, "density", where, required=True),
-            altitude=_number(raw, "altitude", where, required=True),
-            scale_height=_number(raw, "scale_height", where, required=True),
-            rotating=rotating,
-            rotation_rate=_number(raw, "rotation_rate", where, EARTH_ROTATION_RATE),
-        )
+    atmosphere = _atmosphere(_table(data["atmosphere"], "perturbations.atmosphere"), base) if "atmosphere" in data else None
     return Perturbations(j2=_number(data, "j2", "perturbations", 0.0), atmosphere=atmosphere)
+
+
+def _atmosphere(raw: dict, base: Path | None) -> Atmosphere:
+    """Exponential (``density``, ``altitude``, ``scale_height``), or a table: ``table`` (a CSV file
+    with columns altitude, density; relative to the system file's folder) or inline ``altitudes``
+    and ``densities``."""
+    where = "perturbations.atmosphere"
+    _check_keys(raw, ATMOSPHERE_KEYS, where)
+    rotating = raw.get("rotating", True)
+    if not isinstance(rotating, bool):
+        raise SystemDefinitionError(f"{where}.rotating", f"must be true or false (got {rotating!r})")
+    given = {key: _number(raw, key, where) for key in ("density", "altitude", "scale_height")}  # exponential
+    given.update(rotating=rotating, rotation_rate=_number(raw, "rotation_rate", where, EARTH_ROTATION_RATE))
+    if "table" in raw:
+        name = _string(raw, "table", where, "")
+        try:
+            table = Atmosphere.from_csv((base or Path.cwd()) / name)
+        except SystemDefinitionError as exc:
+            raise SystemDefinitionError(f"{where}.table", exc.reason) from None
+        given.update(altitudes=table.altitudes, densities=table.densities, source=table.source)
+    elif "altitudes" in raw or "densities" in raw:
+        given.update(altitudes=_numbers(raw, "altitudes", where), densities=_numbers(raw, "densities", where))
+    return Atmosphere(**given)  # validated with the system: exponential or a table, not both
+
+
+def _numbers(data: dict, key: str, where: str) -> tuple[float, ...]:
+    value = data.get(key, [])
+    if not isinstance(value, list) or any(isinstance(v, bool) or not isinstance(v, (int, float)) for v in value):
+        raise SystemDefinitionError(f"{where}.{key}", f"must be a list of numbers (got {value!r:.80})")
+    return tuple(float(v) for v in value)
 
 
 def _truth_beads(data: dict, tethers: int) -> tuple[int, ...]:

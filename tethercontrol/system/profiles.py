@@ -8,9 +8,7 @@ differentiation) and a new profile of the same kind needs no new code. Times in 
 
 from __future__ import annotations
 
-import csv
 import dataclasses
-import io
 import math
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from tethercontrol.system.validation import SystemDefinitionError, finite_field, read_text, require
+from tethercontrol.system.validation import SystemDefinitionError, finite_field, read_csv_columns, require
 
 
 class LengthProfile:
@@ -323,7 +321,7 @@ class TabulatedProfile(LengthProfile):
         one written by ``tethercontrol optimize-deployment`` or :meth:`to_csv` (a crawler's table of
         s: ``value = "s"``, ``rate = "s_dot"``)."""
         path = Path(path)
-        columns = _read_csv_columns(path)
+        columns = read_csv_columns(path)
         if "t" not in columns or value not in columns:
             raise SystemDefinitionError("file", f"{path}: needs columns 't' and '{value}' (got {', '.join(columns)})")
         rates = tuple(columns[rate]) if rate in columns else None
@@ -336,33 +334,6 @@ class TabulatedProfile(LengthProfile):
         if self.rates is not None:
             columns, header = [*columns, self.rates], header + ",rate"
         np.savetxt(path, np.column_stack(columns), delimiter=",", header=header, comments="", fmt="%.12g")
-
-
-def _read_csv_columns(path: Path) -> dict[str, list[float]]:
-    """Columns by header name of a numeric CSV file with one header row; raises
-    :class:`SystemDefinitionError` (field ``file``) naming the file and the line of any problem."""
-    try:
-        rows = list(csv.reader(io.StringIO(read_text(path))))
-    except SystemDefinitionError as exc:
-        raise SystemDefinitionError("file", f"{path}: {exc.reason}") from None
-    except csv.Error as exc:
-        raise SystemDefinitionError("file", f"{path}: not CSV ({exc})") from None
-    numbered = [(line, row) for line, row in enumerate(rows, start=1) if row]  # blank lines skipped
-    if not numbered:
-        raise SystemDefinitionError("file", f"{path}: is empty (expected a header row such as 't,length')")
-    header = [name.strip() for name in numbered[0][1]]
-    repeated = sorted({name for name in header if header.count(name) > 1})
-    if repeated:
-        raise SystemDefinitionError("file", f"{path}: column {repeated[0]!r} appears more than once in the header")
-    values: list[list[float]] = []
-    for line, row in numbered[1:]:
-        if len(row) != len(header):
-            raise SystemDefinitionError("file", f"{path}: line {line} has {len(row)} fields, the header {len(header)}")
-        try:
-            values.append([float(field) for field in row])
-        except ValueError:
-            raise SystemDefinitionError("file", f"{path}: line {line} is not all numbers ({','.join(row)!r})") from None
-    return {name: [row[k] for row in values] for k, name in enumerate(header)}
 
 
 PROFILE_KINDS: dict[str, type[LengthProfile]] = {

@@ -1,10 +1,12 @@
 """How a system definition is checked: every check raises :class:`SystemDefinitionError` naming the
 offending field (e.g. ``tethers[2].density: must be >= 0 (got -1.0)``; the TOML loader prefixes the
 file name). ``require`` and ``finite_field`` are the checks the definition's types share;
-``read_text`` reads a file as UTF-8 or says why it cannot."""
+``read_text`` reads a file as UTF-8 or says why it cannot, ``read_csv_columns`` a numeric CSV table."""
 
 from __future__ import annotations
 
+import csv
+import io
 import math
 from pathlib import Path
 
@@ -43,3 +45,30 @@ def read_text(path: Path) -> str:
         raise SystemDefinitionError(
             "file", f"is not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start})"
         ) from None
+
+
+def read_csv_columns(path: Path) -> dict[str, list[float]]:
+    """Columns by header name of a numeric CSV file with one header row; raises
+    :class:`SystemDefinitionError` (field ``file``) naming the file and the line of any problem."""
+    try:
+        rows = list(csv.reader(io.StringIO(read_text(path))))
+    except SystemDefinitionError as exc:
+        raise SystemDefinitionError("file", f"{path}: {exc.reason}") from None
+    except csv.Error as exc:
+        raise SystemDefinitionError("file", f"{path}: not CSV ({exc})") from None
+    numbered = [(line, row) for line, row in enumerate(rows, start=1) if row]  # blank lines skipped
+    if not numbered:
+        raise SystemDefinitionError("file", f"{path}: is empty (expected a header row such as 't,length')")
+    header = [name.strip() for name in numbered[0][1]]
+    repeated = sorted({name for name in header if header.count(name) > 1})
+    if repeated:
+        raise SystemDefinitionError("file", f"{path}: column {repeated[0]!r} appears more than once in the header")
+    values: list[list[float]] = []
+    for line, row in numbered[1:]:
+        if len(row) != len(header):
+            raise SystemDefinitionError("file", f"{path}: line {line} has {len(row)} fields, the header {len(header)}")
+        try:
+            values.append([float(field) for field in row])
+        except ValueError:
+            raise SystemDefinitionError("file", f"{path}: line {line} is not all numbers ({','.join(row)!r})") from None
+    return {name: [row[k] for row in values] for k, name in enumerate(header)}

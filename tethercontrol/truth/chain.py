@@ -67,9 +67,13 @@ class BeadChain:
         return [np.linspace(0.0, 1.0, k + 2) for k in self.beads]
 
     @property
-    def perturbed(self) -> bool:
-        """The system declares J2 or an atmosphere: its runs use the perturbed equations."""
-        return self.system.perturbations.any
+    def air_points(self) -> int:
+        """0 when the system declares no perturbation, else the points of its density table (2 for
+        an exponential atmosphere or none): its runs use the perturbed equations."""
+        air = self.system.perturbations.atmosphere
+        if not self.system.perturbations.any:
+            return 0
+        return 2 if air is None else len(air.log_table()[0])
 
     def parameters(self, damping: float = 0.0, rate: float = 0.0, origin=(0.0, 0.0, 0.0), perturbed: bool = False) -> np.ndarray:
         """The parameter vector of ``dynamics.chain_functions``: [mu, c [s], frame rate w [rad/s],
@@ -80,15 +84,17 @@ class BeadChain:
         return np.concatenate([vector, self.perturbation_parameters()]) if perturbed else vector
 
     def perturbation_parameters(self) -> np.ndarray:
-        """[C_J2 = mu J2 R^2, the pole (3, perifocal), the air's rate, rho_0, r_0, H, node drag
-        factors C_D A / 2 [m^2], segment drag factors C_D d / 2 [m]] (``dynamics``); an absent
-        atmosphere is rho_0 = 0."""
+        """[C_J2 = mu J2 R^2, the pole (3, perifocal), the air's rate [rad/s], the density table's
+        radii [m] and ln densities, node drag factors C_D A / 2 [m^2], segment drag factors C_D d / 2
+        [m]] (``dynamics``); no atmosphere is a table of ln rho = -1000 (rho = 0 in doubles)."""
         system = self.system
         orbit, perturbations = system.orbit, system.perturbations
         air = perturbations.atmosphere
-        density = (
-            [0.0, 0.0, 0.0, 1.0] if air is None else [air.air_rate, air.density, orbit.surface + air.altitude, air.scale_height]
-        )
+        if air is None:
+            density = [0.0, orbit.surface, orbit.surface + 1.0, -1000.0, -1000.0]
+        else:
+            heights, logs = air.log_table()
+            density = [air.air_rate, *(orbit.surface + heights), *logs]
         nodes = np.zeros(self.n_nodes)
         nodes[self.body_nodes] = [body.drag_factor for body in system.bodies]
         segments = np.array([system.tethers[j].drag_factor for j in self.tether_of_segment])

@@ -17,12 +17,14 @@ segment, e <= 0, carries nothing, and a tether cannot push). Node m feels + T d 
 slack limit, its derivative jumps). Each node also feels - mu m r / |r|^3 and, for w != 0, the
 Coriolis and centrifugal forces - 2 m w x v - m w x (w x r).
 
-Perturbed chains (``perturbed=True``, the inertial frame only: w = 0) append to p the perturbation
-parameters [C_J2 = mu J2 R^2, the pole k (3), the air's rate w_a, rho_0, r_0, H, the drag factors
+Perturbed chains (``air_points`` = M > 0, the inertial frame only: w = 0) append to p the perturbation
+parameters [C_J2 = mu J2 R^2, the pole k (3), the air's rate w_a, the density table's M radii r_i
+(increasing) and M values ln rho_i, the drag factors
 C_D A / 2 of the nodes, the drag factors C_D d / 2 of the segments] and add to every node
 - (3 C_J2 / (2 r^5)) ((1 - 5 (r.k)^2 / r^2) r + 2 (r.k) k) (the gradient of the J2 potential, whose
 energy C_J2 m (3 (r.k)^2 / r^2 - 1) / (2 r^3) ``energy`` then includes) and the drag
-- rho |v_r| v_r C_D A / 2 of the air rho = rho_0 exp(-(|r| - r_0) / H) moving at w_a k x r; a segment
+- rho |v_r| v_r C_D A / 2 of the air, ln rho piecewise linear in |r| through the table (extrapolated
+beyond its ends), moving at w_a k x r; a segment
 feels the cross-flow drag - rho |v_n| v_n |d| C_D d / 2 at its midpoint (v_n the midpoint's air-
 relative velocity normal to d), half on each end node.
 """
@@ -34,33 +36,35 @@ import functools
 import casadi as ca
 
 FIXED_PARAMETERS = 6  # mu, c, w, o
-PERTURBATION_PARAMETERS = 8  # C_J2, k (3), w_a, rho_0, r_0, H
+PERTURBATION_PARAMETERS = 5  # C_J2, k (3), w_a; then the density table and the drag factors
 
 
-def parameter_count(n_nodes: int, perturbed: bool = False) -> int:
+def parameter_count(n_nodes: int, air_points: int = 0) -> int:
     count = FIXED_PARAMETERS + n_nodes + 2 * (n_nodes - 1)
-    return count + PERTURBATION_PARAMETERS + 2 * n_nodes - 1 if perturbed else count
+    return count + PERTURBATION_PARAMETERS + 2 * air_points + 2 * n_nodes - 1 if air_points else count
 
 
 class ChainSymbols:
-    """SX symbols and the shared sub-expressions of a chain of ``n_nodes`` nodes (``perturbed``:
-    with the perturbation parameters, module docstring)."""
+    """SX symbols and the shared sub-expressions of a chain of ``n_nodes`` nodes (``air_points`` > 0:
+    perturbed, with a density table of that many points, module docstring)."""
 
-    def __init__(self, n_nodes: int, perturbed: bool = False):
+    def __init__(self, n_nodes: int, air_points: int = 0):
         n, s = n_nodes, n_nodes - 1
         self.n_nodes = n
-        self.perturbed = perturbed
+        self.perturbed = air_points > 0
         self.x = ca.SX.sym("x", 6 * n)
-        self.p = ca.SX.sym("p", parameter_count(n, perturbed))
+        self.p = ca.SX.sym("p", parameter_count(n, air_points))
         self.mu, self.c, self.w, origin = self.p[0], self.p[1], self.p[2], self.p[3:6]
         self.masses = self.p[FIXED_PARAMETERS : FIXED_PARAMETERS + n].T
         self.stiffness = self.p[FIXED_PARAMETERS + n : FIXED_PARAMETERS + n + s].T
         base = FIXED_PARAMETERS + n + 2 * s
         self.rest = self.p[FIXED_PARAMETERS + n + s : base].T
-        if perturbed:
+        if self.perturbed:
             self.j2, self.pole, self.air_rate = self.p[base], self.p[base + 1 : base + 4], self.p[base + 4]
-            self.rho_0, self.r_0, self.scale_height = self.p[base + 5], self.p[base + 6], self.p[base + 7]
-            drag = base + PERTURBATION_PARAMETERS
+            table = base + PERTURBATION_PARAMETERS
+            self.air_radii = self.p[table : table + air_points]
+            self.air_logs = self.p[table + air_points : table + 2 * air_points]
+            drag = table + 2 * air_points
             self.node_drag = self.p[drag : drag + n].T
             self.segment_drag = self.p[drag + n :].T
         self.r = ca.reshape(self.x[: 3 * n], 3, n)
@@ -106,7 +110,7 @@ class ChainSymbols:
     def _air_relative(self, r: ca.SX, v: ca.SX) -> tuple[ca.SX, ca.SX]:
         """(rho [kg/m^3], v_r [m/s]) at absolute positions r with velocities v (3 x columns)."""
         radius = ca.sqrt(ca.sum1(r * r))
-        rho = self.rho_0 * ca.exp(-(radius - self.r_0) / self.scale_height)
+        rho = ca.exp(ca.horzcat(*[ca.pw_lin(radius[k], self.air_radii, self.air_logs) for k in range(r.shape[1])]))
         air = ca.SX.zeros(r.shape)
         for k in range(r.shape[1]):
             air[:, k] = self.air_rate * ca.cross(self.pole, r[:, k])
@@ -138,13 +142,13 @@ class ChainSymbols:
 
 
 @functools.cache
-def chain_functions(n_nodes: int, perturbed: bool = False) -> dict[str, ca.Function]:
-    """The SX Functions of a chain of ``n_nodes`` nodes (module docstring; ``perturbed``: with J2
-    and drag), built once per count:
+def chain_functions(n_nodes: int, air_points: int = 0) -> dict[str, ca.Function]:
+    """The SX Functions of a chain of ``n_nodes`` nodes (module docstring; ``air_points`` > 0: with J2
+    and drag through a density table of that many points), built once per count:
     ``ode(t, x, z, p, u) -> ([v; a], alg, quad, zero)`` (CasADi's integrator form; z, u and the
     other outputs empty), ``tension(x, p)`` -> segment tensions [N]
     (1 x segments), ``energy(x, p)`` [J]."""
-    sym = ChainSymbols(n_nodes, perturbed)
+    sym = ChainSymbols(n_nodes, air_points)
     t, empty = ca.SX.sym("t"), ca.SX(0, 1)
     derivative = ca.vertcat(sym.x[3 * n_nodes :], ca.vec(sym.acceleration()))
     return {

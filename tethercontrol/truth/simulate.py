@@ -116,8 +116,8 @@ class RightHandSide:
 
 def chain_right_hand_side(chain: BeadChain) -> RightHandSide:
     """The chain's own equations (``dynamics.chain_functions``; perturbed where the system says)."""
-    key = ("beads", chain.n_nodes) + (("perturbed",) if chain.perturbed else ())
-    return RightHandSide("tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.perturbed)["ode"])
+    key = ("beads", chain.n_nodes) + (("perturbed", chain.air_points) if chain.air_points else ())
+    return RightHandSide("tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.air_points)["ode"])
 
 
 def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
@@ -234,7 +234,7 @@ def simulate_beads(
     """
     start = prepared_run(system, duration, beads, initial, damped, t_eval)
     chain, x, outputs = start.chain, start.x, start.outputs
-    parameters = chain.parameters(start.damping, perturbed=chain.perturbed)
+    parameters = chain.parameters(start.damping, perturbed=bool(chain.air_points))
     options = {**start.integration(method, rtol, atol), "max_steps": max_steps}
     run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
     result = _result(chain, run, parameters, refine_snaps, **options)
@@ -330,7 +330,7 @@ def _result(chain: BeadChain, run: Run, parameters: np.ndarray, refine: bool = T
     count = len(t)
     r, v = x[:, : 3 * nodes].reshape(count, nodes, 3), x[:, 3 * nodes :].reshape(count, nodes, 3)
     theta, phi, theta_dot, phi_dot, chord = chord_coordinates(chain.masses, chain.body_nodes, r, v)
-    functions = chain_functions(nodes, chain.perturbed)
+    functions = chain_functions(nodes, chain.air_points)
     tension = np.array(functions["tension"].map(count)(x.T, parameters)).reshape(count, chain.n_segments)
     energy = np.array(functions["energy"].map(count)(x.T, parameters)).ravel()
     momentum = np.einsum("n,snk->sk", chain.masses, np.cross(r, v))
@@ -402,7 +402,7 @@ def refine_peaks(
     for phase in phases:
         if "peak_sample" in phase:
             by_sample.setdefault(phase["peak_sample"], []).append(phase)
-    tension = chain_functions(chain.n_nodes, chain.perturbed)["tension"]
+    tension = chain_functions(chain.n_nodes, chain.air_points)["tension"]
     last = len(run.times) - 1
     for sample, members in by_sample.items():
         first, final = max(sample - 1, 0), min(sample + 1, last)

@@ -44,11 +44,11 @@ def thrust_names(system: TetheredSystem) -> tuple[str, ...]:
 
 
 @functools.cache
-def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], perturbed: bool = False) -> ca.Function:
+def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], air_points: int = 0) -> ca.Function:
     """``ode(t, x, z, p, u)`` as ``dynamics.chain_functions``'s, with the orbital-frame thrust of every
     body appended to p (3 per body, :func:`thrust_names` order). In the inertial frame only (p's w = 0,
     origin 0: the frame of ``simulate_beads``), where the nodes' mean velocity is the inertial V_c."""
-    sym = ChainSymbols(n_nodes, perturbed)
+    sym = ChainSymbols(n_nodes, air_points)
     thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
     t, empty = ca.SX.sym("t"), ca.SX(0, 1)
     masses = sym.masses
@@ -75,8 +75,8 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], perturbed: bool =
 
 def _thrust_right_hand_side(chain: BeadChain) -> RightHandSide:
     body_nodes = tuple(int(k) for k in chain.body_nodes)
-    build = functools.partial(thrust_function, chain.n_nodes, body_nodes, chain.perturbed)
-    key = ("beads_thrust", chain.n_nodes, body_nodes) + (("perturbed",) if chain.perturbed else ())
+    build = functools.partial(thrust_function, chain.n_nodes, body_nodes, chain.air_points)
+    key = ("beads_thrust", chain.n_nodes, body_nodes) + (("perturbed", chain.air_points) if chain.air_points else ())
     return RightHandSide("tc_beads_thrust", key, build)
 
 
@@ -140,7 +140,7 @@ def simulate_beads_controlled(
     held = _thrust_vector(system, thrust)
     nominal = held.copy()  # what an input no controller sets is held at
     rows = _controlled(model, controller)
-    base = chain.parameters(prepared.damping, perturbed=chain.perturbed)
+    base = chain.parameters(prepared.damping, perturbed=bool(chain.air_points))
     integration = prepared.integration(method, rtol, atol)
     right_hand_side = _thrust_right_hand_side(chain)
     sample = controller.sample_time if controller is not None else duration
