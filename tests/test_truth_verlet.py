@@ -76,7 +76,7 @@ def test_compiled_loop_is_the_interpreted_steps():
     p = start.chain.parameters()
     compiled_states, reached = verlet(rhs.name, rhs.key, rhs.build, start.x, p, start.outputs, start.chain.highest_axial_rate())
     steps, h = step_plan(start.outputs, start.chain.highest_axial_rate())
-    interpreted_states, count = _interpreted(rhs.build(), start.x, p, steps, h)
+    interpreted_states, count = _interpreted(rhs.build(), start.x, p, steps, h, 0.0)
     assert reached == count == 6
     half = compiled_states.shape[1] // 2
     for block in (slice(0, half), slice(half, None)):  # positions [m], velocities [m/s]

@@ -26,9 +26,10 @@ DESIGN_ONLY = ("on_slack", "chunk", "seed", "actuators")  # options of the desig
 PASSED_ON = ("initial", "t_eval", "damped", "rtol", "atol", "max_steps")
 
 
-def simulate(system, duration, *args, truth: str | None = None, beads=None, **kwargs) -> SimulationResult:
+def simulate(system, duration, *args, truth: str | None = None, beads=None, load=None, **kwargs) -> SimulationResult:
     """Simulate ``system`` for ``duration`` seconds in the design model or, with ``truth="beads"``, in
-    the bead truth model (module docstring); the other arguments are :func:`~tethercontrol.sim.simulator.simulate`'s.
+    the bead truth model (module docstring), there with a distributed ``load`` on the tethers if given
+    (``truth.loads``); the other arguments are :func:`~tethercontrol.sim.simulator.simulate`'s.
 
     Returns
     -------
@@ -44,6 +45,8 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, **kw
     if truth is None:
         if beads is not None:
             raise InputError("beads", 'is the bead model\'s resolution: give it with truth="beads"')
+        if load is not None:
+            raise InputError("load", 'is a force on the bead model\'s tethers: give it with truth="beads"')
         return simulate_design(system, duration, *args, **kwargs)
     if truth not in TRUTH_MODELS:
         raise InputError("truth", f"must be one of {TRUTH_MODELS} or None (got {truth!r})")
@@ -67,5 +70,9 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, **kw
             f'with truth="beads": a mapping of thrust inputs by name [N], e.g. {{"thrust_2_y": 0.1}} (got {inputs!r:.80})',
         )
     if controller is None and not inputs:
-        return simulate_beads(system, duration, count, **options)
+        return simulate_beads(system, duration, count, load=load, **options)
+    if load is not None:
+        raise InputError(
+            "load", "the bead model takes a distributed load without thrust inputs or a controller (not yet with them)"
+        )
     return simulate_beads_controlled(system, duration, count, thrust=inputs, controller=controller, **options)

@@ -52,6 +52,7 @@ class ChainSymbols:
         n, s = n_nodes, n_nodes - 1
         self.n_nodes = n
         self.perturbed = air_points > 0
+        self.t = ca.SX.sym("t")
         self.x = ca.SX.sym("x", 6 * n)
         self.p = ca.SX.sym("p", parameter_count(n, air_points))
         self.mu, self.c, self.w, origin = self.p[0], self.p[1], self.p[2], self.p[3:6]
@@ -80,11 +81,14 @@ class ChainSymbols:
         self.absolute = self.r + ca.repmat(origin, 1, n)  # from the Earth's centre
         self.radius = ca.sqrt(ca.sum1(self.absolute * self.absolute))
 
-    def acceleration(self) -> ca.SX:
-        """3 x nodes: the node accelerations relative to the frame [m/s^2]."""
+    def acceleration(self, applied: ca.SX | None = None) -> ca.SX:
+        """3 x nodes: the node accelerations relative to the frame [m/s^2], with the forces
+        ``applied`` to the nodes (3 x nodes [N], e.g. a distributed load's) if given."""
         pull = ca.repmat(self.tension / self.length, 3, 1) * self.d  # on the lower node of each segment
         zero = ca.SX.zeros(3, 1)
         force = ca.horzcat(pull, zero) - ca.horzcat(zero, pull)
+        if applied is not None:
+            force += applied
         gravity = -ca.repmat(self.mu / self.radius**3, 3, 1) * self.absolute
         axis = ca.vertcat(0.0, 0.0, self.w)
         frame = ca.SX.zeros(3, self.n_nodes)
@@ -149,16 +153,24 @@ def chain_functions(n_nodes: int, air_points: int = 0) -> dict[str, ca.Function]
     other outputs empty), ``tension(x, p)`` -> segment tensions [N]
     (1 x segments), ``energy(x, p)`` [J]."""
     sym = ChainSymbols(n_nodes, air_points)
-    t, empty = ca.SX.sym("t"), ca.SX(0, 1)
-    derivative = ca.vertcat(sym.x[3 * n_nodes :], ca.vec(sym.acceleration()))
     return {
-        "ode": ca.Function(
-            "tc_beads",
-            [t, sym.x, empty, sym.p, empty],
-            [derivative, empty, empty, empty],
-            ["t", "x", "z", "p", "u"],
-            ["ode", "alg", "quad", "zero"],
-        ),  # fmt: skip
+        "ode": ode_function("tc_beads", sym, sym.acceleration()),
         "tension": ca.Function("bead_tension", [sym.x, sym.p], [sym.tension], ["x", "p"], ["tension"]),
         "energy": ca.Function("bead_energy", [sym.x, sym.p], [sym.energy()], ["x", "p"], ["energy"]),
     }
+
+
+def ode_function(name: str, sym: ChainSymbols, acceleration: ca.SX, extra: ca.SX | None = None) -> ca.Function:
+    """``name(t, x, z, p, u) -> ([v; a], alg, quad, zero)`` (CasADi's integrator form; z, u and the
+    other outputs empty) for the node accelerations ``acceleration`` (3 x nodes) of ``sym``'s chain;
+    ``extra``: more parameters appended to p."""
+    empty = ca.SX(0, 1)
+    derivative = ca.vertcat(sym.x[3 * sym.n_nodes :], ca.vec(acceleration))
+    p = sym.p if extra is None else ca.vertcat(sym.p, extra)
+    return ca.Function(
+        name,
+        [sym.t, sym.x, empty, p, empty],
+        [derivative, empty, empty, empty],
+        ["t", "x", "z", "p", "u"],
+        ["ode", "alg", "quad", "zero"],
+    )

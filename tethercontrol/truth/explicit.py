@@ -39,9 +39,10 @@ VERLET_LOOP = """
 #include <stdlib.h>
 #include <math.h>
 CASADI_SYMBOL_EXPORT casadi_int %(name)s_verlet(casadi_real* x, const casadi_real* p, const casadi_int* steps,
-                                               const casadi_real* dt, casadi_int intervals, casadi_real* out) {
+                                               const casadi_real* dt, casadi_int intervals, casadi_real* out,
+                                               casadi_real start) {
   casadi_int sz_arg, sz_res, sz_iw, sz_w, i, j, k, n = %(n)d, done = -1;
-  casadi_real t = 0.0, h;
+  casadi_real t = start, h, interval_start = start;
   int flag = %(name)s_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
   const casadi_real** arg = malloc(sizeof(casadi_real*) * (sz_arg > 5 ? sz_arg : 5));
   casadi_real** res = malloc(sizeof(casadi_real*) * (sz_res > 4 ? sz_res : 4));
@@ -58,6 +59,7 @@ CASADI_SYMBOL_EXPORT casadi_int %(name)s_verlet(casadi_real* x, const casadi_rea
     h = dt[k];
     for (j = 0; j < steps[k] && !flag; ++j) {
       for (i = 0; i < n; ++i) { v[i] += 0.5 * h * a[i]; r[i] += h * v[i]; }
+      t = interval_start + (j + 1) * h;
       flag = %(name)s(arg, res, iw, w, 0);
       for (i = 0; i < n; ++i) v[i] += 0.5 * h * a[i];
     }
@@ -65,6 +67,7 @@ CASADI_SYMBOL_EXPORT casadi_int %(name)s_verlet(casadi_real* x, const casadi_rea
       if (!isfinite(x[i])) flag = 2;
       out[k * 2 * n + i] = x[i];
     }
+    interval_start += steps[k] * h;
     if (!flag) done = k;
   }
   free(arg); free(res); free(iw); free(w); free(derivative);
@@ -90,33 +93,34 @@ class _Loop:
         self._library = ctypes.CDLL(str(library))  # kept: the function lives as long as the library
         self._loop = getattr(self._library, f"{name}_verlet")
         self._loop.restype = ctypes.c_longlong
-        self._loop.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_longlong, ctypes.c_void_p]
+        self._loop.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double]
         self.n_states = n_states
 
-    def __call__(self, x0, p, steps, h) -> tuple[np.ndarray, int]:
+    def __call__(self, x0, p, steps, h, start: float = 0.0) -> tuple[np.ndarray, int]:
         x = np.array(x0, dtype=np.float64)
         p, steps, h = (np.ascontiguousarray(a, dtype=d) for a, d in ((p, np.float64), (steps, np.int64), (h, np.float64)))
         out = np.empty((len(steps), self.n_states))
-        done = self._loop(x.ctypes.data, p.ctypes.data, steps.ctypes.data, h.ctypes.data, len(steps), out.ctypes.data)
+        done = self._loop(x.ctypes.data, p.ctypes.data, steps.ctypes.data, h.ctypes.data, len(steps), out.ctypes.data, start)
         return out, int(done)
 
 
-def _interpreted(function: ca.Function, x0, p, steps, h) -> tuple[np.ndarray, int]:
+def _interpreted(function: ca.Function, x0, p, steps, h, start: float = 0.0) -> tuple[np.ndarray, int]:
     """The same steps through the interpreted Function (no C compiler)."""
     x = np.array(x0, float)
     n = len(x) // 2
     out = np.empty((len(steps), len(x)))
 
-    def acceleration() -> np.ndarray:
-        return np.array(function(0.0, x, [], p, [])[0]).ravel()[n:]
+    def acceleration(t: float) -> np.ndarray:
+        return np.array(function(t, x, [], p, [])[0]).ravel()[n:]
 
-    a = acceleration()
+    a, interval_start = acceleration(start), start
     for k, (count, dt) in enumerate(zip(steps, h, strict=True)):
-        for _ in range(int(count)):
+        for j in range(int(count)):
             x[n:] += 0.5 * dt * a
             x[:n] += dt * x[n:]
-            a = acceleration()
+            a = acceleration(interval_start + (j + 1) * dt)
             x[n:] += 0.5 * dt * a
+        interval_start += int(count) * dt
         out[k] = x
         if not np.all(np.isfinite(x)):
             return out, k
@@ -146,5 +150,5 @@ def verlet(
     steps, h = step_plan(times, highest_rate)
     loop = _compiled_loop(name, key, build, len(x0))
     if loop is None:
-        return _interpreted(build(), x0, p, steps, h)
-    return loop(x0, p, steps, h)
+        return _interpreted(build(), x0, p, steps, h, float(times[0]))
+    return loop(x0, p, steps, h, float(times[0]))

@@ -43,6 +43,7 @@ from tethercontrol.truth.dynamics import chain_functions
 from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
+from tethercontrol.truth.loads import DistributedLoad, loaded_ode
 
 # The most periods of the chain's highest axial mode a run may span: CVODES Adams takes about 22
 # steps per period at about 38,000 steps a second for TECS's 64 nodes here, a run of about 20
@@ -114,8 +115,12 @@ class RightHandSide:
         return compiled(self.name, self.key, self.build, derivatives)
 
 
-def chain_right_hand_side(chain: BeadChain) -> RightHandSide:
-    """The chain's own equations (``dynamics.chain_functions``; perturbed where the system says)."""
+def chain_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None) -> RightHandSide:
+    """The chain's own equations (``dynamics.chain_functions``; perturbed where the system says), with
+    a distributed ``load`` on its tethers if given (``loads.py``)."""
+    if load is not None:
+        function, digest = loaded_ode(chain, load)
+        return RightHandSide("tc_beads_loaded", ("beads_loaded", chain.n_nodes, chain.air_points, digest), lambda: function)
     key = ("beads", chain.n_nodes) + (("perturbed", chain.air_points) if chain.air_points else ())
     return RightHandSide("tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.air_points)["ode"])
 
@@ -184,6 +189,7 @@ def simulate_beads(
     chunk: int = 400,
     max_steps: int = 10**8,
     refine_snaps: bool = True,
+    load: DistributedLoad | None = None,
 ) -> BeadResult:
     """Integrate the bead model of ``system`` for ``duration`` seconds from t = 0.
 
@@ -217,6 +223,9 @@ def simulate_beads(
     refine_snaps
         Locate every snap's peak tension between the output times (:func:`refine_peaks`); off: the
         largest at the output times.
+    load
+        A distributed load on the tethers, ``load(r, v, t, tangent, tether)`` -> N/m (inertial; CasADi
+        SX expressions, ``truth.loads``), e.g. a Lorentz force; default none.
 
     Returns
     -------
@@ -228,14 +237,22 @@ def simulate_beads(
     Raises
     ------
     InputError
-        ``duration``, ``beads``, ``method``, ``t_eval``, or a system the model lacks (its field named).
+        ``duration``, ``beads``, ``method``, ``t_eval``, ``load``, or a system the model lacks (its
+        field named).
     SimulationError
-        CVODES failed; ``error.result`` holds the result up to there.
+        The integration failed; ``error.result`` holds the result up to there.
     """
     start = prepared_run(system, duration, beads, initial, damped, t_eval)
     chain, x, outputs = start.chain, start.x, start.outputs
     parameters = chain.parameters(start.damping, perturbed=bool(chain.air_points))
     options = {**start.integration(method, rtol, atol), "max_steps": max_steps}
+    if load is not None:
+        options["right_hand_side"] = chain_right_hand_side(chain, load)
+        start_rates = np.array(options["right_hand_side"].build()(0.0, x, [], parameters, [])[0]).ravel()
+        if not np.all(np.isfinite(start_rates)):
+            raise InputError(
+                "load", "is not finite at the initial state: use CasADi's functions (ca.sqrt, ca.sin); math's give nan on SX"
+            )
     run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
     result = _result(chain, run, parameters, refine_snaps, **options)
     if run.status == "failed":
@@ -311,7 +328,7 @@ def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.
     stats = {"steps": steps, "residual_evaluations": steps + 1, "integrator_calls": 1}
     status, message = "completed", ""
     if reached < len(outputs) - 1:
-        status, message = "failed", f"Verlet steps left finite numbers after t = {outputs[reached]:.6g} s"
+        status, message = "failed", f"Verlet: the state is not finite after t = {outputs[reached]:.6g} s"
     stats["wall_time"] = time.perf_counter() - start
     return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats)
 

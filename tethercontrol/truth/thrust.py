@@ -32,7 +32,7 @@ from tethercontrol.sim.result import SimulationError
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
-from tethercontrol.truth.dynamics import ChainSymbols
+from tethercontrol.truth.dynamics import ChainSymbols, ode_function
 from tethercontrol.truth.simulate import BeadResult, RightHandSide, _result, integrate, prepared_run
 
 AXES = "xyz"
@@ -50,7 +50,6 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], air_points: int =
     origin 0: the frame of ``simulate_beads``), where the nodes' mean velocity is the inertial V_c."""
     sym = ChainSymbols(n_nodes, air_points)
     thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
-    t, empty = ca.SX.sym("t"), ca.SX(0, 1)
     masses = sym.masses
     total = ca.sum2(masses)
     position = ca.sum2(sym.absolute * ca.repmat(masses, 3, 1)) / total
@@ -59,18 +58,10 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], air_points: int =
     normal = ca.cross(position, velocity)
     z_axis = normal / ca.norm_2(normal)
     y_axis = ca.cross(z_axis, x_axis)
-    acceleration = sym.acceleration()
+    applied = ca.SX.zeros(3, n_nodes)
     for b, node in enumerate(body_nodes):
-        force = x_axis * thrust[3 * b] + y_axis * thrust[3 * b + 1] + z_axis * thrust[3 * b + 2]
-        acceleration[:, node] += force / masses[node]
-    derivative = ca.vertcat(sym.x[3 * n_nodes :], ca.vec(acceleration))
-    return ca.Function(
-        "tc_beads_thrust",
-        [t, sym.x, empty, ca.vertcat(sym.p, thrust), empty],
-        [derivative, empty, empty, empty],
-        ["t", "x", "z", "p", "u"],
-        ["ode", "alg", "quad", "zero"],
-    )  # fmt: skip
+        applied[:, node] = x_axis * thrust[3 * b] + y_axis * thrust[3 * b + 1] + z_axis * thrust[3 * b + 2]
+    return ode_function("tc_beads_thrust", sym, sym.acceleration(applied), extra=thrust)
 
 
 def _thrust_right_hand_side(chain: BeadChain) -> RightHandSide:

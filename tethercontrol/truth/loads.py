@@ -1,0 +1,63 @@
+"""Distributed loads on the bead model's tethers: a user's force per unit length, e.g. the Lorentz
+force I t x B of a current in the geomagnetic field.
+
+A load is a callable ``load(r, v, t, tangent, tether)`` of CasADi SX expressions: the inertial
+position r [m] (from the Earth's centre, the bead model's perifocal axes) and velocity v [m/s] of a
+point of the tether, the time t [s], the tether's unit tangent there (from body j towards body j + 1)
+and the tether's number j (1-based, a Python int); it returns the force per unit length [N/m] on
+the tether there, a 3-vector in the same axes, written with CasADi's operations (``ca.cross``,
+``ca.dot``, arithmetic, ``ca.sin`` ...; numpy's functions do not take SX). Each segment feels it at its
+midpoint (the mean of its end nodes' r and v) times its stretched length, half on each end node: the
+midpoint rule, second order in the segment length.
+
+The right-hand side with a load is built per load (its SX expression) and compiled once per its
+serialised form, so one load compiles once across processes (``compiled.py`` keys on it). Its work is
+not in the result's ``energy``, which stays the chain's own.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from collections.abc import Callable
+
+import casadi as ca
+import numpy as np
+
+from tethercontrol.errors import InputError
+from tethercontrol.truth.chain import BeadChain
+from tethercontrol.truth.dynamics import ChainSymbols, ode_function
+
+DistributedLoad = Callable[[ca.SX, ca.SX, ca.SX, ca.SX, int], ca.SX]
+
+
+def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.ndarray) -> ca.SX:
+    """3 x nodes [N]: the load of every segment (module docstring) on its end nodes; ``segment_tethers``
+    gives each segment's tether, 1-based. InputError naming ``load`` when it is not a callable of
+    that form."""
+    if not callable(load):
+        raise InputError("load", f"must be a callable load(r, v, t, tangent, tether) -> N/m (got {load!r:.80})")
+    middle = 0.5 * (sym.absolute[:, 1:] + sym.absolute[:, :-1])
+    velocity = 0.5 * (sym.v[:, 1:] + sym.v[:, :-1])
+    forces = ca.SX.zeros(3, sym.n_nodes)
+    for m, tether in enumerate(int(j) for j in segment_tethers):
+        tangent = sym.d[:, m] / sym.length[m]
+        try:
+            per_length = ca.SX(load(middle[:, m], velocity[:, m], sym.t, tangent, tether))
+        except Exception as exc:  # a user's callable: say what went wrong, naming the argument
+            raise InputError(
+                "load", f"failed on CasADi SX arguments ({type(exc).__name__}: {exc}); use CasADi's operations"
+            ) from None
+        if per_length.shape not in ((3, 1), (1, 3)):
+            raise InputError("load", f"must return a 3-vector of force per unit length (got shape {per_length.shape})")
+        half = 0.5 * ca.vec(per_length) * sym.length[m]
+        forces[:, m] += half
+        forces[:, m + 1] += half
+    return forces
+
+
+def loaded_ode(chain: BeadChain, load: DistributedLoad) -> tuple[ca.Function, str]:
+    """The chain's ``ode(t, x, z, p, u)`` with ``load`` on its tethers (named ``tc_beads_loaded``) and
+    the digest of its serialised form (the compiled library's key)."""
+    sym = ChainSymbols(chain.n_nodes, chain.air_points)
+    function = ode_function("tc_beads_loaded", sym, sym.acceleration(load_forces(sym, load, chain.tether_of_segment + 1)))
+    return function, hashlib.sha256(function.serialize().encode()).hexdigest()[:24]
