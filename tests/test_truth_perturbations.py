@@ -5,7 +5,6 @@ system file's keys. Tolerances are set from the measured agreement, the margin s
 
 import dataclasses
 import math
-import warnings
 
 import casadi as ca
 import numpy as np
@@ -274,19 +273,11 @@ def test_j2_needs_a_surface_radius():
     assert error.value.field == "perturbations.j2"
 
 
-def test_the_design_model_says_it_leaves_the_perturbations_out():
-    system = tc.loads_system(PERTURBED)
-    with pytest.warns(RuntimeWarning, match='truth="beads"'):
-        tc.simulate(system, 10.0, progress=False)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        tc.simulate(dumbbell(), 10.0, progress=False)  # nothing declared, nothing said
-
-
 def test_simulate_beads_runs_the_truth_model_with_the_perturbations(tmp_path, capsys):
     """``simulate FILE --beads K`` runs the bead model, through a slack phase (compressed 50 m at
-    t = 0) with its snap loads printed; without ``--beads`` the design model says what it leaves out
-    and stops at the slack (exit 3), naming the ``--beads`` command; a bad count exits 2 naming it."""
+    t = 0) with its snap loads printed; without ``--beads`` the design model says that its orbit is
+    prescribed and stops at the slack (exit 3), naming the ``--beads`` command; a bad count exits 2
+    naming it."""
     path = tmp_path / "dragged.toml"
     path.write_text(PERTURBED + "[initial]\nxi = [[-50.0]]\n")
     assert cli.main(["simulate", str(path), "--duration", "600", "--beads", "3"]) == 0
@@ -294,7 +285,7 @@ def test_simulate_beads_runs_the_truth_model_with_the_perturbations(tmp_path, ca
     assert "status completed" in out and "snap load: tether 1 segment" in out
     assert cli.main(["simulate", str(path), "--duration", "600", "--no-progress"]) == cli.EXIT_SLACK
     err = capsys.readouterr().err
-    assert "leaves out the file's [perturbations]" in err and f"tethercontrol simulate {path} --beads" in err
+    assert "on its prescribed orbit" in err and f"tethercontrol simulate {path} --beads" in err
     assert cli.main(["simulate", str(path), "--duration", "600", "--beads", "0"]) == cli.EXIT_BAD_INPUT
     assert "--beads" in capsys.readouterr().err
 

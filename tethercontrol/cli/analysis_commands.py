@@ -52,7 +52,7 @@ def info_command(args: argparse.Namespace) -> int:
     if system.truth_beads:
         print("truth model: beads per tether " + ", ".join(str(k) for k in system.truth_beads))
     if system.perturbations.any:
-        print("perturbations (bead model only): " + perturbations_line(system))
+        print("perturbations: " + perturbations_line(system))
     print("coordinates: " + ", ".join(coordinates.names))
     print("inputs: " + ", ".join(input_names(system)))
     return 0

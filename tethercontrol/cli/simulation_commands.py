@@ -34,7 +34,8 @@ def simulate_command(args: argparse.Namespace) -> int:
     truth = {"truth": "beads", "beads": args.beads} if args.beads else {}
     if system.perturbations.any and not truth:
         print(
-            "note: the design model leaves out the file's [perturbations]; --beads K runs the bead truth model with them",
+            "note: the design model applies the file's [perturbations] on its prescribed orbit (what they do to the "
+            "orbit itself is left out); --beads K runs the bead truth model, whose orbit they perturb",
             file=sys.stderr,
         )
     try:

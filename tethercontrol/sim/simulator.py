@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import numbers
 import time
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -29,6 +28,7 @@ from tethercontrol.analysis.equilibrium import reference_equilibrium
 from tethercontrol.analysis.linear import damping_coefficient
 from tethercontrol.errors import InputError
 from tethercontrol.model.compiled import compiled
+from tethercontrol.model.perturbation_forces import perturbation_function, perturbation_key
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
 from tethercontrol.sim.actuation import actuator_parameters, lag_rate, lagged_rows
@@ -155,6 +155,7 @@ def _dae_function(model: Model, controller: ContinuousController | None, actuato
     key = None if controller is None else controller.structure()
     functions = model.functions
     n, m = model.n_q, len(lagged)
+    perturbations = perturbation_function(model)
 
     def commanded_function() -> ca.Function:
         x, t, p_c, u = ca.SX.sym("x", 2 * n + m), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
@@ -177,6 +178,8 @@ def _dae_function(model: Model, controller: ContinuousController | None, actuato
         t, c, p, p_c = ca.SX.sym("t"), ca.SX.sym("c"), ca.SX.sym("p", model.p.size), ca.SX.sym("p_c", values.size)
         p_a = ca.SX.sym("p_a", 2 * m)
         residual = functions.expanded("residual")(x[:n], x[n : 2 * n], a, applied(x, t, p_c, u), t, c, p)
+        if perturbations is not None:  # M a = f + Q: numbers folded in, keyed by them
+            residual -= perturbations(x[:n], x[n : 2 * n], t)
         if model.specialise:  # the numbers as constants, folded into the code
             residual = ca.substitute(residual, p, ca.DM(model.p))
         # Common subexpressions of the inlined tether templates shared: half the instructions.
@@ -191,7 +194,9 @@ def _dae_function(model: Model, controller: ContinuousController | None, actuato
             ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
         )  # fmt: skip
 
-    values_key = tuple(model.p) if model.specialise else None
+    values_key = tuple(model.p) if model.specialise or perturbations is not None else None
+    if perturbations is not None:
+        values_key = (values_key, perturbation_key(model))
 
     def build() -> tuple[ca.Function, ca.Function, ca.Function]:
         commanded = commanded_function()
@@ -225,6 +230,7 @@ class Integrator:
             self.options["suppress_algebraic"] = True
         self.stats = {"steps": 0, "residual_evaluations": 0, "jacobian_evaluations": 0, "integrator_calls": 0}
         self.step: float | None = None  # the step size [s] the last call ended with
+        self.perturbations = perturbation_function(model)  # Q(q, q', t) of J2 and drag, or None
 
     def applied(self, x: np.ndarray, t: float, u: np.ndarray) -> np.ndarray:
         if not self.dae.sets_inputs:
@@ -232,8 +238,13 @@ class Integrator:
         return np.array(self.dae.applied(x, t, self.dae.parameters, u)).ravel()
 
     def consistent_z(self, t: float, x: np.ndarray, u: np.ndarray) -> np.ndarray:
-        n = self.model.n_q
-        return self.model.acceleration(x[:n], x[n : 2 * n], self.applied(x, t, u), t, self.setup.damping)
+        n, model = self.model.n_q, self.model
+        a = model.acceleration(x[:n], x[n : 2 * n], self.applied(x, t, u), t, self.setup.damping)
+        if self.perturbations is None:
+            return a
+        q = x[:n]
+        extra = np.array(self.perturbations(q, x[n : 2 * n], t)).ravel()
+        return a + np.linalg.solve(np.array(model.mass_matrix(q, t)), extra)
 
     def state_rate(self, t: float, x: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
         """x' = [v; a; w'] at (t, x, z) under the held ``u``: IDAS's consistent initial derivatives."""
@@ -357,13 +368,6 @@ def simulate(
     outputs = _output_times(duration, t_eval)
     model = model_of(system)
     system = model.system
-    if system.perturbations.any:
-        warnings.warn(
-            f"{system.name} declares perturbations (J2, drag), which the assumed-mode model does not apply: "
-            'run it with truth="beads" to include them',
-            RuntimeWarning,
-            stacklevel=2,
-        )
     actuators = checked_actuators(actuators, model.input_names, "model")
     check_controller(model, controller)
     check_latencies(controller, duration)

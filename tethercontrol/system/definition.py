@@ -120,8 +120,9 @@ class TetheredSystem:
         Beads per tether of the bead truth model (the system file's ``[truth] beads``), one integer
         >= 1 per tether; empty: not declared (``tc.simulate(..., truth="beads")`` then uses 20).
     perturbations : Perturbations
-        J2 and the atmosphere (the system file's ``[perturbations]``); the bead truth model applies
-        them, the assumed-mode model does not (docs/truth-model.md, Perturbations).
+        J2 and the atmosphere (the system file's ``[perturbations]``): forces on every bead of the
+        truth model, generalised forces of the assumed-mode model on its prescribed orbit
+        (docs/truth-model.md, Perturbations).
     """
 
     bodies: tuple[Body, ...]
