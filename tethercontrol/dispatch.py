@@ -4,8 +4,9 @@
 every argument as documented there). ``truth="beads"`` runs the same call in the bead truth model
 (``tethercontrol.truth``): K beads per tether from ``beads=``, else the system's ``[truth] beads``,
 else :data:`DEFAULT_BEADS`; a sampled controller and thrust ``inputs`` run through
-``simulate_beads_controlled``, the rest through ``simulate_beads`` (their own tolerances unless
-``rtol``/``atol`` are given). What the bead model cannot run is refused before any work, naming the
+``simulate_beads_controlled``, the rest through ``simulate_beads`` (their own integrator: Verlet
+undamped, BDF damped, CVODES Adams at ``rtol``/``atol`` when those are given), with a distributed
+``load`` if given. What the bead model cannot run is refused before any work, naming the
 argument: a continuous controller, inputs other than thrust, and the design simulator's own options
 (``on_slack``, ``chunk``, ``seed``, ``actuators``). The bead model shows no progress bar (``progress`` is accepted).
 """

@@ -17,16 +17,16 @@ segment, e <= 0, carries nothing, and a tether cannot push). Node m feels + T d 
 slack limit, its derivative jumps). Each node also feels - mu m r / |r|^3 and, for w != 0, the
 Coriolis and centrifugal forces - 2 m w x v - m w x (w x r).
 
-Perturbed chains (``air_points`` = M > 0, the inertial frame only: w = 0) append to p the perturbation
-parameters [C_J2 = mu J2 R^2, the pole k (3), the air's rate w_a, the density table's M radii r_i
-(increasing) and M values ln rho_i, the drag factors
-C_D A / 2 of the nodes, the drag factors C_D d / 2 of the segments] and add to every node
-- (3 C_J2 / (2 r^5)) ((1 - 5 (r.k)^2 / r^2) r + 2 (r.k) k) (the gradient of the J2 potential, whose
-energy C_J2 m (3 (r.k)^2 / r^2 - 1) / (2 r^3) ``energy`` then includes) and the drag
-- rho |v_r| v_r C_D A / 2 of the air, ln rho piecewise linear in |r| through the table (extrapolated
-beyond its ends), moving at w_a k x r; a segment
-feels the cross-flow drag - rho |v_n| v_n |d| C_D d / 2 at its midpoint (v_n the midpoint's air-
-relative velocity normal to d), half on each end node.
+Perturbed chains (``air_points`` = M > 0; the inertial frame only, w = 0) append to p the
+perturbation parameters [C_J2 = mu J2 R^2, the pole k (3), the air's rate w_a, the density table's M
+radii r_i (increasing) and M values ln rho_i, the drag factors C_D A / 2 of the nodes, the drag
+factors C_D d / 2 of the segments] and add to every node the J2 acceleration
+- (3 C_J2 / (2 r^5)) ((1 - 5 (r.k)^2 / r^2) r + 2 (r.k) k) (minus the gradient of the potential
+C_J2 (3 (r.k)^2 / r^2 - 1) / (2 r^3) per unit mass, which ``energy`` then includes) and the drag
+- rho |v_r| v_r C_D A / 2 of the air (ln rho piecewise linear in |r| through the table, extrapolated
+beyond its ends; the air moving at w_a k x r). A segment feels the cross-flow drag
+- rho |v_n| v_n |d| C_D d / 2 at its midpoint (v_n the midpoint's air-relative velocity normal to d),
+half on each end node.
 """
 
 from __future__ import annotations
