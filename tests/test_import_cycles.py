@@ -106,7 +106,7 @@ def test_the_import_graph_is_read():
     assert "tethercontrol.system.definition" in graph["tethercontrol.system.files"]
     assert "tethercontrol.analysis.mode_kinds" in graph["tethercontrol.analysis.linear"]
     assert "tethercontrol.analysis.linear" in graph["tethercontrol.controllers.linear_quadratic"]
-    assert "tethercontrol.sim.simulator" in graph["tethercontrol.cli.simulation_commands"]  # imported inside simulate_command
+    assert "tethercontrol.dispatch" in graph["tethercontrol.cli.simulation_commands"]  # imported inside simulate_command
     assert "tethercontrol.sweeps.spec" in graph["tethercontrol.sweeps.engine"]  # a subpackage's modules too
 
 
