@@ -31,7 +31,7 @@ from tethercontrol.model.compiled import compiled
 from tethercontrol.model.perturbation_forces import perturbation_function, perturbation_key
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
-from tethercontrol.sim.actuation import actuator_parameters, lag_rate, lagged_rows
+from tethercontrol.sim.actuation import Delivery, accelerated, actuator_parameters, lag_rate, lagged_rows
 from tethercontrol.sim.contract import (
     ContinuousController,
     MeasuredController,
@@ -139,7 +139,8 @@ class _Dae:
     parameters: np.ndarray  # the controller's parameter values
     sets_inputs: bool  # a continuous law or an actuator: else the plant sees the held inputs as they are
     lagged: tuple[int, ...]  # the inputs the actuators drive (their forces are the states after [q; v])
-    actuator_parameters: np.ndarray  # [omega; rate limit] (sim/actuation.py)
+    actuator_parameters: np.ndarray  # [omega; rate limit; k; acceleration limit] (sim/actuation.py)
+    limited: tuple[int, ...] = ()  # the actuators with an acceleration limit (their rates follow the forces in x)
 
 
 def _dae_function(model: Model, controller: ContinuousController | None, actuators: tuple[Actuator, ...] = ()) -> _Dae:
@@ -151,14 +152,16 @@ def _dae_function(model: Model, controller: ContinuousController | None, actuato
     structure."""
     values = np.zeros(0) if controller is None else np.asarray(controller.parameters(), float).ravel()
     rows = controlled_rows(model, controller)
-    lagged = lagged_rows(model, actuators)
+    lagged, limited = lagged_rows(model, actuators), accelerated(actuators)
+    shape = (lagged, limited) if limited else lagged  # the compiled function's key: as before without rate states
     key = None if controller is None else controller.structure()
     functions = model.functions
     n, m = model.n_q, len(lagged)
+    states = 2 * n + m + len(limited)
     perturbations = perturbation_function(model)
 
     def commanded_function() -> ca.Function:
-        x, t, p_c, u = ca.SX.sym("x", 2 * n + m), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
+        x, t, p_c, u = ca.SX.sym("x", states), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
         law = ca.SX(0, 1) if controller is None else controller.law(model, x[: 2 * n], t, p_c)
         if law.shape != (len(rows), 1):
             raise ValueError(
@@ -170,13 +173,13 @@ def _dae_function(model: Model, controller: ContinuousController | None, actuato
         if not lagged:
             return commanded
         x, t, p_c, u = commanded.sx_in()
-        forces = ca.vertsplit(x[2 * n :])
+        forces = ca.vertsplit(x[2 * n : 2 * n + m])
         return ca.Function("applied", [x, t, p_c, u], [with_controlled(commanded(x, t, p_c, u), lagged, forces)])
 
     def dae_function(commanded: ca.Function, applied: ca.Function) -> ca.Function:
-        x, a, u = ca.SX.sym("x", 2 * n + m), ca.SX.sym("a", n), ca.SX.sym("u", model.n_u)
+        x, a, u = ca.SX.sym("x", states), ca.SX.sym("a", n), ca.SX.sym("u", model.n_u)
         t, c, p, p_c = ca.SX.sym("t"), ca.SX.sym("c"), ca.SX.sym("p", model.p.size), ca.SX.sym("p_c", values.size)
-        p_a = ca.SX.sym("p_a", 2 * m)
+        p_a = ca.SX.sym("p_a", 2 * (m + len(limited)))
         residual = functions.expanded("residual")(x[:n], x[n : 2 * n], a, applied(x, t, p_c, u), t, c, p)
         if perturbations is not None:  # M a = f + Q: numbers folded in, keyed by them
             residual -= perturbations(x[:n], x[n : 2 * n], t)
@@ -188,7 +191,7 @@ def _dae_function(model: Model, controller: ContinuousController | None, actuato
         ode = ca.vertcat(x[n : 2 * n], a)
         if lagged:
             command = commanded(x, t, p_c, u)
-            ode = ca.vertcat(ode, lag_rate(ca.vertcat(*[command[k] for k in lagged]), x[2 * n :], p_a))
+            ode = ca.vertcat(ode, lag_rate(ca.vertcat(*[command[k] for k in lagged]), x[2 * n :], p_a, limited))
         return ca.Function(
             "tc_dae", [t, x, a, ca.vertcat(c, p, p_c, p_a), u], [ode, residual, empty, empty],
             ["t", "x", "z", "p", "u"], ["ode", "alg", "quad", "zero"],
@@ -201,11 +204,11 @@ def _dae_function(model: Model, controller: ContinuousController | None, actuato
     def build() -> tuple[ca.Function, ca.Function, ca.Function]:
         commanded = commanded_function()
         applied = applied_function(commanded)
-        dae = compiled("tc_dae", (model.structure, key, rows, values_key, lagged), lambda: dae_function(commanded, applied))
+        dae = compiled("tc_dae", (model.structure, key, rows, values_key, shape), lambda: dae_function(commanded, applied))
         return dae, applied, commanded
 
-    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, lagged), build)
-    return _Dae(dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators))
+    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape), build)
+    return _Dae(dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators), limited)
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:
@@ -252,7 +255,7 @@ class Integrator:
         if not dae.lagged:
             return np.concatenate([x[n:], z])
         command = np.array(dae.commanded(x, t, dae.parameters, u)).ravel()[list(dae.lagged)]
-        return np.concatenate([x[n : 2 * n], z, lag_rate(command, x[2 * n :], dae.actuator_parameters)])
+        return np.concatenate([x[n : 2 * n], z, lag_rate(command, x[2 * n :], dae.actuator_parameters, dae.limited)])
 
     def run(
         self, t0: float, times: np.ndarray, x: np.ndarray, z: np.ndarray, u: np.ndarray, *, keep_step: bool = False
@@ -339,9 +342,10 @@ def simulate(
         Seed of the sensor noise a ``MeasuredController`` is given (an integer >= 0): the same seed,
         the same readings.
     actuators
-        ``tc.Actuator`` lags (and rate limits) between the commands and the forces the plant sees, at
-        most one per input (``sim/actuation.py``); the result's ``inputs`` are the forces, its
-        ``command_<input>`` signals the commands. Default: none, the commands act as they are.
+        ``tc.Actuator`` lags (and rate, acceleration limits) between the commands and the forces the
+        plant sees, at most one per input (``sim/actuation.py``); latencies and impulse bits need a
+        sampled controller. The result's ``inputs`` are the forces, its ``command_<input>`` signals
+        the commands as the actuators receive them (quantized, delayed). Default: none.
 
     Returns
     -------
@@ -383,30 +387,34 @@ def simulate(
     samples = _sample_times(duration, sampled)
     readings = Readings(model, sampled.sensors, seed, setup.damping) if isinstance(sampled, MeasuredController) else None
     reading_times = set(readings.instants(samples)) if readings is not None else set()
-    boundaries = _segment_boundaries(outputs, duration, samples, chunk, [*breaks, *reading_times])
+    delivery = Delivery(model, actuators, controller, sampled_rows, samples, setup.inputs)  # latencies, impulse bits
+    arrivals = delivery.instants(duration)
+    boundaries = _segment_boundaries(outputs, duration, samples, chunk, [*breaks, *reading_times, *arrivals])
     sample_set = set(samples)
-    jumps = sample_set | set(breaks)  # where an input or a length law's acceleration may jump
+    jumps = sample_set | set(breaks) | arrivals  # where an input or a length law's acceleration may jump
 
     start = time.perf_counter()
-    x = np.concatenate([setup.x0, setup.inputs[list(dae.lagged)]])  # the actuators at rest at the held inputs
-    u_held = setup.inputs.copy()
+    x = np.concatenate([setup.x0, setup.inputs[list(dae.lagged)], np.zeros(len(dae.limited))])  # actuators at rest
+    u_held = u_plant = setup.inputs.copy()  # the controller's held inputs, and what the actuators receive
     plant = slice(0, 2 * model.n_q)  # x = [q; v] of the plant, before the actuators' forces
     record = Recorder(model, integ, readings, len(outputs))
 
     def sample(t: float) -> None:
         """Read the sensors due at ``t`` (under the inputs held until then), then, at a sample time,
-        the controller's new inputs."""
-        nonlocal u_held
+        the controller's new inputs, and what arrives at the actuators then."""
+        nonlocal u_held, u_plant
         if t in reading_times:
-            readings.read(t, x[plant], integ.applied(x, t, u_held))  # type: ignore[union-attr]
+            readings.read(t, x[plant], integ.applied(x, t, u_plant))  # type: ignore[union-attr]
         if t in sample_set:
             u_held = setup.inputs.copy()
             u_held[sampled_rows] = checked_input(sampled, t, x[plant], readings.at_sample(t) if readings else None)  # type: ignore[arg-type]
             record.estimated(t, sampled)
+            delivery.issue(t, u_held)
+        u_plant = delivery.at(t, u_held)
 
     sample(0.0)
-    z = integ.consistent_z(0.0, x, u_held)
-    record.add([0.0], x[None, :], z[None, :], u_held)
+    z = integ.consistent_z(0.0, x, u_plant)
+    record.add([0.0], x[None, :], z[None, :], u_plant)
     guards = run_guards(record, on_slack)
 
     def partial(status: str, message: str) -> SimulationResult:
@@ -421,17 +429,17 @@ def simulate(
             if t_a > 0.0:
                 sample(t_a)
             # Restart consistently: the held input or a length law's acceleration may jump here.
-            z = integ.consistent_z(t_a, x, u_held)
+            z = integ.consistent_z(t_a, x, u_plant)
             times = np.concatenate([outputs[(outputs > t_a) & (outputs < t_b)], [t_b]])
             try:
-                xs, zs = integ.run(t_a, times, x, z, u_held, keep_step=t_a not in jumps)
+                xs, zs = integ.run(t_a, times, x, z, u_plant, keep_step=t_a not in jumps)
             except RuntimeError as exc:
                 status, message = (
                     "failed",
                     f"integrator failed between t = {t_a:.6g} s and {t_b:.6g} s: {str(exc).splitlines()[-1]}",
                 )
                 break
-            stop = record_chunk(guards, integ, record, (t_a, x, z), (times, xs, zs), u_held, partial)
+            stop = record_chunk(guards, integ, record, (t_a, x, z), (times, xs, zs), u_plant, partial)
             if stop is not None:
                 status, message = stop
                 break
