@@ -8,6 +8,14 @@ the operating point), the closed loop in x and the lagged inputs' u is
     d/dt [dx; du_l] = [[A - B_d K_d, B_l], [-W K_l, -W]] [dx; du_l]
 
 (subscript l: the lagged inputs' columns of B and rows of K; d: the others; W = diag(omega)).
+
+In general each actuator is a linear element from its command to its force, xi' = F xi + G du_c,
+du = H xi, and the loop is d/dt [dx; xi] = [[A - B_d K_d, B_l H], [-G K_l, F]] [dx; xi]. The lag is
+F = -omega, G = omega, H = 1. An acceleration limit adds the force's rate r (``sim/actuation.py``):
+w' = r, r' = k (omega (y - w) - r), k = RATE_LOOP omega, its limit left out (it is not linear). A
+latency L puts the first-order Pade approximation e^(-s L) ~ (1 - s L / 2) / (1 + s L / 2) before the
+lag: p' = (2 / L) (du_c - p), y = 2 p - du_c (one state more; its phase lag 2 atan(w L / 2) is the
+delay's w L to 2 % up to w L = 0.5 and to 7 % at w L = 1). Rate limits and impulse bits are left out.
 ``actuated_loop(lin, K, actuators)`` gives its eigenvalues beside those of A - B K, and every design
 pole faster than the bandwidth of an actuator the design commands. Units: s, rad/s, SI states.
 """
@@ -18,10 +26,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.errors import InputError
-from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
+from tethercontrol.system.actuator_declarations import RATE_LOOP, Actuator, checked_actuators
 
 
 @dataclass(frozen=True)
@@ -33,7 +42,8 @@ class ActuatorCheck:
     actuators : tuple of Actuator
         The actuators on the inputs the design commands.
     design_poles, poles : numpy.ndarray
-        Eigenvalues [1/s] of A - B K, and of the loop through the lags (one more per actuator).
+        Eigenvalues [1/s] of A - B K, and of the loop through the lags (one more per actuator, and one
+        more for each acceleration limit and each latency).
     orbital_rate : float
         Omega_c [rad/s], the scale of the tables.
     beyond : tuple of (str, float, complex)
@@ -74,12 +84,12 @@ class ActuatorCheck:
         return "\n".join(lines)
 
     def to_dict(self) -> dict:
-        """JSON-ready: ``actuators`` (input, bandwidth [rad/s], ``beyond``: the design's fastest pole
-        is faster), ``stable``, the largest real parts [1/s] and both pole lists as (real, imag) pairs [1/s]."""
+        """JSON-ready: ``actuators`` (input, bandwidth [rad/s], the acceleration limit [N/s^2] and latency [s]
+        where set, ``beyond``: the design's fastest pole is faster), ``stable``, the largest real parts [1/s] and both pole lists as (real, imag) pairs [1/s]."""
         slow = {name for name, _, _ in self.beyond}
         design, lagged = self.largest_real_part
         return {
-            "actuators": [{"input": a.input, "bandwidth": a.bandwidth, "beyond": a.input in slow} for a in self.actuators],
+            "actuators": [_entry(a, a.input in slow) for a in self.actuators],
             "stable": self.stable,
             "largest_real_part": {"design": design, "with_actuators": lagged},
             "design_poles": [[float(p.real), float(p.imag)] for p in self.design_poles],
@@ -116,6 +126,17 @@ class ActuatorCheck:
         return fig
 
 
+def _entry(actuator: Actuator, beyond: bool) -> dict:
+    """An actuator as JSON: input, bandwidth [rad/s], the acceleration limit [N/s^2] and latency [s]
+    where it has them (the ones the check includes), and ``beyond``."""
+    entry: dict = {"input": actuator.input, "bandwidth": actuator.bandwidth}
+    if actuator.acceleration_limit is not None:
+        entry["acceleration_limit"] = actuator.acceleration_limit
+    if actuator.latency > 0.0:
+        entry["latency"] = actuator.latency
+    return entry | {"beyond": beyond}
+
+
 def actuated_loop(lin: LinearModel, gain: np.ndarray, actuators: Sequence[Actuator]) -> ActuatorCheck:
     """The loop du_c = -K dx closed through the lags of ``actuators`` (module docstring).
 
@@ -141,14 +162,36 @@ def actuated_loop(lin: LinearModel, gain: np.ndarray, actuators: Sequence[Actuat
     chosen = checked_actuators(actuators, lin.input_names, "design")
     rows = [lin.input_names.index(a.input) for a in chosen]
     direct = [k for k in range(m) if k not in rows]
-    omega = np.diag([a.bandwidth for a in chosen])
+    F, G, H = element(chosen)
     closed = np.block(
         [
-            [lin.A - lin.B[:, direct] @ gain[direct], lin.B[:, rows]],
-            [-omega @ gain[rows], -omega],
+            [lin.A - lin.B[:, direct] @ gain[direct], lin.B[:, rows] @ H],
+            [-G @ gain[rows], F],
         ]
     )
     design_poles = np.linalg.eigvals(lin.A - lin.B @ gain)
     fastest = design_poles[np.argmax(np.abs(design_poles))]
     beyond = tuple((a.input, a.bandwidth, complex(fastest)) for a in chosen if abs(fastest) > a.bandwidth)
     return ActuatorCheck(tuple(chosen), design_poles, np.linalg.eigvals(closed), lin.orbital_rate, beyond)
+
+
+def element(actuators: Sequence[Actuator]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(F, G, H) of the actuators' linear elements side by side, xi' = F xi + G du_c, du = H xi
+    (module docstring): per actuator its force, then its rate (an acceleration limit), then its
+    Pade state (a latency)."""
+    blocks = []
+    for a in actuators:
+        omega, lag = a.bandwidth, a.latency
+        if a.acceleration_limit is None:  # w' = omega (y - w)
+            f, g, h = np.array([[-omega]]), np.array([[omega]]), np.array([[1.0]])
+        else:  # w' = r, r' = k (omega (y - w) - r)
+            k = RATE_LOOP * omega
+            f, g, h = np.array([[0.0, 1.0], [-k * omega, -k]]), np.array([[0.0], [k * omega]]), np.array([[1.0, 0.0]])
+        if lag > 0.0:  # y = 2 p - du_c, p' = (2 / L) (du_c - p): the element sees y
+            f = np.block([[f, 2.0 * g], [np.zeros((1, f.shape[0])), np.array([[-2.0 / lag]])]])
+            g = np.vstack([-g, [[2.0 / lag]]])
+            h = np.hstack([h, [[0.0]]])
+        blocks.append((f, g, h))
+    if not blocks:
+        return np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0))
+    return tuple(scipy.linalg.block_diag(*parts) for parts in zip(*blocks, strict=True))  # type: ignore[return-value]
