@@ -225,3 +225,17 @@ def test_latencies_and_impulse_bits_need_a_sampled_controller(dumbbell_model):  
             progress=False,
             actuators=[tc.Actuator("thrust_2_z", 1.0, impulse_bit=0.1)],
         )
+
+
+def test_design_lqr_checks_a_latency_and_its_continuous_run_refuses_it(dumbbell_model):  # noqa: F811
+    """The continuous design's check has the Pade state (a 2 s delay behind a 1 rad/s lag under a pole
+    at 1.36 1/s: unstable, and warned); its nonlinear run cannot hold a delay and says so; the sampled
+    design runs it."""
+    inputs, actuator = ["thrust_2_y", "thrust_2_z"], tc.Actuator("thrust_2_y", 1.0, latency=2.0)
+    with pytest.warns(RuntimeWarning, match="the loop is UNSTABLE"):
+        study = tc.design_lqr(dumbbell_model, inputs, actuators=[actuator])
+    assert len(study.actuator_check.poles) == study.lin.A.shape[0] + 2
+    with pytest.raises(InputError, match=re.escape("actuators[0].latency: needs a sampled controller")):
+        study.run(100.0, compare=False)
+    sampled = tc.design_lqr(dumbbell_model, inputs, sample_time=10.0, actuators=[actuator], duration=100.0, compare=False)
+    assert sampled.actuator_check is None and sampled.runs["LQR"].status == "completed"

@@ -155,10 +155,12 @@ def design_lqr(
     progress
         Show the simulator's progress bars.
     actuators
-        The actuators of the inputs (``tc.Actuator``: input, bandwidth [rad/s], rate limit): a
-        continuous design is checked against their lags (``LQRStudy.actuator_check``), with a
-        ``RuntimeWarning`` when a pole is beyond a bandwidth or the loop through the lags is unstable;
-        the LQR run integrates them (``tc.simulate(..., actuators=)``).
+        The actuators of the inputs (``tc.Actuator``: input, bandwidth [rad/s], rate and acceleration
+        limits, latency, impulse bit): a continuous design is checked against their lags, second-order
+        elements and Pade delays (``LQRStudy.actuator_check``), with a ``RuntimeWarning`` when a pole
+        is beyond a bandwidth or the loop through them is unstable; the LQR run integrates them
+        (``tc.simulate(..., actuators=)``, which holds latencies and impulse bits for a sampled design
+        only and refuses them, naming ``actuators[k].latency``, under a continuous one).
     **simulate_options
         Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ...).
 
