@@ -15,7 +15,7 @@ F = -omega, G = omega, H = 1. An acceleration limit adds the force's rate r (``s
 w' = r, r' = k (omega (y - w) - r), k = RATE_LOOP omega, its limit left out (it is not linear). A
 latency L puts the first-order Pade approximation e^(-s L) ~ (1 - s L / 2) / (1 + s L / 2) before the
 lag: p' = (2 / L) (du_c - p), y = 2 p - du_c (one state more; its phase lag 2 atan(w L / 2) is the
-delay's w L to 2 % up to w L = 0.5 and to 7 % at w L = 1). Rate limits and impulse bits are left out.
+delay's w L to 2 % up to w L = 0.5 and to 7.3 % at w L = 1). Rate limits and impulse bits are left out.
 ``actuated_loop(lin, K, actuators)`` gives its eigenvalues beside those of A - B K, and every design
 pole faster than the bandwidth of an actuator the design commands. Units: s, rad/s, SI states.
 """
