@@ -10,7 +10,11 @@ the operating point), the closed loop in x and the lagged inputs' u is
 (subscript l: the lagged inputs' columns of B and rows of K; d: the others; W = diag(omega)).
 
 In general each actuator is a linear element from its command to its force, xi' = F xi + G du_c,
-du = H xi, and the loop is d/dt [dx; xi] = [[A - B_d K_d, B_l H], [-G K_l, F]] [dx; xi]. The lag is
+du = H xi, and the loop is
+
+    d/dt [dx; xi] = [[A - B_d K_d, B_l H], [-G K_l, F]] [dx; xi].
+
+The lag is
 F = -omega, G = omega, H = 1. An acceleration limit adds the force's rate r (``sim/actuation.py``):
 w' = r, r' = k (omega (y - w) - r), k = RATE_LOOP omega, its limit left out (it is not linear). A
 latency L puts the first-order Pade approximation e^(-s L) ~ (1 - s L / 2) / (1 + s L / 2) before the
