@@ -35,7 +35,7 @@ from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model,
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
 from tethercontrol.errors import InputError
-from tethercontrol.sim.contract import MeasuredController
+from tethercontrol.sim.contract import MeasuredController, samples_in
 
 
 def default_process_noise(lin: LinearModel) -> dict[str, float]:
@@ -68,12 +68,8 @@ def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[S
     """The sensors of a Kalman filter, checked (errors name the entry): noise > 0, no latency, and a
     common sample period: the given ``sample_time`` [s] (a sensor may leave its period unset), or,
     without one, the first sensor's (every sensor must set it: it is the controller's sample time)."""
-    if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence) or not sensors:
-        raise InputError("sensors", f"must be a non-empty list of tc.Sensor objects (got {sensors!r:.80})")
+    sensors = _noisy_sensors(sensors)
     for k, sensor in enumerate(sensors):
-        checks.instance(sensor, f"sensors[{k}]", Sensor, "a tc.Sensor with noise and sample_period")
-        if sensor.noise <= 0.0:
-            raise InputError(f"sensors[{k}].noise", "must be > 0 for a Kalman filter (R must be positive definite)")
         if sample_time is None and sensor.sample_period is None:
             raise InputError(f"sensors[{k}].sample_period", "must be set: it is the LQG controller's sample time")
         period = sensors[0].sample_period if sample_time is None else sample_time
@@ -82,6 +78,37 @@ def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[S
             raise InputError(f"sensors[{k}].sample_period", f"must equal {which} {period:g} s")
         if sensor.latency != 0.0:
             raise InputError(f"sensors[{k}].latency", "latency is not modelled by the filter yet; use 0")
+    return sensors
+
+
+def sampled_sensors(sensors: object, sample_time: float) -> tuple[tuple[Sensor, ...], tuple[int, ...], tuple[int, ...]]:
+    """The sensors of a sampled filter (``with_estimator``, ``with_ekf``), checked (errors name the
+    entry): noise > 0, a ``sample_period`` that is unset or a whole multiple m >= 1 of the
+    controller's ``sample_time`` [s], a ``latency`` that is a whole multiple d >= 0 of it.
+
+    Returns
+    -------
+    (sensors, periods, delays)
+        The sensors, and each one's m and d in samples: it delivers a fresh reading at the samples
+        k = 0, m, 2m, ..., taken d samples before (``sim.measurement.Readings``).
+    """
+    sensors = _noisy_sensors(sensors)
+    periods, delays = [], []
+    for k, sensor in enumerate(sensors):
+        period = sample_time if sensor.sample_period is None else sensor.sample_period
+        periods.append(samples_in(period, sample_time, f"sensors[{k}].sample_period", minimum=1))
+        delays.append(samples_in(sensor.latency, sample_time, f"sensors[{k}].latency"))
+    return sensors, tuple(periods), tuple(delays)
+
+
+def _noisy_sensors(sensors: object) -> tuple[Sensor, ...]:
+    """A non-empty list of tc.Sensor, each with noise > 0 (R positive definite)."""
+    if isinstance(sensors, (str, Sensor)) or not isinstance(sensors, Sequence) or not sensors:
+        raise InputError("sensors", f"must be a non-empty list of tc.Sensor objects (got {sensors!r:.80})")
+    for k, sensor in enumerate(sensors):
+        checks.instance(sensor, f"sensors[{k}]", Sensor, "a tc.Sensor with noise and sample_period")
+        if sensor.noise <= 0.0:
+            raise InputError(f"sensors[{k}].noise", "must be > 0 for a Kalman filter (R must be positive definite)")
     return tuple(sensors)
 
 

@@ -4,22 +4,36 @@ Built from a sampled controller designed on ``lin``'s model (``lqr(..., sample_t
 
     controller = tc.controllers.with_estimator(mpc_controller, lin, sensors, noise={...})
 
-The result is a ``MeasuredController``: every T seconds (the wrapped controller's sample time, which
-every sensor's ``sample_period`` must equal or leave unset) the simulator hands it the readings; it
-corrects its prediction with them (filter gain K_f = P C^T (C P C^T + R)^-1, P the a-priori
-covariance of the discrete Riccati equation on the zero-order-hold Eq. (31) model), lets the wrapped
-controller compute its inputs from the estimate, and predicts the next sample's state with them.
+The result is a ``MeasuredController``: every T seconds (the wrapped controller's sample time) the
+simulator hands it the readings; it corrects its prediction with them (filter gain
+K_f = P C^T (C P C^T + R)^-1, P the a-priori covariance of the discrete Riccati equation on the
+zero-order-hold Eq. (31) model), lets the wrapped controller compute its inputs from the estimate,
+and predicts the next sample's state with them.
+
+Sensor rates and latencies (each a whole number of samples, ``estimation.sampled_sensors``): a sensor
+of period m T gives a fresh reading at the samples k = 0, m, 2m, ... only (the simulator repeats it in
+between), so the filter corrects at sample k with the sensors whose m divides k; the gain is then
+periodic over the hyper-period M = lcm(m_i) samples: K_f[k mod M] from the periodic a-priori
+covariance P[j], whose phase-0 value solves the discrete Riccati equation of the system lifted over
+one hyper-period (correlated process and measurement noise, scipy's ``s=``) and whose other phases
+follow by the recursion (:func:`periodic_filter`). A latency of d samples is modelled by augmenting the
+state with the d past states, z_k = [x_k; x_k-1; ...; x_k-D] (D the largest delay), so the reading
+h(x_k-d) is a row of the augmented C: the filter is then exactly the Kalman filter of the delayed
+measurement (a fixed-lag smoother of the past states), at no more cost than a larger state.
+Without rates or latencies (every period T or unset, no latency) M = 1, D = 0 and the filter is the
+steady-state one, computed as before.
 Noise: R = diag(sigma_i^2), each reading's variance; the process noise is the LQG's acceleration
 disturbance on every coordinate (``estimation.default_process_noise``, overridden by ``noise``),
 integrated over the hold (Van Loan). Refused (InputError): a controller that is not sampled, a
-sensor without noise or with another period or a latency, and sensors that do not see a mode that
-is not asymptotically stable (naming ``sensors`` and the modes).
+sensor without noise or whose period or latency is not a whole number of sample times, and sensors
+that do not see a mode that is not asymptotically stable (naming ``sensors`` and the modes).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg
@@ -27,7 +41,7 @@ import scipy.linalg
 from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model, with_sensors
-from tethercontrol.controllers.estimation import blind_modes, filter_sensors, process_noise, zero_order_hold
+from tethercontrol.controllers.estimation import blind_modes, process_noise, sampled_sensors, zero_order_hold
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
 
@@ -47,13 +61,19 @@ class EstimatorDesign:
     Q_d, R_d : numpy.ndarray
         Process-noise covariance over one sample [SI^2] and each reading's variance [unit^2].
     P : numpy.ndarray
-        The a-priori (predicted) error covariance of the steady-state filter [SI^2].
+        The a-priori (predicted) error covariance of the steady-state filter at the samples k = 0 mod M
+        [SI^2]; of the augmented state z = [x_k; ...; x_k-D] where a sensor has a latency.
     K_f : numpy.ndarray
-        The filter (correction) gain, states x sensors.
+        The filter (correction) gain at those samples, (augmented) states x sensors.
     sample_time : float
         [s].
     y0 : numpy.ndarray
         The readings at the operating point (noise- and bias-free) [SI].
+    periods, delays : tuple of int
+        Each sensor's period and latency in samples (1 and 0 without rates or latencies).
+    filter : PeriodicFilter
+        The (augmented, periodic) filter: its matrices, P[j] and K_f[j] for every phase j of the
+        hyper-period.
     """
 
     lin: LinearModel
@@ -66,11 +86,17 @@ class EstimatorDesign:
     K_f: np.ndarray
     sample_time: float
     y0: np.ndarray
+    periods: tuple[int, ...] = ()
+    delays: tuple[int, ...] = ()
+    filter: PeriodicFilter | None = field(default=None, repr=False)
 
     def error_matrix(self) -> np.ndarray:
         """The estimation error from one prediction to the next, e-_k+1 = A_d (I - K_f C) e-_k (stable:
-        spectral radius < 1)."""
-        return self.A_d @ (np.eye(self.A_d.shape[0]) - self.K_f @ self.lin.C)
+        spectral radius < 1); with rates or latencies, over one hyper-period from a sample k = 0 mod M
+        (the product of the phases' A (I - K_f[j] C), augmented)."""
+        if self.filter is None:
+            return self.A_d @ (np.eye(self.A_d.shape[0]) - self.K_f @ self.lin.C)
+        return self.filter.error_matrix()
 
     def to_dict(self) -> dict:
         """JSON-ready: ``system``, ``state_names``, ``input_names``, ``sensor_names``, ``sample_time`` [s],
@@ -114,24 +140,149 @@ def held_process_noise(measured: LinearModel, noise: Mapping[str, float] | None,
     return 0.5 * (q_d + q_d.T)
 
 
+@dataclass
+class PeriodicFilter:
+    """The discrete Kalman filter of sensors with their own periods and latencies (module docstring),
+    on the state augmented with its D past values, z_k = [x_k; x_k-1; ...; x_k-D].
+
+    Attributes
+    ----------
+    A, B, Q, C : numpy.ndarray
+        The augmented model: z_k+1 = A z_k + B u_k + [w_k; 0], Q = blkdiag(Q_d, 0) [SI^2], and
+        C (sensors x augmented states), each sensor's row of the model's C in the block of its delay.
+    R : numpy.ndarray
+        Each reading's variance [unit^2].
+    fresh : numpy.ndarray
+        M x sensors, bool: which sensors give a fresh reading at the phase j = k mod M.
+    P : numpy.ndarray
+        M x N x N: the periodic a-priori covariance at each phase [SI^2].
+    K : numpy.ndarray
+        M x N x sensors: the gain at each phase (zero columns for the sensors not fresh there).
+    """
+
+    A: np.ndarray
+    B: np.ndarray
+    Q: np.ndarray
+    C: np.ndarray
+    R: np.ndarray
+    fresh: np.ndarray
+    P: np.ndarray
+    K: np.ndarray
+
+    @property
+    def hyper_period(self) -> int:
+        """M, in samples."""
+        return self.fresh.shape[0]
+
+    def error_matrix(self) -> np.ndarray:
+        """The a-priori error over one hyper-period from phase 0: prod_j A (I - K[j] C)."""
+        size = self.A.shape[0]
+        matrix = np.eye(size)
+        for j in range(self.hyper_period):
+            matrix = self.A @ (np.eye(size) - self.K[j] @ self.C) @ matrix
+        return matrix
+
+
+def augmented(a: np.ndarray, extra: int) -> np.ndarray:
+    """[[a, 0], [I, 0]] shifting ``extra`` past copies of the state down (the latency augmentation)."""
+    n = a.shape[0]
+    big = np.zeros((n * (extra + 1), n * (extra + 1)))
+    big[:n, :n] = a
+    big[n:, :-n] = np.eye(n * extra)
+    return big
+
+
+def delayed_rows(c: np.ndarray, delays: Sequence[int]) -> np.ndarray:
+    """Each row of ``c`` (sensors x states) placed in the block of its sensor's delay."""
+    n, extra = c.shape[1], max(delays)
+    big = np.zeros((c.shape[0], n * (extra + 1)))
+    for i, d in enumerate(delays):
+        big[i, d * n : (d + 1) * n] = c[i]
+    return big
+
+
+def correction_gain(p: np.ndarray, c: np.ndarray, r: np.ndarray, fresh: np.ndarray) -> np.ndarray:
+    """P C_F^T (C_F P C_F^T + R_F)^-1 for the fresh rows F, with zero columns for the others."""
+    gain = np.zeros((p.shape[0], c.shape[0]))
+    if fresh.any():
+        c_f = c[fresh]
+        gain[:, fresh] = np.linalg.solve(c_f @ p @ c_f.T + r[np.ix_(fresh, fresh)], c_f @ p).T
+    return gain
+
+
+def periodic_filter(
+    a_d: np.ndarray, b_d: np.ndarray, q_d: np.ndarray, c: np.ndarray, r: np.ndarray, periods: Sequence[int], delays: Sequence[int]
+) -> PeriodicFilter:
+    """The periodic steady-state Kalman filter (module docstring) of the zero-order-hold model
+    (``a_d``, ``b_d``, ``q_d``) read through ``c`` with variances ``r``, sensor i fresh every
+    ``periods[i]`` samples and ``delays[i]`` samples late.
+
+    P[0] solves the Riccati equation of the model lifted over the hyper-period M: from the phase-0
+    state z_0, z_M = A^M z_0 + Lambda W and the hyper-period's fresh readings Y = O z_0 + Gamma W + V
+    (W the M process-noise draws), a Kalman predictor with process noise Lambda W, measurement noise
+    Gamma W + V and their correlation Lambda Sigma_W Gamma^T. P[j+1] = A (P[j] - K[j] C_F P[j]) A^T + Q
+    over the phases (P[M] = P[0] to round-off). Without rates or latencies (M = 1, D = 0) P solves
+    the plain discrete Riccati equation (scipy), as before.
+    """
+    extra, hyper = max(delays), math.lcm(*periods)
+    big_a, big_c = augmented(a_d, extra), delayed_rows(c, delays)
+    n, size = a_d.shape[0], big_a.shape[0]
+    big_b = np.vstack([b_d, np.zeros((size - n, b_d.shape[1]))])
+    big_q = np.zeros((size, size))
+    big_q[:n, :n] = q_d
+    fresh = np.array([[j % m == 0 for m in periods] for j in range(hyper)])
+    if hyper == 1:
+        p0 = scipy.linalg.solve_discrete_are(big_a.T, big_c.T, big_q, r)
+    else:
+        # The lifted system: rows of O and Gamma phase by phase; state after j draws = A^j z_0 + sum A^(j-1-l) w_l.
+        powers = [np.eye(size)]
+        for _ in range(hyper):
+            powers.append(big_a @ powers[-1])
+
+        def noise_map(j: int) -> np.ndarray:  # z_j's dependence on W = [w_0; ...; w_M-1]
+            return np.hstack([powers[j - 1 - i] if i < j else np.zeros((size, size)) for i in range(hyper)])
+
+        rows, gammas, variances = [], [], []
+        for j in range(hyper):
+            c_f = big_c[fresh[j]]
+            rows.append(c_f @ powers[j])
+            gammas.append(c_f @ noise_map(j))
+            variances.append(np.diag(r)[fresh[j]])
+        big_o, gamma, lam = np.vstack(rows), np.vstack(gammas), noise_map(hyper)
+        sigma_w = np.kron(np.eye(hyper), big_q)
+        q_bar = lam @ sigma_w @ lam.T
+        r_bar = gamma @ sigma_w @ gamma.T + np.diag(np.concatenate(variances))
+        s_bar = lam @ sigma_w @ gamma.T
+        p0 = scipy.linalg.solve_discrete_are(powers[hyper].T, big_o.T, 0.5 * (q_bar + q_bar.T), 0.5 * (r_bar + r_bar.T), s=s_bar)
+    covariances, gains = [0.5 * (p0 + p0.T)], []
+    for j in range(hyper):
+        p = covariances[-1]
+        gain = correction_gain(p, big_c, r, fresh[j])
+        gains.append(gain)
+        if j + 1 < hyper:
+            nxt = big_a @ (p - gain @ big_c @ p) @ big_a.T + big_q
+            covariances.append(0.5 * (nxt + nxt.T))
+    return PeriodicFilter(big_a, big_b, big_q, big_c, r, fresh, np.array(covariances), np.array(gains))
+
+
 def wrapped_sensors(
     controller: SampledController, lin: LinearModel, sensors: Sequence[Sensor]
-) -> tuple[float, tuple[Sensor, ...], LinearModel]:
+) -> tuple[float, tuple[Sensor, ...], LinearModel, tuple[int, ...], tuple[int, ...]]:
     """The checks of a filter in front of ``controller`` (module docstring; InputError naming the
     argument): (its sample time [s], the sensors, ``lin`` on the controller's inputs with the
-    sensors as outputs)."""
+    sensors as outputs, each sensor's period and latency in samples)."""
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     checks.instance(controller, "controller", SampledController, "a SampledController (e.g. lqr(..., sample_time=T) or mpc(...))")
     if isinstance(controller, MeasuredController):
         raise InputError("controller", "already measures its sensors: wrap a controller that computes from the state")
     sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
-    sensors = filter_sensors(sensors, sample_time)
+    sensors, periods, delays = sampled_sensors(sensors, sample_time)
     inputs = checks.names(controller.input_names, "controller.input_names", lin.input_names, what="input")
     measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
     blind = blind_modes(measured)
     if blind:
         raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
-    return sample_time, sensors, measured
+    return sample_time, sensors, measured, periods, delays
 
 
 def with_estimator(
@@ -150,7 +301,8 @@ def with_estimator(
     lin
         The linear model (``tc.linearize``); the filter estimates the deviation from its operating point.
     sensors
-        ``tc.Sensor`` objects with noise > 0, sampled at the controller's sample time (or unset), no latency.
+        ``tc.Sensor`` objects with noise > 0, each with a period (unset: the controller's sample time)
+        and a latency that are whole multiples of the controller's sample time.
     noise
         Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
 
@@ -160,14 +312,19 @@ def with_estimator(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EstimatorDesign`,
         ``.controller`` the wrapped controller.
     """
-    sample_time, sensors, measured = wrapped_sensors(controller, lin, sensors)
+    sample_time, sensors, measured, periods, delays = wrapped_sensors(controller, lin, sensors)
     a_d, b_d = zero_order_hold(measured.A, measured.B, sample_time)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.noise**2 for s in sensors])
-    p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
-    gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
+    if max(periods) == 1 and max(delays) == 0:  # the steady-state filter, exactly as without rates
+        p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
+        gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
+        periodic = PeriodicFilter(a_d, b_d, q_d, measured.C, r_d, np.ones((1, len(sensors)), bool), p[None], gain[None])
+    else:
+        periodic = periodic_filter(a_d, b_d, q_d, measured.C, r_d, periods, delays)
+        p, gain = periodic.P[0], periodic.K[0]
     y0 = np.array(output_model(lin.model, sensors)(lin.state, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
-    design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0)
+    design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0, periods, delays, periodic)
     return EstimatedController(controller, design)
 
 
@@ -184,10 +341,11 @@ class EstimatedController(MeasuredController):
         self._restart()
 
     def _restart(self) -> None:
-        size = self.design.A_d.shape[0]
-        self._predicted = np.zeros(size)
-        self.estimate = np.zeros(size)
-        self._held = np.zeros(len(self.input_names))  # du held since the last sample
+        size = self.design.filter.A.shape[0]
+        self._predicted = np.zeros(size)  # z^-, augmented with the past states where sensors are late
+        self.estimate = np.zeros(self.design.A_d.shape[0])
+        # du held before each of the last D + 1 samples: row j before sample k - j (zero before the run)
+        self._inputs = np.zeros((max(self.design.delays, default=0) + 1, len(self.input_names)))
 
     def take_events(self) -> list[tuple[float, str]]:
         return self.controller.take_events()
@@ -195,12 +353,17 @@ class EstimatedController(MeasuredController):
     def update(self, t: float, y: np.ndarray) -> np.ndarray:
         if t == 0.0:
             self._restart()
-        design, lin = self.design, self.design.lin
-        innovation = np.asarray(y, float) - design.y0 - lin.D @ self._held - lin.C @ self._predicted
-        self.estimate = self._predicted + design.K_f @ innovation
+        design, lin, periodic = self.design, self.design.lin, self.design.filter
+        phase = round(t / self.sample_time) % periodic.hyper_period
+        # each reading under the inputs held before it was taken, d samples ago
+        through = np.einsum("ij,ij->i", lin.D, self._inputs[list(design.delays)])
+        innovation = np.asarray(y, float) - design.y0 - through - periodic.C @ self._predicted
+        corrected = self._predicted + periodic.K[phase] @ innovation
+        self.estimate = corrected[: design.A_d.shape[0]]
         u = np.asarray(self.controller.compute(t, lin.state + self.estimate), float).ravel()
-        self._held = u - lin.inputs
-        self._predicted = design.A_d @ self.estimate + design.B_d @ self._held
+        held = u - lin.inputs
+        self._inputs = np.vstack([held, self._inputs[:-1]])
+        self._predicted = periodic.A @ corrected + periodic.B @ held
         return u
 
     def state_estimate(self) -> np.ndarray:

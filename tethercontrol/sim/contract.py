@@ -94,7 +94,10 @@ class MeasuredController(SampledController):
     """A sampled-data law that sees the plant only through its ``sensors``: every ``sample_time`` s
     the simulator hands ``update(t, y)`` the latest readings y of the sensors, in that order (each
     read ``latency`` s before t as h(x, u) + bias + noise, the noise from the run's seeded generator:
-    ``tc.simulate(..., seed=)``), and holds what it returns. ``compute`` is not called.
+    ``tc.simulate(..., seed=)``), and holds what it returns. ``compute`` is not called. A sensor
+    whose ``sample_period`` is m sample times (a whole multiple) delivers a fresh reading at the
+    samples k = 0, m, 2m, ... (read ``latency`` s before each) and repeats it at the others: which
+    readings are fresh follows from the periods alone (``sim.measurement.Readings``).
 
     ``state_estimate()`` may give its estimate of x = [q; qdot] (model order, SI) after the last
     update; the result then records it with the estimation error (``estimate_<state>``,
@@ -151,13 +154,23 @@ def check_controller(model: Model, controller) -> None:
             raise InputError("controller.sensors", f"must be a non-empty tuple of tc.Sensor (got {sensors!r:.80})")
         checks.names([s.name for s in sensors], "controller.sensors", sensor_names(model), what="sensor")
         for k, sensor in enumerate(sensors):
-            # Every sensor is read at the controller's samples: a period of its own would be ignored.
-            if sensor.sample_period is not None and sensor.sample_period != controller.sample_time:
-                raise InputError(
-                    f"controller.sensors[{k}].sample_period",
-                    f"{sensor.sample_period:g} s: a measured controller reads every sensor at its own samples "
-                    f"(sample_time {controller.sample_time:g} s); give the same period or none",
-                )
+            # A sensor of its own period delivers at every period-th sample (Readings.at_sample).
+            if sensor.sample_period is not None:
+                samples_in(sensor.sample_period, controller.sample_time, f"controller.sensors[{k}].sample_period", minimum=1)
+
+
+def samples_in(value: float, sample_time: float, field: str, *, minimum: int = 0) -> int:
+    """``value`` [s] (a sensor's period or latency) as a whole number of samples of ``sample_time``
+    [s] (to 1e-9 relative), at least ``minimum``; InputError naming ``field`` otherwise."""
+    ratio = value / sample_time
+    count = round(ratio)
+    if count < minimum or abs(ratio - count) > 1e-9 * max(1.0, ratio):
+        raise InputError(
+            field,
+            f"{value:g} s is not {'a positive' if minimum else 'a'} whole multiple of the controller's sample time "
+            f"{sample_time:g} s (each sensor reading is used at the controller's samples)",
+        )
+    return int(count)
 
 
 def check_latencies(controller: object, duration: float) -> None:

@@ -7,6 +7,12 @@ per reading instant for all sensors in their order, so a run is reproduced by it
 taken at the samples and, for sensors with a latency, at every sample time minus that latency (the
 simulator restarts the integrator there); a sample earlier than a latency after t = 0 gets the
 reading at t = 0 (the plant at rest in its initial state before the run).
+
+A sensor whose ``sample_period`` is m controller samples (a whole multiple: ``sim.contract``) is read
+only for the samples k = 0, m, 2m, ... (at each minus its latency); the samples in between are given
+its last such reading again, unchanged (a sensor's output register, held). Which samples get a fresh
+reading is thus fixed by the periods, the same in every run. The noise is still drawn at every
+reading instant for every sensor, so adding a period does not shift the other sensors' noise.
 """
 
 from __future__ import annotations
@@ -21,8 +27,10 @@ class Readings:
     """The sensors of one run: reads them (:meth:`read`) and gives each sample its delayed readings
     (:meth:`at_sample`); ``history`` holds (t, y) of every reading, noise included."""
 
-    def __init__(self, model: Model, sensors: tuple, seed: int, damping: float):
+    def __init__(self, model: Model, sensors: tuple, seed: int, damping: float, sample_time: float = 1.0):
         self.sensors = tuple(sensors)
+        # each sensor's period in controller samples (unset: every sample)
+        self._every = [1 if s.sample_period is None else max(1, round(s.sample_period / sample_time)) for s in self.sensors]
         self.sensor_names = tuple(s.name for s in self.sensors)
         self._h = output_model(model, self.sensors, jacobians=False)
         self._bias = np.array([s.bias for s in self.sensors])
@@ -31,21 +39,41 @@ class Readings:
         self._damping = damping
         self._rng = np.random.default_rng(seed)
         self._taken: dict[float, np.ndarray] = {}
+        self._index: dict[float, int] = {}
+        self._samples = np.zeros(0)
+        self._due: dict[float, np.ndarray] = {}
         self.history: list[tuple[float, np.ndarray]] = []
 
     def instants(self, samples: np.ndarray) -> np.ndarray:
-        """The times [s] readings are taken for the sample times ``samples``: each sample minus each
-        latency, where that is after t = 0 (t = 0 itself is always read)."""
-        delayed = (samples[:, None] - self._latency[None, :]).ravel()
-        return np.unique(np.concatenate([[0.0], samples, delayed[delayed > 0.0]]))
+        """The times [s] readings are taken for the sample times ``samples``: each sample and, for each
+        sensor, each of its fresh samples (module docstring) minus its latency, where that is after
+        t = 0 (t = 0 itself is always read)."""
+        self._samples = np.asarray(samples, float)
+        self._index = {float(t): k for k, t in enumerate(self._samples)}
+        due: dict[float, np.ndarray] = {}
+        for i, (every, lag) in enumerate(zip(self._every, self._latency, strict=True)):
+            for t in self._samples[::every]:
+                due.setdefault(max(0.0, float(t - lag)), np.zeros(len(self.sensors), bool))[i] = True
+        self._due = due
+        return np.unique(np.concatenate([[0.0], self._samples, [t for t in due if t > 0.0]]))
 
     def read(self, t: float, x: np.ndarray, u: np.ndarray) -> None:
         """Take the readings at time ``t`` [s] of state ``x`` under the applied inputs ``u`` [N]."""
         y = np.array(self._h(x, u, t, self._damping)).ravel()
         y = y + self._bias + self._sigma * self._rng.standard_normal(y.size)
         self._taken[float(t)] = y
-        self.history.append((float(t), y))
+        # history: the latest reading each sensor has taken (a sensor not due here keeps its last)
+        due = self._due.get(float(t), np.zeros(y.size, bool)) if self._due else np.ones(y.size, bool)
+        kept = np.where(due, y, self.history[-1][1]) if self.history else y
+        self.history.append((float(t), kept))
 
     def at_sample(self, t: float) -> np.ndarray:
-        """Sensor i's reading taken latency_i before ``t`` (at t = 0 where that is earlier)."""
-        return np.array([self._taken[max(0.0, float(t) - lag)][i] for i, lag in enumerate(self._latency)])
+        """Sensor i's reading for the sample ``t``: the one taken latency_i before its latest fresh
+        sample (module docstring; at t = 0 where that is earlier)."""
+        k = self._index.get(float(t))
+        if k is None:  # not one of the samples given to instants(): read latency_i before t
+            return np.array([self._taken[max(0.0, float(t) - lag)][i] for i, lag in enumerate(self._latency)])
+        fresh = [self._samples[(k // every) * every] for every in self._every]
+        return np.array(
+            [self._taken[max(0.0, float(s - lag))][i] for i, (s, lag) in enumerate(zip(fresh, self._latency, strict=True))]
+        )

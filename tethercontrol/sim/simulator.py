@@ -381,7 +381,11 @@ def simulate(
     integ = Integrator(model, dae, setup, rtol, atol, max_steps)
     breaks = [b for t in system.tethers if t.profile is not None for b in t.profile.breakpoints(t.length)]
     samples = _sample_times(duration, sampled)
-    readings = Readings(model, sampled.sensors, seed, setup.damping) if isinstance(sampled, MeasuredController) else None
+    readings = (
+        Readings(model, sampled.sensors, seed, setup.damping, sampled.sample_time)
+        if isinstance(sampled, MeasuredController)
+        else None
+    )
     reading_times = set(readings.instants(samples)) if readings is not None else set()
     boundaries = _segment_boundaries(outputs, duration, samples, chunk, [*breaks, *reading_times])
     sample_set = set(samples)
