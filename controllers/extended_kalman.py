@@ -17,6 +17,17 @@ The result is a ``MeasuredController``. Every T seconds (the wrapped controller'
    (``analysis.flowmap.FlowMap``), P- = Phi P Phi^T + Q_d with Phi = dx(t + T)/dx(t), the flow's exact
    sensitivity integrated beside it.
 
+Sensor rates and latencies, as in ``with_estimator`` (whole numbers of samples): at sample k the
+correction uses only the sensors whose period m divides k (the others' repeated readings are not
+used), and a sensor d samples late is read through h(x_k-d, u held before then, t - d T) on the
+state augmented with its D past values, z = [x_k; ...; x_k-D]: Phi_z = [[Phi, 0], [I, 0]] shifts the
+past states, H has the sensor's row in the block of its delay, and the correction updates the past
+states too (a fixed-lag smoother). Chosen over re-running the correction and re-prediction from the
+delayed time ("measurement reprocessing"): one flow integration per sample instead of D + 1, and in
+the linear case the same filter as ``with_estimator``'s. The augmented start is the pre-run
+convention of the simulator (the plant at rest at its initial state): every past block x^-_0 with
+covariance P-_0, fully correlated, so the readings of t < latency (taken at t = 0) are used too.
+
 R and Q_d are ``with_estimator``'s: R = diag(sigma_i^2), Q_d the LQG's acceleration noise on every
 coordinate integrated over the hold on the linear model (``output_feedback.held_process_noise``).
 It starts from the operating point (or ``initial``) with P- = ``covariance``, by default diagonal with
@@ -38,7 +49,7 @@ from tethercontrol.analysis.flowmap import FlowMap
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model
 from tethercontrol.controllers.estimation import coordinate_scales
-from tethercontrol.controllers.output_feedback import held_process_noise, wrapped_sensors
+from tethercontrol.controllers.output_feedback import augmented, held_process_noise, wrapped_sensors
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
 
@@ -65,6 +76,8 @@ class EKFDesign:
         [s].
     tolerance : float
         The flow's integration tolerance (scaled variables; sensitivities a tenth of it).
+    periods, delays : tuple of int
+        Each sensor's period and latency in samples (1 and 0 without rates or latencies).
     """
 
     lin: LinearModel
@@ -75,6 +88,8 @@ class EKFDesign:
     initial_covariance: np.ndarray
     sample_time: float
     tolerance: float
+    periods: tuple[int, ...] = ()
+    delays: tuple[int, ...] = ()
 
 
 def default_covariance(lin: LinearModel) -> np.ndarray:
@@ -133,7 +148,8 @@ def with_ekf(
         The linear model (``tc.linearize``): its model, operating point (the first prediction), nominal
         inputs (held on the inputs the controller does not set) and damping coefficient.
     sensors
-        ``tc.Sensor`` objects with noise > 0, sampled at the controller's sample time (or unset), no latency.
+        ``tc.Sensor`` objects with noise > 0, each with a period (unset: the controller's sample time)
+        and a latency that are whole multiples of the controller's sample time.
     noise
         Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
     initial
@@ -149,7 +165,7 @@ def with_ekf(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EKFDesign`,
         ``.controller`` the wrapped controller.
     """
-    sample_time, sensors, measured = wrapped_sensors(controller, lin, sensors)
+    sample_time, sensors, measured, periods, delays = wrapped_sensors(controller, lin, sensors)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.noise**2 for s in sensors])
     design = EKFDesign(
@@ -161,6 +177,8 @@ def with_ekf(
         _initial_covariance(lin, covariance),
         sample_time,
         checks.positive_number(tolerance, "tolerance"),
+        periods,
+        delays,
     )
     return ExtendedKalmanController(controller, design)
 
@@ -169,7 +187,10 @@ class ExtendedKalmanController(MeasuredController):
     """The wrapped controller fed with the extended Kalman filter's estimate (module docstring).
 
     ``estimate`` is the corrected x^ of the last sample, ``covariance`` its P [SI^2], ``gain`` its K
-    (states x sensors); ``predicted`` and ``predicted_covariance`` are the next sample's x^- and P-."""
+    (states x sensors, zero columns for the sensors not fresh there); ``predicted`` and
+    ``predicted_covariance`` are the next sample's x^- and P-. With latencies ``covariance``,
+    ``gain``, ``predicted`` and ``predicted_covariance`` are the augmented state's (module docstring),
+    ``estimate`` the current state's."""
 
     def __init__(self, controller: SampledController, design: EKFDesign):
         self.controller, self.design = controller, design
@@ -185,11 +206,14 @@ class ExtendedKalmanController(MeasuredController):
         self._restart()
 
     def _restart(self) -> None:
-        self.predicted = self.design.initial_state.copy()
-        self.predicted_covariance = self.design.initial_covariance.copy()
-        self.estimate, self.covariance = self.predicted.copy(), self.predicted_covariance.copy()
+        design = self.design
+        past = max(design.delays, default=0) + 1  # blocks: x_k, ..., x_k-D
+        self.predicted = np.tile(design.initial_state, past)
+        self.predicted_covariance = np.kron(np.ones((past, past)), design.initial_covariance)
+        self.estimate, self.covariance = design.initial_state.copy(), self.predicted_covariance.copy()
         self.gain = np.zeros((self.predicted.size, len(self.sensors)))
-        self._held = self._nominal.copy()  # every model input, held since the last sample [N]
+        # every model input held before each of the last D + 1 samples [N]: row j before sample k - j
+        self._inputs = np.tile(self._nominal, (past, 1))
 
     def take_events(self) -> list[tuple[float, str]]:
         return self.controller.take_events()
@@ -198,29 +222,47 @@ class ExtendedKalmanController(MeasuredController):
         if t == 0.0:
             self._restart()
         design, c = self.design, self.design.lin.damping_coefficient
-        h, big_h, _ = self._h(self.predicted, self._held, t, c)
-        big_h, p = np.array(big_h), self.predicted_covariance
-        innovation = np.asarray(y, float) - np.array(h).ravel()
-        gain = np.linalg.solve(big_h @ p @ big_h.T + design.R_d, big_h @ p).T  # P H^T S^-1 (S symmetric)
-        self.estimate = self.predicted + gain @ innovation
-        keep = np.eye(p.shape[0]) - gain @ big_h
-        self.covariance = keep @ p @ keep.T + gain @ design.R_d @ gain.T
-        self.gain = gain
+        n, k = design.initial_state.size, round(t / self.sample_time)
+        fresh = np.array([k % m == 0 for m in design.periods])
+        h, big_h = np.zeros(len(self.sensors)), np.zeros((len(self.sensors), self.predicted.size))
+        for d in sorted(set(design.delays)):  # each delay's sensors read x_k-d, as they were then
+            rows = np.array([delay == d for delay in design.delays])
+            block = slice(d * n, (d + 1) * n)
+            value, jacobian, _ = self._h(self.predicted[block], self._inputs[d], max(0.0, t - d * self.sample_time), c)
+            h[rows] = np.array(value).ravel()[rows]
+            big_h[rows, block] = np.array(jacobian)[rows]
+        p, gain = self.predicted_covariance, np.zeros_like(self.gain)
+        corrected, self.covariance = self.predicted.copy(), p.copy()
+        if fresh.any():
+            h_f, r_f = big_h[fresh], design.R_d[np.ix_(fresh, fresh)]
+            gain[:, fresh] = np.linalg.solve(h_f @ p @ h_f.T + r_f, h_f @ p).T  # P H^T S^-1 (S symmetric)
+            corrected = self.predicted + gain[:, fresh] @ (np.asarray(y, float)[fresh] - h[fresh])
+            keep = np.eye(p.shape[0]) - gain[:, fresh] @ h_f
+            self.covariance = keep @ p @ keep.T + gain[:, fresh] @ r_f @ gain[:, fresh].T
+        self.gain, self.estimate = gain, corrected[:n]
         u = np.asarray(self.controller.compute(t, self.estimate), float).ravel()
-        self._held = self._nominal.copy()
-        self._held[self._rows] = u
-        self._predict(t)
+        held = self._nominal.copy()
+        held[self._rows] = u
+        self._inputs = np.vstack([held, self._inputs[:-1]])
+        self._predict(t, corrected)
         return u
 
-    def _predict(self, t: float) -> None:
-        """x^- and P- at t + T from x^ and P at t under the held inputs (module docstring, step 3)."""
-        flow, rate = self._flow, self._flow.rate
+    @property
+    def _held(self) -> np.ndarray:
+        """Every model input held since the last sample [N]."""
+        return self._inputs[0]
+
+    def _predict(self, t: float, corrected: np.ndarray) -> None:
+        """x^- and P- at t + T from x^ and P at t under the held inputs (module docstring, step 3),
+        the past states shifted down a block."""
+        flow, rate, n = self._flow, self._flow.rate, self.estimate.size
         end, sens, _ = flow.sensitivities(
-            flow.to_scaled(self.estimate), start=rate * t, span=rate * self.sample_time, held=self._held
+            flow.to_scaled(corrected[:n]), start=rate * t, span=rate * self.sample_time, held=self._held
         )
-        phi = flow.sensitivity_to_si(sens)
-        self.predicted = flow.to_si(end)
-        covariance = phi @ self.covariance @ phi.T + self.design.Q_d
+        phi = augmented(flow.sensitivity_to_si(sens), corrected.size // n - 1)
+        self.predicted = np.concatenate([flow.to_si(end), corrected[:-n]]) if corrected.size > n else flow.to_si(end)
+        covariance = phi @ self.covariance @ phi.T
+        covariance[:n, :n] += self.design.Q_d
         self.predicted_covariance = 0.5 * (covariance + covariance.T)
 
     def state_estimate(self) -> np.ndarray:
