@@ -92,7 +92,7 @@ def test_without_rates_or_latencies_the_linear_filter_is_unchanged(regulator):
     """Every period T (set or unset), no latency: P and K_f are the discrete Riccati solution and its
     gain as computed before the rates (bit for bit: the same scipy call), and 60 samples of random
     readings give the estimates of the former update (y - y0 - D du - C x^-, x^ = x^- + K_f(...),
-    x^-+ = A_d x^ + B_d du), to 1e-13 relative (measured 0: the same operations)."""
+    x^-+ = A_d x^ + B_d du), to 1e-13 relative (measured 0 at every sample: the same operations)."""
     _, lin, feedback = regulator
     sensors = _sensors()
     for given in (sensors, [dataclasses.replace(s, sample_period=None) for s in sensors]):
@@ -147,11 +147,11 @@ def test_a_slow_sensor_gives_the_periodic_riccati_solution(regulator, late):
     """Chord angles every 5 s, the reel length every 25 s (5 samples), without and with latencies
     (angles 1 sample, length 2 samples late): the filter's P[j] (phase-0 from the lifted Riccati
     equation, the others by the recursion) equals the sequential covariance recursion run from P = 0
-    for 4000 samples, phase by phase: measured 1.3e-14 (no latency) and 2.2e-14 (latency) of the
+    for 4000 samples, phase by phase: measured 1.2e-12 (no latency) and 4.2e-12 (latency) of the
     largest entry; bound 1e-10 (the recursion converges like the error's spectral radius per
-    hyper-period, 0.904 and 0.904 measured; after 4000 samples it is at round-off). The hyper-period
-    closes, P[4] -> P[0] to round-off, and the gain of a sample without the reel length has a zero
-    column there."""
+    hyper-period, 0.899 measured for both: 800 hyper-periods leave round-off). The hyper-period
+    closes, P[4] -> P[0] (measured 5.5e-14 and 3.8e-12; bound 1e-10), and the gain of a sample
+    without the reel length has a zero column there."""
     _, lin, feedback = regulator
     d = tc.controllers.with_estimator(feedback, lin, _rated(late=late)).design
     f = d.filter
@@ -171,7 +171,7 @@ def test_the_linear_filter_errors_have_the_periodic_covariance(regulator):
     1 late, 0.1 N, through D) in a loop with the sampled LQR on the linear held model itself, the
     readings presented as the simulator does (fresh at k = 0 mod m, taken d samples before, under the
     inputs held then), 40,000 samples of process and reading noise (seed 1): the a-priori error of
-    each coordinate at the phase-0 samples has P[0]'s variance, measured ratios 0.96-1.03; bound
+    each coordinate at the phase-0 samples has P[0]'s variance, measured ratios 0.979-1.003; bound
     +-15 % (8000 samples correlated over about 20: some 400 independent ones, a 7 % standard error on
     a variance)."""
     _, lin, feedback = regulator
@@ -204,9 +204,10 @@ def test_the_linear_filter_errors_have_the_periodic_covariance(regulator):
 
 def test_the_ekf_at_the_operating_point_follows_the_periodic_filter(regulator):
     """Fed the operating point's readings for 600 samples with the reel length every 5 samples and 2
-    late, the angles 1 late: the EKF's augmented covariance and gain at a phase-0 and a phase-3
-    sample equal with_estimator's P[j] and K[j], measured 3.1e-11 and 4.6e-11 relative (the flow's
-    tolerance, as without rates: test_extended_kalman.py); bound 1e-9."""
+    late, the angles 1 late: the EKF's augmented gain at a phase-0 and a phase-2 sample equals
+    with_estimator's K[j] (measured 6.7e-11 and 7.3e-11 relative), and its prediction from the
+    phase-2 sample P[3] (3.6e-11): the flow's tolerance, as without rates (test_extended_kalman.py);
+    bound 1e-9."""
     _, lin, feedback = regulator
     sensors = _rated(late=(1, 1, 2))
     linear = tc.controllers.with_estimator(feedback, lin, sensors).design.filter
@@ -228,7 +229,9 @@ def _latency_runs(model, lin, feedback, delay, aware, seed=0, duration=1500.0):
     controller = tc.controllers.with_ekf(feedback, lin, late if aware else _sensors())
     controller.sensors = tuple(late)  # the simulator delays the readings either way
     times = np.linspace(0.0, duration, int(duration / 15.0) + 1)[:-1]
-    return tc.simulate(model, duration, {"theta_1": 0.05, "phi_1": 0.05}, controller=controller, t_eval=times, progress=False, seed=seed)
+    return tc.simulate(
+        model, duration, {"theta_1": 0.05, "phi_1": 0.05}, controller=controller, t_eval=times, progress=False, seed=seed
+    )
 
 
 @pytest.mark.parametrize(("delay", "measured"), [(1, (3.8e-5, 4.8e-5, 1.5e-4, 1.7e-4)), (2, (4.2e-5, 5.0e-5, 3.1e-4, 3.3e-4))])
