@@ -15,7 +15,6 @@ import pytest
 import scipy.linalg
 
 import tethercontrol as tc
-from tethercontrol.controllers.output_feedback import periodic_filter
 from tethercontrol.sim.contract import MeasuredController
 
 from .systems import DUMBBELL, RIGID
@@ -238,10 +237,11 @@ def _latency_runs(model, lin, feedback, delay, aware, seed=0, duration=1500.0):
 def test_latency_in_the_nonlinear_loop(regulator, delay, measured):
     """The EKF in the loop with the sampled LQR from an unknown 0.05 rad libration over 1500 s,
     readings 1 or 2 samples (5 or 10 s) late (noise 1e-4 rad, 0.1 m; seed 0): modelling the latency,
-    the rms angle errors after 100 s stay at the readings' noise (measured, theta and phi, in
-    ``measured``; bound 1e-4 rad and the largest error below 5e-4 rad); a filter that takes the late
-    readings for fresh ones does measurably worse (measured 4 and 7 times; bound twice). The same
-    seed repeats the run bit for bit."""
+    the rms angle errors after 100 s stay at the readings' noise (measured, theta and phi, aware then
+    ignoring the latency, in ``measured``; bound 1e-4 rad; the largest, measured 1.3e-4 and 1.2e-4
+    rad, below 3e-4 rad); a filter that takes the late readings for fresh ones does measurably worse
+    (its better angle against the aware filter's worse: measured 3.2 and 6.3 times; bound twice).
+    The same seed repeats the run bit for bit, another seed gives another."""
     model, lin, feedback = regulator
     rms = {}
     for aware in (True, False):
@@ -250,7 +250,7 @@ def test_latency_in_the_nonlinear_loop(regulator, delay, measured):
         late = result.t >= 100.0
         rms[aware] = [np.sqrt(np.mean(result[f"estimation_error_{k}"][late] ** 2)) for k in ("theta_1", "phi_1")]
         if aware:
-            assert max(np.abs(result[f"estimation_error_{k}"][late]).max() for k in ("theta_1", "phi_1")) < 5e-4
+            assert max(np.abs(result[f"estimation_error_{k}"][late]).max() for k in ("theta_1", "phi_1")) < 3e-4
     assert max(rms[True]) < 1e-4, rms
     assert min(rms[False]) > 2.0 * max(rms[True]), rms
     if delay == 2:
