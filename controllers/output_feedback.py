@@ -31,6 +31,7 @@ that do not see a mode that is not asymptotically stable (naming ``sensors`` and
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -71,9 +72,10 @@ class EstimatorDesign:
         The readings at the operating point (noise- and bias-free) [SI].
     periods, delays : tuple of int
         Each sensor's period and latency in samples (1 and 0 without rates or latencies).
-    filter : PeriodicFilter
+    filter : PeriodicFilter or None
         The (augmented, periodic) filter: its matrices, P[j] and K_f[j] for every phase j of the
-        hyper-period.
+        hyper-period (None: the one-phase filter of P and K_f, every sensor every sample, none late;
+        the controller fills it in).
     """
 
     lin: LinearModel
@@ -98,24 +100,36 @@ class EstimatorDesign:
             return self.A_d @ (np.eye(self.A_d.shape[0]) - self.K_f @ self.lin.C)
         return self.filter.error_matrix()
 
+    def filter_state_names(self) -> list[str]:
+        """The rows of P and K_f: the state names, then, with latencies, each past block's as
+        ``"<state>[k-d]"``."""
+        names = list(self.lin.state_names)
+        extra = max(self.delays, default=0)
+        return names + [f"{name}[k-{d}]" for d in range(1, extra + 1) for name in names]
+
     def to_dict(self) -> dict:
-        """JSON-ready: ``system``, ``state_names``, ``input_names``, ``sensor_names``, ``sample_time`` [s],
-        ``gain`` (K_f rows by state) and the filter's spectral radius."""
+        """JSON-ready: ``system``, ``state_names`` (the filter's, :meth:`filter_state_names`),
+        ``input_names``, ``sensor_names``, ``sample_time`` [s], ``gain`` (K_f rows by state, the
+        phase-0 gain), the sensors' ``periods`` and ``delays`` [samples] and the filter's spectral
+        radius (per hyper-period)."""
         return {
             "system": self.lin.model.system.name,
-            "state_names": list(self.lin.state_names),
+            "state_names": self.filter_state_names(),
             "input_names": list(self.lin.input_names),
             "sensor_names": [s.name for s in self.sensors],
             "sample_time": self.sample_time,
             "gain": self.K_f.tolist(),
+            "periods": list(self.periods),
+            "delays": list(self.delays),
             "spectral_radius": float(np.abs(np.linalg.eigvals(self.error_matrix())).max()),
         }
 
     def to_dataframe(self):
-        """The filter gain K_f: one row per state (index ``state``), one column per sensor."""
+        """The filter gain K_f (phase 0): one row per state of the filter (index ``state``,
+        :meth:`filter_state_names`), one column per sensor."""
         import pandas as pd
 
-        frame = pd.DataFrame(self.K_f, index=list(self.lin.state_names), columns=[s.name for s in self.sensors])
+        frame = pd.DataFrame(self.K_f, index=self.filter_state_names(), columns=[s.name for s in self.sensors])
         frame.index.name = "state"
         return frame
 
@@ -319,7 +333,7 @@ def with_estimator(
     if max(periods) == 1 and max(delays) == 0:  # the steady-state filter, exactly as without rates
         p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
         gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
-        periodic = PeriodicFilter(a_d, b_d, q_d, measured.C, r_d, np.ones((1, len(sensors)), bool), p[None], gain[None])
+        periodic = None  # EstimatedController makes the one-phase filter of it
     else:
         periodic = periodic_filter(a_d, b_d, q_d, measured.C, r_d, periods, delays)
         p, gain = periodic.P[0], periodic.K[0]
@@ -333,6 +347,23 @@ class EstimatedController(MeasuredController):
     current x^ - x0 [SI]."""
 
     def __init__(self, controller: SampledController, design: EstimatorDesign):
+        if design.filter is None:  # every sensor every sample, none late: the one-phase filter of P, K_f
+            count = len(design.sensors)
+            design = dataclasses.replace(
+                design,
+                periods=(1,) * count,
+                delays=(0,) * count,
+                filter=PeriodicFilter(
+                    design.A_d,
+                    design.B_d,
+                    design.Q_d,
+                    design.lin.C,
+                    design.R_d,
+                    np.ones((1, count), bool),
+                    design.P[None],
+                    design.K_f[None],
+                ),
+            )
         self.controller, self.design = controller, design
         self.input_names = tuple(controller.input_names)
         self.sample_time = design.sample_time

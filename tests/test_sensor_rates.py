@@ -163,6 +163,9 @@ def test_a_slow_sensor_gives_the_periodic_riccati_solution(regulator, late):
     assert np.all(f.K[1:, :, 2] == 0.0) and np.abs(f.K[0, :, 2]).max() > 0.0
     assert np.abs(np.linalg.eigvals(d.error_matrix())).max() < 1.0
     np.testing.assert_array_equal(d.P, f.P[0])
+    frame, data = d.to_dataframe(), d.to_dict()
+    assert frame.shape == d.K_f.shape and data["periods"] == [1, 1, 5] and data["delays"] == list(late)
+    assert list(frame.index[-1:]) == (["length_1_dot[k-2]"] if max(late) else ["length_1_dot"])
 
 
 def test_the_linear_filter_errors_have_the_periodic_covariance(regulator):
