@@ -57,9 +57,11 @@ class Sensor:
     bias : float
         A constant offset added to every reading [unit].
     sample_period : float or None
-        Time between readings [s]; None: continuous.
+        Time between readings [s]; None: continuous (under a measured controller: every sample;
+        otherwise a whole multiple of its sample time, docs/sensors.md).
     latency : float
-        Delay between the physical value and its reading [s]; >= 0.
+        Delay between the physical value and its reading [s]; >= 0 (the sampled filters want a
+        whole multiple of the controller's sample time).
     """
 
     name: str
