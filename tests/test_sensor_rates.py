@@ -263,6 +263,27 @@ def test_latency_in_the_nonlinear_loop(regulator, delay, measured):
         assert np.abs(again[0]["estimate_theta_1"] - again[2]["estimate_theta_1"]).max() > 1e-6
 
 
+def test_a_slow_reel_length_in_the_nonlinear_loop(regulator):
+    """The EKF behind the sampled LQR from an unknown 0.05 rad libration over 1500 s (seed 0), the
+    reel length read every 25 s (5 samples) instead of every 5 s: the angle errors stay at the
+    readings' noise (rms after 100 s measured 3.5e-5 and 4.2e-5 rad, as with every sample; bound
+    1e-4) and the length error grows as fewer readings reach it (rms 0.059 m against 0.037 m; bounds:
+    more than 1.2 times and below 0.1 m, the reading's noise)."""
+    model, lin, feedback = regulator
+    times = np.linspace(0.0, 1500.0, 101)[:-1]
+    rms = {}
+    for slow in (1, 5):
+        controller = tc.controllers.with_ekf(feedback, lin, _rated(slow=slow))
+        result = tc.simulate(
+            model, 1500.0, {"theta_1": 0.05, "phi_1": 0.05}, controller=controller, t_eval=times, progress=False, seed=0
+        )
+        assert result.status == "completed"
+        late = result.t >= 100.0
+        rms[slow] = {k: np.sqrt(np.mean(result[f"estimation_error_{k}"][late] ** 2)) for k in ("theta_1", "phi_1", "length_1")}
+    assert max(rms[5]["theta_1"], rms[5]["phi_1"]) < 1e-4, rms
+    assert 1.2 * rms[1]["length_1"] < rms[5]["length_1"] < 0.1, rms
+
+
 # --- refusals --------------------------------------------------------------------------------
 
 
