@@ -218,7 +218,7 @@ def test_actuators_are_checked_against_the_model_and_refused_by_the_bead_model(d
         tc.simulate(dumbbell_model, 10.0, progress=False, actuators=[tc.Actuator("thrust_2_y", 1.0)] * 2)
     with pytest.raises(InputError, match="^actuators: must be a list of tc.Actuator"):
         tc.simulate(dumbbell_model, 10.0, progress=False, actuators=tc.Actuator("thrust_2_y", 1.0))
-    with pytest.raises(InputError, match="^actuators: applies to the design model only"):
+    with pytest.raises(InputError, match="^actuators: the bead model has no actuators yet"):
         tc.simulate(dumbbell_model, 10.0, progress=False, truth="beads", actuators=[tc.Actuator("thrust_2_y", 1.0)])
     with pytest.raises(InputError, match="^rate_limit: "):
         tc.Actuator("thrust_2_y", 1.0, rate_limit=0.0)

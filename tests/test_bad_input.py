@@ -12,7 +12,7 @@ import pytest
 
 import tethercontrol as tc
 from tethercontrol import cli
-from tethercontrol.model.coordinates import input_names
+from tethercontrol.system.inputs import input_names
 
 from .cli_patch import patch_cli
 from .systems import DUMBBELL

@@ -8,7 +8,8 @@ else :data:`DEFAULT_BEADS`; a sampled controller and thrust ``inputs`` run throu
 undamped, BDF damped, CVODES Adams at ``rtol``/``atol`` when those are given), with a distributed
 ``load`` if given. What the bead model cannot run is refused before any work, naming the
 argument: a continuous controller, inputs other than thrust, and the design simulator's own options
-(``on_slack``, ``chunk``, ``seed``, ``actuators``). The bead model shows no progress bar (``progress`` is accepted).
+(``on_slack``, ``chunk``, ``seed``), and actuators (given, or declared by the system unless
+``actuators=()``). The bead model shows no progress bar (``progress`` is accepted).
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from tethercontrol.sim.simulator import simulate as simulate_design
 
 TRUTH_MODELS = ("beads",)
 DEFAULT_BEADS = 20
-DESIGN_ONLY = ("on_slack", "chunk", "seed", "actuators")  # options of the design simulator the bead model has no use for
+DESIGN_ONLY = ("on_slack", "chunk", "seed")  # options of the design simulator the bead model has no use for
 PASSED_ON = ("initial", "t_eval", "damped", "rtol", "atol", "max_steps")
 
 
@@ -59,6 +60,12 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, load
     from tethercontrol.truth.simulate import simulate_beads
     from tethercontrol.truth.thrust import simulate_beads_controlled
 
+    lagged = model_of(system).system.actuators if given.get("actuators") is None else given["actuators"]
+    if lagged:
+        raise InputError(
+            "actuators",
+            'the bead model has no actuators yet: run truth="beads" with actuators=() (given none, the system\'s are used)',
+        )
     declared = model_of(system).system.truth_beads
     count = beads if beads is not None else (declared or DEFAULT_BEADS)
     options = {name: given[name] for name in PASSED_ON if name in given}

@@ -92,7 +92,7 @@ class LQRStudy:
         plants.append((CLOSED_LOOP, self.model, self.controller))
         runs = {}
         for label, plant, law in plants:
-            lags = self.actuators if law is not None else None  # the passive system commands nothing
+            lags = self.actuators if law is not None else ()  # the passive system commands nothing
             try:
                 runs[label] = simulate(plant, duration, controller=law, progress=progress, actuators=lags, **simulate_options)
             except SimulationError as exc:
@@ -134,7 +134,7 @@ def design_lqr(
     compare: bool = True,
     keep_failed: bool = False,
     progress: bool = False,
-    actuators: Sequence[Actuator] = (),
+    actuators: Sequence[Actuator] | None = None,
     **simulate_options: Any,
 ) -> LQRStudy:
     """Design an LQR at the stationkeeping equilibrium and close it in the nonlinear model.
@@ -160,7 +160,8 @@ def design_lqr(
         elements and Pade delays (``LQRStudy.actuator_check``), with a ``RuntimeWarning`` when a pole
         is beyond a bandwidth or the loop through them is unstable; the LQR run integrates them
         (``tc.simulate(..., actuators=)``, which holds latencies and impulse bits for a sampled design
-        only and refuses them, naming ``actuators[k].latency``, under a continuous one).
+        only and refuses them, naming ``actuators[k].latency``, under a continuous one). Default
+        (None): the system's declared ``actuators``; ``()``: none.
     **simulate_options
         Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ...).
 
@@ -180,7 +181,7 @@ def design_lqr(
     eq = equilibrium(model)
     lin = linearize(model, eq)
     controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time)
-    actuators = checked_actuators(actuators, model.input_names, "model")
+    actuators = checked_actuators(model.system.actuators if actuators is None else actuators, model.input_names, "model")
     check = controller.design.actuator_check(actuators) if actuators and sample_time is None else None
     if check is not None and (check.beyond or not check.stable):
         warnings.warn(f"{model.system.name}: {check.summary()}", RuntimeWarning, stacklevel=2)

@@ -19,11 +19,11 @@ import numpy as np
 
 from tethercontrol import checks
 from tethercontrol.errors import InputError, SolverError
-from tethercontrol.model.coordinates import driven_crawlers
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
 from tethercontrol.renamed import renamed, warn_renamed
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
+from tethercontrol.system.inputs import driven_crawlers
 from tethercontrol.system.parameters import parameter_table, structure_of
 from tethercontrol.system.validation import SystemDefinitionError
 from tethercontrol.system.variants import reference_system

@@ -198,7 +198,8 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         default=[],
         metavar="INPUT=BANDWIDTH",
-        help="an input's actuator lag bandwidth [rad/s] (repeatable): the design is checked against it",
+        help="an input's actuator lag bandwidth [rad/s] (repeatable): the design is checked against it "
+        "(default: the file's [[actuators]])",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_sweep_commands(sub)

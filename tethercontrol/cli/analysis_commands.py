@@ -18,8 +18,9 @@ from tethercontrol.analysis.modal import modal_analysis
 from tethercontrol.analysis.observation import observability
 from tethercontrol.analysis.sensors import with_sensors
 from tethercontrol.cli.arguments import EXIT_FAILED, chosen_sensors, distinct, read_system, reason
-from tethercontrol.model.coordinates import Coordinates, input_names
+from tethercontrol.model.coordinates import Coordinates
 from tethercontrol.model.plant import Model
+from tethercontrol.system.inputs import input_names
 from tethercontrol.system.validation import SystemDefinitionError
 
 # floquet on the 21-body flexible chain (200 states) worked 300 s; TECS (30 states) takes seconds.
@@ -49,6 +50,12 @@ def info_command(args: argparse.Namespace) -> int:
             f"  sensor {sensor.name}: noise {sensor.noise:g} {sensor.unit}, bias {sensor.bias:g} {sensor.unit}, "
             f"sample time {period}, latency {sensor.latency:g} s"
         )
+    for a in system.actuators:
+        limits = [f"rate {a.rate_limit:g} N/s"] if a.rate_limit is not None else []
+        limits += [f"acceleration {a.acceleration_limit:g} N/s^2"] if a.acceleration_limit is not None else []
+        limits += [f"latency {a.latency:g} s"] if a.latency else []
+        limits += [f"impulse bit {a.impulse_bit:g} N s"] if a.impulse_bit is not None else []
+        print(f"  actuator on {a.input}: bandwidth {a.bandwidth:g} rad/s" + "".join(f", {text}" for text in limits))
     if system.truth_beads:
         print("truth model: beads per tether " + ", ".join(str(k) for k in system.truth_beads))
     if system.perturbations.any:

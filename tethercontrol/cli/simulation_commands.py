@@ -183,11 +183,11 @@ def design_command(args: argparse.Namespace) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # the actuator check is printed below
-            study = design_lqr(model, inputs, limits, actuators=args.actuator)
+            study = design_lqr(model, inputs, limits, actuators=args.actuator or None)  # none given: the file's
     except (KeyError, controllers.NotStabilizableError) as exc:
         raise SystemDefinitionError("--inputs", reason(exc)) from None
     except InputError as exc:
-        if exc.field.startswith("actuators"):
+        if exc.field.startswith("actuators") and args.actuator:
             raise SystemDefinitionError("--actuator", exc.reason) from None
         raise
     eq, lin, design = study.equilibrium, study.lin, study.design

@@ -28,10 +28,11 @@ import numpy as np
 
 from tethercontrol.errors import InputError
 from tethercontrol.model.assembly import Assembly
-from tethercontrol.model.coordinates import Coordinates, input_names, tension_tethers
+from tethercontrol.model.coordinates import Coordinates
 from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.system.inputs import input_names, tension_tethers
 from tethercontrol.system.parameters import Structure, parameter_table, structure_of
 
 __all__ = ["TENSION_POINTS", "Model", "ModelFunctions", "model_of"]

@@ -345,7 +345,8 @@ def simulate(
         ``tc.Actuator`` lags (and rate, acceleration limits) between the commands and the forces the
         plant sees, at most one per input (``sim/actuation.py``); latencies and impulse bits need a
         sampled controller. The result's ``inputs`` are the forces, its ``command_<input>`` signals
-        the commands as the actuators receive them (quantized, delayed). Default: none.
+        the commands as the actuators receive them (quantized, delayed). Default (None): the system's
+        declared ``actuators``; ``()``: none.
 
     Returns
     -------
@@ -372,7 +373,7 @@ def simulate(
     outputs = _output_times(duration, t_eval)
     model = model_of(system)
     system = model.system
-    actuators = checked_actuators(actuators, model.input_names, "model")
+    actuators = checked_actuators(system.actuators if actuators is None else actuators, model.input_names, "model")
     check_controller(model, controller)
     check_latencies(controller, duration)
     setup = _setup(model, initial, inputs, damped)

@@ -19,11 +19,14 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
+from tethercontrol.errors import InputError
+from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 from tethercontrol.system.components import Body, Tether
+from tethercontrol.system.inputs import input_names
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.perturbations import Perturbations
 from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
-from tethercontrol.system.validation import finite_field, require
+from tethercontrol.system.validation import SystemDefinitionError, finite_field, require
 
 
 @dataclass(frozen=True)
@@ -119,6 +122,10 @@ class TetheredSystem:
     truth_beads : tuple of int
         Beads per tether of the bead truth model (the system file's ``[truth] beads``), one integer
         >= 1 per tether; empty: not declared (``tc.simulate(..., truth="beads")`` then uses 20).
+    actuators : tuple of Actuator
+        The actuators between the model's inputs and their forces (the system file's
+        ``[[actuators]]``): each on one of the system's inputs (``inputs.input_names``), at most one
+        per input; ``tc.simulate`` and ``tc.design_lqr`` use them unless given others.
     perturbations : Perturbations
         J2 and the atmosphere (the system file's ``[perturbations]``): forces on every bead of the
         truth model, generalised forces of the assumed-mode model on its prescribed orbit
@@ -136,6 +143,7 @@ class TetheredSystem:
     sensors: tuple[Sensor, ...] = ()
     truth_beads: tuple[int, ...] = ()
     perturbations: Perturbations = field(default_factory=Perturbations)
+    actuators: tuple[Actuator, ...] = ()
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "bodies", tuple(self.bodies))
@@ -143,6 +151,7 @@ class TetheredSystem:
         object.__setattr__(self, "crawlers", tuple(self.crawlers))
         object.__setattr__(self, "sensors", tuple(self.sensors))
         object.__setattr__(self, "truth_beads", tuple(self.truth_beads))
+        object.__setattr__(self, "actuators", tuple(self.actuators))
         self.validate()
 
     def validate(self) -> None:
@@ -168,6 +177,7 @@ class TetheredSystem:
         self._validate_sensors()
         self._validate_truth_beads()
         self._validate_perturbations()
+        self._validate_actuators()
         finite_mass = sum(b.mass for b in self.bodies if math.isfinite(b.mass)) + sum(t.density * t.length for t in self.tethers)
         require(math.isfinite(finite_mass), "bodies", f"the total mass overflows a double (got {finite_mass})")
         if zeta > 0.0:
@@ -180,6 +190,12 @@ class TetheredSystem:
         if self.simulation_duration is not None:
             duration = finite_field(self.simulation_duration, "simulation.duration")
             require(duration > 0.0, "simulation.duration", f"must be positive (got {duration})")
+
+    def _validate_actuators(self) -> None:
+        try:
+            checked_actuators(self.actuators, input_names(self), "system")
+        except InputError as exc:
+            raise SystemDefinitionError(exc.field, exc.reason) from None
 
     def _validate_perturbations(self) -> None:
         """Drag needs a density model, and J2 a surface radius (the R of its potential)."""

@@ -15,8 +15,10 @@ from pathlib import Path
 from typing import Any
 
 from tethercontrol.errors import InputError
+from tethercontrol.system.actuator_declarations import Actuator
 from tethercontrol.system.components import DEFAULT_DRAG_COEFFICIENT, Body, Modes, Tether
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
+from tethercontrol.system.inputs import input_names
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.system.perturbations import EARTH_ROTATION_RATE, Atmosphere, Perturbations
 from tethercontrol.system.profiles import profile_from_mapping
@@ -36,6 +38,7 @@ TOP_KEYS = {
     "simulation",
     "truth",
     "perturbations",
+    "actuators",
 }
 CRAWLER_KEYS = {"body", "profile", "driven"}
 CRAWLER_SET = ("length_control", "profile", "deployer", "alpha")  # a crawler's tethers follow it
@@ -56,6 +59,7 @@ TRUTH_KEYS = {"beads"}
 PERTURBATION_KEYS = {"j2", "atmosphere"}
 ATMOSPHERE_KEYS = {"density", "altitude", "scale_height", "table", "altitudes", "densities", "rotating", "rotation_rate"}
 # a [[sensors]] key -> the Sensor field it sets
+ACTUATOR_KEYS = {"input", "bandwidth", "rate_limit", "acceleration_limit", "latency", "impulse_bit"}
 SENSOR_KEYS = {"name": "name", "noise": "noise", "bias": "bias", "sample_time": "sample_period", "latency": "latency"}
 
 
@@ -255,6 +259,30 @@ def _sensor(raw: dict, where: str, system: TetheredSystem) -> Sensor:
         raise SystemDefinitionError(f"{where}.{key}", exc.reason) from None
 
 
+def _actuators(raws: list[dict], system: TetheredSystem) -> tuple[Actuator, ...]:
+    """The ``[[actuators]]`` tables (input, bandwidth, and rate_limit, acceleration_limit, latency,
+    impulse_bit), each on one of the system's inputs, at most one per input."""
+    inputs, actuators = input_names(system), []
+    for k, raw in enumerate(raws, start=1):
+        where = f"actuators[{k}]"
+        _check_keys(raw, ACTUATOR_KEYS, where)
+        for key in ("input", "bandwidth"):
+            if key not in raw:
+                raise SystemDefinitionError(f"{where}.{key}", "required (an input such as 'tension_1' and its bandwidth [rad/s])")
+        try:
+            actuator = Actuator(**raw)
+        except InputError as exc:  # the Actuator's own field -> the file's key
+            raise SystemDefinitionError(f"{where}.{exc.field}", exc.reason) from None
+        if actuator.input not in inputs:
+            raise SystemDefinitionError(
+                f"{where}.input", f"{actuator.input!r} is not an input of this system ({', '.join(inputs)})"
+            )
+        if any(a.input == actuator.input for a in actuators):
+            raise SystemDefinitionError(f"{where}.input", f"{actuator.input!r} has an actuator already")
+        actuators.append(actuator)
+    return tuple(actuators)
+
+
 def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
     """Build and validate a system from a parsed TOML document (raises SystemDefinitionError);
     ``base`` is the folder relative file names (profile tables) are read from."""
@@ -290,6 +318,8 @@ def system_from_mapping(data: dict, base: Path | None = None) -> TetheredSystem:
         system = system.with_sensors([_sensor(raw, f"sensors[{k}]", system) for k, raw in enumerate(raw_sensors, start=1)])
     if "truth" in data:
         system = replace(system, truth_beads=_truth_beads(_table(data["truth"], "truth"), system.n_tethers))
+    if "actuators" in data:
+        system = replace(system, actuators=_actuators(_array_of_tables(data, "actuators"), system))
     return system
 
 

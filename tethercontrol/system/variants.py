@@ -50,7 +50,7 @@ def segmented(
     Returns
     -------
     TetheredSystem
-        ``segments - 1`` more bodies and tethers; initial conditions, sensors and truth beads dropped (the indices
+        ``segments - 1`` more bodies and tethers; initial conditions, sensors, actuators and truth beads dropped (the indices
         moved).
     """
     require(isinstance(segments, int) and segments >= 1, "segments", f"must be an integer >= 1 (got {segments!r})")
@@ -65,7 +65,14 @@ def segmented(
     # Bodies above the split move up by the joints inserted below them.
     crawlers = tuple(replace(c, body=c.body + segments - 1) if c.body > tether else c for c in system.crawlers)
     return replace(
-        system, bodies=bodies, tethers=tethers, initial=InitialConditions(), crawlers=crawlers, sensors=(), truth_beads=()
+        system,
+        bodies=bodies,
+        tethers=tethers,
+        initial=InitialConditions(),
+        crawlers=crawlers,
+        sensors=(),
+        truth_beads=(),
+        actuators=(),
     )
 
 
@@ -208,7 +215,7 @@ def passive_system(system: TetheredSystem) -> TetheredSystem:
     TetheredSystem
         ``system`` with each tension-controlled tether a fixed tether of its unstretched length (the
         length the stationkeeping equilibrium keeps), initial values of the locked lengths and their
-        rates dropped, and so are the reel sensors of the locked tethers, named "..., reels locked";
+        rates dropped, and so are the reel sensors and reel actuators of the locked tethers, named "..., reels locked";
         ``system`` itself when it has no reel.
     """
     locked = [j for j, t in enumerate(system.tethers, start=1) if t.length_control == "tension"]
@@ -224,7 +231,9 @@ def passive_system(system: TetheredSystem) -> TetheredSystem:
     )
     reel_sensors = {f"reel_{kind}_{j}" for j in locked for kind in ("length", "rate")}
     sensors = tuple(s for s in system.sensors if s.name not in reel_sensors)
-    return dataclasses.replace(system, tethers=tethers, initial=initial, sensors=sensors, name=f"{system.name}, reels locked")
+    actuators = tuple(a for a in system.actuators if a.input not in {f"tension_{j}" for j in locked})
+    name = f"{system.name}, reels locked"
+    return dataclasses.replace(system, tethers=tethers, initial=initial, sensors=sensors, actuators=actuators, name=name)
 
 
 def ocp_system(system: TetheredSystem, flexible: bool = False) -> TetheredSystem:
@@ -240,9 +249,13 @@ def ocp_system(system: TetheredSystem, flexible: bool = False) -> TetheredSystem
 
 
 def without_crawler(system: TetheredSystem, body: int) -> TetheredSystem:
-    """``system`` without a crawler declaration of ``body`` (its tethers keep their lengths at t = 0)."""
+    """``system`` without a crawler declaration of ``body`` (its tethers keep their lengths at t = 0),
+    and without the actuator of its drive."""
     crawlers = tuple(c for c in system.crawlers if c.body != body)
-    return dataclasses.replace(system, crawlers=crawlers) if len(crawlers) < len(system.crawlers) else system
+    if len(crawlers) == len(system.crawlers):
+        return system
+    actuators = tuple(a for a in system.actuators if a.input != f"drive_{body}")
+    return dataclasses.replace(system, crawlers=crawlers, actuators=actuators)
 
 
 def transfer_system(system: TetheredSystem, body: int) -> TetheredSystem:

@@ -1,0 +1,107 @@
+"""Actuators declared by the system (``[[actuators]]``, ``TetheredSystem.actuators``, docs/sensors.md):
+read from the file with every problem named, used by the simulator and the LQR workflow unless
+given others, followed by the variants, listed by ``info``, and refused by the bead model."""
+
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+from tethercontrol import cli
+
+DUMBBELL = """
+name = "reeled dumbbell"
+[orbit]
+radius = 7.0e6
+[[bodies]]
+mass = 1000.0
+[[bodies]]
+mass = 500.0
+[[tethers]]
+length = 2000.0
+density = 1e-3
+axial_stiffness = 1e3
+length_control = "tension"
+"""
+
+ACTUATORS = """
+[[actuators]]
+input = "tension_1"
+bandwidth = 0.5
+rate_limit = 0.2
+[[actuators]]
+input = "thrust_2_y"
+bandwidth = 0.05
+"""
+
+
+def test_the_file_declares_the_actuators():
+    system = tc.loads_system(DUMBBELL + ACTUATORS)
+    assert system.actuators == (tc.Actuator("tension_1", 0.5, rate_limit=0.2), tc.Actuator("thrust_2_y", 0.05))
+    assert tc.loads_system(DUMBBELL).actuators == ()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "field"),
+    [
+        ('input = "tension_1"', 'input = "tension_2"', "actuators[1].input"),  # no second tether
+        ('input = "thrust_2_y"', 'input = "tension_1"', "actuators[2].input"),  # two on one input
+        ("bandwidth = 0.5", "bandwidth = -0.5", "actuators[1].bandwidth"),
+        ("bandwidth = 0.05", "", "actuators[2].bandwidth"),
+        ("rate_limit = 0.2", "rate = 0.2", "actuators[1].rate"),
+        ("rate_limit = 0.2", "latency = -1.0", "actuators[1].latency"),
+        ("bandwidth = 0.5", "bandwidth = 0.5\nimpulse_bit = 0.1", "actuators[1].impulse_bit"),  # not a thruster
+    ],
+)
+def test_bad_actuator_tables_name_the_key(old, new, field):
+    text = DUMBBELL + ACTUATORS.replace(old, new, 1)
+    with pytest.raises(tc.InputError) as error:
+        tc.loads_system(text)
+    assert error.value.field == field
+
+
+def test_the_simulator_and_the_workflow_use_the_declared_actuators():
+    """A sampled LQR's run on the declaring system equals the run given the same actuators, to the
+    bit; ``actuators=()`` runs without them (and differs: the lags move the loop)."""
+    declared = tc.loads_system(DUMBBELL + ACTUATORS + "[initial]\ntheta = [0.05]\n")
+    plain = tc.loads_system(DUMBBELL + "[initial]\ntheta = [0.05]\n")
+    model = tc.Model(declared)
+    controller = tc.controllers.lqr(tc.linearize(model), ["tension_1", "thrust_2_y"], sample_time=20.0)
+    times = np.linspace(0.0, 2000.0, 101)
+    implicit = tc.simulate(model, 2000.0, controller=controller, t_eval=times, progress=False)
+    explicit = tc.simulate(
+        tc.Model(plain), 2000.0, controller=controller, t_eval=times, progress=False, actuators=declared.actuators
+    )
+    none = tc.simulate(model, 2000.0, controller=controller, t_eval=times, progress=False, actuators=())
+    assert np.array_equal(implicit.state, explicit.state) and np.array_equal(implicit.inputs, explicit.inputs)
+    assert "command_tension_1" in implicit.signals and "command_tension_1" not in none.signals
+    assert np.max(np.abs(none["theta_1"] - implicit["theta_1"])) > 1e-4
+    study = tc.design_lqr(model, ["tension_1", "thrust_2_y"], sample_time=20.0)
+    assert study.actuators == declared.actuators
+
+
+def thruster_only() -> tc.TetheredSystem:
+    """The dumbbell on a fixed tether with the thruster's actuator alone."""
+    return tc.loads_system(
+        DUMBBELL.replace('length_control = "tension"\n', "") + "[[actuators]]" + ACTUATORS.split("[[actuators]]")[2]
+    )
+
+
+def test_variants_follow_their_inputs():
+    system = tc.loads_system(DUMBBELL + ACTUATORS)
+    assert [a.input for a in tc.system.passive_system(system).actuators] == ["thrust_2_y"]  # the reel is locked
+    fixed = thruster_only()
+    assert fixed.actuators == (tc.Actuator("thrust_2_y", 0.05),)
+    assert tc.segmented(fixed, 1, 2).actuators == ()  # the bodies are renumbered
+
+
+def test_info_lists_them_and_the_bead_model_refuses_them(tmp_path, capsys):
+    path = tmp_path / "dumbbell.toml"
+    path.write_text(DUMBBELL + ACTUATORS)
+    assert cli.main(["info", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "actuator on tension_1: bandwidth 0.5 rad/s, rate 0.2 N/s" in out and "actuator on thrust_2_y" in out
+    fixed = thruster_only()
+    with pytest.raises(tc.InputError) as error:
+        tc.simulate(fixed, 10.0, truth="beads", beads=2)
+    assert error.value.field == "actuators"
+    assert tc.simulate(fixed, 10.0, truth="beads", beads=2, actuators=()).status == "completed"
