@@ -106,7 +106,15 @@ def run(duration: float, seed: int = 0, outputs_every: float = 10.0, passive: bo
     for label, which, controller in cases:
         clock = time.perf_counter()
         result = tc.simulate(
-            which, duration, INITIAL, controller=controller, t_eval=times, rtol=TOLERANCE, atol=TOLERANCE, progress=False, seed=seed
+            which,
+            duration,
+            INITIAL,
+            controller=controller,
+            t_eval=times,
+            rtol=TOLERANCE,
+            atol=TOLERANCE,
+            progress=False,
+            seed=seed,
         )
         runs[label] = (result, time.perf_counter() - clock)
         if result.status != "completed":
@@ -138,15 +146,22 @@ def main() -> None:
     plant = system()
     orbit = 2.0 * math.pi / plant.orbit.mean_motion
     lin = tc.linearize(tc.Model(plant))
-    print(f"sensors every {SAMPLE_TIME:g} s: tension {TENSION_NOISE:g} N, reel length {ENCODER_NOISE * 1e3:g} mm, GPS {GPS_NOISE * 1e2:g} cm")
+    print(
+        f"sensors every {SAMPLE_TIME:g} s: tension {TENSION_NOISE:g} N, reel length {ENCODER_NOISE * 1e3:g} mm, GPS {GPS_NOISE * 1e2:g} cm"
+    )
     try:
         tc.controllers.with_estimator(design(lin)[0], lin, sensors(station=False))
         print("end-platform GPS only: accepted")
     except InputError as error:
         print(f"end-platform GPS only (the issue's set): refused: {error}")
-    for label, names in (("end platforms only", [s.name for s in sensors(False)]), ("with the station", [s.name for s in sensors()])):
+    for label, names in (
+        ("end platforms only", [s.name for s in sensors(False)]),
+        ("with the station", [s.name for s in sensors()]),
+    ):
         worst = min(tc.observability(lin, names), key=lambda o: o.observability)
-        print(f"  least observable mode, {label}: mode {worst.mode.index} ({worst.mode.kind}, tether {worst.mode.tether}) {worst.observability:.3g}")
+        print(
+            f"  least observable mode, {label}: mode {worst.mode.index} ({worst.mode.kind}, tether {worst.mode.tether}) {worst.observability:.3g}"
+        )
     runs = run(args.orbits * orbit, seed=args.seed)
     feedback, estimated = runs.pop("controllers")
     filt = estimated.design
