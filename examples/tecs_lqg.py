@@ -50,6 +50,7 @@ import numpy as np
 import tethercontrol as tc
 from tethercontrol.analysis import plotting
 from tethercontrol.cases.circular import END_THRUSTERS, TECS_LIMITS, TENSIONS
+from tethercontrol.controllers.estimation import default_process_noise
 from tethercontrol.errors import InputError
 from tethercontrol.system.variants import passive_system
 
@@ -82,25 +83,36 @@ def sensors(station: bool = True) -> list[tc.Sensor]:
     return [tc.Sensor(name, noise=noise, sample_period=SAMPLE_TIME) for name, noise in names]
 
 
-def design(lin: tc.LinearModel):
-    """(the full-state sampled LQR, the same LQR behind the Kalman filter of :func:`sensors`)."""
+def design(lin: tc.LinearModel, process_noise_scale: float = 1.0):
+    """(the full-state sampled LQR, the same LQR behind the Kalman filter of :func:`sensors`, its
+    process noise ``process_noise_scale`` times the default, ``estimation.default_process_noise``)."""
     feedback = tc.controllers.lqr(
         lin, INPUTS, weights=dict.fromkeys(TENSIONS, TENSION_WEIGHT), limits=TECS_LIMITS, sample_time=SAMPLE_TIME
     )
-    return feedback, tc.controllers.with_estimator(feedback, lin, sensors())
+    noise = {name: process_noise_scale * value for name, value in default_process_noise(lin).items()}
+    return feedback, tc.controllers.with_estimator(feedback, lin, sensors(), noise=noise)
 
 
-def run(duration: float, seed: int = 0, outputs_every: float = 10.0, passive: bool = True) -> dict:
+def run(
+    duration: float,
+    seed: int = 0,
+    outputs_every: float = 10.0,
+    passive: bool = True,
+    full_state: bool = True,
+    process_noise_scale: float = 1.0,
+) -> dict:
     """The three runs over ``duration`` [s]: {"passive", "LQR (full state)", "LQG (output feedback)"}
-    -> (SimulationResult, wall time [s]), and "controllers" -> (feedback, estimated)."""
+    -> (SimulationResult, wall time [s]) (``passive``, ``full_state``: whether to run those), and
+    "controllers" -> (feedback, estimated)."""
     plant = system()
     model = tc.Model(plant)
     lin = tc.linearize(model)
-    feedback, estimated = design(lin)
+    feedback, estimated = design(lin, process_noise_scale)
     times = np.arange(0.0, duration + 0.5 * outputs_every, outputs_every)
     times = times[times <= duration]
     runs = {}
-    cases = [("LQR (full state)", model, feedback), ("LQG (output feedback)", model, estimated)]
+    cases = [("LQR (full state)", model, feedback)] if full_state else []
+    cases.append(("LQG (output feedback)", model, estimated))
     if passive:
         cases.insert(0, ("passive", tc.Model(passive_system(plant)), None))
     for label, which, controller in cases:
@@ -141,6 +153,9 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("out"))
     parser.add_argument("--orbits", type=float, default=2.0)
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--process-noise-scale", type=float, default=1.0, help="the filter's process noise over the default (default 1)"
+    )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
     plant = system()
@@ -162,7 +177,7 @@ def main() -> None:
         print(
             f"  least observable mode, {label}: mode {worst.mode.index} ({worst.mode.kind}, tether {worst.mode.tether}) {worst.observability:.3g}"
         )
-    runs = run(args.orbits * orbit, seed=args.seed)
+    runs = run(args.orbits * orbit, seed=args.seed, process_noise_scale=args.process_noise_scale)
     feedback, estimated = runs.pop("controllers")
     filt = estimated.design
     n = filt.A_d.shape[0]
