@@ -2,7 +2,7 @@
 filter that reads only reel tensions, reel lengths and relative GPS of the platforms, from 0.02 rad
 librations, beside the full-state sampled LQR and the passive system (reels locked), 2 orbits.
 
-Run: python examples/tecs_lqg.py [--out out/] [--orbits 2] [--seed 0]
+Run: python examples/tecs_lqg.py [--out out/] [--orbits 2] [--seed 0] [--process-noise-scale 1]
 Prints the design (filter sigmas, the sensor set's observability), each run's libration residual over
 the second orbit (rms and max), the estimation error after one orbit and the wall times; writes
 tecs_lqg_estimates.png (true vs estimated librations), tecs_lqg_error.png (estimation error) and
@@ -24,7 +24,7 @@ not see tether 2's out-of-plane transverse mode (observability 1.1e-10, ``tc.obs
 is neutrally stable (Re lambda / Omega = -6.8e-14 even with the 1.2 % damping), so no Kalman filter
 exists and ``with_estimator`` refuses it (printed below). The station is a platform (TECS's bodies:
 lower platform, station, elevator, upper platform); its z reading raises that mode's observability to
-2e-7 and makes the pair detectable.
+2e-7 and makes the set detectable.
 
 Controller: ``tc.controllers.lqr(..., sample_time=1 s)`` (a discrete design) on tension_1..3 and
 thrust_1_x|y|z, thrust_4_x|y|z, with the tension weights raised to 100 1/N^2 (default 0.01): the default
@@ -32,8 +32,13 @@ weights put a 48.8 1/s reel pole, which a 1 s hold cannot follow; with 100 the c
 fastest pole is 5.55 1/s. Bounds: tensions in [1, 2000] N, thrust +-20 N (``cases.circular.TECS_LIMITS``).
 The filter: ``with_estimator`` (the steady-state discrete Kalman filter, default process noise).
 Not the EKF: at 0.02 rad the linear model holds (the estimation error below shows it), and
-``with_ekf`` relinearises every sample, at a cost per sample that the 11,230 s
-run does not need.
+``with_ekf`` integrates the nonlinear flow and its sensitivity over every hold beside the plant's,
+a cost per sample that the 11,230 s run does not need.
+
+Measured (seed 0, default process noise; docs/validation.md, "TECS LQG through reel tensions, reel
+lengths and platform GPS"): over the second orbit the output feedback's residual is 1.035x the
+full-state LQR's in rms (goal <= 1.5x, met); the largest libration estimation error after one orbit
+is 1.04e-3 rad (phi_2, goal < 1e-3: missed by 4 %; seed 1: 7.2e-4; --process-noise-scale 0.1: 5.0e-4).
 """
 
 from __future__ import annotations
