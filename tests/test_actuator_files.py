@@ -105,3 +105,10 @@ def test_info_lists_them_and_the_bead_model_refuses_them(tmp_path, capsys):
         tc.simulate(fixed, 10.0, truth="beads", beads=2)
     assert error.value.field == "actuators"
     assert tc.simulate(fixed, 10.0, truth="beads", beads=2, actuators=()).status == "completed"
+
+
+def test_simulate_beads_leaves_the_declared_actuators_out_and_says_so(tmp_path, capsys):
+    path = tmp_path / "dumbbell.toml"
+    path.write_text(DUMBBELL.replace('length_control = "tension"\n', "") + "[[actuators]]" + ACTUATORS.split("[[actuators]]")[2])
+    assert cli.main(["simulate", str(path), "--duration", "100", "--beads", "2"]) == 0
+    assert "[[actuators]] are left out" in capsys.readouterr().err
