@@ -115,7 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--beads",
         type=integer_flag(1),
         metavar="K",
-        help="run the bead truth model (K beads per tether, >= 1; with the file's [perturbations]) instead of the design model",
+        help="run the bead truth model (K beads per tether, >= 1) instead of the design model",
     )
     p = add(
         "optimize-deployment",
