@@ -153,6 +153,22 @@ def estimation_error(result, start: float) -> float:
     return float(max(np.abs(result[f"estimation_error_{name}"][kept]).max() for name in ANGLES))
 
 
+def angle_panels(curves: dict, title: str):
+    """The six librations, one panel each: ``curves`` maps a label to (result, column pattern, line style)."""
+    fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
+    for ax, name in zip(axes.ravel(), ANGLES, strict=True):
+        for label, (result, column, style) in curves.items():
+            ax.plot(result.t, result[column.format(name)], style, lw=0.9, label=label)
+        ax.set_ylabel(f"{name} [rad]")
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=7)
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.suptitle(title)
+    fig.tight_layout()
+    return fig
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("out"))
@@ -206,18 +222,8 @@ def main() -> None:
         kept = measured.t >= after
         print(f"  {name}: {np.abs(measured[f'estimation_error_{name}'][kept]).max():.3e}")
 
-    fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
-    for ax, name in zip(axes.ravel(), ANGLES, strict=True):
-        ax.plot(measured.t, measured[name], lw=0.9, label="true")
-        ax.plot(measured.t, measured[f"estimate_{name}"], "--", lw=0.9, label="estimated")
-        ax.set_ylabel(f"{name} [rad]")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    fig.suptitle("TECS LQG: true vs estimated librations")
-    fig.tight_layout()
-    plotting.save(fig, args.out / "tecs_lqg_estimates.png")
+    curves = {"true": (measured, "{}", "-"), "estimated": (measured, "estimate_{}", "--")}
+    plotting.save(angle_panels(curves, "TECS LQG: true vs estimated librations"), args.out / "tecs_lqg_estimates.png")
 
     fig, ax = plt.subplots(figsize=(8, 3.5))
     for name in ANGLES:
@@ -232,18 +238,10 @@ def main() -> None:
     fig.tight_layout()
     plotting.save(fig, args.out / "tecs_lqg_error.png")
 
-    fig, axes = plt.subplots(3, 2, figsize=(10, 7), sharex=True)
-    for ax, name in zip(axes.ravel(), ANGLES, strict=True):
-        for label, (result, _) in runs.items():
-            ax.plot(result.t, result[name], lw=0.8, label=label)
-        ax.set_ylabel(f"{name} [rad]")
-        ax.grid(alpha=0.3)
-    axes[0, 0].legend(fontsize=7)
-    for ax in axes[-1]:
-        ax.set_xlabel("t [s]")
-    fig.suptitle("TECS from 0.02 rad: passive vs full-state LQR vs LQG")
-    fig.tight_layout()
-    plotting.save(fig, args.out / "tecs_lqg_librations.png")
+    curves = {label: (result, "{}", "-") for label, (result, _) in runs.items()}
+    plotting.save(
+        angle_panels(curves, "TECS from 0.02 rad: passive vs full-state LQR vs LQG"), args.out / "tecs_lqg_librations.png"
+    )
     print(f"wrote {args.out}/tecs_lqg_estimates.png, tecs_lqg_error.png, tecs_lqg_librations.png")
 
 

@@ -60,13 +60,14 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, load
     from tethercontrol.truth.simulate import simulate_beads
     from tethercontrol.truth.thrust import simulate_beads_controlled
 
-    lagged = model_of(system).system.actuators if given.get("actuators") is None else given["actuators"]
+    described = model_of(system).system
+    lagged = described.actuators if given.get("actuators") is None else given["actuators"]
     if lagged:
         raise InputError(
             "actuators",
             'the bead model has no actuators yet: run truth="beads" with actuators=() (given none, the system\'s are used)',
         )
-    declared = model_of(system).system.truth_beads
+    declared = described.truth_beads
     count = beads if beads is not None else (declared or DEFAULT_BEADS)
     options = {name: given[name] for name in PASSED_ON if name in given}
     controller, inputs = given.get("controller"), given.get("inputs")
