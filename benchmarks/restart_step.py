@@ -19,24 +19,24 @@ import time
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.sim import simulator
+from tethercontrol.sim import integration
 
 
 def run(model: tc.Model, duration: float, keep_step: bool) -> tuple[float, tc.SimulationResult]:
-    original = simulator.Integrator.run
+    original = integration.Integrator.run
 
     def forgetting(self, *args, **kwargs):
         self.step = None
         return original(self, *args, **kwargs)
 
     if not keep_step:
-        simulator.Integrator.run = forgetting
+        integration.Integrator.run = forgetting
     try:
         start = time.perf_counter()
         result = tc.simulate(model, duration, progress=False)
         return time.perf_counter() - start, result
     finally:
-        simulator.Integrator.run = original
+        integration.Integrator.run = original
 
 
 def main() -> None:

@@ -1,7 +1,8 @@
 """The extended Kalman filter (``tc.controllers.with_ekf``): at the operating point it is the
 steady-state discrete Kalman filter of ``with_estimator``; in the nonlinear loop through noisy
-sensors it finds an initial libration it was not told, reproducibly by seed; at 0.4 rad it estimates
-better than the linear filter on the same readings; bad input is refused by name.
+sensors it finds an initial libration it was not told, reproducibly by seed, behind an LQR or an MPC
+(output-feedback MPC); at 0.4 rad it estimates better than the linear filter on the same readings;
+bad input is refused by name.
 
 Plants: the rigid reeled dumbbell of tests/test_lqg.py (theta, phi, length; its sensors every 5 s)
 and the rigid fixed-length dumbbell of tests/systems.py (theta, phi) left to librate."""
@@ -85,6 +86,32 @@ def test_an_unknown_libration_is_found_through_noisy_sensors(filters):
     np.testing.assert_array_equal(again[0]["estimate_theta_1"], again[1]["estimate_theta_1"])
     np.testing.assert_array_equal(again[0]["theta_1"], again[1]["theta_1"])
     assert np.abs(again[0]["estimate_theta_1"] - again[2]["estimate_theta_1"]).max() > 1e-6
+
+
+def test_an_mpc_behind_the_ekf_settles_the_unknown_libration_as_from_the_state(filters):
+    """Output-feedback MPC: the MPC (horizon 10 samples) fed by the EKF from the same unknown
+    0.05 rad start over 2000 s settles the librations as the MPC fed the true state does: largest
+    |theta| over the last quarter 7.70e-3 rad against 7.65e-3 (|phi| 6.71e-3 both); bound 1.05x,
+    about the estimation error over that amplitude (2 %). The estimate tracks the truth after
+    100 s (largest angle error measured 1.3e-4 rad; bound 3e-4, as for the LQR above)."""
+    model, lin, _, _, _ = filters
+    start = {"theta_1": 0.05, "phi_1": 0.05}
+    times = np.linspace(0.0, 2000.0, 101)[:-1]
+    mpc = tc.controllers.mpc(lin, INPUTS, sample_time=PERIOD, horizon=10)
+    runs = {
+        "estimated": tc.controllers.with_ekf(mpc, lin, _sensors()),
+        "state": tc.controllers.mpc(lin, INPUTS, sample_time=PERIOD, horizon=10),  # its own: an MPC keeps its warm start
+    }
+    results = {
+        name: tc.simulate(model, 2000.0, start, controller=law, t_eval=times, progress=False, seed=0)
+        for name, law in runs.items()
+    }
+    late = {name: max(np.abs(r[k][75:]).max() for k in ("theta_1", "phi_1")) for name, r in results.items()}
+    assert all(r.status == "completed" for r in results.values())
+    assert late["estimated"] < 1.05 * late["state"], late
+    after = times >= 100.0
+    error = max(np.abs(results["estimated"][f"estimation_error_{k}"][after]).max() for k in ("theta_1", "phi_1"))
+    assert error < 3e-4, error
 
 
 class _Hold(tc.SampledController):

@@ -31,8 +31,8 @@ from tethercontrol.sim.contract import MeasuredController
 from tethercontrol.sim.result import SimulationError, SimulationResult, SlackTetherError
 
 if TYPE_CHECKING:
+    from tethercontrol.sim.integration import Integrator
     from tethercontrol.sim.measurement import Readings
-    from tethercontrol.sim.simulator import Integrator
 
 EVENT_BISECTIONS = 40
 
@@ -133,12 +133,13 @@ def bisect(integ: Integrator, crossed: Callable, t_lo, t_hi, x_lo, z_lo, u):
 class Recorder:
     """Accumulates samples and derives the tether quantities of the result. A run of ``outputs``
     output times evaluates them compiled from ``COMPILED_FROM`` on (``model/sample_outputs.py``), the
-    slack guard's tensions included."""
+    slack guard's tensions included, once a sample: what the guards evaluated is kept for the result."""
 
     def __init__(self, model: Model, integ: Integrator, readings: Readings | None = None, outputs: int = 0):
         self.model, self.integ, self.readings = model, integ, readings
         self.compiled_outputs = outputs >= COMPILED_FROM
         self._checked: tuple[np.ndarray, np.ndarray, SampleOutputs] | None = None  # the chunk the guards saw last
+        self.outputs: list[SampleOutputs] = []  # with a compiled run's recorded samples, one entry per add
         self.estimates: list[tuple[float, np.ndarray]] = []
         self.times: list[float] = []
         self.states: list[np.ndarray] = []
@@ -148,6 +149,10 @@ class Recorder:
         self.rigid = bool(rigid_tethers(model.structure))
 
     def add(self, times, states, accelerations, u) -> None:
+        if self.compiled_outputs:  # the result's outputs kept with the samples: the guards' own where they saw these
+            checked = self._checked
+            seen = checked is not None and checked[0] is times and checked[1] is states
+            self.outputs.append(checked[2] if seen else self._outputs_at(np.asarray(times, float), np.asarray(states)))
         for t, x, a in zip(times, states, accelerations, strict=True):
             self.times.append(float(t))
             self.states.append(np.asarray(x, float))
@@ -214,24 +219,35 @@ class Recorder:
         return first_below(self.model, np.asarray(times), np.asarray(states)[:, : self.model.n_q], known)
 
     def _chunk_outputs(self, times: np.ndarray, states: np.ndarray) -> SampleOutputs:
-        """The compiled outputs at the samples the guards check, evaluated once for all the guards."""
+        """The compiled outputs at the samples the guards check, evaluated once for all the guards
+        (and kept for the result when these samples are recorded)."""
         if self._checked is None or self._checked[0] is not times or self._checked[1] is not states:
-            n = self.model.n_q
-            values = np.asarray(states)
-            outputs = sample_outputs(self.model, times, values[:, :n], values[:, n : 2 * n], compiled_form=True)
-            self._checked = (times, states, outputs)
+            self._checked = (times, states, self._outputs_at(times, np.asarray(states)))
         return self._checked[2]
+
+    def _outputs_at(self, times: np.ndarray, states: np.ndarray) -> SampleOutputs:
+        n = self.model.n_q
+        return sample_outputs(self.model, times, states[:, :n], states[:, n : 2 * n], compiled_form=True)
+
+    def _recorded_outputs(self, keep: np.ndarray | None) -> SampleOutputs:
+        """The outputs at every recorded sample (``keep``: those kept), from the ones evaluated as the
+        samples were recorded."""
+        fields = [np.concatenate([getattr(o, name) for o in self.outputs]) for name in SampleOutputs.__dataclass_fields__]
+        return SampleOutputs(*(f if keep is None else f[keep] for f in fields))
 
     def result(self, system, status, message, stats, start, outputs=None) -> SimulationResult:
         model = self.model
         n = model.n_q
         t = np.array(self.times)
         x, a, held = np.array(self.states), np.array(self.accelerations), np.array(self.held)
-        if outputs is not None and status == "completed":
-            keep = np.isin(t, outputs)
+        keep = np.isin(t, outputs) if outputs is not None and status == "completed" else None
+        if keep is not None:
             t, x, a, held = t[keep], x[keep], a[keep], held[keep]
         q, qdot = x[:, :n], x[:, n : 2 * n]  # the actuators' forces, where any, follow
-        outputs_at = sample_outputs(model, t, q, qdot, compiled_form=self.compiled_outputs)
+        if self.compiled_outputs:
+            outputs_at = self._recorded_outputs(keep)
+        else:
+            outputs_at = sample_outputs(model, t, q, qdot, compiled_form=False)
         lengths, stretch = outputs_at.lengths, outputs_at.stretch
         tension = self.tensions(t, x, a, held, strain=outputs_at.tension)
         applied = self.applied(t, x, held)
