@@ -166,6 +166,20 @@ def test_slack_tether_is_reported_not_integrated(tecs_model):
     assert info.value.result.t[-1] == pytest.approx(t_slack, rel=1e-6)
 
 
+def test_integrator_calls_double_in_length_and_follow_one_call(tecs_model):
+    """401 outputs in calls of 10, 20, 40, ... outputs: six calls (boundaries at outputs 0, 10, 30,
+    70, 150, 310), whose trajectory is the single call's (chunk = 401) within the integration
+    tolerance: relative to each one's largest value, theta_1 2.3e-10, phi_2 2.4e-9, xi_3_1 1.2e-8
+    (bound 4e-8: two step sequences at rtol 1e-8 differ by a few rtol globally; coordinates
+    near atol, such as eta_2_1, are left out)."""
+    times = np.linspace(0.0, 4000.0, 401)
+    runs = [tc.simulate(tecs_model, 4000.0, tc.presets.tecs().initial, t_eval=times, progress=False, chunk=c) for c in (10, 401)]
+    assert [r.stats["integrator_calls"] for r in runs] == [6, 1]
+    for name in ("theta_1", "phi_2", "xi_3_1"):
+        difference = np.abs(runs[0][name] - runs[1][name]).max() / np.abs(runs[1][name]).max()
+        assert difference < 4e-8, (name, difference)
+
+
 def test_integrator_failure_raises_with_partial_result(tecs_model):
     times = np.concatenate([np.linspace(0.0, 1.0, 11), [5000.0]])
     with pytest.raises(tc.SimulationError, match="integrator failed") as info:
