@@ -2,12 +2,15 @@
 
 Run: python benchmarks/integrator_calls.py [--segments 20] [--repeats 3] [--cases rest,libration,tecs]
 
-Now (``sim/simulator.py``): without a sampled controller a run is split into integrator calls of
-``chunk`` (400), 800, 1600, ... outputs (``_segment_boundaries``), and IDAS solves its Newton systems
-with LAPACK's dense LU. Before: every call held ``chunk`` outputs (a 4001-output run made ten calls,
-each building IDAS's integrator object, 0.1 s for the 21-body probe's 300 unknowns, and its first
-Jacobians again), under CasADi's default sparse LU. "Before" is obtained here by replacing the
-boundaries with ``outputs[::chunk]`` and dropping the linear-solver option, in the same process.
+Now (``sim/simulator.py``, ``sim/integration.py``): without a sampled controller a run is split into
+integrator calls of ``chunk`` (400), 800, 1600, ... outputs (``_segment_boundaries``); IDAS solves its
+Newton systems with LAPACK's dense LU; from ``newton_matrix.STRUCTURED_FROM`` coordinates on, IDAS's
+Jacobian comes from the model's structured blocks (``sim/newton_matrix.py``). Before: every call held
+``chunk`` outputs (a 4001-output run made ten calls, each building IDAS's integrator object, 0.1 s
+for the 21-body probe's 300 unknowns, and its first Jacobians again), under CasADi's default sparse
+LU, with the Jacobian by forward AD (300 directions). "Before" is obtained here by replacing the
+boundaries with ``outputs[::chunk]``, dropping the linear-solver option and raising
+``STRUCTURED_FROM`` out of reach, in the same process (its DAE is another compiled library).
 
 Cases (warm cache, every run whole ``tc.simulate``, median of ``--repeats``):
 * rest: the paper's 100 km probe segmented into ``--segments`` tethers, one orbit at its equilibrium;
@@ -29,7 +32,7 @@ import time
 import numpy as np
 
 import tethercontrol as tc
-from tethercontrol.sim import integration, simulator
+from tethercontrol.sim import integration, newton_matrix, simulator
 
 
 def fixed_boundaries(outputs, duration, samples, chunk, breaks=()):
@@ -40,9 +43,9 @@ def fixed_boundaries(outputs, duration, samples, chunk, breaks=()):
 
 
 def timed(model: tc.Model, duration: float, initial, before: bool, repeats: int) -> tuple[float, tc.SimulationResult]:
-    """Median wall time [s] of ``repeats`` runs and the last result; ``before``: fixed chunks and
-    CasADi's default sparse LU, as the simulator had them."""
-    original, setup = simulator._segment_boundaries, integration.Integrator.__init__
+    """Median wall time [s] of ``repeats`` runs and the last result; ``before``: fixed chunks,
+    CasADi's default sparse LU and IDAS's Jacobian by forward AD, as the simulator had them."""
+    original, setup, structured = simulator._segment_boundaries, integration.Integrator.__init__, newton_matrix.STRUCTURED_FROM
 
     def sparse_lu(self, *args, **kwargs):
         setup(self, *args, **kwargs)
@@ -50,6 +53,7 @@ def timed(model: tc.Model, duration: float, initial, before: bool, repeats: int)
 
     if before:
         simulator._segment_boundaries, integration.Integrator.__init__ = fixed_boundaries, sparse_lu
+        newton_matrix.STRUCTURED_FROM = 10**9
     try:
         seconds, result = [], None
         for _ in range(repeats):
@@ -59,10 +63,12 @@ def timed(model: tc.Model, duration: float, initial, before: bool, repeats: int)
         return statistics.median(seconds), result
     finally:
         simulator._segment_boundaries, integration.Integrator.__init__ = original, setup
+        newton_matrix.STRUCTURED_FROM = structured
 
 
 def compare(label: str, model: tc.Model, duration: float, initial, repeats: int, fastest_period: float | None = None) -> None:
-    tc.simulate(model, min(duration, 10.0), initial, progress=False)  # compile and warm up
+    for before in (True, False):  # compile and warm up both
+        timed(model, min(duration, 10.0), initial, before, 1)
     rows = {name: timed(model, duration, initial, name == "before", repeats) for name in ("before", "now")}
     angles = [k for k, name in enumerate(model.state_names) if name.split("_")[0] in ("theta", "phi") and "dot" not in name]
     difference = np.abs(rows["before"][1].state[:, angles] - rows["now"][1].state[:, angles]).max()

@@ -113,15 +113,24 @@ DERIVATIVES = {
 }
 
 
+Companions = Callable[[ca.Function], tuple[list[ca.Function], str]]
+
+
 def compiled(
-    name: str, key: Hashable, build: Callable[[], ca.Function], derivatives: tuple[str, ...] = ("forward",)
+    name: str,
+    key: Hashable,
+    build: Callable[[], ca.Function],
+    derivatives: tuple[str, ...] = ("forward",),
+    companions: Companions | None = None,
 ) -> ca.Function:
     """The compiled form of the Function that ``build()`` makes, named ``name``, for ``key``: loaded
     from the cache when a verified library exists (``build`` is not called), else generated,
     compiled and cached. The library also holds the ``derivatives`` (``forward``: the first forward
     derivative, enough for integrators' Jacobians; ``jacobian``; ``reverse``: the first reverse
-    derivative, for adjoint sensitivities). Without a compiler, ``build()`` itself (interpreted)."""
-    library = compiled_library(name, key, build, derivatives)
+    derivative, for adjoint sensitivities) and what ``companions(function)`` gives: more Functions
+    and C source, e.g. a derivative CasADi then loads in place of its own (``key`` must tell such a
+    library apart). Without a compiler, ``build()`` itself (interpreted)."""
+    library = compiled_library(name, key, build, derivatives, companions=companions)
     return build() if library is None else ca.external(name, str(library))
 
 
@@ -132,6 +141,7 @@ def compiled_library(
     derivatives: tuple[str, ...] = (),
     appended: str = "",
     optimisation: str | None = None,
+    companions: Companions | None = None,
 ) -> Path | None:
     """The verified library of :func:`compiled` (None without a compiler), with the C source
     ``appended`` after the generated code (it may call the Function ``name``; e.g. a loop over
@@ -145,15 +155,18 @@ def compiled_library(
         function = build()
         if function.name() != name:
             raise ValueError(f"compiled: the built Function is named {function.name()!r}, expected {name!r}")
-        _compile(cc, _generate(function, derivatives) + appended, name, library, optimisation)
+        extra, text = companions(function) if companions is not None else ([], "")
+        _compile(cc, _generate(function, derivatives, extra) + appended + text, name, library, optimisation)
     return library
 
 
-def _generate(function: ca.Function, derivatives: tuple[str, ...]) -> str:
+def _generate(function: ca.Function, derivatives: tuple[str, ...], extra: list[ca.Function]) -> str:
     generator = ca.CodeGenerator(f"{function.name()}.c")
     generator.add(function)
     for kind in derivatives:
         generator.add(DERIVATIVES[kind](function))
+    for other in extra:
+        generator.add(other)
     compilations["generated"] += 1
     return generator.dump()
 

@@ -18,6 +18,7 @@ from tethercontrol.model.perturbation_forces import perturbation_function, pertu
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.actuation import accelerated, actuator_parameters, lag_rate, lagged_rows
 from tethercontrol.sim.contract import ContinuousController, controlled_rows, with_controlled
+from tethercontrol.sim.newton_matrix import companions, uses_structured
 from tethercontrol.system.actuator_declarations import Actuator
 
 
@@ -98,13 +99,20 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
     if perturbations is not None:
         values_key = (values_key, perturbation_key(model))
 
+    structured = uses_structured(model, plain=not rows and not lagged and perturbations is None)
+
     def build() -> tuple[ca.Function, ca.Function, ca.Function]:
         commanded = commanded_function()
         applied = applied_function(commanded)
-        dae = compiled("tc_dae", (model.structure, key, rows, values_key, shape), lambda: dae_form(commanded, applied))
+        dae = compiled(
+            "tc_dae",
+            (model.structure, key, rows, values_key, shape) + (("structured Newton matrix",) if structured else ()),
+            lambda: dae_form(commanded, applied),
+            companions=(lambda f: companions(model, f)) if structured else None,
+        )
         return dae, applied, commanded
 
-    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape), build)
+    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape, structured), build)
     return Dae(dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators), limited)
 
 

@@ -1,0 +1,86 @@
+"""IDAS's Newton matrix from the structured Jacobians (``sim/newton_matrix.py``): the compiled DAE's
+forward derivative in 64 directions is the expanded residual's own, for seeds in every input and at
+two points in turn (its blocks are kept per point); IDAS's Jacobian blocks equal automatic
+differentiation of the residual; and a run through it follows the run without it.
+
+Plant: the paper's 100 km probe in 5 segments (6 bodies, 25 coordinates), below the size the
+structured matrix is used from, which the tests lower to 1."""
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+from tethercontrol.sim import integration, newton_matrix
+from tethercontrol.sim.simulator import _setup
+
+
+@pytest.fixture(scope="module")
+def probe():
+    return tc.Model(tc.presets.table2_two_body(1, segments=5))
+
+
+@pytest.fixture
+def structured(monkeypatch):
+    monkeypatch.setattr(newton_matrix, "STRUCTURED_FROM", 1)
+
+
+def _reference(model: tc.Model, dae: ca.Function) -> tuple[ca.Function, ca.Function]:
+    """The DAE (t, x, z, p, u) -> (ode, alg) from the expanded residual, and its (d alg/dx, d alg/dz)
+    by automatic differentiation."""
+    n = model.n_q
+    t, x, z, p, u = (ca.SX.sym(name, dae.sparsity_in(i)) for i, name in enumerate(dae.name_in()))
+    residual = model.functions.expanded("residual")(x[:n], x[n:], z, u, t, p[0], p[1:])
+    inputs = [t, x, z, p, u]
+    return (
+        ca.Function("reference", inputs, [ca.vertcat(x[n:], z), residual]),
+        ca.Function("exact", inputs, [ca.jacobian(residual, x), ca.jacobian(residual, z)]),
+    )
+
+
+def _relative(a, b) -> float:
+    return float(np.abs(np.array(a) - np.array(b)).max() / np.abs(np.array(b)).max())
+
+
+def test_the_forward_derivative_and_the_jacobian_are_the_residuals_own(probe, structured):
+    """At two random points, one after the other: the 64-direction forward derivative with random
+    seeds in t, x, z, p and u (the t, p, u parts through fwd1_tc_dae) matches the expanded residual's
+    (measured 4.2e-16 and 4.7e-16 relative; bound 1e-13, round-off of another summation order), and
+    IDAS's blocks d alg/dx, d alg/dz match its Jacobian (measured 2.1e-16 and 4.6e-16; bound 1e-13)."""
+    dae = integration.dae_function(probe, None, ()).compiled
+    reference, exact = _reference(probe, dae)
+    forward, forward_reference = dae.forward(64), reference.forward(64)
+    blocks = dae.factory("newton", dae.name_in(), ["jac:alg:x", "jac:alg:z"])
+    setup, rng = _setup(probe, None, None, None), np.random.default_rng(0)
+    for _ in range(2):
+        point = [
+            rng.uniform(0.0, 100.0),
+            setup.x0 + 1e-3 * rng.standard_normal(setup.x0.size),
+            rng.standard_normal(probe.n_q),
+            np.concatenate([[rng.uniform(0.0, 1.0)], probe.p]),
+            setup.inputs + rng.standard_normal(probe.n_u),
+        ]
+        seeds = [rng.standard_normal((dae.size1_in(i), 64)) for i in range(5)]
+        outputs = dae(*point)
+        got = forward(*point, *outputs, *seeds)
+        expected = forward_reference(*point, *outputs[:2], *seeds)
+        assert _relative(got[0], expected[0]) < 1e-13 and _relative(got[1], expected[1]) < 1e-13
+        for block, value in zip(blocks(*point), exact(*point), strict=True):
+            assert _relative(block, value) < 1e-13
+
+
+def test_a_run_through_it_follows_the_run_without_it(probe, monkeypatch):
+    """One orbit from 0.02 rad in every segment: the librations with and without the structured
+    matrix agree to 5.0e-12 rad (measured; bound 1e-9, a tenth of the runs' tolerance 1e-8), in as
+    many steps to 1.2 % (11,597 against 11,464; bound 10 %)."""
+    at_rest = tc.equilibrium(probe).q
+    initial = {f"theta_{j}": at_rest[f"theta_{j}"] + 0.02 for j in range(1, 6)}
+    orbit = 2.0 * np.pi / probe.system.orbit.mean_motion
+    runs = []
+    for start in (10**9, 1):
+        monkeypatch.setattr(newton_matrix, "STRUCTURED_FROM", start)
+        runs.append(tc.simulate(probe, orbit, initial, t_eval=np.linspace(0.0, orbit, 201), progress=False))
+    angles = [f"theta_{j}" for j in range(1, 6)] + [f"phi_{j}" for j in range(1, 6)]
+    difference = max(np.abs(runs[0][name] - runs[1][name]).max() for name in angles)
+    assert difference < 1e-9, difference
+    assert abs(runs[1].stats["steps"] - runs[0].stats["steps"]) < 0.1 * runs[0].stats["steps"]
