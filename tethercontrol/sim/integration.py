@@ -21,6 +21,12 @@ from tethercontrol.sim.contract import ContinuousController, controlled_rows, wi
 from tethercontrol.sim.newton_matrix import companions, uses_structured
 from tethercontrol.system.actuator_declarations import Actuator
 
+# Coordinates up to which the DAE is expanded to SX before code generation (common subexpressions
+# shared across the inlined templates: a third of the MX form's evaluation time for the 21-body
+# probe). Above, the MX form keeps the templates as functions: the 81-body DAE generates and compiles
+# in seconds instead of minutes (docs/decisions.md).
+EXPANDED_UP_TO = 200
+
 
 @dataclass(frozen=True)
 class Setup:
@@ -74,18 +80,22 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
         forces = ca.vertsplit(x[2 * n : 2 * n + m])
         return ca.Function("applied", [x, t, p_c, u], [with_controlled(commanded(x, t, p_c, u), lagged, forces)])
 
+    expanded = n <= EXPANDED_UP_TO
+
     def dae_form(commanded: ca.Function, applied: ca.Function) -> ca.Function:
-        x, a, u = ca.SX.sym("x", states), ca.SX.sym("a", n), ca.SX.sym("u", model.n_u)
-        t, c, p, p_c = ca.SX.sym("t"), ca.SX.sym("c"), ca.SX.sym("p", model.p.size), ca.SX.sym("p_c", values.size)
-        p_a = ca.SX.sym("p_a", 2 * (m + len(limited)))
-        residual = functions.expanded("residual")(x[:n], x[n : 2 * n], a, applied(x, t, p_c, u), t, c, p)
+        symbol = ca.SX if expanded else ca.MX
+        x, a, u = symbol.sym("x", states), symbol.sym("a", n), symbol.sym("u", model.n_u)
+        t, c, p, p_c = symbol.sym("t"), symbol.sym("c"), symbol.sym("p", model.p.size), symbol.sym("p_c", values.size)
+        p_a = symbol.sym("p_a", 2 * (m + len(limited)))
+        residual_function = functions.expanded("residual") if expanded else functions.residual
+        residual = residual_function(x[:n], x[n : 2 * n], a, applied(x, t, p_c, u), t, c, p)
         if perturbations is not None:  # M a = f + Q: numbers folded in, keyed by them
             residual -= perturbations(x[:n], x[n : 2 * n], t)
         if model.specialise:  # the numbers as constants, folded into the code
             residual = ca.substitute(residual, p, ca.DM(model.p))
         # Common subexpressions of the inlined tether templates shared: half the instructions.
         residual = ca.cse(residual)
-        empty = ca.SX(0, 1)
+        empty = symbol(0, 1)
         ode = ca.vertcat(x[n : 2 * n], a)
         if lagged:
             command = commanded(x, t, p_c, u)
@@ -106,13 +116,15 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
         applied = applied_function(commanded)
         dae = compiled(
             "tc_dae",
-            (model.structure, key, rows, values_key, shape) + (("structured Newton matrix",) if structured else ()),
+            (model.structure, key, rows, values_key, shape)
+            + (("structured Newton matrix",) if structured else ())
+            + (() if expanded else ("MX",)),
             lambda: dae_form(commanded, applied),
             companions=(lambda f: companions(model, f)) if structured else None,
         )
         return dae, applied, commanded
 
-    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape, structured), build)
+    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape, structured, expanded), build)
     return Dae(dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators), limited)
 
 

@@ -1,10 +1,11 @@
-"""IDAS's Newton matrix from the structured Jacobians (``sim/newton_matrix.py``): the compiled DAE's
-forward derivative in 64 directions is the expanded residual's own, for seeds in every input and at
-two points in turn (its blocks are kept per point); IDAS's Jacobian blocks equal automatic
-differentiation of the residual; and a run through it follows the run without it.
+"""The forms of a long chain's DAE (``sim/integration.py``, ``sim/newton_matrix.py``): with IDAS's
+Newton matrix from the structured Jacobians, the compiled DAE's forward derivative in 64 directions
+is the expanded residual's own, for seeds in every input and at two points in turn (its blocks are
+kept per point), IDAS's Jacobian blocks equal automatic differentiation of the residual, and a run
+through it follows the run without it; the MX form of the DAE (not expanded) runs as the SX form.
 
 Plant: the paper's 100 km probe in 5 segments (6 bodies, 25 coordinates), below the size the
-structured matrix is used from, which the tests lower to 1."""
+structured matrix is used from and above the size the DAE is expanded up to, which the tests set."""
 
 import casadi as ca
 import numpy as np
@@ -84,3 +85,18 @@ def test_a_run_through_it_follows_the_run_without_it(probe, monkeypatch):
     difference = max(np.abs(runs[0][name] - runs[1][name]).max() for name in angles)
     assert difference < 1e-9, difference
     assert abs(runs[1].stats["steps"] - runs[0].stats["steps"]) < 0.1 * runs[0].stats["steps"]
+
+
+def test_the_mx_form_of_the_dae_runs_as_the_expanded_form(probe, monkeypatch):
+    """A tenth of an orbit from 0.02 rad in every segment with the DAE compiled from its MX form
+    (the templates as functions) and from its expanded SX form: the same steps (1,268), the same
+    librations (measured: bit for bit, as both evaluate the same operations; bound 1e-12 rad)."""
+    at_rest = tc.equilibrium(probe).q
+    initial = {f"theta_{j}": at_rest[f"theta_{j}"] + 0.02 for j in range(1, 6)}
+    duration = 0.2 * np.pi / probe.system.orbit.mean_motion
+    runs = []
+    for largest in (10**9, 0):
+        monkeypatch.setattr(integration, "EXPANDED_UP_TO", largest)
+        runs.append(tc.simulate(probe, duration, initial, t_eval=np.linspace(0.0, duration, 51), progress=False))
+    assert runs[0].stats["steps"] == runs[1].stats["steps"]
+    assert max(np.abs(runs[0][f"theta_{j}"] - runs[1][f"theta_{j}"]).max() for j in range(1, 6)) < 1e-12
