@@ -70,19 +70,28 @@ def test_the_forward_derivative_and_the_jacobian_are_the_residuals_own(probe, st
             assert _relative(block, value) < 1e-13
 
 
+def _librating_runs(probe, monkeypatch, module, name, values, duration, outputs) -> list[tc.SimulationResult]:
+    """Runs from 0.02 rad in every segment's theta, one per value of ``module.name``."""
+    at_rest = tc.equilibrium(probe).q
+    initial = {f"theta_{j}": at_rest[f"theta_{j}"] + 0.02 for j in range(1, 6)}
+    runs = []
+    for value in values:
+        monkeypatch.setattr(module, name, value)
+        runs.append(tc.simulate(probe, duration, initial, t_eval=np.linspace(0.0, duration, outputs), progress=False))
+    return runs
+
+
+def _largest_difference(runs, names) -> float:
+    return max(np.abs(runs[0][name] - runs[1][name]).max() for name in names)
+
+
 def test_a_run_through_it_follows_the_run_without_it(probe, monkeypatch):
     """One orbit from 0.02 rad in every segment: the librations with and without the structured
     matrix agree to 5.0e-12 rad (measured; bound 1e-9, a tenth of the runs' tolerance 1e-8), in as
     many steps to 1.2 % (11,597 against 11,464; bound 10 %)."""
-    at_rest = tc.equilibrium(probe).q
-    initial = {f"theta_{j}": at_rest[f"theta_{j}"] + 0.02 for j in range(1, 6)}
     orbit = 2.0 * np.pi / probe.system.orbit.mean_motion
-    runs = []
-    for start in (10**9, 1):
-        monkeypatch.setattr(newton_matrix, "STRUCTURED_FROM", start)
-        runs.append(tc.simulate(probe, orbit, initial, t_eval=np.linspace(0.0, orbit, 201), progress=False))
-    angles = [f"theta_{j}" for j in range(1, 6)] + [f"phi_{j}" for j in range(1, 6)]
-    difference = max(np.abs(runs[0][name] - runs[1][name]).max() for name in angles)
+    runs = _librating_runs(probe, monkeypatch, newton_matrix, "STRUCTURED_FROM", (10**9, 1), orbit, 201)
+    difference = _largest_difference(runs, [f"{k}_{j}" for k in ("theta", "phi") for j in range(1, 6)])
     assert difference < 1e-9, difference
     assert abs(runs[1].stats["steps"] - runs[0].stats["steps"]) < 0.1 * runs[0].stats["steps"]
 
@@ -91,12 +100,7 @@ def test_the_mx_form_of_the_dae_runs_as_the_expanded_form(probe, monkeypatch):
     """A tenth of an orbit from 0.02 rad in every segment with the DAE compiled from its MX form
     (the templates as functions) and from its expanded SX form: the same steps (1,268), the same
     librations (measured: bit for bit, as both evaluate the same operations; bound 1e-12 rad)."""
-    at_rest = tc.equilibrium(probe).q
-    initial = {f"theta_{j}": at_rest[f"theta_{j}"] + 0.02 for j in range(1, 6)}
     duration = 0.2 * np.pi / probe.system.orbit.mean_motion
-    runs = []
-    for largest in (10**9, 0):
-        monkeypatch.setattr(integration, "EXPANDED_UP_TO", largest)
-        runs.append(tc.simulate(probe, duration, initial, t_eval=np.linspace(0.0, duration, 51), progress=False))
+    runs = _librating_runs(probe, monkeypatch, integration, "EXPANDED_UP_TO", (10**9, 0), duration, 51)
     assert runs[0].stats["steps"] == runs[1].stats["steps"]
-    assert max(np.abs(runs[0][f"theta_{j}"] - runs[1][f"theta_{j}"]).max() for j in range(1, 6)) < 1e-12
+    assert _largest_difference(runs, [f"theta_{j}" for j in range(1, 6)]) < 1e-12
