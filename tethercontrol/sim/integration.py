@@ -1,8 +1,10 @@
 """The simulator's DAE and its integration by IDAS: ``dae_function`` builds (and compiles, once per
 model, controller and actuator structure) the index-1 DAE  q' = v,  v' = a,  0 = M(q,t) a - f,
-with the actuators' lag states after [q; v]; ``Integrator`` integrates it between given times from
-consistent accelerations, keeping count of IDAS's work (``sim/simulator.py`` decides where the calls
-start and end). Native solver output is captured (``solver_output``).
+with the actuators' lag states after [q; v] (expanded to SX up to ``EXPANDED_UP_TO`` coordinates,
+MX above; a long chain's plain DAE carries the structured Newton matrix of ``newton_matrix.py``);
+``Integrator`` integrates it between given times from consistent accelerations, keeping count of
+IDAS's work (``sim/simulator.py`` decides where the calls start and end). Native solver output is
+captured (``solver_output``).
 """
 
 from __future__ import annotations
