@@ -112,14 +112,16 @@ class Assembly:
         z_q = {name: ca.MX.zeros(3, n_t) for name in POSITION}
         kinetic = ca.sum2(vec["kinetic"])
         gravity = ca.sum2(vec["gravity"])
-        for x, y, pattern, coefficient in self._kinetic_couplings():
+        for x, y, name, coefficient in self._kinetic_couplings():
+            pattern = self._patterns[name]
             y_p, x_p = ca.mtimes(vec[y], pattern.T), ca.mtimes(vec[x], pattern)
             z[x] += coefficient * y_p
             z[y] += coefficient * x_p
             z_dot[x] += coefficient * ca.mtimes(vec[f"{y}_dot"], pattern.T)
             z_dot[y] += coefficient * ca.mtimes(vec[f"{x}_dot"], pattern)
             kinetic += coefficient * ca.sum1(ca.sum2(vec[x] * y_p))
-        for x, y, pattern, coefficient in self._position_couplings():
+        for x, y, name, coefficient in self._position_couplings():
+            pattern = self._patterns[name]
             y_p, x_p = ca.mtimes(vec[y], pattern.T), ca.mtimes(vec[x], pattern)
             z_q[x] += alpha0 * coefficient * (GRAVITY_METRIC * y_p)
             z_q[y] += alpha0 * coefficient * (GRAVITY_METRIC * x_p)
@@ -190,34 +192,45 @@ class Assembly:
             stacked = ca.horzcat(*columns)[:, self.q_order]  # 3 x n_q (or 1 x n_q), q order
             (slots if name.startswith("dR_") else local)[name] = stacked
         alpha0 = self.orbit[1]
+        masks: dict[tuple[str, bool], ca.DM] = {}  # P[t(i), t(k)], each built once
 
-        def pair(partner: str, vector: str, pattern: ca.DM, weight, wrt: str, metric: bool = False):
-            """Contribution of Z_partner += weight * sum_k P_jk vector_k to dR/d(wrt); ``pattern`` is
-            P expanded to coordinates (P[expand, expand])."""
+        def term(partner: str, vector: str, key: tuple[str, bool], weight, wrt: str, metric: bool = False) -> None:
+            """Z_partner += weight * sum_k P_jk vector_k contributes weight P ⊙ (dR/dZ_partner)^T
+            d vector/d(wrt) to dR/d(wrt), P expanded to coordinates (``key``: its name, transposed):
+            kept as a factor pair, summed per pattern below."""
             derivative = local.get(f"d{vector}_d{wrt}")
             if derivative is None:
-                return 0
+                return
             sensitivity = slots[f"dR_d{partner}_T"]
             if metric:
                 sensitivity = GRAVITY_METRIC * sensitivity
-            return weight * (pattern * ca.mtimes(sensitivity.T, derivative))
+            key = (key[0], key[1] and key[0] != "ones")  # ones is symmetric
+            factors[key].append(
+                (sensitivity if isinstance(weight, float) and weight == 1.0 else weight * sensitivity, derivative)
+            )
 
-        def expanded(couplings):  # once each (indexing a DM by ~1000 coordinates: ~35 ms at 201 bodies)
-            return [(x, y, p, p.T, weight) for x, y, p, weight in ((x, y, p[expand, expand], w) for x, y, p, w in couplings)]
-
-        kinetic, position = expanded(self._kinetic_couplings()), expanded(self._position_couplings())
         jacobians = {}
         for wrt in ("q", "v", "a"):
+            factors: dict[tuple[str, bool], list[tuple[ca.MX, ca.MX]]] = defaultdict(list)
+            for x, y, name, weight in self._kinetic_couplings():
+                term(f"Z_{x}", y, (name, False), weight, wrt)
+                term(f"Z_{y}", x, (name, True), weight, wrt)
+                term(f"Zdot_{x}", f"{y}_dot", (name, False), weight, wrt)
+                term(f"Zdot_{y}", f"{x}_dot", (name, True), weight, wrt)
+            for x, y, name, weight in self._position_couplings():
+                term(f"Zq_{x}", y, (name, False), alpha0 * weight, wrt, True)
+                term(f"Zq_{y}", x, (name, True), alpha0 * weight, wrt, True)
+            # One dense product and one mask per pattern (not per coupling): the graph and its
+            # evaluation make a few passes over the n_q x n_q matrix instead of one per coupling.
             total = self._order_blocks(blocks[wrt])
-            for x, y, pattern, transposed, weight in kinetic:
-                total += pair(f"Z_{x}", y, pattern, weight, wrt) + pair(f"Z_{y}", x, transposed, weight, wrt)
-                total += pair(f"Zdot_{x}", f"{y}_dot", pattern, weight, wrt) + pair(
-                    f"Zdot_{y}", f"{x}_dot", transposed, weight, wrt
-                )
-            for x, y, pattern, transposed, weight in position:
-                total += pair(f"Zq_{x}", y, pattern, alpha0 * weight, wrt, True) + pair(
-                    f"Zq_{y}", x, transposed, alpha0 * weight, wrt, True
-                )
+            for key, pairs in factors.items():
+                product = ca.mtimes(ca.vertcat(*[s for s, _ in pairs]).T, ca.vertcat(*[d for _, d in pairs]))
+                if key[0] == "ones":
+                    total += product
+                    continue
+                if key not in masks:
+                    masks[key] = self._expanded_pattern(*key, expand)
+                total += masks[key] * product
             jacobians[wrt] = total
         jacobians["u"] = self._input_jacobian(slots, expand)
         return jacobians
@@ -240,13 +253,20 @@ class Assembly:
 
     @staticmethod
     def _block_diagonal(blocks: ca.MX, size: int, count: int) -> ca.MX:
-        """[C_1 ... C_G] (size x size G) -> blockdiag(C_1, ..., C_G), with O(1) graph nodes."""
-        mask = ca.DM(np.kron(np.eye(count), np.ones((size, size))))
-        return ca.repmat(blocks, count, 1) * mask
+        """[C_1 ... C_G] (size x size G) -> blockdiag(C_1, ..., C_G), sparse, with O(1) graph nodes:
+        column by column, the nonzeros of the block diagonal are those of [C_1 ... C_G]."""
+        return ca.MX(ca.diagcat(*[ca.Sparsity.dense(size, size)] * count), ca.vec(blocks))
 
     def _order_blocks(self, blocks: list[ca.MX]) -> ca.MX:
         """Group-ordered block diagonals -> one n_q x n_q matrix in q order."""
-        return ca.diagcat(*blocks)[self.q_order, self.q_order]
+        stacked = ca.diagcat(*blocks)
+        return stacked if self.q_order == list(range(self.n_q)) else stacked[self.q_order, self.q_order]
+
+    def _expanded_pattern(self, name: str, transposed: bool, owner: list[int]) -> ca.DM:
+        """Pattern ``name`` (transposed) expanded to coordinates: P[t(i), t(k)], t the 0-based tether
+        of each coordinate (``owner``); CasADi's indexing, 5x faster than numpy's and a conversion."""
+        pattern = self._patterns[name]
+        return (pattern.T if transposed else pattern)[owner, owner]
 
     def _tether_of_coordinate(self) -> list[int]:
         """0-based tether of every coordinate, in q order."""
@@ -254,27 +274,28 @@ class Assembly:
 
     # ------------------------------------------------------------------ couplings
     def _kinetic_couplings(self):
-        ones, same, upper = self._patterns()
-        couplings = [("lam_w", "mu_w", same, 1.0), ("n", "B_w", ones, 1.0), ("n", "w", upper, -1.0)]
+        """(X, Y, pattern name, coefficient) of each kinetic coupling (module docstring)."""
+        couplings = [("lam_w", "mu_w", "same", 1.0), ("n", "B_w", "ones", 1.0), ("n", "w", "upper", -1.0)]
         if not self.held:
-            couplings += [("g", "g", ones, 0.5 * self.total_mass), ("n", "g", ones, 1.0)]
+            couplings += [("g", "g", "ones", 0.5 * self.total_mass), ("n", "g", "ones", 1.0)]
         return couplings
 
     def _position_couplings(self):
-        ones, same, upper = self._patterns()
-        couplings = [("lam_r", "mu_r", same, 1.0), ("rho_b", "B_r", ones, 1.0), ("rho_b", "r", upper, -1.0)]
+        """(X, Y, pattern name, coefficient) of each gravity-gradient coupling (module docstring)."""
+        couplings = [("lam_r", "mu_r", "same", 1.0), ("rho_b", "B_r", "ones", 1.0), ("rho_b", "r", "upper", -1.0)]
         if not self.held:
-            couplings += [("m_b", "m_b", ones, 0.5 * self.total_mass), ("rho_b", "m_b", ones, -1.0)]
+            couplings += [("m_b", "m_b", "ones", 0.5 * self.total_mass), ("rho_b", "m_b", "ones", -1.0)]
         return couplings
 
-    def _patterns(self) -> tuple[ca.DM, ca.DM, ca.DM]:
-        """ones, S (module docstring) and upper: [k >= j]."""
+    @functools.cached_property
+    def _patterns(self) -> dict[str, ca.DM]:
+        """The pattern matrices by name: ``ones``, ``same`` (S, module docstring) and ``upper``: [k >= j]."""
         n = self.structure.n_tethers
         group = np.array([self._group_of(j) for j in range(n)])
         index = np.arange(n)
         same = ((index[:, None] < index[None, :]) & (group[:, None] == group[None, :])).astype(float) + 0.5 * np.eye(n)
         upper = (index[None, :] >= index[:, None]).astype(float)
-        return ca.DM.ones(n, n), ca.DM(same), ca.DM(upper)
+        return {"ones": ca.DM.ones(n, n), "same": ca.DM(same), "upper": ca.DM(upper)}
 
     def _group_of(self, tether: int) -> int:
         """0 for the whole chain, or below (0) / above (1) a held body (0-based tether)."""
