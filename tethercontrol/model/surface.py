@@ -100,8 +100,7 @@ def first_below(
     else:
         positions, lengths = known
         bodies = _altitudes(model, positions.transpose(1, 0, 2), radius)
-    reach = np.minimum(bodies[:, :-1], bodies[:, 1:]) - lengths
-    candidates = np.flatnonzero((bodies.min(axis=1) < 0.0) | (reach.min(axis=1) < 0.0))
+    candidates = np.flatnonzero(_lowest_possible(bodies, lengths) < 0.0)
     if candidates.size == 0:
         return None
     heights = altitudes(model, t[candidates], q[candidates], radius[candidates])
@@ -111,10 +110,24 @@ def first_below(
     return int(candidates[below[0]]), point_labels(model)[int(np.argmin(heights[below[0]]))]
 
 
+def _lowest_possible(bodies: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    """A lower bound [m] on the altitude of every body and tether point, per sample, from the body
+    altitudes (samples x bodies) and unstretched lengths (samples x tethers) [m] (:func:`first_below`)."""
+    reach = np.minimum(bodies[:, :-1], bodies[:, 1:]) - lengths
+    return np.minimum(bodies.min(axis=1), reach.min(axis=1, initial=np.inf))
+
+
 def require_above_surface(model: Model, q: np.ndarray, orbit: Orbit, where: str) -> None:
     """Refuse a configuration q (model order) with any point at or below the surface of ``orbit`` when
-    the centre of mass is at its perigee (the lowest it goes); ``where`` says what q is, for the message."""
-    heights = altitudes(model, np.zeros(1), np.asarray(q, float)[None, :], np.array([orbit.perigee]))[0]
+    the centre of mass is at its perigee (the lowest it goes); ``where`` says what q is, for the message.
+    The tether points are evaluated only where the bodies leave them room to be below (the bound of
+    :func:`first_below`): building their Function costs seconds on a long chain."""
+    q = np.asarray(q, float)
+    radius = np.array([orbit.perigee])
+    bodies = _altitudes(model, np.array(model.body_positions(q, 0.0))[:, None, :], radius)
+    if _lowest_possible(bodies, np.array(model.lengths(q, 0.0)).T)[0] > 0.0:
+        return
+    heights = altitudes(model, np.zeros(1), q[None, :], radius)[0]
     lowest = int(np.argmin(heights))
     if heights[lowest] > 0.0:
         return
