@@ -16,7 +16,7 @@ import numpy as np
 
 from tethercontrol import checks
 from tethercontrol.analysis.equilibrium import Equilibrium, equilibrium, equilibrium_of
-from tethercontrol.analysis.mode_kinds import eigenvalues_of_kind
+from tethercontrol.analysis.mode_kinds import SecondOrder, eigenvalues_of_kind
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.renamed import renamed
@@ -51,6 +51,9 @@ class LinearModel:
     equilibrium : Equilibrium or None
         The stationkeeping equilibrium it was taken at (``tc.linearize``); None for
         ``tc.linearize_at``.
+    second_order : SecondOrder or None
+        M, D = dR/dqdot and K = dR/dq, the pieces A is made of (``modal_analysis(lowest=...)``
+        solves with them, not with A); None where only A is known.
     """
 
     A: np.ndarray
@@ -67,6 +70,7 @@ class LinearModel:
     damping_coefficient: float
     model: Model = field(repr=False)
     equilibrium: Equilibrium | None = field(default=None, repr=False)
+    second_order: SecondOrder | None = field(default=None, repr=False)
 
     x0 = renamed("x0", "state")
     u0 = renamed("u0", "inputs")
@@ -111,6 +115,7 @@ class LinearModel:
         return LinearModel(
             self.A, self.B[:, idx], self.C, self.D[:, idx], self.state_names, tuple(names), self.output_names,
             self.orbital_rate, self.state, self.inputs[idx], self.t0, self.damping_coefficient, self.model, self.equilibrium,
+            self.second_order,
         )  # fmt: skip
 
     def _named_arrays(self) -> dict[str, np.ndarray]:
@@ -179,18 +184,19 @@ class LinearModel:
         return fig
 
 
-def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
+def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tuple[np.ndarray, np.ndarray, SecondOrder]:
     """A and B of x' = A dx + B du from the exact residual Jacobians at (q, q', q'', u, t):
     M dq'' + R_q dq + R_q' dq' + R_u du = 0 with R = M q'' - f (so R_q includes the (dM/dq dq) q''
-    term of Eq. 30, which vanishes at an equilibrium: Eq. 31)."""
+    term of Eq. 30, which vanishes at an equilibrium: Eq. 31); and those pieces."""
     import scipy.linalg
 
     n = model.n_q
     dq, dqdot, du, mass = (np.array(v) for v in model.residual_jacobians(q, qdot, qddot, u, t, c))
+    pieces = SecondOrder(mass, dqdot, dq)
     factor = scipy.linalg.cho_factor(mass)
     a = np.block([[np.zeros((n, n)), np.eye(n)], [-scipy.linalg.cho_solve(factor, dq), -scipy.linalg.cho_solve(factor, dqdot)]])
     b = np.vstack([np.zeros((n, model.n_u)), -scipy.linalg.cho_solve(factor, du)])
-    return a, b
+    return a, b, pieces
 
 
 def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
@@ -214,6 +220,12 @@ def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: flo
     tuple of numpy.ndarray
         A = d xdot/dx (2 n_q x 2 n_q) and B = d xdot/du (2 n_q x n_u) [SI].
     """
+    a, b, _ = _jacobians_at(model, x, u, t, c)
+    return a, b
+
+
+def _jacobians_at(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray, SecondOrder]:
+    """:func:`state_jacobians` and the second-order pieces."""
     n = model.n_q
     q, qdot = x[:n], x[n:]
     return _first_order_form(model, q, qdot, model.acceleration(q, qdot, u, t, c), u, t, c)
@@ -256,13 +268,14 @@ def linearize_at(
     t = checks.finite_number(t, "t")
     damping_coefficient = checks.non_negative_number(damping_coefficient, "damping_coefficient")
     x0 = np.concatenate([q, qdot])
-    a, b = state_jacobians(model, x0, u, t, damping_coefficient)
+    a, b, pieces = _jacobians_at(model, x0, u, t, damping_coefficient)
     n = 2 * model.n_q
     rate = float(model.orbit(t)[0])
     names = model.state_names
     return LinearModel(
-        a, b, np.eye(n), np.zeros((n, model.n_u)), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model
-    )
+        a, b, np.eye(n), np.zeros((n, model.n_u)), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model,
+        second_order=pieces,
+    )  # fmt: skip
 
 
 def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, damped: bool | None = None) -> LinearModel:
@@ -294,7 +307,7 @@ def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, 
 def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float) -> LinearModel:
     """Eq. (31): M dq'' = K dq + C dq' + B du at rest (qdot = qddot = 0)."""
     n = model.n_q
-    a, b = _first_order_form(model, eq.state[: model.n_q], np.zeros(n), np.zeros(n), eq.inputs, 0.0, coefficient)
+    a, b, pieces = _first_order_form(model, eq.state[: model.n_q], np.zeros(n), np.zeros(n), eq.inputs, 0.0, coefficient)
     x0 = eq.state.copy()
     names = model.state_names
     rate = model.system.orbit.mean_motion
@@ -314,6 +327,7 @@ def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float)
         coefficient,
         model,
         eq,
+        pieces,
     )
 
 

@@ -263,7 +263,11 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9,
     if lowest is not None:
         lowest = checks.integer(lowest, "lowest", 1, max(1, size // 2 - 2))
     partial = lowest is not None and 2 * lowest + 2 < size
-    listed = lowest_eigenmodes(lin.A, lin.orbital_rate, lowest) if partial else eigenmodes(lin.A, lin.orbital_rate)
+    if partial:  # through M, D, K (A's n_q x n_q pieces) where they are the model's, else A itself
+        pieces = lin.second_order
+        listed = lowest_eigenmodes(pieces if pieces is not None and pieces.reproduces(lin.A) else lin.A, lin.orbital_rate, lowest)
+    else:
+        listed = eigenmodes(lin.A, lin.orbital_rate)
     rate = lin.orbital_rate
     coordinates = lin.model.coordinates
     chords = chord_lengths(coordinates, lin.model.system, lin.state[: lin.model.n_q])

@@ -76,17 +76,89 @@ def eigenmodes(a: np.ndarray, rate: float) -> Eigenmodes:
     return Eigenmodes(eigenvalues[keep], right[:, keep], left[:, keep], real[keep])
 
 
-def lowest_eigenmodes(a: np.ndarray, rate: float, count: int) -> Eigenmodes:
-    """The ``count`` listed modes of ``a`` nearest zero (lowest |lambda|; a conjugate pair is one
-    mode), by shift-invert Arnoldi (scipy's ARPACK) on A and A^T for the left eigenvectors, listed
-    as :func:`eigenmodes` lists them. The shift sits just off zero, where A may be singular."""
+@dataclass(frozen=True)
+class SecondOrder:
+    """The Eq. (30)/(31) model as M dq'' + D dq' + K dq = (inputs), n_q x n_q each [SI]: ``mass`` M,
+    ``damping`` D = dR/dqdot, ``stiffness`` K = dR/dq of the residual R = M q'' - f; its state
+    matrix is A = [[0, I], [-M^-1 K, -M^-1 D]]."""
+
+    mass: np.ndarray
+    damping: np.ndarray
+    stiffness: np.ndarray
+
+    def state_matrix(self) -> np.ndarray:
+        """A (2 n_q x 2 n_q), by a Cholesky factorisation of M."""
+        import scipy.linalg
+
+        n = self.mass.shape[0]
+        factor = scipy.linalg.cho_factor(self.mass)
+        lower = [-scipy.linalg.cho_solve(factor, self.stiffness), -scipy.linalg.cho_solve(factor, self.damping)]
+        return np.block([[np.zeros((n, n)), np.eye(n)], lower])
+
+    def reproduces(self, a: np.ndarray, tolerance: float = 1e-9) -> bool:
+        """Whether ``a`` is this model's state matrix, to ``tolerance`` relative, checked on one fixed
+        random vector v: (A v)_1 = v_2 and M (A v)_2 + K v_1 + D v_2 = 0. A state matrix replaced since
+        (a closed loop A - B K, ``dataclasses.replace``) is not, and is solved as it is."""
+        n = self.mass.shape[0]
+        if a.shape != (2 * n, 2 * n):
+            return False
+        v = np.random.default_rng(0).standard_normal(2 * n)
+        av = a @ v
+        parts = (self.mass @ av[n:], self.stiffness @ v[:n], self.damping @ v[n:])
+        residual = np.linalg.norm(av[:n] - v[n:]) + np.linalg.norm(sum(parts))
+        scale = np.linalg.norm(v[n:]) + np.linalg.norm(self.mass) * np.linalg.norm(av[n:]) + sum(map(np.linalg.norm, parts[1:]))
+        return bool(residual <= tolerance * scale)
+
+
+def _shift_inverses(system: np.ndarray | SecondOrder, shift: float):
+    """(A - shift I)^-1 and (A^T - shift I)^-1 as LinearOperators, from one LU factorisation: of
+    A - shift I for a dense A, of P = K + shift D + shift^2 M (n_q x n_q, A never formed) for a
+    :class:`SecondOrder`, where with x = [x1; x2], y = [y1; y2]:
+    (A - s I) x = y  <=>  P x1 = -(M y2 + (D + s M) y1), x2 = y1 + s x1;
+    (A^T - s I) w = y  <=>  P^T z = -(y1 + s y2), w1 = y2 + (D + s M)^T z, w2 = M^T z."""
+    import scipy.linalg
     import scipy.sparse.linalg
 
-    size = a.shape[0]
-    wanted = min(size - 2, 2 * count + 2)  # both members of every pair, and a margin for a split pair at the edge
+    if not isinstance(system, SecondOrder):
+        size = system.shape[0]
+        factor = scipy.linalg.lu_factor(system - shift * np.eye(size))
+        forward, backward = (lambda y: scipy.linalg.lu_solve(factor, y)), (lambda y: scipy.linalg.lu_solve(factor, y, trans=1))
+    else:
+        mass, n = system.mass, system.mass.shape[0]
+        size = 2 * n
+        shifted = system.damping + shift * mass
+        factor = scipy.linalg.lu_factor(system.stiffness + shift * shifted)
+
+        def forward(y: np.ndarray) -> np.ndarray:
+            x1 = -scipy.linalg.lu_solve(factor, mass @ y[n:] + shifted @ y[:n])
+            return np.concatenate([x1, y[:n] + shift * x1])
+
+        def backward(y: np.ndarray) -> np.ndarray:
+            z = -scipy.linalg.lu_solve(factor, y[:n] + shift * y[n:], trans=1)
+            return np.concatenate([y[n:] + shifted.T @ z, mass.T @ z])
+
+    def operator(apply) -> scipy.sparse.linalg.LinearOperator:
+        return scipy.sparse.linalg.LinearOperator((size, size), matvec=apply, dtype=float)
+
+    return operator(forward), operator(backward)
+
+
+def lowest_eigenmodes(system: np.ndarray | SecondOrder, rate: float, count: int) -> Eigenmodes:
+    """The ``count`` listed modes nearest zero (lowest |lambda|; a conjugate pair is one mode) of the
+    state matrix A [1/s], given densely or by its :class:`SecondOrder` pieces (then A is never formed
+    and each step costs n_q x n_q products and solves, not 2 n_q x 2 n_q ones), by shift-invert Arnoldi
+    (scipy's ARPACK) on A and A^T for the left eigenvectors, listed as :func:`eigenmodes` lists them.
+    The shift sits just off zero, where A may be singular; ``rate`` [rad/s] scales it."""
+    import scipy.sparse.linalg
+
     shift = -1e-6 * rate
-    values, right = scipy.sparse.linalg.eigs(a, k=wanted, sigma=shift)
-    transposed, left = scipy.sparse.linalg.eigs(a.T, k=wanted, sigma=shift)
+    inverse, inverse_transposed = _shift_inverses(system, shift)
+    size = inverse.shape[0]
+    wanted = min(size - 2, 2 * count + 2)  # both members of every pair, and a margin for a split pair at the edge
+    # With a real shift ARPACK works on the inverse alone (A's own product is never asked for).
+    unused = scipy.sparse.linalg.LinearOperator((size, size), matvec=_not_needed, dtype=float)
+    values, right = scipy.sparse.linalg.eigs(unused, k=wanted, sigma=shift, OPinv=inverse)
+    transposed, left = scipy.sparse.linalg.eigs(unused, k=wanted, sigma=shift, OPinv=inverse_transposed)
     tolerance = 1e-12 * max(np.abs(values).max(initial=0.0), rate)
     real = np.abs(values.imag) <= tolerance
     keep = [k for k in np.argsort(np.abs(values)) if real[k] or values[k].imag > 0][:count]
@@ -94,6 +166,10 @@ def lowest_eigenmodes(a: np.ndarray, rate: float, count: int) -> Eigenmodes:
     # A^T w = conj(lambda) w for the left eigenvector w of lambda (A real): match each by its eigenvalue.
     partner = [int(np.argmin(np.abs(transposed - np.conj(values[k])))) for k in keep]
     return Eigenmodes(values[keep], right[:, keep], left[:, partner], real[keep])
+
+
+def _not_needed(x: np.ndarray) -> np.ndarray:
+    raise AssertionError("ARPACK asked for A x in real shift-invert mode")
 
 
 def chord_lengths(coordinates: Coordinates, system: TetheredSystem, q: np.ndarray) -> list[float]:
