@@ -243,11 +243,11 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
         return q, u
 
     # Residual rows scaled by 1/diag(M): the tolerance is on accelerations [SI].
-    scale = 1.0 / np.diag(np.array(model.mass_matrix(q0, 0.0)))
+    scale = 1.0 / np.diag(model.mass_matrix.numeric(q0, 0.0)[0])
 
     def equations(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         q, u = unpack(z)
-        force, stiffness, inputs = (np.array(v) for v in model.static(q, u))
+        force, stiffness, inputs = model.static.numeric(q, u)
         jacobian = stiffness.copy()
         for k, idx in enumerate(length_index):
             jacobian[:, idx] = inputs[:, input_index[k]]  # the unknown in a held slot is its input

@@ -191,7 +191,7 @@ def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tu
     import scipy.linalg
 
     n = model.n_q
-    dq, dqdot, du, mass = (np.array(v) for v in model.residual_jacobians(q, qdot, qddot, u, t, c))
+    dq, dqdot, du, mass = model.residual_jacobians.numeric(q, qdot, qddot, u, t, c)
     pieces = SecondOrder(mass, dqdot, dq)
     factor = scipy.linalg.cho_factor(mass)
     a = np.block([[np.zeros((n, n)), np.eye(n)], [-scipy.linalg.cho_solve(factor, dq), -scipy.linalg.cho_solve(factor, dqdot)]])

@@ -264,11 +264,35 @@ class BoundFunction:
             function = self._functions.expanded(self.name) if symbolic_sx else getattr(self._functions, self.name)
         return function if self._mapped is None else function.map(self._mapped)
 
+    def _takes_p(self) -> bool:
+        return not self._specialise and getattr(self._functions, self.name).name_in()[-1] == "p"
+
     def __call__(self, *args):
         function = self._target(any(isinstance(a, ca.SX) for a in args))
-        if self._specialise or getattr(self._functions, self.name).name_in()[-1] != "p":
-            return function(*args)
-        return function(*args, ca.DM(self._p))
+        return function(*args, ca.DM(self._p)) if self._takes_p() else function(*args)
+
+    def numeric(self, *args) -> list[np.ndarray]:
+        """The outputs for numeric inputs (numbers, numpy arrays) as 2-D numpy arrays, as ``np.array``
+        makes of each DM, but written by CasADi straight into them (``Function.buffer``): converting a
+        dense n_q x n_q DM to numpy costs ~0.15 s at n_q = 1000, evaluating it a fraction of that."""
+        function = self._target(False)
+        values = [*args, self._p] if self._takes_p() else list(args)
+        inputs = [np.array(np.asarray(v, float).ravel(order="F")) for v in values]
+        if self._mapped is not None or not all(function.sparsity_in(i).is_dense() for i in range(len(inputs))):
+            return [np.array(out) for out in function(*values)]
+        if self.__dict__.get("_dense_of") is not function:  # its outputs densified, built once per model
+            symbols = function.mx_in()
+            self._dense = ca.Function(function.name(), symbols, [ca.densify(out) for out in function.call(symbols)])
+            self._dense_of = function
+        dense = self._dense
+        buffer, evaluate = dense.buffer()
+        for i, value in enumerate(inputs):
+            buffer.set_arg(i, memoryview(value))
+        outputs = [np.zeros(dense.nnz_out(i)) for i in range(dense.n_out())]
+        for i, out in enumerate(outputs):
+            buffer.set_res(i, memoryview(out))
+        evaluate()
+        return [np.ascontiguousarray(out.reshape(dense.size2_out(i), dense.size1_out(i)).T) for i, out in enumerate(outputs)]
 
     def map(self, count: int) -> BoundFunction:
         """Evaluate at ``count`` points at once (columns), like ``casadi.Function.map``."""
