@@ -4,11 +4,14 @@ x = [q; qdot] (names ``theta_1``, ..., ``theta_1_dot``, ...), dx/dt = A dx + B d
 A and B are exact Jacobians of [qdot; M(q,t)^-1 f(q,qdot,u,t)] by automatic differentiation, so the
 (dM/dq dq) qddot term of Eq. (30) is included at operating points that are not equilibria; at an
 equilibrium (qddot = 0) this is Eq. (31). Outputs default to the full state (C = I, D = 0).
+A, C and D are formed on first use: A = [[0, I], [-M^-1 K, -M^-1 D]] costs 4 n_q^3 flops, which the
+lowest-modes solver (``modal_analysis(lowest=...)``) does without, working on M, D and K.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -54,6 +57,8 @@ class LinearModel:
     second_order : SecondOrder or None
         M, D = dR/dqdot and K = dR/dq, the pieces A is made of (``modal_analysis(lowest=...)``
         solves with them, not with A); None where only A is known.
+
+    A, C and D are formed on first access where the model was built without them (module docstring).
     """
 
     A: np.ndarray
@@ -74,6 +79,15 @@ class LinearModel:
 
     x0 = renamed("x0", "state")
     u0 = renamed("u0", "inputs")
+
+    def second_order_form(self) -> SecondOrder | None:
+        """:attr:`second_order` where it is A's: A not formed yet (it is made from them), or formed
+        and reproduced by them (:meth:`SecondOrder.reproduces`; an A replaced since, such as a closed
+        loop A - B K, is not); else None."""
+        pieces, stored = self.second_order, self.__dict__.get("_A")
+        if pieces is None or (isinstance(stored, _Deferred) and stored.source is pieces):
+            return pieces
+        return pieces if pieces.reproduces(self.A) else None
 
     @property
     def ss(self):
@@ -113,7 +127,7 @@ class LinearModel:
         names = checks.names(names, "inputs", self.input_names, what="input")
         idx = [self.input_names.index(n) for n in names]
         return LinearModel(
-            self.A, self.B[:, idx], self.C, self.D[:, idx], self.state_names, tuple(names), self.output_names,
+            self.__dict__["_A"], self.B[:, idx], self.__dict__["_C"], self.D[:, idx], self.state_names, tuple(names), self.output_names,
             self.orbital_rate, self.state, self.inputs[idx], self.t0, self.damping_coefficient, self.model, self.equilibrium,
             self.second_order,
         )  # fmt: skip
@@ -184,19 +198,53 @@ class LinearModel:
         return fig
 
 
-def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tuple[np.ndarray, np.ndarray, SecondOrder]:
-    """A and B of x' = A dx + B du from the exact residual Jacobians at (q, q', q'', u, t):
-    M dq'' + R_q dq + R_q' dq' + R_u du = 0 with R = M q'' - f (so R_q includes the (dM/dq dq) q''
-    term of Eq. 30, which vanishes at an equilibrium: Eq. 31); and those pieces."""
+class _Deferred:
+    """A matrix of a :class:`LinearModel` not formed yet: ``make()`` forms it; ``source`` is what it is
+    made from (None: nothing the model keeps)."""
+
+    def __init__(self, make: Callable[[], np.ndarray], source: object = None):
+        self.make, self.source = make, source
+
+
+def _formed_on_first_use(name: str) -> property:
+    """The property behind field ``name`` of :class:`LinearModel`: it stores any value, and forms a
+    :class:`_Deferred` one the first time it is read."""
+    key = f"_{name}"
+
+    def read(self) -> np.ndarray:
+        value = self.__dict__[key]
+        if isinstance(value, _Deferred):
+            value = self.__dict__[key] = value.make()
+        return value
+
+    def write(self, value) -> None:
+        self.__dict__[key] = value
+
+    return property(read, write)
+
+
+for _name in ("A", "C", "D"):
+    setattr(LinearModel, _name, _formed_on_first_use(_name))
+
+
+def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tuple[_Deferred, np.ndarray, SecondOrder]:
+    """A (formed on first use) and B of x' = A dx + B du from the exact residual Jacobians at (q, q',
+    q'', u, t): M dq'' + R_q dq + R_q' dq' + R_u du = 0 with R = M q'' - f (so R_q includes the
+    (dM/dq dq) q'' term of Eq. 30, which vanishes at an equilibrium: Eq. 31); and those pieces."""
     import scipy.linalg
 
     n = model.n_q
     dq, dqdot, du, mass = model.residual_jacobians.numeric(q, qdot, qddot, u, t, c)
     pieces = SecondOrder(mass, dqdot, dq)
     factor = scipy.linalg.cho_factor(mass)
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [-scipy.linalg.cho_solve(factor, dq), -scipy.linalg.cho_solve(factor, dqdot)]])
     b = np.vstack([np.zeros((n, model.n_u)), -scipy.linalg.cho_solve(factor, du)])
-    return a, b, pieces
+    return _Deferred(functools.partial(pieces.state_matrix, factor), pieces), b, pieces
+
+
+def _identity_outputs(model: Model) -> tuple[_Deferred, _Deferred]:
+    """C = I and D = 0 of the full-state output, formed on first use."""
+    size = 2 * model.n_q
+    return _Deferred(functools.partial(np.eye, size)), _Deferred(functools.partial(np.zeros, (size, model.n_u)))
 
 
 def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
@@ -221,10 +269,10 @@ def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: flo
         A = d xdot/dx (2 n_q x 2 n_q) and B = d xdot/du (2 n_q x n_u) [SI].
     """
     a, b, _ = _jacobians_at(model, x, u, t, c)
-    return a, b
+    return a.make(), b
 
 
-def _jacobians_at(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray, SecondOrder]:
+def _jacobians_at(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[_Deferred, np.ndarray, SecondOrder]:
     """:func:`state_jacobians` and the second-order pieces."""
     n = model.n_q
     q, qdot = x[:n], x[n:]
@@ -269,11 +317,10 @@ def linearize_at(
     damping_coefficient = checks.non_negative_number(damping_coefficient, "damping_coefficient")
     x0 = np.concatenate([q, qdot])
     a, b, pieces = _jacobians_at(model, x0, u, t, damping_coefficient)
-    n = 2 * model.n_q
     rate = float(model.orbit(t)[0])
     names = model.state_names
     return LinearModel(
-        a, b, np.eye(n), np.zeros((n, model.n_u)), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model,
+        a, b, *_identity_outputs(model), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model,
         second_order=pieces,
     )  # fmt: skip
 
@@ -311,12 +358,10 @@ def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float)
     x0 = eq.state.copy()
     names = model.state_names
     rate = model.system.orbit.mean_motion
-    size = 2 * n
     return LinearModel(
         a,
         b,
-        np.eye(size),
-        np.zeros((size, model.n_u)),
+        *_identity_outputs(model),
         names,
         model.input_names,
         names,

@@ -259,13 +259,13 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9,
     """
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize(system))")
     controllability_tolerance = checks.positive_number(controllability_tolerance, "controllability_tolerance")
-    size = lin.A.shape[0]
+    size = lin.B.shape[0]
     if lowest is not None:
         lowest = checks.integer(lowest, "lowest", 1, max(1, size // 2 - 2))
     partial = lowest is not None and 2 * lowest + 2 < size
-    if partial:  # through M, D, K (A's n_q x n_q pieces) where they are the model's, else A itself
-        pieces = lin.second_order
-        listed = lowest_eigenmodes(pieces if pieces is not None and pieces.reproduces(lin.A) else lin.A, lin.orbital_rate, lowest)
+    if partial:  # through M, D, K (A's n_q x n_q pieces) where they are A's, else A itself
+        pieces = lin.second_order_form()
+        listed = lowest_eigenmodes(lin.A if pieces is None else pieces, lin.orbital_rate, lowest)
     else:
         listed = eigenmodes(lin.A, lin.orbital_rate)
     rate = lin.orbital_rate
