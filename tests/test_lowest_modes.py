@@ -1,34 +1,98 @@
 """``modal_analysis(lin, lowest=K)`` (``tethercontrol modes --lowest K``): the K modes nearest zero by
-shift-invert ARPACK agree with the dense decomposition's, eigenvalues to 1e-9 relative (measured
-4e-12 on TECS and 1e-11 on the 21-body probe), with the same kinds and tethers."""
+shift-invert ARPACK on the second-order pieces M, D, K (A never formed) agree with the dense
+decomposition's: eigenvalues to 1e-9 relative (measured 2e-12 to 8e-12 on TECS and the 21-body
+probe, 3e-11 on the 201-body one), participations to 1e-9 (measured 3e-11), the same kinds, tethers
+and reachability. A state matrix replaced since linearising (a closed loop) is solved as it is."""
 
+import dataclasses
 import json
 
+import numpy as np
 import pytest
 
 import tethercontrol as tc
 from tethercontrol import cli
+from tethercontrol.analysis import mode_kinds
 
 LOWEST = 10
+AGREEMENT = 1e-9  # relative, eigenvalues and participations
 
 
-@pytest.fixture(scope="module", params=["tecs", "probe"])
+@pytest.fixture(scope="module", params=["tecs", "probe", "damped"])
 def linear(request):
-    system = tc.presets.tecs(initial=None) if request.param == "tecs" else tc.presets.table2_two_body(1, segments=20)
-    return tc.linearize(tc.Model(system))
+    if request.param == "probe":
+        return tc.linearize(tc.Model(tc.presets.table2_two_body(1, segments=20)))
+    return tc.linearize(
+        tc.Model(tc.presets.tecs(structural_damping_ratio=0.01 if request.param == "damped" else 0.0, initial=None))
+    )
 
 
-def test_the_lowest_modes_are_the_dense_ones(linear):
-    full = tc.modal_analysis(linear)
-    part = tc.modal_analysis(linear, lowest=LOWEST)
-    assert len(part) == LOWEST
-    nearest = sorted(full, key=lambda m: abs(m.eigenvalue))[:LOWEST]
+def _agree(part, full):
+    nearest = sorted(full, key=lambda m: abs(m.eigenvalue))[: len(part)]
     assert {round(abs(m.eigenvalue), 6) for m in nearest} == {round(abs(m.eigenvalue), 6) for m in part}
     for mode in part:
         twin = min(full, key=lambda f: abs(f.eigenvalue - mode.eigenvalue))
-        assert abs(mode.eigenvalue - twin.eigenvalue) <= 1e-9 * abs(twin.eigenvalue)
+        assert abs(mode.eigenvalue - twin.eigenvalue) <= AGREEMENT * abs(twin.eigenvalue)
+        assert max(abs(mode.participation[k] - twin.participation[k]) for k in mode.participation) <= AGREEMENT
         assert (mode.kind, mode.tether) == (twin.kind, twin.tether)
         assert mode.controllable == twin.controllable
+
+
+def test_the_lowest_modes_are_the_dense_ones(linear):
+    part = tc.modal_analysis(linear, lowest=LOWEST)
+    assert len(part) == LOWEST
+    _agree(part, tc.modal_analysis(linear))
+
+
+def test_the_lowest_modes_never_form_the_state_matrix(linear, monkeypatch):
+    """A fresh linearisation carries A unformed; the lowest modes do not form it (forming raises here)."""
+    fresh = tc.linearize(linear.model, linear.equilibrium, damped=linear.damping_coefficient > 0)
+    assert fresh.second_order_form() is fresh.second_order
+
+    def refuse(*_):
+        raise AssertionError("A formed")
+
+    monkeypatch.setattr(mode_kinds.SecondOrder, "state_matrix", refuse)
+    assert len(tc.modal_analysis(fresh, lowest=LOWEST)) == LOWEST
+    with pytest.raises(AssertionError, match="A formed"):
+        _ = fresh.A
+
+
+def test_the_second_order_and_dense_shift_inverts_agree(linear):
+    """The same Arnoldi iteration on A directly (the path of a model without its pieces)."""
+    pieces = mode_kinds.lowest_eigenmodes(linear.second_order, linear.orbital_rate, LOWEST)
+    dense = mode_kinds.lowest_eigenmodes(linear.A, linear.orbital_rate, LOWEST)
+    for value in pieces.eigenvalues:
+        assert np.min(np.abs(dense.eigenvalues - value)) <= AGREEMENT * abs(value)
+
+
+def test_a_closed_loop_is_solved_as_it_is(linear):
+    """A - B G with a small gain (1e-3 per state unit) moves the lowest eigenvalues by 1e-7 and more;
+    its lowest modes are those of the closed loop, not of the pieces of the open loop."""
+    gain = np.full((linear.B.shape[1], linear.A.shape[0]), 1e-3)
+    closed = dataclasses.replace(linear, A=linear.A - linear.B @ gain)
+    assert closed.second_order_form() is None
+    part = tc.modal_analysis(closed, lowest=LOWEST)
+    open_loop = tc.modal_analysis(linear, lowest=LOWEST)
+    moved = max(np.min(np.abs(open_loop.eigenvalues - v)) / abs(v) for v in part.eigenvalues)
+    assert moved > 1e-7
+    full = np.linalg.eigvals(closed.A) / closed.orbital_rate
+    for value in part.eigenvalues:
+        assert np.min(np.abs(full - value)) <= AGREEMENT * abs(value)
+
+
+def test_numeric_outputs_equal_the_functions_dms():
+    """``BoundFunction.numeric`` (CasADi writing into numpy) gives np.array of each DM, bit for bit."""
+    for specialise in (False, True):
+        model = tc.Model(tc.presets.tecs_reeled(initial=None), specialise=specialise)
+        rng = np.random.default_rng(3)
+        q, v, a = (1e-3 * rng.standard_normal(model.n_q) for _ in range(3))
+        u = rng.standard_normal(model.n_u)
+        for name, args in (("residual_jacobians", (q, v, a, u, 30.0, 0.2)), ("static", (q, u)), ("mass_matrix", (q, 0.0))):
+            function = getattr(model, name)
+            dms = function(*args)
+            for fast, dm in zip(function.numeric(*args), dms if isinstance(dms, tuple | list) else [dms], strict=True):
+                assert np.array_equal(fast, np.array(dm))
 
 
 def test_the_command_line_lists_the_lowest(capsys):
@@ -41,3 +105,10 @@ def test_a_bad_count_is_named(linear, lowest):
     with pytest.raises(tc.InputError) as error:
         tc.modal_analysis(linear, lowest=lowest)
     assert error.value.field == "lowest"
+
+
+@pytest.mark.slow
+def test_the_lowest_50_of_201_bodies_are_the_dense_ones():
+    """The 201-body probe (2,000 states; the dense decomposition takes ~9 s): measured 3e-11."""
+    lin = tc.linearize(tc.Model(tc.presets.table2_two_body(1, segments=200)))
+    _agree(tc.modal_analysis(lin, lowest=50), tc.modal_analysis(lin))

@@ -169,3 +169,19 @@ def test_a_sagging_tether_is_found_below_the_ground_between_its_bodies():
     assert surface.first_below(model, np.zeros(1), q[None, :]) == (0, labels[int(np.argmin(heights))])
     q[model.coordinate_names.index("eta_1_1")] = 100.0  # 141 m of sag: everything up
     assert surface.first_below(model, np.zeros(1), q[None, :]) is None
+
+
+def test_the_equilibrium_check_finds_a_sagging_tether_below_between_bodies_above():
+    """``require_above_surface`` evaluates the tether points only where the bodies leave them room to be
+    below (the bound of ``first_below``): the 600 m sag of the test above is refused, naming the lowest
+    tether point; the 141 m sag passes."""
+    system = tc.chain([M1, M1], [2.0e4], 6.0e-3, 1.0e5, tc.Orbit(radius=EARTH_EQUATORIAL_RADIUS + 300.0), tc.Modes(0, 1, 0))
+    model = tc.Model(system)
+    q = np.zeros(model.n_q)
+    q[model.coordinate_names.index("theta_1")], q[model.coordinate_names.index("eta_1_1")] = np.pi / 2, 600.0
+    lowest = surface.point_labels(model)[int(np.argmin(surface.altitudes(model, np.zeros(1), q[None, :])[0]))]
+    with pytest.raises(tc.SystemDefinitionError, match="below the surface, here") as info:
+        surface.require_above_surface(model, q, system.orbit, "here")
+    assert info.value.field == lowest and lowest.startswith("tethers[1] at s = ")
+    q[model.coordinate_names.index("eta_1_1")] = 100.0
+    surface.require_above_surface(model, q, system.orbit, "here")

@@ -238,7 +238,7 @@ def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tu
     pieces = SecondOrder(mass, dqdot, dq)
     factor = scipy.linalg.cho_factor(mass)
     b = np.vstack([np.zeros((n, model.n_u)), -scipy.linalg.cho_solve(factor, du)])
-    return _Deferred(functools.partial(pieces.state_matrix, factor), pieces), b, pieces
+    return _Deferred(lambda: pieces.state_matrix(factor), pieces), b, pieces
 
 
 def _identity_outputs(model: Model) -> tuple[_Deferred, _Deferred]:
