@@ -81,20 +81,6 @@ def test_a_closed_loop_is_solved_as_it_is(linear):
         assert np.min(np.abs(full - value)) <= AGREEMENT * abs(value)
 
 
-def test_numeric_outputs_equal_the_functions_dms():
-    """``BoundFunction.numeric`` (CasADi writing into numpy) gives np.array of each DM, bit for bit."""
-    for specialise in (False, True):
-        model = tc.Model(tc.presets.tecs_reeled(initial=None), specialise=specialise)
-        rng = np.random.default_rng(3)
-        q, v, a = (1e-3 * rng.standard_normal(model.n_q) for _ in range(3))
-        u = rng.standard_normal(model.n_u)
-        for name, args in (("residual_jacobians", (q, v, a, u, 30.0, 0.2)), ("static", (q, u)), ("mass_matrix", (q, 0.0))):
-            function = getattr(model, name)
-            dms = function(*args)
-            for fast, dm in zip(function.numeric(*args), dms if isinstance(dms, tuple | list) else [dms], strict=True):
-                assert np.array_equal(fast, np.array(dm))
-
-
 def test_the_command_line_lists_the_lowest(capsys):
     assert cli.main(["modes", "--lowest", "4", "--json"]) == 0
     assert len(json.loads(capsys.readouterr().out)["modes"]) == 4

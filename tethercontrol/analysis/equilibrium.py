@@ -243,15 +243,18 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
         return q, u
 
     # Residual rows scaled by 1/diag(M): the tolerance is on accelerations [SI].
-    scale = 1.0 / np.diag(model.mass_matrix.numeric(q0, 0.0)[0])
+    rest, no_input = np.zeros(model.n_q), np.zeros(model.n_u)
+    scale = 1.0 / np.diag(model.jacobian_arrays(q0, rest, rest, no_input, wrt="a")["a"])
 
     def equations(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        # At rest: f = -R, K = -dR/dq, B = -dR/du (model.static), the scaled residual and Jacobian.
         q, u = unpack(z)
-        force, stiffness, inputs = model.static.numeric(q, u)
-        jacobian = stiffness.copy()
+        residual = model.residual.numeric(q, rest, rest, u, 0.0, 0.0)[0]
+        jacobians = model.jacobian_arrays(q, rest, rest, u, wrt="qu")
+        jacobian = -jacobians["q"]
         for k, idx in enumerate(length_index):
-            jacobian[:, idx] = inputs[:, input_index[k]]  # the unknown in a held slot is its input
-        return scale * force.ravel(), scale[:, None] * jacobian
+            jacobian[:, idx] = -jacobians["u"][:, input_index[k]]  # the unknown in a held slot is its input
+        return -scale * residual.ravel(), scale[:, None] * jacobian
 
     start = q0.copy()
     for idx in length_index:

@@ -234,7 +234,8 @@ def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tu
     import scipy.linalg
 
     n = model.n_q
-    dq, dqdot, du, mass = model.residual_jacobians.numeric(q, qdot, qddot, u, t, c)
+    jacobians = model.jacobian_arrays(q, qdot, qddot, u, t, c)
+    dq, dqdot, du, mass = (jacobians[k] for k in "qvua")
     pieces = SecondOrder(mass, dqdot, dq)
     factor = scipy.linalg.cho_factor(mass)
     b = np.vstack([np.zeros((n, model.n_u)), -scipy.linalg.cho_solve(factor, du)])

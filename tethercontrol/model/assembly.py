@@ -5,8 +5,8 @@ of couplings E = c sum_jk P_jk <X_j, Y_k> between local vectors of two tethers (
 constant pattern matrix P. Each tether structure's templates are mapped over its tethers (so the graph does not
 grow with N), the pattern sums are products with constant N x N matrices, and a second mapped template turns
 them into the tether's rows of the residual R(q, q', q'', u, t, c, p) = M q'' - f. M = dR/dq'' and
-every Jacobian follow by automatic differentiation of R. All inputs are CasADi MX symbols; p is the
-parameter vector of ``parameters.py``.
+every Jacobian follow from the templates' own Jacobians (``structured_jacobians.py``). All inputs are
+CasADi MX symbols; p is the parameter vector of ``parameters.py``.
 
 Each energy's couplings written out (the kinetic energy's factorisation, the pattern matrices and their groups, the
 gravity-gradient metric, the thrust's lever R_i): docs/model.md, "Implementation: parameters as data, assembly from
@@ -22,11 +22,11 @@ from collections import defaultdict
 import casadi as ca
 import numpy as np
 
+from tethercontrol.model.structured_jacobians import GRAVITY_METRIC, StructuredJacobians
 from tethercontrol.model.tether_templates import CONTRACT_INPUTS, KINETIC, LOCAL_PARAMETERS, POSITION, tether_terms
 from tethercontrol.system.parameters import ParameterIndex, Structure, TetherStructure
 
 KEPLER_ITERATIONS = 12
-GRAVITY_METRIC = ca.DM([-2.0, 1.0, 1.0])  # G(a, b) = a . diag(-2, 1, 1) b = a . b - 3 a_x b_x
 
 
 def orbit_function(circular: bool) -> ca.Function:
@@ -58,7 +58,7 @@ def orbit_function(circular: bool) -> ca.Function:
     )
 
 
-class Assembly:
+class Assembly(StructuredJacobians):
     """MX expressions of the model of one structure (module docstring).
 
     Symbols ``q, v, a`` (n_q each), ``u`` (n_u: reel tensions of the tension-controlled tethers, then
@@ -162,111 +162,6 @@ class Assembly:
         self.masses = self._body_masses(p, self.lengths)
         self.stretches = ca.vertcat(*[self._stretch(q, j) for j in range(n_t)])
         self._local_state = local
-
-    # ------------------------------------------------------------------ structured Jacobians
-    @functools.cached_property
-    def jacobians(self) -> dict[str, ca.MX]:
-        """dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du, assembled from the templates' own Jacobians:
-        tether j's rows depend on q_k directly (k = j) and through the coupling sums Z_j, which are
-        pattern-weighted sums of the local vectors of every tether k, so
-        dR_j/dq_k = delta_jk dR_j/dq_j + sum c P_jk (dR_j/dZ_j) (dY_k/dq_k) over the couplings:
-        blocks of dense products, with a graph that does not grow with the number of tethers (CasADi's
-        own AD of R needs one sweep per coordinate)."""
-        expand = self._tether_of_coordinate()
-        slots, blocks, local = {}, {"q": [], "v": [], "a": []}, {}
-        parts: dict[str, list[ca.MX]] = defaultdict(list)
-        for spec, members in self.groups.items():
-            arguments = self._local_state[spec]
-            terms = tether_terms(spec)
-            count = len(members)
-            contract = terms.contract_jacobian.map(count)(*[arguments[k] for k in CONTRACT_INPUTS], *arguments["couplings"])
-            for name, value in zip(terms.contract_jacobian.name_out(), contract, strict=True):
-                if name in ("dR_dq", "dR_dv", "dR_da"):
-                    blocks[name[-1]].append(self._block_diagonal(value, spec.n_coordinates, count))
-                else:
-                    parts[name].append(value)
-            values = terms.local_jacobian.map(count)(*[arguments[k] for k in CONTRACT_INPUTS])
-            for name, value in zip(terms.local_jacobian.name_out(), values, strict=True):
-                parts[name].append(value)
-        for name, columns in parts.items():
-            stacked = ca.horzcat(*columns)[:, self.q_order]  # 3 x n_q (or 1 x n_q), q order
-            (slots if name.startswith("dR_") else local)[name] = stacked
-        alpha0 = self.orbit[1]
-        masks: dict[tuple[str, bool], ca.DM] = {}  # P[t(i), t(k)], each built once
-
-        def term(partner: str, vector: str, key: tuple[str, bool], weight, wrt: str, metric: bool = False) -> None:
-            """Z_partner += weight * sum_k P_jk vector_k contributes weight P ⊙ (dR/dZ_partner)^T
-            d vector/d(wrt) to dR/d(wrt), P expanded to coordinates (``key``: its name, transposed):
-            kept as a factor pair, summed per pattern below."""
-            derivative = local.get(f"d{vector}_d{wrt}")
-            if derivative is None:
-                return
-            sensitivity = slots[f"dR_d{partner}_T"]
-            if metric:
-                sensitivity = GRAVITY_METRIC * sensitivity
-            key = (key[0], key[1] and key[0] != "ones")  # ones is symmetric
-            factors[key].append(
-                (sensitivity if isinstance(weight, float) and weight == 1.0 else weight * sensitivity, derivative)
-            )
-
-        jacobians = {}
-        for wrt in ("q", "v", "a"):
-            factors: dict[tuple[str, bool], list[tuple[ca.MX, ca.MX]]] = defaultdict(list)
-            for x, y, name, weight in self._kinetic_couplings():
-                term(f"Z_{x}", y, (name, False), weight, wrt)
-                term(f"Z_{y}", x, (name, True), weight, wrt)
-                term(f"Zdot_{x}", f"{y}_dot", (name, False), weight, wrt)
-                term(f"Zdot_{y}", f"{x}_dot", (name, True), weight, wrt)
-            for x, y, name, weight in self._position_couplings():
-                term(f"Zq_{x}", y, (name, False), alpha0 * weight, wrt, True)
-                term(f"Zq_{y}", x, (name, True), alpha0 * weight, wrt, True)
-            # One dense product and one mask per pattern (not per coupling): the graph and its
-            # evaluation make a few passes over the n_q x n_q matrix instead of one per coupling.
-            total = self._order_blocks(blocks[wrt])
-            for key, pairs in factors.items():
-                product = ca.mtimes(ca.vertcat(*[s for s, _ in pairs]).T, ca.vertcat(*[d for _, d in pairs]))
-                if key[0] == "ones":
-                    total += product
-                    continue
-                if key not in masks:
-                    masks[key] = self._expanded_pattern(*key, expand)
-                total += masks[key] * product
-            jacobians[wrt] = total
-        jacobians["u"] = self._input_jacobian(slots, expand)
-        return jacobians
-
-    def _input_jacobian(self, slots: dict[str, ca.MX], expand: list[int]) -> ca.MX:
-        """dR/du: a reel tension acts on its own tether's rows; the thrust on body i through
-        Zq_r += sum_i L[k, i] F_i, Zq_B_r -= sum_i F_i, Zq_m_b += sum_i F_i (forward pass)."""
-        structure = self.structure
-        n_q, n_b = self.n_q, structure.n_bodies
-        owner = np.array(expand)
-        columns = []
-        if self.tension_tethers:
-            mask = (owner[:, None] == np.array(self.tension_tethers)[None, :] - 1).astype(float)
-            columns.append(ca.repmat(slots["dR_dreel_T"].T, 1, len(self.tension_tethers)) * ca.DM(mask))
-        along = np.kron(np.array(self._tethers_at_or_above_bodies())[owner, :], np.ones((1, 3)))
-        common = -slots["dR_dZq_B_r_T"].T + (0 if self.held else slots["dR_dZq_m_b_T"].T)
-        columns.append(ca.repmat(slots["dR_dZq_r_T"].T, 1, n_b) * ca.DM(along) + ca.repmat(common, 1, n_b))
-        assert all(c.shape[0] == n_q for c in columns)
-        return ca.horzcat(*columns)
-
-    @staticmethod
-    def _block_diagonal(blocks: ca.MX, size: int, count: int) -> ca.MX:
-        """[C_1 ... C_G] (size x size G) -> blockdiag(C_1, ..., C_G), sparse, with O(1) graph nodes:
-        column by column, the nonzeros of the block diagonal are those of [C_1 ... C_G]."""
-        return ca.MX(ca.diagcat(*[ca.Sparsity.dense(size, size)] * count), ca.vec(blocks))
-
-    def _order_blocks(self, blocks: list[ca.MX]) -> ca.MX:
-        """Group-ordered block diagonals -> one n_q x n_q matrix in q order."""
-        stacked = ca.diagcat(*blocks)
-        return stacked if self.q_order == list(range(self.n_q)) else stacked[self.q_order, self.q_order]
-
-    def _expanded_pattern(self, name: str, transposed: bool, owner: list[int]) -> ca.DM:
-        """Pattern ``name`` (transposed) expanded to coordinates: P[t(i), t(k)], t the 0-based tether
-        of each coordinate (``owner``); CasADi's indexing, 5x faster than numpy's and a conversion."""
-        pattern = self._patterns[name]
-        return (pattern.T if transposed else pattern)[owner, owner]
 
     def _tether_of_coordinate(self) -> list[int]:
         """0-based tether of every coordinate, in q order."""

@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from tethercontrol.errors import InputError
+from tethercontrol.model import numeric
 from tethercontrol.model.assembly import Assembly
 from tethercontrol.model.coordinates import Coordinates
 from tethercontrol.model.tether_templates import TENSION_POINTS
@@ -91,6 +92,15 @@ class ModelFunctions:
         jacobians = [structured[k] for k in ("q", "v", "u", "a")]
         return self._function(
             "residual_jacobians", ["q", "v", "a", "u", "t", "c", "p"], jacobians, ["dRdq", "dRdqdot", "dRdu", "M"]
+        )
+
+    @functools.cached_property
+    def jacobian_factors(self) -> ca.Function:
+        """(q, qdot, qddot, u, t, c, p) -> the O(n_q) pieces of ``residual_jacobians``
+        (``Assembly.factor_outputs``; a structure of free lengths only, not a crawler's reduction)."""
+        outputs = self.assembly.factor_outputs()
+        return self._function(
+            "jacobian_factors", ["q", "v", "a", "u", "t", "c", "p"], outputs, [f"factor_{k}" for k in range(len(outputs))]
         )
 
     @functools.cached_property
@@ -240,6 +250,10 @@ class ModelFunctions:
         return self._derived[key]
 
 
+# Coordinates from which Model.jacobian_arrays assembles in numpy: at 101 bodies (500) the MX route
+# costs 0.2 s, at 201 (1,000) 1.9 s, at 1,001 (5,000) 75 s.
+FACTORED_FROM = 500
+
 _INPUT_NAMES = {"q": "q", "v": "qdot", "a": "qddot", "u": "u", "t": "t", "c": "c", "p": "p"}
 
 
@@ -273,26 +287,14 @@ class BoundFunction:
 
     def numeric(self, *args) -> list[np.ndarray]:
         """The outputs for numeric inputs (numbers, numpy arrays) as 2-D numpy arrays, as ``np.array``
-        makes of each DM, but written by CasADi straight into them (``Function.buffer``): converting a
-        dense n_q x n_q DM to numpy costs ~0.15 s at n_q = 1000, evaluating it a fraction of that."""
+        makes of each DM, written by CasADi straight into them (``numeric.py``)."""
         function = self._target(False)
         values = [*args, self._p] if self._takes_p() else list(args)
-        inputs = [np.array(np.asarray(v, float).ravel(order="F")) for v in values]
-        if self._mapped is not None or not all(function.sparsity_in(i).is_dense() for i in range(len(inputs))):
+        if self._mapped is not None or not all(function.sparsity_in(i).is_dense() for i in range(len(values))):
             return [np.array(out) for out in function(*values)]
-        if self.__dict__.get("_dense_of") is not function:  # its outputs densified, built once per model
-            symbols = function.mx_in()
-            self._dense = ca.Function(function.name(), symbols, [ca.densify(out) for out in function.call(symbols)])
-            self._dense_of = function
-        dense = self._dense
-        buffer, evaluate = dense.buffer()
-        for i, value in enumerate(inputs):
-            buffer.set_arg(i, memoryview(value))
-        outputs = [np.zeros(dense.nnz_out(i)) for i in range(dense.n_out())]
-        for i, out in enumerate(outputs):
-            buffer.set_res(i, memoryview(out))
-        evaluate()
-        return [np.ascontiguousarray(out.reshape(dense.size2_out(i), dense.size1_out(i)).T) for i, out in enumerate(outputs)]
+        if self.__dict__.get("_dense_of") is not function:  # built once per model
+            self._dense, self._dense_of = numeric.densified(function), function
+        return numeric.evaluate(self._dense, values)
 
     def map(self, count: int) -> BoundFunction:
         """Evaluate at ``count`` points at once (columns), like ``casadi.Function.map``."""
@@ -355,6 +357,7 @@ class Model:
 
     BOUND = (
         "static",
+        "jacobian_factors",
         "mass_matrix",
         "forces",
         "state_derivative",
@@ -435,6 +438,19 @@ class Model:
     def zero_input(self) -> np.ndarray:
         """u = 0 (no reel tension, no thrust) [N]."""
         return np.zeros(self.n_u)
+
+    def jacobian_arrays(self, q, qdot, qddot, u, t: float = 0.0, c: float = 0.0, wrt: str = "qvau") -> dict[str, np.ndarray]:
+        """``residual_jacobians`` at one point as numpy arrays, by key: ``q`` dR/dq, ``v`` dR/dqdot,
+        ``a`` M = dR/dqddot, ``u`` dR/du (those named in ``wrt``). A parameterised model of free
+        lengths with :data:`FACTORED_FROM` coordinates or more assembles them in numpy from the
+        structured factors (``Assembly.dense_jacobians``), never building the n_q x n_q MX graph of
+        ``residual_jacobians``; the others evaluate that. The routes agree to round-off (3e-16 of
+        each matrix's largest entry); below the threshold the numbers stay bit for bit as before."""
+        factored = not self.specialise and isinstance(self.functions.assembly, Assembly) and self.n_q >= FACTORED_FROM
+        if not factored:
+            values = self.residual_jacobians.numeric(q, qdot, qddot, u, t, c)
+            return {key: value for key, value in zip("qvua", values, strict=True) if key in wrt}
+        return self.functions.assembly.dense_jacobians(self.jacobian_factors.numeric(q, qdot, qddot, u, t, c), wrt)
 
     def acceleration(self, q, qdot, u=None, t: float = 0.0, c: float = 0.0) -> np.ndarray:
         """q'' = M^-1 f at one state (numpy in, numpy out).

@@ -1,0 +1,66 @@
+"""The residual Jacobians as numpy arrays (``Model.jacobian_arrays``): assembled in numpy from the
+structured factors (``Assembly.dense_jacobians``) they equal the MX route's ``residual_jacobians``
+to round-off, 1e-14 of each matrix's largest entry (measured 3e-16); a chain of at least
+``FACTORED_FROM`` coordinates reaches its equilibrium and linearisation without building the
+n_q x n_q MX graph; ``BoundFunction.numeric`` gives np.array of each DM, bit for bit."""
+
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+from tethercontrol.model.plant import FACTORED_FROM
+
+from .conftest import random_state
+from .test_parameters import _systems
+
+ROUND_OFF = 1e-14  # of each matrix's largest entry
+
+
+def _point(model, rng):
+    q, qdot = random_state(model, rng)
+    for j, sl in enumerate(model.coordinates.tethers):
+        if sl.length is not None:
+            q[sl.length] = model.system.tethers[j].length * 1.2
+    return q, qdot, rng.uniform(-1e-3, 1e-3, model.n_q), rng.uniform(-5.0, 5.0, model.n_u), 400.0, 0.3
+
+
+def _assert_routes_agree(model, args):
+    assembly = model.functions.assembly
+    factored = assembly.dense_jacobians(model.jacobian_factors.numeric(*args))
+    for key, reference in zip("qvua", model.residual_jacobians.numeric(*args), strict=True):
+        np.testing.assert_allclose(factored[key], reference, rtol=0, atol=ROUND_OFF * np.abs(reference).max())
+
+
+@pytest.mark.parametrize("system", [*_systems(), tc.presets.table2_two_body(1, segments=20)], ids=lambda s: s.name)
+def test_factored_jacobians_equal_the_mx_ones(system):
+    """Reeled, deploying, held-body, elliptic and segmented structures, at three random points."""
+    model = tc.Model(system)
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        _assert_routes_agree(model, _point(model, rng))
+
+
+def test_a_long_chain_never_builds_the_dense_graph():
+    """101 bodies (500 coordinates): equilibrium, linearisation and the lowest modes without the MX
+    Functions of dR/dq (residual_jacobians, static, mass_matrix); at the equilibrium the factored
+    Jacobians equal the MX ones."""
+    model = tc.Model(tc.presets.table2_two_body(1, segments=100))
+    assert model.n_q == FACTORED_FROM
+    lin = tc.linearize(model)
+    assert len(tc.modal_analysis(lin, lowest=5)) == 5
+    assert not {"residual_jacobians", "static", "mass_matrix"} & set(vars(model.functions))
+    zero = np.zeros(model.n_q)
+    _assert_routes_agree(model, (lin.state[: model.n_q], zero, zero, lin.inputs, 0.0, 0.0))
+
+
+def test_numeric_outputs_equal_the_functions_dms():
+    for specialise in (False, True):
+        model = tc.Model(tc.presets.tecs_reeled(initial=None), specialise=specialise)
+        rng = np.random.default_rng(3)
+        q, v, a = (1e-3 * rng.standard_normal(model.n_q) for _ in range(3))
+        u = rng.standard_normal(model.n_u)
+        for name, args in (("residual_jacobians", (q, v, a, u, 30.0, 0.2)), ("static", (q, u)), ("mass_matrix", (q, 0.0))):
+            function = getattr(model, name)
+            dms = function(*args)
+            for fast, dm in zip(function.numeric(*args), dms if isinstance(dms, tuple | list) else [dms], strict=True):
+                assert np.array_equal(fast, np.array(dm))

@@ -1,0 +1,210 @@
+"""The Jacobians of the residual R = M q'' - f of an :class:`~tethercontrol.model.assembly.Assembly`,
+from the templates' own Jacobians (mixed into ``Assembly``).
+
+dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du are a block diagonal plus, per coupling pattern P (the
+constant tether x tether matrices of ``assembly.py``), P ⊙ (S^T D) with S and D stacked over that
+pattern's couplings: O(n_q) pieces (:class:`JacobianFactors`). ``jacobians`` builds the n_q x n_q
+matrices from them as MX (a graph whose construction handles n_q x n_q sparsity patterns: seconds
+at 201 bodies, a minute at 1,001); ``dense_jacobians`` assembles the same matrices in numpy from the
+pieces' values, equal to round-off.
+"""
+
+from __future__ import annotations
+
+import functools
+from collections import defaultdict
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tethercontrol.model.tether_templates import CONTRACT_INPUTS, tether_terms
+
+GRAVITY_METRIC = ca.DM([-2.0, 1.0, 1.0])  # G(a, b) = a . diag(-2, 1, 1) b = a . b - 3 a_x b_x
+
+INPUT_SLOTS = ("dR_dreel_T", "dR_dZq_r_T", "dR_dZq_B_r_T", "dR_dZq_m_b_T")  # what dR/du is made of
+
+
+@dataclass(frozen=True)
+class JacobianFactors:
+    """The O(n_q) pieces of the Jacobians of R (``Assembly.jacobian_factors``), MX:
+
+    * ``blocks[wrt]``: per tether group (``Assembly.groups`` order), [C_1 ... C_G] (size x size G),
+      the diagonal blocks dR_j/d(wrt)_j of its tethers;
+    * ``products[wrt]``: (pattern key, S, D) per coupling pattern, contributing P ⊙ (S^T D) (S and D
+      r x n_q, q order; key: the pattern's name and whether it is transposed);
+    * ``inputs``: the sensitivities dR/du is made of (:data:`INPUT_SLOTS`, those the structure has);
+
+    for wrt in ``q``, ``v`` (qdot), ``a`` (qddot: M)."""
+
+    blocks: dict[str, list[ca.MX]]
+    products: dict[str, list[tuple[tuple[str, bool], ca.MX, ca.MX]]]
+    inputs: dict[str, ca.MX]
+
+
+class StructuredJacobians:
+    """The Jacobian methods of ``Assembly`` (module docstring); they read its ``groups``,
+    ``_local_state``, ``q_order``, ``orbit``, couplings and patterns."""
+
+    @functools.cached_property
+    def jacobian_factors(self) -> JacobianFactors:
+        """What dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du are made of, each O(n_q) in size (the
+        templates' own Jacobians): tether j's rows depend on q_k directly (k = j) and through the
+        coupling sums Z_j, which are pattern-weighted sums of the local vectors of every tether k, so
+        dR_j/dq_k = delta_jk dR_j/dq_j + sum c P_jk (dR_j/dZ_j) (dY_k/dq_k) over the couplings: a
+        block diagonal plus, per pattern P, P ⊙ (S^T D) with S and D stacked over that pattern's
+        couplings (:class:`JacobianFactors`)."""
+        slots, blocks, local = {}, {"q": [], "v": [], "a": []}, {}
+        parts: dict[str, list[ca.MX]] = defaultdict(list)
+        for spec, members in self.groups.items():
+            arguments = self._local_state[spec]
+            terms = tether_terms(spec)
+            count = len(members)
+            contract = terms.contract_jacobian.map(count)(*[arguments[k] for k in CONTRACT_INPUTS], *arguments["couplings"])
+            for name, value in zip(terms.contract_jacobian.name_out(), contract, strict=True):
+                if name in ("dR_dq", "dR_dv", "dR_da"):
+                    blocks[name[-1]].append(value)
+                else:
+                    parts[name].append(value)
+            values = terms.local_jacobian.map(count)(*[arguments[k] for k in CONTRACT_INPUTS])
+            for name, value in zip(terms.local_jacobian.name_out(), values, strict=True):
+                parts[name].append(value)
+        for name, columns in parts.items():
+            stacked = ca.horzcat(*columns)[:, self.q_order]  # 3 x n_q (or 1 x n_q), q order
+            (slots if name.startswith("dR_") else local)[name] = stacked
+        alpha0 = self.orbit[1]
+
+        def term(partner: str, vector: str, key: tuple[str, bool], weight, wrt: str, metric: bool = False) -> None:
+            """Z_partner += weight * sum_k P_jk vector_k contributes weight P ⊙ (dR/dZ_partner)^T
+            d vector/d(wrt) to dR/d(wrt), P expanded to coordinates (``key``: its name, transposed):
+            kept as a factor pair, stacked per pattern below."""
+            derivative = local.get(f"d{vector}_d{wrt}")
+            if derivative is None:
+                return
+            sensitivity = slots[f"dR_d{partner}_T"]
+            if metric:
+                sensitivity = GRAVITY_METRIC * sensitivity
+            key = (key[0], key[1] and key[0] != "ones")  # ones is symmetric
+            pairs[key].append((sensitivity if isinstance(weight, float) and weight == 1.0 else weight * sensitivity, derivative))
+
+        products = {}
+        for wrt in ("q", "v", "a"):
+            pairs: dict[tuple[str, bool], list[tuple[ca.MX, ca.MX]]] = defaultdict(list)
+            for x, y, name, weight in self._kinetic_couplings():
+                term(f"Z_{x}", y, (name, False), weight, wrt)
+                term(f"Z_{y}", x, (name, True), weight, wrt)
+                term(f"Zdot_{x}", f"{y}_dot", (name, False), weight, wrt)
+                term(f"Zdot_{y}", f"{x}_dot", (name, True), weight, wrt)
+            for x, y, name, weight in self._position_couplings():
+                term(f"Zq_{x}", y, (name, False), alpha0 * weight, wrt, True)
+                term(f"Zq_{y}", x, (name, True), alpha0 * weight, wrt, True)
+            products[wrt] = [(key, ca.vertcat(*[s for s, _ in p]), ca.vertcat(*[d for _, d in p])) for key, p in pairs.items()]
+        inputs = {name: slots[name] for name in INPUT_SLOTS if name in slots}
+        return JacobianFactors(blocks, products, inputs)
+
+    @functools.cached_property
+    def jacobians(self) -> dict[str, ca.MX]:
+        """dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du as MX, from :attr:`jacobian_factors`: one dense
+        product and one mask per pattern, with a graph that does not grow with the number of
+        tethers (CasADi's own AD of R needs one sweep per coordinate). Its construction handles
+        n_q x n_q sparsity patterns (seconds at 201 bodies); :meth:`dense_jacobians` assembles the
+        same matrices in numpy from the factors' values."""
+        factors, expand = self.jacobian_factors, self._tether_of_coordinate()
+        masks: dict[tuple[str, bool], ca.DM] = {}  # P[t(i), t(k)], each built once
+        jacobians = {}
+        for wrt in ("q", "v", "a"):
+            diagonal = [
+                self._block_diagonal(b, spec.n_coordinates, len(m))
+                for b, (spec, m) in zip(factors.blocks[wrt], self.groups.items(), strict=True)
+            ]
+            total = self._order_blocks(diagonal)
+            for key, left, right in factors.products[wrt]:
+                product = ca.mtimes(left.T, right)
+                if key[0] == "ones":
+                    total += product
+                    continue
+                if key not in masks:
+                    masks[key] = self._expanded_pattern(*key, expand)
+                total += masks[key] * product
+            jacobians[wrt] = total
+        jacobians["u"] = self._input_jacobian(factors.inputs, expand, numeric=False)
+        return jacobians
+
+    def factor_outputs(self) -> list[ca.MX]:
+        """:attr:`jacobian_factors` as one flat list (the outputs of ``jacobian_factors`` Functions),
+        in the order :meth:`dense_jacobians` reads them."""
+        factors = self.jacobian_factors
+        flat = []
+        for wrt in ("q", "v", "a"):
+            flat += factors.blocks[wrt]
+            for _, left, right in factors.products[wrt]:
+                flat += [left, right]
+        return flat + [factors.inputs[name] for name in INPUT_SLOTS if name in factors.inputs]
+
+    def dense_jacobians(self, values: list[np.ndarray], wrt: str = "qvau") -> dict[str, np.ndarray]:
+        """The matrices of :attr:`jacobians` (those named in ``wrt``), assembled in numpy from the
+        values of :meth:`factor_outputs`: equal to the MX ones to round-off (the same sums in another
+        order), at BLAS speed, with nothing n_q x n_q built symbolically."""
+        factors, owner = self.jacobian_factors, np.array(self._tether_of_coordinate())
+        patterns = {name: np.array(pattern) for name, pattern in self._patterns.items()}
+        values = iter(values)
+        result = {}
+        for name in ("q", "v", "a"):
+            blocks = [next(values) for _ in factors.blocks[name]]
+            products = [(key, next(values), next(values)) for key, _, _ in factors.products[name]]
+            if name not in wrt:
+                continue
+            total = np.zeros((self.n_q, self.n_q))
+            for block, (spec, members) in zip(blocks, self.groups.items(), strict=True):
+                size, count = spec.n_coordinates, len(members)
+                rows = self._coordinate_indices(spec, members).reshape(count, size)
+                total[rows[:, :, None], rows[:, None, :]] += block.reshape(size, count, size).transpose(1, 0, 2)
+            for (pattern, transposed), left, right in products:
+                product = left.T @ right
+                if pattern != "ones":
+                    mask = patterns[pattern].T if transposed else patterns[pattern]
+                    product *= mask[np.ix_(owner, owner)]
+                total += product
+            result[name] = total
+        if "u" in wrt:
+            inputs = {name: next(values) for name in INPUT_SLOTS if name in factors.inputs}
+            result["u"] = self._input_jacobian(inputs, list(owner), numeric=True)
+        return result
+
+    def _input_jacobian(self, slots: dict, expand: list[int], numeric: bool):
+        """dR/du (MX, or numpy where ``numeric``): a reel tension acts on its own tether's rows; the
+        thrust on body i through Zq_r += sum_i L[k, i] F_i, Zq_B_r -= sum_i F_i, Zq_m_b += sum_i F_i
+        (forward pass)."""
+        if numeric:
+            tile, constant, stack = (lambda x, n: np.tile(x, (1, n))), np.asarray, np.hstack
+        else:
+            tile, constant, stack = (lambda x, n: ca.repmat(x, 1, n)), ca.DM, (lambda parts: ca.horzcat(*parts))
+        structure = self.structure
+        n_q, n_b = self.n_q, structure.n_bodies
+        owner = np.array(expand)
+        columns = []
+        if self.tension_tethers:
+            mask = (owner[:, None] == np.array(self.tension_tethers)[None, :] - 1).astype(float)
+            columns.append(tile(slots["dR_dreel_T"].T, len(self.tension_tethers)) * constant(mask))
+        along = np.kron(np.array(self._tethers_at_or_above_bodies())[owner, :], np.ones((1, 3)))
+        common = -slots["dR_dZq_B_r_T"].T + (0 if self.held else slots["dR_dZq_m_b_T"].T)
+        columns.append(tile(slots["dR_dZq_r_T"].T, n_b) * constant(along) + tile(common, n_b))
+        assert all(c.shape[0] == n_q for c in columns)
+        return stack(columns)
+
+    @staticmethod
+    def _block_diagonal(blocks: ca.MX, size: int, count: int) -> ca.MX:
+        """[C_1 ... C_G] (size x size G) -> blockdiag(C_1, ..., C_G), sparse, with O(1) graph nodes:
+        column by column, the nonzeros of the block diagonal are those of [C_1 ... C_G]."""
+        return ca.MX(ca.diagcat(*[ca.Sparsity.dense(size, size)] * count), ca.vec(blocks))
+
+    def _order_blocks(self, blocks: list[ca.MX]) -> ca.MX:
+        """Group-ordered block diagonals -> one n_q x n_q matrix in q order."""
+        stacked = ca.diagcat(*blocks)
+        return stacked if self.q_order == list(range(self.n_q)) else stacked[self.q_order, self.q_order]
+
+    def _expanded_pattern(self, name: str, transposed: bool, owner: list[int]) -> ca.DM:
+        """Pattern ``name`` (transposed) expanded to coordinates: P[t(i), t(k)], t the 0-based tether
+        of each coordinate (``owner``); CasADi's indexing, 5x faster than numpy's and a conversion."""
+        pattern = self._patterns[name]
+        return (pattern.T if transposed else pattern)[owner, owner]
