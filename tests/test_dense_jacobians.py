@@ -50,7 +50,11 @@ def test_a_long_chain_never_builds_the_dense_graph():
     assert len(tc.modal_analysis(lin, lowest=5)) == 5
     assert not {"residual_jacobians", "static", "mass_matrix"} & set(vars(model.functions))
     zero = np.zeros(model.n_q)
-    _assert_routes_agree(model, (lin.state[: model.n_q], zero, zero, lin.inputs, 0.0, 0.0))
+    point = (lin.state[: model.n_q], zero, zero, lin.inputs, 0.0, 0.0)
+    _assert_routes_agree(model, point)
+    full, diagonal = model.jacobian_arrays(*point), model.jacobian_arrays(*point, wrt="qva", diagonal=True)
+    for key in "qva":  # the diagonals alone (the equilibrium's row scale), measured 2e-16
+        np.testing.assert_allclose(diagonal[key], np.diag(full[key]), rtol=0, atol=ROUND_OFF * np.abs(full[key]).max())
 
 
 def test_numeric_outputs_equal_the_functions_dms():

@@ -244,17 +244,20 @@ def equilibrium(system: TetheredSystem | Model, *, tolerance: float = 1e-10, max
 
     # Residual rows scaled by 1/diag(M): the tolerance is on accelerations [SI].
     rest, no_input = np.zeros(model.n_q), np.zeros(model.n_u)
-    scale = 1.0 / np.diag(model.jacobian_arrays(q0, rest, rest, no_input, wrt="a")["a"])
+    scale = 1.0 / model.jacobian_arrays(q0, rest, rest, no_input, wrt="a", diagonal=True)["a"]
+    wanted = "qu" if length_index else "q"
 
     def equations(z: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # At rest: f = -R, K = -dR/dq, B = -dR/du (model.static), the scaled residual and Jacobian.
+        # At rest: f = -R, K = -dR/dq, B = -dR/du (model.static); scaled in place (a fresh n_q x n_q
+        # array costs its first touch: 1.3 s at 1,001 bodies).
         q, u = unpack(z)
         residual = model.residual.numeric(q, rest, rest, u, 0.0, 0.0)[0]
-        jacobians = model.jacobian_arrays(q, rest, rest, u, wrt="qu")
-        jacobian = -jacobians["q"]
+        jacobians = model.jacobian_arrays(q, rest, rest, u, wrt=wanted)
+        jacobian = jacobians["q"]
         for k, idx in enumerate(length_index):
-            jacobian[:, idx] = -jacobians["u"][:, input_index[k]]  # the unknown in a held slot is its input
-        return -scale * residual.ravel(), scale[:, None] * jacobian
+            jacobian[:, idx] = jacobians["u"][:, input_index[k]]  # the unknown in a held slot is its input
+        jacobian *= -scale[:, None]
+        return -scale * residual.ravel(), jacobian
 
     start = q0.copy()
     for idx in length_index:

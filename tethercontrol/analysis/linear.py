@@ -238,7 +238,9 @@ def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tu
     dq, dqdot, du, mass = (jacobians[k] for k in "qvua")
     pieces = SecondOrder(mass, dqdot, dq)
     factor = scipy.linalg.cho_factor(mass)
-    b = np.vstack([np.zeros((n, model.n_u)), -scipy.linalg.cho_solve(factor, du)])
+    b = np.zeros((2 * n, model.n_u))
+    b[n:] = scipy.linalg.cho_solve(factor, du, overwrite_b=True)
+    b[n:] *= -1.0
     return _Deferred(lambda: pieces.state_matrix(factor), pieces), b, pieces
 
 

@@ -278,7 +278,7 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9,
     if scaled_b.size:
         # Reachability in a balanced state (angles as arc lengths, rates over Omega): a mode the
         # inputs cannot move has w^H B = 0 to round-off, a reachable one is many decades larger.
-        scaled_b = scaled_b / np.linalg.norm(scaled_b, axis=0, keepdims=True).clip(1e-300)
+        scaled_b /= np.linalg.norm(scaled_b, axis=0, keepdims=True).clip(1e-300)
         w = listed.left / scale[:, None]
         reaches = (np.linalg.norm(w.conj().T @ scaled_b, axis=1) / np.linalg.norm(w, axis=0)).tolist()
     modes = [

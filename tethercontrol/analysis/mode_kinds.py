@@ -136,8 +136,11 @@ def _shift_inverses(system: np.ndarray | SecondOrder, shift: float):
     else:
         mass, n = system.mass, system.mass.shape[0]
         size = 2 * n
-        shifted = system.damping + shift * mass
-        factor = scipy.linalg.lu_factor(system.stiffness + shift * shifted)
+        shifted = shift * mass  # D + s M and K + s (D + s M), in place (fresh n_q x n_q arrays cost their first touch)
+        shifted += system.damping
+        pencil = shift * shifted
+        pencil += system.stiffness
+        factor = scipy.linalg.lu_factor(pencil, overwrite_a=True)
 
         def forward(y: np.ndarray) -> np.ndarray:
             x1 = -scipy.linalg.lu_solve(factor, mass @ y[n:] + shifted @ y[:n])

@@ -439,18 +439,21 @@ class Model:
         """u = 0 (no reel tension, no thrust) [N]."""
         return np.zeros(self.n_u)
 
-    def jacobian_arrays(self, q, qdot, qddot, u, t: float = 0.0, c: float = 0.0, wrt: str = "qvau") -> dict[str, np.ndarray]:
+    def jacobian_arrays(
+        self, q, qdot, qddot, u, t: float = 0.0, c: float = 0.0, wrt: str = "qvau", diagonal: bool = False
+    ) -> dict[str, np.ndarray]:
         """``residual_jacobians`` at one point as numpy arrays, by key: ``q`` dR/dq, ``v`` dR/dqdot,
-        ``a`` M = dR/dqddot, ``u`` dR/du (those named in ``wrt``). A parameterised model of free
-        lengths with :data:`FACTORED_FROM` coordinates or more assembles them in numpy from the
+        ``a`` M = dR/dqddot, ``u`` dR/du (those named in ``wrt``; ``diagonal``: only the diagonals
+        of the n_q x n_q ones). A parameterised model of free lengths with :data:`FACTORED_FROM`
+        coordinates or more assembles them in numpy from the
         structured factors (``Assembly.dense_jacobians``), never building the n_q x n_q MX graph of
         ``residual_jacobians``; the others evaluate that. The routes agree to round-off (3e-16 of
         each matrix's largest entry); below the threshold the numbers stay bit for bit as before."""
         factored = not self.specialise and isinstance(self.functions.assembly, Assembly) and self.n_q >= FACTORED_FROM
         if not factored:
-            values = self.residual_jacobians.numeric(q, qdot, qddot, u, t, c)
-            return {key: value for key, value in zip("qvua", values, strict=True) if key in wrt}
-        return self.functions.assembly.dense_jacobians(self.jacobian_factors.numeric(q, qdot, qddot, u, t, c), wrt)
+            values = dict(zip("qvua", self.residual_jacobians.numeric(q, qdot, qddot, u, t, c), strict=True))
+            return {k: np.diag(v).copy() if diagonal and k != "u" else v for k, v in values.items() if k in wrt}
+        return self.functions.assembly.dense_jacobians(self.jacobian_factors.numeric(q, qdot, qddot, u, t, c), wrt, diagonal)
 
     def acceleration(self, q, qdot, u=None, t: float = 0.0, c: float = 0.0) -> np.ndarray:
         """q'' = M^-1 f at one state (numpy in, numpy out).

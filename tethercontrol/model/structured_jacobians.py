@@ -141,30 +141,41 @@ class StructuredJacobians:
                 flat += [left, right]
         return flat + [factors.inputs[name] for name in INPUT_SLOTS if name in factors.inputs]
 
-    def dense_jacobians(self, values: list[np.ndarray], wrt: str = "qvau") -> dict[str, np.ndarray]:
+    def dense_jacobians(self, values: list[np.ndarray], wrt: str = "qvau", diagonal: bool = False) -> dict[str, np.ndarray]:
         """The matrices of :attr:`jacobians` (those named in ``wrt``), assembled in numpy from the
         values of :meth:`factor_outputs`: equal to the MX ones to round-off (the same sums in another
-        order), at BLAS speed, with nothing n_q x n_q built symbolically."""
-        factors, owner = self.jacobian_factors, np.array(self._tether_of_coordinate())
+        order), at BLAS speed, with nothing n_q x n_q built symbolically; ``diagonal``: only the
+        diagonals of the n_q x n_q ones. One n_q x n_q work array serves every product (a fresh one
+        costs its first touch: 1.3 s at n_q = 5,000 on the project's machine, against 0.03 s for a
+        pass over one already touched), and a pattern is applied tether by tether, never expanded."""
+        factors, owner, bounds = self.jacobian_factors, np.array(self._tether_of_coordinate()), self.offsets
         patterns = {name: np.array(pattern) for name, pattern in self._patterns.items()}
         values = iter(values)
-        result = {}
+        result, work = {}, None
         for name in ("q", "v", "a"):
             blocks = [next(values) for _ in factors.blocks[name]]
             products = [(key, next(values), next(values)) for key, _, _ in factors.products[name]]
             if name not in wrt:
                 continue
-            total = np.zeros((self.n_q, self.n_q))
+            total = np.zeros(self.n_q if diagonal else (self.n_q, self.n_q))
             for block, (spec, members) in zip(blocks, self.groups.items(), strict=True):
                 size, count = spec.n_coordinates, len(members)
                 rows = self._coordinate_indices(spec, members).reshape(count, size)
-                total[rows[:, :, None], rows[:, None, :]] += block.reshape(size, count, size).transpose(1, 0, 2)
+                local = block.reshape(size, count, size)  # [r, tether, c]
+                if diagonal:
+                    total[rows] += np.einsum("rmr->mr", local)
+                else:
+                    total[rows[:, :, None], rows[:, None, :]] += local.transpose(1, 0, 2)
             for (pattern, transposed), left, right in products:
-                product = left.T @ right
+                mask = patterns[pattern].T if transposed else patterns[pattern]
+                if diagonal:
+                    total += np.einsum("ri,ri->i", left, right) * (1.0 if pattern == "ones" else np.diag(mask)[owner])
+                    continue
+                work = np.matmul(left.T, right, out=work)
                 if pattern != "ones":
-                    mask = patterns[pattern].T if transposed else patterns[pattern]
-                    product *= mask[np.ix_(owner, owner)]
-                total += product
+                    for j in range(len(bounds) - 1):  # rows of tether j: P[j, t(k)]
+                        work[bounds[j] : bounds[j + 1]] *= mask[j, owner]
+                total += work
             result[name] = total
         if "u" in wrt:
             inputs = {name: next(values) for name in INPUT_SLOTS if name in factors.inputs}
