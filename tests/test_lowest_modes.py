@@ -6,6 +6,7 @@ and reachability. A state matrix replaced since linearising (a closed loop) is s
 
 import dataclasses
 import json
+import pickle
 
 import numpy as np
 import pytest
@@ -56,6 +57,16 @@ def test_the_lowest_modes_never_form_the_state_matrix(linear, monkeypatch):
     assert len(tc.modal_analysis(fresh, lowest=LOWEST)) == LOWEST
     with pytest.raises(AssertionError, match="A formed"):
         _ = fresh.A
+
+
+def test_an_unformed_state_matrix_pickles_and_is_formed_once(linear):
+    """A linearisation pickles before A is formed (a controller holding it goes to a worker), and a
+    ``select_inputs`` copy shares the one A formed."""
+    fresh = tc.linearize(linear.model, linear.equilibrium, damped=linear.damping_coefficient > 0)
+    sub = fresh.select_inputs(list(fresh.input_names[:1]))
+    back = pickle.loads(pickle.dumps(fresh))
+    assert np.array_equal(back.A, linear.A) and np.array_equal(back.C, np.eye(linear.A.shape[0]))
+    assert sub.A is fresh.A
 
 
 def test_the_second_order_and_dense_shift_inverts_agree(linear):

@@ -199,11 +199,17 @@ class LinearModel:
 
 
 class _Deferred:
-    """A matrix of a :class:`LinearModel` not formed yet: ``make()`` forms it; ``source`` is what it is
-    made from (None: nothing the model keeps)."""
+    """A matrix of a :class:`LinearModel` not formed yet: ``value()`` forms it once (models that
+    share it, such as ``select_inputs``'s, share the result); ``source`` is what it is made from
+    (None: nothing the model keeps). It pickles with ``make`` (a module-level callable)."""
 
     def __init__(self, make: Callable[[], np.ndarray], source: object = None):
-        self.make, self.source = make, source
+        self.make, self.source, self._value = make, source, None
+
+    def value(self) -> np.ndarray:
+        if self._value is None:
+            self._value = self.make()
+        return self._value
 
 
 def _formed_on_first_use(name: str) -> property:
@@ -214,7 +220,7 @@ def _formed_on_first_use(name: str) -> property:
     def read(self) -> np.ndarray:
         value = self.__dict__[key]
         if isinstance(value, _Deferred):
-            value = self.__dict__[key] = value.make()
+            value = self.__dict__[key] = value.value()
         return value
 
     def write(self, value) -> None:
@@ -241,7 +247,11 @@ def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tu
     b = np.zeros((2 * n, model.n_u))
     b[n:] = scipy.linalg.cho_solve(factor, du, overwrite_b=True)
     b[n:] *= -1.0
-    return _Deferred(lambda: pieces.state_matrix(factor), pieces), b, pieces
+    return _Deferred(functools.partial(_state_matrix, pieces, factor), pieces), b, pieces
+
+
+def _state_matrix(pieces: SecondOrder, factor: tuple[np.ndarray, bool]) -> np.ndarray:
+    return pieces.state_matrix(factor)
 
 
 def _identity_outputs(model: Model) -> tuple[_Deferred, _Deferred]:
@@ -272,7 +282,7 @@ def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: flo
         A = d xdot/dx (2 n_q x 2 n_q) and B = d xdot/du (2 n_q x n_u) [SI].
     """
     a, b, _ = _jacobians_at(model, x, u, t, c)
-    return a.make(), b
+    return a.value(), b
 
 
 def _jacobians_at(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[_Deferred, np.ndarray, SecondOrder]:
