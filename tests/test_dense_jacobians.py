@@ -1,5 +1,5 @@
 """The residual Jacobians as numpy arrays (``Model.jacobian_arrays``): assembled in numpy from the
-structured factors (``Assembly.dense_jacobians``) they equal the MX route's ``residual_jacobians``
+structured factors (``Assembly.factored_jacobians``) they equal the MX route's ``residual_jacobians``
 to round-off, 1e-14 of each matrix's largest entry (measured 3e-16); a chain of at least
 ``FACTORED_FROM`` coordinates reaches its equilibrium and linearisation without building the
 n_q x n_q MX graph; ``BoundFunction.numeric`` gives np.array of each DM, bit for bit."""
@@ -9,6 +9,7 @@ import pytest
 
 import tethercontrol as tc
 from tethercontrol.model.plant import FACTORED_FROM
+from tethercontrol.model.structured_jacobians import densified
 
 from .conftest import random_state
 from .test_parameters import _systems
@@ -25,10 +26,15 @@ def _point(model, rng):
 
 
 def _assert_routes_agree(model, args):
-    assembly = model.functions.assembly
-    factored = assembly.dense_jacobians(model.jacobian_factors.numeric(*args))
+    """Formed, and as products J x and J^T z with a complex vector (to 1e-14 of the largest entry)."""
+    matrices = model.functions.assembly.factored_jacobians(model.jacobian_factors.numeric(*args))
+    factored = densified(matrices)
+    x = np.random.default_rng(2).standard_normal((model.n_q, 2)) @ np.array([1.0, 1.0j])
     for key, reference in zip("qvua", model.residual_jacobians.numeric(*args), strict=True):
         np.testing.assert_allclose(factored[key], reference, rtol=0, atol=ROUND_OFF * np.abs(reference).max())
+        if key != "u":
+            for product, exact in ((matrices[key].dot(x), reference @ x), (matrices[key].rdot(x), reference.T @ x)):
+                np.testing.assert_allclose(product, exact, rtol=0, atol=ROUND_OFF * np.abs(exact).max())
 
 
 @pytest.mark.parametrize("system", [*_systems(), tc.presets.table2_two_body(1, segments=20)], ids=lambda s: s.name)
@@ -41,13 +47,16 @@ def test_factored_jacobians_equal_the_mx_ones(system):
 
 
 def test_a_long_chain_never_builds_the_dense_graph():
-    """101 bodies (500 coordinates): equilibrium, linearisation and the lowest modes without the MX
-    Functions of dR/dq (residual_jacobians, static, mass_matrix); at the equilibrium the factored
-    Jacobians equal the MX ones."""
+    """101 bodies (500 coordinates): equilibrium, linearisation and the lowest modes (equal to the
+    dense eigenvalues to 1e-9) without the MX Functions of dR/dq (residual_jacobians, static,
+    mass_matrix); at the equilibrium the factored Jacobians equal the MX ones."""
     model = tc.Model(tc.presets.table2_two_body(1, segments=100))
     assert model.n_q == FACTORED_FROM
     lin = tc.linearize(model)
-    assert len(tc.modal_analysis(lin, lowest=5)) == 5
+    part = tc.modal_analysis(lin, lowest=5)  # ARPACK through the factored products of M and D
+    assert lin.second_order.products is not None
+    full = np.linalg.eigvals(lin.A) / lin.orbital_rate
+    assert all(np.min(np.abs(full - value)) <= 1e-9 * abs(value) for value in part.eigenvalues)
     assert not {"residual_jacobians", "static", "mass_matrix"} & set(vars(model.functions))
     zero = np.zeros(model.n_q)
     point = (lin.state[: model.n_q], zero, zero, lin.inputs, 0.0, 0.0)

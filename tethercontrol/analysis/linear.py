@@ -22,6 +22,7 @@ from tethercontrol.analysis.equilibrium import Equilibrium, equilibrium, equilib
 from tethercontrol.analysis.mode_kinds import SecondOrder, eigenvalues_of_kind
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
+from tethercontrol.model.structured_jacobians import FactoredMatrix, densified
 from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
 
@@ -240,9 +241,11 @@ def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tu
     import scipy.linalg
 
     n = model.n_q
-    jacobians = model.jacobian_arrays(q, qdot, qddot, u, t, c)
-    dq, dqdot, du, mass = (jacobians[k] for k in "qvua")
-    pieces = SecondOrder(mass, dqdot, dq)
+    factored = model.jacobian_arrays(q, qdot, qddot, u, t, c, factored=True)
+    dense = densified(factored)
+    dq, dqdot, du, mass = (dense[k] for k in "qvua")
+    kept = isinstance(factored["a"], FactoredMatrix)  # the ARPACK steps' products then skip the n^2 reads
+    pieces = SecondOrder(mass, dqdot, dq, (factored["a"], factored["v"]) if kept else None)
     factor = scipy.linalg.cho_factor(mass)
     b = np.zeros((2 * n, model.n_u))
     b[n:] = scipy.linalg.cho_solve(factor, du, overwrite_b=True)

@@ -80,11 +80,14 @@ def eigenmodes(a: np.ndarray, rate: float) -> Eigenmodes:
 class SecondOrder:
     """The Eq. (30)/(31) model as M dq'' + D dq' + K dq = (inputs), n_q x n_q each [SI]: ``mass`` M,
     ``damping`` D = dR/dqdot, ``stiffness`` K = dR/dq of the residual R = M q'' - f; its state
-    matrix is A = [[0, I], [-M^-1 K, -M^-1 D]]."""
+    matrix is A = [[0, I], [-M^-1 K, -M^-1 D]]. ``products``: M and D again as objects whose ``dot``
+    and ``rdot`` give J x and J^T z without reading the n_q x n_q matrices (``FactoredMatrix``), where
+    the model keeps them so; None: products with the arrays."""
 
     mass: np.ndarray
     damping: np.ndarray
     stiffness: np.ndarray
+    products: tuple | None = None
 
     def state_matrix(self, factor: tuple[np.ndarray, bool] | None = None) -> np.ndarray:
         """A (2 n_q x 2 n_q), through M's Cholesky factorisation (``scipy.linalg.cho_factor``; made
@@ -134,21 +137,27 @@ def _shift_inverses(system: np.ndarray | SecondOrder, shift: float):
         factor = scipy.linalg.lu_factor(system - shift * np.eye(size))
         forward, backward = (lambda y: scipy.linalg.lu_solve(factor, y)), (lambda y: scipy.linalg.lu_solve(factor, y, trans=1))
     else:
-        mass, n = system.mass, system.mass.shape[0]
+        n = system.mass.shape[0]
         size = 2 * n
-        shifted = shift * mass  # D + s M and K + s (D + s M), in place (fresh n_q x n_q arrays cost their first touch)
-        shifted += system.damping
-        pencil = shift * shifted
+        pencil = shift * system.mass  # K + s (D + s M), in place (fresh n_q x n_q arrays cost their first touch)
+        pencil += system.damping
+        pencil *= shift
         pencil += system.stiffness
         factor = scipy.linalg.lu_factor(pencil, overwrite_a=True)
+        if system.products is None:
+            mass, damping = system.mass, system.damping
+            m_dot, m_rdot, d_dot, d_rdot = mass.__matmul__, mass.T.__matmul__, damping.__matmul__, damping.T.__matmul__
+        else:
+            (m_dot, m_rdot), (d_dot, d_rdot) = ((m.dot, m.rdot) for m in system.products)
 
-        def forward(y: np.ndarray) -> np.ndarray:
-            x1 = -scipy.linalg.lu_solve(factor, mass @ y[n:] + shifted @ y[:n])
+        def forward(y: np.ndarray) -> np.ndarray:  # M y2 + (D + s M) y1 = M (y2 + s y1) + D y1
+            x1 = -scipy.linalg.lu_solve(factor, m_dot(y[n:] + shift * y[:n]) + d_dot(y[:n]))
             return np.concatenate([x1, y[:n] + shift * x1])
 
         def backward(y: np.ndarray) -> np.ndarray:
             z = -scipy.linalg.lu_solve(factor, y[:n] + shift * y[n:], trans=1)
-            return np.concatenate([y[n:] + shifted.T @ z, mass.T @ z])
+            mz = m_rdot(z)
+            return np.concatenate([y[n:] + d_rdot(z) + shift * mz, mz])
 
     def operator(apply) -> scipy.sparse.linalg.LinearOperator:
         return scipy.sparse.linalg.LinearOperator((size, size), matvec=apply, dtype=float)

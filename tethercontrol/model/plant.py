@@ -30,6 +30,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.model import numeric
 from tethercontrol.model.assembly import Assembly
 from tethercontrol.model.coordinates import Coordinates
+from tethercontrol.model.structured_jacobians import densified
 from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
@@ -439,21 +440,19 @@ class Model:
         """u = 0 (no reel tension, no thrust) [N]."""
         return np.zeros(self.n_u)
 
-    def jacobian_arrays(
-        self, q, qdot, qddot, u, t: float = 0.0, c: float = 0.0, wrt: str = "qvau", diagonal: bool = False
-    ) -> dict[str, np.ndarray]:
+    def jacobian_arrays(self, q, qdot, qddot, u, t=0.0, c=0.0, wrt="qvau", diagonal=False, factored=False) -> dict:
         """``residual_jacobians`` at one point as numpy arrays, by key: ``q`` dR/dq, ``v`` dR/dqdot,
         ``a`` M = dR/dqddot, ``u`` dR/du (those named in ``wrt``; ``diagonal``: only the diagonals
         of the n_q x n_q ones). A parameterised model of free lengths with :data:`FACTORED_FROM`
-        coordinates or more assembles them in numpy from the
-        structured factors (``Assembly.dense_jacobians``), never building the n_q x n_q MX graph of
-        ``residual_jacobians``; the others evaluate that. The routes agree to round-off (3e-16 of
+        coordinates or more assembles them in numpy from the structured factors, never building the
+        n_q x n_q MX graph of ``residual_jacobians`` (``factored``: q, v and a then come as
+        ``FactoredMatrix``); the others evaluate that graph. The routes agree to round-off (3e-16 of
         each matrix's largest entry); below the threshold the numbers stay bit for bit as before."""
-        factored = not self.specialise and isinstance(self.functions.assembly, Assembly) and self.n_q >= FACTORED_FROM
-        if not factored:
+        if self.specialise or not isinstance(self.functions.assembly, Assembly) or self.n_q < FACTORED_FROM:
             values = dict(zip("qvua", self.residual_jacobians.numeric(q, qdot, qddot, u, t, c), strict=True))
             return {k: np.diag(v).copy() if diagonal and k != "u" else v for k, v in values.items() if k in wrt}
-        return self.functions.assembly.dense_jacobians(self.jacobian_factors.numeric(q, qdot, qddot, u, t, c), wrt, diagonal)
+        matrices = self.functions.assembly.factored_jacobians(self.jacobian_factors.numeric(q, qdot, qddot, u, t, c), wrt)
+        return matrices if factored else densified(matrices, diagonal)
 
     def acceleration(self, q, qdot, u=None, t: float = 0.0, c: float = 0.0) -> np.ndarray:
         """q'' = M^-1 f at one state (numpy in, numpy out).

@@ -5,8 +5,9 @@ dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du are a block diagonal plus, per coupli
 constant tether x tether matrices of ``assembly.py``), P ⊙ (S^T D) with S and D stacked over that
 pattern's couplings: O(n_q) pieces (:class:`JacobianFactors`). ``jacobians`` builds the n_q x n_q
 matrices from them as MX (a graph whose construction handles n_q x n_q sparsity patterns: seconds
-at 201 bodies, a minute at 1,001); ``dense_jacobians`` assembles the same matrices in numpy from the
-pieces' values, equal to round-off.
+at 201 bodies, a minute at 1,001); ``factored_jacobians`` keeps them in numpy as the pieces' values
+(:class:`FactoredMatrix`: products with them in O(n_q), or the matrices formed at BLAS speed, equal
+to the MX ones to round-off).
 """
 
 from __future__ import annotations
@@ -40,6 +41,87 @@ class JacobianFactors:
     blocks: dict[str, list[ca.MX]]
     products: dict[str, list[tuple[tuple[str, bool], ca.MX, ca.MX]]]
     inputs: dict[str, ca.MX]
+
+
+@dataclass(frozen=True)
+class FactoredMatrix:
+    """An n_q x n_q Jacobian J = block diagonal + sum over patterns of P ⊙ (S^T D) kept as its pieces
+    (``Assembly.factored_jacobians``): ``blocks`` (rows (tethers x size) of each group, blocks
+    (tethers x size x size)), ``products`` (P as a tether x tether matrix, None for all ones; S, D
+    r x n_q), ``owner`` (the tether of each coordinate) and ``bounds`` (tether j's coordinates are
+    bounds[j]:bounds[j + 1]). ``dot`` and ``rdot`` give J x and J^T z in O(r n_q + r N^2) for N
+    tethers (a dense product reads all n_q^2 entries); ``dense`` and ``diagonal`` form J or its
+    diagonal."""
+
+    n: int
+    blocks: list[tuple[np.ndarray, np.ndarray]]
+    products: list[tuple[np.ndarray | None, np.ndarray, np.ndarray]]
+    owner: np.ndarray
+    bounds: np.ndarray
+
+    def dense(self, work: np.ndarray | None = None) -> np.ndarray:
+        """J. ``work``: an n_q x n_q array to compute the products in (one is made if None): a fresh
+        array costs its first touch, 1.3 s at n_q = 5,000 on the project's machine against 0.03 s
+        for a pass over one already touched. A pattern is applied tether by tether, never expanded."""
+        total = np.zeros((self.n, self.n))
+        for rows, local in self.blocks:
+            total[rows[:, :, None], rows[:, None, :]] += local
+        for mask, left, right in self.products:
+            work = np.matmul(left.T, right, out=work)
+            if mask is not None:
+                for j in range(len(self.bounds) - 1):  # rows of tether j: P[j, t(k)]
+                    work[self.bounds[j] : self.bounds[j + 1]] *= mask[j, self.owner]
+            total += work
+        return total
+
+    def diagonal(self) -> np.ndarray:
+        """diag(J)."""
+        total = np.zeros(self.n)
+        for rows, local in self.blocks:
+            total[rows] += np.einsum("mrr->mr", local)
+        for mask, left, right in self.products:
+            total += np.einsum("ri,ri->i", left, right) * (1.0 if mask is None else np.diag(mask)[self.owner])
+        return total
+
+    def dot(self, x: np.ndarray) -> np.ndarray:
+        """J x: y_i = sum_r S_ri sum_k P[t(i), t(k)] D_rk x_k, by sums over each tether's coordinates."""
+        y = np.zeros(self.n, dtype=np.result_type(x, float))
+        for rows, local in self.blocks:
+            y[rows] += np.einsum("mrc,mc->mr", local, x[rows])
+        for mask, left, right in self.products:
+            y += self._spread(left, mask, np.add.reduceat(right * x, self.bounds[:-1], axis=1), transposed=False)
+        return y
+
+    def rdot(self, z: np.ndarray) -> np.ndarray:
+        """J^T z: (J^T z)_k = sum_r D_rk sum_i P[t(i), t(k)] S_ri z_i."""
+        y = np.zeros(self.n, dtype=np.result_type(z, float))
+        for rows, local in self.blocks:
+            y[rows] += np.einsum("mrc,mr->mc", local, z[rows])
+        for mask, left, right in self.products:
+            y += self._spread(right, mask, np.add.reduceat(left * z, self.bounds[:-1], axis=1), transposed=True)
+        return y
+
+    def _spread(self, outer: np.ndarray, mask: np.ndarray | None, sums: np.ndarray, transposed: bool) -> np.ndarray:
+        """sum_r outer_ri (sums P^T)[r, t(i)] (P^T's role taken by P where ``transposed``; all ones
+        where ``mask`` is None), ``sums`` r x tethers."""
+        if mask is None:
+            return sums.sum(axis=1) @ outer
+        mixed = sums @ (mask if transposed else mask.T)
+        return np.einsum("ri,ri->i", outer, mixed[:, self.owner])
+
+
+def densified(matrices: dict[str, FactoredMatrix | np.ndarray], diagonal: bool = False) -> dict[str, np.ndarray]:
+    """Every :class:`FactoredMatrix` of ``matrices`` formed (or its diagonal), one work array shared."""
+    work = None
+    result = {}
+    for key, matrix in matrices.items():
+        if isinstance(matrix, FactoredMatrix) and diagonal:
+            matrix = matrix.diagonal()
+        elif isinstance(matrix, FactoredMatrix):
+            work = np.empty((matrix.n, matrix.n)) if work is None else work
+            matrix = matrix.dense(work)
+        result[key] = matrix
+    return result
 
 
 class StructuredJacobians:
@@ -107,7 +189,7 @@ class StructuredJacobians:
         """dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du as MX, from :attr:`jacobian_factors`: one dense
         product and one mask per pattern, with a graph that does not grow with the number of
         tethers (CasADi's own AD of R needs one sweep per coordinate). Its construction handles
-        n_q x n_q sparsity patterns (seconds at 201 bodies); :meth:`dense_jacobians` assembles the
+        n_q x n_q sparsity patterns (seconds at 201 bodies); :meth:`factored_jacobians` gives the
         same matrices in numpy from the factors' values."""
         factors, expand = self.jacobian_factors, self._tether_of_coordinate()
         masks: dict[tuple[str, bool], ca.DM] = {}  # P[t(i), t(k)], each built once
@@ -132,7 +214,7 @@ class StructuredJacobians:
 
     def factor_outputs(self) -> list[ca.MX]:
         """:attr:`jacobian_factors` as one flat list (the outputs of ``jacobian_factors`` Functions),
-        in the order :meth:`dense_jacobians` reads them."""
+        in the order :meth:`factored_jacobians` reads them."""
         factors = self.jacobian_factors
         flat = []
         for wrt in ("q", "v", "a"):
@@ -141,42 +223,29 @@ class StructuredJacobians:
                 flat += [left, right]
         return flat + [factors.inputs[name] for name in INPUT_SLOTS if name in factors.inputs]
 
-    def dense_jacobians(self, values: list[np.ndarray], wrt: str = "qvau", diagonal: bool = False) -> dict[str, np.ndarray]:
-        """The matrices of :attr:`jacobians` (those named in ``wrt``), assembled in numpy from the
-        values of :meth:`factor_outputs`: equal to the MX ones to round-off (the same sums in another
-        order), at BLAS speed, with nothing n_q x n_q built symbolically; ``diagonal``: only the
-        diagonals of the n_q x n_q ones. One n_q x n_q work array serves every product (a fresh one
-        costs its first touch: 1.3 s at n_q = 5,000 on the project's machine, against 0.03 s for a
-        pass over one already touched), and a pattern is applied tether by tether, never expanded."""
-        factors, owner, bounds = self.jacobian_factors, np.array(self._tether_of_coordinate()), self.offsets
+    def factored_jacobians(self, values: list[np.ndarray], wrt: str = "qvau") -> dict[str, FactoredMatrix | np.ndarray]:
+        """The matrices of :attr:`jacobians` named in ``wrt``, from the values of
+        :meth:`factor_outputs`: dR/dq, dR/dqdot and M as :class:`FactoredMatrix` (products without
+        forming them; ``dense()``), dR/du as an array."""
+        factors, owner = self.jacobian_factors, np.array(self._tether_of_coordinate())
         patterns = {name: np.array(pattern) for name, pattern in self._patterns.items()}
         values = iter(values)
-        result, work = {}, None
+        result: dict[str, FactoredMatrix | np.ndarray] = {}
         for name in ("q", "v", "a"):
             blocks = [next(values) for _ in factors.blocks[name]]
             products = [(key, next(values), next(values)) for key, _, _ in factors.products[name]]
             if name not in wrt:
                 continue
-            total = np.zeros(self.n_q if diagonal else (self.n_q, self.n_q))
+            placed = []
             for block, (spec, members) in zip(blocks, self.groups.items(), strict=True):
                 size, count = spec.n_coordinates, len(members)
                 rows = self._coordinate_indices(spec, members).reshape(count, size)
-                local = block.reshape(size, count, size)  # [r, tether, c]
-                if diagonal:
-                    total[rows] += np.einsum("rmr->mr", local)
-                else:
-                    total[rows[:, :, None], rows[:, None, :]] += local.transpose(1, 0, 2)
-            for (pattern, transposed), left, right in products:
-                mask = patterns[pattern].T if transposed else patterns[pattern]
-                if diagonal:
-                    total += np.einsum("ri,ri->i", left, right) * (1.0 if pattern == "ones" else np.diag(mask)[owner])
-                    continue
-                work = np.matmul(left.T, right, out=work)
-                if pattern != "ones":
-                    for j in range(len(bounds) - 1):  # rows of tether j: P[j, t(k)]
-                        work[bounds[j] : bounds[j + 1]] *= mask[j, owner]
-                total += work
-            result[name] = total
+                placed.append((rows, block.reshape(size, count, size).transpose(1, 0, 2)))  # [tether, r, c]
+            masked = [
+                (None if pattern == "ones" else patterns[pattern].T if transposed else patterns[pattern], left, right)
+                for (pattern, transposed), left, right in products
+            ]
+            result[name] = FactoredMatrix(self.n_q, placed, masked, owner, np.asarray(self.offsets))
         if "u" in wrt:
             inputs = {name: next(values) for name in INPUT_SLOTS if name in factors.inputs}
             result["u"] = self._input_jacobian(inputs, list(owner), numeric=True)
