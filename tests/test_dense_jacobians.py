@@ -4,6 +4,9 @@ to round-off, 1e-14 of each matrix's largest entry (measured 3e-16); a chain of 
 ``FACTORED_FROM`` coordinates reaches its equilibrium and linearisation without building the
 n_q x n_q MX graph; ``BoundFunction.numeric`` gives np.array of each DM, bit for bit."""
 
+import dataclasses
+import math
+
 import numpy as np
 import pytest
 
@@ -37,9 +40,21 @@ def _assert_routes_agree(model, args):
                 np.testing.assert_allclose(product, exact, rtol=0, atol=ROUND_OFF * np.abs(exact).max())
 
 
-@pytest.mark.parametrize("system", [*_systems(), tc.presets.table2_two_body(1, segments=20)], ids=lambda s: s.name)
+def _held_in_the_middle() -> tc.TetheredSystem:
+    """TECS with body 2 held: two coupling groups, a pattern that is not triangular."""
+    tecs = tc.presets.tecs(initial=None)
+    bodies = list(tecs.bodies)
+    bodies[1] = dataclasses.replace(bodies[1], mass=math.inf)
+    return dataclasses.replace(tecs, bodies=tuple(bodies), name="TECS, body 2 held")
+
+
+SYSTEMS = [*_systems(), _held_in_the_middle(), tc.presets.table2_two_body(1, segments=20)]
+
+
+@pytest.mark.parametrize("system", SYSTEMS, ids=lambda s: s.name)
 def test_factored_jacobians_equal_the_mx_ones(system):
-    """Reeled, deploying, held-body, elliptic and segmented structures, at three random points."""
+    """Reeled, deploying, held-body (at the end, in the middle), elliptic and segmented structures,
+    at three random points."""
     model = tc.Model(system)
     rng = np.random.default_rng(11)
     for _ in range(3):

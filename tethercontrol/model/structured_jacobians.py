@@ -47,15 +47,15 @@ class JacobianFactors:
 class FactoredMatrix:
     """An n_q x n_q Jacobian J = block diagonal + sum over patterns of P ⊙ (S^T D) kept as its pieces
     (``Assembly.factored_jacobians``): ``blocks`` (rows (tethers x size) of each group, blocks
-    (tethers x size x size)), ``products`` (P as a tether x tether matrix, None for all ones; S, D
-    r x n_q), ``owner`` (the tether of each coordinate) and ``bounds`` (tether j's coordinates are
+    (tethers x size x size)), ``products`` (P as a tether x tether matrix, None for all ones; its
+    :func:`_triangular` shape; S, D r x n_q), ``owner`` (the tether of each coordinate) and ``bounds`` (tether j's coordinates are
     bounds[j]:bounds[j + 1]). ``dot`` and ``rdot`` give J x and J^T z in O(r n_q + r N^2) for N
     tethers (a dense product reads all n_q^2 entries); ``dense`` and ``diagonal`` form J or its
     diagonal."""
 
     n: int
     blocks: list[tuple[np.ndarray, np.ndarray]]
-    products: list[tuple[np.ndarray | None, np.ndarray, np.ndarray]]
+    products: list[tuple[np.ndarray | None, tuple[bool, float] | None, np.ndarray, np.ndarray]]
     owner: np.ndarray
     bounds: np.ndarray
 
@@ -66,7 +66,7 @@ class FactoredMatrix:
         total = np.zeros((self.n, self.n))
         for rows, local in self.blocks:
             total[rows[:, :, None], rows[:, None, :]] += local
-        for mask, left, right in self.products:
+        for mask, _, left, right in self.products:
             work = np.matmul(left.T, right, out=work)
             if mask is not None:
                 for j in range(len(self.bounds) - 1):  # rows of tether j: P[j, t(k)]
@@ -79,7 +79,7 @@ class FactoredMatrix:
         total = np.zeros(self.n)
         for rows, local in self.blocks:
             total[rows] += np.einsum("mrr->mr", local)
-        for mask, left, right in self.products:
+        for mask, _, left, right in self.products:
             total += np.einsum("ri,ri->i", left, right) * (1.0 if mask is None else np.diag(mask)[self.owner])
         return total
 
@@ -88,8 +88,8 @@ class FactoredMatrix:
         y = np.zeros(self.n, dtype=np.result_type(x, float))
         for rows, local in self.blocks:
             y[rows] += np.einsum("mrc,mc->mr", local, x[rows])
-        for mask, left, right in self.products:
-            y += self._spread(left, mask, np.add.reduceat(right * x, self.bounds[:-1], axis=1), transposed=False)
+        for mask, shape, left, right in self.products:
+            y += self._spread(left, mask, shape, np.add.reduceat(right * x, self.bounds[:-1], axis=1), False)
         return y
 
     def rdot(self, z: np.ndarray) -> np.ndarray:
@@ -97,17 +97,36 @@ class FactoredMatrix:
         y = np.zeros(self.n, dtype=np.result_type(z, float))
         for rows, local in self.blocks:
             y[rows] += np.einsum("mrc,mr->mc", local, z[rows])
-        for mask, left, right in self.products:
-            y += self._spread(right, mask, np.add.reduceat(left * z, self.bounds[:-1], axis=1), transposed=True)
+        for mask, shape, left, right in self.products:
+            y += self._spread(right, mask, shape, np.add.reduceat(left * z, self.bounds[:-1], axis=1), True)
         return y
 
-    def _spread(self, outer: np.ndarray, mask: np.ndarray | None, sums: np.ndarray, transposed: bool) -> np.ndarray:
+    def _spread(self, outer: np.ndarray, mask, shape, sums: np.ndarray, transposed: bool) -> np.ndarray:
         """sum_r outer_ri (sums P^T)[r, t(i)] (P^T's role taken by P where ``transposed``; all ones
-        where ``mask`` is None), ``sums`` r x tethers."""
+        where ``mask`` is None; ``shape``: :func:`_triangular` of it), ``sums`` r x tethers."""
         if mask is None:
             return sums.sum(axis=1) @ outer
-        mixed = sums @ (mask if transposed else mask.T)
+        if shape is None:  # a held body's groups: the tether x tether product
+            mixed = sums @ (mask if transposed else mask.T)
+        else:  # [k >= j] - c delta_jk or its transpose: running sums, O(r N)
+            upper, diagonal = shape
+            forward = upper != transposed  # sum over k >= j: from the end
+            mixed = np.cumsum(sums[:, ::-1], axis=1)[:, ::-1] if forward else np.cumsum(sums, axis=1)
+            if diagonal:
+                mixed -= diagonal * sums
         return np.einsum("ri,ri->i", outer, mixed[:, self.owner])
+
+
+def _triangular(mask: np.ndarray) -> tuple[bool, float] | None:
+    """(upper, c) where ``mask`` is [k >= j] - c I (upper) or [k <= j] - c I (not upper), else None;
+    the patterns of a chain without a held body are (upper, 0) and (upper, 0.5) and their transposes."""
+    size = mask.shape[0]
+    upper = np.triu(np.ones((size, size)))
+    for candidate, is_upper in ((upper, True), (upper.T, False)):
+        diagonal = float(candidate[0, 0] - mask[0, 0]) if size else 0.0
+        if np.array_equal(mask, candidate - diagonal * np.eye(size)):
+            return is_upper, diagonal
+    return None
 
 
 def densified(matrices: dict[str, FactoredMatrix | np.ndarray], diagonal: bool = False) -> dict[str, np.ndarray]:
@@ -241,10 +260,10 @@ class StructuredJacobians:
                 size, count = spec.n_coordinates, len(members)
                 rows = self._coordinate_indices(spec, members).reshape(count, size)
                 placed.append((rows, block.reshape(size, count, size).transpose(1, 0, 2)))  # [tether, r, c]
-            masked = [
-                (None if pattern == "ones" else patterns[pattern].T if transposed else patterns[pattern], left, right)
-                for (pattern, transposed), left, right in products
-            ]
+            masked = []
+            for (pattern, transposed), left, right in products:
+                mask = None if pattern == "ones" else patterns[pattern].T if transposed else patterns[pattern]
+                masked.append((mask, None if mask is None else _triangular(mask), left, right))
             result[name] = FactoredMatrix(self.n_q, placed, masked, owner, np.asarray(self.offsets))
         if "u" in wrt:
             inputs = {name: next(values) for name in INPUT_SLOTS if name in factors.inputs}
