@@ -1,7 +1,7 @@
 """``modal_analysis(lin, lowest=K)`` (``tethercontrol modes --lowest K``): the K modes nearest zero by
 shift-invert ARPACK on the second-order pieces M, D, K (A never formed) agree with the dense
-decomposition's: eigenvalues to 1e-9 relative (measured 2e-12 to 8e-12 on TECS and the 21-body
-probe, 3e-11 on the 201-body one), participations to 1e-9 (measured 3e-11), the same kinds, tethers
+decomposition's: eigenvalues to 1e-9 relative (measured 2e-12 to 1.4e-11 on TECS and the 21-body
+probe, 5.5e-11 on the 201-body one), participations to 1e-9 (measured 4e-11), the same kinds, tethers
 and reachability. A state matrix replaced since linearising (a closed loop) is solved as it is."""
 
 import dataclasses
@@ -106,6 +106,6 @@ def test_a_bad_count_is_named(linear, lowest):
 
 @pytest.mark.slow
 def test_the_lowest_50_of_201_bodies_are_the_dense_ones():
-    """The 201-body probe (2,000 states; the dense decomposition takes ~9 s): measured 3e-11."""
+    """The 201-body probe (2,000 states; the dense decomposition takes ~9 s): measured 5.5e-11."""
     lin = tc.linearize(tc.Model(tc.presets.table2_two_body(1, segments=200)))
     _agree(tc.modal_analysis(lin, lowest=50), tc.modal_analysis(lin))
