@@ -35,12 +35,15 @@ class JacobianFactors:
     * ``products[wrt]``: (pattern key, S, D) per coupling pattern, contributing P ⊙ (S^T D) (S and D
       r x n_q, q order; key: the pattern's name and whether it is transposed);
     * ``inputs``: the sensitivities dR/du is made of (:data:`INPUT_SLOTS`, those the structure has);
+    * ``terms[wrt]``: the same products coupling by coupling, (key, weight, S, D) or None, in pairs:
+      the MX Jacobians sum them in this order, their numbers those of the first structured model;
 
     for wrt in ``q``, ``v`` (qdot), ``a`` (qddot: M)."""
 
     blocks: dict[str, list[ca.MX]]
     products: dict[str, list[tuple[tuple[str, bool], ca.MX, ca.MX]]]
     inputs: dict[str, ca.MX]
+    terms: dict[str, list[tuple]]
 
 
 @dataclass(frozen=True)
@@ -175,38 +178,48 @@ class StructuredJacobians:
             (slots if name.startswith("dR_") else local)[name] = stacked
         alpha0 = self.orbit[1]
 
-        def term(partner: str, vector: str, key: tuple[str, bool], weight, wrt: str, metric: bool = False) -> None:
+        def term(partner: str, vector: str, key: tuple[str, bool], weight, wrt: str, metric: bool = False):
             """Z_partner += weight * sum_k P_jk vector_k contributes weight P ⊙ (dR/dZ_partner)^T
             d vector/d(wrt) to dR/d(wrt), P expanded to coordinates (``key``: its name, transposed):
-            kept as a factor pair, stacked per pattern below."""
+            (key, weight, sensitivity, derivative), or None where the vector does not move with wrt."""
             derivative = local.get(f"d{vector}_d{wrt}")
             if derivative is None:
-                return
+                return None
             sensitivity = slots[f"dR_d{partner}_T"]
-            if metric:
-                sensitivity = GRAVITY_METRIC * sensitivity
-            key = (key[0], key[1] and key[0] != "ones")  # ones is symmetric
-            pairs[key].append((sensitivity if isinstance(weight, float) and weight == 1.0 else weight * sensitivity, derivative))
+            return key, weight, GRAVITY_METRIC * sensitivity if metric else sensitivity, derivative
 
-        products = {}
+        terms, products = {}, {}
         for wrt in ("q", "v", "a"):
-            pairs: dict[tuple[str, bool], list[tuple[ca.MX, ca.MX]]] = defaultdict(list)
+            couples = []  # in the order (and pairing) of the sums the MX Jacobians make
             for x, y, name, weight in self._kinetic_couplings():
-                term(f"Z_{x}", y, (name, False), weight, wrt)
-                term(f"Z_{y}", x, (name, True), weight, wrt)
-                term(f"Zdot_{x}", f"{y}_dot", (name, False), weight, wrt)
-                term(f"Zdot_{y}", f"{x}_dot", (name, True), weight, wrt)
+                couples.append((term(f"Z_{x}", y, (name, False), weight, wrt), term(f"Z_{y}", x, (name, True), weight, wrt)))
+                couples.append(
+                    (
+                        term(f"Zdot_{x}", f"{y}_dot", (name, False), weight, wrt),
+                        term(f"Zdot_{y}", f"{x}_dot", (name, True), weight, wrt),
+                    )
+                )
             for x, y, name, weight in self._position_couplings():
-                term(f"Zq_{x}", y, (name, False), alpha0 * weight, wrt, True)
-                term(f"Zq_{y}", x, (name, True), alpha0 * weight, wrt, True)
+                couples.append(
+                    (
+                        term(f"Zq_{x}", y, (name, False), alpha0 * weight, wrt, True),
+                        term(f"Zq_{y}", x, (name, True), alpha0 * weight, wrt, True),
+                    )
+                )
+            terms[wrt] = couples
+            pairs: dict[tuple[str, bool], list[tuple[ca.MX, ca.MX]]] = defaultdict(list)
+            for key, weight, sensitivity, derivative in (t for couple in couples for t in couple if t is not None):
+                weighted = sensitivity if isinstance(weight, float) and weight == 1.0 else weight * sensitivity
+                pairs[(key[0], key[1] and key[0] != "ones")].append((weighted, derivative))  # ones is symmetric
             products[wrt] = [(key, ca.vertcat(*[s for s, _ in p]), ca.vertcat(*[d for _, d in p])) for key, p in pairs.items()]
         inputs = {name: slots[name] for name in INPUT_SLOTS if name in slots}
-        return JacobianFactors(blocks, products, inputs)
+        return JacobianFactors(blocks, products, inputs, terms)
 
     @functools.cached_property
     def jacobians(self) -> dict[str, ca.MX]:
-        """dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du as MX, from :attr:`jacobian_factors`: one dense
-        product and one mask per pattern, with a graph that does not grow with the number of
+        """dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du as MX, from :attr:`jacobian_factors`: a dense
+        product and mask per coupling term, summed in the order of ``terms`` (the numbers of the
+        first structured model, bit for bit), with a graph that does not grow with the number of
         tethers (CasADi's own AD of R needs one sweep per coordinate). Its construction handles
         n_q x n_q sparsity patterns (seconds at 201 bodies); :meth:`factored_jacobians` gives the
         same matrices in numpy from the factors' values."""
@@ -219,14 +232,17 @@ class StructuredJacobians:
                 for b, (spec, m) in zip(factors.blocks[wrt], self.groups.items(), strict=True)
             ]
             total = self._order_blocks(diagonal)
-            for key, left, right in factors.products[wrt]:
-                product = ca.mtimes(left.T, right)
-                if key[0] == "ones":
-                    total += product
-                    continue
+
+            def product(term):  # weight P ⊙ (S^T D), summed in pairs as the couplings come
+                if term is None:
+                    return 0
+                key, weight, sensitivity, derivative = term
                 if key not in masks:
                     masks[key] = self._expanded_pattern(*key, expand)
-                total += masks[key] * product
+                return weight * (masks[key] * ca.mtimes(sensitivity.T, derivative))
+
+            for first, second in factors.terms[wrt]:
+                total += product(first) + product(second)
             jacobians[wrt] = total
         jacobians["u"] = self._input_jacobian(factors.inputs, expand, numeric=False)
         return jacobians
