@@ -4,11 +4,14 @@ x = [q; qdot] (names ``theta_1``, ..., ``theta_1_dot``, ...), dx/dt = A dx + B d
 A and B are exact Jacobians of [qdot; M(q,t)^-1 f(q,qdot,u,t)] by automatic differentiation, so the
 (dM/dq dq) qddot term of Eq. (30) is included at operating points that are not equilibria; at an
 equilibrium (qddot = 0) this is Eq. (31). Outputs default to the full state (C = I, D = 0).
+A, C and D are formed on first use: A = [[0, I], [-M^-1 K, -M^-1 D]] costs 4 n_q^3 flops, which the
+lowest-modes solver (``modal_analysis(lowest=...)``) does without, working on M, D and K.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import functools
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -16,9 +19,10 @@ import numpy as np
 
 from tethercontrol import checks
 from tethercontrol.analysis.equilibrium import Equilibrium, equilibrium, equilibrium_of
-from tethercontrol.analysis.mode_kinds import eigenvalues_of_kind
+from tethercontrol.analysis.mode_kinds import SecondOrder, eigenvalues_of_kind
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
+from tethercontrol.model.structured_jacobians import FactoredMatrix, densified
 from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
 
@@ -51,6 +55,11 @@ class LinearModel:
     equilibrium : Equilibrium or None
         The stationkeeping equilibrium it was taken at (``tc.linearize``); None for
         ``tc.linearize_at``.
+    second_order : SecondOrder or None
+        M, D = dR/dqdot and K = dR/dq, the pieces A is made of (``modal_analysis(lowest=...)``
+        solves with them, not with A); None where only A is known.
+
+    A, C and D are formed on first access where the model was built without them (module docstring).
     """
 
     A: np.ndarray
@@ -67,9 +76,19 @@ class LinearModel:
     damping_coefficient: float
     model: Model = field(repr=False)
     equilibrium: Equilibrium | None = field(default=None, repr=False)
+    second_order: SecondOrder | None = field(default=None, repr=False)
 
     x0 = renamed("x0", "state")
     u0 = renamed("u0", "inputs")
+
+    def second_order_form(self) -> SecondOrder | None:
+        """:attr:`second_order` where it is A's: A not formed yet (it is made from them), or formed
+        and reproduced by them (:meth:`SecondOrder.reproduces`; an A replaced since, such as a closed
+        loop A - B K, is not); else None."""
+        pieces, stored = self.second_order, self.__dict__.get("_A")
+        if pieces is None or (isinstance(stored, _Deferred) and stored.source is pieces):
+            return pieces
+        return pieces if pieces.reproduces(self.A) else None
 
     @property
     def ss(self):
@@ -109,8 +128,9 @@ class LinearModel:
         names = checks.names(names, "inputs", self.input_names, what="input")
         idx = [self.input_names.index(n) for n in names]
         return LinearModel(
-            self.A, self.B[:, idx], self.C, self.D[:, idx], self.state_names, tuple(names), self.output_names,
+            self.__dict__["_A"], self.B[:, idx], self.__dict__["_C"], self.D[:, idx], self.state_names, tuple(names), self.output_names,
             self.orbital_rate, self.state, self.inputs[idx], self.t0, self.damping_coefficient, self.model, self.equilibrium,
+            self.second_order,
         )  # fmt: skip
 
     def _named_arrays(self) -> dict[str, np.ndarray]:
@@ -179,18 +199,68 @@ class LinearModel:
         return fig
 
 
-def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
-    """A and B of x' = A dx + B du from the exact residual Jacobians at (q, q', q'', u, t):
-    M dq'' + R_q dq + R_q' dq' + R_u du = 0 with R = M q'' - f (so R_q includes the (dM/dq dq) q''
-    term of Eq. 30, which vanishes at an equilibrium: Eq. 31)."""
+class _Deferred:
+    """A matrix of a :class:`LinearModel` not formed yet: ``value()`` forms it once (models that
+    share it, such as ``select_inputs``'s, share the result); ``source`` is what it is made from
+    (None: nothing the model keeps). It pickles with ``make`` (a module-level callable)."""
+
+    def __init__(self, make: Callable[[], np.ndarray], source: object = None):
+        self.make, self.source, self._value = make, source, None
+
+    def value(self) -> np.ndarray:
+        if self._value is None:
+            self._value = self.make()
+        return self._value
+
+
+def _formed_on_first_use(name: str) -> property:
+    """The property behind field ``name`` of :class:`LinearModel`: it stores any value, and forms a
+    :class:`_Deferred` one the first time it is read."""
+    key = f"_{name}"
+
+    def read(self) -> np.ndarray:
+        value = self.__dict__[key]
+        if isinstance(value, _Deferred):
+            value = self.__dict__[key] = value.value()
+        return value
+
+    def write(self, value) -> None:
+        self.__dict__[key] = value
+
+    return property(read, write)
+
+
+for _name in ("A", "C", "D"):
+    setattr(LinearModel, _name, _formed_on_first_use(_name))
+
+
+def _first_order_form(model: Model, q, qdot, qddot, u, t: float, c: float) -> tuple[_Deferred, np.ndarray, SecondOrder]:
+    """A (formed on first use) and B of x' = A dx + B du from the exact residual Jacobians at (q, q',
+    q'', u, t): M dq'' + R_q dq + R_q' dq' + R_u du = 0 with R = M q'' - f (so R_q includes the
+    (dM/dq dq) q'' term of Eq. 30, which vanishes at an equilibrium: Eq. 31); and those pieces."""
     import scipy.linalg
 
     n = model.n_q
-    dq, dqdot, du, mass = (np.array(v) for v in model.residual_jacobians(q, qdot, qddot, u, t, c))
+    factored = model.jacobian_arrays(q, qdot, qddot, u, t, c, factored=True)
+    dense = densified(factored)
+    dq, dqdot, du, mass = (dense[k] for k in "qvua")
+    kept = isinstance(factored["a"], FactoredMatrix)  # the ARPACK steps' products then skip the n^2 reads
+    pieces = SecondOrder(mass, dqdot, dq, (factored["a"], factored["v"]) if kept else None)
     factor = scipy.linalg.cho_factor(mass)
-    a = np.block([[np.zeros((n, n)), np.eye(n)], [-scipy.linalg.cho_solve(factor, dq), -scipy.linalg.cho_solve(factor, dqdot)]])
-    b = np.vstack([np.zeros((n, model.n_u)), -scipy.linalg.cho_solve(factor, du)])
-    return a, b
+    b = np.zeros((2 * n, model.n_u))
+    b[n:] = scipy.linalg.cho_solve(factor, du, overwrite_b=True)
+    b[n:] *= -1.0
+    return _Deferred(functools.partial(_state_matrix, pieces, factor), pieces), b, pieces
+
+
+def _state_matrix(pieces: SecondOrder, factor: tuple[np.ndarray, bool]) -> np.ndarray:
+    return pieces.state_matrix(factor)
+
+
+def _identity_outputs(model: Model) -> tuple[_Deferred, _Deferred]:
+    """C = I and D = 0 of the full-state output, formed on first use."""
+    size = 2 * model.n_q
+    return _Deferred(functools.partial(np.eye, size)), _Deferred(functools.partial(np.zeros, (size, model.n_u)))
 
 
 def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[np.ndarray, np.ndarray]:
@@ -214,6 +284,12 @@ def state_jacobians(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: flo
     tuple of numpy.ndarray
         A = d xdot/dx (2 n_q x 2 n_q) and B = d xdot/du (2 n_q x n_u) [SI].
     """
+    a, b, _ = _jacobians_at(model, x, u, t, c)
+    return a.value(), b
+
+
+def _jacobians_at(model: Model, x: np.ndarray, u: np.ndarray, t: float, c: float) -> tuple[_Deferred, np.ndarray, SecondOrder]:
+    """:func:`state_jacobians` and the second-order pieces."""
     n = model.n_q
     q, qdot = x[:n], x[n:]
     return _first_order_form(model, q, qdot, model.acceleration(q, qdot, u, t, c), u, t, c)
@@ -256,13 +332,13 @@ def linearize_at(
     t = checks.finite_number(t, "t")
     damping_coefficient = checks.non_negative_number(damping_coefficient, "damping_coefficient")
     x0 = np.concatenate([q, qdot])
-    a, b = state_jacobians(model, x0, u, t, damping_coefficient)
-    n = 2 * model.n_q
+    a, b, pieces = _jacobians_at(model, x0, u, t, damping_coefficient)
     rate = float(model.orbit(t)[0])
     names = model.state_names
     return LinearModel(
-        a, b, np.eye(n), np.zeros((n, model.n_u)), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model
-    )
+        a, b, *_identity_outputs(model), names, model.input_names, names, rate, x0, u, t, damping_coefficient, model,
+        second_order=pieces,
+    )  # fmt: skip
 
 
 def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, damped: bool | None = None) -> LinearModel:
@@ -294,16 +370,14 @@ def linearize(system: TetheredSystem | Model, eq: Equilibrium | None = None, *, 
 def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float) -> LinearModel:
     """Eq. (31): M dq'' = K dq + C dq' + B du at rest (qdot = qddot = 0)."""
     n = model.n_q
-    a, b = _first_order_form(model, eq.state[: model.n_q], np.zeros(n), np.zeros(n), eq.inputs, 0.0, coefficient)
+    a, b, pieces = _first_order_form(model, eq.state[: model.n_q], np.zeros(n), np.zeros(n), eq.inputs, 0.0, coefficient)
     x0 = eq.state.copy()
     names = model.state_names
     rate = model.system.orbit.mean_motion
-    size = 2 * n
     return LinearModel(
         a,
         b,
-        np.eye(size),
-        np.zeros((size, model.n_u)),
+        *_identity_outputs(model),
         names,
         model.input_names,
         names,
@@ -314,6 +388,7 @@ def _linearize_at_equilibrium(model: Model, eq: Equilibrium, coefficient: float)
         coefficient,
         model,
         eq,
+        pieces,
     )
 
 

@@ -259,11 +259,15 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9,
     """
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize(system))")
     controllability_tolerance = checks.positive_number(controllability_tolerance, "controllability_tolerance")
-    size = lin.A.shape[0]
+    size = lin.B.shape[0]
     if lowest is not None:
         lowest = checks.integer(lowest, "lowest", 1, max(1, size // 2 - 2))
     partial = lowest is not None and 2 * lowest + 2 < size
-    listed = lowest_eigenmodes(lin.A, lin.orbital_rate, lowest) if partial else eigenmodes(lin.A, lin.orbital_rate)
+    if partial:  # through M, D, K (A's n_q x n_q pieces) where they are A's, else A itself
+        pieces = lin.second_order_form()
+        listed = lowest_eigenmodes(lin.A if pieces is None else pieces, lin.orbital_rate, lowest)
+    else:
+        listed = eigenmodes(lin.A, lin.orbital_rate)
     rate = lin.orbital_rate
     coordinates = lin.model.coordinates
     chords = chord_lengths(coordinates, lin.model.system, lin.state[: lin.model.n_q])
@@ -274,7 +278,7 @@ def modal_analysis(lin: LinearModel, *, controllability_tolerance: float = 1e-9,
     if scaled_b.size:
         # Reachability in a balanced state (angles as arc lengths, rates over Omega): a mode the
         # inputs cannot move has w^H B = 0 to round-off, a reachable one is many decades larger.
-        scaled_b = scaled_b / np.linalg.norm(scaled_b, axis=0, keepdims=True).clip(1e-300)
+        scaled_b /= np.linalg.norm(scaled_b, axis=0, keepdims=True).clip(1e-300)
         w = listed.left / scale[:, None]
         reaches = (np.linalg.norm(w.conj().T @ scaled_b, axis=1) / np.linalg.norm(w, axis=0)).tolist()
     modes = [

@@ -5,8 +5,8 @@ of couplings E = c sum_jk P_jk <X_j, Y_k> between local vectors of two tethers (
 constant pattern matrix P. Each tether structure's templates are mapped over its tethers (so the graph does not
 grow with N), the pattern sums are products with constant N x N matrices, and a second mapped template turns
 them into the tether's rows of the residual R(q, q', q'', u, t, c, p) = M q'' - f. M = dR/dq'' and
-every Jacobian follow by automatic differentiation of R. All inputs are CasADi MX symbols; p is the
-parameter vector of ``parameters.py``.
+every Jacobian follow from the templates' own Jacobians (``structured_jacobians.py``). All inputs are
+CasADi MX symbols; p is the parameter vector of ``parameters.py``.
 
 Each energy's couplings written out (the kinetic energy's factorisation, the pattern matrices and their groups, the
 gravity-gradient metric, the thrust's lever R_i): docs/model.md, "Implementation: parameters as data, assembly from
@@ -22,11 +22,11 @@ from collections import defaultdict
 import casadi as ca
 import numpy as np
 
+from tethercontrol.model.structured_jacobians import GRAVITY_METRIC, StructuredJacobians
 from tethercontrol.model.tether_templates import CONTRACT_INPUTS, KINETIC, LOCAL_PARAMETERS, POSITION, tether_terms
 from tethercontrol.system.parameters import ParameterIndex, Structure, TetherStructure
 
 KEPLER_ITERATIONS = 12
-GRAVITY_METRIC = ca.DM([-2.0, 1.0, 1.0])  # G(a, b) = a . diag(-2, 1, 1) b = a . b - 3 a_x b_x
 
 
 def orbit_function(circular: bool) -> ca.Function:
@@ -58,7 +58,7 @@ def orbit_function(circular: bool) -> ca.Function:
     )
 
 
-class Assembly:
+class Assembly(StructuredJacobians):
     """MX expressions of the model of one structure (module docstring).
 
     Symbols ``q, v, a`` (n_q each), ``u`` (n_u: reel tensions of the tension-controlled tethers, then
@@ -112,14 +112,16 @@ class Assembly:
         z_q = {name: ca.MX.zeros(3, n_t) for name in POSITION}
         kinetic = ca.sum2(vec["kinetic"])
         gravity = ca.sum2(vec["gravity"])
-        for x, y, pattern, coefficient in self._kinetic_couplings():
+        for x, y, name, coefficient in self._kinetic_couplings():
+            pattern = self._patterns[name]
             y_p, x_p = ca.mtimes(vec[y], pattern.T), ca.mtimes(vec[x], pattern)
             z[x] += coefficient * y_p
             z[y] += coefficient * x_p
             z_dot[x] += coefficient * ca.mtimes(vec[f"{y}_dot"], pattern.T)
             z_dot[y] += coefficient * ca.mtimes(vec[f"{x}_dot"], pattern)
             kinetic += coefficient * ca.sum1(ca.sum2(vec[x] * y_p))
-        for x, y, pattern, coefficient in self._position_couplings():
+        for x, y, name, coefficient in self._position_couplings():
+            pattern = self._patterns[name]
             y_p, x_p = ca.mtimes(vec[y], pattern.T), ca.mtimes(vec[x], pattern)
             z_q[x] += alpha0 * coefficient * (GRAVITY_METRIC * y_p)
             z_q[y] += alpha0 * coefficient * (GRAVITY_METRIC * x_p)
@@ -161,120 +163,34 @@ class Assembly:
         self.stretches = ca.vertcat(*[self._stretch(q, j) for j in range(n_t)])
         self._local_state = local
 
-    # ------------------------------------------------------------------ structured Jacobians
-    @functools.cached_property
-    def jacobians(self) -> dict[str, ca.MX]:
-        """dR/dq, dR/dqdot, dR/dqddot (= M) and dR/du, assembled from the templates' own Jacobians:
-        tether j's rows depend on q_k directly (k = j) and through the coupling sums Z_j, which are
-        pattern-weighted sums of the local vectors of every tether k, so
-        dR_j/dq_k = delta_jk dR_j/dq_j + sum c P_jk (dR_j/dZ_j) (dY_k/dq_k) over the couplings:
-        blocks of dense products, with a graph that does not grow with the number of tethers (CasADi's
-        own AD of R needs one sweep per coordinate)."""
-        expand = self._tether_of_coordinate()
-        slots, blocks, local = {}, {"q": [], "v": [], "a": []}, {}
-        parts: dict[str, list[ca.MX]] = defaultdict(list)
-        for spec, members in self.groups.items():
-            arguments = self._local_state[spec]
-            terms = tether_terms(spec)
-            count = len(members)
-            contract = terms.contract_jacobian.map(count)(*[arguments[k] for k in CONTRACT_INPUTS], *arguments["couplings"])
-            for name, value in zip(terms.contract_jacobian.name_out(), contract, strict=True):
-                if name in ("dR_dq", "dR_dv", "dR_da"):
-                    blocks[name[-1]].append(self._block_diagonal(value, spec.n_coordinates, count))
-                else:
-                    parts[name].append(value)
-            values = terms.local_jacobian.map(count)(*[arguments[k] for k in CONTRACT_INPUTS])
-            for name, value in zip(terms.local_jacobian.name_out(), values, strict=True):
-                parts[name].append(value)
-        for name, columns in parts.items():
-            stacked = ca.horzcat(*columns)[:, self.q_order]  # 3 x n_q (or 1 x n_q), q order
-            (slots if name.startswith("dR_") else local)[name] = stacked
-        alpha0 = self.orbit[1]
-
-        def pair(partner: str, vector: str, pattern: ca.DM, weight, wrt: str, metric: bool = False):
-            """Contribution of Z_partner += weight * sum_k P_jk vector_k to dR/d(wrt); ``pattern`` is
-            P expanded to coordinates (P[expand, expand])."""
-            derivative = local.get(f"d{vector}_d{wrt}")
-            if derivative is None:
-                return 0
-            sensitivity = slots[f"dR_d{partner}_T"]
-            if metric:
-                sensitivity = GRAVITY_METRIC * sensitivity
-            return weight * (pattern * ca.mtimes(sensitivity.T, derivative))
-
-        def expanded(couplings):  # once each (indexing a DM by ~1000 coordinates: ~35 ms at 201 bodies)
-            return [(x, y, p, p.T, weight) for x, y, p, weight in ((x, y, p[expand, expand], w) for x, y, p, w in couplings)]
-
-        kinetic, position = expanded(self._kinetic_couplings()), expanded(self._position_couplings())
-        jacobians = {}
-        for wrt in ("q", "v", "a"):
-            total = self._order_blocks(blocks[wrt])
-            for x, y, pattern, transposed, weight in kinetic:
-                total += pair(f"Z_{x}", y, pattern, weight, wrt) + pair(f"Z_{y}", x, transposed, weight, wrt)
-                total += pair(f"Zdot_{x}", f"{y}_dot", pattern, weight, wrt) + pair(
-                    f"Zdot_{y}", f"{x}_dot", transposed, weight, wrt
-                )
-            for x, y, pattern, transposed, weight in position:
-                total += pair(f"Zq_{x}", y, pattern, alpha0 * weight, wrt, True) + pair(
-                    f"Zq_{y}", x, transposed, alpha0 * weight, wrt, True
-                )
-            jacobians[wrt] = total
-        jacobians["u"] = self._input_jacobian(slots, expand)
-        return jacobians
-
-    def _input_jacobian(self, slots: dict[str, ca.MX], expand: list[int]) -> ca.MX:
-        """dR/du: a reel tension acts on its own tether's rows; the thrust on body i through
-        Zq_r += sum_i L[k, i] F_i, Zq_B_r -= sum_i F_i, Zq_m_b += sum_i F_i (forward pass)."""
-        structure = self.structure
-        n_q, n_b = self.n_q, structure.n_bodies
-        owner = np.array(expand)
-        columns = []
-        if self.tension_tethers:
-            mask = (owner[:, None] == np.array(self.tension_tethers)[None, :] - 1).astype(float)
-            columns.append(ca.repmat(slots["dR_dreel_T"].T, 1, len(self.tension_tethers)) * ca.DM(mask))
-        along = np.kron(np.array(self._tethers_at_or_above_bodies())[owner, :], np.ones((1, 3)))
-        common = -slots["dR_dZq_B_r_T"].T + (0 if self.held else slots["dR_dZq_m_b_T"].T)
-        columns.append(ca.repmat(slots["dR_dZq_r_T"].T, 1, n_b) * ca.DM(along) + ca.repmat(common, 1, n_b))
-        assert all(c.shape[0] == n_q for c in columns)
-        return ca.horzcat(*columns)
-
-    @staticmethod
-    def _block_diagonal(blocks: ca.MX, size: int, count: int) -> ca.MX:
-        """[C_1 ... C_G] (size x size G) -> blockdiag(C_1, ..., C_G), with O(1) graph nodes."""
-        mask = ca.DM(np.kron(np.eye(count), np.ones((size, size))))
-        return ca.repmat(blocks, count, 1) * mask
-
-    def _order_blocks(self, blocks: list[ca.MX]) -> ca.MX:
-        """Group-ordered block diagonals -> one n_q x n_q matrix in q order."""
-        return ca.diagcat(*blocks)[self.q_order, self.q_order]
-
     def _tether_of_coordinate(self) -> list[int]:
         """0-based tether of every coordinate, in q order."""
         return [j for j, spec in enumerate(self.structure.tethers) for _ in range(spec.n_coordinates)]
 
     # ------------------------------------------------------------------ couplings
     def _kinetic_couplings(self):
-        ones, same, upper = self._patterns()
-        couplings = [("lam_w", "mu_w", same, 1.0), ("n", "B_w", ones, 1.0), ("n", "w", upper, -1.0)]
+        """(X, Y, pattern name, coefficient) of each kinetic coupling (module docstring)."""
+        couplings = [("lam_w", "mu_w", "same", 1.0), ("n", "B_w", "ones", 1.0), ("n", "w", "upper", -1.0)]
         if not self.held:
-            couplings += [("g", "g", ones, 0.5 * self.total_mass), ("n", "g", ones, 1.0)]
+            couplings += [("g", "g", "ones", 0.5 * self.total_mass), ("n", "g", "ones", 1.0)]
         return couplings
 
     def _position_couplings(self):
-        ones, same, upper = self._patterns()
-        couplings = [("lam_r", "mu_r", same, 1.0), ("rho_b", "B_r", ones, 1.0), ("rho_b", "r", upper, -1.0)]
+        """(X, Y, pattern name, coefficient) of each gravity-gradient coupling (module docstring)."""
+        couplings = [("lam_r", "mu_r", "same", 1.0), ("rho_b", "B_r", "ones", 1.0), ("rho_b", "r", "upper", -1.0)]
         if not self.held:
-            couplings += [("m_b", "m_b", ones, 0.5 * self.total_mass), ("rho_b", "m_b", ones, -1.0)]
+            couplings += [("m_b", "m_b", "ones", 0.5 * self.total_mass), ("rho_b", "m_b", "ones", -1.0)]
         return couplings
 
-    def _patterns(self) -> tuple[ca.DM, ca.DM, ca.DM]:
-        """ones, S (module docstring) and upper: [k >= j]."""
+    @functools.cached_property
+    def _patterns(self) -> dict[str, ca.DM]:
+        """The pattern matrices by name: ``ones``, ``same`` (S, module docstring) and ``upper``: [k >= j]."""
         n = self.structure.n_tethers
         group = np.array([self._group_of(j) for j in range(n)])
         index = np.arange(n)
         same = ((index[:, None] < index[None, :]) & (group[:, None] == group[None, :])).astype(float) + 0.5 * np.eye(n)
         upper = (index[None, :] >= index[:, None]).astype(float)
-        return ca.DM.ones(n, n), ca.DM(same), ca.DM(upper)
+        return {"ones": ca.DM.ones(n, n), "same": ca.DM(same), "upper": ca.DM(upper)}
 
     def _group_of(self, tether: int) -> int:
         """0 for the whole chain, or below (0) / above (1) a held body (0-based tether)."""

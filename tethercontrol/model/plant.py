@@ -27,8 +27,10 @@ import casadi as ca
 import numpy as np
 
 from tethercontrol.errors import InputError
+from tethercontrol.model import numeric
 from tethercontrol.model.assembly import Assembly
 from tethercontrol.model.coordinates import Coordinates
+from tethercontrol.model.structured_jacobians import densified
 from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.renamed import renamed
 from tethercontrol.system.definition import TetheredSystem
@@ -91,6 +93,15 @@ class ModelFunctions:
         jacobians = [structured[k] for k in ("q", "v", "u", "a")]
         return self._function(
             "residual_jacobians", ["q", "v", "a", "u", "t", "c", "p"], jacobians, ["dRdq", "dRdqdot", "dRdu", "M"]
+        )
+
+    @functools.cached_property
+    def jacobian_factors(self) -> ca.Function:
+        """(q, qdot, qddot, u, t, c, p) -> the O(n_q) pieces of ``residual_jacobians``
+        (``Assembly.factor_outputs``; a structure of free lengths only, not a crawler's reduction)."""
+        outputs = self.assembly.factor_outputs()
+        return self._function(
+            "jacobian_factors", ["q", "v", "a", "u", "t", "c", "p"], outputs, [f"factor_{k}" for k in range(len(outputs))]
         )
 
     @functools.cached_property
@@ -240,6 +251,10 @@ class ModelFunctions:
         return self._derived[key]
 
 
+# Coordinates from which Model.jacobian_arrays assembles in numpy: at 101 bodies (500) the MX route
+# costs 0.2 s, at 201 (1,000) 1.9 s, at 1,001 (5,000) 75 s.
+FACTORED_FROM = 500
+
 _INPUT_NAMES = {"q": "q", "v": "qdot", "a": "qddot", "u": "u", "t": "t", "c": "c", "p": "p"}
 
 
@@ -264,11 +279,23 @@ class BoundFunction:
             function = self._functions.expanded(self.name) if symbolic_sx else getattr(self._functions, self.name)
         return function if self._mapped is None else function.map(self._mapped)
 
+    def _takes_p(self) -> bool:
+        return not self._specialise and getattr(self._functions, self.name).name_in()[-1] == "p"
+
     def __call__(self, *args):
         function = self._target(any(isinstance(a, ca.SX) for a in args))
-        if self._specialise or getattr(self._functions, self.name).name_in()[-1] != "p":
-            return function(*args)
-        return function(*args, ca.DM(self._p))
+        return function(*args, ca.DM(self._p)) if self._takes_p() else function(*args)
+
+    def numeric(self, *args) -> list[np.ndarray]:
+        """The outputs for numeric inputs (numbers, numpy arrays) as 2-D numpy arrays, as ``np.array``
+        makes of each DM, written by CasADi straight into them (``numeric.py``)."""
+        function = self._target(False)
+        values = [*args, self._p] if self._takes_p() else list(args)
+        if self._mapped is not None or not all(function.sparsity_in(i).is_dense() for i in range(len(values))):
+            return [np.array(out) for out in function(*values)]
+        if self.__dict__.get("_dense_of") is not function:  # built once per model
+            self._dense, self._dense_of = numeric.densified(function), function
+        return numeric.evaluate(self._dense, values)
 
     def map(self, count: int) -> BoundFunction:
         """Evaluate at ``count`` points at once (columns), like ``casadi.Function.map``."""
@@ -331,6 +358,7 @@ class Model:
 
     BOUND = (
         "static",
+        "jacobian_factors",
         "mass_matrix",
         "forces",
         "state_derivative",
@@ -411,6 +439,20 @@ class Model:
     def zero_input(self) -> np.ndarray:
         """u = 0 (no reel tension, no thrust) [N]."""
         return np.zeros(self.n_u)
+
+    def jacobian_arrays(self, q, qdot, qddot, u, t=0.0, c=0.0, wrt="qvau", diagonal=False, factored=False) -> dict:
+        """``residual_jacobians`` at one point as numpy arrays, by key: ``q`` dR/dq, ``v`` dR/dqdot,
+        ``a`` M = dR/dqddot, ``u`` dR/du (those named in ``wrt``; ``diagonal``: only the diagonals
+        of the n_q x n_q ones). A parameterised model of free lengths with :data:`FACTORED_FROM`
+        coordinates or more assembles them in numpy from the structured factors, never building the
+        n_q x n_q MX graph of ``residual_jacobians`` (``factored``: q, v and a then come as
+        ``FactoredMatrix``); the others evaluate that graph. The routes agree to round-off (3e-16 of
+        each matrix's largest entry); below the threshold the numbers stay bit for bit as before."""
+        if self.specialise or not isinstance(self.functions.assembly, Assembly) or self.n_q < FACTORED_FROM:
+            values = dict(zip("qvua", self.residual_jacobians.numeric(q, qdot, qddot, u, t, c), strict=True))
+            return {k: np.diag(v).copy() if diagonal and k != "u" else v for k, v in values.items() if k in wrt}
+        matrices = self.functions.assembly.factored_jacobians(self.jacobian_factors.numeric(q, qdot, qddot, u, t, c), wrt)
+        return matrices if factored else densified(matrices, diagonal)
 
     def acceleration(self, q, qdot, u=None, t: float = 0.0, c: float = 0.0) -> np.ndarray:
         """q'' = M^-1 f at one state (numpy in, numpy out).
