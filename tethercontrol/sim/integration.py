@@ -192,10 +192,13 @@ class Integrator:
         states, accelerations = np.empty((len(times), x.size)), np.empty((len(times), z.size))
         buffer, evaluate = integrator.buffer()
         inputs = {"x0": x, "z0": z, "p": self.parameters, "u": np.tile(u, (len(times), 1))}
-        for name, value in inputs.items():
-            buffer.set_arg(integrator.index_in(name), memoryview(np.ascontiguousarray(value, float)))
-        buffer.set_res(integrator.index_out("xf"), memoryview(states))
-        buffer.set_res(integrator.index_out("zf"), memoryview(accelerations))
+        # The buffer holds bare pointers: every array (and its view) is kept alive here until the call returns.
+        views = {name: memoryview(np.ascontiguousarray(value, float)) for name, value in inputs.items()}
+        views |= {"xf": memoryview(states), "zf": memoryview(accelerations)}
+        for name in inputs:
+            buffer.set_arg(integrator.index_in(name), views[name])
+        buffer.set_res(integrator.index_out("xf"), views["xf"])
+        buffer.set_res(integrator.index_out("zf"), views["zf"])
         with solver_output.captured():
             evaluate()
         stats = buffer.stats()
