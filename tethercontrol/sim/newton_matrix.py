@@ -8,7 +8,9 @@ blocks d[ode; alg]/d[x; z] = [[0, I, 0], [0, 0, I], [dR/dq, dR/dq', M]] from the
 structured Jacobians (``residual_jacobians``), and a ``fwd64_tc_dae`` in C that evaluates them once
 per point (the five calls of a setup share them) and multiplies the seeds in x and z; seeds in t,
 p or u go through the exact ``fwd1_tc_dae``, so the forward derivative is the DAE's own for any seed.
-Measured in docs/decisions.md ("IDAS's Newton matrix from the structured Jacobians").
+The kept blocks are the library's static memory: one evaluation at a time per process (the
+simulator's; sweeps run in processes). Measured in docs/decisions.md ("IDAS's Newton matrix from
+the structured Jacobians").
 """
 
 from __future__ import annotations
