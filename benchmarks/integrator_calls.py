@@ -35,7 +35,7 @@ import tethercontrol as tc
 from tethercontrol.sim import integration, newton_matrix, simulator
 
 
-def fixed_boundaries(outputs, duration, samples, chunk, breaks=()):
+def fixed_boundaries(outputs, duration, samples, chunk, breaks=(), unknowns=0):
     """The boundaries of fixed chunks: ``outputs[::chunk]`` (what the simulator did before)."""
     inner = [b for b in breaks if 0.0 < b < duration]
     base = samples if samples.size else outputs[::chunk]

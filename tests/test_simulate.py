@@ -11,6 +11,7 @@ import scipy.integrate
 import scipy.linalg
 
 import tethercontrol as tc
+from tethercontrol.sim import simulator
 from tethercontrol.sim.metrics import key_figures
 from tethercontrol.system.profiles import PaperEq32
 
@@ -166,15 +167,18 @@ def test_slack_tether_is_reported_not_integrated(tecs_model):
     assert info.value.result.t[-1] == pytest.approx(t_slack, rel=1e-6)
 
 
-def test_integrator_calls_double_in_length_and_follow_one_call(tecs_model):
-    """401 outputs in calls of 10, 20, 40, ... outputs: six calls (boundaries at outputs 0, 10, 30,
-    70, 150, 310), whose trajectory is the single call's (chunk = 401) within the integration
-    tolerance: relative to each one's largest value, theta_1 2.3e-10, phi_2 2.4e-9, xi_3_1 1.2e-8
-    (bound 4e-8: two step sequences at rtol 1e-8 differ by a few rtol globally; coordinates
-    near atol, such as eta_2_1, are left out)."""
+@pytest.mark.parametrize("long_call_from", [10**9, 1])
+def test_integrator_calls_double_in_length_and_follow_one_call(tecs_model, monkeypatch, long_call_from):
+    """401 outputs at chunk = 10: six calls that double in length (boundaries at outputs 0, 10, 30,
+    70, 150, 310), or, where the system has at least ``ONE_LONG_CALL_FROM`` IDAS unknowns (lowered
+    here), two (10 outputs, then the rest). Either trajectory is the single call's (chunk = 401)
+    within the integration tolerance: relative to each one's largest value, theta_1 2.3e-10, phi_2
+    2.4e-9, xi_3_1 1.2e-8 for the six calls (bound 4e-8: two step sequences at rtol 1e-8 differ by
+    a few rtol globally; coordinates near atol, such as eta_2_1, are left out)."""
+    monkeypatch.setattr(simulator, "ONE_LONG_CALL_FROM", long_call_from)
     times = np.linspace(0.0, 4000.0, 401)
     runs = [tc.simulate(tecs_model, 4000.0, tc.presets.tecs().initial, t_eval=times, progress=False, chunk=c) for c in (10, 401)]
-    assert [r.stats["integrator_calls"] for r in runs] == [6, 1]
+    assert [r.stats["integrator_calls"] for r in runs] == [6 if long_call_from > 1 else 2, 1]
     for name in ("theta_1", "phi_2", "xi_3_1"):
         difference = np.abs(runs[0][name] - runs[1][name]).max() / np.abs(runs[1][name]).max()
         assert difference < 4e-8, (name, difference)

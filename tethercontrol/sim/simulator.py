@@ -46,6 +46,11 @@ from tethercontrol.system.actuator_declarations import Actuator, checked_actuato
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 
 DEFAULT_OUTPUTS = 4001
+# IDAS unknowns from which a run takes its first ``chunk`` outputs and then the rest in one call:
+# building IDAS's integrator object grows as the square of the unknowns (2.5 s at the 81-body probe's
+# 1,200, four times in a 4001-output run; docs/decisions.md). Guards still run after each call, and a
+# failed call is retried in calls of ``chunk`` outputs.
+ONE_LONG_CALL_FROM = 1000
 
 
 def _setup(model: Model, initial, inputs, damped: bool | None) -> Setup:
@@ -180,8 +185,9 @@ def simulate(
         "slack"), "warn" (continue) or "raise" (SlackTetherError).
     chunk
         Output times of the first integrator call, an integer >= 1; each later call takes twice as
-        many (the guards, such as the slack check, run after each call). A call that fails is
-        retried in calls of ``chunk`` outputs, so the failure is located as closely as before.
+        many (from ``ONE_LONG_CALL_FROM`` IDAS unknowns on, the second takes the rest; the guards,
+        such as the slack check, run after each call). A call that fails is retried in calls of
+        ``chunk`` outputs, so the failure is located as closely as before.
     max_steps
         Integrator steps allowed per call, an integer >= 1.
     seed
@@ -240,7 +246,8 @@ def simulate(
     reading_times = set(readings.instants(samples)) if readings is not None else set()
     delivery = Delivery(model, actuators, controller, sampled_rows, samples, setup.inputs)  # latencies, impulse bits
     arrivals = delivery.instants(duration)
-    boundaries = _segment_boundaries(outputs, duration, samples, chunk, [*breaks, *reading_times, *arrivals])
+    unknowns = 3 * model.n_q + len(dae.lagged) + len(dae.limited)  # IDAS's: x = [q; v; actuators], z = a
+    boundaries = _segment_boundaries(outputs, duration, samples, chunk, [*breaks, *reading_times, *arrivals], unknowns)
     sample_set = set(samples)
     jumps = sample_set | set(breaks) | arrivals  # where an input or a length law's acceleration may jump
 
@@ -316,14 +323,20 @@ def _sample_times(duration: float, sampled: SampledController | None) -> np.ndar
     return np.arange(0.0, duration, sampled.sample_time) if sampled is not None else np.zeros(0)
 
 
-def _segment_boundaries(outputs: np.ndarray, duration: float, samples: np.ndarray, chunk: int, breaks=()) -> np.ndarray:
+def _segment_boundaries(
+    outputs: np.ndarray, duration: float, samples: np.ndarray, chunk: int, breaks=(), unknowns: int = 0
+) -> np.ndarray:
     """Integrator restart times: under a sampled controller its samples (and its sensors' reading
     times), else output chunks of ``chunk``, 2 ``chunk``, 4 ``chunk``, ... outputs (a quiet system
-    takes few long calls: each call rebuilds IDAS's integrator and its first Jacobians); and the
-    breakpoints of length laws, where a rate or acceleration jumps and BDF must not step across."""
+    takes few long calls: each call rebuilds IDAS's integrator and its first Jacobians), or from
+    :data:`ONE_LONG_CALL_FROM` IDAS ``unknowns`` on, ``chunk`` outputs and then the rest in one call;
+    and the breakpoints of length laws, where a rate or acceleration jumps and BDF must not step across."""
     inner = [b for b in breaks if 0.0 < b < duration]
-    doubling = [i for i in (chunk * (2**k - 1) for k in range(64)) if i < len(outputs)]
-    base = samples if samples.size else outputs[doubling]
+    if unknowns >= ONE_LONG_CALL_FROM:
+        starts = [i for i in (0, chunk) if i < len(outputs)]
+    else:
+        starts = [i for i in (chunk * (2**k - 1) for k in range(64)) if i < len(outputs)]
+    base = samples if samples.size else outputs[starts]
     return np.unique(np.concatenate([base, [duration], inner]))
 
 
