@@ -43,14 +43,16 @@ def _relative(a, b) -> float:
     return float(np.abs(np.array(a) - np.array(b)).max() / np.abs(np.array(b)).max())
 
 
-def test_the_forward_derivative_and_the_jacobian_are_the_residuals_own(probe, structured):
-    """At two random points, one after the other: the 64-direction forward derivative with random
-    seeds in t, x, z, p and u (the t, p, u parts through fwd1_tc_dae) matches the expanded residual's
+@pytest.mark.parametrize("directions", [64, 48, 1])
+def test_the_forward_derivative_and_the_jacobian_are_the_residuals_own(probe, structured, directions):
+    """At two random points, one after the other: the forward derivative in 64 directions, in 48
+    (not a power of two: CasADi maps the library's fwd1 over them) and in 1, with random seeds in t,
+    x, z, p and u (the t, p, u parts through the exact derivative) matches the expanded residual's
     (measured 4.2e-16 and 4.7e-16 relative; bound 1e-13, round-off of another summation order), and
     IDAS's blocks d alg/dx, d alg/dz match its Jacobian (measured 2.1e-16 and 4.6e-16; bound 1e-13)."""
     dae = integration.dae_function(probe, None, ()).compiled
     reference, exact = _reference(probe, dae)
-    forward, forward_reference = dae.forward(64), reference.forward(64)
+    forward, forward_reference = dae.forward(directions), reference.forward(directions)
     blocks = dae.factory("newton", dae.name_in(), ["jac:alg:x", "jac:alg:z"])
     setup, rng = _setup(probe, None, None, None), np.random.default_rng(0)
     for _ in range(2):
@@ -61,7 +63,7 @@ def test_the_forward_derivative_and_the_jacobian_are_the_residuals_own(probe, st
             np.concatenate([[rng.uniform(0.0, 1.0)], probe.p]),
             setup.inputs + rng.standard_normal(probe.n_u),
         ]
-        seeds = [rng.standard_normal((dae.size1_in(i), 64)) for i in range(5)]
+        seeds = [rng.standard_normal((dae.size1_in(i), directions)) for i in range(5)]
         outputs = dae(*point)
         got = forward(*point, *outputs, *seeds)
         expected = forward_reference(*point, *outputs[:2], *seeds)
@@ -87,13 +89,15 @@ def _largest_difference(runs, names) -> float:
 
 def test_a_run_through_it_follows_the_run_without_it(probe, monkeypatch):
     """One orbit from 0.02 rad in every segment: the librations with and without the structured
-    matrix agree to 5.0e-12 rad (measured; bound 1e-9, a tenth of the runs' tolerance 1e-8), in as
-    many steps to 1.2 % (11,597 against 11,464; bound 10 %)."""
+    matrix agree to 5.0e-12 rad (measured; bound 1e-9, a tenth of the runs' tolerance 1e-8), in no
+    more steps than without it (10,077 against 11,464; bound 10 % more). IDAS keeps a Jacobian for
+    hundreds of steps (25 setups in the orbit), so the step count follows the round-off of the matrix
+    it keeps: 11,597 when the last 11 columns came from CasADi's forward derivative."""
     orbit = 2.0 * np.pi / probe.system.orbit.mean_motion
     runs = _librating_runs(probe, monkeypatch, newton_matrix, "STRUCTURED_FROM", (10**9, 1), orbit, 201)
     difference = _largest_difference(runs, [f"{k}_{j}" for k in ("theta", "phi") for j in range(1, 6)])
     assert difference < 1e-9, difference
-    assert abs(runs[1].stats["steps"] - runs[0].stats["steps"]) < 0.1 * runs[0].stats["steps"]
+    assert runs[1].stats["steps"] < 1.1 * runs[0].stats["steps"]
 
 
 def test_the_mx_form_of_the_dae_runs_as_the_expanded_form(probe, monkeypatch):

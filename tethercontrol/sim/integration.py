@@ -122,6 +122,8 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
             + (("structured Newton matrix",) if structured else ())
             + (() if expanded else ("MX",)),
             lambda: dae_form(commanded, applied),
+            # The structured library's fwd<K>_tc_dae, K = 1..64, stand in for CasADi's forward derivative.
+            derivatives=() if structured else ("forward",),
             companions=(lambda f: companions(model, f)) if structured else None,
         )
         return dae, applied, commanded
