@@ -1,16 +1,19 @@
 """The extended Kalman filter (``tc.controllers.with_ekf``): at the operating point it is the
 steady-state discrete Kalman filter of ``with_estimator``; in the nonlinear loop through noisy
 sensors it finds an initial libration it was not told, reproducibly by seed, behind an LQR or an MPC
-(output-feedback MPC); at 0.4 rad it estimates better than the linear filter on the same readings;
-bad input is refused by name.
+(output-feedback MPC); at 0.4 rad it estimates better than the linear filter on the same readings,
+and during a deployment it follows the libration that the linear filter loses; bad input is refused
+by name.
 
-Plants: the rigid reeled dumbbell of tests/test_lqg.py (theta, phi, length; its sensors every 5 s)
-and the rigid fixed-length dumbbell of tests/systems.py (theta, phi) left to librate."""
+Plants: the rigid reeled dumbbell of tests/test_lqg.py (theta, phi, length; its sensors every 5 s),
+the rigid fixed-length dumbbell of tests/systems.py (theta, phi) left to librate, and a rigid
+dumbbell whose tether is paid out by a prescribed law (theta, phi)."""
 
 import numpy as np
 import pytest
 
 import tethercontrol as tc
+from tethercontrol.system.profiles import PaperEq32
 
 from .systems import DUMBBELL, RIGID
 from .test_lqg import INPUTS, PERIOD, _sensors
@@ -178,3 +181,34 @@ def test_bad_input_is_named(filters):
         assert error.value.field == field, field
     ekf = build(initial={"theta_1": 0.01}, covariance=2.0 * np.eye(size))
     assert ekf.design.initial_state[0] == 0.01 and ekf.predicted_covariance[0, 0] == 2.0
+
+
+def test_during_a_deployment_the_ekf_follows_the_libration_the_linear_filter_loses():
+    """A rigid tether paid out from 1 km to 6 km in 3000 s (Eq. 32's law, prescribed) between 5000 kg
+    and 500 kg, from theta = phi = 0.05 rad, which neither filter knows: the sampled LQR on
+    thrust_2_y, thrust_2_z (weights 100 1/N^2, designed at t = 0 by ``tc.linearize_at``: the system
+    has no equilibrium) behind the EKF and behind the linear filter of the same linear model, sensors
+    los_theta_1, los_phi_1 (1e-4 rad every 5 s, seed 0), 4000 s. The Coriolis force of the payout
+    swings theta to -0.20 rad, and the EKF, whose prediction is the time-dependent nonlinear flow,
+    follows it: its largest angle error after 100 s is 1.3e-4 rad (bound 3e-4, as for the fixed
+    tether above). The linear filter, whose prediction is the 1 km tether's linear model, errs by
+    2.5e-3 rad, 19 times as much (bound: at least 10 times). The tether ends at 6 km (to 1e-9 m)."""
+    profile = PaperEq32(final_length=6.0e3, duration=3000.0)
+    tether = tc.Tether(1.0e3, 0.0, 1.0e9, tc.Modes(0, 0, 0), "prescribed", profile, "lower")
+    model = tc.Model(tc.TetheredSystem((tc.Body(5000.0), tc.Body(500.0)), (tether,), tc.Orbit(radius=6.778e6)))
+    lin = tc.linearize_at(model, np.zeros(model.n_q))
+    inputs = ["thrust_2_y", "thrust_2_z"]
+    sensors = [tc.Sensor("los_theta_1", noise=1e-4), tc.Sensor("los_phi_1", noise=1e-4)]
+    times = np.arange(0.0, 4000.0, 20.0)  # at samples
+    after = times >= 100.0
+    largest = {}
+    for name, wrap in (("ekf", tc.controllers.with_ekf), ("linear", tc.controllers.with_estimator)):
+        law = wrap(tc.controllers.lqr(lin, inputs, sample_time=5.0, weights=dict.fromkeys(inputs, 100.0)), lin, sensors)
+        result = tc.simulate(model, 4000.0, {"theta_1": 0.05, "phi_1": 0.05}, controller=law, t_eval=times, progress=False)
+        assert result.status == "completed"
+        assert abs(result.lengths[-1, 0] - 6.0e3) < 1e-9
+        largest[name] = max(np.abs(result[f"estimation_error_{k}"][after]).max() for k in ("theta_1", "phi_1"))
+        if name == "ekf":
+            assert result["theta_1"].min() < -0.15  # the payout's swing, which the linear model does not hold
+    assert largest["ekf"] < 3e-4, largest
+    assert largest["linear"] > 10.0 * largest["ekf"], largest
