@@ -1,11 +1,14 @@
 """One TECS orbit with the bead truth model (tethercontrol.truth): Verlet against CVODES, and both against the assumed-mode model.
 
 Run: python benchmarks/truth_beads.py [--beads 20] [--orbits 1] [--initial fig3|equilibrium]
-     [--damping ZETA] [--methods verlet adams bdf] [--cache temp|user]
+     [--damping ZETA] [--methods verlet verlet-casadi adams bdf] [--cache temp|user]
 
 TECS (presets.tecs: Fig. 3's initial conditions by default) for ``--orbits`` orbits: the bead model
 with ``--beads`` beads per tether, by each of ``--methods`` in the same run (default: verlet and
-adams undamped, bdf damped), and ``tc.simulate`` from the same initial state. Reported per method:
+adams undamped, bdf damped), and ``tc.simulate`` from the same initial state. ``verlet`` integrates
+the unperturbed chain through the hand-written C kernel (``truth/chain_kernel.py``);
+``verlet-casadi`` takes the route before it, the same steps through CasADi's generated code of the
+right-hand side (and its interpreted tensions and energy). Reported per method:
 wall time cold (generating and compiling its C code, ``--cache temp`` points the cache at a fresh
 folder) and warm, steps and right-hand-side evaluations, the steps against the fewest the stability
 limit allows (duration omega_max / 2, h = 2 / omega_max), the inertial energy and angular momentum
@@ -24,7 +27,19 @@ import time
 import numpy as np
 
 import tethercontrol as tc
+from tethercontrol.truth import simulate as bead_simulation
 from tethercontrol.truth import simulate_beads
+
+
+def run_beads(model, duration, beads, times, method):
+    if method != "verlet-casadi":
+        return simulate_beads(model, duration, beads=beads, t_eval=times, method=method)
+    kernel = bead_simulation.chain_kernel
+    bead_simulation.chain_kernel = lambda nodes: None  # the kernel off: CasADi's code, as before it
+    try:
+        return simulate_beads(model, duration, beads=beads, t_eval=times, method="verlet")
+    finally:
+        bead_simulation.chain_kernel = kernel
 
 
 def report(system, chain, beads, design, walls: list[float], method: str, duration: float) -> None:
@@ -58,7 +73,7 @@ def main() -> None:
     parser.add_argument("--orbits", type=float, default=1.0)
     parser.add_argument("--initial", choices=("fig3", "equilibrium"), default="fig3")
     parser.add_argument("--damping", type=float, default=0.0, help="structural damping ratio (0.012: the paper's damped case)")
-    parser.add_argument("--methods", nargs="+", choices=("verlet", "adams", "bdf"), default=None)
+    parser.add_argument("--methods", nargs="+", choices=("verlet", "verlet-casadi", "adams", "bdf"), default=None)
     parser.add_argument("--cache", choices=("temp", "user"), default="temp")
     args = parser.parse_args()
     if args.cache == "temp":
@@ -74,7 +89,7 @@ def main() -> None:
         walls = []
         for _ in range(2):  # cold (code generation and compilation included), then warm
             start = time.perf_counter()
-            runs[method] = simulate_beads(model, duration, beads=args.beads, t_eval=times, method=method)
+            runs[method] = run_beads(model, duration, args.beads, times, method)
             walls.append(time.perf_counter() - start)
         warm[method] = walls
     chain = runs[methods[0]].chain

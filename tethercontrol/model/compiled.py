@@ -160,6 +160,18 @@ def compiled_library(
     return library
 
 
+def compiled_source(name: str, key: Hashable, source: Callable[[], str], flags: tuple[str, ...] = ()) -> Path | None:
+    """The verified library of hand-written C ``source()`` (no CasADi Function), for ``key``, compiled
+    with ``flags`` after :func:`compiler_flags`' (e.g. ``-O3``); None without a compiler."""
+    cc = compiler()
+    if cc is None:
+        return None
+    library = library_path(name, (key, flags))
+    if not _verified(library):
+        _compile(cc, source(), name, library, flags=flags)
+    return library
+
+
 def _generate(function: ca.Function, derivatives: tuple[str, ...], extra: list[ca.Function]) -> str:
     generator = ca.CodeGenerator(f"{function.name()}.c")
     generator.add(function)
@@ -171,11 +183,13 @@ def _generate(function: ca.Function, derivatives: tuple[str, ...], extra: list[c
     return generator.dump()
 
 
-def _compile(cc: str, source: str, name: str, library: Path, optimisation: str | None = None) -> None:
+def _compile(
+    cc: str, source: str, name: str, library: Path, optimisation: str | None = None, flags: tuple[str, ...] = ()
+) -> None:
     partial = library.with_name(f".partial-{os.getpid()}-{library.name}")
     try:
         result = subprocess.run(
-            [cc, *compiler_flags(optimisation), "-x", "c", "-", "-o", str(partial), "-lm"],
+            [cc, *compiler_flags(optimisation), *flags, "-x", "c", "-", "-o", str(partial), "-lm"],
             input=source,
             capture_output=True,
             text=True,

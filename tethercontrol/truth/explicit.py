@@ -85,13 +85,13 @@ def step_plan(times: np.ndarray, highest_rate: float) -> tuple[np.ndarray, np.nd
     return steps, spans / steps
 
 
-class _Loop:
-    """``<name>_verlet`` of a compiled library: (x0, p, steps, h) -> (states after each interval,
-    intervals completed)."""
+class Loop:
+    """``<name>_verlet`` of a compiled library (``library``, loaded): (x0, p, steps, h) -> (states
+    after each interval, intervals completed)."""
 
     def __init__(self, library: Path, name: str, n_states: int):
-        self._library = ctypes.CDLL(str(library))  # kept: the function lives as long as the library
-        self._loop = getattr(self._library, f"{name}_verlet")
+        self.library = ctypes.CDLL(str(library))  # kept: the function lives as long as the library
+        self._loop = getattr(self.library, f"{name}_verlet")
         self._loop.restype = ctypes.c_longlong
         self._loop.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double]
         self.n_states = n_states
@@ -127,28 +127,29 @@ def _interpreted(function: ca.Function, x0, p, steps, h, start: float = 0.0) -> 
     return out, len(steps)
 
 
-_LOOPS: dict[tuple, _Loop | None] = {}
+_LOOPS: dict[tuple, Loop | None] = {}
 
 
-def _compiled_loop(name: str, key, build, n_states: int) -> _Loop | None:
+def _compiled_loop(name: str, key, build, n_states: int) -> Loop | None:
     """The loop of ``name`` for ``key``, loaded once per process (None without a C compiler)."""
     if (name, key) not in _LOOPS:
         source = VERLET_LOOP % {"name": name, "n": n_states // 2}
         library = compiled_library(name, key, build, appended=source, optimisation=OPTIMISATION)
-        _LOOPS[name, key] = None if library is None else _Loop(library, name, n_states)
+        _LOOPS[name, key] = None if library is None else Loop(library, name, n_states)
     return _LOOPS[name, key]
 
 
 def verlet(
-    name: str, key, build, x0: np.ndarray, p: np.ndarray, times: np.ndarray, highest_rate: float
+    name: str, key, build, x0: np.ndarray, p: np.ndarray, times: np.ndarray, highest_rate: float, loop: Loop | None = None
 ) -> tuple[np.ndarray, int]:
     """Integrate the right-hand side ``build()`` (the chain's ``ode(t, x, z, p, u)``, named ``name``,
-    compiled once per ``key``) from ``x0`` at ``times[0]`` through ``times`` [s]: the states at
-    ``times[1:]`` (rows) and how many of them were reached with finite values."""
+    compiled once per ``key``; or ``loop``, a compiled loop of the same equations) from ``x0`` at
+    ``times[0]`` through ``times`` [s]: the states at ``times[1:]`` (rows) and how many of them were
+    reached with finite values."""
     if not math.isfinite(highest_rate) or highest_rate <= 0.0:
         raise ValueError(f"verlet: the highest rate must be positive (got {highest_rate})")
     steps, h = step_plan(times, highest_rate)
-    loop = _compiled_loop(name, key, build, len(x0))
+    loop = loop or _compiled_loop(name, key, build, len(x0))
     if loop is None:
         return _interpreted(build(), x0, p, steps, h, float(times[0]))
     return loop(x0, p, steps, h, float(times[0]))

@@ -39,6 +39,7 @@ from tethercontrol.sim.result import SimulationError, SimulationResult
 from tethercontrol.sim.simulator import DEFAULT_OUTPUTS, _setup
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, bead_chain
+from tethercontrol.truth.chain_kernel import chain_kernel
 from tethercontrol.truth.dynamics import chain_functions
 from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
@@ -101,11 +102,13 @@ def check_axial_resolution(chain: BeadChain, duration: float) -> None:
 @dataclass(frozen=True)
 class RightHandSide:
     """A chain's ``ode(t, x, z, p, u)`` to integrate: the Function's ``name``, the cache ``key`` of
-    its compiled forms and ``build``, which makes it."""
+    its compiled forms and ``build``, which makes it; ``plain``: the unperturbed chain's own, which
+    Verlet integrates through the C kernel (``chain_kernel.py``)."""
 
     name: str
     key: tuple
     build: Callable[[], ca.Function]
+    plain: bool = False
 
     def for_cvodes(self, method: str) -> ca.Function:
         """Compiled with its forward derivative (Adams needs none, it is cheap to compile), and for BDF
@@ -122,7 +125,9 @@ def chain_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None)
         function, digest = loaded_ode(chain, load)
         return RightHandSide("tc_beads_loaded", ("beads_loaded", chain.n_nodes, chain.air_points, digest), lambda: function)
     key = ("beads", chain.n_nodes) + (("perturbed", chain.air_points) if chain.air_points else ())
-    return RightHandSide("tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.air_points)["ode"])
+    return RightHandSide(
+        "tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.air_points)["ode"], plain=not chain.air_points
+    )
 
 
 def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
@@ -323,7 +328,9 @@ def integrate(
 def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.ndarray, rhs: RightHandSide) -> Run:
     start = time.perf_counter()
     rate = chain.highest_axial_rate()
-    states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate)
+    kernel = chain_kernel(chain.n_nodes) if rhs.plain else None
+    loop = None if kernel is None else kernel.loop
+    states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate, loop=loop)
     steps = int(step_plan(outputs[: reached + 1], rate)[0].sum())
     stats = {"steps": steps, "residual_evaluations": steps + 1, "integrator_calls": 1}
     status, message = "completed", ""
@@ -347,9 +354,7 @@ def _result(chain: BeadChain, run: Run, parameters: np.ndarray, refine: bool = T
     count = len(t)
     r, v = x[:, : 3 * nodes].reshape(count, nodes, 3), x[:, 3 * nodes :].reshape(count, nodes, 3)
     theta, phi, theta_dot, phi_dot, chord = chord_coordinates(chain.masses, chain.body_nodes, r, v)
-    functions = chain_functions(nodes, chain.air_points)
-    tension = np.array(functions["tension"].map(count)(x.T, parameters)).reshape(count, chain.n_segments)
-    energy = np.array(functions["energy"].map(count)(x.T, parameters)).ravel()
+    tension, energy = segment_outputs(chain, x, parameters)
     momentum = np.einsum("n,snk->sk", chain.masses, np.cross(r, v))
     names = tuple(f"{kind}_{j}" for j in range(1, system.n_tethers + 1) for kind in ("theta", "phi"))
     q = np.stack([theta, phi], axis=-1).reshape(count, -1)
@@ -366,6 +371,17 @@ def _result(chain: BeadChain, run: Run, parameters: np.ndarray, refine: bool = T
         np.zeros((count, 0)), (), run.status, run.message, events, run.stats, signals, np.zeros(0),
         chain=chain, positions=r, velocities=v, segment_tension=tension, snap_loads=snaps,
     )  # fmt: skip
+
+
+def segment_outputs(chain: BeadChain, states: np.ndarray, parameters: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(segment tensions [N], samples x segments; energy [J], samples) of ``states`` (samples x 6
+    nodes): the C kernel's for an unperturbed chain, else ``dynamics.chain_functions``' (mapped)."""
+    kernel = None if chain.air_points else chain_kernel(chain.n_nodes)
+    if kernel is not None:
+        return kernel.outputs(states, parameters)
+    functions, count = chain_functions(chain.n_nodes, chain.air_points), len(states)
+    tension = np.array(functions["tension"].map(count)(states.T, parameters)).reshape(count, chain.n_segments)
+    return tension, np.array(functions["energy"].map(count)(states.T, parameters)).ravel()
 
 
 def _tension_points(chain: BeadChain, tension: np.ndarray) -> np.ndarray:
@@ -419,7 +435,6 @@ def refine_peaks(
     for phase in phases:
         if "peak_sample" in phase:
             by_sample.setdefault(phase["peak_sample"], []).append(phase)
-    tension = chain_functions(chain.n_nodes, chain.air_points)["tension"]
     last = len(run.times) - 1
     for sample, members in by_sample.items():
         first, final = max(sample - 1, 0), min(sample + 1, last)
@@ -427,7 +442,7 @@ def refine_peaks(
             continue
         grid = np.linspace(run.times[first], run.times[final], 2 * points + 1)
         fine = integrate(chain, run.states[first], grid, parameters, **options)
-        values = np.array(tension.map(len(fine.times))(fine.states.T, parameters)).reshape(len(fine.times), chain.n_segments)
+        values = segment_outputs(chain, fine.states, parameters)[0]
         for phase in members:
             m = int(chain.tether_segments(phase["tether"] - 1)[phase["segment"] - 1])
             best = int(np.argmax(values[:, m]))
