@@ -82,3 +82,23 @@ def test_verlet_through_the_kernel_follows_verlet_through_casadis_code():
     half = through_kernel.shape[1] // 2
     assert _relative(through_kernel[:, :half], through_casadi[:, :half]) < 1e-13  # positions
     assert _relative(through_kernel[:, half:], through_casadi[:, half:]) < 1e-10  # velocities
+
+
+def test_a_kernel_that_does_not_compile_leaves_casadis_code(monkeypatch):
+    """Where the kernel's C does not compile, a run says so (RuntimeWarning) and integrates through
+    CasADi's code: the same steps, so the librations equal the kernel's run to round-off (measured
+    1.2e-11 rad over 600 s; bound 1e-9)."""
+    from tethercontrol.truth import chain_kernel as kernel_module
+    from tethercontrol.truth import simulate_beads
+
+    def fails(*args, **kwargs):
+        raise RuntimeError("compiling tc_chain failed: no ifunc")
+
+    times = np.linspace(0.0, 600.0, 61)
+    with_kernel = simulate_beads(soft_dumbbell(), 600.0, beads=4, initial={"theta_1": 0.1}, t_eval=times)
+    monkeypatch.setattr(kernel_module, "_KERNELS", {})
+    monkeypatch.setattr(kernel_module, "compiled_source", fails)
+    with pytest.warns(RuntimeWarning, match="did not compile"):
+        without = simulate_beads(soft_dumbbell(), 600.0, beads=4, initial={"theta_1": 0.1}, t_eval=times)
+    assert without.status == with_kernel.status == "completed"
+    assert np.abs(without["theta_1"] - with_kernel["theta_1"]).max() < 1e-9

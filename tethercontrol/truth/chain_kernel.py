@@ -14,6 +14,7 @@ right-hand side in C").
 from __future__ import annotations
 
 import ctypes
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -163,9 +164,16 @@ class ChainKernel:
 
 def chain_kernel(nodes: int) -> ChainKernel | None:
     """The kernel for ``nodes`` nodes, compiled once per count and loaded once per process (None
-    without a C compiler)."""
+    without a C compiler, or, with a RuntimeWarning, where it does not compile: the callers then use
+    CasADi's code of the same equations)."""
     if nodes not in _KERNELS:
         source = KERNEL % {"nodes": nodes} + VERLET_LOOP % {"name": NAME, "n": 3 * nodes}
-        library = compiled_source(NAME, ("chain kernel", nodes), lambda: source, FLAGS)
+        try:
+            library = compiled_source(NAME, ("chain kernel", nodes), lambda: source, FLAGS)
+        except RuntimeError as error:  # e.g. a C library without target_clones' ifunc
+            warnings.warn(
+                f"the bead chain's C kernel did not compile, CasADi's code is used: {error}", RuntimeWarning, stacklevel=2
+            )
+            library = None
         _KERNELS[nodes] = None if library is None else ChainKernel(library, nodes)
     return _KERNELS[nodes]
