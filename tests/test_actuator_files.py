@@ -112,3 +112,35 @@ def test_simulate_beads_leaves_the_declared_actuators_out_and_says_so(tmp_path, 
     path.write_text(DUMBBELL.replace('length_control = "tension"\n', "") + "[[actuators]]" + ACTUATORS.split("[[actuators]]")[2])
     assert cli.main(["simulate", str(path), "--duration", "100", "--beads", "2"]) == 0
     assert "[[actuators]] are left out" in capsys.readouterr().err
+
+
+def test_the_cli_flag_takes_a_tables_keys():
+    """``--actuator INPUT=BANDWIDTH[,KEY=VALUE...]`` reads the keys of an ``[[actuators]]`` table."""
+    from tethercontrol.cli.arguments import actuator_flag
+
+    assert actuator_flag("tension_1=10") == tc.Actuator("tension_1", 10.0)
+    assert actuator_flag("tension_1=0.5,rate_limit=0.2,acceleration_limit=2") == tc.Actuator(
+        "tension_1", 0.5, rate_limit=0.2, acceleration_limit=2.0
+    )
+    assert actuator_flag("thrust_2_y=0.05,latency=10,impulse_bit=0.01") == tc.Actuator(
+        "thrust_2_y", 0.05, latency=10.0, impulse_bit=0.01
+    )
+
+
+@pytest.mark.parametrize(
+    "text, named",
+    [
+        ("tension_1", "must be INPUT=BANDWIDTH[,KEY=VALUE...]"),
+        ("tension_1=fast", "bandwidth: must be a number in rad/s"),
+        ("tension_1=10,rate=5", "'rate' is not KEY=VALUE with KEY one of acceleration_limit, impulse_bit, latency, rate_limit"),
+        ("tension_1=10,rate_limit=-5", "rate_limit: must be a finite number > 0"),
+        ("tension_1=10,latency=x", "latency: must be a number in s"),
+        ("tension_1=10,latency=1,latency=2", "latency: given twice"),
+        ("tension_1=10,impulse_bit=0.1", "impulse_bit: applies to thrust inputs only"),
+    ],
+)
+def test_a_bad_cli_actuator_exits_2_naming_the_key(capsys, text, named):
+    assert cli.main(["design", "--actuator", text, "--no-progress"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and captured.err.count("\n") == 1
+    assert captured.err.startswith(f"error: argument --actuator: {named}"), captured.err

@@ -197,8 +197,9 @@ def build_parser() -> argparse.ArgumentParser:
         type=actuator_flag,
         action="append",
         default=[],
-        metavar="INPUT=BANDWIDTH",
-        help="an input's actuator lag bandwidth [rad/s] (repeatable): the design is checked against it "
+        metavar="INPUT=BANDWIDTH[,KEY=VALUE...]",
+        help="an input's actuator: its lag bandwidth [rad/s] and any of an [[actuators]] table's keys, e.g. "
+        "tension_1=10,rate_limit=50 (repeatable): the design is checked against it and its run integrates it "
         "(default: the file's [[actuators]])",
     )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")

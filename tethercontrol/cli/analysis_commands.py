@@ -51,11 +51,7 @@ def info_command(args: argparse.Namespace) -> int:
             f"sample time {period}, latency {sensor.latency:g} s"
         )
     for a in system.actuators:
-        limits = [f"rate {a.rate_limit:g} N/s"] if a.rate_limit is not None else []
-        limits += [f"acceleration {a.acceleration_limit:g} N/s^2"] if a.acceleration_limit is not None else []
-        limits += [f"latency {a.latency:g} s"] if a.latency else []
-        limits += [f"impulse bit {a.impulse_bit:g} N s"] if a.impulse_bit is not None else []
-        print(f"  actuator on {a.input}: bandwidth {a.bandwidth:g} rad/s" + "".join(f", {text}" for text in limits))
+        print(f"  actuator on {a.input}: bandwidth {a.bandwidth:g} rad/s" + "".join(f", {text}" for text in a.limits()))
     if system.truth_beads:
         print("truth model: beads per tether " + ", ".join(str(k) for k in system.truth_beads))
     if system.perturbations.any:

@@ -15,7 +15,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.system import presets
 from tethercontrol.system.actuator_declarations import Actuator
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.system.files import ConfigError
+from tethercontrol.system.files import ACTUATOR_KEYS, ConfigError
 from tethercontrol.system.sensor_declarations import Sensor, check_sensor_name
 from tethercontrol.system.validation import SystemDefinitionError
 
@@ -81,19 +81,41 @@ positive_flag = flag_type(lambda value: checks.positive_number(value, "value"))
 non_negative_flag = flag_type(lambda value: checks.non_negative_number(value, "value"))
 
 
+ACTUATOR_OPTIONS = tuple(sorted(ACTUATOR_KEYS - {"input", "bandwidth"}))  # a file's [[actuators]] keys
+ACTUATOR_UNITS = {"bandwidth": "rad/s", "rate_limit": "N/s", "acceleration_limit": "N/s^2", "latency": "s", "impulse_bit": "N s"}
+
+
 def actuator_flag(text: str) -> Actuator:
-    """argparse type: ``INPUT=BANDWIDTH`` (``tension_1=10``) read as a ``tc.Actuator``, bandwidth in rad/s."""
-    name, sign, number = text.partition("=")
+    """argparse type: ``INPUT=BANDWIDTH[,KEY=VALUE...]`` (``tension_1=10``, ``tension_1=10,rate_limit=50``)
+    read as a ``tc.Actuator``: the bandwidth [rad/s] and any of a file's ``[[actuators]]`` keys
+    (``rate_limit`` [N/s], ``acceleration_limit`` [N/s^2], ``latency`` [s], ``impulse_bit`` [N s])."""
+    first, *options = text.split(",")
+    name, sign, number = first.partition("=")
     if not sign:
-        raise argparse.ArgumentTypeError(f"must be INPUT=BANDWIDTH, e.g. tension_1=10 (rad/s) (got {text!r})")
+        raise argparse.ArgumentTypeError(
+            f"must be INPUT=BANDWIDTH[,KEY=VALUE...], e.g. tension_1=10 (rad/s) or tension_1=10,rate_limit=50 (got {text!r})"
+        )
+    values = {"bandwidth": _actuator_number(number, "bandwidth")}
+    for option in options:
+        key, sign, value = option.partition("=")
+        if key not in ACTUATOR_OPTIONS or not sign:
+            raise argparse.ArgumentTypeError(
+                f"{key!r} is not KEY=VALUE with KEY one of {', '.join(ACTUATOR_OPTIONS)} (got {text!r})"
+            )
+        if key in values:
+            raise argparse.ArgumentTypeError(f"{key}: given twice (got {text!r})")
+        values[key] = _actuator_number(value, key)
     try:
-        bandwidth = float(number)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"the bandwidth must be a number in rad/s (got {number!r})") from None
-    try:
-        return Actuator(name, bandwidth)
+        return Actuator(name, **values)
     except InputError as exc:
         raise argparse.ArgumentTypeError(f"{exc.field}: {exc.reason}") from None
+
+
+def _actuator_number(text: str, key: str) -> float:
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{key}: must be a number in {ACTUATOR_UNITS[key]} (got {text!r})") from None
 
 
 def output_file(*suffixes: str) -> Callable[[str], str]:

@@ -207,7 +207,10 @@ def design_command(args: argparse.Namespace) -> int:
     if study.actuator_check is not None:
         print(
             "\nactuators (the LQR run integrates their lags): "
-            + ", ".join(f"{a.input} {a.bandwidth:g} rad/s" for a in study.actuator_check.actuators)
+            + ", ".join(
+                f"{a.input} {a.bandwidth:g} rad/s" + (f" ({', '.join(a.limits())})" if a.limits() else "")
+                for a in study.actuator_check.actuators
+            )
         )
         print(study.actuator_check.summary())
     duration = args.duration or 2.0 * 2.0 * math.pi / lin.orbital_rate

@@ -79,6 +79,13 @@ class Actuator:
         if self.impulse_bit is not None and not self.input.startswith("thrust_"):
             raise InputError("impulse_bit", f"applies to thrust inputs only (got it on {self.input!r})")
 
+    def limits(self) -> list[str]:
+        """Its limits as words with units (``rate 50 N/s``, ``latency 0.5 s``), for listings."""
+        words = [f"rate {self.rate_limit:g} N/s"] if self.rate_limit is not None else []
+        words += [f"acceleration {self.acceleration_limit:g} N/s^2"] if self.acceleration_limit is not None else []
+        words += [f"latency {self.latency:g} s"] if self.latency else []
+        return words + ([f"impulse bit {self.impulse_bit:g} N s"] if self.impulse_bit is not None else [])
+
 
 def checked_actuators(actuators: Sequence[Actuator] | None, input_names: Sequence[str], owner: str) -> tuple[Actuator, ...]:
     """``actuators`` (None: none) as a tuple, each on one of ``input_names`` (the inputs of the
