@@ -7,13 +7,15 @@ system's or the given initial conditions, exactly as ``tc.simulate`` starts), ma
 (``initial.py``). Undamped, the chain's axial modes up to its highest, about 2 (K+1) sqrt(EA/rho) / l,
 are oscillatory and every integrator must resolve them, so the cost grows as K times the duration
 (the guard :data:`MAX_AXIAL_PERIODS`). The default there is velocity Verlet at a fixed step under
-that mode's stability limit, in one compiled C loop (``method="verlet"``, ``explicit.py``: 18 times
-faster than CVODES Adams on a TECS orbit, docs/truth-model.md); given tolerances, CVODES Adams
+that mode's stability limit, in one compiled C loop (``method="verlet"``, ``explicit.py``; for an
+unperturbed chain through the hand-written kernel of ``chain_kernel.py``: 59 times faster than
+CVODES Adams on a TECS orbit, docs/truth-model.md); given tolerances, CVODES Adams
 (``"adams"``, non-stiff, functional iteration; BDF of order 3-5 is unstable on those modes). Damped,
 the high axial modes are overdamped (damping ratio zeta omega_k / omega_L1) and very stiff, and the
 default is CVODES BDF (``"bdf"``, Newton on the exact sparse Jacobian, compiled with the right-hand
 side): 100 times fewer steps than Adams needs undamped (measured on TECS, docs/truth-model.md).
-The right-hand side is compiled to C once per node count (``tethercontrol.model.compiled``).
+The right-hand side is compiled to C once per node count (``tethercontrol.model.compiled``, or
+the kernel); so are an unperturbed chain's tensions and energy (the kernel).
 
 The result is a :class:`BeadResult`, a ``tc.SimulationResult`` whose coordinates are the librations
 ``theta_j``, ``phi_j`` of the chords (``frames.py``) and whose ``stretch_j`` is the chord length minus
