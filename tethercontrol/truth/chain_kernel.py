@@ -69,8 +69,8 @@ static inline void tck_node(const casadi_real* restrict r, const casadi_real* re
 
 /* [v; a] at x = [r; v] (dynamics.py's ode without perturbations); the end nodes apart, so that the
    interior loops have no branches and vectorise. */
-TCK_CLONES static void tck_rhs(const casadi_real* restrict x, const casadi_real* restrict p, casadi_real* restrict out) {
-  static casadi_real pull[3 * TCK_SEGMENTS];  /* on the lower node of each segment [N] */
+TCK_CLONES static void tck_rhs(const casadi_real* restrict x, const casadi_real* restrict p, casadi_real* restrict out,
+                               casadi_real* restrict pull /* 3 x segments: on each segment's lower node [N] */) {
   const casadi_real *r = x, *v = x + 3 * TCK_NODES;
   casadi_real* a = out + 3 * TCK_NODES;
   const casadi_int last = TCK_NODES - 1;
@@ -89,10 +89,11 @@ TCK_CLONES static void tck_rhs(const casadi_real* restrict x, const casadi_real*
   tck_node(r, v, p, last, -pull[3 * last - 3], -pull[3 * last - 2], -pull[3 * last - 1], a);
 }
 
-/* CasADi's calling convention, for the Verlet loop: arg[1] = x, arg[3] = p, res[0] = [v; a]. */
+/* CasADi's calling convention, for the Verlet loop: arg[1] = x, arg[3] = p, res[0] = [v; a], w the
+   segments' pulls (tc_chain_work's size; the caller's, so that concurrent calls share nothing). */
 CASADI_SYMBOL_EXPORT int tc_chain(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
-  if (!arg[1] || !arg[3] || !res[0]) return 1;
-  tck_rhs(arg[1], arg[3], res[0]);
+  if (!arg[1] || !arg[3] || !res[0] || !w) return 1;
+  tck_rhs(arg[1], arg[3], res[0], w);
   return 0;
 }
 
@@ -100,7 +101,7 @@ CASADI_SYMBOL_EXPORT int tc_chain_work(casadi_int* sz_arg, casadi_int* sz_res, c
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
+  if (sz_w) *sz_w = 3 * TCK_SEGMENTS;
   return 0;
 }
 
@@ -145,10 +146,10 @@ class ChainKernel:
     def derivative(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """[v; a] at the state ``x`` [m, m/s] (the right-hand side the loop integrates)."""
         x, p = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, p))
-        out = np.empty(6 * self.nodes)
+        out, work = np.empty(6 * self.nodes), np.empty(3 * (self.nodes - 1))
         arguments = (ctypes.c_void_p * 5)(None, x.ctypes.data, None, p.ctypes.data, None)
         results = (ctypes.c_void_p * 4)(out.ctypes.data, None, None, None)
-        if self.loop.library.tc_chain(arguments, results, None, None, 0):
+        if self.loop.library.tc_chain(arguments, results, None, ctypes.c_void_p(work.ctypes.data), 0):
             raise ValueError("chain kernel: the state and parameters must be given")
         return out
 
