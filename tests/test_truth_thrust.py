@@ -28,8 +28,8 @@ def soft_dumbbell() -> tc.TetheredSystem:
 
 def test_design_state_inverts_the_initial_mapping():
     """A bowed, stretched, moving state placed on the beads by the design model's kinematics comes
-    back: q to 1e-8 (measured 4.7e-10 m on xi, from ~1e-9 m of round-off in 7e6 m inertial positions),
-    q' to 1e-10 (measured 4.8e-13 m/s)."""
+    back: q to 1e-8 (measured 1.1e-10 m on xi, from ~1e-9 m of round-off in 7e6 m inertial positions),
+    q' to 1e-10 (measured 5.9e-13 m/s)."""
     system = soft_dumbbell()
     model = tc.Model(system)
     chain = bead_chain(system, 4)
@@ -64,8 +64,7 @@ def test_constant_thrust_moves_both_models_alike(name):
 def test_lqr_designed_on_the_design_model_damps_the_beads_alike():
     """Full-state LQR on thrust_2_y (sample time 10 s) from theta_1 = 0.1 rad over half an orbit: in the
     design model theta_1 decays to 4.36e-3 rad; closed around the beads (K = 1) it follows within
-    2e-4 rad (measured 6.8e-5; 4.36e-3 at the end) and decays below 5e-3 rad as well. (With K >= 2
-    the same loop diverges: docs/truth-model.md, Thrust and controllers in the loop.)"""
+    2e-4 rad (measured 6.8e-5; 4.36e-3 at the end) and decays below 5e-3 rad as well."""
     system = soft_dumbbell()
     lqr = controllers.lqr(tc.linearize(system), ["thrust_2_y"], sample_time=10.0)
     duration = 0.5 * PERIOD
@@ -77,6 +76,25 @@ def test_lqr_designed_on_the_design_model_damps_the_beads_alike():
     assert abs(design["theta_1"][-1]) < 5e-3 and abs(beads["theta_1"][-1]) < 5e-3
     held = beads.inputs[:, beads.input_names.index("thrust_2_y")]
     assert np.max(np.abs(held)) > 0.1  # the controller did act
+
+
+@pytest.mark.parametrize("beads", [2, 4, 20])
+def test_the_same_lqr_around_several_beads_per_tether_follows_the_design_loop(beads):
+    """The LQR above from theta_1 = 0.1 rad over 5000 s, closed around K = 2, 4 and 20 beads: theta_1
+    follows the design loop within 3.0e-5, 1.2e-5 and 1.1e-5 rad (bound 1e-4 rad) and ends settled
+    (4.5e-4 rad at 5000 s, the design loop's 4.6e-4). The state the controller is given is the
+    beads' projection on the design model's shapes in the mass metric (``design_state``): with equal
+    weights per node the light beads' vibrations, which those shapes cannot represent, entered the
+    libration rates (theta_1' off by 50 % after 1000 s at K = 2), and the same loop diverged (theta_1
+    -1.25 rad at 5000 s)."""
+    system = soft_dumbbell()
+    lqr = controllers.lqr(tc.linearize(system), ["thrust_2_y"], sample_time=10.0)
+    times = np.linspace(0.0, 5000.0, 51)
+    design = tc.simulate(system, 5000.0, initial={"theta_1": 0.1}, controller=lqr, t_eval=times, progress=False)
+    run = simulate_beads_controlled(system, 5000.0, beads=beads, initial={"theta_1": 0.1}, controller=lqr, t_eval=times)
+    assert run.status == "completed"
+    assert np.max(np.abs(run["theta_1"] - design["theta_1"])) < 1e-4
+    assert abs(run["theta_1"][-1]) < 1e-3
 
 
 def test_bad_inputs_name_the_argument():

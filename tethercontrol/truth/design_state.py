@@ -4,12 +4,16 @@ The assumed-mode model puts the material point at s of tether j at r_t(q; s) (or
 docs/model.md, Kinematics; ``Model.functions.tether_point``), which is what :mod:`truth.initial`
 places the beads at. The inverse used here: with rho_n the bead nodes' positions in the orbital frame
 of their centre of mass and rho_n' their velocities relative to that frame (``frames.orbital_frame``),
-q minimises sum_j sum_n |(r_t(q; s_n) - r_t(q; 0)) - (rho_n - rho_body j)|^2 over every node n of
-tether j (positions relative to the tether's lower body, so the translation drops out), solved by
-Gauss-Newton on the exact Jacobian from the stationkeeping equilibrium; q' is the linear least-squares
-solution of the same residual's rates, J q' = rho_n' - rho_body j'. A state that the design model can
-represent (the beads placed by :mod:`truth.initial`) comes back to round-off; for any other the result
-is its least-squares projection on the design model's shapes. Units: m, rad, m/s, rad/s.
+q minimises sum_j sum_n m_n |(r_t(q; s_n) - r_t(q; 0)) - (rho_n - rho_body j)|^2 over every node n of
+tether j (positions relative to the tether's lower body, so the translation drops out; m_n the node's
+mass), solved by Gauss-Newton on the exact Jacobian from the stationkeeping equilibrium; q' is the
+weighted linear least-squares solution of the same residual's rates, J q' = rho_n' - rho_body j'. A
+state that the design model can represent (the beads placed by :mod:`truth.initial`) comes back to
+round-off; for any other the result is its projection on the design model's shapes in the mass
+(kinetic-energy) metric. The weights keep the beads' vibrations that the design model's shapes
+cannot represent out of the librations and their rates: with equal weights a light bead counted as
+much as an end body, and an LQR fed the result diverged around 2 or more beads per tether
+(docs/truth-model.md, "Thrust and controllers in the loop"). Units: m, rad, m/s, rad/s.
 """
 
 from __future__ import annotations
@@ -42,6 +46,15 @@ def _residual_function(functions, segment_s: tuple[tuple[float, ...], ...]) -> c
     return ca.Function("design_points", [q, p], [points, ca.jacobian(points, q)])
 
 
+def _weights(chain: BeadChain) -> np.ndarray:
+    """sqrt(node mass) per residual row (3 per node), stacked like the residual."""
+    parts = []
+    for j, s_nodes in enumerate(chain.segment_s):
+        low = chain.body_nodes[j]
+        parts.append(np.repeat(np.sqrt(chain.masses[low : low + len(s_nodes)]), 3))
+    return np.concatenate(parts)
+
+
 def _relative(chain: BeadChain, values: np.ndarray) -> np.ndarray:
     """Node vectors (nodes, 3) relative to each tether's lower body, stacked like the residual."""
     parts = []
@@ -71,10 +84,10 @@ def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, g
         from tethercontrol.analysis.equilibrium import equilibrium
 
         guess = equilibrium(model).state[: model.n_q]
-    q = np.array(guess, float)
+    q, weights = np.array(guess, float), _weights(chain)
     for _ in range(MAX_ITERATIONS):
         points, jacobian = (np.array(value) for value in evaluate(q, model.p))
-        step = np.linalg.lstsq(jacobian, target - points.ravel(), rcond=None)[0]
+        step = np.linalg.lstsq(weights[:, None] * jacobian, weights * (target - points.ravel()), rcond=None)[0]
         q = q + step
         # Inertial positions (|r| ~ 7e6 m) carry ~1e-9 m of round-off: a step below STEP_TOLERANCE is noise.
         if np.max(np.abs(step)) < STEP_TOLERANCE * max(1.0, float(np.max(np.abs(q)))):
@@ -84,5 +97,5 @@ def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, g
             f"design_state: Gauss-Newton did not converge in {MAX_ITERATIONS} iterations (last step {np.max(np.abs(step)):.3e})"
         )
     jacobian = np.array(evaluate(q, model.p)[1])
-    qdot = np.linalg.lstsq(jacobian, target_rate, rcond=None)[0]
+    qdot = np.linalg.lstsq(weights[:, None] * jacobian, weights * target_rate, rcond=None)[0]
     return np.concatenate([q, qdot])
