@@ -1,6 +1,6 @@
 """Distributed loads on the bead model's tethers (tethercontrol.truth.loads, docs/truth-model.md):
 how a load reaches the nodes, that time reaches it, an electrodynamic tether's orbit decay against
-the mean-force estimate, and bad loads refused. Tolerances from the measured agreement, margins
+the mean-force estimate, a load with thrust and a controller, and bad loads refused. Tolerances from the measured agreement, margins
 stated at each."""
 
 import math
@@ -124,8 +124,33 @@ def test_the_load_is_a_bead_model_argument():
     system = dumbbell()
     result = tc.simulate(system, 10.0, truth="beads", beads=2, load=nothing)
     assert result.status == "completed"
-    controller = tc.controllers.lqr(tc.linearize(tc.Model(system)), ["thrust_2_y"], sample_time=5.0)
-    with pytest.raises(InputError) as error:
-        tc.simulate(system, 10.0, truth="beads", beads=2, load=nothing, controller=controller)
-    assert error.value.field == "load"
     assert bead_chain(system, 2).n_nodes == 4
+
+
+def test_a_load_and_thrust_add_up():
+    """A uniform load of 2e-3 N/m along y with 0.1 N of thrust_2_y, under a sampled LQR on
+    thrust_2_z (T = 5 s), through ``tc.simulate(..., truth="beads", load=, inputs=, controller=)``:
+    over 20 s the centre of mass gains what the load alone and the thrust alone give it, each beside
+    the same loop without either: measured to 6.3e-8 of the two together (their small effects on
+    each other through the motion; bound 1e-6). The controller acts (thrust_2_z not zero)."""
+    system, duration = dumbbell(), 20.0
+    times = np.linspace(0.0, duration, 21)
+    controller = tc.controllers.lqr(tc.linearize(tc.Model(system)), ["thrust_2_z"], sample_time=5.0)
+
+    def load(r, v, t, tangent, tether):
+        return ca.vertcat(0.0, 2e-3, 0.0)
+
+    def gained(run) -> np.ndarray:
+        masses = run.chain.masses
+        velocity = np.einsum("n,tnk->tk", masses, run.velocities) / masses.sum()
+        return velocity[-1] - velocity[0]
+
+    start = {"theta_1": 0.1}
+    options = dict(truth="beads", beads=3, t_eval=times, controller=controller)
+    both = tc.simulate(system, duration, start, load=load, inputs={"thrust_2_y": 0.1}, **options)
+    thrust = tc.simulate(system, duration, start, inputs={"thrust_2_y": 0.1}, **options)
+    loaded = tc.simulate(system, duration, start, load=load, **options)
+    neither = tc.simulate(system, duration, start, **options)
+    expected = gained(thrust) + gained(loaded) - gained(neither)
+    assert np.abs(gained(both) - expected).max() < 1e-6 * np.abs(expected - gained(neither)).max()
+    assert np.abs(both["thrust_2_z"]).max() > 0.0

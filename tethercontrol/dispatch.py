@@ -80,8 +80,4 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, load
         )
     if controller is None and not inputs:
         return simulate_beads(system, duration, count, load=load, **options)
-    if load is not None:
-        raise InputError(
-            "load", "the bead model takes a distributed load without thrust inputs or a controller (not yet with them)"
-        )
-    return simulate_beads_controlled(system, duration, count, thrust=inputs, controller=controller, **options)
+    return simulate_beads_controlled(system, duration, count, thrust=inputs, controller=controller, load=load, **options)

@@ -55,9 +55,23 @@ def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.nd
     return forces
 
 
+def digest(function: ca.Function) -> str:
+    """The key of a loaded right-hand side's compiled library: a digest of its serialised form."""
+    return hashlib.sha256(function.serialize().encode()).hexdigest()[:24]
+
+
+def check_finite_start(function: ca.Function, x: np.ndarray, p: np.ndarray) -> None:
+    """InputError naming ``load`` when the loaded right-hand side ``function`` is not finite at the
+    initial state ``x`` under the parameters ``p`` (a load written with math's functions: nan on SX)."""
+    if not np.all(np.isfinite(np.array(function(0.0, x, [], p, [])[0]).ravel())):
+        raise InputError(
+            "load", "is not finite at the initial state: use CasADi's functions (ca.sqrt, ca.sin); math's give nan on SX"
+        )
+
+
 def loaded_ode(chain: BeadChain, load: DistributedLoad) -> tuple[ca.Function, str]:
     """The chain's ``ode(t, x, z, p, u)`` with ``load`` on its tethers (named ``tc_beads_loaded``) and
     the digest of its serialised form (the compiled library's key)."""
     sym = ChainSymbols(chain.n_nodes, chain.air_points)
     function = ode_function("tc_beads_loaded", sym, sym.acceleration(load_forces(sym, load, chain.tether_of_segment + 1)))
-    return function, hashlib.sha256(function.serialize().encode()).hexdigest()[:24]
+    return function, digest(function)

@@ -46,7 +46,7 @@ from tethercontrol.truth.dynamics import chain_functions
 from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
-from tethercontrol.truth.loads import DistributedLoad, loaded_ode
+from tethercontrol.truth.loads import DistributedLoad, check_finite_start, loaded_ode
 
 # The most periods of the chain's highest axial mode a run may span: CVODES Adams takes about 22
 # steps per period at about 38,000 steps a second for TECS's 64 nodes here, a run of about 20
@@ -255,11 +255,7 @@ def simulate_beads(
     options = {**start.integration(method, rtol, atol), "max_steps": max_steps}
     if load is not None:
         options["right_hand_side"] = chain_right_hand_side(chain, load)
-        start_rates = np.array(options["right_hand_side"].build()(0.0, x, [], parameters, [])[0]).ravel()
-        if not np.all(np.isfinite(start_rates)):
-            raise InputError(
-                "load", "is not finite at the initial state: use CasADi's functions (ca.sqrt, ca.sin); math's give nan on SX"
-            )
+        check_finite_start(options["right_hand_side"].build(), x, parameters)
     run = integrate(chain, x, outputs, parameters, chunk=chunk, **options)
     result = _result(chain, run, parameters, refine_snaps, **options)
     if run.status == "failed":

@@ -12,7 +12,8 @@ mapping name -> N) and/or set by a ``SampledController`` (the design model's con
 every sample time k T the controller receives t and the design model's state x = [q; q'] computed from
 the beads (:func:`design_state.design_state`, the design model's kinematics inverted), and its inputs
 are held until the next sample (zero-order hold, as in ``tc.simulate``). Inputs the controller does
-not set keep their ``thrust`` value (0 by default, the design model's nominal thrust).
+not set keep their ``thrust`` value (0 by default, the design model's nominal thrust). A distributed
+``load`` on the tethers (``loads.py``) acts with the thrust in the same right-hand side.
 """
 
 from __future__ import annotations
@@ -33,6 +34,7 @@ from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function
+from tethercontrol.truth.loads import DistributedLoad, check_finite_start, digest, load_forces
 from tethercontrol.truth.simulate import BeadResult, RightHandSide, _result, integrate, prepared_run
 
 AXES = "xyz"
@@ -50,7 +52,12 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], air_points: int =
     origin 0: the frame of ``simulate_beads``), where the nodes' mean velocity is the inertial V_c."""
     sym = ChainSymbols(n_nodes, air_points)
     thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
-    masses = sym.masses
+    return ode_function("tc_beads_thrust", sym, sym.acceleration(_thrust_forces(sym, body_nodes, thrust)), extra=thrust)
+
+
+def _thrust_forces(sym: ChainSymbols, body_nodes: tuple[int, ...], thrust: ca.SX) -> ca.SX:
+    """3 x nodes [N, inertial]: each body's orbital-frame ``thrust`` (3 per body) on its node."""
+    n_nodes, masses = sym.n_nodes, sym.masses
     total = ca.sum2(masses)
     position = ca.sum2(sym.absolute * ca.repmat(masses, 3, 1)) / total
     velocity = ca.sum2(sym.v * ca.repmat(masses, 3, 1)) / total
@@ -61,14 +68,23 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], air_points: int =
     applied = ca.SX.zeros(3, n_nodes)
     for b, node in enumerate(body_nodes):
         applied[:, node] = x_axis * thrust[3 * b] + y_axis * thrust[3 * b + 1] + z_axis * thrust[3 * b + 2]
-    return ode_function("tc_beads_thrust", sym, sym.acceleration(applied), extra=thrust)
+    return applied
 
 
-def _thrust_right_hand_side(chain: BeadChain) -> RightHandSide:
+def _thrust_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None) -> RightHandSide:
+    """The thrust right-hand side of ``chain``, with a distributed ``load`` on its tethers if given
+    (``loads.py``; compiled once per the load's serialised form)."""
     body_nodes = tuple(int(k) for k in chain.body_nodes)
-    build = functools.partial(thrust_function, chain.n_nodes, body_nodes, chain.air_points)
-    key = ("beads_thrust", chain.n_nodes, body_nodes) + (("perturbed", chain.air_points) if chain.air_points else ())
-    return RightHandSide("tc_beads_thrust", key, build)
+    perturbed = ("perturbed", chain.air_points) if chain.air_points else ()
+    if load is None:
+        build = functools.partial(thrust_function, chain.n_nodes, body_nodes, chain.air_points)
+        return RightHandSide("tc_beads_thrust", ("beads_thrust", chain.n_nodes, body_nodes) + perturbed, build)
+    sym = ChainSymbols(chain.n_nodes, chain.air_points)
+    thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
+    applied = _thrust_forces(sym, body_nodes, thrust) + load_forces(sym, load, chain.tether_of_segment + 1)
+    function = ode_function("tc_beads_thrust_loaded", sym, sym.acceleration(applied), extra=thrust)
+    key = ("beads_thrust_loaded", chain.n_nodes, body_nodes, digest(function)) + perturbed
+    return RightHandSide("tc_beads_thrust_loaded", key, lambda: function)
 
 
 def _thrust_vector(system: TetheredSystem, thrust: Mapping[str, float] | None) -> np.ndarray:
@@ -106,6 +122,7 @@ def simulate_beads_controlled(
     *,
     thrust: Mapping[str, float] | None = None,
     controller: SampledController | None = None,
+    load: DistributedLoad | None = None,
     t_eval=None,
     damped: bool | None = None,
     method: str | None = None,
@@ -114,8 +131,8 @@ def simulate_beads_controlled(
     max_steps: int = 10**8,
 ) -> BeadResult:
     """``simulate_beads`` with thrust inputs (module docstring): the same arguments, plus ``thrust``
-    (constant inputs by name [N]) and ``controller`` (a ``SampledController`` on the design model's
-    state). The result's ``inputs`` hold every thrust input at the output times (the held value),
+    (constant inputs by name [N]), ``controller`` (a ``SampledController`` on the design model's
+    state) and ``load`` (a distributed load on the tethers, as ``simulate_beads``'s). The result's ``inputs`` hold every thrust input at the output times (the held value),
     ``input_names`` their names; snap peaks are the sampled ones (not refined between outputs).
 
     Raises
@@ -123,7 +140,7 @@ def simulate_beads_controlled(
     InputError
         As ``simulate_beads``; ``thrust`` (a name that is not a thrust input, a value not finite),
         ``controller`` (not a SampledController, inputs other than thrust, designed on another model),
-        ``controller.sample_time``.
+        ``controller.sample_time``, ``load`` (as ``simulate_beads``).
     """
     prepared = prepared_run(system, duration, beads, initial, damped, t_eval)
     model, chain, x, outputs = prepared.model, prepared.chain, prepared.x, prepared.outputs
@@ -133,7 +150,9 @@ def simulate_beads_controlled(
     rows = _controlled(model, controller)
     base = chain.parameters(prepared.damping, perturbed=bool(chain.air_points))
     integration = prepared.integration(method, rtol, atol)
-    right_hand_side = _thrust_right_hand_side(chain)
+    right_hand_side = _thrust_right_hand_side(chain, load)
+    if load is not None:
+        check_finite_start(right_hand_side.build(), x, np.concatenate([base, held]))
     sample = controller.sample_time if controller is not None else duration
     edges = np.unique(np.concatenate([np.arange(0.0, duration, sample), [duration]]))
     states, times, applied = [x], [0.0], []
