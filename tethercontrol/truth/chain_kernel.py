@@ -1,5 +1,7 @@
 """The unperturbed bead chain in hand-written C: its right-hand side, with the Verlet loop of
-``explicit.py`` appended, and its segment tensions and energy over many samples.
+``explicit.py`` appended (which also keeps every segment's least strain over each output interval,
+so that a slack phase between two outputs is seen), and its segment tensions and energy over many
+samples.
 
 The equations are those of ``dynamics.py`` without J2, drag or loads (exact gravity, tension-only
 Kelvin-Voigt segments, a frame turning at w; the same state and parameter layout), written as loops
@@ -70,15 +72,16 @@ static inline void tck_node(const casadi_real* restrict r, const casadi_real* re
 /* [v; a] at x = [r; v] (dynamics.py's ode without perturbations); the end nodes apart, so that the
    interior loops have no branches and vectorise. */
 TCK_CLONES static void tck_rhs(const casadi_real* restrict x, const casadi_real* restrict p, casadi_real* restrict out,
-                               casadi_real* restrict pull /* 3 x segments: on each segment's lower node [N] */) {
+                               casadi_real* restrict pull /* 3 x segments: on each segment's lower node [N];
+                                                             then each segment's strain */) {
   const casadi_real *r = x, *v = x + 3 * TCK_NODES;
   casadi_real* a = out + 3 * TCK_NODES;
   const casadi_int last = TCK_NODES - 1;
   casadi_int i, k;
   for (i = 0; i < 3 * TCK_NODES; ++i) out[i] = v[i];
   for (k = 0; k < TCK_SEGMENTS; ++k) {
-    casadi_real f, e;
-    tck_tension(r, v, p, k, &f, &e);
+    casadi_real f;
+    tck_tension(r, v, p, k, &f, pull + 3 * TCK_SEGMENTS + k);
     pull[3 * k] = f * (r[3 * k + 3] - r[3 * k]);
     pull[3 * k + 1] = f * (r[3 * k + 4] - r[3 * k + 1]);
     pull[3 * k + 2] = f * (r[3 * k + 5] - r[3 * k + 2]);
@@ -90,7 +93,8 @@ TCK_CLONES static void tck_rhs(const casadi_real* restrict x, const casadi_real*
 }
 
 /* CasADi's calling convention, for the Verlet loop: arg[1] = x, arg[3] = p, res[0] = [v; a], w the
-   segments' pulls (tc_chain_work's size; the caller's, so that concurrent calls share nothing). */
+   segments' pulls and strains (tc_chain_work's size; the caller's, so that concurrent calls share
+   nothing). */
 CASADI_SYMBOL_EXPORT int tc_chain(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
   if (!arg[1] || !arg[3] || !res[0] || !w) return 1;
   tck_rhs(arg[1], arg[3], res[0], w);
@@ -101,7 +105,7 @@ CASADI_SYMBOL_EXPORT int tc_chain_work(casadi_int* sz_arg, casadi_int* sz_res, c
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 4;
   if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 3 * TCK_SEGMENTS;
+  if (sz_w) *sz_w = 4 * TCK_SEGMENTS;
   return 0;
 }
 
@@ -129,6 +133,13 @@ CASADI_SYMBOL_EXPORT void tc_chain_outputs(const casadi_real* states, casadi_int
 }
 """
 
+# The Verlet loop's hook after each step: every segment's least strain over the interval so far (the
+# strains the right-hand side just left in w, after the pulls), into the interval's row of watch.
+WATCH = """if (watch) {
+        casadi_real* least = watch + k * TCK_SEGMENTS;
+        for (i = 0; i < TCK_SEGMENTS; ++i) if (w[3 * TCK_SEGMENTS + i] < least[i]) least[i] = w[3 * TCK_SEGMENTS + i];
+      }"""
+
 _KERNELS: dict[int, ChainKernel | None] = {}
 
 
@@ -146,7 +157,7 @@ class ChainKernel:
     def derivative(self, x: np.ndarray, p: np.ndarray) -> np.ndarray:
         """[v; a] at the state ``x`` [m, m/s] (the right-hand side the loop integrates)."""
         x, p = (np.ascontiguousarray(a, dtype=np.float64) for a in (x, p))
-        out, work = np.empty(6 * self.nodes), np.empty(3 * (self.nodes - 1))
+        out, work = np.empty(6 * self.nodes), np.empty(4 * (self.nodes - 1))
         arguments = (ctypes.c_void_p * 5)(None, x.ctypes.data, None, p.ctypes.data, None)
         results = (ctypes.c_void_p * 4)(out.ctypes.data, None, None, None)
         if self.loop.library.tc_chain(arguments, results, None, ctypes.c_void_p(work.ctypes.data), 0):
@@ -168,7 +179,7 @@ def chain_kernel(nodes: int) -> ChainKernel | None:
     without a C compiler, or, with a RuntimeWarning, where it does not compile: the callers then use
     CasADi's code of the same equations)."""
     if nodes not in _KERNELS:
-        source = KERNEL % {"nodes": nodes} + VERLET_LOOP % {"name": NAME, "n": 3 * nodes}
+        source = KERNEL % {"nodes": nodes} + VERLET_LOOP % {"name": NAME, "n": 3 * nodes, "watch": WATCH}
         try:
             library = compiled_source(NAME, ("chain kernel", nodes), lambda: source, FLAGS)
         except RuntimeError as error:  # e.g. a C library without target_clones' ifunc

@@ -40,7 +40,7 @@ VERLET_LOOP = """
 #include <math.h>
 CASADI_SYMBOL_EXPORT casadi_int %(name)s_verlet(casadi_real* x, const casadi_real* p, const casadi_int* steps,
                                                const casadi_real* dt, casadi_int intervals, casadi_real* out,
-                                               casadi_real start) {
+                                               casadi_real start, casadi_real* watch) {
   casadi_int sz_arg, sz_res, sz_iw, sz_w, i, j, k, n = %(n)d, done = -1;
   casadi_real t = start, h, interval_start = start;
   int flag = %(name)s_work(&sz_arg, &sz_res, &sz_iw, &sz_w);
@@ -61,6 +61,7 @@ CASADI_SYMBOL_EXPORT casadi_int %(name)s_verlet(casadi_real* x, const casadi_rea
       for (i = 0; i < n; ++i) { v[i] += 0.5 * h * a[i]; r[i] += h * v[i]; }
       t = interval_start + (j + 1) * h;
       flag = %(name)s(arg, res, iw, w, 0);
+      %(watch)s
       for (i = 0; i < n; ++i) v[i] += 0.5 * h * a[i];
     }
     for (i = 0; i < 2 * n; ++i) {
@@ -93,14 +94,19 @@ class Loop:
         self.library = ctypes.CDLL(str(library))  # kept: the function lives as long as the library
         self._loop = getattr(self.library, f"{name}_verlet")
         self._loop.restype = ctypes.c_longlong
-        self._loop.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double]
+        self._loop.argtypes = [ctypes.c_void_p] * 4 + [ctypes.c_longlong, ctypes.c_void_p, ctypes.c_double, ctypes.c_void_p]
         self.n_states = n_states
 
-    def __call__(self, x0, p, steps, h, start: float = 0.0) -> tuple[np.ndarray, int]:
+    def __call__(self, x0, p, steps, h, start: float = 0.0, watch: np.ndarray | None = None) -> tuple[np.ndarray, int]:
+        """``watch``: a float64 C-ordered array, one row per interval, that a loop built with a watch
+        hook (``chain_kernel.py``) updates in place; None: none."""
         x = np.array(x0, dtype=np.float64)
         p, steps, h = (np.ascontiguousarray(a, dtype=d) for a, d in ((p, np.float64), (steps, np.int64), (h, np.float64)))
         out = np.empty((len(steps), self.n_states))
-        done = self._loop(x.ctypes.data, p.ctypes.data, steps.ctypes.data, h.ctypes.data, len(steps), out.ctypes.data, start)
+        pointer = None if watch is None else watch.ctypes.data
+        done = self._loop(
+            x.ctypes.data, p.ctypes.data, steps.ctypes.data, h.ctypes.data, len(steps), out.ctypes.data, start, pointer
+        )
         return out, int(done)
 
 
@@ -133,23 +139,31 @@ _LOOPS: dict[tuple, Loop | None] = {}
 def _compiled_loop(name: str, key, build, n_states: int) -> Loop | None:
     """The loop of ``name`` for ``key``, loaded once per process (None without a C compiler)."""
     if (name, key) not in _LOOPS:
-        source = VERLET_LOOP % {"name": name, "n": n_states // 2}
+        source = VERLET_LOOP % {"name": name, "n": n_states // 2, "watch": ""}
         library = compiled_library(name, key, build, appended=source, optimisation=OPTIMISATION)
         _LOOPS[name, key] = None if library is None else Loop(library, name, n_states)
     return _LOOPS[name, key]
 
 
 def verlet(
-    name: str, key, build, x0: np.ndarray, p: np.ndarray, times: np.ndarray, highest_rate: float, loop: Loop | None = None
+    name: str,
+    key,
+    build,
+    x0: np.ndarray,
+    p: np.ndarray,
+    times: np.ndarray,
+    highest_rate: float,
+    loop: Loop | None = None,
+    watch: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int]:
     """Integrate the right-hand side ``build()`` (the chain's ``ode(t, x, z, p, u)``, named ``name``,
-    compiled once per ``key``; or ``loop``, a compiled loop of the same equations) from ``x0`` at
-    ``times[0]`` through ``times`` [s]: the states at ``times[1:]`` (rows) and how many of them were
-    reached with finite values."""
+    compiled once per ``key``; or ``loop``, a compiled loop of the same equations, with its ``watch``
+    array) from ``x0`` at ``times[0]`` through ``times`` [s]: the states at ``times[1:]`` (rows) and
+    how many of them were reached with finite values."""
     if not math.isfinite(highest_rate) or highest_rate <= 0.0:
         raise ValueError(f"verlet: the highest rate must be positive (got {highest_rate})")
     steps, h = step_plan(times, highest_rate)
     loop = loop or _compiled_loop(name, key, build, len(x0))
     if loop is None:
         return _interpreted(build(), x0, p, steps, h, float(times[0]))
-    return loop(x0, p, steps, h, float(times[0]))
+    return loop(x0, p, steps, h, float(times[0]), watch)

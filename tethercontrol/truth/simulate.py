@@ -47,6 +47,7 @@ from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start, loaded_ode
+from tethercontrol.truth.slack import slack_events, slack_history
 
 # The most periods of the chain's highest axial mode a run may span: CVODES Adams takes about 22
 # steps per period at about 38,000 steps a second for TECS's 64 nodes here, a run of about 20
@@ -266,13 +267,16 @@ def simulate_beads(
 @dataclass
 class Run:
     """What :func:`integrate` computed: output ``times`` [s], ``states`` (times x 6 nodes, inertial
-    x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``."""
+    x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``, and where
+    the integrator watched it (Verlet through the kernel) ``least_strain``, every segment's least
+    strain over each output interval's steps (intervals x segments)."""
 
     times: np.ndarray
     states: np.ndarray
     status: str
     message: str
     stats: dict
+    least_strain: np.ndarray | None = None
 
 
 def integrate(
@@ -327,15 +331,16 @@ def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.
     start = time.perf_counter()
     rate = chain.highest_axial_rate()
     kernel = chain_kernel(chain.n_nodes) if rhs.plain else None
-    loop = None if kernel is None else kernel.loop
-    states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate, loop=loop)
+    loop, watch = (None, None) if kernel is None else (kernel.loop, np.full((len(outputs) - 1, chain.n_segments), np.inf))
+    states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate, loop=loop, watch=watch)
     steps = int(step_plan(outputs[: reached + 1], rate)[0].sum())
     stats = {"steps": steps, "residual_evaluations": steps + 1, "integrator_calls": 1}
     status, message = "completed", ""
     if reached < len(outputs) - 1:
         status, message = "failed", f"Verlet: the state is not finite after t = {outputs[reached]:.6g} s"
     stats["wall_time"] = time.perf_counter() - start
-    return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats)
+    least = None if watch is None else watch[:reached]
+    return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats, least)
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:
@@ -359,7 +364,7 @@ def _result(chain: BeadChain, run: Run, parameters: np.ndarray, refine: bool = T
     qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
     lengths = np.tile([tether.length for tether in system.tethers], (count, 1))
     signals = {"energy": energy, **{f"angular_momentum_{a}": momentum[:, k] for k, a in enumerate("xyz")}}
-    phases = slack_history(chain, t, tension)
+    phases = slack_history(chain, t, tension, run.least_strain)
     if refine:
         refine_peaks(chain, run, parameters, phases, **options)
     snaps = [{key: value for key, value in phase.items() if key != "peak_sample"} for phase in phases if "taut_at" in phase]
@@ -394,35 +399,6 @@ def _tension_points(chain: BeadChain, tension: np.ndarray) -> np.ndarray:
     return np.stack(along, axis=1)
 
 
-def slack_history(chain: BeadChain, t: np.ndarray, tension: np.ndarray) -> list[dict]:
-    """Every slack phase of every segment seen at the output times ``t`` [s] from the segment
-    tensions [N] (samples x segments): dicts with ``tether``, ``segment`` (1-based), ``slack_at``,
-    and, where it tightens again, ``taut_at``, ``peak_tension`` [N], ``peak_at`` [s] (the largest at
-    the output times until the next slack phase or the end) and ``peak_sample`` (its index)."""
-    slack = tension <= 0.0
-    phases = []
-    for m in np.flatnonzero(slack.any(axis=0)):
-        j = int(chain.tether_of_segment[m])
-        k = int(m - chain.tether_segments(j)[0]) + 1
-        changes = np.flatnonzero(np.diff(slack[:, m].astype(int))) + 1
-        went = [int(i) for i in changes if slack[i, m]]
-        if slack[0, m]:
-            went = [0, *went]
-        for i in went:
-            phase = {"tether": j + 1, "segment": k, "slack_at": float(t[i])}
-            later = np.flatnonzero(~slack[i:, m])
-            if later.size:
-                taut = i + int(later[0])
-                again = np.flatnonzero(slack[taut:, m])
-                end = taut + int(again[0]) if again.size else len(t)
-                peak = taut + int(np.argmax(tension[taut:end, m]))
-                phase.update(
-                    taut_at=float(t[taut]), peak_tension=float(tension[peak, m]), peak_at=float(t[peak]), peak_sample=peak
-                )
-            phases.append(phase)
-    return phases
-
-
 def refine_peaks(
     chain: BeadChain, run: Run, parameters: np.ndarray, phases: list[dict], points: int = REFINE_POINTS, **options
 ) -> None:
@@ -443,18 +419,15 @@ def refine_peaks(
         values = segment_outputs(chain, fine.states, parameters)[0]
         for phase in members:
             m = int(chain.tether_segments(phase["tether"] - 1)[phase["segment"] - 1])
-            best = int(np.argmax(values[:, m]))
+            # Only the phase's own taut stretch: from its last slack instant up to its taut output
+            # (between outputs, the run's sample before it is taut too), to the next slack instant.
+            slack = values[:, m] <= 0.0
+            before = np.flatnonzero(slack & (fine.times <= phase["taut_at"]))
+            first = int(before[-1]) + 1 if before.size else 0
+            after = np.flatnonzero(slack[first:])
+            stretch = values[first : first + int(after[0]) if after.size else len(values), m]
+            if not stretch.size:  # the re-integration's own steps put it slack there: keep the sampled peak
+                continue
+            best = first + int(np.argmax(stretch))
             if values[best, m] > phase["peak_tension"]:
                 phase.update(peak_tension=float(values[best, m]), peak_at=float(fine.times[best]))
-
-
-def slack_events(phases: list[dict]) -> list[tuple[float, str]]:
-    """(t [s], description) of every slack phase's start and end, in time order."""
-    events = []
-    for phase in phases:
-        where = f"tethers[{phase['tether']}] segment {phase['segment']}"
-        events.append((phase["slack_at"], f"{where} went slack at t = {phase['slack_at']:.6g} s"))
-        if "taut_at" in phase:
-            text = f"{where} taut again at t = {phase['taut_at']:.6g} s, peak {phase['peak_tension']:.6g} N at t = {phase['peak_at']:.6g} s"
-            events.append((phase["taut_at"], text))
-    return sorted(events)
