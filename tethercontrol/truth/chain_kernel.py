@@ -137,7 +137,8 @@ CASADI_SYMBOL_EXPORT void tc_chain_outputs(const casadi_real* states, casadi_int
 # strains the right-hand side just left in w, after the pulls), into the interval's row of watch.
 WATCH = """if (watch) {
         casadi_real* least = watch + k * TCK_SEGMENTS;
-        for (i = 0; i < TCK_SEGMENTS; ++i) if (w[3 * TCK_SEGMENTS + i] < least[i]) least[i] = w[3 * TCK_SEGMENTS + i];
+        const casadi_real* strain = w + 3 * TCK_SEGMENTS;
+        for (i = 0; i < TCK_SEGMENTS; ++i) least[i] = strain[i] < least[i] ? strain[i] : least[i];
       }"""
 
 _KERNELS: dict[int, ChainKernel | None] = {}
