@@ -75,7 +75,9 @@ class BeadResult(SimulationResult):
         ``segment`` (1-based, from body j up), ``slack_at`` and ``taut_at`` [s] (first output time
         slack, first output time taut again), ``peak_tension`` [N] and ``peak_at`` [s] (the largest
         tension until it is slack again or the run ends, located between the output times around
-        the largest sampled one, :func:`refine_peaks`).
+        the largest sampled one, :func:`refine_peaks`). Where Verlet ran through the kernel, also one
+        per slack phase that began and ended between two outputs (``truth.slack``), with
+        ``between_outputs`` True and those outputs' times as ``slack_at`` and ``taut_at``.
     """
 
     chain: BeadChain | None = None
