@@ -88,20 +88,21 @@ class FactoredMatrix:
 
     def dot(self, x: np.ndarray) -> np.ndarray:
         """J x: y_i = sum_r S_ri sum_k P[t(i), t(k)] D_rk x_k, by sums over each tether's coordinates."""
-        y = np.zeros(self.n, dtype=np.result_type(x, float))
-        for rows, local in self.blocks:
-            y[rows] += np.einsum("mrc,mc->mr", local, x[rows])
-        for mask, shape, left, right in self.products:
-            y += self._spread(left, mask, shape, np.add.reduceat(right * x, self.bounds[:-1], axis=1), False)
-        return y
+        return self._product(x, transposed=False)
 
     def rdot(self, z: np.ndarray) -> np.ndarray:
         """J^T z: (J^T z)_k = sum_r D_rk sum_i P[t(i), t(k)] S_ri z_i."""
-        y = np.zeros(self.n, dtype=np.result_type(z, float))
+        return self._product(z, transposed=True)
+
+    def _product(self, x: np.ndarray, transposed: bool) -> np.ndarray:
+        """J x, or J^T x where ``transposed`` (the roles of S and D, and of P and P^T, swapped)."""
+        y = np.zeros(self.n, dtype=np.result_type(x, float))
+        local_product = "mrc,mr->mc" if transposed else "mrc,mc->mr"
         for rows, local in self.blocks:
-            y[rows] += np.einsum("mrc,mr->mc", local, z[rows])
+            y[rows] += np.einsum(local_product, local, x[rows])
         for mask, shape, left, right in self.products:
-            y += self._spread(right, mask, shape, np.add.reduceat(left * z, self.bounds[:-1], axis=1), True)
+            outer, inner = (right, left) if transposed else (left, right)
+            y += self._spread(outer, mask, shape, np.add.reduceat(inner * x, self.bounds[:-1], axis=1), transposed)
         return y
 
     def _spread(self, outer: np.ndarray, mask, shape, sums: np.ndarray, transposed: bool) -> np.ndarray:
