@@ -14,7 +14,8 @@ tension window or a length excursion is refused (a linear state feedback cannot 
 does). The controller returns absolute inputs u = clip(u0 - K (x - x0), low, high) about the operating point (x0, u0)
 of ``lin``, integrated inside the simulator's DAE with K, x0, u0 and the bounds as DAE parameters (every design on
 the same inputs shares one compiled DAE); ``sample_time`` [s]: a discrete design (control.dlqr on the zero-order-hold
-model), applied as a sampled controller. Why the default scales: docs/decisions.md, "LQR default weights: elastic
+model), applied as a sampled controller. ``actuators=``: the design on the model with those actuators' states
+(``analysis.actuator_states``; its K also reads their forces, which the simulator hands it). Why the default scales: docs/decisions.md, "LQR default weights: elastic
 rates unweighted, reel speeds at 0.1 m/s".
 """
 
@@ -31,6 +32,7 @@ import scipy.linalg
 
 from tethercontrol import checks
 from tethercontrol.analysis.actuation import ActuatorCheck, actuated_loop
+from tethercontrol.analysis.actuator_states import ActuatedModel, with_actuator_states
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.modal import ModalResult, Mode, modal_analysis
 from tethercontrol.controllers.limits import Limits, checked_limits, merged_weights, weights_and_bounds
@@ -179,6 +181,9 @@ class LQRDesign:
         Sample time [s] of a discrete (zero-order-hold) design; None: continuous.
     low, high : numpy.ndarray
         Input bounds [N] (-inf/inf where open).
+    actuated : ActuatedModel or None
+        The model with actuator states the design was made on (``lqr(..., actuators=)``): K and Q
+        then span its states z = [x; forces; rates] and u_c = u0 - K (z - z0); None: on ``lin``.
     """
 
     lin: LinearModel
@@ -190,11 +195,34 @@ class LQRDesign:
     sample_time: float | None
     low: np.ndarray
     high: np.ndarray
+    actuated: ActuatedModel | None = None
+
+    @property
+    def designed_on(self) -> LinearModel | ActuatedModel:
+        """The model of K's columns: ``actuated`` where the design has actuator states, else ``lin``."""
+        return self.lin if self.actuated is None else self.actuated
+
+    @property
+    def actuators(self) -> tuple[Actuator, ...] | None:
+        """The actuators whose states K reads (None: a design on ``lin`` alone)."""
+        return None if self.actuated is None else self.actuated.actuators
+
+    @property
+    def closed_loop_matrix(self) -> np.ndarray:
+        """A - B K of the model the design was made on [1/s] (with actuator states where it has them)."""
+        model = self.designed_on
+        return model.A - model.B @ self.K
 
     @property
     def closed_loop(self) -> LinearModel:
-        """The linear closed loop dx' = (A - B K) dx as a LinearModel (for modal_analysis)."""
-        return dataclasses.replace(self.lin, A=self.lin.A - self.lin.B @ self.K)
+        """The linear closed loop dx' = (A - B K) dx as a LinearModel (for modal_analysis); a design
+        with actuator states has none (its loop has more states than the plant's modes): use
+        :attr:`closed_loop_matrix`."""
+        if self.actuated is not None:
+            raise InputError(
+                "closed_loop", "a design on actuator states closes a larger loop than the plant's modes: use closed_loop_matrix"
+            )
+        return dataclasses.replace(self.lin, A=self.closed_loop_matrix)
 
     def closed_loop_modes(self) -> ModalResult:
         """The modal analysis of :attr:`closed_loop` (eigenvalues of A - B K / Omega_c)."""
@@ -208,27 +236,31 @@ class LQRDesign:
             raise InputError(
                 "actuators", f"the lag check is for continuous designs (this one samples every {self.sample_time:g} s)"
             )
+        if self.actuated is not None:
+            raise InputError("actuators", "this design is on its actuators' states already: its loop is closed_loop_matrix")
         return actuated_loop(self.lin, self.K, actuators)
 
     def inputs_at(self, x: np.ndarray) -> np.ndarray:
-        """The absolute inputs [N] the design applies at state x: clip(u0 - K (x - x0), low, high)."""
-        return np.clip(self.lin.inputs - self.K @ (x - self.lin.state), self.low, self.high)
+        """The absolute inputs [N] the design applies at state x (with the actuator states where the
+        design has them): clip(u0 - K (x - x0), low, high)."""
+        return np.clip(self.lin.inputs - self.K @ (x - self.designed_on.state), self.low, self.high)
 
     def to_dict(self) -> dict:
         """JSON-ready: ``system`` (name), ``state_names``, ``input_names``, the gain ``K`` (rows:
         inputs, columns: states) [N per state unit], ``sample_time`` [s] (None: continuous),
         :func:`~tethercontrol.controllers.limits.weights_and_bounds` (``state_weights``,
         ``input_weights``, ``low``, ``high``), ``closed_loop_eigenvalues`` (``real``, ``imag`` of
-        A - B K's eigenvalues [rad/s]) and ``unreachable`` (indices of the unreachable open-loop modes)."""
-        lin = self.lin
-        eigenvalues = np.linalg.eigvals(self.closed_loop.A)
+        A - B K's eigenvalues [rad/s]) and ``unreachable`` (indices of the unreachable open-loop modes).
+        A design on actuator states has their names among ``state_names``."""
+        lin, names = self.lin, self.designed_on.state_names
+        eigenvalues = np.linalg.eigvals(self.closed_loop_matrix)
         return {
             "system": lin.model.system.name,
-            "state_names": list(lin.state_names),
+            "state_names": list(names),
             "input_names": list(lin.input_names),
             "K": self.K.tolist(),
             "sample_time": self.sample_time,
-            **weights_and_bounds(lin.state_names, lin.input_names, self.Q, self.R, self.low, self.high),
+            **weights_and_bounds(names, lin.input_names, self.Q, self.R, self.low, self.high),
             "closed_loop_eigenvalues": {"real": eigenvalues.real.tolist(), "imag": eigenvalues.imag.tolist()},
             "unreachable": [m.index for m in self.unreachable],
         }
@@ -237,14 +269,14 @@ class LQRDesign:
         """The gain K as a table: one row per input, one column per state [N per state unit]."""
         import pandas as pd
 
-        return pd.DataFrame(self.K, index=list(self.lin.input_names), columns=list(self.lin.state_names))
+        return pd.DataFrame(self.K, index=list(self.lin.input_names), columns=list(self.designed_on.state_names))
 
     def plot(self):
         """A matplotlib Figure: log10 |K| (which input acts on which state), inputs and states named."""
         from tethercontrol.analysis.plotting import log_magnitude_image
 
         title = f"{self.lin.model.system.name}: LQR gain K"
-        return log_magnitude_image(self.K, self.lin.input_names, self.lin.state_names, title)[0]
+        return log_magnitude_image(self.K, self.lin.input_names, self.designed_on.state_names, title)[0]
 
 
 def lqr(
@@ -254,6 +286,7 @@ def lqr(
     weights: Mapping[str, float] | None = None,
     limits: Limits | None = None,
     sample_time: float | None = None,
+    actuators: Sequence[Actuator] | None = None,
 ) -> LQRController | SampledLQRController:
     """LQR on the Eq. (31) model for the named inputs (module docstring).
 
@@ -270,6 +303,12 @@ def lqr(
     sample_time
         Sample time [s]: a discrete design (control.dlqr on the zero-order-hold model), applied as a
         sampled controller; default: continuous, integrated inside the simulator's DAE.
+    actuators
+        Design on the model with these actuators' states (``tc.Actuator`` on some of ``inputs``: lags
+        and acceleration limits; ``analysis.actuator_states``): K also reads each actuator's force
+        (and rate), Q weighs them by the names ``force_<input>`` (``force_<input>_dot``; default 0),
+        and the controller runs only with these actuators (``tc.simulate(..., actuators=)``), reading
+        their states from the simulator's. Default: the design ignores them (``actuator_check``).
 
     Returns
     -------
@@ -283,8 +322,9 @@ def lqr(
         An unstable mode is unreachable by the inputs (an InputError naming ``inputs``).
     InputError
         No inputs or one named twice, a limit the LQR cannot hold, a bad weight (an input weight of
-        0, every state weight 0, or one beyond MAX_WEIGHT_RATIO times its default) or a sample time
-        that is not finite, > 0 and shorter than the orbital period.
+        0, every state weight 0, or one beyond MAX_WEIGHT_RATIO times its default), a sample time
+        that is not finite, > 0 and shorter than the orbital period, or an actuator on an input not in
+        ``inputs``, two on one, or one with a latency (each naming ``actuators[k]...``).
     UnknownNameError
         An input name that the model does not have (also a KeyError).
     """
@@ -295,22 +335,29 @@ def lqr(
     if sample_time is not None:
         sample_time = sample_time_within_orbit(sample_time, lin)
     sub = lin.select_inputs(list(inputs))
+    actuated = None if actuators is None else with_actuator_states(sub, actuators)
     low, high = limits.input_bounds(sub.input_names)
-    q, r, _ = quadratic_weights(sub, weights)
+    forces = actuated.state_names[len(sub.state_names) :] if actuated is not None else ()
+    q, r, force_weights = quadratic_weights(sub, weights, dict.fromkeys(forces, 0.0))
     modes = modal_analysis(sub)
     unreachable = [m for m in modes if not m.controllable]
     unreachable_unstable(inputs, unreachable)
     if len(unreachable) == len(modes):
         raise InputError("inputs", f"{list(inputs)} reach no mode of the model: nothing to control with them")
     basis = _reachable_basis(sub, modes)
-    a_r, b_r, q_r = basis.T @ sub.A @ basis, basis.T @ sub.B, basis.T @ q @ basis
+    model: LinearModel | ActuatedModel = sub
+    if actuated is not None:  # every actuator state is reached by its command; its force moves reachable modes only
+        basis = scipy.linalg.block_diag(basis, np.eye(len(forces)))
+        q = scipy.linalg.block_diag(q, np.diag([force_weights[name] for name in forces]))
+        model = actuated
+    a_r, b_r, q_r = basis.T @ model.A @ basis, basis.T @ model.B, basis.T @ q @ basis
     q_r = 0.5 * (q_r + q_r.T)  # exact symmetry for the Riccati solver
     if sample_time is None:
         k_r, _, _ = control.lqr(a_r, b_r, q_r, r)
     else:
         discrete = control.c2d(control.ss(a_r, b_r, np.eye(a_r.shape[0]), 0), sample_time, method="zoh")
         k_r, _, _ = control.dlqr(discrete.A, discrete.B, q_r * sample_time, r * sample_time)
-    design = LQRDesign(sub, np.asarray(k_r) @ basis.T, q, r, modes, unreachable, sample_time, low, high)
+    design = LQRDesign(sub, np.asarray(k_r) @ basis.T, q, r, modes, unreachable, sample_time, low, high, actuated)
     return LQRController(design) if sample_time is None else SampledLQRController(design)
 
 
@@ -320,14 +367,15 @@ class LQRController(ContinuousController):
     def __init__(self, design: LQRDesign):
         self.design = design
         self.input_names = design.lin.input_names
-        self.state_names = design.lin.state_names
+        self.state_names = design.designed_on.state_names
+        self.actuators = design.actuators
 
     def structure(self) -> tuple:
         return ("lqr", self.input_names, self.design.K.shape)
 
     def parameters(self) -> np.ndarray:
         design = self.design
-        return np.concatenate([design.K.ravel(order="F"), design.lin.state, design.lin.inputs, design.low, design.high])
+        return np.concatenate([design.K.ravel(order="F"), design.designed_on.state, design.lin.inputs, design.low, design.high])
 
     def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
         m, n = self.design.K.shape
@@ -344,7 +392,8 @@ class SampledLQRController(SampledController):
     def __init__(self, design: LQRDesign):
         self.design = design
         self.input_names = design.lin.input_names
-        self.state_names = design.lin.state_names
+        self.state_names = design.designed_on.state_names
+        self.actuators = design.actuators
         self.sample_time = float(design.sample_time)  # type: ignore[arg-type]
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:

@@ -289,6 +289,10 @@ def wrapped_sensors(
     checks.instance(controller, "controller", SampledController, "a SampledController (e.g. lqr(..., sample_time=T) or mpc(...))")
     if isinstance(controller, MeasuredController):
         raise InputError("controller", "already measures its sensors: wrap a controller that computes from the state")
+    if controller.actuators is not None:
+        raise InputError(
+            "controller", "reads its actuators' states, which this filter does not estimate: design it without actuators="
+        )
     sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
     sensors, periods, delays = sampled_sensors(sensors, sample_time)
     inputs = checks.names(controller.input_names, "controller.input_names", lin.input_names, what="input")

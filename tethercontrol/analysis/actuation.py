@@ -1,27 +1,20 @@
 """A state feedback closed through its actuators' lags (docs/sensors.md, "Actuators").
 
-Each :class:`~tethercontrol.system.actuator_declarations.Actuator` puts a first-order lag between a
-commanded input u_c and the force u the plant sees, du' = omega (du_c - du), omega its bandwidth
-[rad/s]. Around the Eq. (31) model dx' = A dx + B du with the feedback du_c = -K dx (deviations from
-the operating point), the closed loop in x and the lagged inputs' u is
+Each :class:`~tethercontrol.system.actuator_declarations.Actuator` is a linear element from a
+commanded input u_c to the force u the plant sees, xi' = F xi + G du_c, du = H xi
+(``actuator_states.element``: a lag, a second-order element for an acceleration limit, the
+first-order Pade state of a latency, e^(-s L) ~ (1 - s L / 2) / (1 + s L / 2), whose phase lag
+2 atan(w L / 2) is the delay's w L to 2 % up to w L = 0.5 and to 7.3 % at w L = 1). Around the
+Eq. (31) model dx' = A dx + B du with a feedback du_c = -K dx designed without them (deviations from
+the operating point), the loop is
 
-    d/dt [dx; du_l] = [[A - B_d K_d, B_l], [-W K_l, -W]] [dx; du_l]
+    d/dt [dx; xi] = [[A - B_d K_d, B_l H], [-G K_l, F]] [dx; xi]
 
-(subscript l: the lagged inputs' columns of B and rows of K; d: the others; W = diag(omega)).
-
-In general each actuator is a linear element from its command to its force, xi' = F xi + G du_c,
-du = H xi, and the loop is
-
-    d/dt [dx; xi] = [[A - B_d K_d, B_l H], [-G K_l, F]] [dx; xi].
-
-The lag is
-F = -omega, G = omega, H = 1. An acceleration limit adds the force's rate r (``sim/actuation.py``):
-w' = r, r' = k (omega (y - w) - r), k = RATE_LOOP omega, its limit left out (it is not linear). A
-latency L puts the first-order Pade approximation e^(-s L) ~ (1 - s L / 2) / (1 + s L / 2) before the
-lag: p' = (2 / L) (du_c - p), y = 2 p - du_c (one state more; its phase lag 2 atan(w L / 2) is the
-delay's w L to 2 % up to w L = 0.5 and to 7.3 % at w L = 1). Rate limits and impulse bits are left out.
-``actuated_loop(lin, K, actuators)`` gives its eigenvalues beside those of A - B K, and every design
-pole faster than the bandwidth of an actuator the design commands. Units: s, rad/s, SI states.
+(subscript l: the lagged inputs' columns of B and rows of K; d: the others), i.e. the model with
+actuator states (``actuator_states.augmented``) under the gain [K, 0]. Rate limits and impulse bits
+are left out. ``actuated_loop(lin, K, actuators)`` gives its eigenvalues beside those of A - B K, and
+every design pole faster than the bandwidth of an actuator the design commands. Units: s, rad/s, SI
+states.
 """
 
 from __future__ import annotations
@@ -30,11 +23,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg
 
+from tethercontrol.analysis.actuator_states import augmented
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.errors import InputError
-from tethercontrol.system.actuator_declarations import RATE_LOOP, Actuator, checked_actuators
+from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 
 
 @dataclass(frozen=True)
@@ -164,38 +157,9 @@ def actuated_loop(lin: LinearModel, gain: np.ndarray, actuators: Sequence[Actuat
     if gain.shape != (m, n):
         raise InputError("gain", f"must be inputs x states, {m} x {n} for this model (got {gain.shape})")
     chosen = checked_actuators(actuators, lin.input_names, "design")
-    rows = [lin.input_names.index(a.input) for a in chosen]
-    direct = [k for k in range(m) if k not in rows]
-    F, G, H = element(chosen)
-    closed = np.block(
-        [
-            [lin.A - lin.B[:, direct] @ gain[direct], lin.B[:, rows] @ H],
-            [-G @ gain[rows], F],
-        ]
-    )
+    a_a, b_a = augmented(lin, chosen)
+    closed = a_a - b_a @ np.hstack([gain, np.zeros((m, a_a.shape[0] - n))])  # the actuator states unread
     design_poles = np.linalg.eigvals(lin.A - lin.B @ gain)
     fastest = design_poles[np.argmax(np.abs(design_poles))]
     beyond = tuple((a.input, a.bandwidth, complex(fastest)) for a in chosen if abs(fastest) > a.bandwidth)
     return ActuatorCheck(tuple(chosen), design_poles, np.linalg.eigvals(closed), lin.orbital_rate, beyond)
-
-
-def element(actuators: Sequence[Actuator]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(F, G, H) of the actuators' linear elements side by side, xi' = F xi + G du_c, du = H xi
-    (module docstring): per actuator its force, then its rate (an acceleration limit), then its
-    Pade state (a latency)."""
-    blocks = []
-    for a in actuators:
-        omega, lag = a.bandwidth, a.latency
-        if a.acceleration_limit is None:  # w' = omega (y - w)
-            f, g, h = np.array([[-omega]]), np.array([[omega]]), np.array([[1.0]])
-        else:  # w' = r, r' = k (omega (y - w) - r)
-            k = RATE_LOOP * omega
-            f, g, h = np.array([[0.0, 1.0], [-k * omega, -k]]), np.array([[0.0], [k * omega]]), np.array([[1.0, 0.0]])
-        if lag > 0.0:  # y = 2 p - du_c, p' = (2 / L) (du_c - p): the element sees y
-            f = np.block([[f, 2.0 * g], [np.zeros((1, f.shape[0])), np.array([[-2.0 / lag]])]])
-            g = np.vstack([-g, [[2.0 / lag]]])
-            h = np.hstack([h, [[0.0]]])
-        blocks.append((f, g, h))
-    if not blocks:
-        return np.zeros((0, 0)), np.zeros((0, 0)), np.zeros((0, 0))
-    return tuple(scipy.linalg.block_diag(*parts) for parts in zip(*blocks, strict=True))  # type: ignore[return-value]

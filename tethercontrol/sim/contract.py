@@ -20,6 +20,7 @@ import casadi as ca
 import numpy as np
 
 from tethercontrol import checks
+from tethercontrol.analysis.actuator_states import actuator_state_names
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
 from tethercontrol.renamed import renamed, warn_renamed
@@ -33,6 +34,10 @@ class NamedInputs:
 
     input_names: tuple[str, ...] = ()
     inputs = renamed("inputs", "input_names", settable=True)
+    # The actuators whose states the law reads (a design on the model with actuator states): the
+    # simulator then gives it x = [q; q'; forces; rates] (sim/actuation.py's order) and runs only with
+    # these actuators. None: it reads [q; q'].
+    actuators: tuple | None = None
 
     def __init_subclass__(cls, **kwargs) -> None:
         super().__init_subclass__(**kwargs)
@@ -64,8 +69,9 @@ class ContinuousController(NamedInputs):
         return (type(self).__name__, id(self))
 
     def law(self, model: Model, x: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
-        """The absolute values of ``input_names`` [N] (a column of ``len(input_names)``) at state x = [q; q'],
-        time t [s] and parameters p (``parameters()``)."""
+        """The absolute values of ``input_names`` [N] (a column of ``len(input_names)``) at state x = [q; q']
+        (then the actuators' forces and rates where ``actuators`` is set), time t [s] and parameters p
+        (``parameters()``)."""
         raise NotImplementedError
 
 
@@ -86,7 +92,8 @@ class SampledController(NamedInputs):
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
         """The absolute values [N] of ``input_names``, in that order, at time ``t`` [s] and state
-        x = [q; qdot] (model order, SI); held until the next sample."""
+        x = [q; qdot] (model order, SI; then the actuators' forces and rates where ``actuators`` is
+        set); held until the next sample."""
         raise NotImplementedError
 
 
@@ -127,9 +134,10 @@ def controlled_rows(model: Model, controller: ContinuousController | SampledCont
     return tuple(model.input_names.index(name) for name in names)
 
 
-def check_controller(model: Model, controller) -> None:
+def check_controller(model: Model, controller, actuators: tuple = ()) -> None:
     """Refuse, before any work, a controller that is not one, that sets inputs the model does not
-    have, that was designed on a model with other states, or whose sample time is not positive."""
+    have, that was designed on a model with other states, that reads the states of other actuators
+    than the run's ``actuators``, or whose sample time is not positive."""
     if controller is None:
         return
     checks.instance(
@@ -137,8 +145,16 @@ def check_controller(model: Model, controller) -> None:
         "a ContinuousController or a SampledController (e.g. from tethercontrol.controllers)",
     )  # fmt: skip
     controlled_rows(model, controller)
+    read = controller.actuators
+    if read is not None and tuple(read) != tuple(actuators):
+        raise InputError(
+            "actuators",
+            f"the controller reads the states of the actuators it was designed on ({', '.join(a.input for a in read)}); "
+            f"this run has {', '.join(a.input for a in actuators) or 'none'}: give tc.simulate actuators=controller.actuators",
+        )
+    expected = model.state_names if read is None else (*model.state_names, *actuator_state_names(read))
     designed = controller.state_names
-    if designed is not None and tuple(designed) != model.state_names:
+    if designed is not None and tuple(designed) != expected:
         raise InputError(
             "controller",
             f"designed on a model with {len(designed)} states ({', '.join(designed[:4])}, ...), not this "

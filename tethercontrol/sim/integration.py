@@ -68,7 +68,11 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
 
     def commanded_function() -> ca.Function:
         x, t, p_c, u = ca.SX.sym("x", states), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
-        law = ca.SX(0, 1) if controller is None else controller.law(model, x[: 2 * n], t, p_c)
+        law = (
+            ca.SX(0, 1)
+            if controller is None
+            else controller.law(model, x if controller.actuators is not None else x[: 2 * n], t, p_c)
+        )
         if law.shape != (len(rows), 1):
             raise ValueError(
                 f"controller.law: must return {len(rows)} inputs, one per controller.input_names (got shape {law.shape})"

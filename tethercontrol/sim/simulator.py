@@ -226,7 +226,7 @@ def simulate(
     model = model_of(system)
     system = model.system
     actuators = checked_actuators(system.actuators if actuators is None else actuators, model.input_names, "model")
-    check_controller(model, controller)
+    check_controller(model, controller, actuators)
     check_latencies(controller, duration)
     setup = _setup(model, initial, inputs, damped)
     continuous = controller if isinstance(controller, ContinuousController) else None
@@ -255,6 +255,7 @@ def simulate(
     x = np.concatenate([setup.x0, setup.inputs[list(dae.lagged)], np.zeros(len(dae.limited))])  # actuators at rest
     u_held = u_plant = setup.inputs.copy()  # the controller's held inputs, and what the actuators receive
     plant = slice(0, 2 * model.n_q)  # x = [q; v] of the plant, before the actuators' forces
+    seen = slice(None) if sampled is not None and sampled.actuators is not None else plant  # what the controller reads
     record = Recorder(model, integ, readings, len(outputs))
 
     def sample(t: float) -> None:
@@ -265,7 +266,7 @@ def simulate(
             readings.read(t, x[plant], integ.applied(x, t, u_plant))  # type: ignore[union-attr]
         if t in sample_set:
             u_held = setup.inputs.copy()
-            u_held[sampled_rows] = checked_input(sampled, t, x[plant], readings.at_sample(t) if readings else None)  # type: ignore[arg-type]
+            u_held[sampled_rows] = checked_input(sampled, t, x[seen], readings.at_sample(t) if readings else None)  # type: ignore[arg-type]
             record.estimated(t, sampled)
             delivery.issue(t, u_held)
         u_plant = delivery.at(t, u_held)
