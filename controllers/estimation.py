@@ -107,7 +107,7 @@ def _noisy_sensors(sensors: object) -> tuple[Sensor, ...]:
         raise InputError("sensors", f"must be a non-empty list of tc.Sensor objects (got {sensors!r:.80})")
     for k, sensor in enumerate(sensors):
         checks.instance(sensor, f"sensors[{k}]", Sensor, "a tc.Sensor with noise and sample_period")
-        if sensor.noise <= 0.0:
+        if sensor.noise <= 0.0 and not sensor.noise_density and not sensor.quantization:
             raise InputError(f"sensors[{k}].noise", "must be > 0 for a Kalman filter (R must be positive definite)")
     return tuple(sensors)
 
@@ -244,7 +244,7 @@ def lqg(
     if blind:
         raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
     w = process_noise(lin, noise)
-    r = np.diag([s.noise**2 * sample_time for s in sensors])
+    r = np.diag([s.variance(sample_time) * sample_time for s in sensors])
     n = lin.model.n_q
     g = np.vstack([np.zeros((n, n)), np.eye(n)])
     gain, covariance, _ = control.lqe(measured.A, g, measured.C, w, r)

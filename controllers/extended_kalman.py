@@ -167,7 +167,7 @@ def with_ekf(
     """
     sample_time, sensors, measured, periods, delays = wrapped_sensors(controller, lin, sensors)
     q_d = held_process_noise(measured, noise, sample_time)
-    r_d = np.diag([s.noise**2 for s in sensors])
+    r_d = np.diag([s.variance(sample_time) for s in sensors])
     design = EKFDesign(
         measured,
         sensors,

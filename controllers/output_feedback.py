@@ -27,6 +27,14 @@ disturbance on every coordinate (``estimation.default_process_noise``, overridde
 integrated over the hold (Van Loan). Refused (InputError): a controller that is not sampled, a
 sensor without noise or whose period or latency is not a whole number of sample times, and sensors
 that do not see a mode that is not asymptotically stable (naming ``sensors`` and the modes).
+
+Biases: a sensor with a ``bias_walk`` s_b [unit/sqrt(s)] has its bias b estimated as a state of the
+filter, a random walk b_k+1 = b_k + w_b (variance s_b^2 T per sample), read as y = h(x) + b: the
+model's state becomes [x; b] (then its past copies for latencies) and the filter is the periodic one
+of that model. A bias the readings cannot tell from the plant's state (the pair is not detectable at
+the walk's eigenvalue 1, e.g. a constant offset of a reading the plant holds still) is refused,
+naming the sensors. The readings' variance is ``Sensor.variance`` (the white noise of its density or
+deviation, plus a quantization step's q^2 / 12).
 """
 
 from __future__ import annotations
@@ -74,8 +82,10 @@ class EstimatorDesign:
         Each sensor's period and latency in samples (1 and 0 without rates or latencies).
     filter : PeriodicFilter or None
         The (augmented, periodic) filter: its matrices, P[j] and K_f[j] for every phase j of the
-        hyper-period (None: the one-phase filter of P and K_f, every sensor every sample, none late;
-        the controller fills it in).
+        hyper-period (None: the one-phase filter of P and K_f, every sensor every sample, none late,
+        no bias estimated; the controller fills it in).
+    biased : tuple of int
+        The sensors (indices into ``sensors``) whose biases the filter estimates (module docstring).
     """
 
     lin: LinearModel
@@ -91,6 +101,7 @@ class EstimatorDesign:
     periods: tuple[int, ...] = ()
     delays: tuple[int, ...] = ()
     filter: PeriodicFilter | None = field(default=None, repr=False)
+    biased: tuple[int, ...] = ()
 
     def error_matrix(self) -> np.ndarray:
         """The estimation error from one prediction to the next, e-_k+1 = A_d (I - K_f C) e-_k (stable:
@@ -101,9 +112,9 @@ class EstimatorDesign:
         return self.filter.error_matrix()
 
     def filter_state_names(self) -> list[str]:
-        """The rows of P and K_f: the state names, then, with latencies, each past block's as
-        ``"<state>[k-d]"``."""
-        names = list(self.lin.state_names)
+        """The rows of P and K_f: the state names, then each estimated bias's ``"bias_<sensor>"``,
+        then, with latencies, each past block's as ``"<state>[k-d]"``."""
+        names = list(self.lin.state_names) + [f"bias_{self.sensors[i].name}" for i in self.biased]
         extra = max(self.delays, default=0)
         return names + [f"{name}[k-{d}]" for d in range(1, extra + 1) for name in names]
 
@@ -333,22 +344,48 @@ def with_estimator(
     sample_time, sensors, measured, periods, delays = wrapped_sensors(controller, lin, sensors)
     a_d, b_d = zero_order_hold(measured.A, measured.B, sample_time)
     q_d = held_process_noise(measured, noise, sample_time)
-    r_d = np.diag([s.noise**2 for s in sensors])
-    if max(periods) == 1 and max(delays) == 0:  # the steady-state filter, exactly as without rates
+    r_d = np.diag([s.variance(sample_time) for s in sensors])
+    biased = tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0)
+    if max(periods) == 1 and max(delays) == 0 and not biased:  # the steady-state filter, exactly as before
         p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
         gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
         periodic = None  # EstimatedController makes the one-phase filter of it
     else:
-        periodic = periodic_filter(a_d, b_d, q_d, measured.C, r_d, periods, delays)
+        a_f, b_f, q_f, c_f = with_biases(a_d, b_d, q_d, measured.C, sensors, biased, sample_time)
+        periodic = periodic_filter(a_f, b_f, q_f, c_f, r_d, periods, delays)
         p, gain = periodic.P[0], periodic.K[0]
     y0 = np.array(output_model(lin.model, sensors)(lin.state, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
-    design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0, periods, delays, periodic)
+    design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0, periods, delays, periodic, biased)
     return EstimatedController(controller, design)
+
+
+def with_biases(
+    a_d: np.ndarray, b_d: np.ndarray, q_d: np.ndarray, c: np.ndarray, sensors: Sequence[Sensor], biased: Sequence[int], dt: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The zero-order-hold model and readings (``a_d``, ``b_d``, ``q_d``, ``c``) with the ``biased``
+    sensors' biases as random-walk states (module docstring): [x; b], Q = blkdiag(Q_d, s_b^2 dt).
+    InputError naming ``sensors`` where a bias cannot be told from the state (PBH at eigenvalue 1)."""
+    n, extra = a_d.shape[0], len(biased)
+    if not extra:
+        return a_d, b_d, q_d, c
+    a_f = scipy.linalg.block_diag(a_d, np.eye(extra))
+    q_f = scipy.linalg.block_diag(q_d, np.diag([sensors[i].bias_walk ** 2 * dt for i in biased]))
+    c_f = np.hstack([c, np.eye(len(sensors))[:, list(biased)]])
+    pencil = np.vstack([a_f - np.eye(n + extra), c_f])
+    _, singular, vh = np.linalg.svd(pencil)
+    if singular[-1] <= 1e-10 * singular[0]:  # a direction the readings never see, at eigenvalue 1
+        hidden = [sensors[i].name for k, i in enumerate(biased) if abs(vh[-1, n + k]) > 1e-6]
+        raise InputError(
+            "sensors",
+            f"the biases of {hidden} cannot be told from the state (their offset is one the plant can hold still): "
+            "add a sensor that sees it, or give those sensors bias_walk = 0",
+        )
+    return a_f, np.vstack([b_d, np.zeros((extra, b_d.shape[1]))]), q_f, c_f
 
 
 class EstimatedController(MeasuredController):
     """The wrapped controller fed with the filter's estimate (module docstring); ``estimate`` is the
-    current x^ - x0 [SI]."""
+    current x^ - x0 [SI], ``bias`` the estimated biases of the sensors ``design.biased`` [unit]."""
 
     def __init__(self, controller: SampledController, design: EstimatorDesign):
         if design.filter is None:  # every sensor every sample, none late: the one-phase filter of P, K_f
@@ -379,6 +416,7 @@ class EstimatedController(MeasuredController):
         size = self.design.filter.A.shape[0]
         self._predicted = np.zeros(size)  # z^-, augmented with the past states where sensors are late
         self.estimate = np.zeros(self.design.A_d.shape[0])
+        self.bias = np.zeros(len(self.design.biased))  # of the sensors design.biased [unit]
         # du held before each of the last D + 1 samples: row j before sample k - j (zero before the run)
         self._inputs = np.zeros((max(self.design.delays, default=0) + 1, len(self.input_names)))
 
@@ -394,7 +432,8 @@ class EstimatedController(MeasuredController):
         through = np.einsum("ij,ij->i", lin.D, self._inputs[list(design.delays)])
         innovation = np.asarray(y, float) - design.y0 - through - periodic.C @ self._predicted
         corrected = self._predicted + periodic.K[phase] @ innovation
-        self.estimate = corrected[: design.A_d.shape[0]]
+        n = design.A_d.shape[0]
+        self.estimate, self.bias = corrected[:n], corrected[n : n + len(design.biased)]
         u = np.asarray(self.controller.compute(t, lin.state + self.estimate), float).ravel()
         held = u - lin.inputs
         self._inputs = np.vstack([held, self._inputs[:-1]])

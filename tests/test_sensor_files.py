@@ -23,7 +23,16 @@ SENSORS = (
     Sensor("tension_1_lower", noise=0.05, sample_period=5.0),
     Sensor("reel_length_1", noise=0.1, bias=0.02, latency=0.5),
 )
-FILE_KEYS = {"name": "name", "noise": "noise", "bias": "bias", "sample_period": "sample_time", "latency": "latency"}
+FILE_KEYS = {
+    "name": "name",
+    "noise": "noise",
+    "bias": "bias",
+    "sample_period": "sample_time",
+    "latency": "latency",
+    "bias_walk": "bias_walk",
+    "quantization": "quantization",
+    "noise_density": "noise_density",
+}
 
 
 def _tables(sensors) -> str:

@@ -46,9 +46,15 @@ def info_command(args: argparse.Namespace) -> int:
         print(f"  crawler on body {crawler.body}: tethers {crawler.below} and {crawler.above}, {motion}")
     for sensor in system.sensors:
         period = "continuous" if sensor.sample_period is None else f"{sensor.sample_period:g} s"
+        noise = (
+            f"noise {sensor.noise:g} {sensor.unit}"
+            if sensor.noise_density is None
+            else f"noise density {sensor.noise_density:g} {sensor.unit}/sqrt(Hz)"
+        )
+        extra = f", bias walk {sensor.bias_walk:g} {sensor.unit}/sqrt(s)" if sensor.bias_walk else ""
+        extra += f", quantization {sensor.quantization:g} {sensor.unit}" if sensor.quantization else ""
         print(
-            f"  sensor {sensor.name}: noise {sensor.noise:g} {sensor.unit}, bias {sensor.bias:g} {sensor.unit}, "
-            f"sample time {period}, latency {sensor.latency:g} s"
+            f"  sensor {sensor.name}: {noise}, bias {sensor.bias:g} {sensor.unit}{extra}, sample time {period}, latency {sensor.latency:g} s"
         )
     for a in system.actuators:
         print(f"  actuator on {a.input}: bandwidth {a.bandwidth:g} rad/s" + "".join(f", {text}" for text in a.limits()))

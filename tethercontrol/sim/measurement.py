@@ -1,9 +1,12 @@
 """The readings a :class:`~tethercontrol.sim.contract.MeasuredController` is given: each sensor's
 output h(x, u, t) of the model (``analysis.sensors.output_model``) plus its bias and white noise of
-its standard deviation, read ``latency`` s before the sample that uses it.
+its standard deviation (``Sensor.deviation``), rounded to its ``quantization``, read ``latency`` s
+before the sample that uses it. A sensor's bias walks (``bias_walk``): at each reading instant it
+has moved by bias_walk sqrt(dt) N(0, 1) since the run's previous one, dt apart.
 
 The noise comes from one numpy Generator per run, seeded by ``tc.simulate(..., seed=)``, drawn once
-per reading instant for all sensors in their order, so a run is reproduced by its seed. Readings are
+per reading instant for all sensors in their order, so a run is reproduced by its seed; the bias
+walks from a second one (seeded by [seed, 1]), so that a walk leaves the white noise as it was. Readings are
 taken at the samples and, for sensors with a latency, at every sample time minus that latency (the
 simulator restarts the integrator there); a sample earlier than a latency after t = 0 gets the
 reading at t = 0 (the plant at rest in its initial state before the run).
@@ -34,7 +37,11 @@ class Readings:
         self.sensor_names = tuple(s.name for s in self.sensors)
         self._h = output_model(model, self.sensors, jacobians=False)
         self._bias = np.array([s.bias for s in self.sensors])
-        self._sigma = np.array([s.noise for s in self.sensors])
+        self._sigma = np.array([s.deviation(sample_time) for s in self.sensors])
+        self._walk = np.array([s.bias_walk for s in self.sensors])
+        self._step = np.array([s.quantization for s in self.sensors])
+        self._walked = np.random.default_rng([seed, 1]) if self._walk.any() else None
+        self._last = 0.0  # the latest reading instant [s]
         self._latency = np.array([s.latency for s in self.sensors])
         self._damping = damping
         self._rng = np.random.default_rng(seed)
@@ -60,7 +67,12 @@ class Readings:
     def read(self, t: float, x: np.ndarray, u: np.ndarray) -> None:
         """Take the readings at time ``t`` [s] of state ``x`` under the applied inputs ``u`` [N]."""
         y = np.array(self._h(x, u, t, self._damping)).ravel()
+        if self._walked is not None:  # readings come in time order; t = 0 is read first
+            self._bias = self._bias + self._walk * np.sqrt(t - self._last) * self._walked.standard_normal(y.size)
+            self._last = float(t)
         y = y + self._bias + self._sigma * self._rng.standard_normal(y.size)
+        rounded = self._step > 0.0
+        y[rounded] = self._step[rounded] * np.round(y[rounded] / self._step[rounded])
         self._taken[float(t)] = y
         # history: the latest reading each sensor has taken (a sensor not due here keeps its last)
         due = self._due.get(float(t), np.zeros(y.size, bool)) if self._due else np.ones(y.size, bool)

@@ -15,7 +15,7 @@ it (``metrics.py``). Registered scenarios (``SCENARIOS``):
 * ``lqg`` -- closed loop through the system's ``[[sensors]]`` (``tc.controllers.lqg``: LQR and a
   Kalman filter at the run's parameters and sensor noise), the noise drawn from the run's seed; the
   options of ``lqr``. Sensor values are dispersions by path: ``sensors[k].noise``, ``.bias``,
-  ``.latency``.
+  ``.latency``, ``.noise_density``, ``.bias_walk``, ``.quantization``.
 
 Add a scenario with :func:`register_scenario`; its functions must be importable by the workers
 (module-level functions of an installed module), since each worker looks nothing up by name.

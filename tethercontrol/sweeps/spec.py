@@ -259,16 +259,18 @@ def _spec(data: dict, source: str, digest: str, base: Path) -> SweepSpec:
     )
 
 
-SENSOR_PATH = re.compile(r"^sensors\[(\d+)\]\.(noise|bias|latency)$")
+SENSOR_PATH = re.compile(r"^sensors\[(\d+)\]\.(noise|bias|latency|noise_density|bias_walk|quantization)$")
 
 
 def sensor_field(path: str, system: TetheredSystem) -> tuple[int, str]:
-    """(0-based index into ``system.sensors``, field) that the path ``sensors[k].noise|bias|latency``
-    (k 1-based, a sensor the system file declares) sets; SystemDefinitionError naming ``path`` otherwise."""
+    """(0-based index into ``system.sensors``, field) that the path ``sensors[k].<field>`` sets (k 1-based,
+    a sensor the system file declares; the field noise, bias, latency, noise_density, bias_walk or
+    quantization); SystemDefinitionError naming ``path`` otherwise."""
     match = SENSOR_PATH.match(path)
     if match is None:
         raise SystemDefinitionError(
-            path, "not a sensor value: sensors[k].noise, sensors[k].bias or sensors[k].latency (k 1-based)"
+            path,
+            "not a sensor value: sensors[k].noise, .bias, .latency, .noise_density, .bias_walk or .quantization (k 1-based)",
         )
     k = int(match.group(1))
     if not 1 <= k <= len(system.sensors):

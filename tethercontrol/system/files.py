@@ -60,7 +60,10 @@ PERTURBATION_KEYS = {"j2", "atmosphere"}
 ATMOSPHERE_KEYS = {"density", "altitude", "scale_height", "table", "altitudes", "densities", "rotating", "rotation_rate"}
 # a [[sensors]] key -> the Sensor field it sets
 ACTUATOR_KEYS = {"input", "bandwidth", "rate_limit", "acceleration_limit", "latency", "impulse_bit"}
-SENSOR_KEYS = {"name": "name", "noise": "noise", "bias": "bias", "sample_time": "sample_period", "latency": "latency"}
+SENSOR_KEYS = {
+    "name": "name", "noise": "noise", "bias": "bias", "sample_time": "sample_period", "latency": "latency",
+    "noise_density": "noise_density", "bias_walk": "bias_walk", "quantization": "quantization",
+}  # fmt: skip
 
 
 class ConfigError(SystemDefinitionError):
@@ -247,7 +250,8 @@ def _crawler(system: TetheredSystem, raw: dict, where: str, raw_tethers: list[di
 
 
 def _sensor(raw: dict, where: str, system: TetheredSystem) -> Sensor:
-    """The :class:`Sensor` of a ``[[sensors]]`` table (name, and noise, bias, sample_time, latency)."""
+    """The :class:`Sensor` of a ``[[sensors]]`` table (name, and noise, bias, sample_time, latency,
+    noise_density, bias_walk, quantization)."""
     _check_keys(raw, set(SENSOR_KEYS), where)
     if "name" not in raw:
         raise SystemDefinitionError(f"{where}.name", "required (a sensor name such as 'tension_1_lower')")

@@ -1,5 +1,6 @@
 """What a system says it measures: :class:`Sensor` declarations (an output's name and the measurement
-chain: noise, bias, sample period, latency) and the names a system offers, checked from its bodies and
+chain: noise or its spectral density, bias and its random walk, quantization, sample period,
+latency) and the names a system offers, checked from its bodies and
 tethers alone, without a model (docs/sensors.md).
 
 Names: ``tension_j_lower|upper`` [N], ``reel_length_j`` [m] and ``reel_rate_j`` [m/s] (tether j's
@@ -62,6 +63,16 @@ class Sensor:
     latency : float
         Delay between the physical value and its reading [s]; >= 0 (the sampled filters want a
         whole multiple of the controller's sample time).
+    noise_density : float or None
+        The white noise as a spectral density [unit/sqrt(Hz)] instead of ``noise`` (not both): each
+        reading's standard deviation is noise_density / sqrt(T), T its time between readings
+        (:meth:`deviation`). None: ``noise`` gives it.
+    bias_walk : float
+        The bias's random walk [unit/sqrt(s)]: between two readings dt apart it changes by
+        bias_walk sqrt(dt) N(0, 1), starting from ``bias``; >= 0. A filter estimates the bias of every
+        sensor that has one (``tc.controllers.with_estimator``).
+    quantization : float
+        The reading's resolution [unit]: each reading is rounded to a multiple of it; 0: none.
     """
 
     name: str
@@ -69,6 +80,9 @@ class Sensor:
     bias: float = 0.0
     sample_period: float | None = None
     latency: float = 0.0
+    noise_density: float | None = None
+    bias_walk: float = 0.0
+    quantization: float = 0.0
 
     def __post_init__(self):
         if not isinstance(self.name, str) or parse_sensor_name(self.name) is None:
@@ -78,6 +92,25 @@ class Sensor:
         if self.sample_period is not None:
             object.__setattr__(self, "sample_period", checks.positive_number(self.sample_period, "sample_period"))
         object.__setattr__(self, "latency", checks.non_negative_number(self.latency, "latency"))
+        if self.noise_density is not None:
+            object.__setattr__(self, "noise_density", checks.non_negative_number(self.noise_density, "noise_density"))
+            if self.noise > 0.0:
+                raise InputError("noise_density", f"give noise or noise_density, not both (noise = {self.noise:g})")
+        object.__setattr__(self, "bias_walk", checks.non_negative_number(self.bias_walk, "bias_walk"))
+        object.__setattr__(self, "quantization", checks.non_negative_number(self.quantization, "quantization"))
+
+    def deviation(self, sample_time: float) -> float:
+        """The standard deviation of one reading's white noise [unit]: ``noise``, or
+        noise_density / sqrt(T) with T the sensor's ``sample_period`` (unset: ``sample_time`` [s], the
+        controller's)."""
+        if self.noise_density is None:
+            return self.noise
+        return self.noise_density / (self.sample_period or sample_time) ** 0.5
+
+    def variance(self, sample_time: float) -> float:
+        """What a filter takes as one reading's error variance [unit^2]: :meth:`deviation` squared plus
+        the quantization's q^2 / 12 (a rounding error uniform over one step)."""
+        return self.deviation(sample_time) ** 2 + self.quantization**2 / 12.0
 
     @property
     def unit(self) -> str:
