@@ -24,6 +24,7 @@ Every family is built the same way: from the linear model or the system, the ``i
     tc.controllers.lqg(lin, inputs, sensors, weights=..., noise=..., limits=...)       # estimation.py
     tc.controllers.with_estimator(sampled_controller, lin, sensors, noise=...)         # output_feedback.py
     tc.controllers.with_ekf(sampled_controller, lin, sensors, noise=...)               # extended_kalman.py
+    tc.controllers.sampled(continuous_controller, model, sample_time)                 # held.py
 
 The first four return controllers for ``tc.simulate(..., controller=...)``, and so do
 ``transfer_lqr`` (simulate its ``controller.model``, the crawler driven) and ``periodic_lqr``, which designs about a periodic solution on an elliptic orbit
@@ -79,6 +80,8 @@ _EXPORTS = {
     "with_ekf": "extended_kalman",
     "EKFDesign": "extended_kalman",
     "ExtendedKalmanController": "extended_kalman",
+    "sampled": "held",
+    "HeldLaw": "held",
 }
 
 
