@@ -12,6 +12,7 @@ import pytest
 import scipy.linalg
 
 import tethercontrol as tc
+from tethercontrol.cli import main
 from tethercontrol.errors import InputError
 
 from .test_lqg import INPUTS
@@ -178,3 +179,34 @@ def test_what_a_design_on_actuator_states_refuses(rigid):
     sensors = [tc.Sensor("los_theta_1", noise=1e-4), tc.Sensor("los_phi_1", noise=1e-4), tc.Sensor("reel_length_1", noise=0.1)]
     with pytest.raises(InputError, match=r"^controller: reads its actuators' states"):
         tc.controllers.with_estimator(sampled, lin, sensors)
+
+
+@pytest.mark.slow
+def test_the_tecs_design_on_slow_reels_states_runs_where_the_plain_one_goes_slack(capsys, tmp_path):
+    """TECS, the design command's inputs, every reel behind a 0.05 rad/s lag: the default design
+    through them has a pole at +11.6 Omega (``actuator_check``), and over two orbits tether 1 goes
+    slack at 410 s (measured; not run here: 44 s). Designed on the reels' states
+    (``--actuator-states``), the loop is stable (largest real part -1.0e-5 Omega, the default
+    design's weakest elastic mode) and, over 600 s here, runs; over two orbits (measured) it settles
+    theta_1 in 3824 s against the ideal reels' 3818 s. Bounds: the printed largest real part < 0 and
+    the run completed."""
+    system = tc.presets.tecs_reeled()
+    reels = [tc.Actuator(f"tension_{j}", 0.05) for j in (1, 2, 3)]
+    inputs = [f"tension_{j}" for j in (1, 2, 3)] + [f"thrust_{i}_{a}" for i in (1, 4) for a in "xyz"]
+    study = tc.design_lqr(system, inputs, actuators=reels, actuator_states=True)
+    assert study.actuator_check is None and study.controller.actuators == tuple(reels)
+    assert np.linalg.eigvals(study.design.closed_loop_matrix).real.max() < 0.0
+    flags = [item for j in (1, 2, 3) for item in ("--actuator", f"tension_{j}=0.05")]
+    code = main(["design", *flags, "--actuator-states", "--duration", "600", "--no-progress", "--out", str(tmp_path)])
+    out = capsys.readouterr().out
+    assert code == 0, out
+    line = next(line for line in out.splitlines() if line.startswith("LQR closed loop on the actuator states"))
+    assert float(line.split("largest real part ")[1].split()[0]) < 0.0
+    assert "\nLQR: completed" in out
+
+
+def test_design_on_actuator_states_needs_actuators(capsys):
+    with pytest.raises(InputError, match=r"^actuator_states: the system declares no actuators"):
+        tc.design_lqr(tc.presets.retrieval_two_body(), INPUTS, actuators=(), actuator_states=True)
+    assert main(["design", "--actuator-states", "--no-progress"]) == 2
+    assert "--actuator-states: the system declares no actuators and none were given" in capsys.readouterr().err

@@ -23,6 +23,7 @@ from tethercontrol.analysis.linear import LinearModel, linearize
 from tethercontrol.controllers.analysis import ClosedLoopComparison
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import LQRController, LQRDesign, SampledLQRController, lqr
+from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.sim.result import SimulationError, SimulationResult
 from tethercontrol.sim.simulator import simulate
@@ -52,7 +53,7 @@ class LQRStudy:
         The actuators (``tc.Actuator``) the LQR run integrates between its commands and the plant.
     actuator_check
         The design closed through the actuators' lags (``LQRDesign.actuator_check``); None when none
-        were declared or the design is sampled.
+        were declared, the design is sampled or it is on the actuators' states.
     """
 
     model: Model
@@ -77,8 +78,10 @@ class LQRStudy:
 
     @property
     def comparison(self) -> ClosedLoopComparison:
-        """The runs side by side with the design's open- and closed-loop modes."""
-        return ClosedLoopComparison(self.runs, self.design.modes, self.design.closed_loop_modes())
+        """The runs side by side with the design's open- and closed-loop modes (a design on actuator
+        states has no closed-loop modal table: its loop's poles are ``design.closed_loop_matrix``'s)."""
+        closed = None if self.design.actuated is not None else self.design.closed_loop_modes()
+        return ClosedLoopComparison(self.runs, self.design.modes, closed)
 
     def run(
         self, duration: float, *, compare: bool = True, keep_failed: bool = False, progress: bool = False, **simulate_options: Any
@@ -135,6 +138,7 @@ def design_lqr(
     keep_failed: bool = False,
     progress: bool = False,
     actuators: Sequence[Actuator] | None = None,
+    actuator_states: bool = False,
     **simulate_options: Any,
 ) -> LQRStudy:
     """Design an LQR at the stationkeeping equilibrium and close it in the nonlinear model.
@@ -162,6 +166,10 @@ def design_lqr(
         (``tc.simulate(..., actuators=)``, which holds latencies and impulse bits for a sampled design
         only and refuses them, naming ``actuators[k].latency``, under a continuous one). Default
         (None): the system's declared ``actuators``; ``()``: none.
+    actuator_states
+        Design on the model with the actuators' states (``tc.controllers.lqr(..., actuators=)``)
+        instead of checking a design made without them: the loop through them is then the design's
+        own (no ``actuator_check``; ``design.closed_loop_matrix``).
     **simulate_options
         Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ...).
 
@@ -177,12 +185,16 @@ def design_lqr(
     SimulationError
         A run that stops early, unless ``keep_failed``.
     """
+    checks.boolean(actuator_states, "actuator_states")
     model = model_of(system)
+    actuators = checked_actuators(model.system.actuators if actuators is None else actuators, model.input_names, "model")
+    if actuator_states and not actuators:
+        raise InputError("actuator_states", "the system declares no actuators and none were given")
     eq = equilibrium(model)
     lin = linearize(model, eq)
-    controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time)
-    actuators = checked_actuators(model.system.actuators if actuators is None else actuators, model.input_names, "model")
-    check = controller.design.actuator_check(actuators) if actuators and sample_time is None else None
+    on_states = actuators if actuator_states else None
+    controller = lqr(lin, inputs, weights=weights, limits=limits, sample_time=sample_time, actuators=on_states)
+    check = controller.design.actuator_check(actuators) if actuators and sample_time is None and not actuator_states else None
     if check is not None and (check.beyond or not check.stable):
         warnings.warn(f"{model.system.name}: {check.summary()}", RuntimeWarning, stacklevel=2)
     study = LQRStudy(model, eq, lin, controller, actuators=actuators, actuator_check=check)

@@ -202,6 +202,11 @@ def build_parser() -> argparse.ArgumentParser:
         "tension_1=10,rate_limit=50 (repeatable): the design is checked against it and its run integrates it "
         "(default: the file's [[actuators]])",
     )
+    p.add_argument(
+        "--actuator-states",
+        action="store_true",
+        help="design on the model with the actuators' states (their forces fed back) instead of checking the design against them",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     add_sweep_commands(sub)
     return parser

@@ -161,6 +161,18 @@ def _design_inputs(system: TetheredSystem, model: Model) -> list[str]:
     return [n for n in model.input_names if n.startswith("tension_")] + [f"thrust_{i}_{axis}" for i in ends for axis in "xyz"]
 
 
+def _print_actuated_loop(design, orbital_rate: float) -> None:
+    """The poles of a design on actuator states (lambda / Omega_c, damping ratio), by |Im lambda|."""
+    poles = np.linalg.eigvals(design.closed_loop_matrix)
+    poles = sorted(poles[poles.imag >= 0.0], key=lambda p: (abs(p.imag), p.real))
+    actuated = ", ".join(f"{a.input} {a.bandwidth:g} rad/s" for a in design.actuators)
+    print(f"\nLQR closed loop on the actuator states ({actuated}): {len(poles)} poles, largest real part "
+          f"{max(p.real for p in poles) / orbital_rate:.4g} Omega")  # fmt: skip
+    print(f"{'Re/Omega':>14} {'Im/Omega':>14} {'zeta':>9}")
+    for p in poles:
+        print(f"{p.real / orbital_rate:>14.6g} {p.imag / orbital_rate:>14.6g} {-p.real / abs(p) if abs(p) else 0.0:>9.4f}")
+
+
 def design_command(args: argparse.Namespace) -> int:
     import warnings
 
@@ -185,12 +197,15 @@ def design_command(args: argparse.Namespace) -> int:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", RuntimeWarning)  # the actuator check is printed below
-            study = design_lqr(model, inputs, limits, actuators=args.actuator or None)  # none given: the file's
+            # none given: the file's actuators
+            study = design_lqr(model, inputs, limits, actuators=args.actuator or None, actuator_states=args.actuator_states)
     except (KeyError, controllers.NotStabilizableError) as exc:
         raise SystemDefinitionError("--inputs", reason(exc)) from None
     except InputError as exc:
         if exc.field.startswith("actuators") and args.actuator:
             raise SystemDefinitionError("--actuator", exc.reason) from None
+        if exc.field == "actuator_states":
+            raise SystemDefinitionError("--actuator-states", exc.reason + " (give --actuator INPUT=BANDWIDTH)") from None
         raise
     eq, lin, design = study.equilibrium, study.lin, study.design
     print(f"{system.name}: {system.n_bodies} bodies, {model.n_q} DOF, Omega = {lin.orbital_rate:.6e} rad/s")
@@ -202,8 +217,11 @@ def design_command(args: argparse.Namespace) -> int:
     )
     print(f"\nopen-loop modes (reachability for inputs {', '.join(inputs)}):")
     print(design.modes)
-    print("\nLQR closed loop:")
-    print(design.closed_loop_modes())
+    if design.actuated is None:
+        print("\nLQR closed loop:")
+        print(design.closed_loop_modes())
+    else:
+        _print_actuated_loop(design, lin.orbital_rate)
     if study.actuator_check is not None:
         print(
             "\nactuators (the LQR run integrates their lags): "
@@ -220,7 +238,7 @@ def design_command(args: argparse.Namespace) -> int:
         study = study.run(duration, keep_failed=True, progress=not args.no_progress, t_eval=times)
     comparison = study.comparison
     runs = study.runs
-    print("\n" + comparison.modes_table() + "\n\n" + comparison.figures_table())
+    print(("\n" + comparison.modes_table() if comparison.mode_pairs() else "") + "\n\n" + comparison.figures_table())
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     plotting.save(comparison.plot(title=f"{system.name}: librations, open loop vs LQR"), out / "librations.png")
