@@ -21,6 +21,7 @@ The filter, the noise model, the measurement and the measured checks: docs/senso
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -81,24 +82,35 @@ def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[S
     return sensors
 
 
-def sampled_sensors(sensors: object, sample_time: float) -> tuple[tuple[Sensor, ...], tuple[int, ...], tuple[int, ...]]:
+def sampled_sensors(
+    sensors: object, sample_time: float, *, fractional: bool = False
+) -> tuple[tuple[Sensor, ...], tuple[int, ...], tuple[int, ...], tuple[float, ...]]:
     """The sensors of a sampled filter (``with_estimator``, ``with_ekf``), checked (errors name the
     entry): noise > 0, a ``sample_period`` that is unset or a whole multiple m >= 1 of the
-    controller's ``sample_time`` [s], a ``latency`` that is a whole multiple d >= 0 of it.
+    controller's ``sample_time`` T [s], a ``latency`` that is a whole multiple d >= 0 of it, or, where
+    ``fractional``, any latency L >= 0.
 
     Returns
     -------
-    (sensors, periods, delays)
-        The sensors, and each one's m and d in samples: it delivers a fresh reading at the samples
-        k = 0, m, 2m, ..., taken d samples before (``sim.measurement.Readings``).
+    (sensors, periods, delays, offsets)
+        The sensors, and each one's m and d in samples and offset delta [s]: it delivers a fresh
+        reading at the samples k = 0, m, 2m, ..., taken at t_k-d + delta (``sim.measurement.Readings``);
+        d = ceil(L / T) and delta = d T - L in [0, T) (0 for a whole latency).
     """
     sensors = _noisy_sensors(sensors)
-    periods, delays = [], []
+    periods, delays, offsets = [], [], []
     for k, sensor in enumerate(sensors):
         period = sample_time if sensor.sample_period is None else sensor.sample_period
         periods.append(samples_in(period, sample_time, f"sensors[{k}].sample_period", minimum=1))
-        delays.append(samples_in(sensor.latency, sample_time, f"sensors[{k}].latency"))
-    return sensors, tuple(periods), tuple(delays)
+        try:
+            delays.append(samples_in(sensor.latency, sample_time, f"sensors[{k}].latency"))
+            offsets.append(0.0)
+        except InputError:
+            if not fractional:
+                raise
+            delays.append(math.ceil(sensor.latency / sample_time))
+            offsets.append(delays[-1] * sample_time - sensor.latency)
+    return sensors, tuple(periods), tuple(delays), tuple(offsets)
 
 
 def _noisy_sensors(sensors: object) -> tuple[Sensor, ...]:

@@ -165,7 +165,7 @@ def with_ekf(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EKFDesign`,
         ``.controller`` the wrapped controller.
     """
-    sample_time, sensors, measured, periods, delays = wrapped_sensors(controller, lin, sensors)
+    sample_time, sensors, measured, periods, delays, _ = wrapped_sensors(controller, lin, sensors)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.variance(sample_time) for s in sensors])
     design = EKFDesign(

@@ -10,7 +10,7 @@ K_f = P C^T (C P C^T + R)^-1, P the a-priori covariance of the discrete Riccati 
 zero-order-hold Eq. (31) model), lets the wrapped controller compute its inputs from the estimate,
 and predicts the next sample's state with them.
 
-Sensor rates and latencies (each a whole number of samples, ``estimation.sampled_sensors``): a sensor
+Sensor rates (each a whole number of samples) and latencies (``estimation.sampled_sensors``): a sensor
 of period m T gives a fresh reading at the samples k = 0, m, 2m, ... only (the simulator repeats it in
 between), so the filter corrects at sample k with the sensors whose m divides k; the gain is then
 periodic over the hyper-period M = lcm(m_i) samples: K_f[k mod M] from the periodic a-priori
@@ -19,13 +19,16 @@ one hyper-period (correlated process and measurement noise, scipy's ``s=``) and 
 follow by the recursion (:func:`periodic_filter`). A latency of d samples is modelled by augmenting the
 state with the d past states, z_k = [x_k; x_k-1; ...; x_k-D] (D the largest delay), so the reading
 h(x_k-d) is a row of the augmented C: the filter is then exactly the Kalman filter of the delayed
-measurement (a fixed-lag smoother of the past states), at no more cost than a larger state.
-Without rates or latencies (every period T or unset, no latency) M = 1, D = 0 and the filter is the
+measurement (a fixed-lag smoother of the past states), at no more cost than a larger state. A latency
+L that is not a whole number of samples, d T - delta with d = ceil(L / T), reads x(t_k-d + delta) =
+Phi(delta) x_k-d + Gamma(delta) u_k-d under the input held from sample k - d: the row C Phi(delta)
+in block d and a feedthrough C Gamma(delta) + D of that input (:func:`read_between`); the process
+noise over those delta seconds is left out of the reading (it is in the next state's). Without rates or latencies (every period T or unset, no latency) M = 1, D = 0 and the filter is the
 steady-state one, computed as before.
 Noise: R = diag(sigma_i^2), each reading's variance; the process noise is the LQG's acceleration
 disturbance on every coordinate (``estimation.default_process_noise``, overridden by ``noise``),
 integrated over the hold (Van Loan). Refused (InputError): a controller that is not sampled, a
-sensor without noise or whose period or latency is not a whole number of sample times, and sensors
+sensor without noise or whose period is not a whole number of sample times, and sensors
 that do not see a mode that is not asymptotically stable (naming ``sensors`` and the modes).
 
 Biases: a sensor with a ``bias_walk`` s_b [unit/sqrt(s)] has its bias b estimated as a state of the
@@ -86,6 +89,9 @@ class EstimatorDesign:
         no bias estimated; the controller fills it in).
     biased : tuple of int
         The sensors (indices into ``sensors``) whose biases the filter estimates (module docstring).
+    offsets : tuple of float
+        Each sensor's reading time after the sample of its delay [s]: a latency L = d T - delta
+        (``estimation.sampled_sensors``); 0 for a whole number of samples.
     """
 
     lin: LinearModel
@@ -102,6 +108,7 @@ class EstimatorDesign:
     delays: tuple[int, ...] = ()
     filter: PeriodicFilter | None = field(default=None, repr=False)
     biased: tuple[int, ...] = ()
+    offsets: tuple[float, ...] = ()
 
     def error_matrix(self) -> np.ndarray:
         """The estimation error from one prediction to the next, e-_k+1 = A_d (I - K_f C) e-_k (stable:
@@ -291,11 +298,12 @@ def periodic_filter(
 
 
 def wrapped_sensors(
-    controller: SampledController, lin: LinearModel, sensors: Sequence[Sensor]
-) -> tuple[float, tuple[Sensor, ...], LinearModel, tuple[int, ...], tuple[int, ...]]:
+    controller: SampledController, lin: LinearModel, sensors: Sequence[Sensor], *, fractional: bool = False
+) -> tuple[float, tuple[Sensor, ...], LinearModel, tuple[int, ...], tuple[int, ...], tuple[float, ...]]:
     """The checks of a filter in front of ``controller`` (module docstring; InputError naming the
     argument): (its sample time [s], the sensors, ``lin`` on the controller's inputs with the
-    sensors as outputs, each sensor's period and latency in samples)."""
+    sensors as outputs, each sensor's period and latency in samples, and the latency's offset [s]
+    where ``fractional``: ``estimation.sampled_sensors``)."""
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     checks.instance(controller, "controller", SampledController, "a SampledController (e.g. lqr(..., sample_time=T) or mpc(...))")
     if isinstance(controller, MeasuredController):
@@ -305,13 +313,13 @@ def wrapped_sensors(
             "controller", "reads its actuators' states, which this filter does not estimate: design it without actuators="
         )
     sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
-    sensors, periods, delays = sampled_sensors(sensors, sample_time)
+    sensors, periods, delays, offsets = sampled_sensors(sensors, sample_time, fractional=fractional)
     inputs = checks.names(controller.input_names, "controller.input_names", lin.input_names, what="input")
     measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
     blind = blind_modes(measured)
     if blind:
         raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
-    return sample_time, sensors, measured, periods, delays
+    return sample_time, sensors, measured, periods, delays, offsets
 
 
 def with_estimator(
@@ -331,7 +339,7 @@ def with_estimator(
         The linear model (``tc.linearize``); the filter estimates the deviation from its operating point.
     sensors
         ``tc.Sensor`` objects with noise > 0, each with a period (unset: the controller's sample time)
-        and a latency that are whole multiples of the controller's sample time.
+        that is a whole multiple of the controller's sample time, and any latency >= 0.
     noise
         Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
 
@@ -341,7 +349,7 @@ def with_estimator(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EstimatorDesign`,
         ``.controller`` the wrapped controller.
     """
-    sample_time, sensors, measured, periods, delays = wrapped_sensors(controller, lin, sensors)
+    sample_time, sensors, measured, periods, delays, offsets = wrapped_sensors(controller, lin, sensors, fractional=True)
     a_d, b_d = zero_order_hold(measured.A, measured.B, sample_time)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.variance(sample_time) for s in sensors])
@@ -351,12 +359,26 @@ def with_estimator(
         gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
         periodic = None  # EstimatedController makes the one-phase filter of it
     else:
-        a_f, b_f, q_f, c_f = with_biases(a_d, b_d, q_d, measured.C, sensors, biased, sample_time)
+        a_f, b_f, q_f, c_f = with_biases(a_d, b_d, q_d, read_between(measured, offsets)[0], sensors, biased, sample_time)
         periodic = periodic_filter(a_f, b_f, q_f, c_f, r_d, periods, delays)
         p, gain = periodic.P[0], periodic.K[0]
     y0 = np.array(output_model(lin.model, sensors)(lin.state, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
-    design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0, periods, delays, periodic, biased)
+    design = EstimatorDesign(
+        measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0, periods, delays, periodic, biased, offsets
+    )
     return EstimatedController(controller, design)
+
+
+def read_between(measured: LinearModel, offsets: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """(C', D') of readings taken ``offsets[i]`` = delta [s] after a sample (module docstring): from
+    x(t_k + delta) = Phi(delta) x_k + Gamma(delta) u_k under the held u_k, C'_i = C_i Phi(delta) and
+    D'_i = C_i Gamma(delta) + D_i (C and D where delta = 0)."""
+    c, d = measured.C.copy(), measured.D.copy()
+    for i, delta in enumerate(offsets):
+        if delta > 0.0:
+            phi, gamma = zero_order_hold(measured.A, measured.B, delta)
+            c[i], d[i] = measured.C[i] @ phi, measured.C[i] @ gamma + measured.D[i]
+    return c, d
 
 
 def with_biases(
@@ -410,6 +432,9 @@ class EstimatedController(MeasuredController):
         self.sample_time = design.sample_time
         self.sensors = design.sensors
         self.state_names = design.lin.state_names
+        offsets = design.offsets or (0.0,) * len(design.sensors)
+        self._feedthrough = read_between(design.lin, offsets)[1]
+        self._input_rows = [d - 1 if delta > 0.0 else d for d, delta in zip(design.delays, offsets, strict=True)]
         self._restart()
 
     def _restart(self) -> None:
@@ -428,8 +453,9 @@ class EstimatedController(MeasuredController):
             self._restart()
         design, lin, periodic = self.design, self.design.lin, self.design.filter
         phase = round(t / self.sample_time) % periodic.hyper_period
-        # each reading under the inputs held before it was taken, d samples ago
-        through = np.einsum("ij,ij->i", lin.D, self._inputs[list(design.delays)])
+        # each reading under the inputs held when it was taken: before sample k - d (row d), or, taken
+        # delta after it, from it on (row d - 1)
+        through = np.einsum("ij,ij->i", self._feedthrough, self._inputs[self._input_rows])
         innovation = np.asarray(y, float) - design.y0 - through - periodic.C @ self._predicted
         corrected = self._predicted + periodic.K[phase] @ innovation
         n = design.A_d.shape[0]

@@ -296,7 +296,7 @@ def test_a_period_or_latency_that_is_not_a_whole_number_of_samples_is_refused(re
         ("sensors[1].latency", [sensors[0], dataclasses.replace(sensors[1], latency=0.4 * PERIOD), sensors[2]]),
     ]
     for wrap in (tc.controllers.with_estimator, tc.controllers.with_ekf):
-        for field, given in cases:
+        for field, given in cases if wrap is tc.controllers.with_ekf else cases[:2]:  # the linear filter takes any latency
             with pytest.raises(tc.InputError) as error:
                 wrap(feedback, lin, given)
             assert error.value.field == field, (wrap, field)
