@@ -49,11 +49,15 @@ def test_the_forward_derivative_and_the_jacobian_are_the_residuals_own(probe, st
     (not a power of two: CasADi maps the library's fwd1 over them) and in 1, with random seeds in t,
     x, z, p and u (the t, p, u parts through the exact derivative) matches the expanded residual's
     (measured 4.2e-16 and 4.7e-16 relative; bound 1e-13, round-off of another summation order), and
-    IDAS's blocks d alg/dx, d alg/dz match its Jacobian (measured 2.1e-16 and 4.6e-16; bound 1e-13)."""
+    IDAS's blocks d alg/dx, d alg/dz match its Jacobian (measured 2.1e-16 and 4.6e-16; bound 1e-13),
+    as do those the library gives IDAS by name (``jacF``; d ode/d[x; z] = [[0, I, 0], [0, 0, I]]
+    exactly)."""
     dae = integration.dae_function(probe, None, ()).compiled
     reference, exact = _reference(probe, dae)
     forward, forward_reference = dae.forward(directions), reference.forward(directions)
     blocks = dae.factory("newton", dae.name_in(), ["jac:alg:x", "jac:alg:z"])
+    # the library's own blocks, by the name IDAS asks for them (found there, CasADi builds nothing)
+    library = dae.factory("jacF", dae.name_in(), ["jac:ode:x", "jac:alg:x", "jac:ode:z", "jac:alg:z"])
     setup, rng = _setup(probe, None, None, None), np.random.default_rng(0)
     for _ in range(2):
         point = [
@@ -70,6 +74,9 @@ def test_the_forward_derivative_and_the_jacobian_are_the_residuals_own(probe, st
         assert _relative(got[0], expected[0]) < 1e-13 and _relative(got[1], expected[1]) < 1e-13
         for block, value in zip(blocks(*point), exact(*point), strict=True):
             assert _relative(block, value) < 1e-13
+        ode_x, alg_x, ode_z, alg_z = (np.array(block) for block in library(*point))
+        np.testing.assert_array_equal(np.hstack([ode_x, ode_z]), np.eye(2 * probe.n_q, 3 * probe.n_q, probe.n_q))
+        assert _relative(alg_x, exact(*point)[0]) < 1e-13 and _relative(alg_z, exact(*point)[1]) < 1e-13
 
 
 def _librating_runs(probe, monkeypatch, module, name, values, duration, outputs) -> list[tc.SimulationResult]:
@@ -89,7 +96,7 @@ def _largest_difference(runs, names) -> float:
 
 def test_a_run_through_it_follows_the_run_without_it(probe, monkeypatch):
     """One orbit from 0.02 rad in every segment: the librations with and without the structured
-    matrix agree to 5.0e-12 rad (measured; bound 1e-9, a tenth of the runs' tolerance 1e-8), in no
+    matrix agree to 9.5e-13 rad (measured; bound 1e-9, a tenth of the runs' tolerance 1e-8), in no
     more steps than without it (10,077 against 11,464; bound 10 % more). IDAS keeps a Jacobian for
     hundreds of steps (25 setups in the orbit), so the step count follows the round-off of the matrix
     it keeps: 11,597 when the last 11 columns came from CasADi's forward derivative."""

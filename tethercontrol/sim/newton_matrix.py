@@ -133,6 +133,41 @@ static const casadi_int* tcw_sparsity_out(casadi_int i, casadi_int dirs) {
   return tcw_sp_out[dirs][i];
 }
 
+/* jacF, the Jacobian blocks IDAS asks its DAE for by name (d ode/d x, d alg/d x, d ode/d z, d alg/d z,
+   dense): found in the library, CasADi takes it as it is instead of building it from forward
+   derivatives, and colours no Jacobian pattern when it sets an integrator up. */
+static const char* tcw_jac_names_in[5] = {"t", "x", "z", "p", "u"};
+static const char* tcw_jac_names_out[4] = {"jac_ode_x", "jac_alg_x", "jac_ode_z", "jac_alg_z"};
+static casadi_int tcw_sp_jac[4][3] = {{TCW_NX, TCW_NX, 1}, {TCW_NZ, TCW_NX, 1}, {TCW_NX, TCW_NZ, 1}, {TCW_NZ, TCW_NZ, 1}};
+
+CASADI_SYMBOL_EXPORT int jacF(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) {
+  if (tcw_alloc() || tcw_blocks(arg)) return 1;
+  /* the kept blocks are column-major [d/dx, d/dz]: each output is a run of their columns */
+  if (res[0]) memcpy(res[0], tcw_jode, sizeof(casadi_real) * TCW_NX * TCW_NX);
+  if (res[1]) memcpy(res[1], tcw_jalg, sizeof(casadi_real) * TCW_NZ * TCW_NX);
+  if (res[2]) memcpy(res[2], tcw_jode + TCW_NX * TCW_NX, sizeof(casadi_real) * TCW_NX * TCW_NZ);
+  if (res[3]) memcpy(res[3], tcw_jalg + TCW_NZ * TCW_NX, sizeof(casadi_real) * TCW_NZ * TCW_NZ);
+  return 0;
+}
+CASADI_SYMBOL_EXPORT int jacF_checkout(void) { return 0; }
+CASADI_SYMBOL_EXPORT void jacF_release(int mem) {}
+CASADI_SYMBOL_EXPORT void jacF_incref(void) {}
+CASADI_SYMBOL_EXPORT void jacF_decref(void) {}
+CASADI_SYMBOL_EXPORT casadi_int jacF_n_in(void) { return 5; }
+CASADI_SYMBOL_EXPORT casadi_int jacF_n_out(void) { return 4; }
+CASADI_SYMBOL_EXPORT casadi_real jacF_default_in(casadi_int i) { return 0; }
+CASADI_SYMBOL_EXPORT const char* jacF_name_in(casadi_int i) { return i >= 0 && i < 5 ? tcw_jac_names_in[i] : 0; }
+CASADI_SYMBOL_EXPORT const char* jacF_name_out(casadi_int i) { return i >= 0 && i < 4 ? tcw_jac_names_out[i] : 0; }
+CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_in(casadi_int i) { return i >= 0 && i < 5 ? tc_dae_exact_fwd_sparsity_in(i) : 0; }
+CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_out(casadi_int i) { return i >= 0 && i < 4 ? tcw_sp_jac[i] : 0; }
+CASADI_SYMBOL_EXPORT int jacF_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
+  if (sz_arg) *sz_arg = 5;
+  if (sz_res) *sz_res = 4;
+  if (sz_iw) *sz_iw = 0;
+  if (sz_w) *sz_w = 0;
+  return 0;
+}
+
 #define TCW_EXPORT(K) \
 CASADI_SYMBOL_EXPORT int fwd##K##_tc_dae(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) { return tcw_forward(arg, res, K); } \
 CASADI_SYMBOL_EXPORT int fwd##K##_tc_dae_checkout(void) { return 0; } \
