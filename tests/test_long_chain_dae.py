@@ -115,3 +115,21 @@ def test_the_mx_form_of_the_dae_runs_as_the_expanded_form(probe, monkeypatch):
     runs = _librating_runs(probe, monkeypatch, integration, "EXPANDED_UP_TO", (10**9, 0), duration, 51)
     assert runs[0].stats["steps"] == runs[1].stats["steps"]
     assert _largest_difference(runs, [f"theta_{j}" for j in range(1, 6)]) < 1e-12
+
+
+@pytest.mark.slow
+def test_the_21_body_probe_librates_through_it_as_through_the_dense_route(monkeypatch):
+    """The 21-body probe (100 coordinates, above STRUCTURED_FROM), one orbit from 0.02 rad in every
+    segment's theta, with and without the structured matrix: every theta and phi agrees to 5.6e-12
+    rad, 2.8e-10 of the 0.02 rad start (measured; bound 1e-9 relative). The elastic coordinates
+    differ at the integrator's tolerance, not the matrix's (the runs take 51,556 and 52,786 steps):
+    4.6e-8 of the longitudinal amplitudes' peak, 4.3e-7 of the in-plane transverse ones'."""
+    probe = tc.Model(tc.presets.table2_two_body(1, segments=20))
+    at_rest = tc.equilibrium(probe).q
+    initial = {f"theta_{j}": at_rest[f"theta_{j}"] + 0.02 for j in range(1, 21)}
+    orbit = 2.0 * np.pi / probe.system.orbit.mean_motion
+    runs = []
+    for value in (10**9, newton_matrix.STRUCTURED_FROM):
+        monkeypatch.setattr(newton_matrix, "STRUCTURED_FROM", value)
+        runs.append(tc.simulate(probe, orbit, initial, t_eval=np.linspace(0.0, orbit, 201), progress=False))
+    assert _largest_difference(runs, [f"{k}_{j}" for k in ("theta", "phi") for j in range(1, 21)]) < 1e-9 * 0.02
