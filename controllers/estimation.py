@@ -15,7 +15,9 @@ T seconds by the simulator (``tc.simulate(..., seed=)``), propagates the estimat
 u = clip(u0 - K x^, low, high). Refused (InputError): a mode no sensor sees (``tc.observability``) that is not
 asymptotically stable (naming ``sensors`` and the modes), a sensor latency > 0 (the filter does not model it), and a
 sample period whose sampled linear closed loop (:meth:`LQGDesign.sampled_closed_loop_matrix`) has a spectral radius
->= 1 (naming ``sensors[0].sample_period``).
+>= 1 (naming ``sensors[0].sample_period``). A sensor with a ``bias_walk`` s_b has its bias estimated as a state of
+the filter, b' = w_b of intensity s_b^2 [unit^2/s] (:func:`with_bias_states`; refused where the readings cannot
+tell it from the state).
 The filter, the noise model, the measurement and the measured checks: docs/sensors.md, "LQG (tests/test_lqg.py)".
 """
 
@@ -171,6 +173,8 @@ class LQGDesign:
         The sensors' sample period [s].
     y0 : numpy.ndarray
         The sensors' readings at the operating point (noise- and bias-free) [SI].
+    biased : tuple of int
+        The sensors (indices) whose biases the filter estimates: L and P span [x; b] then.
     """
 
     lqr: LQRDesign
@@ -182,6 +186,7 @@ class LQGDesign:
     R: np.ndarray
     sample_time: float
     y0: np.ndarray
+    biased: tuple[int, ...] = ()
 
     @property
     def K(self) -> np.ndarray:
@@ -190,24 +195,36 @@ class LQGDesign:
 
     @property
     def G(self) -> np.ndarray:
-        """Where the process noise enters: [0; I] (accelerations on every coordinate)."""
-        n = self.lin.model.n_q
-        return np.vstack([np.zeros((n, n)), np.eye(n)])
+        """Where the process noise enters: [0; I] (accelerations on every coordinate), then each
+        estimated bias's walk."""
+        return noise_input(self.lin.model.n_q, len(self.biased))
+
+    def filter_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(A_f, B_f, C_f, K_f): the filter's model, the plant with the estimated biases as states
+        (:func:`with_bias_states`; the plant's own A, B, C without them), and the gain on its state
+        [K, 0]."""
+        lin, extra = self.lin, len(self.biased)
+        a_f, c_f = with_bias_states(lin.A, lin.C, self.sensors, self.biased, discrete=False)
+        b_f = np.vstack([lin.B, np.zeros((extra, lin.B.shape[1]))])
+        return a_f, b_f, c_f, np.hstack([self.K, np.zeros((self.K.shape[0], extra))])
 
     def closed_loop_matrix(self) -> np.ndarray:
-        """The linear closed loop of plant and filter in (x, x^): [[A, -B K], [L C, A - B K - L C]]."""
-        a, b, c, k, gain = self.lin.A, self.lin.B, self.lin.C, self.K, self.L
-        return np.block([[a, -b @ k], [gain @ c, a - b @ k - gain @ c]])
+        """The linear closed loop of plant and filter in (x, x^): [[A, -B K], [L C, A - B K - L C]]
+        (with biases, x^ = [x^; b^] and the filter's A_f, B_f, C_f, K_f of :meth:`filter_model`)."""
+        a, b, c, gain = self.lin.A, self.lin.B, self.lin.C, self.L
+        a_f, b_f, c_f, k_f = self.filter_model()
+        return np.block([[a, -b @ k_f], [gain @ c, a_f - b_f @ k_f - gain @ c_f]])
 
     def sampled_closed_loop_matrix(self) -> np.ndarray:
         """The linear closed loop as :class:`LQGController` runs it, from sample to sample, in (x, x^):
         x_k+1 = A_d x_k - B_d K x^_k (the plant under the zero-order hold), x^_k+1 = Gamma_y C x_k +
         (Phi - Gamma_u K) x^_k (the held filter; the D terms cancel, as the innovation removes them)."""
-        lin, k = self.lin, self.K
+        lin = self.lin
+        a_f, b_f, c_f, k_f = self.filter_model()
         a_d, b_d = zero_order_hold(lin.A, lin.B, self.sample_time)
-        phi, gamma = zero_order_hold(lin.A - self.L @ lin.C, np.hstack([lin.B, self.L]), self.sample_time)
+        phi, gamma = zero_order_hold(a_f - self.L @ c_f, np.hstack([b_f, self.L]), self.sample_time)
         gamma_u, gamma_y = gamma[:, : lin.B.shape[1]], gamma[:, lin.B.shape[1] :]
-        return np.block([[a_d, -b_d @ k], [gamma_y @ lin.C, phi - gamma_u @ k]])
+        return np.block([[a_d, -b_d @ k_f], [gamma_y @ lin.C, phi - gamma_u @ k_f]])
 
 
 def lqg(
@@ -255,15 +272,16 @@ def lqg(
     blind = blind_modes(measured)
     if blind:
         raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
-    w = process_noise(lin, noise)
+    biased = tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0)
+    w = scipy.linalg.block_diag(process_noise(lin, noise), np.diag([sensors[i].bias_walk ** 2 for i in biased]))
     r = np.diag([s.variance(sample_time) * sample_time for s in sensors])
-    n = lin.model.n_q
-    g = np.vstack([np.zeros((n, n)), np.eye(n)])
-    gain, covariance, _ = control.lqe(measured.A, g, measured.C, w, r)
+    g = noise_input(lin.model.n_q, len(biased))
+    a_f, c_f = with_bias_states(measured.A, measured.C, sensors, biased, discrete=False)
+    gain, covariance, _ = control.lqe(a_f, g, c_f, w, r)
     y0 = np.array(
         output_model(lin.model, sensors)(lin.state, nominal_inputs(state_feedback.lin), lin.t0, lin.damping_coefficient)[0]
     ).ravel()
-    design = LQGDesign(state_feedback, measured, sensors, np.asarray(gain), np.asarray(covariance), w, r, sample_time, y0)
+    design = LQGDesign(state_feedback, measured, sensors, np.asarray(gain), np.asarray(covariance), w, r, sample_time, y0, biased)
     radius = np.abs(np.linalg.eigvals(design.sampled_closed_loop_matrix())).max()
     if radius >= 1.0:
         fastest = np.abs(np.linalg.eigvals(design.closed_loop_matrix())).max()
@@ -273,6 +291,38 @@ def lqg(
             f"{radius:.4g} >= 1 (its fastest pole is {fastest:.3g} 1/s); sample faster or weigh the inputs more",
         )
     return LQGController(design)
+
+
+def noise_input(n_q: int, biases: int) -> np.ndarray:
+    """G = blkdiag([0; I], I): the process noise as accelerations on the ``n_q`` coordinates of
+    x = [q; q'], then one walk per estimated bias."""
+    return scipy.linalg.block_diag(np.vstack([np.zeros((n_q, n_q)), np.eye(n_q)]), np.eye(biases))
+
+
+def with_bias_states(
+    a: np.ndarray, c: np.ndarray, sensors: Sequence[Sensor], biased: Sequence[int], *, discrete: bool
+) -> tuple[np.ndarray, np.ndarray]:
+    """(A_f, C_f): the state matrix ``a`` (discrete: a transition) with a random-walk state for the
+    bias of each sensor in ``biased`` (a 1 on the diagonal, discrete; 0, continuous), and the readings
+    ``c`` with a 1 in each one's column, y = C x + b. InputError naming ``sensors`` where a bias cannot
+    be told from the state: the pair is not detectable at the walk's eigenvalue (PBH), which happens
+    where the plant holds a state at any value that the biased sensor reads."""
+    n, extra = a.shape[0], len(biased)
+    if not extra:
+        return a, c
+    walk = np.eye(extra) if discrete else np.zeros((extra, extra))
+    a_f = scipy.linalg.block_diag(a, walk)
+    c_f = np.hstack([c, np.eye(len(sensors))[:, list(biased)]])
+    pencil = np.vstack([a_f - (np.eye(n + extra) if discrete else 0.0), c_f])
+    _, singular, vh = np.linalg.svd(pencil)
+    if singular[-1] <= 1e-10 * singular[0]:  # a direction the readings never see, at the walk's eigenvalue
+        hidden = [sensors[i].name for k, i in enumerate(biased) if abs(vh[-1, n + k]) > 1e-6]
+        raise InputError(
+            "sensors",
+            f"the biases of {hidden} cannot be told from the state (their offset is one the plant can hold still): "
+            "add a sensor that sees it, or give those sensors bias_walk = 0",
+        )
+    return a_f, c_f
 
 
 def zero_order_hold(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
@@ -287,7 +337,8 @@ def zero_order_hold(f: np.ndarray, g: np.ndarray, dt: float) -> tuple[np.ndarray
 class LQGController(MeasuredController):
     """The LQG law every ``sample_time`` s from the sensors' readings: feed back the estimate, then
     propagate it over the hold with the readings (module docstring). ``estimate`` is the current
-    x^ - x0 [SI]; ``state_estimate()`` the absolute estimate the last inputs were computed from."""
+    x^ - x0 [SI], ``bias`` the estimated biases of the sensors ``design.biased`` [unit];
+    ``state_estimate()`` the absolute estimate the last inputs were computed from."""
 
     def __init__(self, design: LQGDesign):
         self.design = design
@@ -295,14 +346,15 @@ class LQGController(MeasuredController):
         self.state_names = design.lin.state_names
         self.sample_time = design.sample_time
         self.sensors = design.sensors
-        lin = design.lin
-        f = lin.A - design.L @ lin.C
-        self._phi, gamma = zero_order_hold(f, np.hstack([lin.B, design.L]), design.sample_time)
+        a_f, b_f, c_f, _ = design.filter_model()
+        self._phi, gamma = zero_order_hold(a_f - design.L @ c_f, np.hstack([b_f, design.L]), design.sample_time)
         self._gamma_u, self._gamma_y = gamma[:, : len(self.input_names)], gamma[:, len(self.input_names) :]
         self._restart()
 
     def _restart(self) -> None:
-        self.estimate = np.zeros(self.design.lin.A.shape[0])
+        n = self.design.lin.A.shape[0]
+        self._filter = np.zeros(n + len(self.design.biased))  # [x^ - x0; b^]
+        self.estimate, self.bias = self._filter[:n], self._filter[n:]
         self._used = self.estimate  # the estimate the last inputs came from
         self._applied = np.zeros(len(self.input_names))  # du held since the last sample
 
@@ -315,7 +367,9 @@ class LQGController(MeasuredController):
         du_measured, self._applied = self._applied, u - lin.inputs
         innovation_input = dy - lin.D @ du_measured
         self._used = self.estimate
-        self.estimate = self._phi @ self.estimate + self._gamma_u @ self._applied + self._gamma_y @ innovation_input
+        self._filter = self._phi @ self._filter + self._gamma_u @ self._applied + self._gamma_y @ innovation_input
+        n = self.estimate.size
+        self.estimate, self.bias = self._filter[:n], self._filter[n:]
         return u
 
     def state_estimate(self) -> np.ndarray:

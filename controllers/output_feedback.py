@@ -53,7 +53,7 @@ import scipy.linalg
 from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model, with_sensors
-from tethercontrol.controllers.estimation import blind_modes, process_noise, sampled_sensors, zero_order_hold
+from tethercontrol.controllers.estimation import blind_modes, process_noise, sampled_sensors, with_bias_states, zero_order_hold
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
 
@@ -385,24 +385,11 @@ def with_biases(
     a_d: np.ndarray, b_d: np.ndarray, q_d: np.ndarray, c: np.ndarray, sensors: Sequence[Sensor], biased: Sequence[int], dt: float
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The zero-order-hold model and readings (``a_d``, ``b_d``, ``q_d``, ``c``) with the ``biased``
-    sensors' biases as random-walk states (module docstring): [x; b], Q = blkdiag(Q_d, s_b^2 dt).
-    InputError naming ``sensors`` where a bias cannot be told from the state (PBH at eigenvalue 1)."""
-    n, extra = a_d.shape[0], len(biased)
-    if not extra:
-        return a_d, b_d, q_d, c
-    a_f = scipy.linalg.block_diag(a_d, np.eye(extra))
+    sensors' biases as random-walk states (module docstring): [x; b], Q = blkdiag(Q_d, s_b^2 dt);
+    ``estimation.with_bias_states`` refuses a bias the readings cannot tell from the state."""
+    a_f, c_f = with_bias_states(a_d, c, sensors, biased, discrete=True)
     q_f = scipy.linalg.block_diag(q_d, np.diag([sensors[i].bias_walk ** 2 * dt for i in biased]))
-    c_f = np.hstack([c, np.eye(len(sensors))[:, list(biased)]])
-    pencil = np.vstack([a_f - np.eye(n + extra), c_f])
-    _, singular, vh = np.linalg.svd(pencil)
-    if singular[-1] <= 1e-10 * singular[0]:  # a direction the readings never see, at eigenvalue 1
-        hidden = [sensors[i].name for k, i in enumerate(biased) if abs(vh[-1, n + k]) > 1e-6]
-        raise InputError(
-            "sensors",
-            f"the biases of {hidden} cannot be told from the state (their offset is one the plant can hold still): "
-            "add a sensor that sees it, or give those sensors bias_walk = 0",
-        )
-    return a_f, np.vstack([b_d, np.zeros((extra, b_d.shape[1]))]), q_f, c_f
+    return a_f, np.vstack([b_d, np.zeros((len(biased), b_d.shape[1]))]), q_f, c_f
 
 
 class EstimatedController(MeasuredController):

@@ -5,9 +5,12 @@ white noise as it was, quantized readings are multiples of their step; the filte
 (its covariance the independent Riccati solution of the model with that state), which, in the
 nonlinear loop, finds the bias of a line-of-sight sensor that relative GPS cross-checks."""
 
+import dataclasses
+
 import control
 import numpy as np
 import pytest
+import scipy.linalg
 
 import tethercontrol as tc
 from tethercontrol import cli
@@ -114,18 +117,28 @@ def test_in_the_loop_the_filter_finds_the_bias_that_the_gps_cross_checks(biased)
     with the bias estimated and 4.6e-4 rad without (the filter then reads the bias as libration).
     Bounds: 1.5e-4 and 3e-4."""
     model, lin, state_feedback, sensors = biased
+    errors, (controller, true_bias) = _with_and_without_the_walk(
+        model, lambda walk: tc.controllers.with_estimator(state_feedback, lin, sensors(walk))
+    )
+    n = controller.design.A_d.shape[0]
+    assert abs(controller.bias[0] - true_bias) <= 3.0 * np.sqrt(controller.design.filter.P[0][n, n])
+    assert errors[0] <= 1.5e-4 and errors[1] >= 3e-4
+
+
+def _with_and_without_the_walk(model, build) -> tuple[list[float], tuple]:
+    """From 5e-3 rad over 6000 s (seed 0), the controller ``build(bias_walk)`` with theta's line of
+    sight walking at 1e-6 rad/sqrt(s), then with its bias not modelled: theta's largest estimation
+    error after 4000 s of each, and (the first controller, its sensor's true bias at the end: the
+    readings minus theta over the last 10 outputs)."""
     start, times = {"theta_1": 5e-3, "phi_1": 5e-3}, np.arange(0.0, 6000.0 + 1.0, 50.0)
-    errors = []
+    errors, kept = [], ()
     for bias_walk in (1e-6, 0.0):
-        controller = tc.controllers.with_estimator(state_feedback, lin, sensors(bias_walk))
+        controller = build(bias_walk)
         run = tc.simulate(model, 6000.0, start, controller=controller, t_eval=times, progress=False)
         errors.append(np.abs(run["estimation_error_theta_1"][times > 4000.0]).max())
         if bias_walk:
-            n = controller.design.A_d.shape[0]
-            sigma = np.sqrt(controller.design.filter.P[0][n, n])
-            true_bias = np.mean((run["measured_los_theta_1"] - run["theta_1"])[-10:])
-            assert abs(controller.bias[0] - true_bias) <= 3.0 * sigma
-    assert errors[0] <= 1.5e-4 and errors[1] >= 3e-4
+            kept = (controller, np.mean((run["measured_los_theta_1"] - run["theta_1"])[-10:]))
+    return errors, kept
 
 
 def test_quantization_enters_the_filter_as_uniform_noise(biased):
@@ -173,3 +186,38 @@ def test_the_new_fields_are_sweep_dispersions_by_path():
     assert (varied.sensors[0].bias_walk, varied.sensors[0].quantization) == (2e-6, 1e-5)
     with pytest.raises(SystemDefinitionError, match=r"^sensors\[1\]\.noise_density: give noise or noise_density"):
         with_sensor_values(system, {"sensors[1].noise_density": 1e-3})
+
+
+def test_the_lqg_filter_estimates_a_walking_bias_and_keeps_its_separation(biased):
+    """``lqg`` with the same sensors every 5 s (its continuous filter, held): the bias is a state of
+    the filter, whose gain is the continuous Riccati solution of the model with it built here
+    (scipy; measured equal to the last bit; tolerance 1e-10), and the closed loop's poles are the
+    regulator's and the filter's (separation, measured 2.3e-15 of the largest; tolerance 1e-8). In
+    the loop from 5e-3 rad over 6000 s (seed 0): the estimated bias at the end is 2.5 % from the true
+    one (5.2e-5 rad; bound 1e-4 rad, the readings' noise), and theta's largest estimation error after
+    4000 s is 6.9e-5 rad with the bias estimated, 4.7e-4 rad without (bounds 1.5e-4 and 3e-4)."""
+    model, lin, _, sensors = biased
+
+    def every_5_s(bias_walk: float) -> list:
+        return [dataclasses.replace(s, sample_period=5.0) for s in sensors(bias_walk)]
+
+    design = tc.controllers.lqg(lin, INPUTS, every_5_s(1e-6)).design
+    n = lin.A.shape[0]
+    a = scipy.linalg.block_diag(design.lin.A, np.zeros((1, 1)))
+    c = np.hstack([design.lin.C, np.eye(4)[:, :1]])
+    g = scipy.linalg.block_diag(np.vstack([np.zeros((n // 2, n // 2)), np.eye(n // 2)]), np.eye(1))
+    w = scipy.linalg.block_diag(tc.controllers.estimation.process_noise(lin, None), np.full((1, 1), 1e-12))
+    riccati = scipy.linalg.solve_continuous_are(a.T, c.T, g @ w @ g.T, design.R)
+    gain = riccati @ c.T @ np.linalg.inv(design.R)
+    np.testing.assert_allclose(design.L, gain, rtol=0, atol=1e-10 * np.abs(gain).max())
+    poles = np.linalg.eigvals(design.closed_loop_matrix())
+    parts = np.concatenate([np.linalg.eigvals(design.lin.A - design.lin.B @ design.K), np.linalg.eigvals(a - gain @ c)])
+    remaining = list(parts)
+    for pole in poles:
+        k = int(np.argmin(np.abs(np.array(remaining) - pole)))
+        assert abs(remaining.pop(k) - pole) <= 1e-8 * np.abs(poles).max()
+    errors, (controller, true_bias) = _with_and_without_the_walk(
+        model, lambda walk: tc.controllers.lqg(lin, INPUTS, every_5_s(walk))
+    )
+    assert abs(controller.bias[0] - true_bias) <= 1e-4
+    assert errors[0] <= 1.5e-4 and errors[1] >= 3e-4
