@@ -28,6 +28,10 @@ the linear case the same filter as ``with_estimator``'s. The augmented start is 
 convention of the simulator (the plant at rest at its initial state): every past block x^-_0 with
 covariance P-_0, fully correlated, so the readings of t < latency (taken at t = 0) are used too.
 
+A sensor with a ``bias_walk`` s_b has its bias b as a state after the blocks, read as h + b, walking
+over a hold by s_b^2 T (as ``with_estimator``'s; the prior of each is (BIAS_PRIOR sigma_i)^2, a bias
+of up to ten readings' noise: the filter knows nothing of the declared ``bias``).
+
 R and Q_d are ``with_estimator``'s: R = diag(sigma_i^2), Q_d the LQG's acceleration noise on every
 coordinate integrated over the hold on the linear model (``output_feedback.held_process_noise``).
 It starts from the operating point (or ``initial``) with P- = ``covariance``, by default diagonal with
@@ -43,6 +47,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg
 
 from tethercontrol import checks
 from tethercontrol.analysis.flowmap import FlowMap
@@ -54,6 +59,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
 
 DEFAULT_TOLERANCE = 1e-8  # the flow's, in its scaled variables (tc.simulate's rtol and atol); P's is a tenth
+BIAS_PRIOR = 10.0  # an estimated bias's prior standard deviation, in its sensor's reading deviations
 
 
 @dataclass
@@ -78,6 +84,8 @@ class EKFDesign:
         The flow's integration tolerance (scaled variables; sensitivities a tenth of it).
     periods, delays : tuple of int
         Each sensor's period and latency in samples (1 and 0 without rates or latencies).
+    biased : tuple of int
+        The sensors (indices) whose biases the filter estimates (module docstring).
     """
 
     lin: LinearModel
@@ -90,6 +98,7 @@ class EKFDesign:
     tolerance: float
     periods: tuple[int, ...] = ()
     delays: tuple[int, ...] = ()
+    biased: tuple[int, ...] = ()
 
 
 def default_covariance(lin: LinearModel) -> np.ndarray:
@@ -179,6 +188,7 @@ def with_ekf(
         checks.positive_number(tolerance, "tolerance"),
         periods,
         delays,
+        tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0),
     )
     return ExtendedKalmanController(controller, design)
 
@@ -188,9 +198,9 @@ class ExtendedKalmanController(MeasuredController):
 
     ``estimate`` is the corrected x^ of the last sample, ``covariance`` its P [SI^2], ``gain`` its K
     (states x sensors, zero columns for the sensors not fresh there); ``predicted`` and
-    ``predicted_covariance`` are the next sample's x^- and P-. With latencies ``covariance``,
-    ``gain``, ``predicted`` and ``predicted_covariance`` are the augmented state's (module docstring),
-    ``estimate`` the current state's."""
+    ``predicted_covariance`` are the next sample's x^- and P-. With latencies or biases
+    ``covariance``, ``gain``, ``predicted`` and ``predicted_covariance`` are the augmented state's
+    (module docstring), ``estimate`` the current state's and ``bias`` the estimated biases."""
 
     def __init__(self, controller: SampledController, design: EKFDesign):
         self.controller, self.design = controller, design
@@ -207,10 +217,13 @@ class ExtendedKalmanController(MeasuredController):
 
     def _restart(self) -> None:
         design = self.design
-        past = max(design.delays, default=0) + 1  # blocks: x_k, ..., x_k-D
-        self.predicted = np.tile(design.initial_state, past)
-        self.predicted_covariance = np.kron(np.ones((past, past)), design.initial_covariance)
+        self._past = past = max(design.delays, default=0) + 1  # blocks: x_k, ..., x_k-D, then the biases
+        prior = [(BIAS_PRIOR * self.sensors[i].deviation(self.sample_time)) ** 2 for i in design.biased]
+        self.predicted = np.concatenate([np.tile(design.initial_state, past), np.zeros(len(prior))])
+        blocks = np.kron(np.ones((past, past)), design.initial_covariance)
+        self.predicted_covariance = scipy.linalg.block_diag(blocks, np.diag(prior))
         self.estimate, self.covariance = design.initial_state.copy(), self.predicted_covariance.copy()
+        self.bias = np.zeros(len(prior))
         self.gain = np.zeros((self.predicted.size, len(self.sensors)))
         # every model input held before each of the last D + 1 samples [N]: row j before sample k - j
         self._inputs = np.tile(self._nominal, (past, 1))
@@ -231,6 +244,9 @@ class ExtendedKalmanController(MeasuredController):
             value, jacobian, _ = self._h(self.predicted[block], self._inputs[d], max(0.0, t - d * self.sample_time), c)
             h[rows] = np.array(value).ravel()[rows]
             big_h[rows, block] = np.array(jacobian)[rows]
+        for k, i in enumerate(design.biased):  # y = h + b
+            h[i] += self.predicted[self._past * n + k]
+            big_h[i, self._past * n + k] = 1.0
         p, gain = self.predicted_covariance, np.zeros_like(self.gain)
         corrected, self.covariance = self.predicted.copy(), p.copy()
         if fresh.any():
@@ -239,7 +255,7 @@ class ExtendedKalmanController(MeasuredController):
             corrected = self.predicted + gain[:, fresh] @ (np.asarray(y, float)[fresh] - h[fresh])
             keep = np.eye(p.shape[0]) - gain[:, fresh] @ h_f
             self.covariance = keep @ p @ keep.T + gain[:, fresh] @ r_f @ gain[:, fresh].T
-        self.gain, self.estimate = gain, corrected[:n]
+        self.gain, self.estimate, self.bias = gain, corrected[:n], corrected[self._past * n :]
         u = np.asarray(self.controller.compute(t, self.estimate), float).ravel()
         held = self._nominal.copy()
         held[self._rows] = u
@@ -255,14 +271,17 @@ class ExtendedKalmanController(MeasuredController):
     def _predict(self, t: float, corrected: np.ndarray) -> None:
         """x^- and P- at t + T from x^ and P at t under the held inputs (module docstring, step 3),
         the past states shifted down a block."""
-        flow, rate, n = self._flow, self._flow.rate, self.estimate.size
+        flow, rate, n, design = self._flow, self._flow.rate, self.estimate.size, self.design
+        blocks, biases = corrected[: self._past * n], corrected[self._past * n :]
         end, sens, _ = flow.sensitivities(
-            flow.to_scaled(corrected[:n]), start=rate * t, span=rate * self.sample_time, held=self._held
+            flow.to_scaled(blocks[:n]), start=rate * t, span=rate * self.sample_time, held=self._held
         )
-        phi = augmented(flow.sensitivity_to_si(sens), corrected.size // n - 1)
-        self.predicted = np.concatenate([flow.to_si(end), corrected[:-n]]) if corrected.size > n else flow.to_si(end)
+        phi = scipy.linalg.block_diag(augmented(flow.sensitivity_to_si(sens), self._past - 1), np.eye(biases.size))
+        self.predicted = np.concatenate([flow.to_si(end), blocks[:-n], biases])
         covariance = phi @ self.covariance @ phi.T
-        covariance[:n, :n] += self.design.Q_d
+        covariance[:n, :n] += design.Q_d
+        walks = [self.sensors[i].bias_walk ** 2 * self.sample_time for i in design.biased]
+        covariance[self._past * n :, self._past * n :] += np.diag(walks)
         self.predicted_covariance = 0.5 * (covariance + covariance.T)
 
     def state_estimate(self) -> np.ndarray:

@@ -221,3 +221,19 @@ def test_the_lqg_filter_estimates_a_walking_bias_and_keeps_its_separation(biased
     )
     assert abs(controller.bias[0] - true_bias) <= 1e-4
     assert errors[0] <= 1.5e-4 and errors[1] >= 3e-4
+
+
+def test_the_ekf_estimates_the_walking_bias_too(biased):
+    """``with_ekf`` on the same loop: the bias a state after the filter's blocks, its prior (10
+    reading deviations: 1e-3 rad) knowing nothing of the declared 2e-3 rad. At the end the estimate
+    is 1.2 of its own sigma (1.9e-5 rad) from the true bias; theta's largest estimation error after
+    4000 s is 6.6e-5 rad, 4.6e-4 rad without the bias modelled (measured; bounds 3 sigma, 1.5e-4,
+    3e-4)."""
+    model, lin, state_feedback, sensors = biased
+    errors, (controller, true_bias) = _with_and_without_the_walk(
+        model, lambda walk: tc.controllers.with_ekf(state_feedback, lin, sensors(walk))
+    )
+    n = lin.A.shape[0]
+    assert controller.design.biased == (0,) and controller.bias.shape == (1,)
+    assert abs(controller.bias[0] - true_bias) <= 3.0 * np.sqrt(controller.covariance[n, n])
+    assert errors[0] <= 1.5e-4 and errors[1] >= 3e-4
