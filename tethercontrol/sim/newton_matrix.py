@@ -135,9 +135,9 @@ static const casadi_int* tcw_sparsity_out(casadi_int i, casadi_int dirs) {
   return tcw_sp_out[dirs][i];
 }
 
-/* jacF, the Jacobian blocks IDAS asks its DAE for by name (d ode/d x, d alg/d x, d ode/d z, d alg/d z,
-   dense): found in the library, CasADi takes it as it is instead of building it from forward
-   derivatives, and colours no Jacobian pattern when it sets an integrator up. */
+/* jacF, the Jacobian blocks IDAS asks its DAE for by name (d ode/d x, d alg/d x, d ode/d z, d alg/d z):
+   found in the library, CasADi takes it as it is instead of building it from forward derivatives,
+   and colours no Jacobian pattern when it sets an integrator up. */
 static const char* tcw_jac_names_in[5] = {"t", "x", "z", "p", "u"};
 static const char* tcw_jac_names_out[4] = {"jac_ode_x", "jac_alg_x", "jac_ode_z", "jac_alg_z"};
 /* d ode/d x = [[0, I], [0, 0]] and d ode/d z = [[0], [I]] (ode = [v; a]) as their sparsity, so that a
