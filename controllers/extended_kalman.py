@@ -17,12 +17,14 @@ The result is a ``MeasuredController``. Every T seconds (the wrapped controller'
    (``analysis.flowmap.FlowMap``), P- = Phi P Phi^T + Q_d with Phi = dx(t + T)/dx(t), the flow's exact
    sensitivity integrated beside it.
 
-Sensor rates and latencies, as in ``with_estimator`` (whole numbers of samples): at sample k the
+Sensor rates and latencies, as in ``with_estimator`` (periods in whole numbers of samples): at sample k the
 correction uses only the sensors whose period m divides k (the others' repeated readings are not
 used), and a sensor d samples late is read through h(x_k-d, u held before then, t - d T) on the
 state augmented with its D past values, z = [x_k; ...; x_k-D]: Phi_z = [[Phi, 0], [I, 0]] shifts the
 past states, H has the sensor's row in the block of its delay, and the correction updates the past
-states too (a fixed-lag smoother). Chosen over re-running the correction and re-prediction from the
+states too (a fixed-lag smoother). A latency d T - delta between samples reads the flow from
+x_k-d over delta under the input held from sample k - d (its sensitivity times dh/dx in block d):
+one more flow integration per such latency and sample. Chosen over re-running the correction and re-prediction from the
 delayed time ("measurement reprocessing"): one flow integration per sample instead of D + 1, and in
 the linear case the same filter as ``with_estimator``'s. The augmented start is the pre-run
 convention of the simulator (the plant at rest at its initial state): every past block x^-_0 with
@@ -86,6 +88,9 @@ class EKFDesign:
         Each sensor's period and latency in samples (1 and 0 without rates or latencies).
     biased : tuple of int
         The sensors (indices) whose biases the filter estimates (module docstring).
+    offsets : tuple of float
+        Each sensor's reading time after the sample of its delay [s] (a latency d T - delta; 0 for a
+        whole number of samples).
     """
 
     lin: LinearModel
@@ -99,6 +104,7 @@ class EKFDesign:
     periods: tuple[int, ...] = ()
     delays: tuple[int, ...] = ()
     biased: tuple[int, ...] = ()
+    offsets: tuple[float, ...] = ()
 
 
 def default_covariance(lin: LinearModel) -> np.ndarray:
@@ -158,7 +164,7 @@ def with_ekf(
         inputs (held on the inputs the controller does not set) and damping coefficient.
     sensors
         ``tc.Sensor`` objects with noise > 0, each with a period (unset: the controller's sample time)
-        and a latency that are whole multiples of the controller's sample time.
+        that is a whole multiple of the controller's sample time, and any latency >= 0.
     noise
         Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
     initial
@@ -174,7 +180,7 @@ def with_ekf(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EKFDesign`,
         ``.controller`` the wrapped controller.
     """
-    sample_time, sensors, measured, periods, delays, _ = wrapped_sensors(controller, lin, sensors)
+    sample_time, sensors, measured, periods, delays, offsets = wrapped_sensors(controller, lin, sensors, fractional=True)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.variance(sample_time) for s in sensors])
     design = EKFDesign(
@@ -189,6 +195,7 @@ def with_ekf(
         periods,
         delays,
         tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0),
+        offsets,
     )
     return ExtendedKalmanController(controller, design)
 
@@ -238,12 +245,14 @@ class ExtendedKalmanController(MeasuredController):
         n, k = design.initial_state.size, round(t / self.sample_time)
         fresh = np.array([k % m == 0 for m in design.periods])
         h, big_h = np.zeros(len(self.sensors)), np.zeros((len(self.sensors), self.predicted.size))
-        for d in sorted(set(design.delays)):  # each delay's sensors read x_k-d, as they were then
-            rows = np.array([delay == d for delay in design.delays])
+        offsets = design.offsets or (0.0,) * len(self.sensors)
+        for d, delta in sorted(set(zip(design.delays, offsets, strict=True))):  # each read x_k-d, as it was then
+            rows = np.array([(delay, o) == (d, delta) for delay, o in zip(design.delays, offsets, strict=True)])
             block = slice(d * n, (d + 1) * n)
-            value, jacobian, _ = self._h(self.predicted[block], self._inputs[d], max(0.0, t - d * self.sample_time), c)
+            read, through, phi = self._read_between(t, d, delta, self.predicted[block])
+            value, jacobian, _ = self._h(read, through, max(0.0, t - d * self.sample_time + delta), c)
             h[rows] = np.array(value).ravel()[rows]
-            big_h[rows, block] = np.array(jacobian)[rows]
+            big_h[rows, block] = np.array(jacobian)[rows] @ phi
         for k, i in enumerate(design.biased):  # y = h + b
             h[i] += self.predicted[self._past * n + k]
             big_h[i, self._past * n + k] = 1.0
@@ -262,6 +271,18 @@ class ExtendedKalmanController(MeasuredController):
         self._inputs = np.vstack([held, self._inputs[:-1]])
         self._predict(t, corrected)
         return u
+
+    def _read_between(self, t: float, d: int, delta: float, past: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(the state a reading delta [s] after sample k - d saw, the inputs then, its derivative with
+        respect to x_k-d): the flow from ``past`` = x_k-d over delta under the input held from that
+        sample (module docstring); ``past``, the inputs held before the sample and I where delta = 0
+        or the reading was taken at t = 0 (before the run the plant was at rest)."""
+        start = t - d * self.sample_time
+        if delta == 0.0 or start + delta <= 0.0:
+            return past, self._inputs[d], np.eye(past.size)
+        flow, held = self._flow, self._inputs[d - 1]
+        end, sens, _ = flow.sensitivities(flow.to_scaled(past), start=flow.rate * start, span=flow.rate * delta, held=held)
+        return flow.to_si(end), held, flow.sensitivity_to_si(sens)
 
     @property
     def _held(self) -> np.ndarray:

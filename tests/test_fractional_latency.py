@@ -14,6 +14,7 @@ from tethercontrol.controllers.estimation import zero_order_hold
 from tethercontrol.controllers.output_feedback import read_between
 
 from .test_lqg import INPUTS, _sensors
+from .test_lqg import PERIOD as LQG_PERIOD
 from .test_lqg import plant as lqg_plant  # noqa: F401 (the retrieval system's rigid model)
 
 PERIOD = 50.0  # s
@@ -101,3 +102,41 @@ def test_in_the_nonlinear_loop_the_late_readings_are_followed(regulator):
     late = result.t >= 2000.0
     rms = [np.sqrt(np.mean(result[f"estimation_error_{k}"][late] ** 2)) for k in ("theta_1", "phi_1")]
     assert max(rms) < 2.5e-4, rms
+
+
+def test_the_ekf_at_the_operating_point_follows_the_linear_filter_between_samples(regulator):
+    """Fed the operating point's readings (20 s, 85 s and 0 s late) for 250 samples, the EKF, which
+    reads the flow from x_k-d over delta with its sensitivity, converges to the linear filter's
+    gain, which reads C Phi(delta) from the matrix exponential: measured 2.4e-11 relative from
+    sample 200 on (the flow's tolerance), where the gain of the latencies rounded to whole samples is
+    24 % off; bound 1e-8."""
+    _, lin, feedback = regulator
+    sensors = _late(LATENCIES)
+    linear = tc.controllers.with_estimator(feedback, lin, sensors).design
+    ekf = tc.controllers.with_ekf(feedback, lin, sensors)
+    assert ekf.design.offsets == (30.0, 15.0, 0.0)
+    for k in range(250):
+        ekf.update(k * PERIOD, linear.y0)
+    gap = np.abs(ekf.gain - linear.K_f).max() / np.abs(linear.K_f).max()
+    assert gap < 1e-8, gap
+
+
+def test_in_the_nonlinear_loop_the_ekf_reads_between_samples(lqg_plant):  # noqa: F811
+    """The EKF behind the sampled LQR every 5 s (tests/test_lqg.py's), every reading 3.5 s late
+    (0.7 T), from an unknown 0.05 rad over 1500 s (seed 0): rms angle errors after 100 s, measured
+    4.8e-5 and 5.7e-5 rad told the latency, 7.9e-5 and 7.8e-5 told it rounded to one sample (5 s),
+    1.0e-4 and 1.2e-4 told none. Bounds: below 1e-4 rad (the readings' noise), and the rounded
+    filter's better angle at least 1.2 times the aware filter's worse."""
+    model, lin, _ = lqg_plant
+    feedback = tc.controllers.lqr(lin, INPUTS, sample_time=LQG_PERIOD)
+    late = [dataclasses.replace(s, latency=0.7 * LQG_PERIOD) for s in _sensors()]
+    rms = {}
+    for name, told in (("aware", late), ("rounded", [dataclasses.replace(s, latency=LQG_PERIOD) for s in _sensors()])):
+        controller = tc.controllers.with_ekf(feedback, lin, told)
+        controller.sensors = tuple(late)  # the simulator delays the readings 3.5 s either way
+        times = np.linspace(0.0, 1500.0, 101)[:-1]
+        result = tc.simulate(model, 1500.0, {"theta_1": 0.05, "phi_1": 0.05}, controller=controller, t_eval=times, progress=False)
+        assert result.status == "completed"
+        rms[name] = [np.sqrt(np.mean(result[f"estimation_error_{k}"][result.t >= 100.0] ** 2)) for k in ("theta_1", "phi_1")]
+    assert max(rms["aware"]) < 1e-4, rms
+    assert min(rms["rounded"]) > 1.2 * max(rms["aware"]), rms

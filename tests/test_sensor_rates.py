@@ -287,16 +287,16 @@ def test_a_slow_reel_length_in_the_nonlinear_loop(regulator):
 # --- refusals --------------------------------------------------------------------------------
 
 
-def test_a_period_or_latency_that_is_not_a_whole_number_of_samples_is_refused(regulator):
+def test_a_period_that_is_not_a_whole_number_of_samples_is_refused(regulator):
+    """(Both filters take any latency: tests/test_fractional_latency.py.)"""
     model, lin, feedback = regulator
     sensors = _sensors()
     cases = [
         ("sensors[2].sample_period", [*sensors[:2], dataclasses.replace(sensors[2], sample_period=2.5 * PERIOD)]),
         ("sensors[2].sample_period", [*sensors[:2], dataclasses.replace(sensors[2], sample_period=0.5 * PERIOD)]),
-        ("sensors[1].latency", [sensors[0], dataclasses.replace(sensors[1], latency=0.4 * PERIOD), sensors[2]]),
     ]
     for wrap in (tc.controllers.with_estimator, tc.controllers.with_ekf):
-        for field, given in cases if wrap is tc.controllers.with_ekf else cases[:2]:  # the linear filter takes any latency
+        for field, given in cases:
             with pytest.raises(tc.InputError) as error:
                 wrap(feedback, lin, given)
             assert error.value.field == field, (wrap, field)
