@@ -97,6 +97,24 @@ def test_the_same_lqr_around_several_beads_per_tether_follows_the_design_loop(be
     assert abs(run["theta_1"][-1]) < 1e-3
 
 
+def test_a_continuous_lqr_held_at_samples_runs_on_the_beads():
+    """A continuous LQR on thrust_2_y, held every 10 s by ``tc.controllers.sampled``, from theta_1 =
+    0.1 rad over 5000 s around K = 4 beads: theta_1 follows the design model's run of the same held
+    law within 1.7e-5 rad (measured; bound 1e-4 rad), where holding the law moves it by 5.4e-4 rad
+    from the continuous loop (the sampling's own effect, measured here to be told apart)."""
+    system = soft_dumbbell()
+    model = tc.Model(system)
+    continuous = controllers.lqr(tc.linearize(model), ["thrust_2_y"])
+    held = controllers.sampled(continuous, model, 10.0)
+    times, start = np.linspace(0.0, 5000.0, 51), {"theta_1": 0.1}
+    design = tc.simulate(model, 5000.0, start, controller=held, t_eval=times, progress=False)
+    ideal = tc.simulate(model, 5000.0, start, controller=continuous, t_eval=times, progress=False)
+    run = tc.simulate(system, 5000.0, start, controller=held, t_eval=times, progress=False, truth="beads", beads=4)
+    assert run.status == "completed"
+    assert np.max(np.abs(run["theta_1"] - design["theta_1"])) < 1e-4
+    assert np.max(np.abs(design["theta_1"] - ideal["theta_1"])) > 2e-4
+
+
 def test_bad_inputs_name_the_argument():
     system = soft_dumbbell()
     with pytest.raises(InputError, match="thrust"):
