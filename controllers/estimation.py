@@ -17,12 +17,14 @@ asymptotically stable (naming ``sensors`` and the modes), a sensor latency > 0 (
 sample period whose sampled linear closed loop (:meth:`LQGDesign.sampled_closed_loop_matrix`) has a spectral radius
 >= 1 (naming ``sensors[0].sample_period``). A sensor with a ``bias_walk`` s_b has its bias estimated as a state of
 the filter, b' = w_b of intensity s_b^2 [unit^2/s] (:func:`with_bias_states`; refused where the readings cannot
-tell it from the state).
+tell it from the state). ``actuators=``: the design on the model with their states (``lqr``'s), the filter's
+model too (:meth:`LQGDesign.plant_model`).
 The filter, the noise model, the measurement and the measured checks: docs/sensors.md, "LQG (tests/test_lqg.py)".
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -39,6 +41,7 @@ from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, samples_in
+from tethercontrol.system.actuator_declarations import Actuator
 
 
 def default_process_noise(lin: LinearModel) -> dict[str, float]:
@@ -195,36 +198,52 @@ class LQGDesign:
 
     @property
     def G(self) -> np.ndarray:
-        """Where the process noise enters: [0; I] (accelerations on every coordinate), then each
-        estimated bias's walk."""
-        return noise_input(self.lin.model.n_q, len(self.biased))
+        """Where the process noise enters: [0; I] (accelerations on every coordinate), none on the
+        actuators' states, then each estimated bias's walk."""
+        return noise_input(self.lin.model.n_q, len(self.biased), self.plant_model()[0].shape[0] - self.lin.A.shape[0])
+
+    def plant_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(A, B, C, D) of the plant as the loop sees it: ``lin``'s, or, for a design on actuator
+        states (``lqr.actuated``), the model with them, its commands in and its readings
+        C = [C_x, D_l, 0] (a lagged input's reading is its force's; rates read nothing) and D the
+        direct inputs' columns only."""
+        lin, actuated = self.lin, self.lqr.actuated
+        if actuated is None:
+            return lin.A, lin.B, lin.C, lin.D
+        rows = [lin.input_names.index(a.input) for a in actuated.actuators]
+        extra = actuated.A.shape[0] - lin.A.shape[0] - len(rows)
+        c = np.hstack([lin.C, lin.D[:, rows], np.zeros((lin.C.shape[0], extra))])
+        d = lin.D.copy()
+        d[:, rows] = 0.0
+        return actuated.A, actuated.B, c, d
 
     def filter_model(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """(A_f, B_f, C_f, K_f): the filter's model, the plant with the estimated biases as states
-        (:func:`with_bias_states`; the plant's own A, B, C without them), and the gain on its state
-        [K, 0]."""
-        lin, extra = self.lin, len(self.biased)
-        a_f, c_f = with_bias_states(lin.A, lin.C, self.sensors, self.biased, discrete=False)
-        b_f = np.vstack([lin.B, np.zeros((extra, lin.B.shape[1]))])
+        """(A_f, B_f, C_f, K_f): the filter's model, :meth:`plant_model` with the estimated biases
+        as states (:func:`with_bias_states`), and the gain on its state [K, 0]."""
+        a, b, c, _ = self.plant_model()
+        extra = len(self.biased)
+        a_f, c_f = with_bias_states(a, c, self.sensors, self.biased, discrete=False)
+        b_f = np.vstack([b, np.zeros((extra, b.shape[1]))])
         return a_f, b_f, c_f, np.hstack([self.K, np.zeros((self.K.shape[0], extra))])
 
     def closed_loop_matrix(self) -> np.ndarray:
         """The linear closed loop of plant and filter in (x, x^): [[A, -B K], [L C, A - B K - L C]]
-        (with biases, x^ = [x^; b^] and the filter's A_f, B_f, C_f, K_f of :meth:`filter_model`)."""
-        a, b, c, gain = self.lin.A, self.lin.B, self.lin.C, self.L
+        (with biases or actuator states, the filter's A_f, B_f, C_f, K_f of :meth:`filter_model` and
+        the plant's of :meth:`plant_model`)."""
+        a, b, c, _ = self.plant_model()
         a_f, b_f, c_f, k_f = self.filter_model()
-        return np.block([[a, -b @ k_f], [gain @ c, a_f - b_f @ k_f - gain @ c_f]])
+        return np.block([[a, -b @ k_f], [self.L @ c, a_f - b_f @ k_f - self.L @ c_f]])
 
     def sampled_closed_loop_matrix(self) -> np.ndarray:
         """The linear closed loop as :class:`LQGController` runs it, from sample to sample, in (x, x^):
         x_k+1 = A_d x_k - B_d K x^_k (the plant under the zero-order hold), x^_k+1 = Gamma_y C x_k +
         (Phi - Gamma_u K) x^_k (the held filter; the D terms cancel, as the innovation removes them)."""
-        lin = self.lin
+        a, b, c, _ = self.plant_model()
         a_f, b_f, c_f, k_f = self.filter_model()
-        a_d, b_d = zero_order_hold(lin.A, lin.B, self.sample_time)
+        a_d, b_d = zero_order_hold(a, b, self.sample_time)
         phi, gamma = zero_order_hold(a_f - self.L @ c_f, np.hstack([b_f, self.L]), self.sample_time)
-        gamma_u, gamma_y = gamma[:, : lin.B.shape[1]], gamma[:, lin.B.shape[1] :]
-        return np.block([[a_d, -b_d @ k_f], [gamma_y @ lin.C, phi - gamma_u @ k_f]])
+        gamma_u, gamma_y = gamma[:, : b.shape[1]], gamma[:, b.shape[1] :]
+        return np.block([[a_d, -b_d @ k_f], [gamma_y @ c, phi - gamma_u @ k_f]])
 
 
 def lqg(
@@ -235,6 +254,7 @@ def lqg(
     weights: Mapping[str, float] | None = None,
     noise: Mapping[str, float] | None = None,
     limits: Limits | None = None,
+    actuators: Sequence[Actuator] | None = None,
 ) -> LQGController:
     """LQG on the Eq. (31) model: LQR on ``inputs``, a Kalman filter on ``sensors`` (module docstring).
 
@@ -252,6 +272,10 @@ def lqg(
         Process-noise intensity by coordinate name [unit^2/s^3] (:func:`default_process_noise`).
     limits
         Input bounds [N] (``lqr``'s rules).
+    actuators
+        Design on the model with these actuators' states (``lqr(..., actuators=)``): the filter
+        estimates their forces from the commands it gives and the readings, and the controller runs
+        only with these actuators.
 
     Returns
     -------
@@ -267,7 +291,7 @@ def lqg(
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     sensors = filter_sensors(sensors)
     sample_time = sample_time_within_orbit(sensors[0].sample_period, lin, "sensors[0].sample_period")
-    state_feedback = lqr(lin, inputs, weights=weights, limits=limits).design
+    state_feedback = lqr(lin, inputs, weights=weights, limits=limits, actuators=actuators).design
     measured = with_sensors(state_feedback.lin, sensors)
     blind = blind_modes(measured)
     if blind:
@@ -275,13 +299,13 @@ def lqg(
     biased = tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0)
     w = scipy.linalg.block_diag(process_noise(lin, noise), np.diag([sensors[i].bias_walk ** 2 for i in biased]))
     r = np.diag([s.variance(sample_time) * sample_time for s in sensors])
-    g = noise_input(lin.model.n_q, len(biased))
-    a_f, c_f = with_bias_states(measured.A, measured.C, sensors, biased, discrete=False)
-    gain, covariance, _ = control.lqe(a_f, g, c_f, w, r)
     y0 = np.array(
         output_model(lin.model, sensors)(lin.state, nominal_inputs(state_feedback.lin), lin.t0, lin.damping_coefficient)[0]
     ).ravel()
-    design = LQGDesign(state_feedback, measured, sensors, np.asarray(gain), np.asarray(covariance), w, r, sample_time, y0, biased)
+    unsolved = LQGDesign(state_feedback, measured, sensors, np.zeros(0), np.zeros(0), w, r, sample_time, y0, biased)
+    a_f, _, c_f, _ = unsolved.filter_model()
+    gain, covariance, _ = control.lqe(a_f, unsolved.G, c_f, w, r)
+    design = dataclasses.replace(unsolved, L=np.asarray(gain), P=np.asarray(covariance))
     radius = np.abs(np.linalg.eigvals(design.sampled_closed_loop_matrix())).max()
     if radius >= 1.0:
         fastest = np.abs(np.linalg.eigvals(design.closed_loop_matrix())).max()
@@ -293,10 +317,12 @@ def lqg(
     return LQGController(design)
 
 
-def noise_input(n_q: int, biases: int) -> np.ndarray:
-    """G = blkdiag([0; I], I): the process noise as accelerations on the ``n_q`` coordinates of
-    x = [q; q'], then one walk per estimated bias."""
-    return scipy.linalg.block_diag(np.vstack([np.zeros((n_q, n_q)), np.eye(n_q)]), np.eye(biases))
+def noise_input(n_q: int, biases: int, actuator_states: int = 0) -> np.ndarray:
+    """G = blkdiag([0; I], 0, I): the process noise as accelerations on the ``n_q`` coordinates of
+    x = [q; q'], none on the ``actuator_states`` (their forces follow the commands), then one walk
+    per estimated bias."""
+    plant = np.vstack([np.zeros((n_q, n_q)), np.eye(n_q), np.zeros((actuator_states, n_q))])
+    return scipy.linalg.block_diag(plant, np.eye(biases))
 
 
 def with_bias_states(
@@ -343,16 +369,18 @@ class LQGController(MeasuredController):
     def __init__(self, design: LQGDesign):
         self.design = design
         self.input_names = design.lqr.lin.input_names
-        self.state_names = design.lin.state_names
+        self.state_names = design.lqr.designed_on.state_names
+        self.actuators = design.lqr.actuators
         self.sample_time = design.sample_time
         self.sensors = design.sensors
+        self._feedthrough = design.plant_model()[3]
         a_f, b_f, c_f, _ = design.filter_model()
         self._phi, gamma = zero_order_hold(a_f - design.L @ c_f, np.hstack([b_f, design.L]), design.sample_time)
         self._gamma_u, self._gamma_y = gamma[:, : len(self.input_names)], gamma[:, len(self.input_names) :]
         self._restart()
 
     def _restart(self) -> None:
-        n = self.design.lin.A.shape[0]
+        n = self.design.plant_model()[0].shape[0]  # x, and the actuators' states where the design has them
         self._filter = np.zeros(n + len(self.design.biased))  # [x^ - x0; b^]
         self.estimate, self.bias = self._filter[:n], self._filter[n:]
         self._used = self.estimate  # the estimate the last inputs came from
@@ -365,7 +393,7 @@ class LQGController(MeasuredController):
         dy = np.asarray(y, float) - design.y0
         u = np.clip(lin.inputs - design.K @ self.estimate, design.lqr.low, design.lqr.high)
         du_measured, self._applied = self._applied, u - lin.inputs
-        innovation_input = dy - lin.D @ du_measured
+        innovation_input = dy - self._feedthrough @ du_measured
         self._used = self.estimate
         self._filter = self._phi @ self._filter + self._gamma_u @ self._applied + self._gamma_y @ innovation_input
         n = self.estimate.size
@@ -373,4 +401,4 @@ class LQGController(MeasuredController):
         return u
 
     def state_estimate(self) -> np.ndarray:
-        return self.design.lin.state + self._used
+        return self.design.lin.state + self._used[: self.design.lin.A.shape[0]]  # the plant's x

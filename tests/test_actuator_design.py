@@ -210,3 +210,33 @@ def test_design_on_actuator_states_needs_actuators(capsys):
         tc.design_lqr(tc.presets.retrieval_two_body(), INPUTS, actuators=(), actuator_states=True)
     assert main(["design", "--actuator-states", "--no-progress"]) == 2
     assert "--actuator-states: the system declares no actuators and none were given" in capsys.readouterr().err
+
+
+def test_an_lqg_on_the_actuator_states_estimates_through_the_reel_lag(rigid):
+    """``lqg(..., actuators=)`` behind the 0.01 rad/s reel lag, the LQG's sensors every 5 s
+    (tests/test_lqg.py): the filter's model is the plant with the lag (a lagged input's reading is
+    its force's), and the loop's poles are the regulator's and the filter's (separation, measured
+    2.9e-14 of the largest; tolerance 1e-8). In the nonlinear loop from 1e-3 rad and 1 m over 600 s
+    (seed 0), theta's largest estimation error after 300 s is 1.3e-4 rad, against 4.0e-4 rad for the
+    LQG designed without the lag (whose own loop through it is stable: -0.69 Omega), and theta at
+    600 s is 1.6e-3 rad against 3.2e-3 (measured). Bounds: 2e-4 and 3e-4 rad on the errors."""
+    from .test_lqg import _sensors
+
+    model, lin = rigid
+    aware = tc.controllers.lqg(lin, INPUTS, _sensors(), actuators=REEL)
+    design = aware.design
+    assert aware.actuators == tuple(REEL) and aware.state_names[-1] == "force_tension_1"
+    a, b, _, _ = design.plant_model()
+    a_f, _, c_f, _ = design.filter_model()
+    poles = np.linalg.eigvals(design.closed_loop_matrix())
+    remaining = list(np.concatenate([np.linalg.eigvals(a - b @ design.K), np.linalg.eigvals(a_f - design.L @ c_f)]))
+    for pole in poles:
+        k = int(np.argmin(np.abs(np.array(remaining) - pole)))
+        assert abs(remaining.pop(k) - pole) <= 1e-8 * np.abs(poles).max()
+    times = np.linspace(0.0, 600.0, 61)
+    errors = []
+    for controller in (aware, tc.controllers.lqg(lin, INPUTS, _sensors())):
+        run = tc.simulate(model, 600.0, _start(lin, 1.0), controller=controller, t_eval=times, progress=False, actuators=REEL)
+        assert run.status == "completed"
+        errors.append(np.abs(run["estimation_error_theta_1"][times >= 300.0]).max())
+    assert errors[0] < 2e-4 < 3e-4 < errors[1], errors
