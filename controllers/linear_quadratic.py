@@ -130,6 +130,25 @@ def quadratic_weights(
     return q, r, {name: merged[name] for name in extra or {}}
 
 
+def planned_weights(
+    sub: LinearModel,
+    actuators: Sequence[Actuator] | None,
+    weights: Mapping[str, float] | None,
+    extra: Mapping[str, float] | None = None,
+) -> tuple[LinearModel | ActuatedModel, np.ndarray, np.ndarray, dict[str, float]]:
+    """The model a design plans on (``sub``, or with the ``actuators``' states:
+    ``analysis.actuator_states``), its diagonal Q and R (:func:`quadratic_weights`; each actuator
+    state weighed by its name, ``force_<input>`` or ``force_<input>_dot``, default 0) and the
+    family's ``extra`` weights as merged."""
+    actuated = None if actuators is None else with_actuator_states(sub, actuators)
+    forces = actuated.state_names[len(sub.state_names) :] if actuated is not None else ()
+    q, r, merged = quadratic_weights(sub, weights, {**(extra or {}), **dict.fromkeys(forces, 0.0)})
+    family = {name: merged[name] for name in extra or {}}
+    if actuated is None:
+        return sub, q, r, family
+    return actuated, scipy.linalg.block_diag(q, np.diag([merged[name] for name in forces])), r, family
+
+
 def _require_usable_weights(lin: LinearModel, defaults: Mapping[str, float], merged: Mapping[str, float], given) -> None:
     """Refuse weights the Riccati solvers cannot use: an input weight of 0 (R singular: the input
     would be free), every state weight 0 (nothing to regulate), a weight above MAX_WEIGHT_RATIO
@@ -335,21 +354,17 @@ def lqr(
     if sample_time is not None:
         sample_time = sample_time_within_orbit(sample_time, lin)
     sub = lin.select_inputs(list(inputs))
-    actuated = None if actuators is None else with_actuator_states(sub, actuators)
     low, high = limits.input_bounds(sub.input_names)
-    forces = actuated.state_names[len(sub.state_names) :] if actuated is not None else ()
-    q, r, force_weights = quadratic_weights(sub, weights, dict.fromkeys(forces, 0.0))
+    model, q, r, _ = planned_weights(sub, actuators, weights)
+    actuated = model if isinstance(model, ActuatedModel) else None
     modes = modal_analysis(sub)
     unreachable = [m for m in modes if not m.controllable]
     unreachable_unstable(inputs, unreachable)
     if len(unreachable) == len(modes):
         raise InputError("inputs", f"{list(inputs)} reach no mode of the model: nothing to control with them")
     basis = _reachable_basis(sub, modes)
-    model: LinearModel | ActuatedModel = sub
     if actuated is not None:  # every actuator state is reached by its command; its force moves reachable modes only
-        basis = scipy.linalg.block_diag(basis, np.eye(len(forces)))
-        q = scipy.linalg.block_diag(q, np.diag([force_weights[name] for name in forces]))
-        model = actuated
+        basis = scipy.linalg.block_diag(basis, np.eye(model.A.shape[0] - sub.A.shape[0]))
     a_r, b_r, q_r = basis.T @ model.A @ basis, basis.T @ model.B, basis.T @ q @ basis
     q_r = 0.5 * (q_r + q_r.T)  # exact symmetry for the Riccati solver
     if sample_time is None:

@@ -33,9 +33,10 @@ import scipy.sparse as sp
 from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.controllers.limits import Bound, Limits, checked_limits, open_as_none, weights_and_bounds
-from tethercontrol.controllers.linear_quadratic import quadratic_weights, sample_time_within_orbit
+from tethercontrol.controllers.linear_quadratic import planned_weights, sample_time_within_orbit
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import SampledController
+from tethercontrol.system.actuator_declarations import Actuator
 
 # Clarabel without iterative refinement of its KKT solves: in the scaled problem the refined and
 # unrefined inputs agree to 1e-9 N while the solve takes 0.7x the time (benchmarks/mpc.py); its
@@ -92,6 +93,7 @@ def mpc(
     limits: Limits | None = None,
     solver: str = "CLARABEL",
     solver_options: dict | None = None,
+    actuators: Sequence[Actuator] | None = None,
 ) -> MPCController:
     """Linear MPC on the Eq. (31) model for the named inputs (module docstring).
 
@@ -115,6 +117,10 @@ def mpc(
         The cvxpy solver (default Clarabel).
     solver_options
         Its options; default: ``SOLVER_OPTIONS[solver]``.
+    actuators
+        Plan on the model with these actuators' states (as ``lqr(..., actuators=)``: the forces are
+        states, weighed by ``force_<input>``, default 0, and read from the simulator's); the
+        controller then runs only with these actuators.
 
     Returns
     -------
@@ -128,7 +134,7 @@ def mpc(
         A limit the MPC cannot hold, a bad weight, horizon or sample time (finite, > 0 and shorter
         than the orbital period), inputs unknown or named twice, or a solver cvxpy does not have.
     """
-    return MPCController(lin, inputs, sample_time, horizon, weights, limits, solver, solver_options)
+    return MPCController(lin, inputs, sample_time, horizon, weights, limits, solver, solver_options, actuators=actuators)
 
 
 @dataclass(frozen=True)
@@ -157,6 +163,9 @@ class MPCDesign:
         The cvxpy solver.
     fallback_gain : numpy.ndarray
         The discrete LQR gain of the same weights, applied where a solve fails (inputs x states).
+    state_names : tuple of str
+        The states it plans on: ``lin``'s, then the actuators' where it plans on their states
+        (``mpc(..., actuators=)``); empty: ``lin``'s.
     """
 
     lin: LinearModel
@@ -171,16 +180,17 @@ class MPCDesign:
     length_excursion: float | None
     solver: str
     fallback_gain: np.ndarray
+    state_names: tuple[str, ...] = ()
 
     def to_dict(self) -> dict:
         """JSON-ready: ``system`` (name), ``state_names``, ``input_names``, ``sample_time`` [s],
         ``horizon``, ``solver``, ``slack_weight``, ``tension_window`` [N] and ``length_excursion``
         [m] (None where open), :func:`~tethercontrol.controllers.limits.weights_and_bounds`
         (``state_weights``, ``input_weights``, ``low``, ``high``) and ``fallback_gain`` (rows: inputs)."""
-        lin = self.lin
+        lin, names = self.lin, self.state_names or self.lin.state_names
         return {
             "system": lin.model.system.name,
-            "state_names": list(lin.state_names),
+            "state_names": list(names),
             "input_names": list(lin.input_names),
             "sample_time": float(self.sample_time),
             "horizon": int(self.horizon),
@@ -188,7 +198,7 @@ class MPCDesign:
             "slack_weight": float(self.slack_weight),
             "tension_window": [open_as_none(side) for side in self.tension_window],
             "length_excursion": open_as_none(self.length_excursion),
-            **weights_and_bounds(lin.state_names, lin.input_names, self.Q, self.R, self.low, self.high),
+            **weights_and_bounds(names, lin.input_names, self.Q, self.R, self.low, self.high),
             "fallback_gain": np.asarray(self.fallback_gain, float).tolist(),
         }
 
@@ -196,7 +206,8 @@ class MPCDesign:
         """The fallback gain as a table: one row per input, one column per state [N per state unit]."""
         import pandas as pd
 
-        return pd.DataFrame(self.fallback_gain, index=list(self.lin.input_names), columns=list(self.lin.state_names))
+        names = self.state_names or self.lin.state_names
+        return pd.DataFrame(self.fallback_gain, index=list(self.lin.input_names), columns=list(names))
 
 
 @dataclass
@@ -223,6 +234,7 @@ class MPCController(SampledController):
     solver: str = "CLARABEL"
     solver_options: dict | None = None  # passed to the solver; None: SOLVER_OPTIONS[solver]
     scaled: bool = True  # solve in scaled variables (see _scaled_stage); False only to measure the difference
+    actuators: Sequence[Actuator] | None = None  # plan on these actuators' states (``lqr``'s ``actuators=``)
     solve_times: list = field(default_factory=list, init=False, repr=False)
     violations: list = field(default_factory=list, init=False, repr=False)
     failures: int = field(default=0, init=False)
@@ -234,7 +246,6 @@ class MPCController(SampledController):
         self.limits = checked_limits(self.limits)
         self.limits.check("mpc", ("bounds", "tension_window", "length_excursion"))
         self.input_names = checks.names(self.input_names, "inputs", self.lin.input_names, what="input")
-        self.state_names = self.lin.state_names
         self.solver = installed_solver(self.solver)
         if self.solver_options is not None and not isinstance(self.solver_options, Mapping):
             raise InputError("solver_options", f"must be a mapping of option names to values (got {self.solver_options!r})")
@@ -242,7 +253,10 @@ class MPCController(SampledController):
         self.sub = self.lin.select_inputs(list(self.input_names))
         self._options = SOLVER_OPTIONS.get(self.solver, {}) if self.solver_options is None else dict(self.solver_options)
         self._low, self._high = self.limits.input_bounds(self.sub.input_names)
-        self._q, self._r, extra = quadratic_weights(self.sub, self.weights, {"slack": SLACK_WEIGHT})
+        self.plan, self._q, self._r, extra = planned_weights(self.sub, self.actuators, self.weights, {"slack": SLACK_WEIGHT})
+        if self.actuators is not None:  # the simulator hands such a controller its actuators' states
+            self.actuators = self.plan.actuators
+        self.state_names = tuple(self.plan.state_names)
         self.slack_weight = extra["slack"]
         self._build()
 
@@ -265,7 +279,7 @@ class MPCController(SampledController):
         limits = self.limits
         return MPCDesign(
             self.sub, self._q, self._r, self.sample_time, self.horizon, self.slack_weight, self._low, self._high,
-            limits.tension_window, limits.length_excursion, self.solver, np.asarray(self.gain),
+            limits.tension_window, limits.length_excursion, self.solver, np.asarray(self.gain), self.state_names,
         )  # fmt: skip
 
     def _tension_rows(self) -> tuple[np.ndarray, np.ndarray]:
@@ -275,11 +289,12 @@ class MPCController(SampledController):
         ends = ca.vertcat(tension[:, 0], tension[:, -1])
         rows = np.array(ca.Function("dT", [q], [ca.jacobian(ends, q)])(self.sub.state[: model.n_q]))
         nominal = np.array(ca.Function("T", [q], [ends])(self.sub.state[: model.n_q])).ravel()
-        return np.hstack([rows, np.zeros_like(rows)]), nominal
+        rest = np.zeros((rows.shape[0], self.plan.A.shape[0] - model.n_q))  # the rates and any actuator states
+        return np.hstack([rows, rest]), nominal
 
     def _scaled_stage(self) -> ScaledStage:
         """One stage of the QP in scaled variables; also sets ``gain`` (the LQR fallback)."""
-        sub = self.sub
+        sub = self.plan
         n, m = sub.A.shape[0], sub.B.shape[1]
         discrete = control.c2d(control.ss(sub.A, sub.B, np.eye(n), 0), self.sample_time, method="zoh")
         ad, bd = np.asarray(discrete.A), np.asarray(discrete.B)
@@ -308,7 +323,7 @@ class MPCController(SampledController):
 
     def _build(self) -> None:
         stage = self._scaled_stage()
-        n, m, horizon = self.sub.A.shape[0], self.sub.B.shape[1], self.horizon
+        n, m, horizon = self.plan.A.shape[0], self.plan.B.shape[1], self.horizon
         # Stacked z = (z_1..z_N), w = (w_0..w_{N-1}) with block-sparse constant matrices: cvxpy passes
         # quad_form(Variable, constant) and sparse products straight to the solver, where slices of a
         # matrix variable cost an auxiliary copy each (benchmarks/mpc.py: 1.24x the solve time).
@@ -363,7 +378,7 @@ class MPCController(SampledController):
     @property
     def predicted_states(self) -> np.ndarray:
         """The last solve's predicted dx_0..dx_N (columns) in SI units, relative to the operating point."""
-        n, horizon = self.sub.A.shape[0], self.horizon
+        n, horizon = self.plan.A.shape[0], self.horizon
         later = self._s_x[:, None] * np.asarray(self._z.value).reshape(horizon, n).T
         return np.hstack([np.asarray(self.dx0.value)[:, None], later])
 
@@ -374,7 +389,7 @@ class MPCController(SampledController):
         return self._s_u[:, None] * np.asarray(self._w.value).reshape(self.horizon, m).T
 
     def compute(self, t: float, x: np.ndarray) -> np.ndarray:
-        sub = self.sub
+        sub = self.plan
         self.dx0.value = x - sub.state
         start = time.perf_counter()
         try:

@@ -240,3 +240,31 @@ def test_an_lqg_on_the_actuator_states_estimates_through_the_reel_lag(rigid):
         assert run.status == "completed"
         errors.append(np.abs(run["estimation_error_theta_1"][times >= 300.0]).max())
     assert errors[0] < 2e-4 < 3e-4 < errors[1], errors
+
+
+def test_an_mpc_plans_on_the_actuator_states(rigid):
+    """``mpc(..., actuators=)`` (T = 20 s, horizon 10) plans on the same model as the sampled LQR:
+    its fallback gain is that LQR's (measured 3.6e-14 relative; tolerance 1e-10), and unconstrained
+    its first move is the LQR's (1.9e-13 relative; the solver's tolerance allows 1e-6). Behind the
+    0.01 rad/s reel lag from 1e-3 rad and 1 m, over 600 s: the MPC planned without the lag ends at
+    theta 1.1e-2 rad and 270 m off, the one on the reel's states at 5.4e-4 rad and 1.3e-5 m
+    (measured; bounds 5e-3 rad / 50 m against 1e-3 rad / 1e-3 m). It survives pickling (sweeps)."""
+    import pickle
+
+    model, lin = rigid
+    aware = tc.controllers.mpc(lin, INPUTS, sample_time=20.0, horizon=10, actuators=REEL)
+    lqr = tc.controllers.lqr(lin, INPUTS, sample_time=20.0, actuators=REEL)
+    assert aware.state_names[-1] == "force_tension_1" and aware.design.to_dict()["state_names"][-1] == "force_tension_1"
+    assert np.abs(aware.gain - lqr.design.K).max() <= 1e-10 * np.abs(lqr.design.K).max()
+    z = aware.plan.state + np.array([1e-4, 0.0, 0.1, 0.0, 0.0, 0.0, 0.05])
+    moves = [controller.compute(0.0, z) - lin.select_inputs(INPUTS).inputs for controller in (aware, lqr)]
+    assert np.abs(moves[0] - moves[1]).max() <= 1e-6 * np.abs(moves[1]).max()
+    again = pickle.loads(pickle.dumps(aware))
+    assert again.actuators == aware.actuators == tuple(REEL)
+    times = np.linspace(0.0, 600.0, 31)
+    ends = []
+    for controller in (tc.controllers.mpc(lin, INPUTS, sample_time=20.0, horizon=10), again):
+        run = tc.simulate(model, 600.0, _start(lin, 1.0), controller=controller, t_eval=times, progress=False, actuators=REEL)
+        ends.append((abs(run["theta_1"][-1]), abs(run["length_1"][-1] - lin.state[2])))
+    assert ends[0][0] > 5e-3 and ends[0][1] > 50.0
+    assert ends[1][0] < 1e-3 and ends[1][1] < 1e-3
