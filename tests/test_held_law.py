@@ -93,3 +93,22 @@ def test_what_sampled_refuses(reel):
 
     with pytest.raises(InputError, match=r"^controller: designed on a model with 6 states"):
         tc.controllers.sampled(tc.controllers.lqr(lin, ["thrust_2_y"]), SYSTEM, 5.0)
+
+
+def test_a_held_law_takes_an_actuator_latency_the_continuous_one_cannot(reel):
+    """A latency needs a zero-order hold: the continuous law is refused with the way out named, and
+    the held one (T = 5 s) runs through a 10 s latency. The reel receives each sample's command 10 s
+    after it was issued: at the outputs t = 20, 25, 30, 35 s (each the end of a hold) the command in
+    effect is, bit for bit, the law's at the state of t - 15 s, the samples 5, 10, 15, 20 s."""
+    model, law = reel
+    late = [tc.Actuator("tension_1", 1.0, latency=10.0)]
+    with pytest.raises(
+        InputError, match=r"^actuators\[0\]\.latency: .*tc\.controllers\.sampled\(controller, model, sample_time\)"
+    ):
+        tc.simulate(model, 100.0, START, controller=law, actuators=late, progress=False)
+    held = tc.controllers.sampled(law, model, 5.0)
+    times = np.arange(0.0, 60.0, 5.0)
+    run = tc.simulate(model, 60.0, START, controller=held, actuators=late, t_eval=times, progress=False)
+    assert run.status == "completed"
+    issued = np.concatenate([held.compute(t, run.state[k]) for k, t in enumerate(times[1:5], start=1)])
+    np.testing.assert_array_equal(run["command_tension_1"][4:8], issued)

@@ -90,7 +90,12 @@ class Delivery:
             k, a = chosen[0]
             field = "latency" if a.latency > 0.0 else "impulse_bit"
             kind = "a continuous controller" if controller is not None else "no controller"
-            raise InputError(f"actuators[{k}].{field}", f"needs a sampled controller (zero-order hold); the run has {kind}")
+            hint = (
+                ": hold it at samples with tc.controllers.sampled(controller, model, sample_time)"
+                if controller is not None
+                else ""
+            )
+            raise InputError(f"actuators[{k}].{field}", f"needs a sampled controller (zero-order hold); the run has {kind}{hint}")
         for k, a in chosen:
             if a.impulse_bit is not None and model.input_names.index(a.input) not in sampled_rows:
                 raise InputError(f"actuators[{k}].impulse_bit", f"{a.input!r} is not commanded by the sampled controller")
