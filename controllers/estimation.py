@@ -296,7 +296,7 @@ def lqg(
     blind = blind_modes(measured)
     if blind:
         raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
-    biased = tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0)
+    biased = biased_sensors(sensors)
     w = scipy.linalg.block_diag(process_noise(lin, noise), np.diag([sensors[i].bias_walk ** 2 for i in biased]))
     r = np.diag([s.variance(sample_time) * sample_time for s in sensors])
     y0 = np.array(
@@ -315,6 +315,11 @@ def lqg(
             f"{radius:.4g} >= 1 (its fastest pole is {fastest:.3g} 1/s); sample faster or weigh the inputs more",
         )
     return LQGController(design)
+
+
+def biased_sensors(sensors: Sequence[Sensor]) -> tuple[int, ...]:
+    """The sensors (indices) whose biases a filter estimates: those with a ``bias_walk``."""
+    return tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0)
 
 
 def noise_input(n_q: int, biases: int, actuator_states: int = 0) -> np.ndarray:
@@ -373,14 +378,15 @@ class LQGController(MeasuredController):
         self.actuators = design.lqr.actuators
         self.sample_time = design.sample_time
         self.sensors = design.sensors
-        self._feedthrough = design.plant_model()[3]
+        plant, _, _, self._feedthrough = design.plant_model()
+        self._size = plant.shape[0]  # x, and the actuators' states where the design has them
         a_f, b_f, c_f, _ = design.filter_model()
         self._phi, gamma = zero_order_hold(a_f - design.L @ c_f, np.hstack([b_f, design.L]), design.sample_time)
         self._gamma_u, self._gamma_y = gamma[:, : len(self.input_names)], gamma[:, len(self.input_names) :]
         self._restart()
 
     def _restart(self) -> None:
-        n = self.design.plant_model()[0].shape[0]  # x, and the actuators' states where the design has them
+        n = self._size
         self._filter = np.zeros(n + len(self.design.biased))  # [x^ - x0; b^]
         self.estimate, self.bias = self._filter[:n], self._filter[n:]
         self._used = self.estimate  # the estimate the last inputs came from

@@ -55,7 +55,7 @@ from tethercontrol import checks
 from tethercontrol.analysis.flowmap import FlowMap
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model
-from tethercontrol.controllers.estimation import coordinate_scales
+from tethercontrol.controllers.estimation import biased_sensors, coordinate_scales
 from tethercontrol.controllers.output_feedback import augmented, held_process_noise, wrapped_sensors
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
@@ -194,7 +194,7 @@ def with_ekf(
         checks.positive_number(tolerance, "tolerance"),
         periods,
         delays,
-        tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0),
+        biased_sensors(sensors),
         offsets,
     )
     return ExtendedKalmanController(controller, design)

@@ -53,7 +53,14 @@ import scipy.linalg
 from tethercontrol import checks
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model, with_sensors
-from tethercontrol.controllers.estimation import blind_modes, process_noise, sampled_sensors, with_bias_states, zero_order_hold
+from tethercontrol.controllers.estimation import (
+    biased_sensors,
+    blind_modes,
+    process_noise,
+    sampled_sensors,
+    with_bias_states,
+    zero_order_hold,
+)
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
 
@@ -353,7 +360,7 @@ def with_estimator(
     a_d, b_d = zero_order_hold(measured.A, measured.B, sample_time)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.variance(sample_time) for s in sensors])
-    biased = tuple(i for i, s in enumerate(sensors) if s.bias_walk > 0.0)
+    biased = biased_sensors(sensors)
     if max(periods) == 1 and max(delays) == 0 and not biased:  # the steady-state filter, exactly as before
         p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
         gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)

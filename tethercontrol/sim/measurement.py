@@ -40,6 +40,7 @@ class Readings:
         self._sigma = np.array([s.deviation(sample_time) for s in self.sensors])
         self._walk = np.array([s.bias_walk for s in self.sensors])
         self._step = np.array([s.quantization for s in self.sensors])
+        self._rounded = self._step > 0.0  # the quantized sensors
         self._walked = np.random.default_rng([seed, 1]) if self._walk.any() else None
         self._last = 0.0  # the latest reading instant [s]
         self._latency = np.array([s.latency for s in self.sensors])
@@ -71,8 +72,8 @@ class Readings:
             self._bias = self._bias + self._walk * np.sqrt(t - self._last) * self._walked.standard_normal(y.size)
             self._last = float(t)
         y = y + self._bias + self._sigma * self._rng.standard_normal(y.size)
-        rounded = self._step > 0.0
-        y[rounded] = self._step[rounded] * np.round(y[rounded] / self._step[rounded])
+        rounded, step = self._rounded, self._step[self._rounded]
+        y[rounded] = step * np.round(y[rounded] / step)
         self._taken[float(t)] = y
         # history: the latest reading each sensor has taken (a sensor not due here keeps its last)
         due = self._due.get(float(t), np.zeros(y.size, bool)) if self._due else np.ones(y.size, bool)
