@@ -79,7 +79,10 @@ def test_the_second_order_and_dense_shift_inverts_agree(linear):
 
 def test_a_closed_loop_is_solved_as_it_is(linear):
     """A - B G with a small gain (1e-3 per state unit) moves the lowest eigenvalues by 1e-7 and more;
-    its lowest modes are those of the closed loop, not of the pieces of the open loop."""
+    its lowest modes are those of the closed loop, not of the pieces of the open loop (against the
+    dense eigenvalues, measured 1.7e-11 on TECS, 1.3e-10 on the probe, 4.6e-12 damped, with ARPACK's
+    fixed start; its process-wide random start gave the probe up to 1.1e-9 depending on the solves
+    run before)."""
     gain = np.full((linear.B.shape[1], linear.A.shape[0]), 1e-3)
     closed = dataclasses.replace(linear, A=linear.A - linear.B @ gain)
     assert closed.second_order_form() is None

@@ -179,8 +179,11 @@ def lowest_eigenmodes(system: np.ndarray | SecondOrder, rate: float, count: int)
     wanted = min(size - 2, 2 * count + 2)  # both members of every pair, and a margin for a split pair at the edge
     # With a real shift ARPACK works on the inverse alone (A's own product is never asked for).
     unused = scipy.sparse.linalg.LinearOperator((size, size), matvec=_not_needed, dtype=float)
-    values, right = scipy.sparse.linalg.eigs(unused, k=wanted, sigma=shift, OPinv=inverse)
-    transposed, left = scipy.sparse.linalg.eigs(unused, k=wanted, sigma=shift, OPinv=inverse_transposed)
+    # A fixed start: ARPACK's own is drawn from a generator that lives on in the process, so the
+    # converged digits would depend on how many solves ran before (the same model, different results).
+    start = np.random.default_rng(0).standard_normal(size)
+    values, right = scipy.sparse.linalg.eigs(unused, k=wanted, sigma=shift, OPinv=inverse, v0=start)
+    transposed, left = scipy.sparse.linalg.eigs(unused, k=wanted, sigma=shift, OPinv=inverse_transposed, v0=start)
     tolerance = 1e-12 * max(np.abs(values).max(initial=0.0), rate)
     real = np.abs(values.imag) <= tolerance
     keep = [k for k in np.argsort(np.abs(values)) if real[k] or values[k].imag > 0][:count]
