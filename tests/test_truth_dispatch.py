@@ -71,7 +71,7 @@ def test_beads_given_win_and_a_sampled_controller_runs_through_the_thrust_model(
         ({"truth": "bead"}, "truth"),
         ({"beads": 3}, "beads"),
         ({"truth": "beads", "on_slack": "warn"}, "on_slack"),
-        ({"truth": "beads", "seed": 1}, "seed"),
+        ({"truth": "beads", "seed": -1}, "seed"),
         ({"truth": "beads", "inputs": {"tension_1": 1.0}}, "inputs"),
         ({"truth": "beads", "inputs": [0.0] * 6}, "inputs"),
     ],

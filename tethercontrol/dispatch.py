@@ -3,12 +3,13 @@
 ``truth=None`` (the default) runs the design model (:func:`tethercontrol.sim.simulator.simulate`,
 every argument as documented there). ``truth="beads"`` runs the same call in the bead truth model
 (``tethercontrol.truth``): K beads per tether from ``beads=``, else the system's ``[truth] beads``,
-else :data:`DEFAULT_BEADS`; a sampled controller and thrust ``inputs`` run through
+else :data:`DEFAULT_BEADS`; a sampled controller (a measured one given its sensors' readings on the
+beads, seeded by ``seed``) and thrust ``inputs`` run through
 ``simulate_beads_controlled``, the rest through ``simulate_beads`` (their own integrator: Verlet
 undamped, BDF damped, CVODES Adams at ``rtol``/``atol`` when those are given), with a distributed
 ``load`` if given. What the bead model cannot run is refused before any work, naming the
 argument: a continuous controller, inputs other than thrust, and the design simulator's own options
-(``on_slack``, ``chunk``, ``seed``), and actuators (given, or declared by the system unless
+(``on_slack``, ``chunk``), and actuators (given, or declared by the system unless
 ``actuators=()``). The bead model shows no progress bar (``progress`` is accepted).
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import inspect
 from collections.abc import Mapping
 
+from tethercontrol import checks
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import ContinuousController
 from tethercontrol.sim.result import SimulationResult
@@ -24,7 +26,7 @@ from tethercontrol.sim.simulator import simulate as simulate_design
 
 TRUTH_MODELS = ("beads",)
 DEFAULT_BEADS = 20
-DESIGN_ONLY = ("on_slack", "chunk", "seed")  # options of the design simulator the bead model has no use for
+DESIGN_ONLY = ("on_slack", "chunk")  # options of the design simulator the bead model has no use for
 PASSED_ON = ("initial", "t_eval", "damped", "rtol", "atol", "max_steps")
 
 
@@ -78,6 +80,9 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, load
             "inputs",
             f'with truth="beads": a mapping of thrust inputs by name [N], e.g. {{"thrust_2_y": 0.1}} (got {inputs!r:.80})',
         )
+    seed = checks.integer(given.get("seed", 0), "seed", 0)  # of a measured controller's sensor noise
     if controller is None and not inputs:
         return simulate_beads(system, duration, count, load=load, **options)
-    return simulate_beads_controlled(system, duration, count, thrust=inputs, controller=controller, load=load, **options)
+    return simulate_beads_controlled(
+        system, duration, count, thrust=inputs, controller=controller, load=load, seed=seed, **options
+    )

@@ -26,16 +26,30 @@ from tethercontrol.analysis.sensors import output_model
 from tethercontrol.model.plant import Model
 
 
+def _model_output(model: Model, sensors: tuple, damping: float):
+    """(x, u, t) -> the sensors' h of ``model`` at x = [q; qdot] (Rayleigh coefficient ``damping`` [s])."""
+    h = output_model(model, sensors, jacobians=False)
+
+    def output(x, u, t):
+        return h(x, u, t, damping)
+
+    return output
+
+
 class Readings:
     """The sensors of one run: reads them (:meth:`read`) and gives each sample its delayed readings
     (:meth:`at_sample`); ``history`` holds (t, y) of every reading, noise included."""
 
-    def __init__(self, model: Model, sensors: tuple, seed: int, damping: float, sample_time: float = 1.0):
+    def __init__(self, model: Model, sensors: tuple, seed: int, damping: float, sample_time: float = 1.0, output=None):
+        """``output(x, u, t)`` -> the sensors' exact values (one per sensor, SI) at the simulator's state
+        x: by default the model's h at x = [q; qdot] (``analysis.sensors.output_model``, with the
+        Rayleigh coefficient ``damping`` [s]); another model's state needs its own (the bead model's,
+        ``truth.sensing``)."""
         self.sensors = tuple(sensors)
         # each sensor's period in controller samples (unset: every sample)
         self._every = [1 if s.sample_period is None else max(1, round(s.sample_period / sample_time)) for s in self.sensors]
         self.sensor_names = tuple(s.name for s in self.sensors)
-        self._h = output_model(model, self.sensors, jacobians=False)
+        self._output = output or _model_output(model, self.sensors, damping)
         self._bias = np.array([s.bias for s in self.sensors])
         self._sigma = np.array([s.deviation(sample_time) for s in self.sensors])
         self._walk = np.array([s.bias_walk for s in self.sensors])
@@ -44,7 +58,6 @@ class Readings:
         self._walked = np.random.default_rng([seed, 1]) if self._walk.any() else None
         self._last = 0.0  # the latest reading instant [s]
         self._latency = np.array([s.latency for s in self.sensors])
-        self._damping = damping
         self._rng = np.random.default_rng(seed)
         self._taken: dict[float, np.ndarray] = {}
         self._index: dict[float, int] = {}
@@ -67,7 +80,7 @@ class Readings:
 
     def read(self, t: float, x: np.ndarray, u: np.ndarray) -> None:
         """Take the readings at time ``t`` [s] of state ``x`` under the applied inputs ``u`` [N]."""
-        y = np.array(self._h(x, u, t, self._damping)).ravel()
+        y = np.array(self._output(x, u, t), float).ravel()
         if self._walked is not None:  # readings come in time order; t = 0 is read first
             self._bias = self._bias + self._walk * np.sqrt(t - self._last) * self._walked.standard_normal(y.size)
             self._last = float(t)

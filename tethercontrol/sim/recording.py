@@ -37,6 +37,19 @@ if TYPE_CHECKING:
 EVENT_BISECTIONS = 40
 
 
+def latest_at(times, t: np.ndarray) -> np.ndarray:
+    """For each of ``t`` [s], the index of the latest of ``times`` (increasing) at or before it (0
+    before them all): a value held from each of ``times`` to the next."""
+    return np.maximum(np.searchsorted(times, t, side="right") - 1, 0)
+
+
+def reading_signals(readings: Readings, t: np.ndarray) -> dict[str, np.ndarray]:
+    """``measured_<sensor>`` at the output times ``t``: every sensor's latest reading, held."""
+    times, values = zip(*readings.history, strict=True)
+    latest = latest_at(times, t)
+    return {f"measured_{name}": np.array(values)[latest, i] for i, name in enumerate(readings.sensor_names)}
+
+
 @dataclass(frozen=True)
 class Guard:
     """A physical limit checked at the output times (module docstring). ``first(times, states,
@@ -293,12 +306,10 @@ class Recorder:
         ``estimate_<state>`` and ``estimation_error_<state>`` = estimate - true state."""
         if self.readings is None or not self.readings.history or not len(t):
             return {}
-        times, values = zip(*self.readings.history, strict=True)
-        latest = np.maximum(np.searchsorted(times, t, side="right") - 1, 0)
-        signals = {f"measured_{name}": np.array(values)[latest, i] for i, name in enumerate(self.readings.sensor_names)}
+        signals = reading_signals(self.readings, t)
         if self.estimates:
             times, values = zip(*self.estimates, strict=True)
-            held = np.array(values)[np.maximum(np.searchsorted(times, t, side="right") - 1, 0)]
+            held = np.array(values)[latest_at(times, t)]
             for k, name in enumerate(self.model.state_names):
                 signals[f"estimate_{name}"] = held[:, k]
                 signals[f"estimation_error_{name}"] = held[:, k] - x[:, k]

@@ -11,7 +11,12 @@ mass follows a prescribed orbit) the net thrust also moves the centre of mass: t
 mapping name -> N) and/or set by a ``SampledController`` (the design model's controller contract): at
 every sample time k T the controller receives t and the design model's state x = [q; q'] computed from
 the beads (:func:`design_state.design_state`, the design model's kinematics inverted), and its inputs
-are held until the next sample (zero-order hold, as in ``tc.simulate``). Inputs the controller does
+are held until the next sample (zero-order hold, as in ``tc.simulate``). A ``MeasuredController``
+is given instead the readings of its sensors, taken on the beads (``sensing.py``) with their noise,
+bias, period and latency exactly as ``tc.simulate`` takes them (``sim.measurement.Readings``, the same
+seed giving the same noise); the result then has ``measured_<sensor>`` and, where it keeps one, its
+``estimate_<state>`` and ``estimation_error_<state>``: the estimate minus the beads' design state at
+the sample it is for, held to the outputs. Inputs the controller does
 not set keep their ``thrust`` value (0 by default, the design model's nominal thrust). A distributed
 ``load`` on the tethers (``loads.py``) acts with the thrust in the same right-hand side.
 """
@@ -28,13 +33,16 @@ import numpy as np
 from tethercontrol import checks
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
-from tethercontrol.sim.contract import SampledController
+from tethercontrol.sim.contract import MeasuredController, SampledController, check_controller, checked_input
+from tethercontrol.sim.measurement import Readings
+from tethercontrol.sim.recording import latest_at, reading_signals
 from tethercontrol.sim.result import SimulationError
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start, digest, load_forces
+from tethercontrol.truth.sensing import bead_outputs
 from tethercontrol.truth.simulate import BeadResult, RightHandSide, _result, integrate, prepared_run
 
 AXES = "xyz"
@@ -107,11 +115,20 @@ def _controlled(model: Model, controller: SampledController | None) -> list[int]
     unknown = [name for name in controller.input_names if name not in names]
     if unknown:
         raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are thrust_i_x|y|z only")
-    designed = controller.state_names
-    if designed is not None and tuple(designed) != model.state_names:
-        raise InputError("controller", "designed on another model's states; design it on this system's linear model")
-    checks.positive_number(controller.sample_time, "controller.sample_time")
+    check_controller(model, controller)  # its states, sample time and sensors, as tc.simulate checks them
     return [names.index(name) for name in controller.input_names]
+
+
+def _estimation_signals(model: Model, estimates: list, t: np.ndarray) -> dict[str, np.ndarray]:
+    """``estimate_<state>`` and ``estimation_error_<state>`` at the output times ``t``, held from each
+    sample: the estimate of ``estimates`` (t, estimate, the beads' design state at t) and its error."""
+    times, values, truth = zip(*estimates, strict=True)
+    latest = latest_at(times, t)
+    held, error = np.array(values)[latest], (np.array(values) - np.array(truth))[latest]
+    signals = {}
+    for k, name in enumerate(model.state_names):
+        signals[f"estimate_{name}"], signals[f"estimation_error_{name}"] = held[:, k], error[:, k]
+    return signals
 
 
 def simulate_beads_controlled(
@@ -129,10 +146,13 @@ def simulate_beads_controlled(
     rtol: float | None = None,
     atol: float | None = None,
     max_steps: int = 10**8,
+    seed: int = 0,
 ) -> BeadResult:
     """``simulate_beads`` with thrust inputs (module docstring): the same arguments, plus ``thrust``
     (constant inputs by name [N]), ``controller`` (a ``SampledController`` on the design model's
-    state) and ``load`` (a distributed load on the tethers, as ``simulate_beads``'s). The result's ``inputs`` hold every thrust input at the output times (the held value),
+    state, or a ``MeasuredController`` given the beads' readings), ``load`` (a distributed load on
+    the tethers, as ``simulate_beads``'s) and ``seed`` (of a measured controller's sensor noise, as
+    ``tc.simulate``'s). The result's ``inputs`` hold every thrust input at the output times (the held value),
     ``input_names`` their names; snap peaks are the sampled ones (not refined between outputs).
 
     Raises
@@ -140,8 +160,10 @@ def simulate_beads_controlled(
     InputError
         As ``simulate_beads``; ``thrust`` (a name that is not a thrust input, a value not finite),
         ``controller`` (not a SampledController, inputs other than thrust, designed on another model),
-        ``controller.sample_time``, ``load`` (as ``simulate_beads``).
+        ``controller.sample_time``, ``controller.sensors`` (as ``tc.simulate``; a reel's, which the
+        beads lack), ``load`` (as ``simulate_beads``), ``seed``.
     """
+    seed = checks.integer(seed, "seed", 0)
     prepared = prepared_run(system, duration, beads, initial, damped, t_eval)
     model, chain, x, outputs = prepared.model, prepared.chain, prepared.x, prepared.outputs
     system, n = model.system, model.n_q
@@ -153,18 +175,34 @@ def simulate_beads_controlled(
     right_hand_side = _thrust_right_hand_side(chain, load)
     if load is not None:
         check_finite_start(right_hand_side.build(), x, np.concatenate([base, held]))
-    sample = controller.sample_time if controller is not None else duration
-    edges = np.unique(np.concatenate([np.arange(0.0, duration, sample), [duration]]))
+    samples = np.arange(0.0, duration, controller.sample_time) if controller is not None else np.zeros(1)
+    measured = isinstance(controller, MeasuredController)
+    readings = (
+        Readings(model, controller.sensors, seed, prepared.damping, controller.sample_time,
+                 output=bead_outputs(chain, controller.sensors, prepared.damping))
+        if measured else None
+    )  # fmt: skip
+    reading_times = set(readings.instants(samples)) if readings is not None else set()
+    edges = np.unique(np.concatenate([samples, list(reading_times), [duration]]))
+    sample_set, estimates = set(samples), []
     states, times, applied = [x], [0.0], []
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0, "wall_time": 0.0}
     status, message, guess = "completed", "", None
     nodes = chain.n_nodes
     for start, end in zip(edges[:-1], edges[1:], strict=True):
-        if rows:
+        start = float(start)
+        if start in reading_times:
+            readings.read(start, x, held)  # type: ignore[union-attr]
+        if rows and start in sample_set:
+            # the design model's state of the beads: what a state controller reads, and the truth a
+            # measured one's estimate is compared with
             design = design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
             guess = design[:n]
             held = held.copy()
-            held[rows] = np.asarray(controller.compute(float(start), design), float)
+            held[rows] = checked_input(controller, start, design, readings.at_sample(start) if measured else None)  # type: ignore[union-attr]
+            estimate = controller.state_estimate() if measured else None
+            if estimate is not None:
+                estimates.append((start, np.asarray(estimate, float).ravel(), design))
         inside = outputs[(outputs > start) & (outputs < end)]
         grid = np.concatenate([[start], inside, [end]])
         run = integrate(chain, x, grid, np.concatenate([base, held]), **integration,
@@ -184,6 +222,10 @@ def simulate_beads_controlled(
     result.inputs = np.array(applied[: len(times)])
     result.input_names = thrust_names(system)
     result.nominal_inputs = nominal
+    if readings is not None:
+        result.signals.update(reading_signals(readings, result.t))
+    if estimates:
+        result.signals.update(_estimation_signals(model, estimates, result.t))
     if status == "failed":
         raise SimulationError(f"{system.name} (beads): {message}", result)
     return result

@@ -1,0 +1,139 @@
+"""Measured controllers on the bead truth model (tethercontrol.truth.sensing and the measured loop of
+tethercontrol.truth.thrust): the sensors read on the beads against the design model's h at the same
+state, and a Kalman-filtered LQR designed on the design model closed around the beads against the same
+loop in the design model. Tolerances stated next to the measured values."""
+
+import math
+
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+from tethercontrol import controllers
+from tethercontrol.analysis.sensors import output_model, sensor_names
+from tethercontrol.errors import InputError
+from tethercontrol.truth import bead_chain
+from tethercontrol.truth.initial import initial_state
+from tethercontrol.truth.sensing import bead_outputs
+from tethercontrol.truth.thrust import simulate_beads_controlled
+
+ORBIT = tc.Orbit(radius=7000e3)
+PERIOD = 2.0 * math.pi / ORBIT.mean_motion
+
+
+def soft_dumbbell() -> tc.TetheredSystem:
+    """1000 kg and 500 kg on 2 km of 1 g/m tether, EA 1 kN (as tests/test_truth_thrust.py)."""
+    return tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, ORBIT)
+
+
+def test_the_beads_read_what_the_design_model_reads_at_the_same_state():
+    """A bowed (eta 5 m, nu -3 m), stretched, moving state placed on K beads by the design model's
+    kinematics (``truth.initial``), every sensor the system offers read both ways, no noise:
+
+    * the lines of sight are the chord's angles in both: equal to 1e-12 rad (measured 2.7e-15);
+    * body positions about the centre of mass converge at second order in K (the trapezoid rule of
+      the tether's first moment): the error falls 3.6x and 3.8x from K = 8 to 16 to 32 (bound 3.3x;
+      measured 4.5e-6 m at K = 32);
+    * end tensions: the bead's end segment carries the mean strain of a piece l / (K + 1) long, the
+      design model the strain at the end of its expansion to fourth order: the gap falls 20x from
+      K = 4 to 32 (bound 10x) to 1.6e-4 of the 3.4 N tension (bound 3e-4)."""
+    system = soft_dumbbell()
+    model = tc.Model(system)
+    names = sensor_names(model)
+    sensors = [tc.Sensor(name) for name in names]
+    q = tc.equilibrium(model).state[: model.n_q] + np.array([0.05, -0.03, 2.0, 5.0, -3.0])
+    qdot = np.array([1e-4, 2e-4, 0.01, 0.02, -0.03])
+    design = np.array(output_model(model, sensors)(np.concatenate([q, qdot]), np.zeros(model.n_u), 0.0, 0.0)[0]).ravel()
+    gaps = {}
+    for beads in (4, 8, 16, 32):
+        chain = bead_chain(system, beads)
+        gaps[beads] = np.abs(bead_outputs(chain, sensors, 0.0)(initial_state(model, chain, q, qdot), None, 0.0) - design)
+    los = [names.index("los_theta_1"), names.index("los_phi_1")]
+    positions = [k for k, name in enumerate(names) if name.startswith("position")]
+    tensions = [names.index("tension_1_lower"), names.index("tension_1_upper")]
+    assert max(gaps[b][los].max() for b in gaps) < 1e-12
+    assert gaps[8][positions].max() / gaps[16][positions].max() > 3.3
+    assert gaps[16][positions].max() / gaps[32][positions].max() > 3.3
+    assert gaps[4][tensions].max() / gaps[32][tensions].max() > 10.0
+    assert gaps[32][tensions].max() / design[tensions[0]] < 3e-4
+
+
+SENSORS = (
+    tc.Sensor("los_theta_1", noise=1e-4),
+    tc.Sensor("los_phi_1", noise=1e-4, latency=2.5),
+    tc.Sensor("position_2_x", noise=0.05, sample_period=20.0),
+    tc.Sensor("tension_1_lower", noise=0.01),
+)
+
+
+@pytest.fixture(scope="module")
+def loops():
+    """The Kalman-filtered LQR on thrust_2_y and thrust_2_z (sample time 10 s) from theta_1 = 0.03 rad
+    over half an orbit, seed 3, in the design model and on 4 beads per tether (about 4 s)."""
+    system = soft_dumbbell()
+    lin = tc.linearize(system)
+    law = controllers.with_estimator(controllers.lqr(lin, ["thrust_2_y", "thrust_2_z"], sample_time=10.0), lin, SENSORS)
+    duration = 0.5 * PERIOD
+    times = np.linspace(0.0, duration, 59)
+    start = {"theta_1": 0.03}
+    design = tc.simulate(system, duration, initial=start, controller=law, t_eval=times, seed=3, progress=False)
+    beads = tc.simulate(system, duration, initial=start, controller=law, t_eval=times, seed=3, truth="beads", beads=4)
+    return system, law, design, beads
+
+
+def test_an_output_feedback_lqr_designed_on_the_design_model_runs_on_the_beads_alike(loops):
+    """theta_1 decays from 0.03 to -1.4e-4 rad in the design model; on the beads (to -8.6e-5) it
+    follows within 2e-4 rad (measured 5.8e-5; the two plants differ by the beads' discretisation and
+    the propagated orbit) and phi_1 within 1e-7 rad (measured 5.7e-8). The filter's error on the
+    beads, after the first 1000 s, stays within 1.5x the design model's (measured 1.4e-4 and 1.1e-4
+    rad for theta_1 and phi_1 against 1.9e-4 and 1.2e-4)."""
+    _, _, design, beads = loops
+    assert beads.status == "completed"
+    assert np.max(np.abs(beads["theta_1"] - design["theta_1"])) < 2e-4
+    assert np.max(np.abs(beads["phi_1"] - design["phi_1"])) < 1e-7
+    assert abs(beads["theta_1"][-1]) < 1e-3 < abs(beads["theta_1"][0])
+    late = beads.t > 1000.0
+    for name in ("theta_1", "phi_1"):
+        error = f"estimation_error_{name}"
+        assert np.max(np.abs(beads[error][late])) < 1.5 * np.max(np.abs(design[error][late])), name
+    # the truth an estimate is compared with is the beads' design state at its sample: at t = 0, the start
+    assert abs(beads["estimate_theta_1"][0] - beads["estimation_error_theta_1"][0] - 0.03) < 1e-9
+
+
+def test_the_beads_readings_carry_the_same_seeded_noise(loops):
+    """Same seed, same noise draws: each reading on the beads differs from the design model's by the
+    plants' difference only. phi_1's (latency 2.5 s) by 5.8e-8 rad (bound 1e-7) although its noise is
+    1e-4; the range sensor (period 20 s) by 2.3 cm of the stretch the models differ by (bound 5 cm,
+    its noise); the load cell by 0.037 N (bound 0.1 N; the end-segment tension, first test). A rerun
+    gives the same readings to the bit."""
+    system, law, design, beads = loops
+    assert np.max(np.abs(beads["measured_los_phi_1"] - design["measured_los_phi_1"])) < 1e-7
+    assert np.max(np.abs(beads["measured_position_2_x"] - design["measured_position_2_x"])) < 0.05
+    assert np.max(np.abs(beads["measured_tension_1_lower"] - design["measured_tension_1_lower"])) < 0.1
+    again = simulate_beads_controlled(system, 300.0, 4, {"theta_1": 0.03}, controller=law, t_eval=beads.t[:4], seed=3)
+    np.testing.assert_array_equal(again["measured_los_theta_1"], beads["measured_los_theta_1"][:4])
+    other = simulate_beads_controlled(system, 300.0, 4, {"theta_1": 0.03}, controller=law, t_eval=beads.t[:4], seed=4)
+    assert np.all(other["measured_los_theta_1"][1:] != beads["measured_los_theta_1"][1:4])
+
+
+def test_a_sensor_the_beads_cannot_read_is_refused_naming_it():
+    system = soft_dumbbell()
+    chain = bead_chain(system, 2)
+    with pytest.raises(InputError) as error:
+        bead_outputs(chain, [tc.Sensor("los_theta_1"), tc.Sensor("reel_length_1")], 0.0)
+    assert error.value.field == "controller.sensors[1]"
+    with pytest.raises(InputError) as error:
+        tc.simulate(system, 10.0, controller=Unseen(), truth="beads", beads=1, seed=-1)
+    assert error.value.field == "seed"
+    with pytest.raises(InputError) as error:
+        simulate_beads_controlled(system, 10.0, 1, controller=Unseen())
+    assert error.value.field == "controller.sensors"
+
+
+class Unseen(tc.MeasuredController):
+    input_names = ("thrust_2_y",)
+    sample_time = 5.0
+    sensors = ()
+
+    def update(self, t, y):
+        return np.zeros(1)

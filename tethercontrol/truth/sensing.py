@@ -1,0 +1,76 @@
+"""What the design model's sensors read on the bead model: each one computed from the bead state by
+the design model's definition (``analysis.sensors``), so that a MeasuredController closed around
+the beads is given the truth model's own outputs, not the design model's view of them.
+
+The state is the bead model's x = [r; v] (inertial node positions [m] and velocities [m/s],
+node-major, ``truth.dynamics``); the frame is the orbital frame of the nodes' centre of mass
+(``frames.orbital_frame``):
+
+* ``tension_j_lower`` / ``tension_j_upper`` [N]: the tension of tether j's segment at body j /
+  body j + 1, EA (e + c e') where taut, else 0 (``dynamics``: a segment's tension is uniform along
+  it, so the end's is that of a piece l / (K + 1) long);
+* ``position_i_x|y|z`` [m]: body i's node relative to the nodes' centre of mass;
+* ``los_theta_j`` / ``los_phi_j`` [rad]: atan2(d_y, d_x) and atan2(d_z, |(d_x, d_y)|) of the chord
+  d from body j's node to body j + 1's.
+
+Reel sensors have no counterpart: the bead model has fixed-length tethers only (``chain.supported``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+
+import numpy as np
+
+from tethercontrol.errors import InputError
+from tethercontrol.system.sensor_declarations import Sensor, parse_sensor_name
+from tethercontrol.truth.chain import BeadChain
+from tethercontrol.truth.dynamics import chain_functions
+from tethercontrol.truth.frames import centre_of_mass, orbital_frame
+
+BEAD_KINDS = ("tension", "position", "los_theta", "los_phi")
+
+
+def bead_outputs(chain: BeadChain, sensors: Sequence[Sensor], damping: float, field: str = "controller.sensors") -> Callable:
+    """``output(x, u, t)`` -> the ``sensors``' exact values on ``chain``'s bead state x (module
+    docstring; u and t do not enter), one per sensor, SI; ``damping`` is the segments' Rayleigh
+    coefficient c [s].
+
+    Raises
+    ------
+    InputError
+        ``field[k]``: a sensor the bead model cannot read (a reel's).
+    """
+    plan = []
+    for k, sensor in enumerate(sensors):
+        kind, number, rest = parse_sensor_name(sensor.name)  # type: ignore[misc]
+        if kind not in BEAD_KINDS:
+            raise InputError(f"{field}[{k}]", f"{sensor.name!r} has no counterpart on the bead model (it has no reels)")
+        plan.append((kind, number - 1, rest))
+    nodes, bodies = chain.n_nodes, chain.body_nodes
+    end_segment = {}  # (tether, end) -> its segment
+    for j in range(chain.system.n_tethers):
+        segments = chain.tether_segments(j)
+        end_segment[j, "lower"], end_segment[j, "upper"] = int(segments[0]), int(segments[-1])
+    tension = chain_functions(nodes)["tension"] if any(kind == "tension" for kind, _, _ in plan) else None
+    parameters = chain.parameters(damping)
+
+    def output(x, u, t) -> np.ndarray:
+        x = np.asarray(x, float)
+        r, v = x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3)
+        position, velocity = centre_of_mass(chain.masses, r, v)
+        frame, _ = orbital_frame(position, velocity)
+        placed = (r[bodies] - position) @ frame  # bodies x 3, orbital components
+        segments = np.array(tension(x, parameters)).ravel() if tension is not None else None
+        y = np.empty(len(plan))
+        for k, (kind, index, rest) in enumerate(plan):
+            if kind == "tension":
+                y[k] = segments[end_segment[index, rest]]  # type: ignore[index]
+            elif kind == "position":
+                y[k] = placed[index, "xyz".index(rest)]
+            else:
+                d = placed[index + 1] - placed[index]
+                y[k] = np.arctan2(d[1], d[0]) if kind == "los_theta" else np.arctan2(d[2], np.hypot(d[0], d[1]))
+        return y
+
+    return output
