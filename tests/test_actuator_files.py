@@ -1,6 +1,6 @@
 """Actuators declared by the system (``[[actuators]]``, ``TetheredSystem.actuators``, docs/sensors.md):
 read from the file with every problem named, used by the simulator and the LQR workflow unless
-given others, followed by the variants, listed by ``info``, and refused by the bead model."""
+given others, followed by the variants, listed by ``info``, and used by the bead model."""
 
 import numpy as np
 import pytest
@@ -94,24 +94,21 @@ def test_variants_follow_their_inputs():
     assert tc.segmented(fixed, 1, 2).actuators == ()  # the bodies are renumbered
 
 
-def test_info_lists_them_and_the_bead_model_refuses_them(tmp_path, capsys):
+def test_info_lists_them_and_the_bead_model_uses_them(tmp_path, capsys):
+    """``info`` lists the declared actuators; a sampled LQR on the beads goes through the declared
+    thruster lag unless ``actuators=()`` (and then differs)."""
     path = tmp_path / "dumbbell.toml"
     path.write_text(DUMBBELL + ACTUATORS)
     assert cli.main(["info", str(path)]) == 0
     out = capsys.readouterr().out
     assert "actuator on tension_1: bandwidth 0.5 rad/s, rate 0.2 N/s" in out and "actuator on thrust_2_y" in out
     fixed = thruster_only()
-    with pytest.raises(tc.InputError) as error:
-        tc.simulate(fixed, 10.0, truth="beads", beads=2)
-    assert error.value.field == "actuators"
-    assert tc.simulate(fixed, 10.0, truth="beads", beads=2, actuators=()).status == "completed"
-
-
-def test_simulate_beads_leaves_the_declared_actuators_out_and_says_so(tmp_path, capsys):
-    path = tmp_path / "dumbbell.toml"
-    path.write_text(DUMBBELL.replace('length_control = "tension"\n', "") + "[[actuators]]" + ACTUATORS.split("[[actuators]]")[2])
-    assert cli.main(["simulate", str(path), "--duration", "100", "--beads", "2"]) == 0
-    assert "[[actuators]] are left out" in capsys.readouterr().err
+    controller = tc.controllers.lqr(tc.linearize(fixed), ["thrust_2_y"], sample_time=20.0)
+    options = {"initial": {"theta_1": 0.05}, "controller": controller, "truth": "beads", "beads": 2}
+    declared = tc.simulate(fixed, 200.0, **options)
+    none = tc.simulate(fixed, 200.0, actuators=(), **options)
+    assert "command_thrust_2_y" in declared.signals and "command_thrust_2_y" not in none.signals
+    assert np.max(np.abs(declared.inputs - none.inputs)) > 1e-3
 
 
 def test_the_cli_flag_takes_a_tables_keys():

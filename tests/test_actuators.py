@@ -211,14 +211,18 @@ def test_the_nonlinear_loop_through_lags_is_the_linear_loops_response(dumbbell_m
     assert np.abs(lagged["phi_1"] - direct["phi_1"]).max() > 1e-2 * np.abs(linear[:, 1]).max()
 
 
-def test_actuators_are_checked_against_the_model_and_refused_by_the_bead_model(dumbbell_model):
+def test_actuators_are_checked_against_the_model_and_by_the_bead_model(dumbbell_model):
     with pytest.raises(InputError, match=r"^actuators\[0\]\.input: 'tension_1' is not an input of the model"):
         tc.simulate(dumbbell_model, 10.0, progress=False, actuators=[tc.Actuator("tension_1", 1.0)])
     with pytest.raises(InputError, match=r"^actuators\[1\]\.input: 'thrust_2_y' has two actuators"):
         tc.simulate(dumbbell_model, 10.0, progress=False, actuators=[tc.Actuator("thrust_2_y", 1.0)] * 2)
     with pytest.raises(InputError, match="^actuators: must be a list of tc.Actuator"):
         tc.simulate(dumbbell_model, 10.0, progress=False, actuators=tc.Actuator("thrust_2_y", 1.0))
-    with pytest.raises(InputError, match="^actuators: the bead model has no actuators yet"):
-        tc.simulate(dumbbell_model, 10.0, progress=False, truth="beads", actuators=[tc.Actuator("thrust_2_y", 1.0)])
+    with pytest.raises(InputError, match=r"^actuators\[0\]\.acceleration_limit: the bead model's actuators are lags"):
+        massive = tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, tc.Orbit(radius=7000e3))  # beads need a tether mass
+        tc.simulate(
+            massive, 10.0, controller=tc.controllers.lqr(tc.linearize(massive), ["thrust_2_y"], sample_time=5.0),
+            truth="beads", actuators=[tc.Actuator("thrust_2_y", 1.0, acceleration_limit=0.1)],
+        )  # fmt: skip
     with pytest.raises(InputError, match="^rate_limit: "):
         tc.Actuator("thrust_2_y", 1.0, rate_limit=0.0)

@@ -9,8 +9,9 @@ beads, seeded by ``seed``) and thrust ``inputs`` run through
 undamped, BDF damped, CVODES Adams at ``rtol``/``atol`` when those are given), with a distributed
 ``load`` if given. What the bead model cannot run is refused before any work, naming the
 argument: a continuous controller, inputs other than thrust, and the design simulator's own options
-(``on_slack``, ``chunk``), and actuators (given, or declared by the system unless
-``actuators=()``). The bead model shows no progress bar (``progress`` is accepted).
+(``on_slack``, ``chunk``). Actuators (given, else the system's declared ones) act on the thrust
+as in the design model (``truth.actuator_law``; an acceleration limit is refused there). The bead
+model shows no progress bar (``progress`` is accepted).
 """
 
 from __future__ import annotations
@@ -64,11 +65,6 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, load
 
     described = model_of(system).system
     lagged = described.actuators if given.get("actuators") is None else given["actuators"]
-    if lagged:
-        raise InputError(
-            "actuators",
-            'the bead model has no actuators yet: run truth="beads" with actuators=() (given none, the system\'s are used)',
-        )
     declared = described.truth_beads
     count = beads if beads is not None else (declared or DEFAULT_BEADS)
     options = {name: given[name] for name in PASSED_ON if name in given}
@@ -84,5 +80,5 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, load
     if controller is None and not inputs:
         return simulate_beads(system, duration, count, load=load, **options)
     return simulate_beads_controlled(
-        system, duration, count, thrust=inputs, controller=controller, load=load, seed=seed, **options
+        system, duration, count, thrust=inputs, controller=controller, load=load, seed=seed, actuators=lagged, **options
     )

@@ -31,9 +31,7 @@ def simulate_command(args: argparse.Namespace) -> int:
     duration = args.duration if args.duration is not None else system.simulation_duration
     if duration is None:
         raise SystemDefinitionError("simulation.duration", "not set in the file; pass --duration S")
-    truth = {"truth": "beads", "beads": args.beads, "actuators": ()} if args.beads else {}
-    if args.beads and system.actuators:
-        print("note: the bead model has no actuators yet: the file's [[actuators]] are left out of this run", file=sys.stderr)
+    truth = {"truth": "beads", "beads": args.beads} if args.beads else {}
     if system.perturbations.any and not truth:
         print(
             "note: the design model applies the file's [perturbations] on its prescribed orbit (what they do to the "

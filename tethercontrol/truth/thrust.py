@@ -17,7 +17,9 @@ bias, period and latency exactly as ``tc.simulate`` takes them (``sim.measuremen
 seed giving the same noise); the result then has ``measured_<sensor>`` and, where it keeps one, its
 ``estimate_<state>`` and ``estimation_error_<state>``: the estimate minus the beads' design state at
 the sample it is for, held to the outputs. Inputs the controller does
-not set keep their ``thrust`` value (0 by default, the design model's nominal thrust). A distributed
+not set keep their ``thrust`` value (0 by default, the design model's nominal thrust). Thruster
+``actuators`` sit between the commands and the forces as in ``tc.simulate`` (``actuator_law``: the
+lag and rate limit in closed form; latencies and impulse bits through ``sim.actuation.Delivery``). A distributed
 ``load`` on the tethers (``loads.py``) acts with the thrust in the same right-hand side.
 """
 
@@ -25,7 +27,7 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -33,11 +35,14 @@ import numpy as np
 from tethercontrol import checks
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
+from tethercontrol.sim.actuation import Delivery, lagged_rows
 from tethercontrol.sim.contract import MeasuredController, SampledController, check_controller, checked_input
 from tethercontrol.sim.measurement import Readings
 from tethercontrol.sim.recording import latest_at, reading_signals
 from tethercontrol.sim.result import SimulationError
+from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.truth.actuator_law import LAW_PARAMETERS, ThrustLags, law_expression
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function
@@ -79,20 +84,29 @@ def _thrust_forces(sym: ChainSymbols, body_nodes: tuple[int, ...], thrust: ca.SX
     return applied
 
 
-def _thrust_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None) -> RightHandSide:
+def _thrust_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None, lagged: bool = False) -> RightHandSide:
     """The thrust right-hand side of ``chain``, with a distributed ``load`` on its tethers if given
-    (``loads.py``; compiled once per the load's serialised form)."""
+    (``loads.py``) and, ``lagged``, the thrust a function of time through the actuators' laws
+    (``actuator_law``, LAW_PARAMETERS per input appended to p instead of the thrust); compiled once
+    per the function's serialised form."""
     body_nodes = tuple(int(k) for k in chain.body_nodes)
     perturbed = ("perturbed", chain.air_points) if chain.air_points else ()
-    if load is None:
+    if load is None and not lagged:
         build = functools.partial(thrust_function, chain.n_nodes, body_nodes, chain.air_points)
         return RightHandSide("tc_beads_thrust", ("beads_thrust", chain.n_nodes, body_nodes) + perturbed, build)
     sym = ChainSymbols(chain.n_nodes, chain.air_points)
-    thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
-    applied = _thrust_forces(sym, body_nodes, thrust) + load_forces(sym, load, chain.tether_of_segment + 1)
-    function = ode_function("tc_beads_thrust_loaded", sym, sym.acceleration(applied), extra=thrust)
-    key = ("beads_thrust_loaded", chain.n_nodes, body_nodes, digest(function)) + perturbed
-    return RightHandSide("tc_beads_thrust_loaded", key, lambda: function)
+    if lagged:
+        extra = ca.SX.sym("law", LAW_PARAMETERS * 3 * len(body_nodes))
+        thrust = law_expression(sym.t, extra)
+    else:
+        extra = thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
+    applied = _thrust_forces(sym, body_nodes, thrust)
+    if load is not None:
+        applied += load_forces(sym, load, chain.tether_of_segment + 1)
+    name = "tc_beads_thrust" + ("_lagged" if lagged else "") + ("_loaded" if load is not None else "")
+    function = ode_function(name, sym, sym.acceleration(applied), extra=extra)
+    key = (name[3:], chain.n_nodes, body_nodes, digest(function)) + perturbed
+    return RightHandSide(name, key, lambda: function)
 
 
 def _thrust_vector(system: TetheredSystem, thrust: Mapping[str, float] | None) -> np.ndarray:
@@ -105,7 +119,7 @@ def _thrust_vector(system: TetheredSystem, thrust: Mapping[str, float] | None) -
     return vector
 
 
-def _controlled(model: Model, controller: SampledController | None) -> list[int]:
+def _controlled(model: Model, controller: SampledController | None, actuators: tuple[Actuator, ...] = ()) -> list[int]:
     """Indices in the thrust vector of the controller's inputs (InputError naming ``controller``)."""
     if controller is None:
         return []
@@ -115,7 +129,7 @@ def _controlled(model: Model, controller: SampledController | None) -> list[int]
     unknown = [name for name in controller.input_names if name not in names]
     if unknown:
         raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are thrust_i_x|y|z only")
-    check_controller(model, controller)  # its states, sample time and sensors, as tc.simulate checks them
+    check_controller(model, controller, actuators)  # its states, sample time and sensors, as tc.simulate checks them
     return [names.index(name) for name in controller.input_names]
 
 
@@ -147,13 +161,16 @@ def simulate_beads_controlled(
     atol: float | None = None,
     max_steps: int = 10**8,
     seed: int = 0,
+    actuators: Sequence[Actuator] = (),
 ) -> BeadResult:
     """``simulate_beads`` with thrust inputs (module docstring): the same arguments, plus ``thrust``
     (constant inputs by name [N]), ``controller`` (a ``SampledController`` on the design model's
     state, or a ``MeasuredController`` given the beads' readings), ``load`` (a distributed load on
-    the tethers, as ``simulate_beads``'s) and ``seed`` (of a measured controller's sensor noise, as
-    ``tc.simulate``'s). The result's ``inputs`` hold every thrust input at the output times (the held value),
-    ``input_names`` their names; snap peaks are the sampled ones (not refined between outputs).
+    the tethers, as ``simulate_beads``'s), ``seed`` (of a measured controller's sensor noise, as
+    ``tc.simulate``'s) and ``actuators`` (``tc.Actuator`` on thrust inputs, module docstring). The
+    result's ``inputs`` hold every thrust input's force at the output times, ``input_names`` their
+    names, ``command_<input>`` what each actuator received; snap peaks are the sampled ones (not
+    refined between outputs).
 
     Raises
     ------
@@ -161,7 +178,8 @@ def simulate_beads_controlled(
         As ``simulate_beads``; ``thrust`` (a name that is not a thrust input, a value not finite),
         ``controller`` (not a SampledController, inputs other than thrust, designed on another model),
         ``controller.sample_time``, ``controller.sensors`` (as ``tc.simulate``; a reel's, which the
-        beads lack), ``load`` (as ``simulate_beads``), ``seed``.
+        beads lack), ``load`` (as ``simulate_beads``), ``seed``, ``actuators[k].*`` (as
+        ``tc.simulate``; an acceleration limit).
     """
     seed = checks.integer(seed, "seed", 0)
     prepared = prepared_run(system, duration, beads, initial, damped, t_eval)
@@ -169,12 +187,14 @@ def simulate_beads_controlled(
     system, n = model.system, model.n_q
     held = _thrust_vector(system, thrust)
     nominal = held.copy()  # what an input no controller sets is held at
-    rows = _controlled(model, controller)
+    actuators = checked_actuators(actuators, model.input_names, "model")  # the thrust inputs (no reels on beads)
+    rows = _controlled(model, controller, actuators)
+    lags = ThrustLags(actuators, model.input_names, held) if actuators else None
     base = chain.parameters(prepared.damping, perturbed=bool(chain.air_points))
     integration = prepared.integration(method, rtol, atol)
-    right_hand_side = _thrust_right_hand_side(chain, load)
+    right_hand_side = _thrust_right_hand_side(chain, load, lagged=lags is not None)
     if load is not None:
-        check_finite_start(right_hand_side.build(), x, np.concatenate([base, held]))
+        check_finite_start(right_hand_side.build(), x, np.concatenate([base, held if lags is None else lags.law(0.0, held)]))
     samples = np.arange(0.0, duration, controller.sample_time) if controller is not None else np.zeros(1)
     measured = isinstance(controller, MeasuredController)
     readings = (
@@ -183,9 +203,10 @@ def simulate_beads_controlled(
         if measured else None
     )  # fmt: skip
     reading_times = set(readings.instants(samples)) if readings is not None else set()
-    edges = np.unique(np.concatenate([samples, list(reading_times), [duration]]))
+    delivery = Delivery(model, actuators, controller, rows, samples if controller is not None else [], held)
+    edges = np.unique(np.concatenate([samples, list(reading_times), list(delivery.instants(duration)), [duration]]))
     sample_set, estimates = set(samples), []
-    states, times, applied = [x], [0.0], []
+    states, times, forces, commands = [x], [0.0], [], []
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0, "wall_time": 0.0}
     status, message, guess = "completed", "", None
     nodes = chain.n_nodes
@@ -198,29 +219,45 @@ def simulate_beads_controlled(
             # measured one's estimate is compared with
             design = design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
             guess = design[:n]
+            seen = (
+                design
+                if controller.actuators is None
+                else np.concatenate([design, lags.forces[list(lagged_rows(model, actuators))]])
+            )  # type: ignore[union-attr]
             held = held.copy()
-            held[rows] = checked_input(controller, start, design, readings.at_sample(start) if measured else None)  # type: ignore[union-attr]
+            held[rows] = checked_input(controller, start, seen, readings.at_sample(start) if measured else None)  # type: ignore[union-attr]
             estimate = controller.state_estimate() if measured else None
             if estimate is not None:
                 estimates.append((start, np.asarray(estimate, float).ravel(), design))
+            delivery.issue(start, held)
+        command = delivery.at(start, held)  # what the actuators receive from now on
+        if not forces:  # at t = 0: the actuators at rest, the others as commanded
+            forces.append(command if lags is None else np.where(lags.lagged, lags.forces, command))
+            commands.append(command)
         inside = outputs[(outputs > start) & (outputs < end)]
         grid = np.concatenate([[start], inside, [end]])
-        run = integrate(chain, x, grid, np.concatenate([base, held]), **integration,
+        given = command if lags is None else lags.law(start, command)
+        run = integrate(chain, x, grid, np.concatenate([base, given]), **integration,
                         chunk=len(grid), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
         for key in stats:
             stats[key] += run.stats[key]
-        keep = np.isin(run.times[1:], outputs)
-        states += list(run.states[1:][keep])
-        times += list(run.times[1:][keep])
-        applied += [held] * (int(keep.sum()) + (1 if not applied else 0))
+        kept = run.times[1:][np.isin(run.times[1:], outputs)]
+        states += list(run.states[1:][np.isin(run.times[1:], outputs)])
+        times += list(kept)
+        forces += [command] * len(kept) if lags is None else list(lags.at(kept))
+        commands += [command] * len(kept)
+        if lags is not None:
+            lags.advance(end)
         x = run.states[-1]
         if run.status == "failed":
             status, message = run.status, run.message
             break
     run = dataclasses.replace(run, times=np.array(times), states=np.array(states), status=status, message=message, stats=stats)
     result = _result(chain, run, base, refine=False)
-    result.inputs = np.array(applied[: len(times)])
+    result.inputs = np.array(forces)
     result.input_names = thrust_names(system)
+    for a in actuators:  # what each lagged thruster was commanded, as it received it
+        result.signals[f"command_{a.input}"] = np.array(commands)[:, model.input_names.index(a.input)]
     result.nominal_inputs = nominal
     if readings is not None:
         result.signals.update(reading_signals(readings, result.t))
