@@ -8,8 +8,9 @@ rho_j L0_j and body i weighs m_i + (rho_{i-1} L0_{i-1} + rho_i L0_i) / 2: the ch
 the system's, and its first moment is that of the continuous tether for any configuration linear in
 the unstretched coordinate (the trapezoid rule).
 
-Only fixed-length tethers, finite masses and no crawlers: reeling, crawlers and a body held at the
-centre of mass are later work, refused with an InputError naming the field.
+Fixed-length tethers, finite masses and no crawlers; reeled tethers are ``truth.reeling``'s chain.
+Crawlers and a body held at the centre of mass are later work, refused with an InputError naming
+the field.
 """
 
 from __future__ import annotations
@@ -115,7 +116,7 @@ class BeadChain:
         return float(2.0 * np.sqrt(np.max(k / lightest)))
 
 
-def _beads_per_tether(system: TetheredSystem, beads: int | Sequence[int]) -> tuple[int, ...]:
+def beads_per_tether(system: TetheredSystem, beads: int | Sequence[int]) -> tuple[int, ...]:
     counts = [beads] * system.n_tethers if isinstance(beads, (int, np.integer)) and not isinstance(beads, bool) else beads
     try:
         counts = list(counts)  # type: ignore[arg-type]
@@ -132,14 +133,20 @@ def _beads_per_tether(system: TetheredSystem, beads: int | Sequence[int]) -> tup
     return tuple(int(k) for k in counts)
 
 
-def supported(system: TetheredSystem) -> None:
+def supported(system: TetheredSystem, reeling: bool = False) -> None:
     """Raise an InputError naming the field of anything the bead model does not (yet) model:
-    a tether that is not of fixed length (reeling), a crawler, a body of infinite mass."""
+    a tether that is not of fixed length (unless ``reeling``: ``truth.reeling`` checks its own), a
+    crawler, a body of infinite mass, a massless tether."""
     for j, tether in enumerate(system.tethers, start=1):
-        if tether.length_control != "fixed":
+        if tether.density <= 0.0:
+            raise InputError(
+                f"tethers[{j}].density", "a massless tether has no beads to carry (the bead model needs density > 0)"
+            )
+        if tether.length_control != "fixed" and not reeling:
             raise InputError(
                 f"tethers[{j}].length_control",
-                f"the bead truth model has fixed-length tethers only (got {tether.length_control!r}); reeling is later work",
+                f"the bead model reels a prescribed length open loop only (got {tether.length_control!r} here); "
+                "with thrust, a controller or in a cross-check it takes fixed-length tethers",
             )
     if system.crawlers:
         raise InputError(
@@ -162,12 +169,7 @@ def bead_chain(system: TetheredSystem, beads: int | Sequence[int]) -> BeadChain:
         (:func:`supported`).
     """
     supported(system)
-    counts = _beads_per_tether(system, beads)
-    for j, tether in enumerate(system.tethers, start=1):
-        if tether.density <= 0.0:
-            raise InputError(
-                f"tethers[{j}].density", "a massless tether has no beads to carry (the bead model needs density > 0)"
-            )
+    counts = beads_per_tether(system, beads)
     masses = [b.mass for b in system.bodies[:1]]
     rest, stiffness, owner, body_nodes = [], [], [], [0]
     for j, (tether, k) in enumerate(zip(system.tethers, counts, strict=True)):

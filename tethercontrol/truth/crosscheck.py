@@ -38,7 +38,8 @@ from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.truth.chain import bead_chain, supported
 from tethercontrol.truth.equilibrium import bead_equilibrium
 from tethercontrol.truth.modes import bead_modes
-from tethercontrol.truth.simulate import MAX_AXIAL_PERIODS, check_axial_resolution, simulate_beads
+from tethercontrol.truth.result import MAX_AXIAL_PERIODS, check_axial_resolution
+from tethercontrol.truth.simulate import simulate_beads
 
 SMALL_LIBRATION = 0.01  # rad: theta_1's start when the system has no [initial] state
 HISTORY_SAMPLES = 401  # common output times of both runs

@@ -6,7 +6,7 @@ prescribed. The initial state is the assumed-mode model's (its stationkeeping eq
 system's or the given initial conditions, exactly as ``tc.simulate`` starts), mapped onto the beads
 (``initial.py``). Undamped, the chain's axial modes up to its highest, about 2 (K+1) sqrt(EA/rho) / l,
 are oscillatory and every integrator must resolve them, so the cost grows as K times the duration
-(the guard :data:`MAX_AXIAL_PERIODS`). The default there is velocity Verlet at a fixed step under
+(the guard ``truth.result.MAX_AXIAL_PERIODS``). The default there is velocity Verlet at a fixed step under
 that mode's stability limit, in one compiled C loop (``method="verlet"``, ``explicit.py``; for an
 unperturbed chain through the hand-written kernel of ``chain_kernel.py``: 59 times faster than
 CVODES Adams on a TECS orbit, docs/truth-model.md); given tolerances, CVODES Adams
@@ -27,7 +27,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
@@ -37,7 +37,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.model.compiled import compiled
 from tethercontrol.model.plant import Model
 from tethercontrol.model.tether_templates import TENSION_POINTS
-from tethercontrol.sim.result import SimulationError, SimulationResult
+from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import DEFAULT_OUTPUTS, _setup
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, bead_chain
@@ -47,61 +47,11 @@ from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start, loaded_ode
+from tethercontrol.truth.result import BeadResult, check_axial_resolution
 from tethercontrol.truth.slack import slack_events, slack_history
 
-# The most periods of the chain's highest axial mode a run may span: CVODES Adams takes about 22
-# steps per period at about 38,000 steps a second for TECS's 64 nodes here, a run of about 20
-# minutes; Verlet 7.9 steps per period at about 400,000 a second, about 40 s (benchmarks/truth_beads.py).
-MAX_AXIAL_PERIODS = 2.0e6
 REFINE_POINTS = 50  # per output interval, where a snap's peak is located between the output times
 METHODS = ("adams", "bdf", "verlet")
-
-
-@dataclass
-class BeadResult(SimulationResult):
-    """A ``tc.SimulationResult`` of the bead model (coordinates ``theta_j``, ``phi_j``; no inputs;
-    ``hamiltonian`` None), with the bead states.
-
-    Attributes
-    ----------
-    chain : BeadChain
-        The discretisation (node masses, segments).
-    positions, velocities : numpy.ndarray
-        Inertial node states [m, m/s], (n_t, nodes, 3), nodes numbered from body 1 up.
-    segment_tension : numpy.ndarray
-        Tension of every segment [N], (n_t, segments); 0 where slack.
-    snap_loads : list of dict
-        One entry per retightening of a segment seen at the output times: ``tether`` and
-        ``segment`` (1-based, from body j up), ``slack_at`` and ``taut_at`` [s] (first output time
-        slack, first output time taut again), ``peak_tension`` [N] and ``peak_at`` [s] (the largest
-        tension until it is slack again or the run ends, located between the output times around
-        the largest sampled one, :func:`refine_peaks`). Where Verlet ran through the kernel, also one
-        per slack phase that began and ended between two outputs (``truth.slack``), with
-        ``between_outputs`` True and those outputs' times as ``slack_at`` and ``taut_at``.
-    """
-
-    chain: BeadChain | None = None
-    positions: np.ndarray | None = None
-    velocities: np.ndarray | None = None
-    segment_tension: np.ndarray | None = None
-    snap_loads: list[dict] = field(default_factory=list)
-
-
-def check_axial_resolution(chain: BeadChain, duration: float) -> None:
-    """InputError naming ``beads`` when the run would span more than :data:`MAX_AXIAL_PERIODS`
-    periods of the chain's highest axial mode, with the largest bead count that fits."""
-    periods = duration * chain.highest_axial_rate() / (2.0 * math.pi)
-    if periods <= MAX_AXIAL_PERIODS:
-        return
-    most = max(chain.beads)
-    fitting = int((most + 1) * MAX_AXIAL_PERIODS / periods) - 1  # the highest rate grows as K + 1
-    advice = f"use beads <= {fitting}" if fitting >= 1 else "shorten the duration: even 1 bead is too stiff for it"
-    raise InputError(
-        "beads",
-        f"{most} beads per tether make the axial wave too stiff for {duration:.6g} s: its highest mode "
-        f"(period {2 * math.pi / chain.highest_axial_rate():.3g} s) would be resolved over {periods:.3g} periods, "
-        f"more than {MAX_AXIAL_PERIODS:.0e}; {advice}",
-    )
 
 
 @dataclass(frozen=True)
@@ -252,7 +202,13 @@ def simulate_beads(
     SimulationError
         The integration failed; ``error.result`` holds the result up to there.
     """
-    start = prepared_run(system, duration, beads, initial, damped, t_eval)
+    model = system if isinstance(system, Model) else Model(system)
+    if any(tether.length_control != "fixed" for tether in model.system.tethers):
+        from tethercontrol.truth.reeled_run import simulate_reeled  # it builds on this module
+
+        options = {"method": method, "rtol": rtol, "atol": atol, "load": load}
+        return simulate_reeled(model, duration, beads, initial, t_eval=t_eval, damped=damped, **options)
+    start = prepared_run(model, duration, beads, initial, damped, t_eval)
     chain, x, outputs = start.chain, start.x, start.outputs
     parameters = chain.parameters(start.damping, perturbed=bool(chain.air_points))
     options = {**start.integration(method, rtol, atol), "max_steps": max_steps}

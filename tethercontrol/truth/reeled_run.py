@@ -1,0 +1,293 @@
+"""``simulate_beads`` of a system with reeled (prescribed-length) tethers: the chain of ``reeling.py``
+integrated by velocity Verlet between configuration checks, beads born and absorbed at them.
+
+The checks are at the output times and between them often enough that lambda moves at most
+L0 / ``CHECKS_PER_PIECE`` from one to the next, so it stays near [ABSORPTION L0, BIRTH L0]. Each
+piece between checks is one Verlet call (``explicit.verlet``, CasADi's code of ``reel_function``,
+compiled once per node count and laws). The start is the design model's initial state at t = 0 (as
+``tc.simulate``), each bead at its material point; a material point of a reeled tether moves along
+it as well, at s' = (alpha - s) l' / l (docs/model.md), a stowed bead with its deployer.
+
+Undamped only (Verlet); the result is a ``BeadResult`` whose stretches are the chord minus l(t),
+whose tension points are those of the segment holding each s = x / l(t), with ``beads_out_j`` (the
+beads paid out) and the chain's ``angular_momentum_x|y|z`` in ``signals``; snap loads are not
+tracked on reeled chains.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import casadi as ca
+import numpy as np
+
+from tethercontrol.errors import InputError
+from tethercontrol.model.plant import Model
+from tethercontrol.model.tether_templates import TENSION_POINTS
+from tethercontrol.sim.result import SimulationError
+from tethercontrol.sim.simulator import _output_times, _setup
+from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
+from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
+from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
+from tethercontrol.truth.reeling import ABSORPTION, BIRTH, CHECKS_PER_PIECE, Reel, reel_function, reel_parameters, reels_of
+from tethercontrol.truth.result import BeadResult, check_axial_resolution
+
+LAW_SAMPLES = 4001  # where the laws' largest rate is looked for
+
+
+class ReeledChain:
+    """A chain with stowed beads for its reels (``reeling.py``): ``chain`` (its nodes in chain
+    order, as ``truth.chain``; ``masses`` at t = 0), ``reels`` (one :class:`Reel` each)."""
+
+    def __init__(self, system: TetheredSystem, beads: tuple[int, ...]):
+        plan = reels_of(system, beads)
+        masses, stiffness, owner, body_nodes, self.reels = [0.0], [], [], [0], []
+        for j, (tether, k) in enumerate(zip(system.tethers, beads, strict=True)):
+            lower, extra = plan.get(j, (True, 0))
+            count = k + extra
+            first_node = len(masses)
+            masses += [0.0] * count + [0.0]
+            stiffness += [tether.axial_stiffness] * (count + 1)
+            owner += [j] * (count + 1)
+            body_nodes.append(len(masses) - 1)
+            if j in plan:
+                nodes = tuple(range(first_node, first_node + count))
+                deployer, far = (body_nodes[j], body_nodes[j + 1]) if lower else (body_nodes[j + 1], body_nodes[j])
+                segments = tuple(range(len(owner) - count - 1, len(owner)))
+                reel = Reel(j, lower, deployer, far, nodes if lower else nodes[::-1], tether.length / (k + 1),
+                            tether.density, tether.length, tether.profile, extra, segments if lower else segments[::-1])  # fmt: skip
+                self.reels.append(reel)
+        self.system, self.beads = system, beads
+        self.counts = tuple(k + plan.get(j, (True, 0))[1] for j, k in enumerate(beads))
+        self.stiffness, self.owner = np.array(stiffness, float), np.array(owner, int)
+        self.body_nodes = np.array(body_nodes, int)
+        self.n_nodes, self.n_segments = len(masses), len(owner)
+        self.masses, self.rest = self.configuration(0.0)
+
+    def configuration(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """(node masses [kg], 0 where stowed; rest lengths [m], 1 where on a reel) at ``t`` [s]: each
+        active segment's rho L half to each end, the bodies' own masses less the material their reels
+        have paid out (Eq. 1)."""
+        system = self.system
+        masses = np.zeros(self.n_nodes)
+        masses[self.body_nodes] = [b.mass for b in system.bodies]
+        rest = np.ones(self.n_segments)
+        for j, tether in enumerate(system.tethers):
+            rest[self.owner == j] = tether.length / (self.beads[j] + 1)
+        spread = self.active_segments()  # shared by the segment's two neighbours in the chain
+        for reel in self.reels:
+            reel_length = reel.reel_length(t)
+            masses[reel.deployer] -= reel.density * (reel.length(t) - reel.initial_length)
+            rest[reel.reel_segment] = reel_length
+            spread[reel.reel_segment] = False  # it joins the deployer (its stowed beads are on it) to the first bead
+            masses[[reel.deployer, reel.first]] += 0.5 * reel.density * reel_length
+        density = np.array([system.tethers[j].density for j in self.owner])
+        half = np.where(spread, 0.5 * density * rest, 0.0)
+        masses[:-1] += half
+        masses[1:] += half
+        return masses, rest
+
+    def active_segments(self) -> np.ndarray:
+        """Which segments carry tension now (those on a reel do not), (segments,) bool."""
+        active = np.ones(self.n_segments, bool)
+        for reel in self.reels:
+            active[list(reel.segments[: reel.stowed])] = False
+        return active
+
+    def highest_rate(self) -> float:
+        """An upper bound of the axial rate [rad/s] over the run: 2 sqrt(k / m) with the stiffest
+        reel segment (ABSORPTION L0) and the lightest node next to it, ((1 + ABSORPTION) / 2) rho L0."""
+        rates = []
+        for j, tether in enumerate(self.system.tethers):
+            piece = tether.length / (self.beads[j] + 1)
+            reeled = any(r.tether == j for r in self.reels)
+            k = tether.axial_stiffness / (ABSORPTION * piece if reeled else piece)
+            m = tether.density * piece * ((1.0 + ABSORPTION) / 2.0 if reeled else 1.0)
+            rates.append(2.0 * np.sqrt(k / min(m, *[b.mass for b in self.system.bodies])))
+        return float(max(rates))
+
+    def as_chain(self) -> BeadChain:
+        """The configuration at t = 0 as a BeadChain (for the result)."""
+        return BeadChain(self.system, self.counts, self.masses, self.rest, self.stiffness, self.owner, self.body_nodes)
+
+
+def initial_state(model, reeled: ReeledChain, q: np.ndarray, qdot: np.ndarray) -> np.ndarray:
+    """The inertial state at t = 0 for the design model's (q, q'): each paid-out bead at its material
+    point s, moving at the point's rate along q' and along the tether (s' = (alpha - s) l' / l); a
+    body or a stowed bead at its body's point, moving with it."""
+    qs, dq = ca.MX.sym("q", model.n_q), ca.MX.sym("qdot", model.n_q)
+    t, s, ds = ca.MX.sym("t"), ca.MX.sym("s"), ca.MX.sym("s_dot")
+    point = model.functions.tether_point(qs, t, s, model.p)
+    rate = ca.Function("rate", [qs, t, s, dq, ds], [point, ca.jtimes(point, ca.vertcat(qs, t, s), ca.vertcat(dq, 1.0, ds))])
+    rho, rho_dot = np.zeros((reeled.n_nodes, 3)), np.zeros((reeled.n_nodes, 3))
+    by_tether = {r.tether: r for r in reeled.reels}
+    system = reeled.system
+    for j, tether in enumerate(system.tethers):
+        low, high = reeled.body_nodes[j], reeled.body_nodes[j + 1]
+        reel = by_tether.get(j)
+        s_values = np.linspace(0.0, 1.0, reeled.beads[j] + 2)
+        nodes = [low, *range(low + 1, high), high]
+        if reel is not None:  # the stowed beads sit at the deployer's end
+            stowed = [0.0] * reel.stowed
+            s_values = np.concatenate([stowed, s_values]) if reel.lower else np.concatenate([s_values, [1.0] * reel.stowed])
+        rate_of_l = float(tether.profile.evaluate(0.0, tether.length)[1][0]) if reel is not None else 0.0
+        alpha = tether.reel_alpha
+        for node, s_k in zip(nodes, s_values, strict=True):
+            material = 0 < s_k < 1 and node not in (reel.nodes[: reel.stowed] if reel else ())
+            s_rate = (alpha - s_k) * rate_of_l / tether.length if material else 0.0
+            r, v = rate(q, 0.0, s_k, qdot, s_rate)
+            rho[node], rho_dot[node] = np.array(r)[:, j], np.array(v)[:, j]
+    position, velocity = orbit_state(system.orbit)
+    r, v = to_inertial(reeled.masses, rho, rho_dot, position, velocity)
+    return np.concatenate([r.ravel(), v.ravel()])
+
+
+def _check_times(reeled: ReeledChain, outputs: np.ndarray) -> np.ndarray:
+    """The output times and, between them, enough checks that no law moves more than L0 /
+    CHECKS_PER_PIECE from one check to the next (its largest rate over LAW_SAMPLES times)."""
+    duration = float(outputs[-1])
+    longest = np.inf
+    for reel in reeled.reels:
+        rates = reel.profile.evaluate(np.linspace(0.0, duration, LAW_SAMPLES), reel.initial_length)[1]
+        fastest = float(np.max(np.abs(rates)))
+        if fastest > 0.0:
+            longest = min(longest, reel.piece / (CHECKS_PER_PIECE * fastest))
+    spans = np.diff(outputs)
+    pieces = np.maximum(np.ceil(spans / longest), 1).astype(int) if np.isfinite(longest) else np.ones(len(spans), int)
+    inside = [np.linspace(a, b, k + 1)[1:-1] for a, b, k in zip(outputs[:-1], outputs[1:], pieces, strict=True)]
+    return np.unique(np.concatenate([outputs, *inside]))
+
+
+def _reconfigure(reeled: ReeledChain, x: np.ndarray, t: float) -> bool:
+    """Bear or absorb beads where a reel segment has left [ABSORPTION L0, BIRTH L0] at ``t`` (in place
+    in x; module docstring of ``reeling``); whether anything changed."""
+    n = reeled.n_nodes
+    r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
+    changed = False
+    for reel in reeled.reels:
+        reel_length = reel.reel_length(t)
+        d, first = reel.deployer, reel.first
+        if reel_length > BIRTH * reel.piece and reel.stowed:
+            born = reel.nodes[reel.stowed - 1]
+            f = (reel_length - reel.piece) / reel_length  # the new bead's place from the deployer, unstretched
+            r[born], v[born] = r[d] + f * (r[first] - r[d]), v[d] + f * (v[first] - v[d])
+            reel.stowed -= 1
+            changed = True
+        elif reel_length < ABSORPTION * reel.piece and reel.out:
+            masses, _ = reeled.configuration(t)
+            following = reel.nodes[reel.stowed + 1] if reel.out > 1 else reel.far
+            to_deployer, to_following = 0.5 * reel.density * reel.piece, 0.5 * reel.density * reel_length
+            v[d] = (masses[d] * v[d] + to_deployer * v[first]) / (masses[d] + to_deployer)
+            v[following] = (masses[following] * v[following] + to_following * v[first]) / (masses[following] + to_following)
+            reel.stowed += 1
+            changed = True
+        for stowed in reel.nodes[: reel.stowed]:  # on the reel: with the deployer
+            r[stowed], v[stowed] = r[d], v[d]
+    return changed
+
+
+def _parameters(reeled: ReeledChain, t: float) -> np.ndarray:
+    masses, rest = reeled.configuration(t)
+    head = [reeled.system.orbit.mu, 0.0, 0.0, 0.0, 0.0, 0.0]
+    base = np.concatenate([head, masses, reeled.stiffness, rest])
+    return np.concatenate([base, reel_parameters(reeled.reels, reeled.n_nodes, reeled.n_segments, t)])
+
+
+def integrate_reeled(reeled: ReeledChain, x0: np.ndarray, outputs: np.ndarray):
+    """Verlet from x0 at t = 0 through ``outputs`` [s], with the checks of :func:`_check_times`:
+    (times, states, masses, rest lengths, beads out per reel, status, message, stats) at the outputs."""
+    key = tuple((r.deployer, r.profile, r.initial_length, r.density) for r in reeled.reels)
+    function = reel_function(reeled.n_nodes, key)
+    rate, checks = reeled.highest_rate(), _check_times(reeled, outputs)
+    kept = set(outputs.tolist())
+    x, start = np.array(x0, float), time.perf_counter()
+    record = {"times": [0.0], "states": [x.copy()], "masses": [reeled.masses], "rest": [reeled.rest],
+              "active": [reeled.active_segments()], "out": [[r.out for r in reeled.reels]]}  # fmt: skip
+    status, message, steps = "completed", "", 0
+    build = lambda: function  # noqa: E731  (the compiled library is keyed by the laws)
+    for t_a, t_b in zip(checks[:-1], checks[1:], strict=True):
+        states, reached = verlet("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, key), build,
+                                 x, _parameters(reeled, float(t_a)), np.array([t_a, t_b]), rate)  # fmt: skip
+        steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
+        if reached < 1:
+            status, message = "failed", f"Verlet: the state is not finite after t = {t_a:.6g} s"
+            break
+        x = states[0]
+        _reconfigure(reeled, x, float(t_b))
+        if float(t_b) in kept:
+            masses, rest = reeled.configuration(float(t_b))
+            for name, value in (("times", float(t_b)), ("states", x.copy()), ("masses", masses), ("rest", rest),
+                                ("active", reeled.active_segments()), ("out", [r.out for r in reeled.reels])):  # fmt: skip
+                record[name].append(value)
+    stats = {"steps": steps, "residual_evaluations": steps + len(checks), "integrator_calls": len(checks) - 1,
+             "wall_time": time.perf_counter() - start}  # fmt: skip
+    return {name: np.array(values) for name, values in record.items()}, status, message, stats
+
+
+def reeled_result(reeled: ReeledChain, record: dict, status: str, message: str, stats: dict) -> BeadResult:
+    """The BeadResult of a reeled run (module docstring)."""
+    system, t, n = reeled.system, record["times"], reeled.n_nodes
+    count = len(t)
+    r, v = record["states"][:, : 3 * n].reshape(count, n, 3), record["states"][:, 3 * n :].reshape(count, n, 3)
+    columns = [chord_coordinates(record["masses"][k], reeled.body_nodes, r[k : k + 1], v[k : k + 1]) for k in range(count)]
+    theta, phi, theta_dot, phi_dot, chord = (np.vstack([c[i] for c in columns]) for i in range(5))
+    theta = np.unwrap(theta, axis=0)
+    d = r[:, 1:] - r[:, :-1]
+    strain = np.linalg.norm(d, axis=-1) / record["rest"] - 1.0
+    active = record["active"]
+    tension = np.where(active & (strain > 0.0), reeled.stiffness * strain, 0.0)
+    lengths = np.stack([np.sum(np.where(active[:, reeled.owner == j], record["rest"][:, reeled.owner == j], 0.0), axis=1)
+                        for j in range(system.n_tethers)], axis=1)  # fmt: skip
+    points = _tension_points(reeled, record["rest"], active, tension, lengths)
+    momentum = np.einsum("sn,snk->sk", record["masses"], np.cross(r, v))
+    signals = {f"angular_momentum_{a}": momentum[:, k] for k, a in enumerate("xyz")}
+    signals |= {f"beads_out_{reel.tether + 1}": record["out"][:, k].astype(float) for k, reel in enumerate(reeled.reels)}
+    names = tuple(f"{kind}_{j}" for j in range(1, system.n_tethers + 1) for kind in ("theta", "phi"))
+    q = np.stack([theta, phi], axis=-1).reshape(count, -1)
+    qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
+    return BeadResult(
+        system, t, q, qdot, names, lengths, chord - lengths, points, None, np.zeros((count, 0)), (), status, message,
+        [], stats, signals, np.zeros(0), chain=reeled.as_chain(), positions=r, velocities=v, segment_tension=tension,
+    )  # fmt: skip
+
+
+def _tension_points(reeled: ReeledChain, rest, active, tension, lengths) -> np.ndarray:
+    """(samples, tethers, 21): at s = 0, 0.05, ..., 1 of every tether the tension of the active
+    segment that holds the unstretched point s l(t) (the upper one at a node, the last at s = 1)."""
+    s = np.linspace(0.0, 1.0, TENSION_POINTS)
+    out = np.zeros((len(rest), reeled.system.n_tethers, TENSION_POINTS))
+    for j in range(reeled.system.n_tethers):
+        own = np.flatnonzero(reeled.owner == j)
+        for k in range(len(rest)):
+            segments = own[active[k, own]]
+            ends = np.cumsum(rest[k, segments])
+            which = np.minimum(np.searchsorted(ends, s * lengths[k, j], side="right"), len(segments) - 1)
+            out[k, j] = tension[k, segments[which]]
+    return out
+
+
+def simulate_reeled(model: Model, duration: float, beads, initial=None, *, t_eval=None, damped=None, **unused) -> BeadResult:
+    """``simulate_beads`` of a system with reeled tethers (module docstring): the same arguments;
+    ``unused`` are the options the reeled chain has no use for (refused when given: ``method`` other
+    than "verlet", ``rtol``, ``atol``, ``load``)."""
+    for name, value in unused.items():
+        if value is not None and not (name == "method" and value == "verlet"):
+            raise InputError(name, "a reeled chain runs by Verlet alone, without a distributed load (later work)")
+    if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
+        raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
+    system = model.system
+    supported(system, reeling=True)
+    setup = _setup(model, initial, None, damped)
+    if setup.damping > 0.0:
+        raise InputError("damped", "a reeled chain runs undamped (Verlet): give damped=False")
+    reeled = ReeledChain(system, beads_per_tether(system, beads))
+    check_axial_resolution(reeled.as_chain(), duration, reeled.highest_rate())
+    n = model.n_q
+    x = initial_state(model, reeled, setup.x0[:n], setup.x0[n:])
+    record, status, message, stats = integrate_reeled(reeled, x, _output_times(duration, t_eval))
+    result = reeled_result(reeled, record, status, message, stats)
+    if status == "failed":
+        raise SimulationError(f"{system.name} (beads): {message}", result)
+    return result
