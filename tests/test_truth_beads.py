@@ -408,9 +408,11 @@ def test_bad_input_names_the_argument():
         simulate_beads(system, -1.0, beads=2)
     with pytest.raises(InputError, match="method"):
         simulate_beads(system, 10.0, beads=2, method="rk4")
-    reeled = tc.presets.tecs_reeled(initial=None)
-    with pytest.raises(InputError, match=r"tethers\[1\]\.length_control"):
+    reeled = dataclasses.replace(tc.presets.tecs_reeled(initial=None), structural_damping_ratio=0.012)  # runs undamped
+    with pytest.raises(InputError, match="^damped"):
         simulate_beads(reeled, 10.0, beads=2)
+    with pytest.raises(InputError, match=r"tethers\[1\]\.length_control"):
+        tc.truth.bead_equilibrium(reeled, 2)
     massless = tc.chain([1000.0, 500.0], [2000.0], 0.0, 1e3, ORBIT, modes=tc.Modes(0, 0, 0))
     with pytest.raises(InputError, match=r"tethers\[1\]\.density"):
         simulate_beads(massless, 10.0, beads=2)

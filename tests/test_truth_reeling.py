@@ -12,7 +12,7 @@ import tethercontrol as tc
 from tethercontrol.errors import InputError
 from tethercontrol.system.profiles import PaperEq32
 from tethercontrol.truth import simulate_beads
-from tethercontrol.truth.reeled_run import ReeledChain, _reconfigure
+from tethercontrol.truth.reeled_run import ReeledChain, reconfigure
 
 ORBIT = tc.Orbit(radius=7000e3)
 DURATION = 3500.0
@@ -28,8 +28,8 @@ def reeled(final_length: float, deployer: str = "lower") -> tc.TetheredSystem:
     return dataclasses.replace(base, tethers=(tether,))
 
 
-def _momentum(chain: ReeledChain, x: np.ndarray, t: float) -> tuple[float, np.ndarray]:
-    masses, _ = chain.configuration(t)
+def _momentum(chain: ReeledChain, x: np.ndarray) -> tuple[float, np.ndarray]:
+    masses, _ = chain.configuration()
     n = chain.n_nodes
     return masses.sum(), masses @ x[3 * n :].reshape(n, 3)
 
@@ -49,11 +49,13 @@ def test_births_and_absorptions_keep_the_chains_mass_and_momentum(final_length, 
     x = np.concatenate([np.linspace(0.0, 1000.0, 3 * n), rng.standard_normal(3 * n)])
     reel = chain.reels[0]
     times = np.linspace(0.0, 3000.0, 30001)
-    t = next(float(s) for s in times if not 0.5 * reel.piece <= reel.reel_length(s) <= 2.0 * reel.piece)
+    lengths = system.tethers[0].profile.evaluate(times, 1000.0)[0] - reel.out * reel.piece
+    t = float(times[np.flatnonzero((lengths < 0.5 * reel.piece) | (lengths > 2.0 * reel.piece))[0]])
     out = reel.out
-    mass_before, momentum_before = _momentum(chain, x, t)
-    assert _reconfigure(chain, x, t)
-    mass_after, momentum_after = _momentum(chain, x, t)
+    chain.update(t, x, np.zeros(0))
+    mass_before, momentum_before = _momentum(chain, x)
+    assert reconfigure(chain, x) == ""
+    mass_after, momentum_after = _momentum(chain, x)
     assert reel.out == out + (1 if final_length > 1000.0 else -1)
     assert abs(mass_before - total) < 1e-12 * total and abs(mass_after - total) < 1e-12 * total
     assert np.max(np.abs(momentum_after - momentum_before)) < 1e-12 * np.max(np.abs(momentum_before))
@@ -99,7 +101,6 @@ def test_the_lumped_angular_momentum_converges_at_first_order_in_the_beads():
 @pytest.mark.parametrize(
     ("changes", "options", "field"),
     [
-        ({"length_control": "tension", "profile": None}, {}, "tethers[1].length_control"),
         ({"alpha": 0.5}, {}, "tethers[1].alpha"),
         ({"profile": PaperEq32(final_length=200.0, duration=3000.0)}, {}, "tethers[1].profile"),
         ({}, {"method": "adams"}, "method"),
@@ -117,8 +118,65 @@ def test_what_the_reel_cannot_do_is_refused_naming_it(changes, options, field):
     assert error.value.field == field
 
 
-def test_a_controller_on_a_reeled_chain_is_refused_naming_the_reel():
+@pytest.mark.parametrize(("name", "bounds"), [("thrust_2_y", (1e-3, 1e-12)), ("thrust_2_z", (1e-3, 5e-4))])
+def test_thrust_during_a_deployment_moves_both_models_alike(name, bounds):
+    """0.5 N on body 2 throughout the 3 km deployment moves theta_1 by 0.34 rad (along track) or
+    phi_1 by 0.31 rad (orbit normal) from the unthrusted run; the beads (K = 4) follow the design
+    model within 1e-3 rad in theta_1 (measured 3.4e-4 and 5.5e-4) and 5e-4 in phi_1 (0 and 1.9e-4)."""
     system = reeled(3000.0)
+    design = tc.simulate(system, DURATION, inputs={name: 0.5}, t_eval=TIMES, progress=False)
+    beads = tc.simulate(system, DURATION, inputs={name: 0.5}, t_eval=TIMES, truth="beads", beads=4)
+    moved = "theta_1" if name.endswith("y") else "phi_1"
+    assert np.max(np.abs(design[moved] - tc.simulate(system, DURATION, t_eval=TIMES, progress=False)[moved])) > 0.3
+    for column, bound in zip(("theta_1", "phi_1"), bounds, strict=True):
+        assert np.max(np.abs(beads[column] - design[column])) < bound, column
+    assert np.all(beads.inputs[:, beads.input_names.index(name)] == 0.5)
+
+
+def test_a_reel_on_a_tension_input_holds_its_segment_at_it():
+    """The retrieval system's reel (20 km, tension_1 held at the equilibrium's 44.94 N) over 600 s
+    from theta_1 = 0.02: the reel segment's tension is the input at every output to 1e-9 relative
+    (the massless reel pays out what holds it there). The design model's input is the generalised
+    force on its length, 3.5 % above its own tension at the reel (43.40 N), so the bead reel pulls
+    harder: it reels in 155 m against the design model's 116 m."""
+    system = tc.presets.retrieval_two_body()
+    times = np.linspace(0.0, 600.0, 61)
+    design = tc.simulate(system, 600.0, initial={"theta_1": 0.02}, t_eval=times, progress=False)
+    beads = simulate_beads(system, 600.0, 4, initial={"theta_1": 0.02}, t_eval=times)
+    held = design.inputs[0, design.input_names.index("tension_1")]
+    np.testing.assert_allclose(beads.tension[:, 0, 0], held, rtol=1e-9)
+    assert 0.03 < (held - design.tension[0, 0, 0]) / held < 0.04
+    assert beads.lengths[-1, 0] < design.lengths[-1, 0] < 20000.0
+
+
+def test_an_lqr_on_the_reel_tension_runs_on_the_beads_alike():
+    """The sampled LQR on tension_1, thrust_2_y and thrust_2_z (T = 10 s) of the retrieval system,
+    designed on the design model, from theta_1 = 0.05, phi_1 = 0.02 over 3000 s: on 2 beads with the
+    tension reel theta_1 follows the design loop within 2e-4 rad (measured 6.7e-5) and phi_1 within
+    1e-4 (measured 3.3e-5), both end near 1.5e-3 and 1.3e-3 rad, and the length is held within 0.1 m
+    of 20 km (measured 0.010 m). The commanded tension differs by the 3.5 % above (44.9 N at the end
+    on the beads, 45.0 N in the design model)."""
+    system = tc.presets.retrieval_two_body()
+    lqr = tc.controllers.lqr(tc.linearize(system), ["tension_1", "thrust_2_y", "thrust_2_z"], sample_time=10.0)
+    times = np.linspace(0.0, 3000.0, 61)
+    start = {"theta_1": 0.05, "phi_1": 0.02}
+    design = tc.simulate(system, 3000.0, initial=start, controller=lqr, t_eval=times, progress=False)
+    beads = tc.simulate(system, 3000.0, initial=start, controller=lqr, t_eval=times, truth="beads", beads=2)
+    assert np.max(np.abs(beads["theta_1"] - design["theta_1"])) < 2e-4
+    assert np.max(np.abs(beads["phi_1"] - design["phi_1"])) < 1e-4
+    assert abs(beads["theta_1"][-1]) < 0.05 * 0.05
+    assert abs(beads.lengths[-1, 0] - 20000.0) < 0.1
+
+
+def test_what_a_reeled_chain_does_not_take_yet_is_refused_naming_it():
+    system = tc.presets.retrieval_two_body()
+    lin = tc.linearize(system)
+    lqr = tc.controllers.lqr(lin, ["tension_1"], sample_time=10.0)
     with pytest.raises(InputError) as error:
-        tc.simulate(system, 100.0, inputs={"thrust_2_y": 0.1}, truth="beads", beads=2)
-    assert error.value.field == "tethers[1].length_control"
+        tc.simulate(system, 100.0, controller=lqr, truth="beads", beads=2, actuators=[tc.Actuator("tension_1", 1.0)])
+    assert error.value.field == "actuators"
+    sensors = [tc.Sensor(name, noise=1e-4) for name in ("los_theta_1", "los_phi_1", "reel_length_1", "position_2_z")]
+    measured = tc.controllers.with_estimator(lqr, lin, sensors)
+    with pytest.raises(InputError) as error:
+        tc.simulate(system, 100.0, controller=measured, truth="beads", beads=2)
+    assert error.value.field == "controller"

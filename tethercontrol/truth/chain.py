@@ -145,8 +145,8 @@ def supported(system: TetheredSystem, reeling: bool = False) -> None:
         if tether.length_control != "fixed" and not reeling:
             raise InputError(
                 f"tethers[{j}].length_control",
-                f"the bead model reels a prescribed length open loop only (got {tether.length_control!r} here); "
-                "with thrust, a controller or in a cross-check it takes fixed-length tethers",
+                f"the bead model's equilibrium, modes and cross-check take fixed-length tethers (got {tether.length_control!r}); "
+                "a reeled one runs in simulate_beads",
             )
     if system.crawlers:
         raise InputError(

@@ -10,7 +10,8 @@ mass), solved by Gauss-Newton on the exact Jacobian from the stationkeeping equi
 weighted linear least-squares solution of the same residual's rates, J q' = rho_n' - rho_body j'. A
 state that the design model can represent (the beads placed by :mod:`truth.initial`) comes back to
 round-off; for any other the result is its projection on the design model's shapes in the mass
-(kinetic-energy) metric. The weights keep the beads' vibrations that the design model's shapes
+(kinetic-energy) metric. A reeled chain gives each node's material coordinate s at the time, its
+rate along the tether, and the length coordinates the beads fix (``reeled_run.ReeledPlant``). The weights keep the beads' vibrations that the design model's shapes
 cannot represent out of the librations and their rates: with equal weights a light bead counted as
 much as an end body, and an LQR fed the result diverged around 2 or more beads per tether
 (docs/truth-model.md, "Thrust and controllers in the loop"). Units: m, rad, m/s, rad/s.
@@ -33,17 +34,21 @@ STEP_TOLERANCE = 1e-9  # Gauss-Newton stops at a step below this times max(1, |q
 
 
 @functools.cache
-def _residual_function(functions, segment_s: tuple[tuple[float, ...], ...]) -> ca.Function:
-    """q, p -> (relative points, their Jacobian by q), stacked over the tethers' nodes (3 per node)."""
+def _residual_function(functions, counts: tuple[int, ...]) -> ca.Function:
+    """(q, t, s, p) -> (relative points, their Jacobians by q, by t and by s), stacked over the
+    tethers' nodes (3 per node; ``counts`` nodes per tether, s their material coordinates)."""
     q = ca.MX.sym("q", functions.assembly.n_q)
     p = ca.MX.sym("p", len(functions.parameter_names))
-    parts = []
-    for j, s_nodes in enumerate(segment_s):
-        base = functions.tether_point(q, 0.0, 0.0, p)[:, j]
-        for s in s_nodes:
-            parts.append(functions.tether_point(q, 0.0, s, p)[:, j] - base)
+    t, s = ca.MX.sym("t"), ca.MX.sym("s", sum(counts))
+    parts, offset = [], 0
+    for j, count in enumerate(counts):
+        base = functions.tether_point(q, t, 0.0, p)[:, j]
+        for k in range(count):
+            parts.append(functions.tether_point(q, t, s[offset + k], p)[:, j] - base)
+        offset += count
     points = ca.vertcat(*parts)
-    return ca.Function("design_points", [q, p], [points, ca.jacobian(points, q)])
+    jacobians = [ca.jacobian(points, a) for a in (q, t, s)]
+    return ca.Function("design_points", [q, t, s, p], [points, *jacobians])
 
 
 def _weights(chain: BeadChain) -> np.ndarray:
@@ -74,21 +79,44 @@ def orbital_states(chain: BeadChain, r: np.ndarray, v: np.ndarray) -> tuple[np.n
     return rho @ frame, rho_dot @ frame
 
 
-def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, guess: np.ndarray | None = None) -> np.ndarray:
+def design_state(
+    model: Model,
+    chain: BeadChain,
+    r: np.ndarray,
+    v: np.ndarray,
+    guess: np.ndarray | None = None,
+    *,
+    t: float = 0.0,
+    s: list[np.ndarray] | None = None,
+    s_rate: list[np.ndarray] | None = None,
+    held: dict[int, tuple[float, float]] | None = None,
+) -> np.ndarray:
     """x = [q; q'] of ``model`` (its coordinate order) for inertial bead states r, v (nodes, 3)
-    (module docstring); ``guess`` is a first q (default: the stationkeeping equilibrium's)."""
-    evaluate = _residual_function(model.functions, tuple(tuple(float(s) for s in nodes) for nodes in chain.segment_s))
+    (module docstring); ``guess`` is a first q (default: the stationkeeping equilibrium's).
+
+    A reeled chain (``truth.reeled_run``) gives the time ``t`` [s], the material coordinates ``s``
+    of every tether's nodes from body j to body j + 1 (default ``chain.segment_s``) and their rates
+    ``s_rate`` [1/s] (material moving along a reeled tether; default 0), and ``held``: coordinates
+    (by index) whose value and rate the beads fix (a reel's length), the others fitted."""
+    s = chain.segment_s if s is None else s
+    evaluate = _residual_function(model.functions, tuple(len(nodes) for nodes in s))
+    s_vector = np.concatenate(s)
+    rates = np.zeros_like(s_vector) if s_rate is None else np.concatenate(s_rate)
     rho, rho_dot = orbital_states(chain, np.asarray(r, float), np.asarray(v, float))
     target, target_rate = _relative(chain, rho), _relative(chain, rho_dot)
     if guess is None:
         from tethercontrol.analysis.equilibrium import equilibrium
 
         guess = equilibrium(model).state[: model.n_q]
+    held = held or {}
+    free = np.array([k for k in range(model.n_q) if k not in held], int)
     q, weights = np.array(guess, float), _weights(chain)
+    for k, (value, _) in held.items():
+        q[k] = value
     for _ in range(MAX_ITERATIONS):
-        points, jacobian = (np.array(value) for value in evaluate(q, model.p))
-        step = np.linalg.lstsq(weights[:, None] * jacobian, weights * (target - points.ravel()), rcond=None)[0]
-        q = q + step
+        points, jacobian = (np.array(value) for value in evaluate(q, t, s_vector, model.p)[:2])
+        step = np.linalg.lstsq(weights[:, None] * jacobian[:, free], weights * (target - points.ravel()), rcond=None)[0]
+        q[free] += step
         # Inertial positions (|r| ~ 7e6 m) carry ~1e-9 m of round-off: a step below STEP_TOLERANCE is noise.
         if np.max(np.abs(step)) < STEP_TOLERANCE * max(1.0, float(np.max(np.abs(q)))):
             break
@@ -96,6 +124,11 @@ def design_state(model: Model, chain: BeadChain, r: np.ndarray, v: np.ndarray, g
         raise SolverError(
             f"design_state: Gauss-Newton did not converge in {MAX_ITERATIONS} iterations (last step {np.max(np.abs(step)):.3e})"
         )
-    jacobian = np.array(evaluate(q, model.p)[1])
-    qdot = np.linalg.lstsq(weights[:, None] * jacobian, weights * target_rate, rcond=None)[0]
+    _, jacobian, by_time, by_s = (np.array(value) for value in evaluate(q, t, s_vector, model.p))
+    qdot = np.zeros(model.n_q)
+    for k, (_, rate) in held.items():
+        qdot[k] = rate
+    # rho' = J q' + dr/dt + dr/ds s': what the free rates must supply
+    rest = target_rate - by_time.ravel() - by_s @ rates - jacobian @ qdot
+    qdot[free] = np.linalg.lstsq(weights[:, None] * jacobian[:, free], weights * rest, rcond=None)[0]
     return np.concatenate([q, qdot])

@@ -174,3 +174,22 @@ def ode_function(name: str, sym: ChainSymbols, acceleration: ca.SX, extra: ca.SX
         ["t", "x", "z", "p", "u"],
         ["ode", "alg", "quad", "zero"],
     )
+
+
+def thrust_forces(sym: ChainSymbols, body_nodes: tuple[int, ...], thrust: ca.SX, masses: ca.SX | None = None) -> ca.SX:
+    """3 x nodes [N, inertial]: each body's orbital-frame ``thrust`` (3 per body, x radial, y along
+    track, z orbit normal) on its node, the frame that of the nodes' centre of mass (weighted by
+    ``masses``, default the chain's)."""
+    n_nodes = sym.n_nodes
+    masses = sym.masses if masses is None else masses
+    total = ca.sum2(masses)
+    position = ca.sum2(sym.absolute * ca.repmat(masses, 3, 1)) / total
+    velocity = ca.sum2(sym.v * ca.repmat(masses, 3, 1)) / total
+    x_axis = position / ca.norm_2(position)
+    normal = ca.cross(position, velocity)
+    z_axis = normal / ca.norm_2(normal)
+    y_axis = ca.cross(z_axis, x_axis)
+    applied = ca.SX.zeros(3, n_nodes)
+    for b, node in enumerate(body_nodes):
+        applied[:, node] = x_axis * thrust[3 * b] + y_axis * thrust[3 * b + 1] + z_axis * thrust[3 * b + 2]
+    return applied

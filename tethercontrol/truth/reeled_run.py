@@ -1,8 +1,10 @@
-"""``simulate_beads`` of a system with reeled (prescribed-length) tethers: the chain of ``reeling.py``
-integrated by velocity Verlet between configuration checks, beads born and absorbed at them.
+"""``simulate_beads`` of a system with reeled tethers (a length law or a reel tension input): the
+chain of ``reeling.py`` integrated by velocity Verlet between configuration checks, beads born and
+absorbed at them; :class:`ReeledPlant` puts it in a sampled loop (``thrust.py``).
 
-The checks are at the output times and between them often enough that lambda moves at most
-L0 / ``CHECKS_PER_PIECE`` from one to the next, so it stays near [ABSORPTION L0, BIRTH L0]. Each
+The checks are at the output times (and samples) and, for a law, between them often enough that
+lambda moves at most L0 / ``CHECKS_PER_PIECE`` from one to the next, so it stays near
+[ABSORPTION L0, BIRTH L0]. Each
 piece between checks is one Verlet call (``explicit.verlet``, CasADi's code of ``reel_function``,
 compiled once per node count and laws). The start is the design model's initial state at t = 0 (as
 ``tc.simulate``), each bead at its material point; a material point of a reeled tether moves along
@@ -29,6 +31,7 @@ from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import _output_times, _setup
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
+from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
 from tethercontrol.truth.reeling import ABSORPTION, BIRTH, CHECKS_PER_PIECE, Reel, reel_function, reel_parameters, reels_of
@@ -56,20 +59,34 @@ class ReeledChain:
                 nodes = tuple(range(first_node, first_node + count))
                 deployer, far = (body_nodes[j], body_nodes[j + 1]) if lower else (body_nodes[j + 1], body_nodes[j])
                 segments = tuple(range(len(owner) - count - 1, len(owner)))
-                reel = Reel(j, lower, deployer, far, nodes if lower else nodes[::-1], tether.length / (k + 1),
-                            tether.density, tether.length, tether.profile, extra, segments if lower else segments[::-1])  # fmt: skip
+                reel = Reel(j, lower, deployer, far, nodes if lower else nodes[::-1], tether.length / (k + 1), tether.density,
+                            tether.axial_stiffness, tether.length, tether.profile, extra, segments if lower else segments[::-1],
+                            tether.length)  # fmt: skip
                 self.reels.append(reel)
         self.system, self.beads = system, beads
         self.counts = tuple(k + plan.get(j, (True, 0))[1] for j, k in enumerate(beads))
         self.stiffness, self.owner = np.array(stiffness, float), np.array(owner, int)
         self.body_nodes = np.array(body_nodes, int)
         self.n_nodes, self.n_segments = len(masses), len(owner)
-        self.masses, self.rest = self.configuration(0.0)
+        self.masses, self.rest = self.configuration()
 
-    def configuration(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """(node masses [kg], 0 where stowed; rest lengths [m], 1 where on a reel) at ``t`` [s]: each
-        active segment's rho L half to each end, the bodies' own masses less the material their reels
-        have paid out (Eq. 1)."""
+    @property
+    def tension_reels(self) -> list[Reel]:
+        """The reels on a tension input (no law), in the tethers' order."""
+        return [reel for reel in self.reels if reel.profile is None]
+
+    def update(self, t: float, x: np.ndarray, tensions: np.ndarray) -> None:
+        """Every reel's current length at ``t`` [s] for the state x under the reel ``tensions`` [N]
+        (one per :attr:`tension_reels`)."""
+        positions = x[: 3 * self.n_nodes].reshape(self.n_nodes, 3)
+        held = dict(zip((id(reel) for reel in self.tension_reels), tensions, strict=True))
+        for reel in self.reels:
+            reel.update(t, positions, held.get(id(reel), 0.0))
+
+    def configuration(self) -> tuple[np.ndarray, np.ndarray]:
+        """(node masses [kg], 0 where stowed; rest lengths [m], 1 where on a reel) at the reels'
+        current lengths: each active segment's rho L half to each end, the bodies' own masses less
+        the material their reels have paid out (Eq. 1)."""
         system = self.system
         masses = np.zeros(self.n_nodes)
         masses[self.body_nodes] = [b.mass for b in system.bodies]
@@ -78,8 +95,8 @@ class ReeledChain:
             rest[self.owner == j] = tether.length / (self.beads[j] + 1)
         spread = self.active_segments()  # shared by the segment's two neighbours in the chain
         for reel in self.reels:
-            reel_length = reel.reel_length(t)
-            masses[reel.deployer] -= reel.density * (reel.length(t) - reel.initial_length)
+            reel_length = reel.reel_length
+            masses[reel.deployer] -= reel.density * (reel.current - reel.initial_length)
             rest[reel.reel_segment] = reel_length
             spread[reel.reel_segment] = False  # it joins the deployer (its stowed beads are on it) to the first bead
             masses[[reel.deployer, reel.first]] += 0.5 * reel.density * reel_length
@@ -132,7 +149,7 @@ def initial_state(model, reeled: ReeledChain, q: np.ndarray, qdot: np.ndarray) -
         if reel is not None:  # the stowed beads sit at the deployer's end
             stowed = [0.0] * reel.stowed
             s_values = np.concatenate([stowed, s_values]) if reel.lower else np.concatenate([s_values, [1.0] * reel.stowed])
-        rate_of_l = float(tether.profile.evaluate(0.0, tether.length)[1][0]) if reel is not None else 0.0
+        rate_of_l = 0.0 if reel is None else _length_rate(model, tether, j, qdot)
         alpha = tether.reel_alpha
         for node, s_k in zip(nodes, s_values, strict=True):
             material = 0 < s_k < 1 and node not in (reel.nodes[: reel.stowed] if reel else ())
@@ -144,90 +161,118 @@ def initial_state(model, reeled: ReeledChain, q: np.ndarray, qdot: np.ndarray) -
     return np.concatenate([r.ravel(), v.ravel()])
 
 
-def _check_times(reeled: ReeledChain, outputs: np.ndarray) -> np.ndarray:
-    """The output times and, between them, enough checks that no law moves more than L0 /
-    CHECKS_PER_PIECE from one check to the next (its largest rate over LAW_SAMPLES times)."""
-    duration = float(outputs[-1])
+def _length_rate(model, tether, j: int, qdot: np.ndarray) -> float:
+    """l' [m/s] of tether j (0-based) at t = 0: its law's, or its length coordinate's rate."""
+    if tether.profile is not None:
+        return float(tether.profile.evaluate(0.0, tether.length)[1][0])
+    return float(qdot[model.coordinate_names.index(f"length_{j + 1}")])
+
+
+def check_times(reeled: ReeledChain, grid: np.ndarray) -> np.ndarray:
+    """The times of ``grid`` and, between them, enough checks that no law moves more than L0 /
+    CHECKS_PER_PIECE from one check to the next (its largest rate over LAW_SAMPLES times). A reel
+    on a tension input is checked at the grid's times only."""
     longest = np.inf
     for reel in reeled.reels:
-        rates = reel.profile.evaluate(np.linspace(0.0, duration, LAW_SAMPLES), reel.initial_length)[1]
+        if reel.profile is None:
+            continue
+        rates = reel.profile.evaluate(np.linspace(float(grid[0]), float(grid[-1]), LAW_SAMPLES), reel.initial_length)[1]
         fastest = float(np.max(np.abs(rates)))
         if fastest > 0.0:
             longest = min(longest, reel.piece / (CHECKS_PER_PIECE * fastest))
-    spans = np.diff(outputs)
+    spans = np.diff(grid)
     pieces = np.maximum(np.ceil(spans / longest), 1).astype(int) if np.isfinite(longest) else np.ones(len(spans), int)
-    inside = [np.linspace(a, b, k + 1)[1:-1] for a, b, k in zip(outputs[:-1], outputs[1:], pieces, strict=True)]
-    return np.unique(np.concatenate([outputs, *inside]))
+    inside = [np.linspace(a, b, k + 1)[1:-1] for a, b, k in zip(grid[:-1], grid[1:], pieces, strict=True)]
+    return np.unique(np.concatenate([grid, *inside]))
 
 
-def _reconfigure(reeled: ReeledChain, x: np.ndarray, t: float) -> bool:
-    """Bear or absorb beads where a reel segment has left [ABSORPTION L0, BIRTH L0] at ``t`` (in place
-    in x; module docstring of ``reeling``); whether anything changed."""
+def reconfigure(reeled: ReeledChain, x: np.ndarray) -> str:
+    """Bear or absorb beads where a reel segment has left [ABSORPTION L0, BIRTH L0] (in place in x,
+    at the reels' current lengths; module docstring of ``reeling``); "" or why it cannot (a reel
+    on a tension input that has paid out every bead it was given)."""
     n = reeled.n_nodes
     r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
-    changed = False
     for reel in reeled.reels:
-        reel_length = reel.reel_length(t)
+        reel_length = reel.reel_length
         d, first = reel.deployer, reel.first
-        if reel_length > BIRTH * reel.piece and reel.stowed:
+        if reel_length > BIRTH * reel.piece:
+            if not reel.stowed:
+                return f"tether {reel.tether + 1}'s reel has paid out all {len(reel.nodes)} beads it was given"
             born = reel.nodes[reel.stowed - 1]
             f = (reel_length - reel.piece) / reel_length  # the new bead's place from the deployer, unstretched
             r[born], v[born] = r[d] + f * (r[first] - r[d]), v[d] + f * (v[first] - v[d])
             reel.stowed -= 1
-            changed = True
         elif reel_length < ABSORPTION * reel.piece and reel.out:
-            masses, _ = reeled.configuration(t)
+            masses, _ = reeled.configuration()
             following = reel.nodes[reel.stowed + 1] if reel.out > 1 else reel.far
             to_deployer, to_following = 0.5 * reel.density * reel.piece, 0.5 * reel.density * reel_length
             v[d] = (masses[d] * v[d] + to_deployer * v[first]) / (masses[d] + to_deployer)
             v[following] = (masses[following] * v[following] + to_following * v[first]) / (masses[following] + to_following)
             reel.stowed += 1
-            changed = True
         for stowed in reel.nodes[: reel.stowed]:  # on the reel: with the deployer
             r[stowed], v[stowed] = r[d], v[d]
-    return changed
+    return ""
 
 
-def _parameters(reeled: ReeledChain, t: float) -> np.ndarray:
-    masses, rest = reeled.configuration(t)
+class ReeledRecord:
+    """The reeled chain's samples: times, states, masses, rest lengths, active segments and beads
+    out per reel, appended by :func:`advance`."""
+
+    def __init__(self, reeled: ReeledChain, x: np.ndarray):
+        self.rows: dict[str, list] = {name: [] for name in ("times", "states", "masses", "rest", "active", "out")}
+        self.steps = 0
+        self.add(reeled, 0.0, x)
+
+    def add(self, reeled: ReeledChain, t: float, x: np.ndarray) -> None:
+        masses, rest = reeled.configuration()
+        values = (t, x.copy(), masses, rest, reeled.active_segments(), [reel.out for reel in reeled.reels])
+        for name, value in zip(self.rows, values, strict=True):
+            self.rows[name].append(value)
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {name: np.array(values) for name, values in self.rows.items()}
+
+
+def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, thrust: np.ndarray, tensions: np.ndarray,
+            record: ReeledRecord, kept: set) -> tuple[np.ndarray, str]:  # fmt: skip
+    """Verlet from x at ``grid[0]`` through ``grid`` [s] with ``thrust`` (3 per body [N]) and the reel
+    ``tensions`` [N] held, the configuration checked at the grid's times and between them
+    (:func:`check_times`), the times in ``kept`` recorded; (state at the end, "" or why it stopped)."""
+    key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
+    body_nodes = tuple(int(k) for k in reeled.body_nodes)
+    function = reel_function(reeled.n_nodes, body_nodes, key)
+    rate = reeled.highest_rate()
+    inputs = np.concatenate([thrust, tensions])
+    for t_a, t_b in zip(*(lambda c: (c[:-1], c[1:]))(check_times(reeled, grid)), strict=True):
+        reeled.update(float(t_a), x, tensions)
+        states, reached = verlet("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key), lambda: function,
+                                 x, np.concatenate([_parameters(reeled), inputs]), np.array([t_a, t_b]), rate)  # fmt: skip
+        record.steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
+        if reached < 1:
+            return x, f"Verlet: the state is not finite after t = {t_a:.6g} s"
+        x = states[0]
+        reeled.update(float(t_b), x, tensions)
+        why = reconfigure(reeled, x)
+        if why:
+            return x, f"at t = {t_b:.6g} s {why}"
+        if float(t_b) in kept:
+            record.add(reeled, float(t_b), x)
+    return x, ""
+
+
+def _parameters(reeled: ReeledChain) -> np.ndarray:
+    masses, rest = reeled.configuration()
     head = [reeled.system.orbit.mu, 0.0, 0.0, 0.0, 0.0, 0.0]
     base = np.concatenate([head, masses, reeled.stiffness, rest])
-    return np.concatenate([base, reel_parameters(reeled.reels, reeled.n_nodes, reeled.n_segments, t)])
+    return np.concatenate([base, reel_parameters(reeled.reels, reeled.n_nodes, reeled.n_segments)])
 
 
-def integrate_reeled(reeled: ReeledChain, x0: np.ndarray, outputs: np.ndarray):
-    """Verlet from x0 at t = 0 through ``outputs`` [s], with the checks of :func:`_check_times`:
-    (times, states, masses, rest lengths, beads out per reel, status, message, stats) at the outputs."""
-    key = tuple((r.deployer, r.profile, r.initial_length, r.density) for r in reeled.reels)
-    function = reel_function(reeled.n_nodes, key)
-    rate, checks = reeled.highest_rate(), _check_times(reeled, outputs)
-    kept = set(outputs.tolist())
-    x, start = np.array(x0, float), time.perf_counter()
-    record = {"times": [0.0], "states": [x.copy()], "masses": [reeled.masses], "rest": [reeled.rest],
-              "active": [reeled.active_segments()], "out": [[r.out for r in reeled.reels]]}  # fmt: skip
-    status, message, steps = "completed", "", 0
-    build = lambda: function  # noqa: E731  (the compiled library is keyed by the laws)
-    for t_a, t_b in zip(checks[:-1], checks[1:], strict=True):
-        states, reached = verlet("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, key), build,
-                                 x, _parameters(reeled, float(t_a)), np.array([t_a, t_b]), rate)  # fmt: skip
-        steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
-        if reached < 1:
-            status, message = "failed", f"Verlet: the state is not finite after t = {t_a:.6g} s"
-            break
-        x = states[0]
-        _reconfigure(reeled, x, float(t_b))
-        if float(t_b) in kept:
-            masses, rest = reeled.configuration(float(t_b))
-            for name, value in (("times", float(t_b)), ("states", x.copy()), ("masses", masses), ("rest", rest),
-                                ("active", reeled.active_segments()), ("out", [r.out for r in reeled.reels])):  # fmt: skip
-                record[name].append(value)
-    stats = {"steps": steps, "residual_evaluations": steps + len(checks), "integrator_calls": len(checks) - 1,
-             "wall_time": time.perf_counter() - start}  # fmt: skip
-    return {name: np.array(values) for name, values in record.items()}, status, message, stats
-
-
-def reeled_result(reeled: ReeledChain, record: dict, status: str, message: str, stats: dict) -> BeadResult:
-    """The BeadResult of a reeled run (module docstring)."""
+def reeled_result(reeled: ReeledChain, recorded: ReeledRecord, message: str, wall_time: float) -> BeadResult:
+    """The BeadResult of a reeled run (module docstring); ``message`` "" when it completed."""
+    record = recorded.arrays()
+    status = "failed" if message else "completed"
+    stats = {"steps": recorded.steps, "residual_evaluations": recorded.steps, "integrator_calls": len(record["times"]),
+             "wall_time": wall_time}  # fmt: skip
     system, t, n = reeled.system, record["times"], reeled.n_nodes
     count = len(t)
     r, v = record["states"][:, : 3 * n].reshape(count, n, 3), record["states"][:, 3 * n :].reshape(count, n, 3)
@@ -268,10 +313,16 @@ def _tension_points(reeled: ReeledChain, rest, active, tension, lengths) -> np.n
     return out
 
 
-def simulate_reeled(model: Model, duration: float, beads, initial=None, *, t_eval=None, damped=None, **unused) -> BeadResult:
-    """``simulate_beads`` of a system with reeled tethers (module docstring): the same arguments;
-    ``unused`` are the options the reeled chain has no use for (refused when given: ``method`` other
-    than "verlet", ``rtol``, ``atol``, ``load``)."""
+def reel_inputs(model: Model, reeled: ReeledChain, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(thrust, reel tensions) [N] of the design model's input vector ``u`` (its order): 3 per body,
+    then one per reel on a tension input."""
+    names = model.input_names
+    thrust = [u[names.index(f"thrust_{i}_{a}")] for i in range(1, model.system.n_bodies + 1) for a in "xyz"]
+    return np.array(thrust, float), np.array([u[names.index(f"tension_{r.tether + 1}")] for r in reeled.tension_reels], float)
+
+
+def prepared_reels(model: Model, duration: float, beads, initial, damped, unused: dict):
+    """(reeled chain, its state at t = 0, the design model's start): the checked start of a reeled run."""
     for name, value in unused.items():
         if value is not None and not (name == "method" and value == "verlet"):
             raise InputError(name, "a reeled chain runs by Verlet alone, without a distributed load (later work)")
@@ -286,8 +337,87 @@ def simulate_reeled(model: Model, duration: float, beads, initial=None, *, t_eva
     check_axial_resolution(reeled.as_chain(), duration, reeled.highest_rate())
     n = model.n_q
     x = initial_state(model, reeled, setup.x0[:n], setup.x0[n:])
-    record, status, message, stats = integrate_reeled(reeled, x, _output_times(duration, t_eval))
-    result = reeled_result(reeled, record, status, message, stats)
-    if status == "failed":
-        raise SimulationError(f"{system.name} (beads): {message}", result)
+    reeled.update(0.0, x, reel_inputs(model, reeled, setup.inputs)[1])  # a tension reel holds its input from the start
+    return reeled, x, setup
+
+
+def simulate_reeled(model: Model, duration: float, beads, initial=None, *, t_eval=None, damped=None, **unused) -> BeadResult:
+    """``simulate_beads`` of a system with reeled tethers (module docstring): the same arguments, the
+    inputs held at the stationkeeping equilibrium's (a reel on a tension input at its tension);
+    ``unused`` are the options the reeled chain has no use for (refused when given: ``method`` other
+    than "verlet", ``rtol``, ``atol``, ``load``)."""
+    reeled, x, setup = prepared_reels(model, duration, beads, initial, damped, unused)
+    outputs = _output_times(duration, t_eval)
+    start, record = time.perf_counter(), ReeledRecord(reeled, x)
+    thrust, tensions = reel_inputs(model, reeled, setup.inputs)
+    _, message = advance(reeled, x, outputs, thrust, tensions, record, set(outputs.tolist()))
+    result = reeled_result(reeled, record, message, time.perf_counter() - start)
+    if message:
+        raise SimulationError(f"{model.system.name} (beads): {message}", result)
     return result
+
+
+class ReeledPlant:
+    """A reeled chain in a sampled loop (``thrust.simulate_beads_controlled``): its start
+    (:func:`prepared_reels`), the design model's state of its beads (:meth:`design`), a held
+    interval (:meth:`advance`) and the result (:meth:`result`)."""
+
+    def __init__(self, model: Model, duration: float, beads, initial, damped, unused: dict):
+        self.model = model
+        self.reeled, self.x, self.setup = prepared_reels(model, duration, beads, initial, damped, unused)
+        self.record = ReeledRecord(self.reeled, self.x)
+        self.started = time.perf_counter()
+
+    def design(self, x: np.ndarray, t: float, u: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
+        """x = [q; q'] of the design model for the bead state x at ``t`` [s] under the inputs u (the
+        design model's order): ``design_state`` with each paid-out bead at its material coordinate,
+        moving along the tether, and a tension reel's length coordinate fixed at the beads' own."""
+        reeled, model = self.reeled, self.model
+        _, tensions = reel_inputs(model, reeled, u)
+        reeled.update(t, x, tensions)
+        masses, rest = reeled.configuration()
+        chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
+        n = reeled.n_nodes
+        r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
+        by_tether = {reel.tether: reel for reel in reeled.reels}
+        held_u = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
+        s_all, rates, held = [], [], {}
+        for j, count in enumerate(reeled.counts):
+            reel = by_tether.get(j)
+            if reel is None:
+                s_all.append(np.linspace(0.0, 1.0, count + 2))
+                rates.append(np.zeros(count + 2))
+                continue
+            rate = self._length_rate(reel, t, r, v, held_u.get(id(reel), 0.0))
+            s_j, s_dot = np.zeros(count + 2), np.zeros(count + 2)
+            s_j[-1] = 1.0
+            alpha = 1.0 if reel.lower else 0.0
+            for k, node in enumerate(reel.nodes):
+                index = node - reeled.body_nodes[j]
+                if k < reel.stowed:
+                    s_j[index] = 1.0 - alpha
+                    continue
+                along = (reel.reel_length + (k - reel.stowed) * reel.piece) / reel.current
+                s_j[index] = along if reel.lower else 1.0 - along
+                s_dot[index] = (alpha - s_j[index]) * rate / reel.current
+            s_all.append(s_j)
+            rates.append(s_dot)
+            if reel.profile is None:
+                held[model.coordinate_names.index(f"length_{j + 1}")] = (reel.current, rate)
+        return design_state(model, chain, r, v, guess, t=t, s=s_all, s_rate=rates, held=held)
+
+    @staticmethod
+    def _length_rate(reel, t: float, r: np.ndarray, v: np.ndarray, tension: float) -> float:
+        """l' [m/s]: the law's, or a tension reel's, d.d' / (|d| (1 + u / EA)) of its segment's chord."""
+        if reel.profile is not None:
+            return float(reel.profile.evaluate(t, reel.initial_length)[1][0])
+        chord, rate = r[reel.first] - r[reel.deployer], v[reel.first] - v[reel.deployer]
+        return float(chord @ rate / (np.linalg.norm(chord) * (1.0 + tension / reel.stiffness)))
+
+    def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set) -> tuple[np.ndarray, str]:
+        """:func:`advance` through ``grid`` under the inputs u (the design model's order)."""
+        thrust, tensions = reel_inputs(self.model, self.reeled, u)
+        return advance(self.reeled, x, grid, thrust, tensions, self.record, kept)
+
+    def result(self, message: str) -> BeadResult:
+        return reeled_result(self.reeled, self.record, message, time.perf_counter() - self.started)

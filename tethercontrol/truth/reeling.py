@@ -1,11 +1,13 @@
 """Reeled tethers on the bead model: a variable-length segment at the deployer, beads born from it
 and absorbed into it (docs/truth-model.md, "Reeling").
 
-A tether with ``length_control = "prescribed"`` and its deployer at one end (alpha = 1: body j pays
-it out; alpha = 0: body j + 1) keeps its beads as material points of unstretched spacing
-L0 = l(0) / (K + 1). The segment that joins the deployer to the nearest bead, the *reel segment*,
-has the rest length lambda = l(t) - A L0 (A beads out), so the tether's unstretched length is the
-law's. The nodes are masses as for a fixed tether (each segment's rho L half to each end), the
+A tether with ``length_control = "prescribed"`` (a law l(t)) or ``"tension"`` (an ideal, massless
+reel on the input ``tension_j``) and its deployer at one end (alpha = 1: body j pays it out;
+alpha = 0: body j + 1) keeps its beads as material points of unstretched spacing L0 = l(0) / (K + 1).
+The segment that joins the deployer to the nearest bead, the *reel segment*, has the rest length
+lambda = l - A L0 (A beads out): l(t) of the law, so the tether's unstretched length is the law's;
+on a tension input u the reel holds that segment's tension at u and has paid out
+lambda = |d| / (1 + u / EA), d its chord. The nodes are masses as for a fixed tether (each segment's rho L half to each end), the
 deployer's plus the material still on its reel, m_D0 - rho (l - l0) (Eq. 1). As lambda grows, mass
 rho lambda' / 2 passes from the deployer's node to the first bead's; the mass that arrives carries
 the velocity of the node it leaves, so the receiving node feels m' (v_source - v_receiver)
@@ -35,19 +37,23 @@ import numpy as np
 
 from tethercontrol.errors import InputError
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.truth.dynamics import ChainSymbols, ode_function
+from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
 
 BIRTH = 2.0  # a bead is born when the reel segment is longer than this many L0 (it becomes BIRTH - 1)
 ABSORPTION = 0.5  # the first bead is absorbed when it is shorter (it becomes ABSORPTION + 1)
 CHECKS_PER_PIECE = 4  # configuration checks per L0 of length change: lambda moves at most L0 / 4 between
 
 
+TENSION_REEL_GROWTH = 1.0  # a reel on a tension input may pay out this many times its initial length
+
+
 @dataclass
 class Reel:
     """One reeled tether's configuration: ``tether`` (0-based), ``lower`` (its deployer is body j,
     alpha = 1), ``deployer`` and ``far`` (node indices of its end bodies), ``nodes`` (its bead nodes
-    from the deployer outwards), ``piece`` L0 [m], ``density`` rho [kg/m], ``stowed`` (how many of
-    ``nodes`` are still on the reel) and the law ``length(t)`` [m]."""
+    from the deployer outwards), ``piece`` L0 [m], ``density`` rho [kg/m], ``stiffness`` EA [N],
+    its law ``profile`` (None: a reel on the tension input ``tension_j``), ``stowed`` (how many of
+    ``nodes`` are still on the reel) and ``current``, its unstretched length l [m] now."""
 
     tether: int
     lower: bool
@@ -56,22 +62,31 @@ class Reel:
     nodes: tuple[int, ...]
     piece: float
     density: float
+    stiffness: float
     initial_length: float
     profile: object
     stowed: int = 0
     segments: tuple[int, ...] = field(default=())  # its segments from the deployer outwards
+    current: float = 0.0
 
     @property
     def out(self) -> int:
         """Beads paid out."""
         return len(self.nodes) - self.stowed
 
-    def length(self, t: float) -> float:
-        return float(self.profile.evaluate(t, self.initial_length)[0][0])
+    @property
+    def reel_length(self) -> float:
+        """lambda [m]: the length less the paid-out beads' pieces."""
+        return self.current - self.out * self.piece
 
-    def reel_length(self, t: float) -> float:
-        """lambda [m]: the law's length less the paid-out beads' pieces."""
-        return self.length(t) - self.out * self.piece
+    def update(self, t: float, positions: np.ndarray, tension: float) -> None:
+        """``current`` at ``t`` [s]: the law's, or for a tension reel its paid-out beads' pieces plus
+        what holds the reel segment (chord ``positions[first] - positions[deployer]``) at ``tension``."""
+        if self.profile is not None:
+            self.current = float(self.profile.evaluate(t, self.initial_length)[0][0])
+        else:
+            chord = float(np.linalg.norm(positions[self.first] - positions[self.deployer]))
+            self.current = self.out * self.piece + chord / (1.0 + tension / self.stiffness)
 
     @property
     def first(self) -> int:
@@ -84,21 +99,21 @@ class Reel:
 
 
 def reels_of(system: TetheredSystem, beads: tuple[int, ...]) -> dict[int, tuple[bool, int]]:
-    """For every reeled tether (0-based): (lower deployer, the beads it will need beyond its K), or
-    an InputError naming the field the bead model cannot reel (a tension-controlled length, an alpha
-    other than 0 or 1, a law that goes below one piece)."""
+    """For every reeled tether (0-based): (lower deployer, the beads it may need beyond its K: for a
+    law, up to its longest length; on a tension input, ``TENSION_REEL_GROWTH`` times its length), or
+    an InputError naming the field the bead model cannot reel (an alpha other than 0 or 1, a law
+    that goes below ABSORPTION + 1 pieces)."""
     found = {}
     for j, (tether, k) in enumerate(zip(system.tethers, beads, strict=True)):
         if tether.length_control == "fixed":
             continue
         where = f"tethers[{j + 1}]"
-        if tether.length_control != "prescribed":
-            raise InputError(
-                f"{where}.length_control", "the bead model reels prescribed lengths only (a reel tension input is later work)"
-            )
         if tether.reel_alpha not in (0.0, 1.0):
             raise InputError(f"{where}.alpha", f"the bead model reels from one end (alpha 1 or 0, got {tether.reel_alpha})")
         piece = tether.length / (k + 1)
+        if tether.profile is None:
+            found[j] = (tether.reel_alpha == 1.0, int(math.ceil(TENSION_REEL_GROWTH * (k + 1))) + 1)
+            continue
         shortest, longest = tether.profile.length_range(tether.length)
         if shortest < (ABSORPTION + 1.0) * piece:
             raise InputError(
@@ -109,10 +124,11 @@ def reels_of(system: TetheredSystem, beads: tuple[int, ...]) -> dict[int, tuple[
     return found
 
 
-def reel_parameters(reels: list[Reel], n_nodes: int, n_segments: int, t: float) -> np.ndarray:
-    """The right-hand side's reel parameters at a configuration change at ``t`` [s] (:func:`reel_function`):
-    for every reel [l(t); mass coefficient (nodes); reel segment flag (segments); stowed flags
-    (nodes); first-node flag (nodes)], then the active-segment flags."""
+def reel_parameters(reels: list[Reel], n_nodes: int, n_segments: int) -> np.ndarray:
+    """The right-hand side's reel parameters at a configuration change (:func:`reel_function`): for
+    every reel [its length reference (l for a law, lambda for a reel tension) at the change; mass
+    coefficient (nodes); reel segment flag (segments); stowed flags (nodes); first-node flag
+    (nodes)], then the active-segment flags."""
     active = np.ones(n_segments)
     parts = []
     for reel in reels:
@@ -122,51 +138,76 @@ def reel_parameters(reels: list[Reel], n_nodes: int, n_segments: int, t: float) 
         stowed[list(reel.nodes[: reel.stowed])] = 1.0
         first[reel.first] = 1.0
         active[list(reel.segments[: reel.stowed])] = 0.0
-        parts += [[reel.length(t)], coefficient, segment, stowed, first]
+        reference = reel.current if reel.profile is not None else reel.reel_length
+        parts += [[reference], coefficient, segment, stowed, first]
     return np.concatenate(parts + [active])
 
 
+def reel_block(n_nodes: int) -> int:
+    """Parameters per reel in :func:`reel_parameters`."""
+    return 1 + 3 * n_nodes + n_nodes - 1
+
+
 @functools.cache
-def reel_function(n_nodes: int, reels: tuple[tuple[int, object, float, float], ...]) -> ca.Function:
-    """``ode(t, x, z, p, u)`` of a chain with reeled tethers ``reels`` = ((deployer node, profile,
-    initial length [m], rho [kg/m]), ...): p is ``dynamics``' [mu, c, w, o, masses, EA, L0] at the
-    last configuration change, then :func:`reel_parameters`. Between changes the deployer's mass
-    follows -rho (l(t) - l_a) / 2, the first node's +rho (l(t) - l_a) / 2 and the reel segment's
-    rest length l(t) - l_a from their values at the change (l_a), the mass in transit carries its
-    source's velocity (module docstring), and a stowed node moves with its deployer."""
+def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple, ...]) -> ca.Function:
+    """``ode(t, x, z, p, u)`` of a chain with reeled tethers ``reels`` = ((deployer node, profile or
+    None, initial length [m], rho [kg/m], EA [N]), ...): p is ``dynamics``' [mu, c, w, o, masses,
+    EA, L0] at the last configuration change, then :func:`reel_parameters`, the orbital-frame
+    thrust of every body (3 each, ``thrust.thrust_names`` order) and the input tension [N] of every
+    reel without a law (in the reels' order).
+
+    A reel with a law (``profile``): between changes the deployer's mass follows
+    -rho (l(t) - l_a) / 2, the first node's +rho (l(t) - l_a) / 2 and the reel segment's rest length
+    l(t) - l_a. A reel on a tension input u holds its segment's tension at u (an ideal, massless
+    reel): it has paid out lambda = |d| / (1 + u / EA), d the segment's chord, and the masses follow
+    lambda - lambda_a alike. Either way the mass in transit carries its source's velocity (module
+    docstring) and a stowed node moves with its deployer."""
     sym = ChainSymbols(n_nodes)
-    s = n_nodes - 1
-    extra = ca.SX.sym("reels", len(reels) * (1 + 3 * n_nodes + s) + s)
+    s, block = n_nodes - 1, reel_block(n_nodes)
+    tensioned = sum(profile is None for _, profile, *_ in reels)
+    extra = ca.SX.sym("reels", len(reels) * block + s + 3 * len(body_nodes) + tensioned)
+    thrust = extra[len(reels) * block + s : len(reels) * block + s + 3 * len(body_nodes)]
+    inputs = extra[len(reels) * block + s + 3 * len(body_nodes) :]
     masses, rest, flux = sym.masses, sym.rest, ca.SX.zeros(3, n_nodes)
-    stowed_of, offset = [], 0
-    for deployer, profile, initial_length, density in reels:
-        l_a = extra[offset]
-        coefficient = extra[offset + 1 : offset + 1 + n_nodes].T
-        segment = extra[offset + 1 + n_nodes : offset + 1 + n_nodes + s].T
-        stowed = extra[offset + 1 + n_nodes + s : offset + 1 + 2 * n_nodes + s].T
-        first = extra[offset + 1 + 2 * n_nodes + s : offset + 1 + 3 * n_nodes + s].T
-        offset += 1 + 3 * n_nodes + s
-        length = profile.expression(sym.t, initial_length)
-        rate = ca.jacobian(length, sym.t)
-        masses = masses + coefficient * density * (length - l_a) / 2.0
-        rest = rest + segment * (length - l_a)
-        v_first = ca.mtimes(sym.v, first.T)  # 3 x 1
+    held, stowed_of, offset, used = [], [], 0, 0
+    for deployer, profile, initial_length, density, stiffness in reels:
+        reference = extra[offset]
+        coefficient, segment, stowed, first = (
+            extra[offset + 1 + a : offset + 1 + b].T
+            for a, b in ((0, n_nodes), (n_nodes, n_nodes + s), (n_nodes + s, 2 * n_nodes + s), (2 * n_nodes + s, 3 * n_nodes + s))
+        )
+        offset += block
+        r_first, v_first = ca.mtimes(sym.r, first.T), ca.mtimes(sym.v, first.T)  # 3 x 1
+        if profile is not None:
+            law = profile.expression(sym.t, initial_length)
+            change, rate = law - reference, ca.jacobian(law, sym.t)
+            rest = rest + segment * change
+        else:
+            u = inputs[used]
+            used += 1
+            chord = r_first - sym.r[:, deployer]
+            distance = ca.norm_2(chord)
+            out = distance / (1.0 + u / stiffness)
+            change, rate = out - reference, ca.dot(chord, v_first - sym.v[:, deployer]) / (distance * (1.0 + u / stiffness))
+            held.append((segment, ca.fmax(u, 0.0)))
+        masses = masses + coefficient * density * change / 2.0
         transit = density * rate / 2.0  # kg/s from the deployer to the first node (negative: back)
-        towards_first = ca.fmax(transit, 0.0) * (sym.v[:, deployer] - v_first)
-        towards_deployer = ca.fmax(-transit, 0.0) * (v_first - sym.v[:, deployer])
-        flux = flux + ca.mtimes(towards_first, first)
-        flux[:, deployer] += towards_deployer
+        flux = flux + ca.mtimes(ca.fmax(transit, 0.0) * (sym.v[:, deployer] - v_first), first)
+        flux[:, deployer] += ca.fmax(-transit, 0.0) * (v_first - sym.v[:, deployer])
         stowed_of.append((deployer, stowed))
-    active = extra[offset:].T
+    active = extra[len(reels) * block : len(reels) * block + s].T
     # the chain's segments with the varying rest lengths; a segment on the reel carries nothing
     length = ca.sqrt(ca.sum1(sym.d * sym.d) + (1.0 - active))
     d_dot = sym.v[:, 1:] - sym.v[:, :-1]
     strain = length / rest - 1.0
     pull = sym.stiffness * (strain + sym.c * ca.sum1(sym.d * d_dot) / (length * rest))
-    sym.length, sym.strain = length, strain
-    sym.tension = active * ca.if_else(ca.logic_and(strain > 0.0, pull > 0.0), pull, 0.0)
+    tension = active * ca.if_else(ca.logic_and(strain > 0.0, pull > 0.0), pull, 0.0)
+    for segment, u in held:  # a reel on a tension input holds its segment at it
+        tension = tension * (1.0 - segment) + segment * u
+    sym.length, sym.strain, sym.tension = length, strain, tension
+    flux = flux + thrust_forces(sym, body_nodes, thrust, masses)
     # a stowed node is part of its deployer: the deployer feels the pull on it (the reel segment's)
-    pull = ca.repmat(sym.tension / length, 3, 1) * sym.d
+    pull = ca.repmat(tension / length, 3, 1) * sym.d
     zero = ca.SX.zeros(3, 1)
     spring = ca.horzcat(pull, zero) - ca.horzcat(zero, pull)
     for deployer, stowed in stowed_of:

@@ -13,7 +13,7 @@ node-major, ``truth.dynamics``); the frame is the orbital frame of the nodes' ce
 * ``los_theta_j`` / ``los_phi_j`` [rad]: atan2(d_y, d_x) and atan2(d_z, |(d_x, d_y)|) of the chord
   d from body j's node to body j + 1's.
 
-Reel sensors have no counterpart: the bead model has fixed-length tethers only (``chain.supported``).
+Reel sensors have no counterpart: a measured controller on a reeled chain is refused (``thrust``).
 """
 
 from __future__ import annotations

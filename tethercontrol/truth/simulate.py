@@ -156,7 +156,8 @@ def simulate_beads(
     Parameters
     ----------
     system
-        The system (fixed-length tethers, finite masses, no crawlers), or its assumed-mode model.
+        The system (finite masses, no crawlers; reeled tethers through ``truth.reeled_run``), or its
+        assumed-mode model.
     duration
         Simulated time [s], positive.
     beads

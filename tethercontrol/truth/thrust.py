@@ -17,7 +17,9 @@ bias, period and latency exactly as ``tc.simulate`` takes them (``sim.measuremen
 seed giving the same noise); the result then has ``measured_<sensor>`` and, where it keeps one, its
 ``estimate_<state>`` and ``estimation_error_<state>``: the estimate minus the beads' design state at
 the sample it is for, held to the outputs. Inputs the controller does
-not set keep their ``thrust`` value (0 by default, the design model's nominal thrust). Thruster
+not set keep their ``thrust`` value (0 by default, the design model's nominal thrust). A system with
+reeled tethers runs its chain of ``reeled_run`` (``ReeledPlant``), and a controller there may set
+the reel tensions ``tension_j`` too. Thruster
 ``actuators`` sit between the commands and the forces as in ``tc.simulate`` (``actuator_law``: the
 lag and rate limit in closed form; latencies and impulse bits through ``sim.actuation.Delivery``). A distributed
 ``load`` on the tethers (``loads.py``) acts with the thrust in the same right-hand side.
@@ -34,7 +36,7 @@ import numpy as np
 
 from tethercontrol import checks
 from tethercontrol.errors import InputError
-from tethercontrol.model.plant import Model
+from tethercontrol.model.plant import Model, model_of
 from tethercontrol.sim.actuation import Delivery, lagged_rows
 from tethercontrol.sim.contract import MeasuredController, SampledController, check_controller, checked_input
 from tethercontrol.sim.measurement import Readings
@@ -45,10 +47,11 @@ from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.actuator_law import LAW_PARAMETERS, ThrustLags, law_expression
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
-from tethercontrol.truth.dynamics import ChainSymbols, ode_function
+from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start, digest, load_forces
+from tethercontrol.truth.reeled_run import ReeledPlant
 from tethercontrol.truth.sensing import bead_outputs
-from tethercontrol.truth.simulate import BeadResult, RightHandSide, _result, integrate, prepared_run
+from tethercontrol.truth.simulate import BeadResult, RightHandSide, _output_times, _result, integrate, prepared_run
 
 AXES = "xyz"
 
@@ -65,23 +68,7 @@ def thrust_function(n_nodes: int, body_nodes: tuple[int, ...], air_points: int =
     origin 0: the frame of ``simulate_beads``), where the nodes' mean velocity is the inertial V_c."""
     sym = ChainSymbols(n_nodes, air_points)
     thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
-    return ode_function("tc_beads_thrust", sym, sym.acceleration(_thrust_forces(sym, body_nodes, thrust)), extra=thrust)
-
-
-def _thrust_forces(sym: ChainSymbols, body_nodes: tuple[int, ...], thrust: ca.SX) -> ca.SX:
-    """3 x nodes [N, inertial]: each body's orbital-frame ``thrust`` (3 per body) on its node."""
-    n_nodes, masses = sym.n_nodes, sym.masses
-    total = ca.sum2(masses)
-    position = ca.sum2(sym.absolute * ca.repmat(masses, 3, 1)) / total
-    velocity = ca.sum2(sym.v * ca.repmat(masses, 3, 1)) / total
-    x_axis = position / ca.norm_2(position)
-    normal = ca.cross(position, velocity)
-    z_axis = normal / ca.norm_2(normal)
-    y_axis = ca.cross(z_axis, x_axis)
-    applied = ca.SX.zeros(3, n_nodes)
-    for b, node in enumerate(body_nodes):
-        applied[:, node] = x_axis * thrust[3 * b] + y_axis * thrust[3 * b + 1] + z_axis * thrust[3 * b + 2]
-    return applied
+    return ode_function("tc_beads_thrust", sym, sym.acceleration(thrust_forces(sym, body_nodes, thrust)), extra=thrust)
 
 
 def _thrust_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None, lagged: bool = False) -> RightHandSide:
@@ -100,7 +87,7 @@ def _thrust_right_hand_side(chain: BeadChain, load: DistributedLoad | None = Non
         thrust = law_expression(sym.t, extra)
     else:
         extra = thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
-    applied = _thrust_forces(sym, body_nodes, thrust)
+    applied = thrust_forces(sym, body_nodes, thrust)
     if load is not None:
         applied += load_forces(sym, load, chain.tether_of_segment + 1)
     name = "tc_beads_thrust" + ("_lagged" if lagged else "") + ("_loaded" if load is not None else "")
@@ -109,28 +96,38 @@ def _thrust_right_hand_side(chain: BeadChain, load: DistributedLoad | None = Non
     return RightHandSide(name, key, lambda: function)
 
 
-def _thrust_vector(system: TetheredSystem, thrust: Mapping[str, float] | None) -> np.ndarray:
-    names = thrust_names(system)
-    vector = np.zeros(len(names))
+def _thrust_vector(model: Model, thrust: Mapping[str, float] | None, nominal: np.ndarray | None = None) -> np.ndarray:
+    """The held inputs [N] in the model's order: ``nominal`` (default 0; a reeled chain's reel
+    tensions at the equilibrium) with the given ``thrust`` values."""
+    names = thrust_names(model.system)
+    vector = np.zeros(len(model.input_names)) if nominal is None else np.array(nominal, float)
     for name, value in (thrust or {}).items():
         if name not in names:
             raise InputError("thrust", f"{name!r} is not a thrust input of this system ({names[0]} ... {names[-1]})")
-        vector[names.index(name)] = checks.finite_number(value, f"thrust[{name!r}]")
+        vector[model.input_names.index(name)] = checks.finite_number(value, f"thrust[{name!r}]")
     return vector
 
 
-def _controlled(model: Model, controller: SampledController | None, actuators: tuple[Actuator, ...] = ()) -> list[int]:
-    """Indices in the thrust vector of the controller's inputs (InputError naming ``controller``)."""
+def _controlled(
+    model: Model, controller: SampledController | None, actuators: tuple[Actuator, ...] = (), reeled: bool = False
+) -> list[int]:
+    """Indices in the model's inputs of the controller's (InputError naming ``controller``): thrust,
+    and on a reeled chain its reel tensions; a reeled chain takes no measured controller and no
+    actuators yet (``actuators``)."""
     if controller is None:
         return []
     if not isinstance(controller, SampledController):
         raise InputError("controller", "the bead model takes a SampledController (zero-order hold), e.g. lqr(..., sample_time=T)")
-    names = thrust_names(model.system)
+    names = thrust_names(model.system) + tuple(name for name in model.input_names if reeled and name.startswith("tension_"))
     unknown = [name for name in controller.input_names if name not in names]
     if unknown:
-        raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are thrust_i_x|y|z only")
+        raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are {', '.join(names)}")
+    if reeled and isinstance(controller, MeasuredController):
+        raise InputError("controller", "a measured controller on a reeled chain is later work (its sensors read fixed segments)")
+    if reeled and actuators:
+        raise InputError("actuators", "actuators on a reeled chain are later work: give actuators=()")
     check_controller(model, controller, actuators)  # its states, sample time and sensors, as tc.simulate checks them
-    return [names.index(name) for name in controller.input_names]
+    return [model.input_names.index(name) for name in controller.input_names]
 
 
 def _estimation_signals(model: Model, estimates: list, t: np.ndarray) -> dict[str, np.ndarray]:
@@ -182,24 +179,33 @@ def simulate_beads_controlled(
         ``tc.simulate``; an acceleration limit).
     """
     seed = checks.integer(seed, "seed", 0)
-    prepared = prepared_run(system, duration, beads, initial, damped, t_eval)
-    model, chain, x, outputs = prepared.model, prepared.chain, prepared.x, prepared.outputs
+    model = model_of(system)
+    reeled = (
+        ReeledPlant(model, duration, beads, initial, damped, {"method": method, "rtol": rtol, "atol": atol, "load": load})
+        if any(tether.length_control != "fixed" for tether in model.system.tethers)
+        else None
+    )
+    prepared = prepared_run(model, duration, beads, initial, damped, t_eval) if reeled is None else None
+    chain, x = (prepared.chain, prepared.x) if reeled is None else (reeled.reeled.as_chain(), reeled.x)
+    outputs = _output_times(duration, t_eval)
     system, n = model.system, model.n_q
-    held = _thrust_vector(system, thrust)
+    held = _thrust_vector(model, thrust, reeled.setup.inputs if reeled is not None else None)
     nominal = held.copy()  # what an input no controller sets is held at
-    actuators = checked_actuators(actuators, model.input_names, "model")  # the thrust inputs (no reels on beads)
-    rows = _controlled(model, controller, actuators)
+    actuators = checked_actuators(actuators, model.input_names, "model")
+    rows = _controlled(model, controller, actuators, reeled is not None)
     lags = ThrustLags(actuators, model.input_names, held) if actuators else None
-    base = chain.parameters(prepared.damping, perturbed=bool(chain.air_points))
-    integration = prepared.integration(method, rtol, atol)
-    right_hand_side = _thrust_right_hand_side(chain, load, lagged=lags is not None)
-    if load is not None:
-        check_finite_start(right_hand_side.build(), x, np.concatenate([base, held if lags is None else lags.law(0.0, held)]))
+    damping = prepared.damping if reeled is None else 0.0
+    if reeled is None:
+        base = chain.parameters(damping, perturbed=bool(chain.air_points))
+        integration = prepared.integration(method, rtol, atol)
+        right_hand_side = _thrust_right_hand_side(chain, load, lagged=lags is not None)
+        if load is not None:
+            check_finite_start(right_hand_side.build(), x, np.concatenate([base, held if lags is None else lags.law(0.0, held)]))
     samples = np.arange(0.0, duration, controller.sample_time) if controller is not None else np.zeros(1)
     measured = isinstance(controller, MeasuredController)
     readings = (
-        Readings(model, controller.sensors, seed, prepared.damping, controller.sample_time,
-                 output=bead_outputs(chain, controller.sensors, prepared.damping))
+        Readings(model, controller.sensors, seed, damping, controller.sample_time,
+                 output=bead_outputs(chain, controller.sensors, damping))
         if measured else None
     )  # fmt: skip
     reading_times = set(readings.instants(samples)) if readings is not None else set()
@@ -217,7 +223,11 @@ def simulate_beads_controlled(
         if rows and start in sample_set:
             # the design model's state of the beads: what a state controller reads, and the truth a
             # measured one's estimate is compared with
-            design = design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
+            design = (
+                design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
+                if reeled is None
+                else reeled.design(x, start, held, guess)
+            )
             guess = design[:n]
             seen = (
                 design
@@ -236,6 +246,15 @@ def simulate_beads_controlled(
             commands.append(command)
         inside = outputs[(outputs > start) & (outputs < end)]
         grid = np.concatenate([[start], inside, [end]])
+        if reeled is not None:
+            kept = inside if end not in set(outputs.tolist()) else np.concatenate([inside, [end]])
+            x, message = reeled.advance(x, grid, command, set(kept.tolist()))
+            forces += [command] * len(kept)
+            commands += [command] * len(kept)
+            if message:
+                status = "failed"
+                break
+            continue
         given = command if lags is None else lags.law(start, command)
         run = integrate(chain, x, grid, np.concatenate([base, given]), **integration,
                         chunk=len(grid), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
@@ -252,10 +271,15 @@ def simulate_beads_controlled(
         if run.status == "failed":
             status, message = run.status, run.message
             break
-    run = dataclasses.replace(run, times=np.array(times), states=np.array(states), status=status, message=message, stats=stats)
-    result = _result(chain, run, base, refine=False)
-    result.inputs = np.array(forces)
-    result.input_names = thrust_names(system)
+    if reeled is None:
+        run = dataclasses.replace(
+            run, times=np.array(times), states=np.array(states), status=status, message=message, stats=stats
+        )
+        result = _result(chain, run, base, refine=False)
+    else:
+        result = reeled.result(message)
+    result.inputs = np.array(forces[: len(result.t)])
+    result.input_names = model.input_names
     for a in actuators:  # what each lagged thruster was commanded, as it received it
         result.signals[f"command_{a.input}"] = np.array(commands)[:, model.input_names.index(a.input)]
     result.nominal_inputs = nominal
