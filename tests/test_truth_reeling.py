@@ -170,13 +170,65 @@ def test_an_lqr_on_the_reel_tension_runs_on_the_beads_alike():
 
 def test_what_a_reeled_chain_does_not_take_yet_is_refused_naming_it():
     system = tc.presets.retrieval_two_body()
-    lin = tc.linearize(system)
-    lqr = tc.controllers.lqr(lin, ["tension_1"], sample_time=10.0)
+    lqr = tc.controllers.lqr(tc.linearize(system), ["tension_1"], sample_time=10.0)
     with pytest.raises(InputError) as error:
         tc.simulate(system, 100.0, controller=lqr, truth="beads", beads=2, actuators=[tc.Actuator("tension_1", 1.0)])
     assert error.value.field == "actuators"
-    sensors = [tc.Sensor(name, noise=1e-4) for name in ("los_theta_1", "los_phi_1", "reel_length_1", "position_2_z")]
-    measured = tc.controllers.with_estimator(lqr, lin, sensors)
-    with pytest.raises(InputError) as error:
-        tc.simulate(system, 100.0, controller=measured, truth="beads", beads=2)
-    assert error.value.field == "controller"
+
+
+def test_the_sensors_of_a_reeled_chain_read_its_reels():
+    """On the retrieval system's beads at the start (K = 4, the reel holding the equilibrium's input):
+    ``reel_length_1`` reads the chain's unstretched length, ``tension_1_lower`` the reel's input
+    (its segment is held there), ``los_theta_1`` the design model's value at the same state (the
+    chord's angle, to 1e-12 rad), and ``reel_rate_1`` the reel segment's payout rate (0 at rest, to
+    1e-9 m/s)."""
+    from tethercontrol.analysis.sensors import output_model
+    from tethercontrol.truth.reeled_run import ReeledPlant
+    from tethercontrol.truth.sensing import bead_outputs
+
+    system = tc.presets.retrieval_two_body()
+    model = tc.Model(system)
+    plant = ReeledPlant(model, 100.0, 4, {"theta_1": 0.02}, None, {})
+    names = ("reel_length_1", "tension_1_lower", "los_theta_1", "reel_rate_1")
+    sensors = [tc.Sensor(name) for name in names]
+    u = plant.setup.inputs
+    y = bead_outputs(plant.reeled.as_chain(), sensors, 0.0, reeled=plant)(plant.x, u, 0.0)
+    design = np.array(output_model(model, sensors)(plant.setup.x0, u, 0.0, 0.0)[0]).ravel()
+    assert y[0] == pytest.approx(plant.reeled.reels[0].current, rel=1e-15)
+    assert y[1] == pytest.approx(u[model.input_names.index("tension_1")], rel=1e-12)
+    assert abs(y[2] - design[2]) < 1e-12
+    assert abs(y[3]) < 1e-9
+
+
+def test_an_output_feedback_lqr_on_the_reel_runs_on_the_beads():
+    """The sampled LQR on tension_1, thrust_2_y and thrust_2_z (T = 10 s, tension weight 100 1/N^2)
+    behind ``with_estimator`` (lines of sight 1e-4 rad, reel length 1 mm, range z 5 cm; seed 2), from
+    theta_1 = 0.05, phi_1 = 0.02, over 6000 s on 2 beads: the loop completes, theta_1 stays within
+    1e-2 rad over the last 3000 s (measured 5.5e-3 to 7.6e-3, where the design loop settles to
+    1.3e-4) and the filter's error after 1000 s stays below 3e-3 rad (measured 1.7e-3) and 1e-2 m of
+    length (measured 3.2e-3). The offset is the reel's: the bead reel holds the commanded tension at
+    its exit, 1.53 N (3.5 %) above what holds the tether there (docs/truth-model.md, Reeling), and a
+    proportional loop answers a constant force error with a constant state error. With the default
+    tension weight (a 49 1/s reel pole) the same filter's loop diverges against the ideal reel: the
+    run stops at 230 s, where the beads can no longer be fitted by the design model's shapes, while
+    the design loop settles."""
+    system = tc.presets.retrieval_two_body()
+    lin = tc.linearize(system)
+    lqr = tc.controllers.lqr(lin, ["tension_1", "thrust_2_y", "thrust_2_z"], sample_time=10.0, weights={"tension_1": 100.0})
+    sensors = [tc.Sensor("los_theta_1", noise=1e-4), tc.Sensor("los_phi_1", noise=1e-4),
+               tc.Sensor("reel_length_1", noise=1e-3), tc.Sensor("position_2_z", noise=0.05)]  # fmt: skip
+    law = tc.controllers.with_estimator(lqr, lin, sensors)
+    times = np.linspace(0.0, 6000.0, 121)
+    beads = tc.simulate(system, 6000.0, initial={"theta_1": 0.05, "phi_1": 0.02}, controller=law, t_eval=times,
+                        truth="beads", beads=2, seed=2)  # fmt: skip
+    assert beads.status == "completed"
+    assert np.max(np.abs(beads["theta_1"][times >= 3000.0])) < 1e-2
+    late = times > 1000.0
+    assert np.max(np.abs(beads["estimation_error_theta_1"][late])) < 3e-3
+    assert np.max(np.abs(beads["estimation_error_length_1"][late])) < 1e-2
+    fast = tc.controllers.with_estimator(
+        tc.controllers.lqr(lin, ["tension_1", "thrust_2_y", "thrust_2_z"], sample_time=10.0), lin, sensors
+    )
+    with pytest.raises(tc.SimulationError, match="at t = 230 s the design model's state of the beads"):
+        tc.simulate(system, 400.0, initial={"theta_1": 0.05, "phi_1": 0.02}, controller=fast, t_eval=np.linspace(0.0, 400.0, 41),
+                    truth="beads", beads=2, seed=2)  # fmt: skip

@@ -414,6 +414,31 @@ class ReeledPlant:
         chord, rate = r[reel.first] - r[reel.deployer], v[reel.first] - v[reel.deployer]
         return float(chord @ rate / (np.linalg.norm(chord) * (1.0 + tension / reel.stiffness)))
 
+    def sensed(self, x: np.ndarray, u: np.ndarray, t: float) -> dict:
+        """What the sensors read at the bead state x, inputs u (the design model's order), time
+        ``t`` [s] (``sensing.bead_outputs``): node ``masses``, segment ``tensions`` [N] (a tension
+        reel's segment at its input), the ``ends`` (tether, "lower" | "upper") -> the active segment
+        there, and each reeled tether's ``lengths`` [m] and ``rates`` [m/s]."""
+        reeled = self.reeled
+        _, tensions = reel_inputs(self.model, reeled, u)
+        reeled.update(t, x, tensions)
+        masses, rest = reeled.configuration()
+        active = reeled.active_segments()
+        n = reeled.n_nodes
+        r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
+        strain = np.linalg.norm(r[1:] - r[:-1], axis=1) / rest - 1.0
+        pulls = np.where(active & (strain > 0.0), reeled.stiffness * strain, 0.0)
+        held = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
+        for reel in reeled.tension_reels:
+            pulls[reel.reel_segment] = max(held[id(reel)], 0.0)
+        ends = {}
+        for j in range(reeled.system.n_tethers):
+            own = np.flatnonzero((reeled.owner == j) & active)
+            ends[j, "lower"], ends[j, "upper"] = int(own[0]), int(own[-1])
+        lengths = {reel.tether: reel.current for reel in reeled.reels}
+        rates = {reel.tether: self._length_rate(reel, t, r, v, held.get(id(reel), 0.0)) for reel in reeled.reels}
+        return {"masses": masses, "tensions": pulls, "ends": ends, "lengths": lengths, "rates": rates}
+
     def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set) -> tuple[np.ndarray, str]:
         """:func:`advance` through ``grid`` under the inputs u (the design model's order)."""
         thrust, tensions = reel_inputs(self.model, self.reeled, u)

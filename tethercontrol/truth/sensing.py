@@ -13,12 +13,15 @@ node-major, ``truth.dynamics``); the frame is the orbital frame of the nodes' ce
 * ``los_theta_j`` / ``los_phi_j`` [rad]: atan2(d_y, d_x) and atan2(d_z, |(d_x, d_y)|) of the chord
   d from body j's node to body j + 1's.
 
-Reel sensors have no counterpart: a measured controller on a reeled chain is refused (``thrust``).
+On a reeled chain (``reeled_run``) the tensions are those of the segments now at the ends (a tension
+reel's is its input), and ``reel_length_j`` / ``reel_rate_j`` read the reel's unstretched length
+[m] and its rate [m/s]; on a fixed tether a reel sensor has no counterpart.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -29,43 +32,63 @@ from tethercontrol.truth.dynamics import chain_functions
 from tethercontrol.truth.frames import centre_of_mass, orbital_frame
 
 BEAD_KINDS = ("tension", "position", "los_theta", "los_phi")
+REEL_KINDS = ("reel_length", "reel_rate")
 
 
-def bead_outputs(chain: BeadChain, sensors: Sequence[Sensor], damping: float, field: str = "controller.sensors") -> Callable:
+class Sensed(Protocol):
+    """What a reeled chain tells the sensors at a state (``reeled_run.ReeledPlant``: its ``reeled``
+    chain and :meth:`sensed`)."""
+
+    reeled: object
+
+    def sensed(self, x: np.ndarray, u: np.ndarray, t: float) -> dict: ...
+
+
+def bead_outputs(
+    chain: BeadChain, sensors: Sequence[Sensor], damping: float, field: str = "controller.sensors", reeled: Sensed | None = None
+) -> Callable:
     """``output(x, u, t)`` -> the ``sensors``' exact values on ``chain``'s bead state x (module
-    docstring; u and t do not enter), one per sensor, SI; ``damping`` is the segments' Rayleigh
-    coefficient c [s].
+    docstring), one per sensor, SI; ``damping`` is the segments' Rayleigh coefficient c [s]. A
+    reeled chain (``reeled``) gives its node masses, segment tensions, end segments and reel lengths
+    and rates at each state, and its reels' sensors read those (``reel_length_j`` the unstretched
+    length, ``reel_rate_j`` its rate).
 
     Raises
     ------
     InputError
-        ``field[k]``: a sensor the bead model cannot read (a reel's).
+        ``field[k]``: a sensor the bead model cannot read (a reel's on a chain without that reel).
     """
+    reeled_tethers = set() if reeled is None else {reel.tether for reel in reeled.reeled.reels}
     plan = []
     for k, sensor in enumerate(sensors):
         kind, number, rest = parse_sensor_name(sensor.name)  # type: ignore[misc]
-        if kind not in BEAD_KINDS:
-            raise InputError(f"{field}[{k}]", f"{sensor.name!r} has no counterpart on the bead model (it has no reels)")
+        if kind not in BEAD_KINDS and not (kind in REEL_KINDS and number - 1 in reeled_tethers):
+            raise InputError(
+                f"{field}[{k}]", f"{sensor.name!r} has no counterpart on the bead model (tether {number} has no reel there)"
+            )
         plan.append((kind, number - 1, rest))
     nodes, bodies = chain.n_nodes, chain.body_nodes
-    end_segment = {}  # (tether, end) -> its segment
+    fixed_ends = {}  # (tether, end) -> its segment
     for j in range(chain.system.n_tethers):
         segments = chain.tether_segments(j)
-        end_segment[j, "lower"], end_segment[j, "upper"] = int(segments[0]), int(segments[-1])
-    tension = chain_functions(nodes)["tension"] if any(kind == "tension" for kind, _, _ in plan) else None
+        fixed_ends[j, "lower"], fixed_ends[j, "upper"] = int(segments[0]), int(segments[-1])
+    tension = chain_functions(nodes)["tension"] if reeled is None and any(kind == "tension" for kind, _, _ in plan) else None
     parameters = chain.parameters(damping)
 
     def output(x, u, t) -> np.ndarray:
         x = np.asarray(x, float)
         r, v = x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3)
-        position, velocity = centre_of_mass(chain.masses, r, v)
+        now = reeled.sensed(x, u, t) if reeled is not None else {"masses": chain.masses, "ends": fixed_ends}
+        position, velocity = centre_of_mass(now["masses"], r, v)
         frame, _ = orbital_frame(position, velocity)
         placed = (r[bodies] - position) @ frame  # bodies x 3, orbital components
-        segments = np.array(tension(x, parameters)).ravel() if tension is not None else None
+        segments = now.get("tensions", np.array(tension(x, parameters)).ravel() if tension is not None else None)
         y = np.empty(len(plan))
         for k, (kind, index, rest) in enumerate(plan):
             if kind == "tension":
-                y[k] = segments[end_segment[index, rest]]  # type: ignore[index]
+                y[k] = segments[now["ends"][index, rest]]
+            elif kind in REEL_KINDS:
+                y[k] = now["lengths" if kind == "reel_length" else "rates"][index]
             elif kind == "position":
                 y[k] = placed[index, "xyz".index(rest)]
             else:

@@ -27,7 +27,6 @@ lag and rate limit in closed form; latencies and impulse bits through ``sim.actu
 
 from __future__ import annotations
 
-import dataclasses
 import functools
 from collections.abc import Mapping, Sequence
 
@@ -35,7 +34,7 @@ import casadi as ca
 import numpy as np
 
 from tethercontrol import checks
-from tethercontrol.errors import InputError
+from tethercontrol.errors import InputError, SolverError
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.sim.actuation import Delivery, lagged_rows
 from tethercontrol.sim.contract import MeasuredController, SampledController, check_controller, checked_input
@@ -51,7 +50,7 @@ from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forc
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start, digest, load_forces
 from tethercontrol.truth.reeled_run import ReeledPlant
 from tethercontrol.truth.sensing import bead_outputs
-from tethercontrol.truth.simulate import BeadResult, RightHandSide, _output_times, _result, integrate, prepared_run
+from tethercontrol.truth.simulate import BeadResult, RightHandSide, Run, _output_times, _result, integrate, prepared_run
 
 AXES = "xyz"
 
@@ -112,8 +111,7 @@ def _controlled(
     model: Model, controller: SampledController | None, actuators: tuple[Actuator, ...] = (), reeled: bool = False
 ) -> list[int]:
     """Indices in the model's inputs of the controller's (InputError naming ``controller``): thrust,
-    and on a reeled chain its reel tensions; a reeled chain takes no measured controller and no
-    actuators yet (``actuators``)."""
+    and on a reeled chain its reel tensions; a reeled chain takes no actuators yet (``actuators``)."""
     if controller is None:
         return []
     if not isinstance(controller, SampledController):
@@ -122,8 +120,6 @@ def _controlled(
     unknown = [name for name in controller.input_names if name not in names]
     if unknown:
         raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are {', '.join(names)}")
-    if reeled and isinstance(controller, MeasuredController):
-        raise InputError("controller", "a measured controller on a reeled chain is later work (its sensors read fixed segments)")
     if reeled and actuators:
         raise InputError("actuators", "actuators on a reeled chain are later work: give actuators=()")
     check_controller(model, controller, actuators)  # its states, sample time and sensors, as tc.simulate checks them
@@ -205,7 +201,7 @@ def simulate_beads_controlled(
     measured = isinstance(controller, MeasuredController)
     readings = (
         Readings(model, controller.sensors, seed, damping, controller.sample_time,
-                 output=bead_outputs(chain, controller.sensors, damping))
+                 output=bead_outputs(chain, controller.sensors, damping, reeled=reeled))
         if measured else None
     )  # fmt: skip
     reading_times = set(readings.instants(samples)) if readings is not None else set()
@@ -223,11 +219,15 @@ def simulate_beads_controlled(
         if rows and start in sample_set:
             # the design model's state of the beads: what a state controller reads, and the truth a
             # measured one's estimate is compared with
-            design = (
-                design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
-                if reeled is None
-                else reeled.design(x, start, held, guess)
-            )
+            try:
+                design = (
+                    design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
+                    if reeled is None
+                    else reeled.design(x, start, held, guess)
+                )
+            except SolverError as exc:  # the beads have left what the design model's shapes can fit
+                status, message = "failed", f"at t = {start:.6g} s the design model's state of the beads: {exc}"
+                break
             guess = design[:n]
             seen = (
                 design
@@ -272,13 +272,10 @@ def simulate_beads_controlled(
             status, message = run.status, run.message
             break
     if reeled is None:
-        run = dataclasses.replace(
-            run, times=np.array(times), states=np.array(states), status=status, message=message, stats=stats
-        )
-        result = _result(chain, run, base, refine=False)
+        result = _result(chain, Run(np.array(times), np.array(states), status, message, stats), base, refine=False)
     else:
         result = reeled.result(message)
-    result.inputs = np.array(forces[: len(result.t)])
+    result.inputs = np.array((forces or [held])[: len(result.t)])
     result.input_names = model.input_names
     for a in actuators:  # what each lagged thruster was commanded, as it received it
         result.signals[f"command_{a.input}"] = np.array(commands)[:, model.input_names.index(a.input)]
