@@ -30,6 +30,7 @@ from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import _output_times, _setup
 from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.truth.actuator_law import LAW_PARAMETERS
 from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
@@ -233,25 +234,26 @@ class ReeledRecord:
         return {name: np.array(values) for name, values in self.rows.items()}
 
 
-def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, thrust: np.ndarray, tensions: np.ndarray,
-            record: ReeledRecord, kept: set) -> tuple[np.ndarray, str]:  # fmt: skip
-    """Verlet from x at ``grid[0]`` through ``grid`` [s] with ``thrust`` (3 per body [N]) and the reel
-    ``tensions`` [N] held, the configuration checked at the grid's times and between them
-    (:func:`check_times`), the times in ``kept`` recorded; (state at the end, "" or why it stopped)."""
+def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.ndarray, tension_at, record: ReeledRecord,
+            kept: set, lagged: bool = False) -> tuple[np.ndarray, str]:  # fmt: skip
+    """Verlet from x at ``grid[0]`` through ``grid`` [s] under the ``inputs`` of :func:`reel_function`
+    (thrust, 3 per body [N], then the reel tensions [N]; ``lagged``: their actuators' laws), the
+    reels' tensions at t being ``tension_at(t)``; the configuration checked at the grid's times and
+    between them (:func:`check_times`), the times in ``kept`` recorded; (state at the end, "" or why
+    it stopped)."""
     key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
     body_nodes = tuple(int(k) for k in reeled.body_nodes)
-    function = reel_function(reeled.n_nodes, body_nodes, key)
+    function = reel_function(reeled.n_nodes, body_nodes, key, lagged)
     rate = reeled.highest_rate()
-    inputs = np.concatenate([thrust, tensions])
     for t_a, t_b in zip(*(lambda c: (c[:-1], c[1:]))(check_times(reeled, grid)), strict=True):
-        reeled.update(float(t_a), x, tensions)
-        states, reached = verlet("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key), lambda: function,
+        reeled.update(float(t_a), x, tension_at(float(t_a)))
+        states, reached = verlet("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged), lambda: function,
                                  x, np.concatenate([_parameters(reeled), inputs]), np.array([t_a, t_b]), rate)  # fmt: skip
         record.steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
         if reached < 1:
             return x, f"Verlet: the state is not finite after t = {t_a:.6g} s"
         x = states[0]
-        reeled.update(float(t_b), x, tensions)
+        reeled.update(float(t_b), x, tension_at(float(t_b)))
         why = reconfigure(reeled, x)
         if why:
             return x, f"at t = {t_b:.6g} s {why}"
@@ -350,7 +352,9 @@ def simulate_reeled(model: Model, duration: float, beads, initial=None, *, t_eva
     outputs = _output_times(duration, t_eval)
     start, record = time.perf_counter(), ReeledRecord(reeled, x)
     thrust, tensions = reel_inputs(model, reeled, setup.inputs)
-    _, message = advance(reeled, x, outputs, thrust, tensions, record, set(outputs.tolist()))
+    _, message = advance(
+        reeled, x, outputs, np.concatenate([thrust, tensions]), lambda t: tensions, record, set(outputs.tolist())
+    )
     result = reeled_result(reeled, record, message, time.perf_counter() - start)
     if message:
         raise SimulationError(f"{model.system.name} (beads): {message}", result)
@@ -439,10 +443,22 @@ class ReeledPlant:
         rates = {reel.tether: self._length_rate(reel, t, r, v, held.get(id(reel), 0.0)) for reel in reeled.reels}
         return {"masses": masses, "tensions": pulls, "ends": ends, "lengths": lengths, "rates": rates}
 
-    def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set) -> tuple[np.ndarray, str]:
-        """:func:`advance` through ``grid`` under the inputs u (the design model's order)."""
-        thrust, tensions = reel_inputs(self.model, self.reeled, u)
-        return advance(self.reeled, x, grid, thrust, tensions, self.record, kept)
+    def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set, lags=None) -> tuple[np.ndarray, str]:
+        """:func:`advance` through ``grid`` under the inputs u (the design model's order) or, with
+        ``lags`` (``actuator_law.ThrustLags`` over the model's inputs), the forces their actuators
+        give from u."""
+        model, reeled = self.model, self.reeled
+        if lags is None:
+            thrust, tensions = reel_inputs(model, reeled, u)
+            return advance(reeled, x, grid, np.concatenate([thrust, tensions]), lambda t: tensions, self.record, kept)
+        laws = lags.law(float(grid[0]), u).reshape(-1, LAW_PARAMETERS)  # one row per model input
+        order = [model.input_names.index(f"thrust_{i}_{a}") for i in range(1, model.system.n_bodies + 1) for a in "xyz"]
+        order += [model.input_names.index(f"tension_{r.tether + 1}") for r in reeled.tension_reels]
+
+        def tension_at(t: float) -> np.ndarray:
+            return reel_inputs(model, reeled, lags.at(np.array([t]))[0])[1]
+
+        return advance(reeled, x, grid, laws[order].ravel(), tension_at, self.record, kept, lagged=True)
 
     def result(self, message: str) -> BeadResult:
         return reeled_result(self.reeled, self.record, message, time.perf_counter() - self.started)

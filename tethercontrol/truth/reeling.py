@@ -37,6 +37,7 @@ import numpy as np
 
 from tethercontrol.errors import InputError
 from tethercontrol.system.definition import TetheredSystem
+from tethercontrol.truth.actuator_law import LAW_PARAMETERS, law_expression
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
 
 BIRTH = 2.0  # a bead is born when the reel segment is longer than this many L0 (it becomes BIRTH - 1)
@@ -149,12 +150,13 @@ def reel_block(n_nodes: int) -> int:
 
 
 @functools.cache
-def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple, ...]) -> ca.Function:
+def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple, ...], lagged: bool = False) -> ca.Function:
     """``ode(t, x, z, p, u)`` of a chain with reeled tethers ``reels`` = ((deployer node, profile or
     None, initial length [m], rho [kg/m], EA [N]), ...): p is ``dynamics``' [mu, c, w, o, masses,
     EA, L0] at the last configuration change, then :func:`reel_parameters`, the orbital-frame
     thrust of every body (3 each, ``thrust.thrust_names`` order) and the input tension [N] of every
-    reel without a law (in the reels' order).
+    reel without a law (in the reels' order); ``lagged``: each of those inputs is instead a function
+    of time through its actuator's law (``actuator_law``, LAW_PARAMETERS numbers each, same order).
 
     A reel with a law (``profile``): between changes the deployer's mass follows
     -rho (l(t) - l_a) / 2, the first node's +rho (l(t) - l_a) / 2 and the reel segment's rest length
@@ -165,9 +167,11 @@ def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple,
     sym = ChainSymbols(n_nodes)
     s, block = n_nodes - 1, reel_block(n_nodes)
     tensioned = sum(profile is None for _, profile, *_ in reels)
-    extra = ca.SX.sym("reels", len(reels) * block + s + 3 * len(body_nodes) + tensioned)
-    thrust = extra[len(reels) * block + s : len(reels) * block + s + 3 * len(body_nodes)]
-    inputs = extra[len(reels) * block + s + 3 * len(body_nodes) :]
+    width = LAW_PARAMETERS if lagged else 1
+    extra = ca.SX.sym("reels", len(reels) * block + s + width * (3 * len(body_nodes) + tensioned))
+    given = extra[len(reels) * block + s :]
+    applied = law_expression(sym.t, given) if lagged else given  # the inputs at t
+    thrust, inputs = applied[: 3 * len(body_nodes)], applied[3 * len(body_nodes) :]
     masses, rest, flux = sym.masses, sym.rest, ca.SX.zeros(3, n_nodes)
     held, stowed_of, offset, used = [], [], 0, 0
     for deployer, profile, initial_length, density, stiffness in reels:
@@ -188,7 +192,11 @@ def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple,
             chord = r_first - sym.r[:, deployer]
             distance = ca.norm_2(chord)
             out = distance / (1.0 + u / stiffness)
-            change, rate = out - reference, ca.dot(chord, v_first - sym.v[:, deployer]) / (distance * (1.0 + u / stiffness))
+            stretched = 1.0 + u / stiffness
+            # lambda' = d |d| / dt / (1 + u / EA) - |d| u' / (EA (1 + u / EA)^2), u' from a lagged input's law
+            rate = ca.dot(chord, v_first - sym.v[:, deployer]) / (distance * stretched)
+            rate -= distance * ca.jacobian(u, sym.t) / (stiffness * stretched**2)
+            change = out - reference
             held.append((segment, ca.fmax(u, 0.0)))
         masses = masses + coefficient * density * change / 2.0
         transit = density * rate / 2.0  # kg/s from the deployer to the first node (negative: back)

@@ -111,7 +111,7 @@ def _controlled(
     model: Model, controller: SampledController | None, actuators: tuple[Actuator, ...] = (), reeled: bool = False
 ) -> list[int]:
     """Indices in the model's inputs of the controller's (InputError naming ``controller``): thrust,
-    and on a reeled chain its reel tensions; a reeled chain takes no actuators yet (``actuators``)."""
+    and on a reeled chain its reel tensions."""
     if controller is None:
         return []
     if not isinstance(controller, SampledController):
@@ -120,8 +120,6 @@ def _controlled(
     unknown = [name for name in controller.input_names if name not in names]
     if unknown:
         raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are {', '.join(names)}")
-    if reeled and actuators:
-        raise InputError("actuators", "actuators on a reeled chain are later work: give actuators=()")
     check_controller(model, controller, actuators)  # its states, sample time and sensors, as tc.simulate checks them
     return [model.input_names.index(name) for name in controller.input_names]
 
@@ -248,9 +246,11 @@ def simulate_beads_controlled(
         grid = np.concatenate([[start], inside, [end]])
         if reeled is not None:
             kept = inside if end not in set(outputs.tolist()) else np.concatenate([inside, [end]])
-            x, message = reeled.advance(x, grid, command, set(kept.tolist()))
-            forces += [command] * len(kept)
+            x, message = reeled.advance(x, grid, command, set(kept.tolist()), lags)
+            forces += [command] * len(kept) if lags is None else list(lags.at(kept))
             commands += [command] * len(kept)
+            if lags is not None:
+                lags.advance(end)
             if message:
                 status = "failed"
                 break
