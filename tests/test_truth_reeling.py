@@ -61,15 +61,17 @@ def test_births_and_absorptions_keep_the_chains_mass_and_momentum(final_length, 
     assert np.max(np.abs(momentum_after - momentum_before)) < 1e-12 * np.max(np.abs(momentum_before))
 
 
-@pytest.mark.parametrize(("final_length", "deployer", "beads", "bound"), [
-    (3000.0, "lower", 4, 1e-3), (3000.0, "upper", 8, 1e-3), (600.0, "lower", 4, 2e-4),
+@pytest.mark.parametrize(("final_length", "deployer", "beads", "bound", "tension_bound"), [
+    (3000.0, "lower", 4, 1e-3, 0.08), (3000.0, "upper", 8, 1e-3, 0.25), (600.0, "lower", 4, 2e-4, 0.08),
 ])  # fmt: skip
-def test_a_reeled_tether_on_beads_follows_the_design_model(final_length, deployer, beads, bound):
+def test_a_reeled_tether_on_beads_follows_the_design_model(final_length, deployer, beads, bound, tension_bound):
     """Eq. (32) from 1 km to 3 km (paid out by either body) and to 600 m (reeled in) in 3000 s, then
     500 s more, from the stationkeeping equilibrium: the Coriolis force swings theta_1 to 0.545 /
     0.542 / 0.503 rad, and the beads follow the design model within ``bound`` (measured 5.4e-4 rad
-    at K = 4 paid out by body 1, 6.6e-4 at K = 8 by body 2, 7.7e-5 at K = 4 reeled in; 5.1e-4 and
-    5.8e-4 at K = 16, docs/truth-model.md). The unstretched length is the law's at every output, and
+    at K = 4 paid out by body 1, 6.6e-4 at K = 8 by body 2, 7.7e-5 at K = 4 reeled in; 5.0e-4 and
+    5.7e-4 at K = 16, docs/truth-model.md), and the tension at the reel within ``tension_bound`` of
+    about 1 N (measured 0.040, 0.156 and 0.045 N: a bead is born moving as the paid-out material
+    does, so births excite no axial wave). The unstretched length is the law's at every output, and
     the beads paid out end at 13 (from 4: 3000 m = 13 L0 + 2 L0) and 2 (600 m = 2 L0 + 1 L0)."""
     system = reeled(final_length, deployer)
     design = tc.simulate(system, DURATION, t_eval=TIMES, progress=False)
@@ -77,6 +79,7 @@ def test_a_reeled_tether_on_beads_follows_the_design_model(final_length, deploye
     assert run.status == "completed"
     assert np.max(np.abs(design["theta_1"])) > 0.5
     assert np.max(np.abs(run["theta_1"] - design["theta_1"])) < bound
+    assert np.max(np.abs(run.tension[:, 0, 0] - design.tension[:, 0, 0])) < tension_bound
     law = system.tethers[0].profile.evaluate(TIMES, 1000.0)[0]
     np.testing.assert_allclose(run.lengths[:, 0], law, rtol=1e-12)
     if beads == 4:
@@ -122,7 +125,7 @@ def test_what_the_reel_cannot_do_is_refused_naming_it(changes, options, field):
 def test_thrust_during_a_deployment_moves_both_models_alike(name, bounds):
     """0.5 N on body 2 throughout the 3 km deployment moves theta_1 by 0.34 rad (along track) or
     phi_1 by 0.31 rad (orbit normal) from the unthrusted run; the beads (K = 4) follow the design
-    model within 1e-3 rad in theta_1 (measured 3.4e-4 and 5.5e-4) and 5e-4 in phi_1 (0 and 1.9e-4)."""
+    model within 1e-3 rad in theta_1 (measured 3.3e-4 and 5.5e-4) and 5e-4 in phi_1 (0 and 1.9e-4)."""
     system = reeled(3000.0)
     design = tc.simulate(system, DURATION, inputs={name: 0.5}, t_eval=TIMES, progress=False)
     beads = tc.simulate(system, DURATION, inputs={name: 0.5}, t_eval=TIMES, truth="beads", beads=4)
@@ -205,14 +208,14 @@ def test_an_output_feedback_lqr_on_the_reel_runs_on_the_beads():
     """The sampled LQR on tension_1, thrust_2_y and thrust_2_z (T = 10 s, tension weight 100 1/N^2)
     behind ``with_estimator`` (lines of sight 1e-4 rad, reel length 1 mm, range z 5 cm; seed 2), from
     theta_1 = 0.05, phi_1 = 0.02, over 6000 s on 2 beads: the loop completes, theta_1 stays within
-    1e-2 rad over the last 3000 s (measured 5.5e-3 to 7.6e-3, where the design loop settles to
+    1e-2 rad over the last 3000 s (measured 5.3e-3 to 7.6e-3, where the design loop settles to
     1.3e-4) and the filter's error after 1000 s stays below 3e-3 rad (measured 1.7e-3) and 1e-2 m of
     length (measured 3.2e-3). The offset is the reel's: the bead reel holds the commanded tension at
     its exit, 1.53 N (3.5 %) above what holds the tether there (docs/truth-model.md, Reeling), and a
     proportional loop answers a constant force error with a constant state error. With the default
     tension weight (a 49 1/s reel pole) the same filter's loop diverges against the ideal reel: the
-    run stops at 230 s, where the beads can no longer be fitted by the design model's shapes, while
-    the design loop settles."""
+    run stops within 400 s (measured at 280 s), where the beads can no longer be fitted by the
+    design model's shapes, while the design loop settles."""
     system = tc.presets.retrieval_two_body()
     lin = tc.linearize(system)
     lqr = tc.controllers.lqr(lin, ["tension_1", "thrust_2_y", "thrust_2_z"], sample_time=10.0, weights={"tension_1": 100.0})
@@ -230,7 +233,7 @@ def test_an_output_feedback_lqr_on_the_reel_runs_on_the_beads():
     fast = tc.controllers.with_estimator(
         tc.controllers.lqr(lin, ["tension_1", "thrust_2_y", "thrust_2_z"], sample_time=10.0), lin, sensors
     )
-    with pytest.raises(tc.SimulationError, match="at t = 230 s the design model's state of the beads"):
+    with pytest.raises(tc.SimulationError, match=r"at t = \d+ s the design model's state of the beads"):
         tc.simulate(system, 400.0, initial={"theta_1": 0.05, "phi_1": 0.02}, controller=fast, t_eval=np.linspace(0.0, 400.0, 41),
                     truth="beads", beads=2, seed=2)  # fmt: skip
 

@@ -79,10 +79,11 @@ class ReeledChain:
     def update(self, t: float, x: np.ndarray, tensions: np.ndarray) -> None:
         """Every reel's current length at ``t`` [s] for the state x under the reel ``tensions`` [N]
         (one per :attr:`tension_reels`)."""
-        positions = x[: 3 * self.n_nodes].reshape(self.n_nodes, 3)
+        n = self.n_nodes
+        positions, velocities = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
         held = dict(zip((id(reel) for reel in self.tension_reels), tensions, strict=True))
         for reel in self.reels:
-            reel.update(t, positions, held.get(id(reel), 0.0))
+            reel.update(t, positions, velocities, held.get(id(reel), 0.0))
 
     def configuration(self) -> tuple[np.ndarray, np.ndarray]:
         """(node masses [kg], 0 where stowed; rest lengths [m], 1 where on a reel) at the reels'
@@ -201,8 +202,12 @@ def reconfigure(reeled: ReeledChain, x: np.ndarray) -> str:
                 return f"tether {reel.tether + 1}'s reel has paid out all {len(reel.nodes)} beads it was given"
             born = reel.nodes[reel.stowed - 1]
             f = (reel_length - reel.piece) / reel_length  # the new bead's place from the deployer, unstretched
-            r[born], v[born] = r[d] + f * (r[first] - r[d]), v[d] + f * (v[first] - v[d])
+            # the material there: the chord's point, moving with the nodes and paid out along the chord
+            paid = (1.0 - f) * reel.rate / reel_length * (r[first] - r[d])
+            r[born], v[born] = r[d] + f * (r[first] - r[d]), v[d] + f * (v[first] - v[d]) + paid
             reel.stowed -= 1
+            masses, _ = reeled.configuration()
+            v[d] -= masses[born] * paid / masses[d]  # its momentum from the deployer's: the chain's is kept
         elif reel_length < ABSORPTION * reel.piece and reel.out:
             masses, _ = reeled.configuration()
             following = reel.nodes[reel.stowed + 1] if reel.out > 1 else reel.far

@@ -69,6 +69,7 @@ class Reel:
     stowed: int = 0
     segments: tuple[int, ...] = field(default=())  # its segments from the deployer outwards
     current: float = 0.0
+    rate: float = 0.0  # l' [m/s] at the last update
 
     @property
     def out(self) -> int:
@@ -80,14 +81,18 @@ class Reel:
         """lambda [m]: the length less the paid-out beads' pieces."""
         return self.current - self.out * self.piece
 
-    def update(self, t: float, positions: np.ndarray, tension: float) -> None:
-        """``current`` at ``t`` [s]: the law's, or for a tension reel its paid-out beads' pieces plus
-        what holds the reel segment (chord ``positions[first] - positions[deployer]``) at ``tension``."""
+    def update(self, t: float, positions: np.ndarray, velocities: np.ndarray, tension: float) -> None:
+        """``current`` and ``rate`` at ``t`` [s]: the law's, or for a tension reel its paid-out beads'
+        pieces plus what holds the reel segment (chord d of the node ``positions``) at ``tension``,
+        and its rate d.d' / (|d| (1 + u / EA)) (``velocities``; the held tension's own rate apart)."""
         if self.profile is not None:
-            self.current = float(self.profile.evaluate(t, self.initial_length)[0][0])
-        else:
-            chord = float(np.linalg.norm(positions[self.first] - positions[self.deployer]))
-            self.current = self.out * self.piece + chord / (1.0 + tension / self.stiffness)
+            length, rate, _ = self.profile.evaluate(t, self.initial_length)
+            self.current, self.rate = float(length[0]), float(rate[0])
+            return
+        chord = positions[self.first] - positions[self.deployer]
+        distance, stretched = float(np.linalg.norm(chord)), 1.0 + tension / self.stiffness
+        self.current = self.out * self.piece + distance / stretched
+        self.rate = float(chord @ (velocities[self.first] - velocities[self.deployer])) / (distance * stretched)
 
     @property
     def first(self) -> int:
