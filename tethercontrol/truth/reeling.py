@@ -15,11 +15,13 @@ the velocity of the node it leaves, so the receiving node feels m' (v_source - v
 the chain's linear momentum changes by the external forces alone.
 
 When lambda passes ``BIRTH`` L0 a bead is born on the reel segment, L0 (unstretched) from the first
-bead, at the straight segment's point and velocity there; when it falls below ``ABSORPTION`` L0 the
-first bead is absorbed into the deployer, its momentum shared between the deployer and the next node
-in the proportions its mass goes to them. Both keep the chain's mass and momentum exactly; a birth on
-a straight segment keeps its strain, an absorption loses the relative kinetic energy of the merged
-masses (docs/truth-model.md). Lambda stays in [ABSORPTION L0, BIRTH L0].
+bead, at the straight segment's point, moving as the paid-out material there does (the interpolated
+velocity plus (1 - f) lambda' along the chord, f its place from the deployer; that momentum is taken
+from the deployer); when it falls below ``ABSORPTION`` L0 the first bead is absorbed into the
+deployer, its momentum shared between the deployer and the next node in the proportions its mass
+goes to them. Both keep the chain's mass and momentum exactly; a birth on a straight segment keeps
+its strain, an absorption loses the relative kinetic energy of the merged masses
+(docs/truth-model.md). Lambda stays in [ABSORPTION L0, BIRTH L0].
 
 The node count is fixed: the beads a run will ever need are in the state from the start; those not
 yet paid out (or already reeled in) are *stowed*: they sit on their deployer, move with it, carry no
