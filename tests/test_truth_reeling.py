@@ -269,3 +269,32 @@ def test_actuators_on_a_reeled_chain_give_the_forces_the_design_model_integrates
     k = beads.input_names.index("tension_1")
     assert np.max(np.abs(beads["command_tension_1"] - beads.inputs[:, k])) > 1.0  # the rate limit holds it back
     np.testing.assert_allclose(beads.tension[:, 0, 0], beads.inputs[:, k], rtol=1e-9)
+
+
+def test_a_payout_that_goes_slack_in_the_design_model_runs_through_on_the_beads():
+    """Paying out 300 m in 100 s (Eq. 32) outruns what the gravity gradient separates the bodies by:
+    the design model's tether goes slack at 5.5 s and its run stops there (status "slack"). On 8
+    beads the run goes on through the slack phase: the segments go slack and taut again (measured
+    138 retightenings over 2000 s, undamped), each snap's peak far above the 1.59 N static tension
+    (the largest sampled one 122 N). Every recorded phase is a segment in the chain at the time,
+    slack at its ``slack_at`` sample and taut at its ``taut_at`` (segments on the reel are neither)."""
+    base = tc.chain([5000.0, 500.0], [1000.0], 5e-3, 5e3, ORBIT)
+    profile = PaperEq32(final_length=1300.0, duration=100.0)
+    system = dataclasses.replace(
+        base, tethers=(dataclasses.replace(base.tethers[0], length_control="prescribed", profile=profile),)
+    )
+    times = np.linspace(0.0, 2000.0, 401)
+    with pytest.warns(RuntimeWarning, match="slack"):
+        design = tc.simulate(system, 2000.0, t_eval=times, progress=False)
+    assert design.status == "slack" and design.t[-1] < 10.0
+    beads = simulate_beads(system, 2000.0, 8, t_eval=times)
+    assert beads.status == "completed"
+    static = design.tension[0, 0, 0]
+    assert len(beads.snap_loads) > 10
+    assert max(snap["peak_tension"] for snap in beads.snap_loads) > 10.0 * static
+    chain = beads.chain
+    for snap in beads.snap_loads:
+        m = int(chain.tether_segments(snap["tether"] - 1)[snap["segment"] - 1])
+        assert beads.segment_tension[list(beads.t).index(snap["slack_at"]), m] == 0.0
+        assert beads.segment_tension[list(beads.t).index(snap["taut_at"]), m] > 0.0
+    assert any("taut again" in text for _, text in beads.events)

@@ -12,8 +12,9 @@ it as well, at s' = (alpha - s) l' / l (docs/model.md), a stowed bead with its d
 
 Undamped only (Verlet); the result is a ``BeadResult`` whose stretches are the chord minus l(t),
 whose tension points are those of the segment holding each s = x / l(t), with ``beads_out_j`` (the
-beads paid out) and the chain's ``angular_momentum_x|y|z`` in ``signals``; snap loads are not
-tracked on reeled chains.
+beads paid out) and the chain's ``angular_momentum_x|y|z`` in ``signals``; its slack events and
+snap loads are those seen at the output times (``truth.slack``; a segment on the reel is neither
+slack nor taut), not refined between them.
 """
 
 from __future__ import annotations
@@ -37,6 +38,7 @@ from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
 from tethercontrol.truth.reeling import ABSORPTION, BIRTH, CHECKS_PER_PIECE, Reel, reel_function, reel_parameters, reels_of
 from tethercontrol.truth.result import BeadResult, check_axial_resolution
+from tethercontrol.truth.slack import slack_events, slack_history
 
 LAW_SAMPLES = 4001  # where the laws' largest rate is looked for
 
@@ -299,9 +301,13 @@ def reeled_result(reeled: ReeledChain, recorded: ReeledRecord, message: str, wal
     names = tuple(f"{kind}_{j}" for j in range(1, system.n_tethers + 1) for kind in ("theta", "phi"))
     q = np.stack([theta, phi], axis=-1).reshape(count, -1)
     qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
+    chain = reeled.as_chain()
+    phases = slack_history(chain, t, np.where(active, tension, np.nan))
+    snaps = [{key: value for key, value in phase.items() if key != "peak_sample"} for phase in phases if "taut_at" in phase]
     return BeadResult(
         system, t, q, qdot, names, lengths, chord - lengths, points, None, np.zeros((count, 0)), (), status, message,
-        [], stats, signals, np.zeros(0), chain=reeled.as_chain(), positions=r, velocities=v, segment_tension=tension,
+        slack_events(phases), stats, signals, np.zeros(0), chain=chain, positions=r, velocities=v, segment_tension=tension,
+        snap_loads=snaps,
     )  # fmt: skip
 
 

@@ -17,8 +17,10 @@ def slack_history(chain: BeadChain, t: np.ndarray, tension: np.ndarray, least_st
     the output times until the next slack phase or the end) and ``peak_sample`` (its index). With
     ``least_strain`` (``Run.least_strain``), a phase that begins and ends between two outputs where
     the segment is taut is one too: ``slack_at`` and ``taut_at`` are those outputs' times and
-    ``between_outputs`` is True. Ordered by tether, segment and time."""
+    ``between_outputs`` is True. A segment not in the chain at a sample (on a reel,
+    ``reeled_run``) has NaN there: neither slack nor taut. Ordered by tether, segment and time."""
     slack = tension <= 0.0
+    taut = tension > 0.0
     phases = [] if least_strain is None else _phases_between_outputs(chain, t, tension, slack, least_strain)
     for m in np.flatnonzero(slack.any(axis=0)):
         j = int(chain.tether_of_segment[m])
@@ -29,14 +31,14 @@ def slack_history(chain: BeadChain, t: np.ndarray, tension: np.ndarray, least_st
             went = [0, *went]
         for i in went:
             phase = {"tether": j + 1, "segment": k, "slack_at": float(t[i])}
-            later = np.flatnonzero(~slack[i:, m])
+            later = np.flatnonzero(taut[i:, m])
             if later.size:
-                taut = i + int(later[0])
-                again = np.flatnonzero(slack[taut:, m])
-                end = taut + int(again[0]) if again.size else len(t)
-                peak = taut + int(np.argmax(tension[taut:end, m]))
+                tight = i + int(later[0])
+                again = np.flatnonzero(slack[tight:, m])
+                end = tight + int(again[0]) if again.size else len(t)
+                peak = tight + int(np.nanargmax(tension[tight:end, m]))
                 phase.update(
-                    taut_at=float(t[taut]), peak_tension=float(tension[peak, m]), peak_at=float(t[peak]), peak_sample=peak
+                    taut_at=float(t[tight]), peak_tension=float(tension[peak, m]), peak_at=float(t[peak]), peak_sample=peak
                 )
             phases.append(phase)
     return sorted(phases, key=lambda phase: (phase["tether"], phase["segment"], phase["slack_at"]))
