@@ -169,7 +169,9 @@ def test_rerun_beads_fits_the_resolution_guard_and_refuses_what_the_beads_refuse
         if k < 10:
             with pytest.raises(tc.errors.InputError):
                 check_axial_resolution(bead_chain(system, k + 2), duration)
-    assert rerun_beads(tc.presets.tecs_reeled(initial=None), 100.0) is None
+    assert rerun_beads(tc.presets.tecs_reeled(initial=None), 100.0) >= 1  # its reels run on the beads
+    massless = tc.chain([1000.0, 500.0], [2000.0], 0.0, 1e3, tc.Orbit(radius=7e6), modes=tc.Modes(0, 0, 0))
+    assert rerun_beads(massless, 100.0) is None  # no tether mass to put on beads
 
 
 def test_three_body_chain_pairs_every_design_mode_and_librations_converge():

@@ -298,3 +298,21 @@ def test_a_payout_that_goes_slack_in_the_design_model_runs_through_on_the_beads(
         assert beads.segment_tension[list(beads.t).index(snap["slack_at"]), m] == 0.0
         assert beads.segment_tension[list(beads.t).index(snap["taut_at"]), m] > 0.0
     assert any("taut again" in text for _, text in beads.events)
+
+
+def test_the_slack_message_of_a_reeled_system_points_to_the_beads(tmp_path, capsys):
+    """``tethercontrol simulate`` of that payout exits 3 and names the command that runs it on the
+    beads (a reeled system has no cross-check), which goes through to the end."""
+    from tethercontrol import cli
+
+    path = tmp_path / "payout.toml"
+    path.write_text(
+        'name = "payout"\n[orbit]\nradius = 7.0e6\n[[bodies]]\nmass = 5000.0\n[[bodies]]\nmass = 500.0\n'
+        '[[tethers]]\nlength = 1000.0\ndensity = 5e-3\naxial_stiffness = 5e3\nlength_control = "prescribed"\n'
+        '[tethers.profile]\nkind = "paper-eq32"\nfinal_length = 1300.0\nduration = 100.0\n'
+    )
+    assert cli.main(["simulate", str(path), "--duration", "300", "--no-progress"]) == cli.EXIT_SLACK
+    hint = capsys.readouterr().err.split("tethercontrol simulate ")[1].split()
+    assert hint[:2] == [str(path), "--beads"] and hint[3:5] == ["--duration", "300"]
+    assert cli.main(["simulate", *hint[:5], "--no-progress"]) == 0
+    assert "snap load" in capsys.readouterr().out

@@ -144,7 +144,13 @@ def _slack_hint(system: TetheredSystem, path: str | None, duration: float) -> No
     from tethercontrol.truth.crosscheck import rerun_beads
 
     k = rerun_beads(system, duration)
-    if k is not None:
+    if k is not None and any(tether.length_control != "fixed" for tether in system.tethers):
+        print(
+            f"note: the bead truth model goes through slack phases: tethercontrol simulate {path or ''} --beads {k} "
+            f"--duration {duration:g}".replace("  ", " "),
+            file=sys.stderr,
+        )
+    elif k is not None:
         print(
             f"note: the bead truth model goes through slack phases: tethercontrol crosscheck {path or ''} "
             f"--beads {k} --duration {duration:g}\n(both models), or the beads alone: tethercontrol simulate {path or ''} "

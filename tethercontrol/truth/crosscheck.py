@@ -38,6 +38,7 @@ from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.truth.chain import bead_chain, supported
 from tethercontrol.truth.equilibrium import bead_equilibrium
 from tethercontrol.truth.modes import bead_modes
+from tethercontrol.truth.reeled_run import ReeledChain
 from tethercontrol.truth.result import MAX_AXIAL_PERIODS, check_axial_resolution
 from tethercontrol.truth.simulate import simulate_beads
 
@@ -334,12 +335,15 @@ def _common(times: np.ndarray, *reached: np.ndarray) -> int:
 def rerun_beads(system: TetheredSystem, duration: float, preferred: int = 10) -> int | None:
     """A bead count K <= ``preferred`` with which :func:`simulate_beads` accepts ``duration``
     seconds of ``system`` (:data:`MAX_AXIAL_PERIODS` periods of its highest axial mode), or None
-    where the bead model refuses the system or even K = 1 is too stiff."""
+    where the bead model refuses the system or even K = 1 is too stiff (a reeled system's chain
+    included, ``reeled_run``)."""
     try:
-        supported(system)
-        chain = bead_chain(system, 1)
+        supported(system, reeling=True)
+        reeled = any(tether.length_control != "fixed" for tether in system.tethers)
+        one = (1,) * system.n_tethers
+        rate = ReeledChain(system, one).highest_rate() if reeled else bead_chain(system, one).highest_axial_rate()
     except InputError:
         return None
     # The highest axial rate grows as K + 1: K + 1 <= 2 MAX_AXIAL_PERIODS pi / (duration rate(K = 1) / 2).
-    fitting = int(2.0 * MAX_AXIAL_PERIODS * 2.0 * math.pi / (duration * chain.highest_axial_rate())) - 1
+    fitting = int(2.0 * MAX_AXIAL_PERIODS * 2.0 * math.pi / (duration * rate)) - 1
     return min(preferred, fitting) if fitting >= 1 else None
