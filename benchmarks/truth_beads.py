@@ -27,6 +27,7 @@ import time
 import numpy as np
 
 import tethercontrol as tc
+from tethercontrol.truth import integration as bead_integration
 from tethercontrol.truth import simulate as bead_simulation
 from tethercontrol.truth import simulate_beads
 
@@ -35,11 +36,13 @@ def run_beads(model, duration, beads, times, method):
     if method != "verlet-casadi":
         return simulate_beads(model, duration, beads=beads, t_eval=times, method=method)
     kernel = bead_simulation.chain_kernel
-    bead_simulation.chain_kernel = lambda nodes: None  # the kernel off: CasADi's code, as before it
+    for module in (bead_simulation, bead_integration):  # the kernel off: CasADi's code, as before it
+        module.chain_kernel = lambda nodes: None
     try:
         return simulate_beads(model, duration, beads=beads, t_eval=times, method="verlet")
     finally:
-        bead_simulation.chain_kernel = kernel
+        for module in (bead_simulation, bead_integration):
+            module.chain_kernel = kernel
 
 
 def report(system, chain, beads, design, walls: list[float], method: str, duration: float) -> None:

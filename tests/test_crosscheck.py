@@ -156,7 +156,7 @@ def test_slack_message_points_to_the_bead_model_and_its_command_runs(tmp_path, c
 
 
 def test_rerun_beads_fits_the_resolution_guard_and_refuses_what_the_beads_refuse():
-    from tethercontrol.truth.simulate import check_axial_resolution
+    from tethercontrol.truth.result import check_axial_resolution
 
     system = tc.presets.tecs(initial=None)
     for duration in (100.0, 1e5, 1e6):

@@ -20,8 +20,8 @@ from tethercontrol.truth.dynamics import ChainSymbols, chain_functions
 from tethercontrol.truth.equilibrium import bead_equilibrium
 from tethercontrol.truth.frames import centre_of_mass, chord_coordinates, orbit_state
 from tethercontrol.truth.initial import initial_state
+from tethercontrol.truth.integration import integrate
 from tethercontrol.truth.modes import bead_modes
-from tethercontrol.truth.simulate import integrate
 
 ORBIT = tc.Orbit(radius=7000e3)
 PERIOD = 2.0 * math.pi / ORBIT.mean_motion
@@ -408,9 +408,9 @@ def test_bad_input_names_the_argument():
         simulate_beads(system, -1.0, beads=2)
     with pytest.raises(InputError, match="method"):
         simulate_beads(system, 10.0, beads=2, method="rk4")
-    reeled = dataclasses.replace(tc.presets.tecs_reeled(initial=None), structural_damping_ratio=0.012)  # runs undamped
-    with pytest.raises(InputError, match="^damped"):
-        simulate_beads(reeled, 10.0, beads=2)
+    reeled = dataclasses.replace(tc.presets.tecs_reeled(initial=None), structural_damping_ratio=0.012)
+    with pytest.raises(InputError, match="^method"):  # damped: Verlet does not take it
+        simulate_beads(reeled, 10.0, beads=2, method="verlet")
     with pytest.raises(InputError, match=r"tethers\[1\]\.length_control"):
         tc.truth.bead_equilibrium(reeled, 2)
     massless = tc.chain([1000.0, 500.0], [2000.0], 0.0, 1e3, ORBIT, modes=tc.Modes(0, 0, 0))

@@ -12,7 +12,8 @@ from tethercontrol.truth import bead_chain
 from tethercontrol.truth.chain_kernel import chain_kernel
 from tethercontrol.truth.dynamics import chain_functions
 from tethercontrol.truth.explicit import verlet
-from tethercontrol.truth.simulate import chain_right_hand_side, prepared_run
+from tethercontrol.truth.integration import chain_right_hand_side
+from tethercontrol.truth.simulate import prepared_run
 
 from .test_truth_verlet import soft_dumbbell
 

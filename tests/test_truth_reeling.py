@@ -106,15 +106,14 @@ def test_the_lumped_angular_momentum_converges_at_first_order_in_the_beads():
     [
         ({"alpha": 0.5}, {}, "tethers[1].alpha"),
         ({"profile": PaperEq32(final_length=200.0, duration=3000.0)}, {}, "tethers[1].profile"),
-        ({}, {"method": "adams"}, "method"),
-        ({}, {"rtol": 1e-9}, "rtol"),
-        ({}, {}, "damped"),  # the system's damping ratio, below
+        ({}, {"method": "rk4"}, "method"),
+        ({}, {"method": "verlet"}, "method"),  # the system's damping ratio, below: Verlet is for undamped chains
     ],
 )
 def test_what_the_reel_cannot_do_is_refused_naming_it(changes, options, field):
     system = reeled(3000.0)
     system = dataclasses.replace(system, tethers=(dataclasses.replace(system.tethers[0], **changes),))
-    if field == "damped":
+    if options.get("method") == "verlet":
         system = dataclasses.replace(system, structural_damping_ratio=0.01)
     with pytest.raises(InputError) as error:
         simulate_beads(system, 100.0, 4, **options)
@@ -187,7 +186,7 @@ def test_the_sensors_of_a_reeled_chain_read_its_reels():
     chord's angle, to 1e-12 rad), and ``reel_rate_1`` the reel segment's payout rate (0 at rest, to
     1e-9 m/s)."""
     from tethercontrol.analysis.sensors import output_model
-    from tethercontrol.truth.reeled_run import ReeledPlant
+    from tethercontrol.truth.reeled_plant import ReeledPlant
     from tethercontrol.truth.sensing import bead_outputs
 
     system = tc.presets.retrieval_two_body()
@@ -316,3 +315,20 @@ def test_the_slack_message_of_a_reeled_system_points_to_the_beads(tmp_path, caps
     assert hint[:2] == [str(path), "--beads"] and hint[3:5] == ["--duration", "300"]
     assert cli.main(["simulate", *hint[:5], "--no-progress"]) == 0
     assert "snap load" in capsys.readouterr().out
+
+
+@pytest.mark.slow  # about 40 s from an empty cache: CVODES BDF and the reeled chain's sparse Jacobian compiled
+def test_a_damped_deployment_runs_by_bdf_and_follows_the_design_model():
+    """The 3 km deployment with 1 % structural damping (Kelvin-Voigt, c from the design model's first
+    longitudinal mode; the reel segment's strain rate leaves out the payout itself) runs by CVODES
+    BDF on 2 beads: theta_1 follows the damped design model within 1e-3 rad (measured 6.1e-4) and
+    the stretch within 2 cm (measured 1.1 cm). The damping moves the beads' stretch by 5.9 mm from the
+    undamped beads' (bound > 2 mm; the design model's own: 4.9 mm)."""
+    system = dataclasses.replace(reeled(3000.0), structural_damping_ratio=0.01)
+    design = tc.simulate(system, DURATION, t_eval=TIMES, progress=False)
+    damped = simulate_beads(system, DURATION, 2, t_eval=TIMES)
+    undamped = simulate_beads(system, DURATION, 2, t_eval=TIMES, damped=False)
+    assert damped.status == "completed"
+    assert np.max(np.abs(damped["theta_1"] - design["theta_1"])) < 1e-3
+    assert np.max(np.abs(damped.stretch - design.stretch)) < 0.02
+    assert np.max(np.abs(damped.stretch - undamped.stretch)) > 2e-3

@@ -9,7 +9,8 @@ import pytest
 
 from tethercontrol.truth import simulate_beads
 from tethercontrol.truth.chain_kernel import chain_kernel
-from tethercontrol.truth.simulate import integrate, prepared_run
+from tethercontrol.truth.integration import integrate
+from tethercontrol.truth.simulate import prepared_run
 
 from .test_truth_verlet import soft_dumbbell
 

@@ -12,7 +12,8 @@ import tethercontrol as tc
 from tethercontrol.errors import InputError
 from tethercontrol.truth import bead_chain, simulate_beads
 from tethercontrol.truth.explicit import VERLET_STABILITY, _interpreted, step_plan, verlet
-from tethercontrol.truth.simulate import chain_right_hand_side, prepared_run
+from tethercontrol.truth.integration import chain_right_hand_side
+from tethercontrol.truth.simulate import prepared_run
 
 ORBIT = tc.Orbit(radius=7000e3)
 PERIOD = 2.0 * math.pi / ORBIT.mean_motion

@@ -11,7 +11,7 @@ weighted linear least-squares solution of the same residual's rates, J q' = rho_
 state that the design model can represent (the beads placed by :mod:`truth.initial`) comes back to
 round-off; for any other the result is its projection on the design model's shapes in the mass
 (kinetic-energy) metric. A reeled chain gives each node's material coordinate s at the time, its
-rate along the tether, and the length coordinates the beads fix (``reeled_run.ReeledPlant``). The weights keep the beads' vibrations that the design model's shapes
+rate along the tether, and the length coordinates the beads fix (``reeled_plant.ReeledPlant``). The weights keep the beads' vibrations that the design model's shapes
 cannot represent out of the librations and their rates: with equal weights a light bead counted as
 much as an end body, and an LQR fed the result diverged around 2 or more beads per tether
 (docs/truth-model.md, "Thrust and controllers in the loop"). Units: m, rad, m/s, rad/s.

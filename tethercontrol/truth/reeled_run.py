@@ -1,16 +1,17 @@
 """``simulate_beads`` of a system with reeled tethers (a length law or a reel tension input): the
 chain of ``reeling.py`` integrated by velocity Verlet between configuration checks, beads born and
-absorbed at them; :class:`ReeledPlant` puts it in a sampled loop (``thrust.py``).
+absorbed at them; ``reeled_plant.ReeledPlant`` puts it in a sampled loop (``thrust.py``).
 
 The checks are at the output times (and samples) and, for a law, between them often enough that
 lambda moves at most L0 / ``CHECKS_PER_PIECE`` from one to the next, so it stays near
 [ABSORPTION L0, BIRTH L0]. Each
-piece between checks is one Verlet call (``explicit.verlet``, CasADi's code of ``reel_function``,
-compiled once per node count and laws). The start is the design model's initial state at t = 0 (as
+piece between checks is one call of the run's integrator (``truth.result.integration_options``:
+Verlet undamped, CVODES BDF damped), on CasADi's code of ``reel_function`` compiled once per node
+count and laws. The start is the design model's initial state at t = 0 (as
 ``tc.simulate``), each bead at its material point; a material point of a reeled tether moves along
 it as well, at s' = (alpha - s) l' / l (docs/model.md), a stowed bead with its deployer.
 
-Undamped only (Verlet); the result is a ``BeadResult`` whose stretches are the chord minus l(t),
+The result is a ``BeadResult`` whose stretches are the chord minus l(t),
 whose tension points are those of the segment holding each s = x / l(t), with ``beads_out_j`` (the
 beads paid out) and the chain's ``angular_momentum_x|y|z`` in ``signals``; its slack events and
 snap loads are those seen at the output times (``truth.slack``; a segment on the reel is neither
@@ -31,13 +32,12 @@ from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import _output_times, _setup
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.truth.actuator_law import LAW_PARAMETERS
 from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
-from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
+from tethercontrol.truth.integration import RightHandSide, integrate
 from tethercontrol.truth.reeling import ABSORPTION, BIRTH, CHECKS_PER_PIECE, Reel, reel_function, reel_parameters, reels_of
-from tethercontrol.truth.result import BeadResult, check_axial_resolution
+from tethercontrol.truth.result import BeadResult, check_axial_resolution, integration_options
 from tethercontrol.truth.slack import slack_events, slack_history
 
 LAW_SAMPLES = 4001  # where the laws' largest rate is looked for
@@ -243,23 +243,31 @@ class ReeledRecord:
 
 def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.ndarray, tension_at, record: ReeledRecord,
             kept: set, lagged: bool = False) -> tuple[np.ndarray, str]:  # fmt: skip
-    """Verlet from x at ``grid[0]`` through ``grid`` [s] under the ``inputs`` of :func:`reel_function`
-    (thrust, 3 per body [N], then the reel tensions [N]; ``lagged``: their actuators' laws), the
-    reels' tensions at t being ``tension_at(t)``; the configuration checked at the grid's times and
-    between them (:func:`check_times`), the times in ``kept`` recorded; (state at the end, "" or why
-    it stopped)."""
+    """From x at ``grid[0]`` through ``grid`` [s] under the ``inputs`` of :func:`reel_function` (thrust,
+    3 per body [N], then the reel tensions [N]; ``lagged``: their actuators' laws), the reels'
+    tensions at t being ``tension_at(t)``, by ``reeled.integration`` (Verlet, or CVODES for a damped
+    chain); the configuration checked at the grid's times and between them (:func:`check_times`),
+    the times in ``kept`` recorded; (state at the end, "" or why it stopped)."""
     key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
     body_nodes = tuple(int(k) for k in reeled.body_nodes)
     function = reel_function(reeled.n_nodes, body_nodes, key, lagged)
-    rate = reeled.highest_rate()
+    rhs = RightHandSide("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged), lambda: function)
+    rate, integration = reeled.highest_rate(), reeled.integration
     for t_a, t_b in zip(*(lambda c: (c[:-1], c[1:]))(check_times(reeled, grid)), strict=True):
         reeled.update(float(t_a), x, tension_at(float(t_a)))
-        states, reached = verlet("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged), lambda: function,
-                                 x, np.concatenate([_parameters(reeled), inputs]), np.array([t_a, t_b]), rate)  # fmt: skip
-        record.steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
-        if reached < 1:
-            return x, f"Verlet: the state is not finite after t = {t_a:.6g} s"
-        x = states[0]
+        p = np.concatenate([_parameters(reeled), inputs])
+        if integration["method"] == "verlet":
+            states, reached = verlet(rhs.name, rhs.key, rhs.build, x, p, np.array([t_a, t_b]), rate)
+            record.steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
+            if reached < 1:
+                return x, f"Verlet: the state is not finite after t = {t_a:.6g} s"
+            x = states[0]
+        else:
+            run = integrate(reeled.as_chain(), x, np.array([t_a, t_b]), p, **integration, right_hand_side=rhs)
+            record.steps += run.stats["steps"]
+            if run.status == "failed":
+                return x, run.message
+            x = run.states[-1]
         reeled.update(float(t_b), x, tension_at(float(t_b)))
         why = reconfigure(reeled, x)
         if why:
@@ -271,7 +279,7 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
 
 def _parameters(reeled: ReeledChain) -> np.ndarray:
     masses, rest = reeled.configuration()
-    head = [reeled.system.orbit.mu, 0.0, 0.0, 0.0, 0.0, 0.0]
+    head = [reeled.system.orbit.mu, reeled.damping, 0.0, 0.0, 0.0, 0.0]
     base = np.concatenate([head, masses, reeled.stiffness, rest])
     return np.concatenate([base, reel_parameters(reeled.reels, reeled.n_nodes, reeled.n_segments)])
 
@@ -336,17 +344,16 @@ def reel_inputs(model: Model, reeled: ReeledChain, u: np.ndarray) -> tuple[np.nd
 
 def prepared_reels(model: Model, duration: float, beads, initial, damped, unused: dict):
     """(reeled chain, its state at t = 0, the design model's start): the checked start of a reeled run."""
-    for name, value in unused.items():
-        if value is not None and not (name == "method" and value == "verlet"):
-            raise InputError(name, "a reeled chain runs by Verlet alone, without a distributed load (later work)")
+    if unused.get("load") is not None:
+        raise InputError("load", "a distributed load on a reeled chain is later work")
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
     system = model.system
     supported(system, reeling=True)
     setup = _setup(model, initial, None, damped)
-    if setup.damping > 0.0:
-        raise InputError("damped", "a reeled chain runs undamped (Verlet): give damped=False")
+    integration = integration_options(unused.get("method"), unused.get("rtol"), unused.get("atol"), setup.damping)
     reeled = ReeledChain(system, beads_per_tether(system, beads))
+    reeled.damping, reeled.integration = setup.damping, integration
     check_axial_resolution(reeled.as_chain(), duration, reeled.highest_rate())
     n = model.n_q
     x = initial_state(model, reeled, setup.x0[:n], setup.x0[n:])
@@ -370,106 +377,3 @@ def simulate_reeled(model: Model, duration: float, beads, initial=None, *, t_eva
     if message:
         raise SimulationError(f"{model.system.name} (beads): {message}", result)
     return result
-
-
-class ReeledPlant:
-    """A reeled chain in a sampled loop (``thrust.simulate_beads_controlled``): its start
-    (:func:`prepared_reels`), the design model's state of its beads (:meth:`design`), a held
-    interval (:meth:`advance`) and the result (:meth:`result`)."""
-
-    def __init__(self, model: Model, duration: float, beads, initial, damped, unused: dict):
-        self.model = model
-        self.reeled, self.x, self.setup = prepared_reels(model, duration, beads, initial, damped, unused)
-        self.record = ReeledRecord(self.reeled, self.x)
-        self.started = time.perf_counter()
-
-    def design(self, x: np.ndarray, t: float, u: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
-        """x = [q; q'] of the design model for the bead state x at ``t`` [s] under the inputs u (the
-        design model's order): ``design_state`` with each paid-out bead at its material coordinate,
-        moving along the tether, and a tension reel's length coordinate fixed at the beads' own."""
-        reeled, model = self.reeled, self.model
-        _, tensions = reel_inputs(model, reeled, u)
-        reeled.update(t, x, tensions)
-        masses, rest = reeled.configuration()
-        chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
-        n = reeled.n_nodes
-        r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
-        by_tether = {reel.tether: reel for reel in reeled.reels}
-        held_u = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
-        s_all, rates, held = [], [], {}
-        for j, count in enumerate(reeled.counts):
-            reel = by_tether.get(j)
-            if reel is None:
-                s_all.append(np.linspace(0.0, 1.0, count + 2))
-                rates.append(np.zeros(count + 2))
-                continue
-            rate = self._length_rate(reel, t, r, v, held_u.get(id(reel), 0.0))
-            s_j, s_dot = np.zeros(count + 2), np.zeros(count + 2)
-            s_j[-1] = 1.0
-            alpha = 1.0 if reel.lower else 0.0
-            for k, node in enumerate(reel.nodes):
-                index = node - reeled.body_nodes[j]
-                if k < reel.stowed:
-                    s_j[index] = 1.0 - alpha
-                    continue
-                along = (reel.reel_length + (k - reel.stowed) * reel.piece) / reel.current
-                s_j[index] = along if reel.lower else 1.0 - along
-                s_dot[index] = (alpha - s_j[index]) * rate / reel.current
-            s_all.append(s_j)
-            rates.append(s_dot)
-            if reel.profile is None:
-                held[model.coordinate_names.index(f"length_{j + 1}")] = (reel.current, rate)
-        return design_state(model, chain, r, v, guess, t=t, s=s_all, s_rate=rates, held=held)
-
-    @staticmethod
-    def _length_rate(reel, t: float, r: np.ndarray, v: np.ndarray, tension: float) -> float:
-        """l' [m/s]: the law's, or a tension reel's, d.d' / (|d| (1 + u / EA)) of its segment's chord."""
-        if reel.profile is not None:
-            return float(reel.profile.evaluate(t, reel.initial_length)[1][0])
-        chord, rate = r[reel.first] - r[reel.deployer], v[reel.first] - v[reel.deployer]
-        return float(chord @ rate / (np.linalg.norm(chord) * (1.0 + tension / reel.stiffness)))
-
-    def sensed(self, x: np.ndarray, u: np.ndarray, t: float) -> dict:
-        """What the sensors read at the bead state x, inputs u (the design model's order), time
-        ``t`` [s] (``sensing.bead_outputs``): node ``masses``, segment ``tensions`` [N] (a tension
-        reel's segment at its input), the ``ends`` (tether, "lower" | "upper") -> the active segment
-        there, and each reeled tether's ``lengths`` [m] and ``rates`` [m/s]."""
-        reeled = self.reeled
-        _, tensions = reel_inputs(self.model, reeled, u)
-        reeled.update(t, x, tensions)
-        masses, rest = reeled.configuration()
-        active = reeled.active_segments()
-        n = reeled.n_nodes
-        r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
-        strain = np.linalg.norm(r[1:] - r[:-1], axis=1) / rest - 1.0
-        pulls = np.where(active & (strain > 0.0), reeled.stiffness * strain, 0.0)
-        held = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
-        for reel in reeled.tension_reels:
-            pulls[reel.reel_segment] = max(held[id(reel)], 0.0)
-        ends = {}
-        for j in range(reeled.system.n_tethers):
-            own = np.flatnonzero((reeled.owner == j) & active)
-            ends[j, "lower"], ends[j, "upper"] = int(own[0]), int(own[-1])
-        lengths = {reel.tether: reel.current for reel in reeled.reels}
-        rates = {reel.tether: self._length_rate(reel, t, r, v, held.get(id(reel), 0.0)) for reel in reeled.reels}
-        return {"masses": masses, "tensions": pulls, "ends": ends, "lengths": lengths, "rates": rates}
-
-    def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set, lags=None) -> tuple[np.ndarray, str]:
-        """:func:`advance` through ``grid`` under the inputs u (the design model's order) or, with
-        ``lags`` (``actuator_law.ThrustLags`` over the model's inputs), the forces their actuators
-        give from u."""
-        model, reeled = self.model, self.reeled
-        if lags is None:
-            thrust, tensions = reel_inputs(model, reeled, u)
-            return advance(reeled, x, grid, np.concatenate([thrust, tensions]), lambda t: tensions, self.record, kept)
-        laws = lags.law(float(grid[0]), u).reshape(-1, LAW_PARAMETERS)  # one row per model input
-        order = [model.input_names.index(f"thrust_{i}_{a}") for i in range(1, model.system.n_bodies + 1) for a in "xyz"]
-        order += [model.input_names.index(f"tension_{r.tether + 1}") for r in reeled.tension_reels]
-
-        def tension_at(t: float) -> np.ndarray:
-            return reel_inputs(model, reeled, lags.at(np.array([t]))[0])[1]
-
-        return advance(reeled, x, grid, laws[order].ravel(), tension_at, self.record, kept, lagged=True)
-
-    def result(self, message: str) -> BeadResult:
-        return reeled_result(self.reeled, self.record, message, time.perf_counter() - self.started)

@@ -180,6 +180,7 @@ def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple,
     applied = law_expression(sym.t, given) if lagged else given  # the inputs at t
     thrust, inputs = applied[: 3 * len(body_nodes)], applied[3 * len(body_nodes) :]
     masses, rest, flux = sym.masses, sym.rest, ca.SX.zeros(3, n_nodes)
+    rest_rate = ca.SX.zeros(1, s)  # the rest lengths' rates (a law's reel segment)
     held, stowed_of, offset, used = [], [], 0, 0
     for deployer, profile, initial_length, density, stiffness in reels:
         reference = extra[offset]
@@ -193,6 +194,7 @@ def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple,
             law = profile.expression(sym.t, initial_length)
             change, rate = law - reference, ca.jacobian(law, sym.t)
             rest = rest + segment * change
+            rest_rate = rest_rate + segment * rate
         else:
             u = inputs[used]
             used += 1
@@ -215,7 +217,9 @@ def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple,
     length = ca.sqrt(ca.sum1(sym.d * sym.d) + (1.0 - active))
     d_dot = sym.v[:, 1:] - sym.v[:, :-1]
     strain = length / rest - 1.0
-    pull = sym.stiffness * (strain + sym.c * ca.sum1(sym.d * d_dot) / (length * rest))
+    # e' = d.d' / (|d| L) - |d| L' / L^2: paying out is not stretching
+    strain_rate = ca.sum1(sym.d * d_dot) / (length * rest) - length * rest_rate / rest**2
+    pull = sym.stiffness * (strain + sym.c * strain_rate)
     tension = active * ca.if_else(ca.logic_and(strain > 0.0, pull > 0.0), pull, 0.0)
     for segment, u in held:  # a reel on a tension input holds its segment at it
         tension = tension * (1.0 - segment) + segment * u

@@ -1,6 +1,7 @@
-"""The bead model's result type and the guard on a run's length: :class:`BeadResult` (a
-``tc.SimulationResult`` with the bead states) and :func:`check_axial_resolution` (a run may span at
-most :data:`MAX_AXIAL_PERIODS` periods of the chain's highest axial mode)."""
+"""The bead model's result type and the checks of a run: :class:`BeadResult` (a
+``tc.SimulationResult`` with the bead states), :func:`check_axial_resolution` (a run may span at
+most :data:`MAX_AXIAL_PERIODS` periods of the chain's highest axial mode) and
+:func:`integration_options` (its integrator and tolerances)."""
 
 from __future__ import annotations
 
@@ -66,3 +67,25 @@ def check_axial_resolution(chain: BeadChain, duration: float, highest_rate: floa
         f"(period {2 * math.pi / rate:.3g} s) would be resolved over {periods:.3g} periods, "
         f"more than {MAX_AXIAL_PERIODS:.0e}; {advice}",
     )
+
+
+METHODS = ("adams", "bdf", "verlet")
+
+
+def integration_options(method: str | None, rtol: float | None, atol: float | None, damping: float) -> dict:
+    """The checked ``method``, ``rtol`` and ``atol`` of a bead run with the segment damping
+    coefficient ``damping`` [s]: by default BDF when damped (its axial modes are then overdamped),
+    Adams when tolerances are given, Verlet otherwise; Verlet refuses a damped chain and tolerances
+    (it has a fixed step); default tolerances 1e-12 and 1e-9."""
+    if method is not None and method not in METHODS:
+        raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
+    given = rtol is not None or atol is not None
+    method = method or ("bdf" if damping > 0.0 else "adams" if given else "verlet")
+    if method == "verlet":
+        if damping > 0.0:
+            raise InputError(
+                "method", '"verlet" needs an undamped chain (its overdamped axial modes are stiff): use "bdf" or damped=False'
+            )
+        if given:
+            raise InputError("rtol" if rtol is not None else "atol", 'sets a CVODES tolerance: "verlet" has a fixed step')
+    return {"method": method, "rtol": 1e-12 if rtol is None else rtol, "atol": 1e-9 if atol is None else atol}

@@ -36,7 +36,7 @@ REEL_KINDS = ("reel_length", "reel_rate")
 
 
 class Sensed(Protocol):
-    """What a reeled chain tells the sensors at a state (``reeled_run.ReeledPlant``: its ``reeled``
+    """What a reeled chain tells the sensors at a state (``reeled_plant.ReeledPlant``: its ``reeled``
     chain and :meth:`sensed`)."""
 
     reeled: object

@@ -25,16 +25,12 @@ the unstretched length: the design model's definitions, so the columns compare o
 from __future__ import annotations
 
 import math
-import time
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 
-import casadi as ca
 import numpy as np
 
-from tethercontrol import solver_output
 from tethercontrol.errors import InputError
-from tethercontrol.model.compiled import compiled
 from tethercontrol.model.plant import Model
 from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.sim.result import SimulationError
@@ -43,53 +39,14 @@ from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, bead_chain
 from tethercontrol.truth.chain_kernel import chain_kernel
 from tethercontrol.truth.dynamics import chain_functions
-from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
-from tethercontrol.truth.loads import DistributedLoad, check_finite_start, loaded_ode
-from tethercontrol.truth.result import BeadResult, check_axial_resolution
+from tethercontrol.truth.integration import Run, chain_right_hand_side, integrate
+from tethercontrol.truth.loads import DistributedLoad, check_finite_start
+from tethercontrol.truth.result import BeadResult, check_axial_resolution, integration_options
 from tethercontrol.truth.slack import slack_events, slack_history
 
 REFINE_POINTS = 50  # per output interval, where a snap's peak is located between the output times
-METHODS = ("adams", "bdf", "verlet")
-
-
-@dataclass(frozen=True)
-class RightHandSide:
-    """A chain's ``ode(t, x, z, p, u)`` to integrate: the Function's ``name``, the cache ``key`` of
-    its compiled forms and ``build``, which makes it; ``plain``: the unperturbed chain's own, which
-    Verlet integrates through the C kernel (``chain_kernel.py``)."""
-
-    name: str
-    key: tuple
-    build: Callable[[], ca.Function]
-    plain: bool = False
-
-    def for_cvodes(self, method: str) -> ca.Function:
-        """Compiled with its forward derivative (Adams needs none, it is cheap to compile), and for BDF
-        its exact sparse Jacobian too (CVODES's Newton iteration; from forward derivatives alone
-        CasADi would build it densely, one direction per state)."""
-        derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
-        return compiled(self.name, self.key, self.build, derivatives)
-
-
-def chain_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None) -> RightHandSide:
-    """The chain's own equations (``dynamics.chain_functions``; perturbed where the system says), with
-    a distributed ``load`` on its tethers if given (``loads.py``)."""
-    if load is not None:
-        function, digest = loaded_ode(chain, load)
-        return RightHandSide("tc_beads_loaded", ("beads_loaded", chain.n_nodes, chain.air_points, digest), lambda: function)
-    key = ("beads", chain.n_nodes) + (("perturbed", chain.air_points) if chain.air_points else ())
-    return RightHandSide(
-        "tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.air_points)["ode"], plain=not chain.air_points
-    )
-
-
-def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
-    options = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps}
-    if method == "adams":
-        options.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
-    return options
 
 
 @dataclass(frozen=True)
@@ -104,21 +61,8 @@ class PreparedRun:
     damping: float
 
     def integration(self, method: str | None, rtol: float | None, atol: float | None) -> dict:
-        """The checked ``method``, ``rtol`` and ``atol`` of the run (module docstring): by default
-        BDF when damped (its axial modes are then overdamped), Adams when tolerances are given,
-        Verlet otherwise; Verlet refuses a damped chain and tolerances (it has a fixed step)."""
-        if method is not None and method not in METHODS:
-            raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
-        given = rtol is not None or atol is not None
-        method = method or ("bdf" if self.damping > 0.0 else "adams" if given else "verlet")
-        if method == "verlet":
-            if self.damping > 0.0:
-                raise InputError(
-                    "method", '"verlet" needs an undamped chain (its overdamped axial modes are stiff): use "bdf" or damped=False'
-                )
-            if given:
-                raise InputError("rtol" if rtol is not None else "atol", 'sets a CVODES tolerance: "verlet" has a fixed step')
-        return {"method": method, "rtol": 1e-12 if rtol is None else rtol, "atol": 1e-9 if atol is None else atol}
+        """The checked ``method``, ``rtol`` and ``atol`` of the run (``result.integration_options``)."""
+        return integration_options(method, rtol, atol, self.damping)
 
 
 def prepared_run(system, duration, beads, initial, damped, t_eval) -> PreparedRun:
@@ -221,85 +165,6 @@ def simulate_beads(
     if run.status == "failed":
         raise SimulationError(f"{start.model.system.name} (beads): {run.message}", result)
     return result
-
-
-@dataclass
-class Run:
-    """What :func:`integrate` computed: output ``times`` [s], ``states`` (times x 6 nodes, inertial
-    x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``, and where
-    the integrator watched it (Verlet through the kernel) ``least_strain``, every segment's least
-    strain over each output interval's steps (intervals x segments)."""
-
-    times: np.ndarray
-    states: np.ndarray
-    status: str
-    message: str
-    stats: dict
-    least_strain: np.ndarray | None = None
-
-
-def integrate(
-    chain: BeadChain,
-    x0: np.ndarray,
-    outputs: np.ndarray,
-    parameters: np.ndarray,
-    *,
-    method: str = "adams",
-    rtol: float = 1e-12,
-    atol: float = 1e-9,
-    chunk: int = 400,
-    max_steps: int = 10**8,
-    right_hand_side: RightHandSide | None = None,
-) -> Run:
-    """Integrate the chain's equations (``chain_right_hand_side``, compiled; or ``right_hand_side``,
-    one of the same form) from x0 at ``outputs[0]`` through the output times [s]: with CVODES
-    (``"adams"``, ``"bdf"``), ``chunk`` outputs per call, or with velocity Verlet (``"verlet"``,
-    ``explicit.py``; the tolerances and ``chunk`` do not apply); a failure ends the run early (status
-    "failed") with what was computed up to there."""
-    if method not in METHODS:
-        raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
-    right_hand_side = right_hand_side or chain_right_hand_side(chain)
-    if method == "verlet":
-        return _integrate_verlet(chain, x0, outputs, parameters, right_hand_side)
-    function = right_hand_side.for_cvodes(method)
-    options = _options(method, rtol, atol, max_steps)
-    stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
-    start = time.perf_counter()
-    states, times = [np.asarray(x0, float)], [float(outputs[0])]
-    status, message = "completed", ""
-    for first in range(1, len(outputs), chunk):
-        grid = outputs[first : first + chunk]
-        integrator = ca.integrator("tc_beads_run", "cvodes", function, times[-1], list(grid), options)
-        try:
-            with solver_output.captured():
-                out = integrator(x0=states[-1], p=parameters)
-        except RuntimeError as exc:
-            status, message = "failed", f"CVODES failed after t = {times[-1]:.6g} s: {str(exc).splitlines()[-1]}"
-            break
-        counts = integrator.stats()
-        stats["steps"] += int(counts.get("nsteps", 0))
-        stats["residual_evaluations"] += int(counts.get("nfevals", 0))
-        stats["integrator_calls"] += 1
-        states += list(np.array(out["xf"]).T)
-        times += list(grid)
-    stats["wall_time"] = time.perf_counter() - start
-    return Run(np.array(times), np.array(states), status, message, stats)
-
-
-def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.ndarray, rhs: RightHandSide) -> Run:
-    start = time.perf_counter()
-    rate = chain.highest_axial_rate()
-    kernel = chain_kernel(chain.n_nodes) if rhs.plain else None
-    loop, watch = (None, None) if kernel is None else (kernel.loop, np.full((len(outputs) - 1, chain.n_segments), np.inf))
-    states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate, loop=loop, watch=watch)
-    steps = int(step_plan(outputs[: reached + 1], rate)[0].sum())
-    stats = {"steps": steps, "residual_evaluations": steps + 1, "integrator_calls": 1}
-    status, message = "completed", ""
-    if reached < len(outputs) - 1:
-        status, message = "failed", f"Verlet: the state is not finite after t = {outputs[reached]:.6g} s"
-    stats["wall_time"] = time.perf_counter() - start
-    least = None if watch is None else watch[:reached]
-    return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats, least)
 
 
 def _output_times(duration: float, t_eval) -> np.ndarray:

@@ -18,7 +18,7 @@ seed giving the same noise); the result then has ``measured_<sensor>`` and, wher
 ``estimate_<state>`` and ``estimation_error_<state>``: the estimate minus the beads' design state at
 the sample it is for, held to the outputs. Inputs the controller does
 not set keep their ``thrust`` value (0 by default, the design model's nominal thrust). A system with
-reeled tethers runs its chain of ``reeled_run`` (``ReeledPlant``), and a controller there may set
+reeled tethers runs its chain of ``reeled_run`` (``reeled_plant.ReeledPlant``), and a controller there may set
 the reel tensions ``tension_j`` too. Thruster
 ``actuators`` sit between the commands and the forces as in ``tc.simulate`` (``actuator_law``: the
 lag and rate limit in closed form; latencies and impulse bits through ``sim.actuation.Delivery``). A distributed
@@ -47,10 +47,12 @@ from tethercontrol.truth.actuator_law import LAW_PARAMETERS, ThrustLags, law_exp
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
+from tethercontrol.truth.integration import RightHandSide, Run, integrate
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start, digest, load_forces
-from tethercontrol.truth.reeled_run import ReeledPlant
+from tethercontrol.truth.reeled_plant import ReeledPlant
+from tethercontrol.truth.result import BeadResult
 from tethercontrol.truth.sensing import bead_outputs
-from tethercontrol.truth.simulate import BeadResult, RightHandSide, Run, _output_times, _result, integrate, prepared_run
+from tethercontrol.truth.simulate import _output_times, _result, prepared_run
 
 AXES = "xyz"
 

@@ -1,0 +1,142 @@
+"""Integrating a bead chain's equations: :class:`RightHandSide` (a chain's ``ode`` and how it is
+compiled), :func:`chain_right_hand_side` (a fixed chain's own, perturbed or loaded where the system
+says) and :func:`integrate` (CVODES Adams or BDF in chunks of outputs, or velocity Verlet through
+``explicit.py``, the unperturbed chain through the C kernel of ``chain_kernel.py``), giving a
+:class:`Run`. States are the inertial x = [r; v] of ``dynamics.py`` (m, m/s), times in s.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from tethercontrol import solver_output
+from tethercontrol.errors import InputError
+from tethercontrol.model.compiled import compiled
+from tethercontrol.truth.chain import BeadChain
+from tethercontrol.truth.chain_kernel import chain_kernel
+from tethercontrol.truth.dynamics import chain_functions
+from tethercontrol.truth.explicit import step_plan, verlet
+from tethercontrol.truth.loads import DistributedLoad, loaded_ode
+from tethercontrol.truth.result import METHODS
+
+
+@dataclass(frozen=True)
+class RightHandSide:
+    """A chain's ``ode(t, x, z, p, u)`` to integrate: the Function's ``name``, the cache ``key`` of
+    its compiled forms and ``build``, which makes it; ``plain``: the unperturbed chain's own, which
+    Verlet integrates through the C kernel (``chain_kernel.py``)."""
+
+    name: str
+    key: tuple
+    build: Callable[[], ca.Function]
+    plain: bool = False
+
+    def for_cvodes(self, method: str) -> ca.Function:
+        """Compiled with its forward derivative (Adams needs none, it is cheap to compile), and for BDF
+        its exact sparse Jacobian too (CVODES's Newton iteration; from forward derivatives alone
+        CasADi would build it densely, one direction per state)."""
+        derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
+        return compiled(self.name, self.key, self.build, derivatives)
+
+
+def chain_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None) -> RightHandSide:
+    """The chain's own equations (``dynamics.chain_functions``; perturbed where the system says), with
+    a distributed ``load`` on its tethers if given (``loads.py``)."""
+    if load is not None:
+        function, digest = loaded_ode(chain, load)
+        return RightHandSide("tc_beads_loaded", ("beads_loaded", chain.n_nodes, chain.air_points, digest), lambda: function)
+    key = ("beads", chain.n_nodes) + (("perturbed", chain.air_points) if chain.air_points else ())
+    return RightHandSide(
+        "tc_beads", key, lambda: chain_functions(chain.n_nodes, chain.air_points)["ode"], plain=not chain.air_points
+    )
+
+
+def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
+    options = {"abstol": atol, "reltol": rtol, "max_num_steps": max_steps}
+    if method == "adams":
+        options.update(linear_multistep_method="adams", nonlinear_solver_iteration="functional")
+    return options
+
+
+@dataclass
+class Run:
+    """What :func:`integrate` computed: output ``times`` [s], ``states`` (times x 6 nodes, inertial
+    x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``, and where
+    the integrator watched it (Verlet through the kernel) ``least_strain``, every segment's least
+    strain over each output interval's steps (intervals x segments)."""
+
+    times: np.ndarray
+    states: np.ndarray
+    status: str
+    message: str
+    stats: dict
+    least_strain: np.ndarray | None = None
+
+
+def integrate(
+    chain: BeadChain,
+    x0: np.ndarray,
+    outputs: np.ndarray,
+    parameters: np.ndarray,
+    *,
+    method: str = "adams",
+    rtol: float = 1e-12,
+    atol: float = 1e-9,
+    chunk: int = 400,
+    max_steps: int = 10**8,
+    right_hand_side: RightHandSide | None = None,
+) -> Run:
+    """Integrate the chain's equations (``chain_right_hand_side``, compiled; or ``right_hand_side``,
+    one of the same form) from x0 at ``outputs[0]`` through the output times [s]: with CVODES
+    (``"adams"``, ``"bdf"``), ``chunk`` outputs per call, or with velocity Verlet (``"verlet"``,
+    ``explicit.py``; the tolerances and ``chunk`` do not apply); a failure ends the run early (status
+    "failed") with what was computed up to there."""
+    if method not in METHODS:
+        raise InputError("method", f"must be one of {', '.join(METHODS)} (got {method!r})")
+    right_hand_side = right_hand_side or chain_right_hand_side(chain)
+    if method == "verlet":
+        return _integrate_verlet(chain, x0, outputs, parameters, right_hand_side)
+    function = right_hand_side.for_cvodes(method)
+    options = _options(method, rtol, atol, max_steps)
+    stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
+    start = time.perf_counter()
+    states, times = [np.asarray(x0, float)], [float(outputs[0])]
+    status, message = "completed", ""
+    for first in range(1, len(outputs), chunk):
+        grid = outputs[first : first + chunk]
+        integrator = ca.integrator("tc_beads_run", "cvodes", function, times[-1], list(grid), options)
+        try:
+            with solver_output.captured():
+                out = integrator(x0=states[-1], p=parameters)
+        except RuntimeError as exc:
+            status, message = "failed", f"CVODES failed after t = {times[-1]:.6g} s: {str(exc).splitlines()[-1]}"
+            break
+        counts = integrator.stats()
+        stats["steps"] += int(counts.get("nsteps", 0))
+        stats["residual_evaluations"] += int(counts.get("nfevals", 0))
+        stats["integrator_calls"] += 1
+        states += list(np.array(out["xf"]).T)
+        times += list(grid)
+    stats["wall_time"] = time.perf_counter() - start
+    return Run(np.array(times), np.array(states), status, message, stats)
+
+
+def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.ndarray, rhs: RightHandSide) -> Run:
+    start = time.perf_counter()
+    rate = chain.highest_axial_rate()
+    kernel = chain_kernel(chain.n_nodes) if rhs.plain else None
+    loop, watch = (None, None) if kernel is None else (kernel.loop, np.full((len(outputs) - 1, chain.n_segments), np.inf))
+    states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate, loop=loop, watch=watch)
+    steps = int(step_plan(outputs[: reached + 1], rate)[0].sum())
+    stats = {"steps": steps, "residual_evaluations": steps + 1, "integrator_calls": 1}
+    status, message = "completed", ""
+    if reached < len(outputs) - 1:
+        status, message = "failed", f"Verlet: the state is not finite after t = {outputs[reached]:.6g} s"
+    stats["wall_time"] = time.perf_counter() - start
+    least = None if watch is None else watch[:reached]
+    return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats, least)

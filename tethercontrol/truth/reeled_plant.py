@@ -1,0 +1,122 @@
+"""A reeled bead chain in a sampled loop (``thrust.simulate_beads_controlled``): :class:`ReeledPlant`
+starts it (``reeled_run.prepared_reels``), gives the design model's state of its beads (each
+paid-out bead at its material coordinate, moving along the tether; a tension reel's length
+coordinate fixed at the beads' own), what its sensors read (``sensing.bead_outputs``), a held
+interval (``reeled_run.advance``) and the result.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from tethercontrol.model.plant import Model
+from tethercontrol.truth.actuator_law import LAW_PARAMETERS
+from tethercontrol.truth.chain import BeadChain
+from tethercontrol.truth.design_state import design_state
+from tethercontrol.truth.reeled_run import ReeledRecord, advance, prepared_reels, reel_inputs, reeled_result
+from tethercontrol.truth.result import BeadResult
+
+
+class ReeledPlant:
+    """A reeled chain in a sampled loop (``thrust.simulate_beads_controlled``): its start
+    (:func:`prepared_reels`), the design model's state of its beads (:meth:`design`), a held
+    interval (:meth:`advance`) and the result (:meth:`result`)."""
+
+    def __init__(self, model: Model, duration: float, beads, initial, damped, unused: dict):
+        self.model = model
+        self.reeled, self.x, self.setup = prepared_reels(model, duration, beads, initial, damped, unused)
+        self.record = ReeledRecord(self.reeled, self.x)
+        self.started = time.perf_counter()
+
+    def design(self, x: np.ndarray, t: float, u: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
+        """x = [q; q'] of the design model for the bead state x at ``t`` [s] under the inputs u (the
+        design model's order): ``design_state`` with each paid-out bead at its material coordinate,
+        moving along the tether, and a tension reel's length coordinate fixed at the beads' own."""
+        reeled, model = self.reeled, self.model
+        _, tensions = reel_inputs(model, reeled, u)
+        reeled.update(t, x, tensions)
+        masses, rest = reeled.configuration()
+        chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
+        n = reeled.n_nodes
+        r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
+        by_tether = {reel.tether: reel for reel in reeled.reels}
+        held_u = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
+        s_all, rates, held = [], [], {}
+        for j, count in enumerate(reeled.counts):
+            reel = by_tether.get(j)
+            if reel is None:
+                s_all.append(np.linspace(0.0, 1.0, count + 2))
+                rates.append(np.zeros(count + 2))
+                continue
+            rate = self._length_rate(reel, t, r, v, held_u.get(id(reel), 0.0))
+            s_j, s_dot = np.zeros(count + 2), np.zeros(count + 2)
+            s_j[-1] = 1.0
+            alpha = 1.0 if reel.lower else 0.0
+            for k, node in enumerate(reel.nodes):
+                index = node - reeled.body_nodes[j]
+                if k < reel.stowed:
+                    s_j[index] = 1.0 - alpha
+                    continue
+                along = (reel.reel_length + (k - reel.stowed) * reel.piece) / reel.current
+                s_j[index] = along if reel.lower else 1.0 - along
+                s_dot[index] = (alpha - s_j[index]) * rate / reel.current
+            s_all.append(s_j)
+            rates.append(s_dot)
+            if reel.profile is None:
+                held[model.coordinate_names.index(f"length_{j + 1}")] = (reel.current, rate)
+        return design_state(model, chain, r, v, guess, t=t, s=s_all, s_rate=rates, held=held)
+
+    @staticmethod
+    def _length_rate(reel, t: float, r: np.ndarray, v: np.ndarray, tension: float) -> float:
+        """l' [m/s]: the law's, or a tension reel's, d.d' / (|d| (1 + u / EA)) of its segment's chord."""
+        if reel.profile is not None:
+            return float(reel.profile.evaluate(t, reel.initial_length)[1][0])
+        chord, rate = r[reel.first] - r[reel.deployer], v[reel.first] - v[reel.deployer]
+        return float(chord @ rate / (np.linalg.norm(chord) * (1.0 + tension / reel.stiffness)))
+
+    def sensed(self, x: np.ndarray, u: np.ndarray, t: float) -> dict:
+        """What the sensors read at the bead state x, inputs u (the design model's order), time
+        ``t`` [s] (``sensing.bead_outputs``): node ``masses``, segment ``tensions`` [N] (a tension
+        reel's segment at its input), the ``ends`` (tether, "lower" | "upper") -> the active segment
+        there, and each reeled tether's ``lengths`` [m] and ``rates`` [m/s]."""
+        reeled = self.reeled
+        _, tensions = reel_inputs(self.model, reeled, u)
+        reeled.update(t, x, tensions)
+        masses, rest = reeled.configuration()
+        active = reeled.active_segments()
+        n = reeled.n_nodes
+        r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
+        strain = np.linalg.norm(r[1:] - r[:-1], axis=1) / rest - 1.0
+        pulls = np.where(active & (strain > 0.0), reeled.stiffness * strain, 0.0)
+        held = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
+        for reel in reeled.tension_reels:
+            pulls[reel.reel_segment] = max(held[id(reel)], 0.0)
+        ends = {}
+        for j in range(reeled.system.n_tethers):
+            own = np.flatnonzero((reeled.owner == j) & active)
+            ends[j, "lower"], ends[j, "upper"] = int(own[0]), int(own[-1])
+        lengths = {reel.tether: reel.current for reel in reeled.reels}
+        rates = {reel.tether: self._length_rate(reel, t, r, v, held.get(id(reel), 0.0)) for reel in reeled.reels}
+        return {"masses": masses, "tensions": pulls, "ends": ends, "lengths": lengths, "rates": rates}
+
+    def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set, lags=None) -> tuple[np.ndarray, str]:
+        """:func:`advance` through ``grid`` under the inputs u (the design model's order) or, with
+        ``lags`` (``actuator_law.ThrustLags`` over the model's inputs), the forces their actuators
+        give from u."""
+        model, reeled = self.model, self.reeled
+        if lags is None:
+            thrust, tensions = reel_inputs(model, reeled, u)
+            return advance(reeled, x, grid, np.concatenate([thrust, tensions]), lambda t: tensions, self.record, kept)
+        laws = lags.law(float(grid[0]), u).reshape(-1, LAW_PARAMETERS)  # one row per model input
+        order = [model.input_names.index(f"thrust_{i}_{a}") for i in range(1, model.system.n_bodies + 1) for a in "xyz"]
+        order += [model.input_names.index(f"tension_{r.tether + 1}") for r in reeled.tension_reels]
+
+        def tension_at(t: float) -> np.ndarray:
+            return reel_inputs(model, reeled, lags.at(np.array([t]))[0])[1]
+
+        return advance(reeled, x, grid, laws[order].ravel(), tension_at, self.record, kept, lagged=True)
+
+    def result(self, message: str) -> BeadResult:
+        return reeled_result(self.reeled, self.record, message, time.perf_counter() - self.started)
