@@ -332,3 +332,27 @@ def test_a_damped_deployment_runs_by_bdf_and_follows_the_design_model():
     assert np.max(np.abs(damped["theta_1"] - design["theta_1"])) < 1e-3
     assert np.max(np.abs(damped.stretch - design.stretch)) < 0.02
     assert np.max(np.abs(damped.stretch - undamped.stretch)) > 2e-3
+
+
+@pytest.mark.slow  # about 35 s: TECS's design model in a 1 Hz loop and 6 beads on three reels
+def test_tecs_on_three_tension_reels_runs_on_the_beads_alike():
+    """TECS with every tether on a reel at its lower body (``tecs_reeled``), the sampled LQR on the
+    three reel tensions (weight 100 1/N^2) and both end platforms' thrusters (T = 1 s), every libration
+    from 0.02 rad, 600 s on 2 beads per tether: the in-plane librations follow the design loop within
+    1e-3 rad (measured 2.0e-5, 5.0e-4 and 4.5e-4 for theta_1..3), phi_2 within 1e-4 (1.2e-5), and the
+    three lengths end within 5 m of the design loop's (measured 0.42, 1.08 and 1.84 m of 10.5, 1 and
+    9 km: the reels hold their exit tensions, docs/truth-model.md)."""
+    system = tc.presets.tecs_reeled(initial=None)
+    lin = tc.linearize(system)
+    tensions = [name for name in lin.input_names if name.startswith("tension_")]
+    thrusters = [f"thrust_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
+    lqr = tc.controllers.lqr(lin, tensions + thrusters, sample_time=1.0, weights=dict.fromkeys(tensions, 100.0))
+    start = {f"{kind}_{j}": 0.02 for j in (1, 2, 3) for kind in ("theta", "phi")}
+    times = np.linspace(0.0, 600.0, 61)
+    design = tc.simulate(system, 600.0, initial=start, controller=lqr, t_eval=times, progress=False)
+    beads = tc.simulate(system, 600.0, initial=start, controller=lqr, t_eval=times, truth="beads", beads=2)
+    assert beads.status == "completed"
+    for j in (1, 2, 3):
+        assert np.max(np.abs(beads[f"theta_{j}"] - design[f"theta_{j}"])) < 1e-3
+    assert np.max(np.abs(beads["phi_2"] - design["phi_2"])) < 1e-4
+    assert np.max(np.abs(beads.lengths[-1] - design.lengths[-1])) < 5.0
