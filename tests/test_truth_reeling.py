@@ -356,3 +356,22 @@ def test_tecs_on_three_tension_reels_runs_on_the_beads_alike():
         assert np.max(np.abs(beads[f"theta_{j}"] - design[f"theta_{j}"])) < 1e-3
     assert np.max(np.abs(beads["phi_2"] - design["phi_2"])) < 1e-4
     assert np.max(np.abs(beads.lengths[-1] - design.lengths[-1])) < 5.0
+
+
+def test_drag_during_a_deployment_acts_on_both_models_alike():
+    """The 3 km deployment with 20 m^2 of drag (C_D 2.2) on the upper body in still air of
+    2.2e-10 kg/m^3 at the orbit's altitude (scale height 60 km): the drag moves theta_1 by 0.191 rad
+    in both models (the design model's generalised force on its prescribed orbit, the beads' on
+    their own), the two effects equal within 3e-3 rad (measured 5.9e-4, 0.3 %) on 4 beads."""
+    plain = reeled(3000.0)
+    air = tc.Atmosphere(density=2.2e-10, altitude=plain.orbit.radius - plain.orbit.surface, scale_height=60e3, rotating=False)
+    upper = dataclasses.replace(plain.bodies[1], drag_area=20.0)
+    dragged = dataclasses.replace(plain, perturbations=tc.Perturbations(atmosphere=air), bodies=(plain.bodies[0], upper))
+    effects = []
+    for run in (
+        lambda s: tc.simulate(s, DURATION, t_eval=TIMES, progress=False),
+        lambda s: simulate_beads(s, DURATION, 4, t_eval=TIMES),
+    ):
+        effects.append(run(dragged)["theta_1"] - run(plain)["theta_1"])
+    assert np.max(np.abs(effects[0])) > 0.15
+    assert np.max(np.abs(effects[1] - effects[0])) < 3e-3

@@ -250,8 +250,9 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
     the times in ``kept`` recorded; (state at the end, "" or why it stopped)."""
     key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
     body_nodes = tuple(int(k) for k in reeled.body_nodes)
-    function = reel_function(reeled.n_nodes, body_nodes, key, lagged)
-    rhs = RightHandSide("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged), lambda: function)
+    air = reeled.as_chain().air_points
+    function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air)
+    rhs = RightHandSide("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air), lambda: function)
     rate, integration = reeled.highest_rate(), reeled.integration
     for t_a, t_b in zip(*(lambda c: (c[:-1], c[1:]))(check_times(reeled, grid)), strict=True):
         reeled.update(float(t_a), x, tension_at(float(t_a)))
@@ -278,9 +279,11 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
 
 
 def _parameters(reeled: ReeledChain) -> np.ndarray:
+    """``reel_function``'s p at the current configuration: the chain's (its perturbations' too), then
+    the reels'."""
     masses, rest = reeled.configuration()
-    head = [reeled.system.orbit.mu, reeled.damping, 0.0, 0.0, 0.0, 0.0]
-    base = np.concatenate([head, masses, reeled.stiffness, rest])
+    chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
+    base = chain.parameters(reeled.damping, perturbed=bool(chain.air_points))
     return np.concatenate([base, reel_parameters(reeled.reels, reeled.n_nodes, reeled.n_segments)])
 
 

@@ -157,13 +157,17 @@ def reel_block(n_nodes: int) -> int:
 
 
 @functools.cache
-def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple, ...], lagged: bool = False) -> ca.Function:
+def reel_function(
+    n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple, ...], lagged: bool = False, air_points: int = 0
+) -> ca.Function:
     """``ode(t, x, z, p, u)`` of a chain with reeled tethers ``reels`` = ((deployer node, profile or
     None, initial length [m], rho [kg/m], EA [N]), ...): p is ``dynamics``' [mu, c, w, o, masses,
     EA, L0] at the last configuration change, then :func:`reel_parameters`, the orbital-frame
     thrust of every body (3 each, ``thrust.thrust_names`` order) and the input tension [N] of every
     reel without a law (in the reels' order); ``lagged``: each of those inputs is instead a function
     of time through its actuator's law (``actuator_law``, LAW_PARAMETERS numbers each, same order).
+    ``air_points`` > 0: with J2 and drag (``dynamics``; their parameters after L0), a segment on the
+    reel meeting no air.
 
     A reel with a law (``profile``): between changes the deployer's mass follows
     -rho (l(t) - l_a) / 2, the first node's +rho (l(t) - l_a) / 2 and the reel segment's rest length
@@ -171,7 +175,7 @@ def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple,
     reel): it has paid out lambda = |d| / (1 + u / EA), d the segment's chord, and the masses follow
     lambda - lambda_a alike. Either way the mass in transit carries its source's velocity (module
     docstring) and a stowed node moves with its deployer."""
-    sym = ChainSymbols(n_nodes)
+    sym = ChainSymbols(n_nodes, air_points)
     s, block = n_nodes - 1, reel_block(n_nodes)
     tensioned = sum(profile is None for _, profile, *_ in reels)
     width = LAW_PARAMETERS if lagged else 1
@@ -224,6 +228,8 @@ def reel_function(n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple,
     for segment, u in held:  # a reel on a tension input holds its segment at it
         tension = tension * (1.0 - segment) + segment * u
     sym.length, sym.strain, sym.tension = length, strain, tension
+    if sym.perturbed:
+        sym.segment_drag = sym.segment_drag * active
     flux = flux + thrust_forces(sym, body_nodes, thrust, masses)
     # a stowed node is part of its deployer: the deployer feels the pull on it (the reel segment's)
     pull = ca.repmat(tension / length, 3, 1) * sym.d
