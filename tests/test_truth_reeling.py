@@ -375,3 +375,36 @@ def test_drag_during_a_deployment_acts_on_both_models_alike():
         effects.append(run(dragged)["theta_1"] - run(plain)["theta_1"])
     assert np.max(np.abs(effects[0])) > 0.15
     assert np.max(np.abs(effects[1] - effects[0])) < 3e-3
+
+
+def test_the_forces_on_a_reeled_chain_add_up_with_its_stowed_beads():
+    """At the start of the 3 km deployment (l' = 0), with 11 beads stowed on the deployer and a
+    distributed load of q = (1, -2, 0.5) mN/m: summed over the nodes out of the reel, m a - m g is
+    q times the active segments' length, to 1e-9 of it (measured 2.0e-12). The pulls are internal, the
+    reel segment's on its stowed end included (it acts on the deployer), and the stowed segments
+    carry no load."""
+    from tethercontrol.truth.reeled_run import _parameters, prepared_reels
+
+    q = np.array([1e-3, -2e-3, 5e-4])
+    system = reeled(3000.0)
+    model = tc.Model(system)
+    reeled_chain, x, setup = prepared_reels(model, 100.0, (4,), None, None, {"load": lambda r, v, t, tangent, tether: q})
+    reel = reeled_chain.reels[0]
+    assert reel.stowed == 11
+    from tethercontrol.truth.reeling import reel_function
+
+    key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled_chain.reels)
+    owners = tuple(int(j) + 1 for j in reeled_chain.owner)
+    body_nodes = tuple(int(k) for k in reeled_chain.body_nodes)
+    function = reel_function(reeled_chain.n_nodes, body_nodes, key, False, 0, reeled_chain.load, owners)
+    p = np.concatenate([_parameters(reeled_chain), np.zeros(3 * system.n_bodies)])
+    n = reeled_chain.n_nodes
+    acceleration = np.array(function(0.0, x, [], p, [])[0]).ravel()[3 * n :].reshape(n, 3)
+    r = x[: 3 * n].reshape(n, 3)
+    gravity = -system.orbit.mu * r / np.linalg.norm(r, axis=1)[:, None] ** 3
+    masses = reeled_chain.masses
+    out = masses > 0.0
+    total = np.sum(masses[out, None] * (acceleration[out] - gravity[out]), axis=0)
+    active = reeled_chain.active_segments()
+    length = np.sum(np.linalg.norm(r[1:] - r[:-1], axis=1)[active])
+    assert np.max(np.abs(total - q * length)) < 1e-9 * np.max(np.abs(q * length))

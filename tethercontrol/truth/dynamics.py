@@ -84,18 +84,28 @@ class ChainSymbols:
     def acceleration(self, applied: ca.SX | None = None) -> ca.SX:
         """3 x nodes: the node accelerations relative to the frame [m/s^2], with the forces
         ``applied`` to the nodes (3 x nodes [N], e.g. a distributed load's) if given."""
+        return self.acceleration_from(self.forces(applied))
+
+    def forces(self, applied: ca.SX | None = None) -> ca.SX:
+        """3 x nodes [N]: the segments' pulls, the drag where perturbed and ``applied``."""
         pull = ca.repmat(self.tension / self.length, 3, 1) * self.d  # on the lower node of each segment
         zero = ca.SX.zeros(3, 1)
         force = ca.horzcat(pull, zero) - ca.horzcat(zero, pull)
         if applied is not None:
             force += applied
+        if self.perturbed:
+            force += self.drag_force()
+        return force
+
+    def acceleration_from(self, force: ca.SX) -> ca.SX:
+        """3 x nodes [m/s^2]: ``force`` (3 x nodes [N]) over the node masses, with gravity (and J2)
+        and, for w != 0, the frame's terms."""
         gravity = -ca.repmat(self.mu / self.radius**3, 3, 1) * self.absolute
         axis = ca.vertcat(0.0, 0.0, self.w)
         frame = ca.SX.zeros(3, self.n_nodes)
         for k in range(self.n_nodes):
             frame[:, k] = -2.0 * ca.cross(axis, self.v[:, k]) - ca.cross(axis, ca.cross(axis, self.absolute[:, k]))
         if self.perturbed:
-            force += self.drag_force()
             gravity += self.j2_acceleration()
         return force / ca.repmat(self.masses, 3, 1) + gravity + frame
 

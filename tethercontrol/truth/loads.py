@@ -30,9 +30,10 @@ from tethercontrol.truth.dynamics import ChainSymbols, ode_function
 DistributedLoad = Callable[[ca.SX, ca.SX, ca.SX, ca.SX, int], ca.SX]
 
 
-def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.ndarray) -> ca.SX:
+def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.ndarray, active: ca.SX | None = None) -> ca.SX:
     """3 x nodes [N]: the load of every segment (module docstring) on its end nodes; ``segment_tethers``
-    gives each segment's tether, 1-based. InputError naming ``load`` when it is not a callable of
+    gives each segment's tether, 1-based; ``active`` (1 x segments, 0 or 1) leaves out a segment
+    that is not in the tether (on a reel). InputError naming ``load`` when it is not a callable of
     that form."""
     if not callable(load):
         raise InputError("load", f"must be a callable load(r, v, t, tangent, tether) -> N/m (got {load!r:.80})")
@@ -49,7 +50,7 @@ def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.nd
             ) from None
         if per_length.shape not in ((3, 1), (1, 3)):
             raise InputError("load", f"must return a 3-vector of force per unit length (got shape {per_length.shape})")
-        half = 0.5 * ca.vec(per_length) * sym.length[m]
+        half = 0.5 * ca.vec(per_length) * sym.length[m] * (1.0 if active is None else active[m])
         forces[:, m] += half
         forces[:, m + 1] += half
     return forces

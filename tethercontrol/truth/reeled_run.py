@@ -36,6 +36,7 @@ from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
 from tethercontrol.truth.integration import RightHandSide, integrate
+from tethercontrol.truth.loads import digest
 from tethercontrol.truth.reeling import ABSORPTION, BIRTH, CHECKS_PER_PIECE, Reel, reel_function, reel_parameters, reels_of
 from tethercontrol.truth.result import BeadResult, check_axial_resolution, integration_options
 from tethercontrol.truth.slack import slack_events, slack_history
@@ -72,6 +73,8 @@ class ReeledChain:
         self.body_nodes = np.array(body_nodes, int)
         self.n_nodes, self.n_segments = len(masses), len(owner)
         self.masses, self.rest = self.configuration()
+        # how it is integrated (``prepared_reels`` sets them from the run's arguments)
+        self.damping, self.integration, self.load = 0.0, {"method": "verlet"}, None
 
     @property
     def tension_reels(self) -> list[Reel]:
@@ -250,9 +253,10 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
     the times in ``kept`` recorded; (state at the end, "" or why it stopped)."""
     key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
     body_nodes = tuple(int(k) for k in reeled.body_nodes)
-    air = reeled.as_chain().air_points
-    function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air)
-    rhs = RightHandSide("tc_beads_reeled", ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air), lambda: function)
+    air, load = reeled.as_chain().air_points, reeled.load
+    function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air, load, tuple(int(j) + 1 for j in reeled.owner))
+    name = ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air) + ((digest(function),) if load is not None else ())
+    rhs = RightHandSide("tc_beads_reeled", name, lambda: function)
     rate, integration = reeled.highest_rate(), reeled.integration
     for t_a, t_b in zip(*(lambda c: (c[:-1], c[1:]))(check_times(reeled, grid)), strict=True):
         reeled.update(float(t_a), x, tension_at(float(t_a)))
@@ -347,8 +351,6 @@ def reel_inputs(model: Model, reeled: ReeledChain, u: np.ndarray) -> tuple[np.nd
 
 def prepared_reels(model: Model, duration: float, beads, initial, damped, unused: dict):
     """(reeled chain, its state at t = 0, the design model's start): the checked start of a reeled run."""
-    if unused.get("load") is not None:
-        raise InputError("load", "a distributed load on a reeled chain is later work")
     if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
         raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
     system = model.system
@@ -356,7 +358,7 @@ def prepared_reels(model: Model, duration: float, beads, initial, damped, unused
     setup = _setup(model, initial, None, damped)
     integration = integration_options(unused.get("method"), unused.get("rtol"), unused.get("atol"), setup.damping)
     reeled = ReeledChain(system, beads_per_tether(system, beads))
-    reeled.damping, reeled.integration = setup.damping, integration
+    reeled.damping, reeled.integration, reeled.load = setup.damping, integration, unused.get("load")
     check_axial_resolution(reeled.as_chain(), duration, reeled.highest_rate())
     n = model.n_q
     x = initial_state(model, reeled, setup.x0[:n], setup.x0[n:])

@@ -41,6 +41,7 @@ from tethercontrol.errors import InputError
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.actuator_law import LAW_PARAMETERS, law_expression
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
+from tethercontrol.truth.loads import load_forces
 
 BIRTH = 2.0  # a bead is born when the reel segment is longer than this many L0 (it becomes BIRTH - 1)
 ABSORPTION = 0.5  # the first bead is absorbed when it is shorter (it becomes ABSORPTION + 1)
@@ -158,7 +159,13 @@ def reel_block(n_nodes: int) -> int:
 
 @functools.cache
 def reel_function(
-    n_nodes: int, body_nodes: tuple[int, ...], reels: tuple[tuple, ...], lagged: bool = False, air_points: int = 0
+    n_nodes: int,
+    body_nodes: tuple[int, ...],
+    reels: tuple[tuple, ...],
+    lagged: bool = False,
+    air_points: int = 0,
+    load=None,
+    owners: tuple[int, ...] = (),
 ) -> ca.Function:
     """``ode(t, x, z, p, u)`` of a chain with reeled tethers ``reels`` = ((deployer node, profile or
     None, initial length [m], rho [kg/m], EA [N]), ...): p is ``dynamics``' [mu, c, w, o, masses,
@@ -167,7 +174,8 @@ def reel_function(
     reel without a law (in the reels' order); ``lagged``: each of those inputs is instead a function
     of time through its actuator's law (``actuator_law``, LAW_PARAMETERS numbers each, same order).
     ``air_points`` > 0: with J2 and drag (``dynamics``; their parameters after L0), a segment on the
-    reel meeting no air.
+    reel meeting no air; ``load``: a distributed load (``loads``) on the segments out of the reels,
+    ``owners`` every segment's tether (1-based).
 
     A reel with a law (``profile``): between changes the deployer's mass follows
     -rho (l(t) - l_a) / 2, the first node's +rho (l(t) - l_a) / 2 and the reel segment's rest length
@@ -231,14 +239,14 @@ def reel_function(
     if sym.perturbed:
         sym.segment_drag = sym.segment_drag * active
     flux = flux + thrust_forces(sym, body_nodes, thrust, masses)
-    # a stowed node is part of its deployer: the deployer feels the pull on it (the reel segment's)
-    pull = ca.repmat(tension / length, 3, 1) * sym.d
-    zero = ca.SX.zeros(3, 1)
-    spring = ca.horzcat(pull, zero) - ca.horzcat(zero, pull)
+    if load is not None:  # on the segments out of the reel
+        flux = flux + load_forces(sym, load, np.array(owners), active)
+    force = sym.forces(flux)
+    # a stowed node is part of its deployer: the deployer feels every force on it (the reel segment's pull, drag, load)
     for deployer, stowed in stowed_of:
-        flux[:, deployer] += ca.mtimes(spring, stowed.T)
+        force[:, deployer] += ca.mtimes(force, stowed.T)
     sym.masses = masses + sum(stowed for _, stowed in stowed_of)  # a stowed node's own equation is replaced
-    acceleration = sym.acceleration(flux)
+    acceleration = sym.acceleration_from(force)
     for deployer, stowed in stowed_of:
         follows = ca.repmat(stowed, 3, 1)
         acceleration = (1.0 - follows) * acceleration + follows * ca.repmat(acceleration[:, deployer], 1, n_nodes)
