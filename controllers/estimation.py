@@ -70,10 +70,14 @@ def coordinate_scales(lin: LinearModel) -> np.ndarray:
     )
 
 
+SAMPLED_FILTER = "with_estimator(lqr(lin, inputs, sample_time=T), lin, sensors) models rates and latencies"
+
+
 def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[Sensor, ...]:
-    """The sensors of a Kalman filter, checked (errors name the entry): noise > 0, no latency, and a
-    common sample period: the given ``sample_time`` [s] (a sensor may leave its period unset), or,
-    without one, the first sensor's (every sensor must set it: it is the controller's sample time)."""
+    """The sensors of LQG's continuous filter, checked (errors name the entry and point to the sampled
+    filter, ``SAMPLED_FILTER``): noise > 0, no latency, and a common sample period: the given
+    ``sample_time`` [s] (a sensor may leave its period unset), or, without one, the first sensor's
+    (every sensor must set it: it is the controller's sample time)."""
     sensors = _noisy_sensors(sensors)
     for k, sensor in enumerate(sensors):
         if sample_time is None and sensor.sample_period is None:
@@ -81,9 +85,9 @@ def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[S
         period = sensors[0].sample_period if sample_time is None else sample_time
         if sensor.sample_period is not None and sensor.sample_period != period:
             which = "the first sensor's" if sample_time is None else "the controller's sample time"
-            raise InputError(f"sensors[{k}].sample_period", f"must equal {which} {period:g} s")
+            raise InputError(f"sensors[{k}].sample_period", f"must equal {which} {period:g} s in lqg's filter; {SAMPLED_FILTER}")
         if sensor.latency != 0.0:
-            raise InputError(f"sensors[{k}].latency", "latency is not modelled by the filter yet; use 0")
+            raise InputError(f"sensors[{k}].latency", f"lqg's continuous filter takes no latency (use 0); {SAMPLED_FILTER}")
     return sensors
 
 
