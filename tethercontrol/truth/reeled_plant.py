@@ -15,7 +15,7 @@ from tethercontrol.model.plant import Model
 from tethercontrol.truth.actuator_law import LAW_PARAMETERS
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
-from tethercontrol.truth.reeled_run import ReeledRecord, advance, prepared_reels, reel_inputs, reeled_result
+from tethercontrol.truth.reeled_run import ReeledRecord, advance, prepared_reels, reel_inputs, reeled_result, segment_tensions
 from tethercontrol.truth.result import BeadResult
 
 
@@ -27,7 +27,7 @@ class ReeledPlant:
     def __init__(self, model: Model, duration: float, beads, initial, damped, unused: dict):
         self.model = model
         self.reeled, self.x, self.setup = prepared_reels(model, duration, beads, initial, damped, unused)
-        self.record = ReeledRecord(self.reeled, self.x)
+        self.record = ReeledRecord(self.reeled, self.x, reel_inputs(model, self.reeled, self.setup.inputs)[1])
         self.started = time.perf_counter()
 
     def design(self, x: np.ndarray, t: float, u: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
@@ -42,7 +42,6 @@ class ReeledPlant:
         n = reeled.n_nodes
         r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
         by_tether = {reel.tether: reel for reel in reeled.reels}
-        held_u = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
         s_all, rates, held = [], [], {}
         for j, count in enumerate(reeled.counts):
             reel = by_tether.get(j)
@@ -50,7 +49,7 @@ class ReeledPlant:
                 s_all.append(np.linspace(0.0, 1.0, count + 2))
                 rates.append(np.zeros(count + 2))
                 continue
-            rate = self._length_rate(reel, t, r, v, held_u.get(id(reel), 0.0))
+            rate = reel.rate  # l' [m/s], set by the update above
             s_j, s_dot = np.zeros(count + 2), np.zeros(count + 2)
             s_j[-1] = 1.0
             alpha = 1.0 if reel.lower else 0.0
@@ -68,14 +67,6 @@ class ReeledPlant:
                 held[model.coordinate_names.index(f"length_{j + 1}")] = (reel.current, rate)
         return design_state(model, chain, r, v, guess, t=t, s=s_all, s_rate=rates, held=held)
 
-    @staticmethod
-    def _length_rate(reel, t: float, r: np.ndarray, v: np.ndarray, tension: float) -> float:
-        """l' [m/s]: the law's, or a tension reel's, d.d' / (|d| (1 + u / EA)) of its segment's chord."""
-        if reel.profile is not None:
-            return float(reel.profile.evaluate(t, reel.initial_length)[1][0])
-        chord, rate = r[reel.first] - r[reel.deployer], v[reel.first] - v[reel.deployer]
-        return float(chord @ rate / (np.linalg.norm(chord) * (1.0 + tension / reel.stiffness)))
-
     def sensed(self, x: np.ndarray, u: np.ndarray, t: float) -> dict:
         """What the sensors read at the bead state x, inputs u (the design model's order), time
         ``t`` [s] (``sensing.bead_outputs``): node ``masses``, segment ``tensions`` [N] (a tension
@@ -84,22 +75,16 @@ class ReeledPlant:
         reeled = self.reeled
         _, tensions = reel_inputs(self.model, reeled, u)
         reeled.update(t, x, tensions)
-        masses, rest = reeled.configuration()
+        masses, _ = reeled.configuration()
         active = reeled.active_segments()
-        n = reeled.n_nodes
-        r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
-        strain = np.linalg.norm(r[1:] - r[:-1], axis=1) / rest - 1.0
-        pulls = np.where(active & (strain > 0.0), reeled.stiffness * strain, 0.0)
-        held = dict(zip((id(reel) for reel in reeled.tension_reels), tensions, strict=True))
-        for reel in reeled.tension_reels:
-            pulls[reel.reel_segment] = max(held[id(reel)], 0.0)
         ends = {}
         for j in range(reeled.system.n_tethers):
             own = np.flatnonzero((reeled.owner == j) & active)
             ends[j, "lower"], ends[j, "upper"] = int(own[0]), int(own[-1])
         lengths = {reel.tether: reel.current for reel in reeled.reels}
-        rates = {reel.tether: self._length_rate(reel, t, r, v, held.get(id(reel), 0.0)) for reel in reeled.reels}
-        return {"masses": masses, "tensions": pulls, "ends": ends, "lengths": lengths, "rates": rates}
+        rates = {reel.tether: reel.rate for reel in reeled.reels}
+        return {"masses": masses, "tensions": segment_tensions(reeled, x, tensions), "ends": ends, "lengths": lengths,
+                "rates": rates}  # fmt: skip
 
     def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set, lags=None) -> tuple[np.ndarray, str]:
         """:func:`advance` through ``grid`` under the inputs u (the design model's order) or, with

@@ -225,18 +225,45 @@ def reconfigure(reeled: ReeledChain, x: np.ndarray) -> str:
     return ""
 
 
+def segment_tensions(reeled: ReeledChain, x: np.ndarray, tensions: np.ndarray) -> np.ndarray:
+    """Every segment's tension [N] at the state x by ``reel_function``'s law, at the reels' current
+    lengths: EA (e + c e') where the segment is out of the reel, taut and pulling (e' leaving a law's
+    payout out), and a reel's on a tension input its input (``tensions``, one per tension reel)."""
+    _, rest = reeled.configuration()
+    active = reeled.active_segments()
+    n = reeled.n_nodes
+    r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
+    d, d_dot = r[1:] - r[:-1], v[1:] - v[:-1]
+    length = np.where(active, np.linalg.norm(d, axis=1), 1.0)
+    rest_rate = np.zeros(reeled.n_segments)
+    for reel in reeled.reels:
+        if reel.profile is not None:
+            rest_rate[reel.reel_segment] = reel.rate
+    strain = length / rest - 1.0
+    pull = reeled.stiffness * (
+        strain + reeled.damping * (np.sum(d * d_dot, axis=1) / (length * rest) - length * rest_rate / rest**2)
+    )
+    out = np.where(active & (strain > 0.0) & (pull > 0.0), pull, 0.0)
+    for reel, u in zip(reeled.tension_reels, tensions, strict=True):
+        out[reel.reel_segment] = max(float(u), 0.0)
+    return out
+
+
 class ReeledRecord:
-    """The reeled chain's samples: times, states, masses, rest lengths, active segments and beads
-    out per reel, appended by :func:`advance`."""
+    """The reeled chain's samples: times, states, masses, rest lengths, active segments, segment
+    tensions and beads out per reel, appended by :func:`advance`."""
 
-    def __init__(self, reeled: ReeledChain, x: np.ndarray):
-        self.rows: dict[str, list] = {name: [] for name in ("times", "states", "masses", "rest", "active", "out")}
+    def __init__(self, reeled: ReeledChain, x: np.ndarray, tensions: np.ndarray):
+        names = ("times", "states", "masses", "rest", "active", "tensions", "out")
+        self.rows: dict[str, list] = {name: [] for name in names}
         self.steps = 0
-        self.add(reeled, 0.0, x)
+        self.add(reeled, 0.0, x, tensions)
 
-    def add(self, reeled: ReeledChain, t: float, x: np.ndarray) -> None:
+    def add(self, reeled: ReeledChain, t: float, x: np.ndarray, tensions: np.ndarray) -> None:
+        """The sample at ``t`` [s] of state x, the reels on tension inputs holding ``tensions`` [N]."""
         masses, rest = reeled.configuration()
-        values = (t, x.copy(), masses, rest, reeled.active_segments(), [reel.out for reel in reeled.reels])
+        values = (t, x.copy(), masses, rest, reeled.active_segments(), segment_tensions(reeled, x, tensions),
+                  [reel.out for reel in reeled.reels])  # fmt: skip
         for name, value in zip(self.rows, values, strict=True):
             self.rows[name].append(value)
 
@@ -278,7 +305,7 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
         if why:
             return x, f"at t = {t_b:.6g} s {why}"
         if float(t_b) in kept:
-            record.add(reeled, float(t_b), x)
+            record.add(reeled, float(t_b), x, tension_at(float(t_b)))
     return x, ""
 
 
@@ -303,10 +330,7 @@ def reeled_result(reeled: ReeledChain, recorded: ReeledRecord, message: str, wal
     columns = [chord_coordinates(record["masses"][k], reeled.body_nodes, r[k : k + 1], v[k : k + 1]) for k in range(count)]
     theta, phi, theta_dot, phi_dot, chord = (np.vstack([c[i] for c in columns]) for i in range(5))
     theta = np.unwrap(theta, axis=0)
-    d = r[:, 1:] - r[:, :-1]
-    strain = np.linalg.norm(d, axis=-1) / record["rest"] - 1.0
-    active = record["active"]
-    tension = np.where(active & (strain > 0.0), reeled.stiffness * strain, 0.0)
+    active, tension = record["active"], record["tensions"]
     lengths = np.stack([np.sum(np.where(active[:, reeled.owner == j], record["rest"][:, reeled.owner == j], 0.0), axis=1)
                         for j in range(system.n_tethers)], axis=1)  # fmt: skip
     points = _tension_points(reeled, record["rest"], active, tension, lengths)
@@ -373,8 +397,8 @@ def simulate_reeled(model: Model, duration: float, beads, initial=None, *, t_eva
     than "verlet", ``rtol``, ``atol``, ``load``)."""
     reeled, x, setup = prepared_reels(model, duration, beads, initial, damped, unused)
     outputs = _output_times(duration, t_eval)
-    start, record = time.perf_counter(), ReeledRecord(reeled, x)
     thrust, tensions = reel_inputs(model, reeled, setup.inputs)
+    start, record = time.perf_counter(), ReeledRecord(reeled, x, tensions)
     _, message = advance(
         reeled, x, outputs, np.concatenate([thrust, tensions]), lambda t: tensions, record, set(outputs.tolist())
     )

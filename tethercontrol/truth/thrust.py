@@ -246,32 +246,25 @@ def simulate_beads_controlled(
             commands.append(command)
         inside = outputs[(outputs > start) & (outputs < end)]
         grid = np.concatenate([[start], inside, [end]])
-        if reeled is not None:
-            kept = inside if end not in set(outputs.tolist()) else np.concatenate([inside, [end]])
+        if reeled is not None:  # its own record keeps the states
+            kept = grid[1:][np.isin(grid[1:], outputs)]
             x, message = reeled.advance(x, grid, command, set(kept.tolist()), lags)
-            forces += [command] * len(kept) if lags is None else list(lags.at(kept))
-            commands += [command] * len(kept)
-            if lags is not None:
-                lags.advance(end)
-            if message:
-                status = "failed"
-                break
-            continue
-        given = command if lags is None else lags.law(start, command)
-        run = integrate(chain, x, grid, np.concatenate([base, given]), **integration,
-                        chunk=len(grid), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
-        for key in stats:
-            stats[key] += run.stats[key]
-        kept = run.times[1:][np.isin(run.times[1:], outputs)]
-        states += list(run.states[1:][np.isin(run.times[1:], outputs)])
-        times += list(kept)
+        else:
+            given = command if lags is None else lags.law(start, command)
+            run = integrate(chain, x, grid, np.concatenate([base, given]), **integration,
+                            chunk=len(grid), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
+            for key in stats:
+                stats[key] += run.stats[key]
+            kept = run.times[1:][np.isin(run.times[1:], outputs)]
+            states += list(run.states[1:][np.isin(run.times[1:], outputs)])
+            times += list(kept)
+            x, message = run.states[-1], run.message if run.status == "failed" else ""
         forces += [command] * len(kept) if lags is None else list(lags.at(kept))
         commands += [command] * len(kept)
         if lags is not None:
             lags.advance(end)
-        x = run.states[-1]
-        if run.status == "failed":
-            status, message = run.status, run.message
+        if message:
+            status = "failed"
             break
     if reeled is None:
         result = _result(chain, Run(np.array(times), np.array(states), status, message, stats), base, refine=False)
