@@ -1,15 +1,15 @@
 """``simulate_beads`` of a system with reeled tethers (a length law or a reel tension input): the
-chain of ``reeling.py`` integrated by velocity Verlet between configuration checks, beads born and
-absorbed at them; ``reeled_plant.ReeledPlant`` puts it in a sampled loop (``thrust.py``).
+chain of ``reeling.py`` integrated between configuration checks, beads born and absorbed at them;
+``reeled_plant.ReeledPlant`` puts it in a sampled loop (``thrust.py``).
 
 The checks are at the output times (and samples) and, for a law, between them often enough that
 lambda moves at most L0 / ``CHECKS_PER_PIECE`` from one to the next, so it stays near
-[ABSORPTION L0, BIRTH L0]. Each
-piece between checks is one call of the run's integrator (``truth.result.integration_options``:
-Verlet undamped, CVODES BDF damped), on CasADi's code of ``reel_function`` compiled once per node
-count and laws. The start is the design model's initial state at t = 0 (as
-``tc.simulate``), each bead at its material point; a material point of a reeled tether moves along
-it as well, at s' = (alpha - s) l' / l (docs/model.md), a stowed bead with its deployer.
+[ABSORPTION L0, BIRTH L0]. Each piece between checks is one call of the run's integrator
+(``truth.result.integration_options``: Verlet undamped, CVODES BDF damped) on CasADi's code of
+``reel_function``, compiled once per node count and laws. The start is the design model's initial
+state at t = 0 (as ``tc.simulate``), each bead at its material point; a material point of a reeled
+tether moves along it as well, at s' = (alpha - s) l' / l (docs/model.md), a stowed bead with its
+deployer.
 
 The result is a ``BeadResult`` whose stretches are the chord minus l(t),
 whose tension points are those of the segment holding each s = x / l(t), with ``beads_out_j`` (the
@@ -45,8 +45,11 @@ LAW_SAMPLES = 4001  # where the laws' largest rate is looked for
 
 
 class ReeledChain:
-    """A chain with stowed beads for its reels (``reeling.py``): ``chain`` (its nodes in chain
-    order, as ``truth.chain``; ``masses`` at t = 0), ``reels`` (one :class:`Reel` each)."""
+    """A chain with stowed beads for its reels (``reeling.py``), nodes numbered as ``truth.chain``'s:
+    ``reels`` (one :class:`Reel` each), ``counts`` (bead nodes per tether, stowed ones included),
+    ``owner`` (each segment's tether, 0-based), ``stiffness`` (each segment's EA [N]),
+    ``body_nodes``, ``masses`` and ``rest`` (at t = 0, :meth:`configuration`), and how it is
+    integrated: ``damping`` c [s], ``integration`` (``result.integration_options``) and ``load``."""
 
     def __init__(self, system: TetheredSystem, beads: tuple[int, ...]):
         plan = reels_of(system, beads)

@@ -211,11 +211,11 @@ def simulate_beads_controlled(
     states, times, forces, commands = [x], [0.0], [], []
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0, "wall_time": 0.0}
     status, message, guess = "completed", "", None
-    nodes = chain.n_nodes
+    nodes, acting = chain.n_nodes, held  # acting: the forces on the plant up to the edge (a reel holds them)
     for start, end in zip(edges[:-1], edges[1:], strict=True):
         start = float(start)
         if start in reading_times:
-            readings.read(start, x, held)  # type: ignore[union-attr]
+            readings.read(start, x, acting)  # type: ignore[union-attr]
         if rows and start in sample_set:
             # the design model's state of the beads: what a state controller reads, and the truth a
             # measured one's estimate is compared with
@@ -223,7 +223,7 @@ def simulate_beads_controlled(
                 design = (
                     design_state(model, chain, x[: 3 * nodes].reshape(nodes, 3), x[3 * nodes :].reshape(nodes, 3), guess)
                     if reeled is None
-                    else reeled.design(x, start, held, guess)
+                    else reeled.design(x, start, acting, guess)
                 )
             except SolverError as exc:  # the beads have left what the design model's shapes can fit
                 status, message = "failed", f"at t = {start:.6g} s the design model's state of the beads: {exc}"
@@ -263,6 +263,7 @@ def simulate_beads_controlled(
         commands += [command] * len(kept)
         if lags is not None:
             lags.advance(end)
+        acting = command if lags is None else np.where(lags.lagged, lags.forces, command)
         if message:
             status = "failed"
             break
