@@ -11,7 +11,8 @@ weighted linear least-squares solution of the same residual's rates, J q' = rho_
 state that the design model can represent (the beads placed by :mod:`truth.initial`) comes back to
 round-off; for any other the result is its projection on the design model's shapes in the mass
 (kinetic-energy) metric. A reeled chain gives each node's material coordinate s at the time, its
-rate along the tether, and the length coordinates the beads fix (``reeled_plant.ReeledPlant``). The weights keep the beads' vibrations that the design model's shapes
+rate along the tether, and the length coordinates the beads fix (``reeled_plant.ReeledPlant``).
+The weights keep the beads' vibrations that the design model's shapes
 cannot represent out of the librations and their rates: with equal weights a light bead counted as
 much as an end body, and an LQR fed the result diverged around 2 or more beads per tether
 (docs/truth-model.md, "Thrust and controllers in the loop"). Units: m, rad, m/s, rad/s.
@@ -34,9 +35,10 @@ STEP_TOLERANCE = 1e-9  # Gauss-Newton stops at a step below this times max(1, |q
 
 
 @functools.cache
-def _residual_function(functions, counts: tuple[int, ...]) -> ca.Function:
-    """(q, t, s, p) -> (relative points, their Jacobians by q, by t and by s), stacked over the
-    tethers' nodes (3 per node; ``counts`` nodes per tether, s their material coordinates)."""
+def _residual_function(functions, counts: tuple[int, ...]) -> tuple[ca.Function, ca.Function]:
+    """(q, t, s, p) -> (relative points, their Jacobian by q), stacked over the tethers' nodes (3 per
+    node; ``counts`` nodes per tether, s their material coordinates), and (q, t, s, s', p) -> (the
+    Jacobian by q, the points' rate along t and s at fixed q)."""
     q = ca.MX.sym("q", functions.assembly.n_q)
     p = ca.MX.sym("p", len(functions.parameter_names))
     t, s = ca.MX.sym("t"), ca.MX.sym("s", sum(counts))
@@ -47,8 +49,13 @@ def _residual_function(functions, counts: tuple[int, ...]) -> ca.Function:
             parts.append(functions.tether_point(q, t, s[offset + k], p)[:, j] - base)
         offset += count
     points = ca.vertcat(*parts)
-    jacobians = [ca.jacobian(points, a) for a in (q, t, s)]
-    return ca.Function("design_points", [q, t, s, p], [points, *jacobians])
+    jacobian = ca.jacobian(points, q)
+    s_rate = ca.MX.sym("s_rate", sum(counts))
+    drift = ca.jtimes(points, ca.vertcat(t, s), ca.vertcat(1.0, s_rate))
+    return (
+        ca.Function("design_points", [q, t, s, p], [points, jacobian]),
+        ca.Function("design_rates", [q, t, s, s_rate, p], [jacobian, drift]),
+    )
 
 
 def _weights(chain: BeadChain) -> np.ndarray:
@@ -99,7 +106,7 @@ def design_state(
     ``s_rate`` [1/s] (material moving along a reeled tether; default 0), and ``held``: coordinates
     (by index) whose value and rate the beads fix (a reel's length), the others fitted."""
     s = chain.segment_s if s is None else s
-    evaluate = _residual_function(model.functions, tuple(len(nodes) for nodes in s))
+    evaluate, rates_at = _residual_function(model.functions, tuple(len(nodes) for nodes in s))
     s_vector = np.concatenate(s)
     rates = np.zeros_like(s_vector) if s_rate is None else np.concatenate(s_rate)
     rho, rho_dot = orbital_states(chain, np.asarray(r, float), np.asarray(v, float))
@@ -114,7 +121,7 @@ def design_state(
     for k, (value, _) in held.items():
         q[k] = value
     for _ in range(MAX_ITERATIONS):
-        points, jacobian = (np.array(value) for value in evaluate(q, t, s_vector, model.p)[:2])
+        points, jacobian = (np.array(value) for value in evaluate(q, t, s_vector, model.p))
         step = np.linalg.lstsq(weights[:, None] * jacobian[:, free], weights * (target - points.ravel()), rcond=None)[0]
         q[free] += step
         # Inertial positions (|r| ~ 7e6 m) carry ~1e-9 m of round-off: a step below STEP_TOLERANCE is noise.
@@ -124,11 +131,11 @@ def design_state(
         raise SolverError(
             f"design_state: Gauss-Newton did not converge in {MAX_ITERATIONS} iterations (last step {np.max(np.abs(step)):.3e})"
         )
-    _, jacobian, by_time, by_s = (np.array(value) for value in evaluate(q, t, s_vector, model.p))
+    jacobian, drift = (np.array(value) for value in rates_at(q, t, s_vector, rates, model.p))
     qdot = np.zeros(model.n_q)
     for k, (_, rate) in held.items():
         qdot[k] = rate
     # rho' = J q' + dr/dt + dr/ds s': what the free rates must supply
-    rest = target_rate - by_time.ravel() - by_s @ rates - jacobian @ qdot
+    rest = target_rate - drift.ravel() - jacobian @ qdot
     qdot[free] = np.linalg.lstsq(weights[:, None] * jacobian[:, free], weights * rest, rcond=None)[0]
     return np.concatenate([q, qdot])

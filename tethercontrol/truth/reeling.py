@@ -211,13 +211,12 @@ def reel_function(
             u = inputs[used]
             used += 1
             chord = r_first - sym.r[:, deployer]
-            distance = ca.norm_2(chord)
-            out = distance / (1.0 + u / stiffness)
-            stretched = 1.0 + u / stiffness
-            # lambda' = d |d| / dt / (1 + u / EA) - |d| u' / (EA (1 + u / EA)^2), u' from a lagged input's law
+            distance, stretched = ca.norm_2(chord), 1.0 + u / stiffness
+            # lambda = |d| / (1 + u / EA); lambda' = d.d' / (|d| (1 + u / EA)) - |d| u' / (EA (1 + u / EA)^2),
+            # u' from a lagged input's law
             rate = ca.dot(chord, v_first - sym.v[:, deployer]) / (distance * stretched)
             rate -= distance * ca.jacobian(u, sym.t) / (stiffness * stretched**2)
-            change = out - reference
+            change = distance / stretched - reference
             held.append((segment, ca.fmax(u, 0.0)))
         masses = masses + coefficient * density * change / 2.0
         transit = density * rate / 2.0  # kg/s from the deployer to the first node (negative: back)
