@@ -142,9 +142,10 @@ def _print_crosscheck(result) -> None:
 def _slack_hint(system: TetheredSystem, path: str | None, duration: float) -> None:
     """Where the bead truth model accepts the system: the command that runs it through the slack phase."""
     from tethercontrol.truth.crosscheck import rerun_beads
+    from tethercontrol.truth.reeling import has_reels
 
     k = rerun_beads(system, duration)
-    if k is not None and any(tether.length_control != "fixed" for tether in system.tethers):
+    if k is not None and has_reels(system):
         print(
             f"note: the bead truth model goes through slack phases: tethercontrol simulate {path or ''} --beads {k} "
             f"--duration {duration:g}".replace("  ", " "),

@@ -142,7 +142,7 @@ def supported(system: TetheredSystem, reeling: bool = False) -> None:
             raise InputError(
                 f"tethers[{j}].density", "a massless tether has no beads to carry (the bead model needs density > 0)"
             )
-        if tether.length_control != "fixed" and not reeling:
+        if tether.varies_in_length and not reeling:
             raise InputError(
                 f"tethers[{j}].length_control",
                 f"the bead model's equilibrium, modes and cross-check take fixed-length tethers (got {tether.length_control!r}); "

@@ -39,6 +39,7 @@ from tethercontrol.truth.chain import bead_chain, supported
 from tethercontrol.truth.equilibrium import bead_equilibrium
 from tethercontrol.truth.modes import bead_modes
 from tethercontrol.truth.reeled_run import ReeledChain
+from tethercontrol.truth.reeling import has_reels
 from tethercontrol.truth.result import MAX_AXIAL_PERIODS, check_axial_resolution
 from tethercontrol.truth.simulate import simulate_beads
 
@@ -339,9 +340,8 @@ def rerun_beads(system: TetheredSystem, duration: float, preferred: int = 10) ->
     included, ``reeled_run``)."""
     try:
         supported(system, reeling=True)
-        reeled = any(tether.length_control != "fixed" for tether in system.tethers)
         one = (1,) * system.n_tethers
-        rate = ReeledChain(system, one).highest_rate() if reeled else bead_chain(system, one).highest_axial_rate()
+        rate = ReeledChain(system, one).highest_rate() if has_reels(system) else bead_chain(system, one).highest_axial_rate()
     except InputError:
         return None
     # The highest axial rate grows as K + 1: K + 1 <= 2 MAX_AXIAL_PERIODS pi / (duration rate(K = 1) / 2).

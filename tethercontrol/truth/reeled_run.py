@@ -186,8 +186,8 @@ def check_times(reeled: ReeledChain, grid: np.ndarray) -> np.ndarray:
     for reel in reeled.reels:
         if reel.profile is None:
             continue
-        rates = reel.profile.evaluate(np.linspace(float(grid[0]), float(grid[-1]), LAW_SAMPLES), reel.initial_length)[1]
-        fastest = float(np.max(np.abs(rates)))
+        rates = reel.law.map(LAW_SAMPLES)(np.linspace(float(grid[0]), float(grid[-1]), LAW_SAMPLES))[1]
+        fastest = float(np.max(np.abs(np.array(rates))))
         if fastest > 0.0:
             longest = min(longest, reel.piece / (CHECKS_PER_PIECE * fastest))
     spans = np.diff(grid)
@@ -288,7 +288,8 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
     name = ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air) + ((digest(function),) if load is not None else ())
     rhs = RightHandSide("tc_beads_reeled", name, lambda: function)
     rate, integration = reeled.highest_rate(), reeled.integration
-    for t_a, t_b in zip(*(lambda c: (c[:-1], c[1:]))(check_times(reeled, grid)), strict=True):
+    checks = check_times(reeled, grid)
+    for t_a, t_b in zip(checks[:-1], checks[1:], strict=True):
         reeled.update(float(t_a), x, tension_at(float(t_a)))
         p = np.concatenate([_parameters(reeled), inputs])
         if integration["method"] == "verlet":

@@ -74,6 +74,13 @@ class Reel:
     current: float = 0.0
     rate: float = 0.0  # l' [m/s] at the last update
 
+    @functools.cached_property
+    def law(self) -> ca.Function:
+        """t [s] -> (l [m], l' [m/s]) of the length law, built once (a law's reel only)."""
+        t = ca.SX.sym("t")
+        length = self.profile.expression(t, self.initial_length)
+        return ca.Function("reel_law", [t], [length, ca.jacobian(length, t)])
+
     @property
     def out(self) -> int:
         """Beads paid out."""
@@ -89,8 +96,8 @@ class Reel:
         pieces plus what holds the reel segment (chord d of the node ``positions``) at ``tension``,
         and its rate d.d' / (|d| (1 + u / EA)) (``velocities``; the held tension's own rate apart)."""
         if self.profile is not None:
-            length, rate, _ = self.profile.evaluate(t, self.initial_length)
-            self.current, self.rate = float(length[0]), float(rate[0])
+            length, rate = self.law(t)
+            self.current, self.rate = float(length), float(rate)
             return
         chord = positions[self.first] - positions[self.deployer]
         distance, stretched = float(np.linalg.norm(chord)), 1.0 + tension / self.stiffness
@@ -114,7 +121,7 @@ def reels_of(system: TetheredSystem, beads: tuple[int, ...]) -> dict[int, tuple[
     that goes below ABSORPTION + 1 pieces)."""
     found = {}
     for j, (tether, k) in enumerate(zip(system.tethers, beads, strict=True)):
-        if tether.length_control == "fixed":
+        if not tether.varies_in_length:
             continue
         where = f"tethers[{j + 1}]"
         if tether.reel_alpha not in (0.0, 1.0):
@@ -250,3 +257,9 @@ def reel_function(
         follows = ca.repmat(stowed, 3, 1)
         acceleration = (1.0 - follows) * acceleration + follows * ca.repmat(acceleration[:, deployer], 1, n_nodes)
     return ode_function("tc_beads_reeled", sym, acceleration, extra=extra)
+
+
+def has_reels(system: TetheredSystem) -> bool:
+    """Some tether of ``system`` is reeled (a length law or a reel tension input): its bead model is
+    this module's chain (``reeled_run``)."""
+    return any(tether.varies_in_length for tether in system.tethers)

@@ -43,6 +43,7 @@ from tethercontrol.truth.frames import chord_coordinates
 from tethercontrol.truth.initial import initial_state
 from tethercontrol.truth.integration import Run, chain_right_hand_side, integrate
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start
+from tethercontrol.truth.reeling import has_reels
 from tethercontrol.truth.result import BeadResult, check_axial_resolution, integration_options
 from tethercontrol.truth.slack import slack_events, slack_history
 
@@ -148,7 +149,7 @@ def simulate_beads(
         The integration failed; ``error.result`` holds the result up to there.
     """
     model = system if isinstance(system, Model) else Model(system)
-    if any(tether.length_control != "fixed" for tether in model.system.tethers):
+    if has_reels(model.system):
         from tethercontrol.truth.reeled_run import simulate_reeled  # it builds on this module
 
         options = {"method": method, "rtol": rtol, "atol": atol, "load": load}

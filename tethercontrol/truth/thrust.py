@@ -50,6 +50,7 @@ from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forc
 from tethercontrol.truth.integration import RightHandSide, Run, integrate
 from tethercontrol.truth.loads import DistributedLoad, check_finite_start, digest, load_forces
 from tethercontrol.truth.reeled_plant import ReeledPlant
+from tethercontrol.truth.reeling import has_reels
 from tethercontrol.truth.result import BeadResult
 from tethercontrol.truth.sensing import bead_outputs
 from tethercontrol.truth.simulate import _output_times, _result, prepared_run
@@ -178,7 +179,7 @@ def simulate_beads_controlled(
     model = model_of(system)
     reeled = (
         ReeledPlant(model, duration, beads, initial, damped, {"method": method, "rtol": rtol, "atol": atol, "load": load})
-        if any(tether.length_control != "fixed" for tether in model.system.tethers)
+        if has_reels(model.system)
         else None
     )
     prepared = prepared_run(model, duration, beads, initial, damped, t_eval) if reeled is None else None
