@@ -13,7 +13,7 @@ import tethercontrol as tc
 from tethercontrol import controllers
 from tethercontrol.errors import InputError
 from tethercontrol.sim.actuation import actuator_parameters, lag_rate
-from tethercontrol.truth.actuator_law import ThrustLags
+from tethercontrol.truth.actuator_law import ActuatorLaws
 
 ORBIT = tc.Orbit(radius=7000e3)
 PERIOD = 2.0 * math.pi / ORBIT.mean_motion
@@ -37,7 +37,7 @@ def test_the_closed_form_lag_solves_the_actuators_ode(rate_limit):
     at rate limits of 0.05 and 1 N/s, which ramp in 10 and 3 of the intervals)."""
     actuator = tc.Actuator("thrust_2_y", 0.3, rate_limit=rate_limit)
     names = ("thrust_2_x", "thrust_2_y")
-    lags = ThrustLags((actuator,), names, np.array([0.0, 0.5]))
+    lags = ActuatorLaws((actuator,), names, np.array([0.0, 0.5]))
     parameters = actuator_parameters((actuator,))
     rng = np.random.default_rng(1)
     w = 0.5

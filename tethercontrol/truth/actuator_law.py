@@ -1,4 +1,4 @@
-"""Thruster actuators on the bead model: the design simulator's lag and rate limit
+"""Actuators on the bead model (thrusters and reels): the design simulator's lag and rate limit
 (``sim.actuation``), w' = clip(omega (u_c - w), -R, R), solved in closed form over every interval in
 which the command u_c it receives is held, so that the force is an exact function of time inside the
 bead model's right-hand side (its integrators, Verlet included, need no extra states).
@@ -6,7 +6,7 @@ bead model's right-hand side (its integrators, Verlet included, need no extra st
 From w_0 at t_0, with e_0 = u_c - w_0: where omega |e_0| > R the force first ramps at the limit,
 w = w_0 + sign(e_0) R tau, until tau_r = (|e_0| - R / omega) / R, when the lag's own rate has fallen
 to R; from then on (from tau = 0 where omega |e_0| <= R) w = u_c - e exp(-omega (tau - tau_r)), with
-e = sign(e_0) R / omega after a ramp (else e_0). tau = t - t_0. Each thrust input's law is seven
+e = sign(e_0) R / omega after a ramp (else e_0). tau = t - t_0. Each input's law is seven
 numbers [t_0, tau_r, w_0, ramp rate, u_c, e, omega]; an input without an actuator has tau_r = e =
 omega = 0 and so w = u_c, the held input.
 
@@ -37,9 +37,9 @@ def law_expression(t: ca.SX, law: ca.SX) -> ca.SX:
     return ca.if_else(tau < ramp_end, w0 + ramp * tau, settling)
 
 
-class ThrustLags:
-    """The force each thrust input's actuator gives (``forces``), advanced interval by interval
-    under held commands (module docstring)."""
+class ActuatorLaws:
+    """The force each input's actuator gives (``forces``), advanced interval by interval under held
+    commands (module docstring)."""
 
     def __init__(self, actuators: tuple[Actuator, ...], input_names: tuple[str, ...], initial: np.ndarray):
         for k, actuator in enumerate(actuators):

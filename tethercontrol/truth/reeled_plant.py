@@ -88,7 +88,7 @@ class ReeledPlant:
 
     def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set, lags=None) -> tuple[np.ndarray, str]:
         """:func:`advance` through ``grid`` under the inputs u (the design model's order) or, with
-        ``lags`` (``actuator_law.ThrustLags`` over the model's inputs), the forces their actuators
+        ``lags`` (``actuator_law.ActuatorLaws`` over the model's inputs), the forces their actuators
         give from u."""
         model, reeled = self.model, self.reeled
         if lags is None:

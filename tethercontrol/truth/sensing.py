@@ -82,7 +82,10 @@ def bead_outputs(
         position, velocity = centre_of_mass(now["masses"], r, v)
         frame, _ = orbital_frame(position, velocity)
         placed = (r[bodies] - position) @ frame  # bodies x 3, orbital components
-        segments = now.get("tensions", np.array(tension(x, parameters)).ravel() if tension is not None else None)
+        if "tensions" in now:  # the reeled chain's own
+            segments = now["tensions"]
+        else:
+            segments = np.array(tension(x, parameters)).ravel() if tension is not None else None
         y = np.empty(len(plan))
         for k, (kind, index, rest) in enumerate(plan):
             if kind == "tension":

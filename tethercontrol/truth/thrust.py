@@ -43,7 +43,7 @@ from tethercontrol.sim.recording import latest_at, reading_signals
 from tethercontrol.sim.result import SimulationError
 from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.truth.actuator_law import LAW_PARAMETERS, ThrustLags, law_expression
+from tethercontrol.truth.actuator_law import LAW_PARAMETERS, ActuatorLaws, law_expression
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
@@ -190,7 +190,7 @@ def simulate_beads_controlled(
     nominal = held.copy()  # what an input no controller sets is held at
     actuators = checked_actuators(actuators, model.input_names, "model")
     rows = _controlled(model, controller, actuators, reeled is not None)
-    lags = ThrustLags(actuators, model.input_names, held) if actuators else None
+    lags = ActuatorLaws(actuators, model.input_names, held) if actuators else None
     damping = prepared.damping if reeled is None else 0.0
     if reeled is None:
         base = chain.parameters(damping, perturbed=bool(chain.air_points))
