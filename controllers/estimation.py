@@ -25,7 +25,6 @@ The filter, the noise model, the measurement and the measured checks: docs/senso
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
@@ -40,7 +39,8 @@ from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model,
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import DEFAULT_SCALES, LQRDesign, lqr, sample_time_within_orbit
 from tethercontrol.errors import InputError
-from tethercontrol.sim.contract import MeasuredController, samples_in
+from tethercontrol.sim.contract import MeasuredController
+from tethercontrol.sim.reading_pattern import ReadingPattern
 from tethercontrol.system.actuator_declarations import Actuator
 
 
@@ -91,35 +91,19 @@ def filter_sensors(sensors: object, sample_time: float | None = None) -> tuple[S
     return sensors
 
 
-def sampled_sensors(
-    sensors: object, sample_time: float, *, fractional: bool = False
-) -> tuple[tuple[Sensor, ...], tuple[int, ...], tuple[int, ...], tuple[float, ...]]:
+def sampled_sensors(sensors: object, sample_time: float) -> tuple[tuple[Sensor, ...], ReadingPattern]:
     """The sensors of a sampled filter (``with_estimator``, ``with_ekf``), checked (errors name the
-    entry): noise > 0, a ``sample_period`` that is unset or a whole multiple m >= 1 of the
-    controller's ``sample_time`` T [s], a ``latency`` that is a whole multiple d >= 0 of it, or, where
-    ``fractional``, any latency L >= 0.
+    entry): noise > 0, a ``sample_period`` that is unset or a ratio p / q of the controller's
+    ``sample_time`` T [s], any latency L >= 0.
 
     Returns
     -------
-    (sensors, periods, delays, offsets)
-        The sensors, and each one's m and d in samples and offset delta [s]: it delivers a fresh
-        reading at the samples k = 0, m, 2m, ..., taken at t_k-d + delta (``sim.measurement.Readings``);
-        d = ceil(L / T) and delta = d T - L in [0, T) (0 for a whole latency).
+    (sensors, pattern)
+        The sensors, and which samples get a fresh reading of each and how old it is
+        (``sim.reading_pattern.ReadingPattern``, the simulator's rule).
     """
     sensors = _noisy_sensors(sensors)
-    periods, delays, offsets = [], [], []
-    for k, sensor in enumerate(sensors):
-        period = sample_time if sensor.sample_period is None else sensor.sample_period
-        periods.append(samples_in(period, sample_time, f"sensors[{k}].sample_period", minimum=1))
-        try:
-            delays.append(samples_in(sensor.latency, sample_time, f"sensors[{k}].latency"))
-            offsets.append(0.0)
-        except InputError:
-            if not fractional:
-                raise
-            delays.append(math.ceil(sensor.latency / sample_time))
-            offsets.append(delays[-1] * sample_time - sensor.latency)
-    return sensors, tuple(periods), tuple(delays), tuple(offsets)
+    return sensors, ReadingPattern.of(sensors, sample_time)
 
 
 def _noisy_sensors(sensors: object) -> tuple[Sensor, ...]:

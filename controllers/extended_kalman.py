@@ -17,14 +17,14 @@ The result is a ``MeasuredController``. Every T seconds (the wrapped controller'
    (``analysis.flowmap.FlowMap``), P- = Phi P Phi^T + Q_d with Phi = dx(t + T)/dx(t), the flow's exact
    sensitivity integrated beside it.
 
-Sensor rates and latencies, as in ``with_estimator`` (periods in whole numbers of samples): at sample k the
-correction uses only the sensors whose period m divides k (the others' repeated readings are not
-used), and a sensor d samples late is read through h(x_k-d, u held before then, t - d T) on the
-state augmented with its D past values, z = [x_k; ...; x_k-D]: Phi_z = [[Phi, 0], [I, 0]] shifts the
+Sensor rates and latencies, as in ``with_estimator`` (``sim.reading_pattern``): at sample k the
+correction uses only the sensors with a fresh reading (for a period m T those whose m divides k; the
+others' repeated readings are not used), and a reading d samples old is read through
+h(x_k-d, u held before then, t - d T) on the state augmented with its D past values, z = [x_k; ...; x_k-D]: Phi_z = [[Phi, 0], [I, 0]] shifts the
 past states, H has the sensor's row in the block of its delay, and the correction updates the past
-states too (a fixed-lag smoother). A latency d T - delta between samples reads the flow from
+states too (a fixed-lag smoother). An age d T - delta between samples reads the flow from
 x_k-d over delta under the input held from sample k - d (its sensitivity times dh/dx in block d):
-one more flow integration per such latency and sample. Chosen over re-running the correction and re-prediction from the
+one more flow integration per such age and sample. Chosen over re-running the correction and re-prediction from the
 delayed time ("measurement reprocessing"): one flow integration per sample instead of D + 1, and in
 the linear case the same filter as ``with_estimator``'s. The augmented start is the pre-run
 convention of the simulator (the plant at rest at its initial state): every past block x^-_0 with
@@ -56,9 +56,11 @@ from tethercontrol.analysis.flowmap import FlowMap
 from tethercontrol.analysis.linear import LinearModel
 from tethercontrol.analysis.sensors import Sensor, nominal_inputs, output_model
 from tethercontrol.controllers.estimation import biased_sensors, coordinate_scales
-from tethercontrol.controllers.output_feedback import augmented, held_process_noise, wrapped_sensors
+from tethercontrol.controllers.output_feedback import held_process_noise, wrapped_sensors
+from tethercontrol.controllers.periodic_kalman import augmented
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
+from tethercontrol.sim.reading_pattern import ReadingPattern
 
 DEFAULT_TOLERANCE = 1e-8  # the flow's, in its scaled variables (tc.simulate's rtol and atol); P's is a tenth
 BIAS_PRIOR = 10.0  # an estimated bias's prior standard deviation, in its sensor's reading deviations
@@ -84,13 +86,10 @@ class EKFDesign:
         [s].
     tolerance : float
         The flow's integration tolerance (scaled variables; sensitivities a tenth of it).
-    periods, delays : tuple of int
-        Each sensor's period and latency in samples (1 and 0 without rates or latencies).
+    pattern : ReadingPattern
+        Which samples get a fresh reading of each sensor and how old it is (``sim.reading_pattern``).
     biased : tuple of int
         The sensors (indices) whose biases the filter estimates (module docstring).
-    offsets : tuple of float
-        Each sensor's reading time after the sample of its delay [s] (a latency d T - delta; 0 for a
-        whole number of samples).
     """
 
     lin: LinearModel
@@ -101,10 +100,8 @@ class EKFDesign:
     initial_covariance: np.ndarray
     sample_time: float
     tolerance: float
-    periods: tuple[int, ...] = ()
-    delays: tuple[int, ...] = ()
+    pattern: ReadingPattern
     biased: tuple[int, ...] = ()
-    offsets: tuple[float, ...] = ()
 
 
 def default_covariance(lin: LinearModel) -> np.ndarray:
@@ -164,7 +161,7 @@ def with_ekf(
         inputs (held on the inputs the controller does not set) and damping coefficient.
     sensors
         ``tc.Sensor`` objects with noise > 0, each with a period (unset: the controller's sample time)
-        that is a whole multiple of the controller's sample time, and any latency >= 0.
+        that is a ratio p / q of the controller's sample time, and any latency >= 0.
     noise
         Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
     initial
@@ -180,7 +177,7 @@ def with_ekf(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EKFDesign`,
         ``.controller`` the wrapped controller.
     """
-    sample_time, sensors, measured, periods, delays, offsets = wrapped_sensors(controller, lin, sensors, fractional=True)
+    sample_time, sensors, measured, pattern = wrapped_sensors(controller, lin, sensors)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.variance(sample_time) for s in sensors])
     design = EKFDesign(
@@ -192,10 +189,8 @@ def with_ekf(
         _initial_covariance(lin, covariance),
         sample_time,
         checks.positive_number(tolerance, "tolerance"),
-        periods,
-        delays,
+        pattern,
         biased_sensors(sensors),
-        offsets,
     )
     return ExtendedKalmanController(controller, design)
 
@@ -224,7 +219,7 @@ class ExtendedKalmanController(MeasuredController):
 
     def _restart(self) -> None:
         design = self.design
-        self._past = past = max(design.delays, default=0) + 1  # blocks: x_k, ..., x_k-D, then the biases
+        self._past = past = design.pattern.depth + 1  # blocks: x_k, ..., x_k-D, then the biases
         prior = [(BIAS_PRIOR * self.sensors[i].deviation(self.sample_time)) ** 2 for i in design.biased]
         self.predicted = np.concatenate([np.tile(design.initial_state, past), np.zeros(len(prior))])
         blocks = np.kron(np.ones((past, past)), design.initial_covariance)
@@ -242,12 +237,11 @@ class ExtendedKalmanController(MeasuredController):
         if t == 0.0:
             self._restart()
         design, c = self.design, self.design.lin.damping_coefficient
-        n, k = design.initial_state.size, round(t / self.sample_time)
-        fresh = np.array([k % m == 0 for m in design.periods])
+        n = design.initial_state.size
+        fresh, delays, offsets = design.pattern.phase(round(t / self.sample_time))
         h, big_h = np.zeros(len(self.sensors)), np.zeros((len(self.sensors), self.predicted.size))
-        offsets = design.offsets or (0.0,) * len(self.sensors)
-        for d, delta in sorted(set(zip(design.delays, offsets, strict=True))):  # each read x_k-d, as it was then
-            rows = np.array([(delay, o) == (d, delta) for delay, o in zip(design.delays, offsets, strict=True)])
+        for d, delta in sorted(set(zip(delays[fresh], offsets[fresh], strict=True))):  # each read x_k-d, as it was then
+            rows = fresh & (delays == d) & (offsets == delta)
             block = slice(d * n, (d + 1) * n)
             read, through, phi = self._read_between(t, d, delta, self.predicted[block])
             value, jacobian, _ = self._h(read, through, max(0.0, t - d * self.sample_time + delta), c)

@@ -10,25 +10,28 @@ K_f = P C^T (C P C^T + R)^-1, P the a-priori covariance of the discrete Riccati 
 zero-order-hold Eq. (31) model), lets the wrapped controller compute its inputs from the estimate,
 and predicts the next sample's state with them.
 
-Sensor rates (each a whole number of samples) and latencies (``estimation.sampled_sensors``): a sensor
-of period m T gives a fresh reading at the samples k = 0, m, 2m, ... only (the simulator repeats it in
-between), so the filter corrects at sample k with the sensors whose m divides k; the gain is then
-periodic over the hyper-period M = lcm(m_i) samples: K_f[k mod M] from the periodic a-priori
+Sensor rates and latencies (``estimation.sampled_sensors``, ``sim.reading_pattern``): a sensor of
+period m T gives a fresh reading at the samples k = 0, m, 2m, ... only (the simulator repeats it in
+between), so the filter corrects at sample k with the sensors whose m divides k; a period p T / q
+gives one where (k q) mod p < q, r T / q older than its latency (r that remainder). The gain is then
+periodic over the hyper-period M = lcm(p_i) samples: K_f[k mod M] from the periodic a-priori
 covariance P[j], whose phase-0 value solves the discrete Riccati equation of the system lifted over
 one hyper-period (correlated process and measurement noise, scipy's ``s=``) and whose other phases
-follow by the recursion (:func:`periodic_filter`). A latency of d samples is modelled by augmenting the
+follow by the recursion (:func:`periodic_filter`). An age of d samples is modelled by augmenting the
 state with the d past states, z_k = [x_k; x_k-1; ...; x_k-D] (D the largest delay), so the reading
 h(x_k-d) is a row of the augmented C: the filter is then exactly the Kalman filter of the delayed
-measurement (a fixed-lag smoother of the past states), at no more cost than a larger state. A latency
-L that is not a whole number of samples, d T - delta with d = ceil(L / T), reads x(t_k-d + delta) =
+measurement (a fixed-lag smoother of the past states), at no more cost than a larger state. An age
+a that is not a whole number of samples, d T - delta with d = ceil(a / T), reads x(t_k-d + delta) =
 Phi(delta) x_k-d + Gamma(delta) u_k-d under the input held from sample k - d: the row C Phi(delta)
 in block d and a feedthrough C Gamma(delta) + D of that input (:func:`read_between`); the process
-noise over those delta seconds is left out of the reading (it is in the next state's). Without rates or latencies (every period T or unset, no latency) M = 1, D = 0 and the filter is the
+noise over those delta seconds is left out of the reading (it is in the next state's); with a period of
+p T / q the rows (and the feedthrough) change with the phase. Without rates or latencies (every
+period T, unset or a whole fraction T / q, no latency) M = 1, D = 0 and the filter is the
 steady-state one, computed as before.
 Noise: R = diag(sigma_i^2), each reading's variance; the process noise is the LQG's acceleration
 disturbance on every coordinate (``estimation.default_process_noise``, overridden by ``noise``),
 integrated over the hold (Van Loan). Refused (InputError): a controller that is not sampled, a
-sensor without noise or whose period is not a whole number of sample times, and sensors
+sensor without noise or whose period is not a ratio p / q of the sample time, and sensors
 that do not see a mode that is not asymptotically stable (naming ``sensors`` and the modes).
 
 Biases: a sensor with a ``bias_walk`` s_b [unit/sqrt(s)] has its bias b estimated as a state of the
@@ -43,7 +46,6 @@ deviation, plus a quantization step's q^2 / 12).
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
@@ -61,8 +63,10 @@ from tethercontrol.controllers.estimation import (
     with_bias_states,
     zero_order_hold,
 )
+from tethercontrol.controllers.periodic_kalman import PeriodicFilter, periodic_filter
 from tethercontrol.errors import InputError
 from tethercontrol.sim.contract import MeasuredController, SampledController
+from tethercontrol.sim.reading_pattern import ReadingPattern
 
 
 @dataclass
@@ -88,17 +92,15 @@ class EstimatorDesign:
         [s].
     y0 : numpy.ndarray
         The readings at the operating point (noise- and bias-free) [SI].
-    periods, delays : tuple of int
-        Each sensor's period and latency in samples (1 and 0 without rates or latencies).
+    pattern : ReadingPattern
+        Which samples get a fresh reading of each sensor and how old it is (``sim.reading_pattern``:
+        its ``periods`` [samples], the latencies' ``delays`` [samples] and ``offsets`` [s], ``depth``).
     filter : PeriodicFilter or None
         The (augmented, periodic) filter: its matrices, P[j] and K_f[j] for every phase j of the
         hyper-period (None: the one-phase filter of P and K_f, every sensor every sample, none late,
         no bias estimated; the controller fills it in).
     biased : tuple of int
         The sensors (indices into ``sensors``) whose biases the filter estimates (module docstring).
-    offsets : tuple of float
-        Each sensor's reading time after the sample of its delay [s]: a latency L = d T - delta
-        (``estimation.sampled_sensors``); 0 for a whole number of samples.
     """
 
     lin: LinearModel
@@ -111,11 +113,9 @@ class EstimatorDesign:
     K_f: np.ndarray
     sample_time: float
     y0: np.ndarray
-    periods: tuple[int, ...] = ()
-    delays: tuple[int, ...] = ()
+    pattern: ReadingPattern
     filter: PeriodicFilter | None = field(default=None, repr=False)
     biased: tuple[int, ...] = ()
-    offsets: tuple[float, ...] = ()
 
     def error_matrix(self) -> np.ndarray:
         """The estimation error from one prediction to the next, e-_k+1 = A_d (I - K_f C) e-_k (stable:
@@ -129,14 +129,13 @@ class EstimatorDesign:
         """The rows of P and K_f: the state names, then each estimated bias's ``"bias_<sensor>"``,
         then, with latencies, each past block's as ``"<state>[k-d]"``."""
         names = list(self.lin.state_names) + [f"bias_{self.sensors[i].name}" for i in self.biased]
-        extra = max(self.delays, default=0)
-        return names + [f"{name}[k-{d}]" for d in range(1, extra + 1) for name in names]
+        return names + [f"{name}[k-{d}]" for d in range(1, self.pattern.depth + 1) for name in names]
 
     def to_dict(self) -> dict:
         """JSON-ready: ``system``, ``state_names`` (the filter's, :meth:`filter_state_names`),
         ``input_names``, ``sensor_names``, ``sample_time`` [s], ``gain`` (K_f rows by state, the
-        phase-0 gain), the sensors' ``periods`` and ``delays`` [samples] and the filter's spectral
-        radius (per hyper-period)."""
+        phase-0 gain), the sensors' ``periods`` and latencies' ``delays`` [samples] and the filter's
+        spectral radius (per hyper-period)."""
         return {
             "system": self.lin.model.system.name,
             "state_names": self.filter_state_names(),
@@ -144,8 +143,8 @@ class EstimatorDesign:
             "sensor_names": [s.name for s in self.sensors],
             "sample_time": self.sample_time,
             "gain": self.K_f.tolist(),
-            "periods": list(self.periods),
-            "delays": list(self.delays),
+            "periods": list(self.pattern.periods),
+            "delays": list(self.pattern.delays),
             "spectral_radius": float(np.abs(np.linalg.eigvals(self.error_matrix())).max()),
         }
 
@@ -179,138 +178,12 @@ def held_process_noise(measured: LinearModel, noise: Mapping[str, float] | None,
     return 0.5 * (q_d + q_d.T)
 
 
-@dataclass
-class PeriodicFilter:
-    """The discrete Kalman filter of sensors with their own periods and latencies (module docstring),
-    on the state augmented with its D past values, z_k = [x_k; x_k-1; ...; x_k-D].
-
-    Attributes
-    ----------
-    A, B, Q, C : numpy.ndarray
-        The augmented model: z_k+1 = A z_k + B u_k + [w_k; 0], Q = blkdiag(Q_d, 0) [SI^2], and
-        C (sensors x augmented states), each sensor's row of the model's C in the block of its delay.
-    R : numpy.ndarray
-        Each reading's variance [unit^2].
-    fresh : numpy.ndarray
-        M x sensors, bool: which sensors give a fresh reading at the phase j = k mod M.
-    P : numpy.ndarray
-        M x N x N: the periodic a-priori covariance at each phase [SI^2].
-    K : numpy.ndarray
-        M x N x sensors: the gain at each phase (zero columns for the sensors not fresh there).
-    """
-
-    A: np.ndarray
-    B: np.ndarray
-    Q: np.ndarray
-    C: np.ndarray
-    R: np.ndarray
-    fresh: np.ndarray
-    P: np.ndarray
-    K: np.ndarray
-
-    @property
-    def hyper_period(self) -> int:
-        """M, in samples."""
-        return self.fresh.shape[0]
-
-    def error_matrix(self) -> np.ndarray:
-        """The a-priori error over one hyper-period from phase 0: prod_j A (I - K[j] C)."""
-        size = self.A.shape[0]
-        matrix = np.eye(size)
-        for j in range(self.hyper_period):
-            matrix = self.A @ (np.eye(size) - self.K[j] @ self.C) @ matrix
-        return matrix
-
-
-def augmented(a: np.ndarray, extra: int) -> np.ndarray:
-    """[[a, 0], [I, 0]] shifting ``extra`` past copies of the state down (the latency augmentation)."""
-    n = a.shape[0]
-    big = np.zeros((n * (extra + 1), n * (extra + 1)))
-    big[:n, :n] = a
-    big[n:, :-n] = np.eye(n * extra)
-    return big
-
-
-def delayed_rows(c: np.ndarray, delays: Sequence[int]) -> np.ndarray:
-    """Each row of ``c`` (sensors x states) placed in the block of its sensor's delay."""
-    n, extra = c.shape[1], max(delays)
-    big = np.zeros((c.shape[0], n * (extra + 1)))
-    for i, d in enumerate(delays):
-        big[i, d * n : (d + 1) * n] = c[i]
-    return big
-
-
-def correction_gain(p: np.ndarray, c: np.ndarray, r: np.ndarray, fresh: np.ndarray) -> np.ndarray:
-    """P C_F^T (C_F P C_F^T + R_F)^-1 for the fresh rows F, with zero columns for the others."""
-    gain = np.zeros((p.shape[0], c.shape[0]))
-    if fresh.any():
-        c_f = c[fresh]
-        gain[:, fresh] = np.linalg.solve(c_f @ p @ c_f.T + r[np.ix_(fresh, fresh)], c_f @ p).T
-    return gain
-
-
-def periodic_filter(
-    a_d: np.ndarray, b_d: np.ndarray, q_d: np.ndarray, c: np.ndarray, r: np.ndarray, periods: Sequence[int], delays: Sequence[int]
-) -> PeriodicFilter:
-    """The periodic steady-state Kalman filter (module docstring) of the zero-order-hold model
-    (``a_d``, ``b_d``, ``q_d``) read through ``c`` with variances ``r``, sensor i fresh every
-    ``periods[i]`` samples and ``delays[i]`` samples late.
-
-    P[0] solves the Riccati equation of the model lifted over the hyper-period M: from the phase-0
-    state z_0, z_M = A^M z_0 + Lambda W and the hyper-period's fresh readings Y = O z_0 + Gamma W + V
-    (W the M process-noise draws), a Kalman predictor with process noise Lambda W, measurement noise
-    Gamma W + V and their correlation Lambda Sigma_W Gamma^T. P[j+1] = A (P[j] - K[j] C_F P[j]) A^T + Q
-    over the phases (P[M] = P[0] to round-off). Without rates or latencies (M = 1, D = 0) P solves
-    the plain discrete Riccati equation (scipy), as before.
-    """
-    extra, hyper = max(delays), math.lcm(*periods)
-    big_a, big_c = augmented(a_d, extra), delayed_rows(c, delays)
-    n, size = a_d.shape[0], big_a.shape[0]
-    big_b = np.vstack([b_d, np.zeros((size - n, b_d.shape[1]))])
-    big_q = np.zeros((size, size))
-    big_q[:n, :n] = q_d
-    fresh = np.array([[j % m == 0 for m in periods] for j in range(hyper)])
-    if hyper == 1:
-        p0 = scipy.linalg.solve_discrete_are(big_a.T, big_c.T, big_q, r)
-    else:
-        # The lifted system: rows of O and Gamma phase by phase; state after j draws = A^j z_0 + sum A^(j-1-l) w_l.
-        powers = [np.eye(size)]
-        for _ in range(hyper):
-            powers.append(big_a @ powers[-1])
-
-        def noise_map(j: int) -> np.ndarray:  # z_j's dependence on W = [w_0; ...; w_M-1]
-            return np.hstack([powers[j - 1 - i] if i < j else np.zeros((size, size)) for i in range(hyper)])
-
-        rows, gammas, variances = [], [], []
-        for j in range(hyper):
-            c_f = big_c[fresh[j]]
-            rows.append(c_f @ powers[j])
-            gammas.append(c_f @ noise_map(j))
-            variances.append(np.diag(r)[fresh[j]])
-        big_o, gamma, lam = np.vstack(rows), np.vstack(gammas), noise_map(hyper)
-        sigma_w = np.kron(np.eye(hyper), big_q)
-        q_bar = lam @ sigma_w @ lam.T
-        r_bar = gamma @ sigma_w @ gamma.T + np.diag(np.concatenate(variances))
-        s_bar = lam @ sigma_w @ gamma.T
-        p0 = scipy.linalg.solve_discrete_are(powers[hyper].T, big_o.T, 0.5 * (q_bar + q_bar.T), 0.5 * (r_bar + r_bar.T), s=s_bar)
-    covariances, gains = [0.5 * (p0 + p0.T)], []
-    for j in range(hyper):
-        p = covariances[-1]
-        gain = correction_gain(p, big_c, r, fresh[j])
-        gains.append(gain)
-        if j + 1 < hyper:
-            nxt = big_a @ (p - gain @ big_c @ p) @ big_a.T + big_q
-            covariances.append(0.5 * (nxt + nxt.T))
-    return PeriodicFilter(big_a, big_b, big_q, big_c, r, fresh, np.array(covariances), np.array(gains))
-
-
 def wrapped_sensors(
-    controller: SampledController, lin: LinearModel, sensors: Sequence[Sensor], *, fractional: bool = False
-) -> tuple[float, tuple[Sensor, ...], LinearModel, tuple[int, ...], tuple[int, ...], tuple[float, ...]]:
+    controller: SampledController, lin: LinearModel, sensors: Sequence[Sensor]
+) -> tuple[float, tuple[Sensor, ...], LinearModel, ReadingPattern]:
     """The checks of a filter in front of ``controller`` (module docstring; InputError naming the
     argument): (its sample time [s], the sensors, ``lin`` on the controller's inputs with the
-    sensors as outputs, each sensor's period and latency in samples, and the latency's offset [s]
-    where ``fractional``: ``estimation.sampled_sensors``)."""
+    sensors as outputs, and their reading pattern: ``estimation.sampled_sensors``)."""
     checks.instance(lin, "lin", LinearModel, "a LinearModel (tc.linearize)")
     checks.instance(controller, "controller", SampledController, "a SampledController (e.g. lqr(..., sample_time=T) or mpc(...))")
     if isinstance(controller, MeasuredController):
@@ -320,13 +193,13 @@ def wrapped_sensors(
             "controller", "reads its actuators' states, which this filter does not estimate: design it without actuators="
         )
     sample_time = checks.positive_number(controller.sample_time, "controller.sample_time")
-    sensors, periods, delays, offsets = sampled_sensors(sensors, sample_time, fractional=fractional)
+    sensors, pattern = sampled_sensors(sensors, sample_time)
     inputs = checks.names(controller.input_names, "controller.input_names", lin.input_names, what="input")
     measured = with_sensors(lin.select_inputs(list(inputs)), sensors)
     blind = blind_modes(measured)
     if blind:
         raise InputError("sensors", f"{[s.name for s in sensors]} do not see modes that are not asymptotically stable: {blind}")
-    return sample_time, sensors, measured, periods, delays, offsets
+    return sample_time, sensors, measured, pattern
 
 
 def with_estimator(
@@ -346,7 +219,7 @@ def with_estimator(
         The linear model (``tc.linearize``); the filter estimates the deviation from its operating point.
     sensors
         ``tc.Sensor`` objects with noise > 0, each with a period (unset: the controller's sample time)
-        that is a whole multiple of the controller's sample time, and any latency >= 0.
+        that is a ratio p / q of the controller's sample time, and any latency >= 0.
     noise
         Process-noise intensity by coordinate name [unit^2/s^3] (``estimation.default_process_noise``).
 
@@ -356,23 +229,27 @@ def with_estimator(
         A ``MeasuredController`` for ``tc.simulate``; ``.design`` is the :class:`EstimatorDesign`,
         ``.controller`` the wrapped controller.
     """
-    sample_time, sensors, measured, periods, delays, offsets = wrapped_sensors(controller, lin, sensors, fractional=True)
+    sample_time, sensors, measured, pattern = wrapped_sensors(controller, lin, sensors)
     a_d, b_d = zero_order_hold(measured.A, measured.B, sample_time)
     q_d = held_process_noise(measured, noise, sample_time)
     r_d = np.diag([s.variance(sample_time) for s in sensors])
     biased = biased_sensors(sensors)
-    if max(periods) == 1 and max(delays) == 0 and not biased:  # the steady-state filter, exactly as before
+    if pattern.hyper_period == 1 and pattern.depth == 0 and not biased:  # the steady-state filter, exactly as before
         p = scipy.linalg.solve_discrete_are(a_d.T, measured.C.T, q_d, r_d)
         gain = p @ measured.C.T @ np.linalg.inv(measured.C @ p @ measured.C.T + r_d)
         periodic = None  # EstimatedController makes the one-phase filter of it
     else:
-        a_f, b_f, q_f, c_f = with_biases(a_d, b_d, q_d, read_between(measured, offsets)[0], sensors, biased, sample_time)
-        periodic = periodic_filter(a_f, b_f, q_f, c_f, r_d, periods, delays)
+        phases = [pattern.phase(j) for j in range(pattern.hyper_period)]
+        fresh, delays = np.array([f for f, _, _ in phases]), np.array([d for _, d, _ in phases])
+        models = [
+            with_biases(a_d, b_d, q_d, read_between(measured, offsets)[0], sensors, biased, sample_time)
+            for _, _, offsets in phases
+        ]
+        a_f, b_f, q_f, _ = models[0]
+        periodic = periodic_filter(a_f, b_f, q_f, np.array([c_f for *_, c_f in models]), r_d, fresh, delays)
         p, gain = periodic.P[0], periodic.K[0]
     y0 = np.array(output_model(lin.model, sensors)(lin.state, nominal_inputs(lin), lin.t0, lin.damping_coefficient)[0]).ravel()
-    design = EstimatorDesign(
-        measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0, periods, delays, periodic, biased, offsets
-    )
+    design = EstimatorDesign(measured, sensors, a_d, b_d, q_d, r_d, p, gain, sample_time, y0, pattern, periodic, biased)
     return EstimatedController(controller, design)
 
 
@@ -408,13 +285,11 @@ class EstimatedController(MeasuredController):
             count = len(design.sensors)
             design = dataclasses.replace(
                 design,
-                periods=(1,) * count,
-                delays=(0,) * count,
                 filter=PeriodicFilter(
                     design.A_d,
                     design.B_d,
                     design.Q_d,
-                    design.lin.C,
+                    design.lin.C[None],
                     design.R_d,
                     np.ones((1, count), bool),
                     design.P[None],
@@ -426,9 +301,10 @@ class EstimatedController(MeasuredController):
         self.sample_time = design.sample_time
         self.sensors = design.sensors
         self.state_names = design.lin.state_names
-        offsets = design.offsets or (0.0,) * len(design.sensors)
-        self._feedthrough = read_between(design.lin, offsets)[1]
-        self._input_rows = [d - 1 if delta > 0.0 else d for d, delta in zip(design.delays, offsets, strict=True)]
+        # per phase, each reading's feedthrough and the row of the inputs held when it was taken
+        phases = [design.pattern.phase(j) for j in range(design.filter.hyper_period)]
+        self._feedthrough = np.array([read_between(design.lin, offsets)[1] for _, _, offsets in phases])
+        self._input_rows = np.array([np.where(offsets > 0.0, delays - 1, delays) for _, delays, offsets in phases])
         self._restart()
 
     def _restart(self) -> None:
@@ -437,7 +313,7 @@ class EstimatedController(MeasuredController):
         self.estimate = np.zeros(self.design.A_d.shape[0])
         self.bias = np.zeros(len(self.design.biased))  # of the sensors design.biased [unit]
         # du held before each of the last D + 1 samples: row j before sample k - j (zero before the run)
-        self._inputs = np.zeros((max(self.design.delays, default=0) + 1, len(self.input_names)))
+        self._inputs = np.zeros((self.design.pattern.depth + 1, len(self.input_names)))
 
     def take_events(self) -> list[tuple[float, str]]:
         return self.controller.take_events()
@@ -449,8 +325,8 @@ class EstimatedController(MeasuredController):
         phase = round(t / self.sample_time) % periodic.hyper_period
         # each reading under the inputs held when it was taken: before sample k - d (row d), or, taken
         # delta after it, from it on (row d - 1)
-        through = np.einsum("ij,ij->i", self._feedthrough, self._inputs[self._input_rows])
-        innovation = np.asarray(y, float) - design.y0 - through - periodic.C @ self._predicted
+        through = np.einsum("ij,ij->i", self._feedthrough[phase], self._inputs[self._input_rows[phase]])
+        innovation = np.asarray(y, float) - design.y0 - through - periodic.C[phase] @ self._predicted
         corrected = self._predicted + periodic.K[phase] @ innovation
         n = design.A_d.shape[0]
         self.estimate, self.bias = corrected[:n], corrected[n : n + len(design.biased)]

@@ -163,7 +163,7 @@ def test_bad_input_is_named(filters):
         ("controller", lambda: build(continuous)),
         ("controller", lambda: build(linear)),
         ("sensors[0].noise", lambda: build(sensors=_sensors(noise=0.0))),
-        ("sensors[0].sample_period", lambda: build(sensors=_sensors(period=2.5 * PERIOD))),
+        ("sensors[0].sample_period", lambda: build(sensors=_sensors(period=np.pi * PERIOD))),
         ("sensors", lambda: build(sensors=_sensors()[1:2])),
         ("noise['theta_9']", lambda: build(noise={"theta_9": 1.0})),
         ("initial", lambda: build(initial=[0.1])),

@@ -46,16 +46,22 @@ def test_a_reading_between_samples_is_the_held_flow_from_the_sample_before(regul
     np.testing.assert_array_equal(c[1], measured.C[1])  # delta = 0: the plain row
 
 
-def _noiseless_errors(controller, measured, samples: int) -> np.ndarray:
-    """|x^ - x| of theta, phi, length at every sample of the exact zero-order-hold linear loop, the
-    readings noise-free and taken LATENCIES before each sample (at t = 0 where that is earlier)."""
-    a_d, b_d = zero_order_hold(measured.A, measured.B, PERIOD)
+def _latency_instant(k: int, i: int) -> float:
+    """The time [s] sensor i's reading for sample k was taken: LATENCIES[i] before it."""
+    return k * PERIOD - LATENCIES[i]
+
+
+def _noiseless_errors(controller, measured, samples: int, taken=_latency_instant, period=PERIOD) -> np.ndarray:
+    """|x^ - x| of theta, phi, length at every sample of the exact zero-order-hold linear loop (sample
+    time ``period`` [s]), sensor i's reading for sample k noise-free and taken at ``taken(k, i)``
+    [s] (at t = 0 where that is earlier)."""
+    a_d, b_d = zero_order_hold(measured.A, measured.B, period)
     x = np.array([5e-3, 5e-3, 0.0, 0.0, 0.0, 0.0])
     states, inputs, errors = [], [], []
     for k in range(samples):
-        y = np.empty(len(LATENCIES))
-        for i, lag in enumerate(LATENCIES):
-            j, delta = divmod(max(0.0, k * PERIOD - lag), PERIOD)
+        y = np.empty(measured.C.shape[0])
+        for i in range(y.size):
+            j, delta = divmod(max(0.0, taken(k, i)), period)
             j = int(j)
             if j == k:  # read at the sample: the state now, the input held before it
                 y[i] = measured.C[i] @ x + measured.D[i] @ (inputs[-1] if inputs else np.zeros(3))
@@ -63,7 +69,7 @@ def _noiseless_errors(controller, measured, samples: int) -> np.ndarray:
                 phi, gamma = zero_order_hold(measured.A, measured.B, delta) if delta > 0 else (np.eye(6), np.zeros((6, 3)))
                 held = inputs[j] if delta > 0 else (inputs[j - 1] if j else np.zeros(3))
                 y[i] = measured.C[i] @ (phi @ states[j] + gamma @ held) + measured.D[i] @ held
-        u = controller.update(k * PERIOD, y + controller.design.y0) - measured.inputs
+        u = controller.update(k * period, y + controller.design.y0) - measured.inputs
         errors.append(np.abs(controller.estimate - x)[:3])
         states.append(x)
         inputs.append(u)
@@ -80,7 +86,7 @@ def test_the_filter_is_exact_on_its_own_model_where_the_rounded_latency_is_not(r
     twice as close."""
     _, lin, feedback = regulator
     aware = tc.controllers.with_estimator(feedback, lin, _late(LATENCIES))
-    assert aware.design.delays == (1, 2, 0) and aware.design.offsets == (30.0, 15.0, 0.0)
+    assert aware.design.pattern.delays == (1, 2, 0) and aware.design.pattern.offsets == (30.0, 15.0, 0.0)
     rounded = tc.controllers.with_estimator(feedback, lin, _late([round(lag / PERIOD) * PERIOD for lag in LATENCIES]))
     measured = aware.design.lin
     exact, off = (_noiseless_errors(c, measured, 101)[100] for c in (aware, rounded))
@@ -114,7 +120,7 @@ def test_the_ekf_at_the_operating_point_follows_the_linear_filter_between_sample
     sensors = _late(LATENCIES)
     linear = tc.controllers.with_estimator(feedback, lin, sensors).design
     ekf = tc.controllers.with_ekf(feedback, lin, sensors)
-    assert ekf.design.offsets == (30.0, 15.0, 0.0)
+    assert ekf.design.pattern.offsets == (30.0, 15.0, 0.0)
     for k in range(250):
         ekf.update(k * PERIOD, linear.y0)
     gap = np.abs(ekf.gain - linear.K_f).max() / np.abs(linear.K_f).max()

@@ -110,10 +110,10 @@ def test_bad_sensors_are_refused_before_any_work(model, controller, field):
     ("sensor", "field"),
     [
         (tc.Sensor("los_theta_1", latency=DURATION), "controller.sensors[0].latency"),
-        (tc.Sensor("los_theta_1", sample_period=2.5 * PERIOD), "controller.sensors[0].sample_period"),
+        (tc.Sensor("los_theta_1", sample_period=np.pi * PERIOD), "controller.sensors[0].sample_period"),
     ],
 )
-def test_a_latency_past_the_run_or_a_period_of_its_own_is_refused(model, sensor, field):
+def test_a_latency_past_the_run_or_a_period_without_a_ratio_to_the_sample_time_is_refused(model, sensor, field):
     with pytest.raises(tc.InputError) as error:
         _run(model, Recording([sensor]))
     assert error.value.field == field

@@ -73,7 +73,7 @@ def test_bad_input_is_named(wrapped):
         ("controller", lambda: tc.controllers.with_estimator(continuous, lin, _sensors())),
         ("controller", lambda: tc.controllers.with_estimator(controller, lin, _sensors())),
         ("sensors[0].noise", lambda: tc.controllers.with_estimator(state_feedback, lin, _sensors(noise=0.0))),
-        ("sensors[0].sample_period", lambda: tc.controllers.with_estimator(state_feedback, lin, _sensors(period=2.5 * PERIOD))),
+        ("sensors[0].sample_period", lambda: tc.controllers.with_estimator(state_feedback, lin, _sensors(period=np.pi * PERIOD))),
         ("sensors", lambda: tc.controllers.with_estimator(state_feedback, lin, _sensors()[1:2])),
     ]
     for field, build in cases:

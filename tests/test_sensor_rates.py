@@ -99,7 +99,7 @@ def test_without_rates_or_latencies_the_linear_filter_is_unchanged(regulator):
         p = scipy.linalg.solve_discrete_are(d.A_d.T, d.lin.C.T, d.Q_d, d.R_d)
         np.testing.assert_array_equal(d.P, p)
         np.testing.assert_array_equal(d.K_f, p @ d.lin.C.T @ np.linalg.inv(d.lin.C @ p @ d.lin.C.T + d.R_d))
-        assert d.periods == (1, 1, 1) and d.delays == (0, 0, 0)
+        assert d.pattern.periods == (1, 1, 1) and d.pattern.delays == (0, 0, 0)
     controller = tc.controllers.with_estimator(feedback, lin, sensors)
     d = controller.design
     rng = np.random.default_rng(3)
@@ -154,11 +154,11 @@ def test_a_slow_sensor_gives_the_periodic_riccati_solution(regulator, late):
     _, lin, feedback = regulator
     d = tc.controllers.with_estimator(feedback, lin, _rated(late=late)).design
     f = d.filter
-    assert d.periods == (1, 1, 5) and d.delays == late and f.hyper_period == 5
+    assert d.pattern.periods == (1, 1, 5) and d.pattern.delays == late and f.hyper_period == 5
     reference = _recursion(d.A_d, d.lin.C, d.Q_d, d.R_d, f.fresh, late, 4000)
     assert _relative(f.P, reference) < 1e-10, _relative(f.P, reference)
     p = f.P[4]
-    closed = f.A @ (p - f.K[4] @ f.C @ p) @ f.A.T + f.Q
+    closed = f.A @ (p - f.K[4] @ f.C[4] @ p) @ f.A.T + f.Q
     assert _relative(closed, f.P[0]) < 1e-10
     assert np.all(f.K[1:, :, 2] == 0.0) and np.abs(f.K[0, :, 2]).max() > 0.0
     assert np.abs(np.linalg.eigvals(d.error_matrix())).max() < 1.0
@@ -180,7 +180,7 @@ def test_the_linear_filter_errors_have_the_periodic_covariance(regulator):
     sensors = [*_rated(late=(1, 1, 2)), tc.Sensor("tension_1_lower", noise=0.1, latency=PERIOD)]
     controller = tc.controllers.with_estimator(feedback, lin, sensors)
     d = controller.design
-    periods, delays = np.array(d.periods), np.array(d.delays)
+    periods, delays = np.array(d.pattern.periods), np.array(d.pattern.delays)
     n, count = d.A_d.shape[0], 40_000
     rng = np.random.default_rng(1)
     w = rng.multivariate_normal(np.zeros(n), d.Q_d, size=count)
@@ -287,22 +287,21 @@ def test_a_slow_reel_length_in_the_nonlinear_loop(regulator):
 # --- refusals --------------------------------------------------------------------------------
 
 
-def test_a_period_that_is_not_a_whole_number_of_samples_is_refused(regulator):
-    """(Both filters take any latency: tests/test_fractional_latency.py.)"""
+def test_a_period_that_is_no_ratio_of_the_sample_time_is_refused(regulator):
+    """A period pi T or sqrt(2) T has no ratio p / q (q <= 1000) to 1e-9: its readings would fall at
+    a new phase of every sample. (Both filters take any latency: tests/test_fractional_latency.py;
+    periods of p T / q: tests/test_fractional_periods.py.)"""
     model, lin, feedback = regulator
     sensors = _sensors()
-    cases = [
-        ("sensors[2].sample_period", [*sensors[:2], dataclasses.replace(sensors[2], sample_period=2.5 * PERIOD)]),
-        ("sensors[2].sample_period", [*sensors[:2], dataclasses.replace(sensors[2], sample_period=0.5 * PERIOD)]),
-    ]
+    cases = [[*sensors[:2], dataclasses.replace(sensors[2], sample_period=ratio * PERIOD)] for ratio in (np.pi, np.sqrt(2.0))]
     for wrap in (tc.controllers.with_estimator, tc.controllers.with_ekf):
-        for field, given in cases:
+        for given in cases:
             with pytest.raises(tc.InputError) as error:
                 wrap(feedback, lin, given)
-            assert error.value.field == field, (wrap, field)
-            assert "whole multiple of the controller's sample time 5 s" in str(error.value)
+            assert error.value.field == "sensors[2].sample_period", wrap
+            assert "is not a ratio p / q (q <= 1000) of the controller's sample time 5 s" in str(error.value)
     controller = tc.controllers.with_estimator(feedback, lin, sensors)
-    controller.sensors = (dataclasses.replace(sensors[0], sample_period=1.5 * PERIOD), *sensors[1:])
+    controller.sensors = (dataclasses.replace(sensors[0], sample_period=np.pi * PERIOD), *sensors[1:])
     with pytest.raises(tc.InputError) as error:
         tc.simulate(model, 100.0, controller=controller, progress=False)
     assert error.value.field == "controller.sensors[0].sample_period"

@@ -24,6 +24,7 @@ from tethercontrol.analysis.actuator_states import actuator_state_names
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model
 from tethercontrol.renamed import renamed, warn_renamed
+from tethercontrol.sim.reading_pattern import ReadingPattern
 
 
 class NamedInputs:
@@ -102,9 +103,9 @@ class MeasuredController(SampledController):
     the simulator hands ``update(t, y)`` the latest readings y of the sensors, in that order (each
     read ``latency`` s before t as h(x, u) + bias + noise, the noise from the run's seeded generator:
     ``tc.simulate(..., seed=)``), and holds what it returns. ``compute`` is not called. A sensor
-    whose ``sample_period`` is m sample times (a whole multiple) delivers a fresh reading at the
-    samples k = 0, m, 2m, ... (read ``latency`` s before each) and repeats it at the others: which
-    readings are fresh follows from the periods alone (``sim.measurement.Readings``).
+    with a ``sample_period`` P of its own is read at j P - ``latency`` and each sample is given its
+    newest reading (for P = m T a fresh one at the samples k = 0, m, 2m, ..., repeated at the others):
+    which readings are fresh follows from the periods alone (``sim.reading_pattern``).
 
     ``state_estimate()`` may give its estimate of x = [q; qdot] (model order, SI) after the last
     update; the result then records it with the estimation error (``estimate_<state>``,
@@ -169,24 +170,7 @@ def check_controller(model: Model, controller, actuators: tuple = ()) -> None:
         if not sensors or any(not isinstance(s, Sensor) for s in sensors):
             raise InputError("controller.sensors", f"must be a non-empty tuple of tc.Sensor (got {sensors!r:.80})")
         checks.names([s.name for s in sensors], "controller.sensors", sensor_names(model), what="sensor")
-        for k, sensor in enumerate(sensors):
-            # A sensor of its own period delivers at every period-th sample (Readings.at_sample).
-            if sensor.sample_period is not None:
-                samples_in(sensor.sample_period, controller.sample_time, f"controller.sensors[{k}].sample_period", minimum=1)
-
-
-def samples_in(value: float, sample_time: float, field: str, *, minimum: int = 0) -> int:
-    """``value`` [s] (a sensor's period or latency) as a whole number of samples of ``sample_time``
-    [s] (to 1e-9 relative), at least ``minimum``; InputError naming ``field`` otherwise."""
-    ratio = value / sample_time
-    count = round(ratio)
-    if count < minimum or abs(ratio - count) > 1e-9 * max(1.0, ratio):
-        raise InputError(
-            field,
-            f"{value:g} s is not {'a positive' if minimum else 'a'} whole multiple of the controller's sample time "
-            f"{sample_time:g} s (each sensor reading is used at the controller's samples)",
-        )
-    return int(count)
+        ReadingPattern.of(sensors, controller.sample_time, "controller.sensors")  # each period a ratio of the sample time
 
 
 def check_latencies(controller: object, duration: float) -> None:

@@ -11,11 +11,12 @@ taken at the samples and, for sensors with a latency, at every sample time minus
 simulator restarts the integrator there); a sample earlier than a latency after t = 0 gets the
 reading at t = 0 (the plant at rest in its initial state before the run).
 
-A sensor whose ``sample_period`` is m controller samples (a whole multiple: ``sim.contract``) is read
-only for the samples k = 0, m, 2m, ... (at each minus its latency); the samples in between are given
-its last such reading again, unchanged (a sensor's output register, held). Which samples get a fresh
-reading is thus fixed by the periods, the same in every run. The noise is still drawn at every
-reading instant for every sensor, so adding a period does not shift the other sensors' noise.
+A sensor with a ``sample_period`` P of its own is read at j P - L and each sample gets its newest
+reading (``sim.reading_pattern``: for P = m T the samples k = 0, m, 2m, ..., each read L before); the
+samples between its fresh ones are given its last reading again, unchanged (a sensor's output
+register, held). Which samples get a fresh reading is thus fixed by the periods, the same in every
+run. The noise is still drawn at every reading instant for every sensor, so adding a period does not
+shift the other sensors' noise.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ import numpy as np
 
 from tethercontrol.analysis.sensors import output_model
 from tethercontrol.model.plant import Model
+from tethercontrol.sim.reading_pattern import ReadingPattern
 
 
 def _model_output(model: Model, sensors: tuple, damping: float):
@@ -46,8 +48,7 @@ class Readings:
         Rayleigh coefficient ``damping`` [s]); another model's state needs its own (the bead model's,
         ``truth.sensing``)."""
         self.sensors = tuple(sensors)
-        # each sensor's period in controller samples (unset: every sample)
-        self._every = [1 if s.sample_period is None else max(1, round(s.sample_period / sample_time)) for s in self.sensors]
+        self._pattern = ReadingPattern.of(self.sensors, sample_time, "controller.sensors")
         self.sensor_names = tuple(s.name for s in self.sensors)
         self._output = output or _model_output(model, self.sensors, damping)
         self._bias = np.array([s.bias for s in self.sensors])
@@ -61,22 +62,25 @@ class Readings:
         self._rng = np.random.default_rng(seed)
         self._taken: dict[float, np.ndarray] = {}
         self._index: dict[float, int] = {}
-        self._samples = np.zeros(0)
+        self._source = np.zeros((0, len(self.sensors)))  # per sample, the instant each sensor's reading was taken [s]
         self._due: dict[float, np.ndarray] = {}
         self.history: list[tuple[float, np.ndarray]] = []
 
     def instants(self, samples: np.ndarray) -> np.ndarray:
         """The times [s] readings are taken for the sample times ``samples``: each sample and, for each
-        sensor, each of its fresh samples (module docstring) minus its latency, where that is after
-        t = 0 (t = 0 itself is always read)."""
-        self._samples = np.asarray(samples, float)
-        self._index = {float(t): k for k, t in enumerate(self._samples)}
+        sensor, each of its fresh samples (module docstring) minus the reading's age, where that is
+        after t = 0 (t = 0 itself is always read)."""
+        samples = np.asarray(samples, float)
+        self._index = {float(t): k for k, t in enumerate(samples)}
+        self._source = np.zeros((samples.size, len(self.sensors)))
         due: dict[float, np.ndarray] = {}
-        for i, (every, lag) in enumerate(zip(self._every, self._latency, strict=True)):
-            for t in self._samples[::every]:
-                due.setdefault(max(0.0, float(t - lag)), np.zeros(len(self.sensors), bool))[i] = True
+        for k, t in enumerate(samples):
+            fresh, ages = self._pattern.at(k)
+            self._source[k] = np.where(fresh, np.maximum(0.0, t - ages), self._source[k - 1] if k else 0.0)
+            for i in np.flatnonzero(fresh):
+                due.setdefault(float(self._source[k, i]), np.zeros(len(self.sensors), bool))[i] = True
         self._due = due
-        return np.unique(np.concatenate([[0.0], self._samples, [t for t in due if t > 0.0]]))
+        return np.unique(np.concatenate([[0.0], samples, [t for t in due if t > 0.0]]))
 
     def read(self, t: float, x: np.ndarray, u: np.ndarray) -> None:
         """Take the readings at time ``t`` [s] of state ``x`` under the applied inputs ``u`` [N]."""
@@ -94,12 +98,9 @@ class Readings:
         self.history.append((float(t), kept))
 
     def at_sample(self, t: float) -> np.ndarray:
-        """Sensor i's reading for the sample ``t``: the one taken latency_i before its latest fresh
-        sample (module docstring; at t = 0 where that is earlier)."""
+        """Sensor i's reading for the sample ``t``: its newest (module docstring; at t = 0 where that
+        is earlier)."""
         k = self._index.get(float(t))
         if k is None:  # not one of the samples given to instants(): read latency_i before t
             return np.array([self._taken[max(0.0, float(t) - lag)][i] for i, lag in enumerate(self._latency)])
-        fresh = [self._samples[(k // every) * every] for every in self._every]
-        return np.array(
-            [self._taken[max(0.0, float(s - lag))][i] for i, (s, lag) in enumerate(zip(fresh, self._latency, strict=True))]
-        )
+        return np.array([self._taken[float(taken)][i] for i, taken in enumerate(self._source[k])])

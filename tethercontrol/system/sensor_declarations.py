@@ -59,10 +59,11 @@ class Sensor:
         A constant offset added to every reading [unit].
     sample_period : float or None
         Time between readings [s]; None: continuous (under a measured controller: every sample;
-        otherwise a whole multiple of its sample time, docs/sensors.md).
+        otherwise a ratio p / q of its sample time, each sample given the newest reading,
+        docs/sensors.md).
     latency : float
-        Delay between the physical value and its reading [s]; >= 0 (the sampled filters want a
-        whole multiple of the controller's sample time).
+        Delay between the physical value and its reading [s]; >= 0 (``lqg``'s continuous filter
+        wants 0; the sampled filters take any).
     noise_density : float or None
         The white noise as a spectral density [unit/sqrt(Hz)] instead of ``noise`` (not both): each
         reading's standard deviation is noise_density / sqrt(T), T its time between readings
