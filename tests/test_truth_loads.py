@@ -114,13 +114,10 @@ def test_bad_loads_name_the_argument(load, words):
     assert error.value.field == "load" and words in str(error.value)
 
 
-def test_the_load_is_a_bead_model_argument():
+def test_the_load_reaches_the_bead_model_through_tc_simulate():
     def nothing(r, v, t, tangent, tether):
         return ca.DM.zeros(3)
 
-    with pytest.raises(InputError) as error:
-        tc.simulate(dumbbell(), 10.0, load=nothing)
-    assert error.value.field == "load"
     system = dumbbell()
     result = tc.simulate(system, 10.0, truth="beads", beads=2, load=nothing)
     assert result.status == "completed"

@@ -33,8 +33,8 @@ PASSED_ON = ("initial", "t_eval", "damped", "rtol", "atol", "max_steps")
 
 def simulate(system, duration, *args, truth: str | None = None, beads=None, load=None, **kwargs) -> SimulationResult:
     """Simulate ``system`` for ``duration`` seconds in the design model or, with ``truth="beads"``, in
-    the bead truth model (module docstring), there with a distributed ``load`` on the tethers if given
-    (``truth.loads``); the other arguments are :func:`~tethercontrol.sim.simulator.simulate`'s.
+    the bead truth model (module docstring), with a distributed ``load`` on the tethers if given
+    (``model.distributed_load``); the other arguments are :func:`~tethercontrol.sim.simulator.simulate`'s.
 
     Returns
     -------
@@ -50,9 +50,7 @@ def simulate(system, duration, *args, truth: str | None = None, beads=None, load
     if truth is None:
         if beads is not None:
             raise InputError("beads", 'is the bead model\'s resolution: give it with truth="beads"')
-        if load is not None:
-            raise InputError("load", 'is a force on the bead model\'s tethers: give it with truth="beads"')
-        return simulate_design(system, duration, *args, **kwargs)
+        return simulate_design(system, duration, *args, load=load, **kwargs)
     if truth not in TRUTH_MODELS:
         raise InputError("truth", f"must be one of {TRUTH_MODELS} or None (got {truth!r})")
     given = inspect.signature(simulate_design).bind(system, duration, *args, **kwargs).arguments

@@ -1,5 +1,5 @@
-"""The system's perturbations (J2 and drag, ``system/perturbations.py``) as generalised forces of the
-assumed-mode model, on its prescribed orbit.
+"""The system's perturbations (J2 and drag, ``system/perturbations.py``) and a run's distributed load
+(``model.distributed_load``) as generalised forces of the assumed-mode model, on its prescribed orbit.
 
 Q(q, q', t) = sum_i (d rho_i / d q)^T F_i over the bodies + sum_j int_0^1 (d r_j(s) / d q)^T f_j(s) ds
 over the tethers (Gauss-Legendre, :data:`TETHER_POINTS` points), with rho_i and r_j(s) the model's
@@ -11,12 +11,15 @@ body and tether points relative to the centre of mass in the orbital frame (``bo
   tether element's mass rho l ds), the pole k turned into the orbital frame by the true anomaly;
 * drag: -C_D A rho_a |v_r| v_r / 2 on a body, the cross flow -C_D d rho_a |v_n| v_n |r_s| / 2 per
   unit s on a tether (v_r relative to the air turning at w_a about k, v_n its part normal to the
-  tether's tangent r_s = dr/ds).
+  tether's tangent r_s = dr/ds);
+* a distributed load f(r, v, t, tangent, j) [N/m]: f |r_s| per unit s, evaluated in perifocal axes
+  (the orbital frame turned by the true anomaly nu about Z: r_pf = R_z(nu) r) and turned back.
 
 Since sum m (d rho / d q) = 0 (the coordinates are relative to the centre of mass), only the
 perturbations' differences across the system act: their resultant, which would move the centre of
 mass, is what a prescribed orbit leaves out (docs/truth-model.md, Perturbations). The numbers are
-folded in as constants, so the Functions are keyed by their values (``perturbation_key``).
+folded in as constants, so the Functions are keyed by their values (``perturbation_key``), and a
+load by the digest of its Function's serialised form.
 """
 
 from __future__ import annotations
@@ -26,6 +29,7 @@ import math
 import casadi as ca
 import numpy as np
 
+from tethercontrol.model.distributed_load import DistributedLoad, load_per_length
 from tethercontrol.model.plant import Model
 
 TETHER_POINTS = 8  # Gauss-Legendre points along each tether: exact for polynomials of degree 15
@@ -40,8 +44,8 @@ def perturbation_key(model: Model) -> tuple | None:
     return (repr(system.perturbations), system.orbit.pole, system.orbit.surface, drag)
 
 
-def _orbit_state(model: Model, t: ca.SX, p: ca.DM) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX]:
-    """(R_c, V_c, Omega vector, the pole k) in the orbital frame at time t."""
+def _orbit_state(model: Model, t: ca.SX, p: ca.DM) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(R_c, V_c, Omega vector, the pole k) in the orbital frame at time t, and the true anomaly."""
     orbit = model.system.orbit
     rate, _, anomaly = model.functions.expanded("orbit")(t, p)
     semi_latus = orbit.a * (1.0 - orbit.eccentricity**2)
@@ -51,7 +55,13 @@ def _orbit_state(model: Model, t: ca.SX, p: ca.DM) -> tuple[ca.SX, ca.SX, ca.SX,
     k = ca.vertcat(
         pole[0] * ca.cos(anomaly) + pole[1] * ca.sin(anomaly), -pole[0] * ca.sin(anomaly) + pole[1] * ca.cos(anomaly), pole[2]
     )
-    return ca.vertcat(radius, 0.0, 0.0), ca.vertcat(radial_rate, radius * rate, 0.0), ca.vertcat(0.0, 0.0, rate), k
+    return ca.vertcat(radius, 0.0, 0.0), ca.vertcat(radial_rate, radius * rate, 0.0), ca.vertcat(0.0, 0.0, rate), k, anomaly
+
+
+def _turn(vector: ca.SX, anomaly: ca.SX, sign: float = 1.0) -> ca.SX:
+    """R_z(sign nu) ``vector``: orbital axes to perifocal (sign 1), perifocal to orbital (-1)."""
+    c, s = ca.cos(anomaly), sign * ca.sin(anomaly)
+    return ca.vertcat(c * vector[0] - s * vector[1], s * vector[0] + c * vector[1], vector[2])
 
 
 def _j2_acceleration(model: Model, r: ca.SX, k: ca.SX) -> ca.SX:
@@ -70,11 +80,12 @@ def _air(model: Model, r: ca.SX, v: ca.SX, k: ca.SX) -> tuple[ca.SX, ca.SX]:
     return density, v - air.air_rate * ca.cross(k, r)
 
 
-def generalised_forces(model: Model, q: ca.SX, v: ca.SX, t: ca.SX) -> ca.SX:
-    """Q [N or N m per coordinate] of the system's perturbations at (q, q', t) (module docstring), SX."""
+def generalised_forces(model: Model, q: ca.SX, v: ca.SX, t: ca.SX, load: DistributedLoad | None = None) -> ca.SX:
+    """Q [N or N m per coordinate] of the system's perturbations and ``load`` at (q, q', t) (module
+    docstring), SX."""
     system, functions = model.system, model.functions
     p = ca.DM(model.p)
-    centre, velocity, spin, k = _orbit_state(model, t, p)
+    centre, velocity, spin, k, anomaly = _orbit_state(model, t, p)
     air = system.perturbations.atmosphere
     q_t, v_t = ca.vertcat(q, t), ca.vertcat(v, 1.0)
     forces = ca.SX.zeros(model.n_q)
@@ -106,19 +117,25 @@ def generalised_forces(model: Model, q: ca.SX, v: ca.SX, t: ca.SX) -> ca.SX:
                 density, relative = _air(model, r, rate, k)
                 normal = relative - ca.dot(relative, tangent) / ca.dot(tangent, tangent) * tangent
                 force -= tether.drag_factor * density * ca.norm_2(normal) * normal * ca.norm_2(tangent)
+            if load is not None:
+                stretched = ca.norm_2(tangent)
+                here = _turn(r, anomaly), _turn(rate, anomaly), t, _turn(tangent / stretched, anomaly)
+                force += _turn(load_per_length(load, *here, j + 1), anomaly, -1.0) * stretched
             forces += weight * ca.mtimes(ca.jacobian(rho, q).T, force)
     return forces
 
 
-def perturbation_function(model: Model) -> ca.Function | None:
-    """``perturbations(q, qdot, t) -> Q`` (SX), built once per structure and perturbation numbers;
-    None when the system declares none."""
+def perturbation_function(model: Model, load: DistributedLoad | None = None) -> ca.Function | None:
+    """``perturbations(q, qdot, t) -> Q`` (SX) of the system's perturbations and ``load``, built once
+    per structure and perturbation numbers (with a load, at each call: key it by ``digest``); None
+    when there is neither."""
     key = perturbation_key(model)
-    if key is None:
+    if key is None and load is None:
         return None
 
     def build() -> ca.Function:
         q, v, t = ca.SX.sym("q", model.n_q), ca.SX.sym("qdot", model.n_q), ca.SX.sym("t")
-        return ca.Function("perturbations", [q, v, t], [generalised_forces(model, q, v, t)], ["q", "qdot", "t"], ["Q"])
+        forces = generalised_forces(model, q, v, t, load)
+        return ca.Function("perturbations", [q, v, t], [forces], ["q", "qdot", "t"], ["Q"])
 
-    return model.functions.cached(("perturbations", key, tuple(model.p)), build)
+    return build() if load is not None else model.functions.cached(("perturbations", key, tuple(model.p)), build)

@@ -16,6 +16,7 @@ import numpy as np
 
 from tethercontrol import solver_output
 from tethercontrol.model.compiled import compiled
+from tethercontrol.model.distributed_load import DistributedLoad, digest
 from tethercontrol.model.perturbation_forces import perturbation_function, perturbation_key
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.actuation import accelerated, actuator_parameters, lag_rate, lagged_rows
@@ -47,15 +48,22 @@ class Dae:
     lagged: tuple[int, ...]  # the inputs the actuators drive (their forces are the states after [q; v])
     actuator_parameters: np.ndarray  # [omega; rate limit; k; acceleration limit] (sim/actuation.py)
     limited: tuple[int, ...] = ()  # the actuators with an acceleration limit (their rates follow the forces in x)
+    perturbations: ca.Function | None = None  # Q(q, q', t) of J2, drag and a distributed load, or None
 
 
-def dae_function(model: Model, controller: ContinuousController | None, actuators: tuple[Actuator, ...] = ()) -> Dae:
+def dae_function(
+    model: Model,
+    controller: ContinuousController | None,
+    actuators: tuple[Actuator, ...] = (),
+    load: DistributedLoad | None = None,
+) -> Dae:
     """The DAE x = [q; v], z = a: q' = v, v' = a, 0 = R(q, v, a, u', t, c, p) with the model's residual
     R = M a - f, where u' is the held input u with the controller's inputs set to law(x, t, p_c); DAE
     parameters [c; p; p_c]. With actuators, x = [q; v; w] and u' has the forces w on the lagged inputs,
-    w' the lags of ``sim/actuation.py`` (parameters [c; p; p_c; p_a]). Built and compiled once per model
-    structure, controller structure and lagged inputs (``compiled.py``), shared by every model of that
-    structure."""
+    w' the lags of ``sim/actuation.py`` (parameters [c; p; p_c; p_a]). The system's perturbations and a
+    distributed ``load`` (``model.perturbation_forces``) add their generalised forces to f. Built and
+    compiled once per model structure, controller structure, lagged inputs and perturbations
+    (``compiled.py``; a load by its digest), shared by every model of that structure."""
     values = np.zeros(0) if controller is None else np.asarray(controller.parameters(), float).ravel()
     rows = controlled_rows(model, controller)
     lagged, limited = lagged_rows(model, actuators), accelerated(actuators)
@@ -64,7 +72,7 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
     functions = model.functions
     n, m = model.n_q, len(lagged)
     states = 2 * n + m + len(limited)
-    perturbations = perturbation_function(model)
+    perturbations = perturbation_function(model, load)
 
     def commanded_function() -> ca.Function:
         x, t, p_c, u = ca.SX.sym("x", states), ca.SX.sym("t"), ca.SX.sym("p_c", values.size), ca.SX.sym("u", model.n_u)
@@ -113,7 +121,7 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
 
     values_key = tuple(model.p) if model.specialise or perturbations is not None else None
     if perturbations is not None:
-        values_key = (values_key, perturbation_key(model))
+        values_key = (values_key, perturbation_key(model)) + (() if load is None else (digest(perturbations),))
 
     structured = uses_structured(model, plain=not rows and not lagged and perturbations is None)
 
@@ -133,7 +141,9 @@ def dae_function(model: Model, controller: ContinuousController | None, actuator
         return dae, applied, commanded
 
     dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape, structured, expanded), build)
-    return Dae(dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators), limited)
+    return Dae(
+        dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators), limited, perturbations
+    )
 
 
 class Integrator:
@@ -155,7 +165,7 @@ class Integrator:
             self.options["suppress_algebraic"] = True
         self.stats = {"steps": 0, "residual_evaluations": 0, "jacobian_evaluations": 0, "integrator_calls": 0}
         self.step: float | None = None  # the step size [s] the last call ended with
-        self.perturbations = perturbation_function(model)  # Q(q, q', t) of J2 and drag, or None
+        self.perturbations = dae.perturbations
 
     def applied(self, x: np.ndarray, t: float, u: np.ndarray) -> np.ndarray:
         if not self.dae.sets_inputs:

@@ -25,6 +25,7 @@ from tethercontrol import checks
 from tethercontrol.analysis.equilibrium import reference_equilibrium
 from tethercontrol.analysis.linear import damping_coefficient
 from tethercontrol.errors import InputError
+from tethercontrol.model.distributed_load import DistributedLoad
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.model.surface import require_above_surface
 from tethercontrol.sim.actuation import Delivery
@@ -149,6 +150,7 @@ def simulate(
     max_steps: int = 500000,
     seed: int = 0,
     actuators: Sequence[Actuator] | None = None,
+    load: DistributedLoad | None = None,
 ) -> SimulationResult:
     """Integrate the full nonlinear model for ``duration`` seconds from t = 0 (module docstring).
 
@@ -199,6 +201,10 @@ def simulate(
         sampled controller. The result's ``inputs`` are the forces, its ``command_<input>`` signals
         the commands as the actuators receive them (quantized, delayed). Default (None): the system's
         declared ``actuators``; ``()``: none.
+    load
+        A distributed force per unit length on the tethers, ``load(r, v, t, tangent, tether)`` of
+        CasADi expressions in inertial perifocal axes (``model.distributed_load``), applied as a
+        generalised force on the prescribed orbit; its DAE compiles once per load. None: none.
 
     Returns
     -------
@@ -233,7 +239,7 @@ def simulate(
     sampled = controller if isinstance(controller, SampledController) else None
     if sampled is not None:
         sampled.take_events()  # what an earlier run left
-    dae = dae_function(model, continuous, actuators)
+    dae = dae_function(model, continuous, actuators, load)
     sampled_rows = list(controlled_rows(model, sampled))
     integ = Integrator(model, dae, setup, rtol, atol, max_steps)
     breaks = [b for t in system.tethers if t.profile is not None for b in t.profile.breakpoints(t.length)]

@@ -1,12 +1,6 @@
 """Distributed loads on the bead model's tethers: a user's force per unit length, e.g. the Lorentz
-force I t x B of a current in the geomagnetic field.
-
-A load is a callable ``load(r, v, t, tangent, tether)`` of CasADi SX expressions: the inertial
-position r [m] (from the Earth's centre, the bead model's perifocal axes) and velocity v [m/s] of a
-point of the tether, the time t [s], the tether's unit tangent there (from body j towards body j + 1)
-and the tether's number j (1-based, a Python int); it returns the force per unit length [N/m] on
-the tether there, a 3-vector in the same axes, written with CasADi's operations (``ca.cross``,
-``ca.dot``, arithmetic, ``ca.sin`` ...; numpy's functions do not take SX). Each segment feels it at its
+force I t x B of a current in the geomagnetic field (the contract: ``model.distributed_load``; r, v
+and the force in the bead model's perifocal axes). Each segment feels it at its
 midpoint (the mean of its end nodes' r and v) times its stretched length, half on each end node: the
 midpoint rule, second order in the segment length.
 
@@ -17,17 +11,15 @@ not in the result's ``energy``, which stays the chain's own.
 
 from __future__ import annotations
 
-import hashlib
-from collections.abc import Callable
-
 import casadi as ca
 import numpy as np
 
 from tethercontrol.errors import InputError
+from tethercontrol.model.distributed_load import DistributedLoad, digest, load_per_length
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function
 
-DistributedLoad = Callable[[ca.SX, ca.SX, ca.SX, ca.SX, int], ca.SX]
+__all__ = ["DistributedLoad", "check_finite_start", "digest", "load_forces", "loaded_ode"]
 
 
 def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.ndarray, active: ca.SX | None = None) -> ca.SX:
@@ -35,30 +27,16 @@ def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.nd
     gives each segment's tether, 1-based; ``active`` (1 x segments, 0 or 1) leaves out a segment
     that is not in the tether (on a reel). InputError naming ``load`` when it is not a callable of
     that form."""
-    if not callable(load):
-        raise InputError("load", f"must be a callable load(r, v, t, tangent, tether) -> N/m (got {load!r:.80})")
     middle = 0.5 * (sym.absolute[:, 1:] + sym.absolute[:, :-1])
     velocity = 0.5 * (sym.v[:, 1:] + sym.v[:, :-1])
     forces = ca.SX.zeros(3, sym.n_nodes)
     for m, tether in enumerate(int(j) for j in segment_tethers):
         tangent = sym.d[:, m] / sym.length[m]
-        try:
-            per_length = ca.SX(load(middle[:, m], velocity[:, m], sym.t, tangent, tether))
-        except Exception as exc:  # a user's callable: say what went wrong, naming the argument
-            raise InputError(
-                "load", f"failed on CasADi SX arguments ({type(exc).__name__}: {exc}); use CasADi's operations"
-            ) from None
-        if per_length.shape not in ((3, 1), (1, 3)):
-            raise InputError("load", f"must return a 3-vector of force per unit length (got shape {per_length.shape})")
-        half = 0.5 * ca.vec(per_length) * sym.length[m] * (1.0 if active is None else active[m])
+        per_length = load_per_length(load, middle[:, m], velocity[:, m], sym.t, tangent, tether)
+        half = 0.5 * per_length * sym.length[m] * (1.0 if active is None else active[m])
         forces[:, m] += half
         forces[:, m + 1] += half
     return forces
-
-
-def digest(function: ca.Function) -> str:
-    """The key of a loaded right-hand side's compiled library: a digest of its serialised form."""
-    return hashlib.sha256(function.serialize().encode()).hexdigest()[:24]
 
 
 def check_finite_start(function: ca.Function, x: np.ndarray, p: np.ndarray) -> None:
