@@ -21,7 +21,7 @@ from tethercontrol.model.perturbation_forces import perturbation_function, pertu
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.actuation import accelerated, actuator_parameters, lag_rate, lagged_rows
 from tethercontrol.sim.contract import ContinuousController, controlled_rows, with_controlled
-from tethercontrol.sim.newton_matrix import companions, uses_structured
+from tethercontrol.sim.newton_matrix import STRUCTURED_FROM, companions, uses_structured
 from tethercontrol.system.actuator_declarations import Actuator
 
 # Coordinates up to which the DAE is expanded to SX before code generation (common subexpressions
@@ -124,26 +124,37 @@ def dae_function(
         values_key = (values_key, perturbation_key(model)) + (() if load is None else (digest(perturbations),))
 
     structured = uses_structured(model, plain=not rows and not lagged and perturbations is None)
+    # Below the structured route's size, the library holds IDAS's Jacobian blocks by the name it asks
+    # for (jacF): setting an integrator up no longer colours CasADi's own (4.3 ms -> 0.3 ms for TECS, a
+    # sampled loop's every sample; docs/decisions.md). Above, its dense code would grow as n^2.
+    blocks = not structured and expanded and n < STRUCTURED_FROM
 
     def build() -> tuple[ca.Function, ca.Function, ca.Function]:
         commanded = commanded_function()
         applied = applied_function(commanded)
+        extra = (lambda f: companions(model, f)) if structured else (lambda f: ([jacobian_blocks(f)], "")) if blocks else None
         dae = compiled(
             "tc_dae",
             (model.structure, key, rows, values_key, shape)
-            + (("structured Newton matrix",) if structured else ())
+            + (("structured Newton matrix",) if structured else ("jacF",) if blocks else ())
             + (() if expanded else ("MX",)),
             lambda: dae_form(commanded, applied),
             # The structured library's fwd<K>_tc_dae, K = 1..64, stand in for CasADi's forward derivative.
             derivatives=() if structured else ("forward",),
-            companions=(lambda f: companions(model, f)) if structured else None,
+            companions=extra,
         )
         return dae, applied, commanded
 
-    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape, structured, expanded), build)
+    dae, applied, commanded = functions.cached(("dae", key, rows, values_key, shape, structured, expanded, blocks), build)
     return Dae(
         dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators), limited, perturbations
     )
+
+
+def jacobian_blocks(dae: ca.Function) -> ca.Function:
+    """``jacF``: the blocks d[ode; alg]/d[x; z] of ``dae`` (t, x, z, p, u) -> (ode, alg, quad, zero),
+    named as CasADi's IDAS asks its DAE for them when an integrator is set up."""
+    return dae.factory("jacF", ["t", "x", "z", "p", "u"], ["jac:ode:x", "jac:alg:x", "jac:ode:z", "jac:alg:z"])
 
 
 class Integrator:
