@@ -6,9 +6,9 @@ Run: python benchmarks/sampled_loop.py [--duration 600] [--period 1.0] [--repeat
 A sampled controller restarts IDAS at every sample, and every restart builds an integrator object.
 Without a ``jacF`` in the DAE's library, CasADi makes IDAS's Jacobian by colouring the forward
 derivative of the DAE at each set-up (``SundialsInterface::init``), and evaluates it by forward
-directions; with it (``sim/integration.py``, ``jacobian_blocks``, below the structured route's
-``STRUCTURED_FROM`` coordinates) it loads the generated blocks. "Before" is obtained by lowering
-that threshold to 0 (the DAE is then another compiled library, compiled once here, untimed).
+directions; with it (``sim/jacobian_blocks.py``, outside the structured route) it loads the
+library's blocks, one forward derivative per column. "Before" is ``integration.JACOBIAN_BLOCKS``
+False (the DAE is then another compiled library, compiled once here, untimed).
 
 Case: TECS (``tc.presets.tecs()``, 15 coordinates) under a sampled LQR on the end bodies'
 thrusters every ``--period`` s, from 0.02 rad in theta_1 and phi_1, for ``--duration`` s, outputs at
@@ -31,8 +31,7 @@ from tethercontrol.sim import integration
 
 def timed(model, controller, duration: float, period: float, blocks: bool, repeats: int) -> tuple[float, tc.SimulationResult]:
     """Median wall time [s] of ``repeats`` runs and the last result, with or without ``jacF``."""
-    threshold = integration.STRUCTURED_FROM
-    integration.STRUCTURED_FROM = threshold if blocks else 0
+    integration.JACOBIAN_BLOCKS = blocks
     try:
         initial, times = {"theta_1": 0.02, "phi_1": 0.02}, np.arange(0.0, duration + 0.5 * period, period)
         tc.simulate(model, 10.0 * period, initial, controller=controller, progress=False)  # compile, untimed
@@ -43,7 +42,7 @@ def timed(model, controller, duration: float, period: float, blocks: bool, repea
             seconds.append(time.perf_counter() - start)
         return statistics.median(seconds), result
     finally:
-        integration.STRUCTURED_FROM = threshold
+        integration.JACOBIAN_BLOCKS = True
 
 
 def main() -> None:

@@ -21,7 +21,8 @@ from tethercontrol.model.perturbation_forces import perturbation_function, pertu
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.actuation import accelerated, actuator_parameters, lag_rate, lagged_rows
 from tethercontrol.sim.contract import ContinuousController, controlled_rows, with_controlled
-from tethercontrol.sim.newton_matrix import STRUCTURED_FROM, companions, uses_structured
+from tethercontrol.sim.jacobian_blocks import jacobian_blocks
+from tethercontrol.sim.newton_matrix import companions, uses_structured
 from tethercontrol.system.actuator_declarations import Actuator
 
 # Coordinates up to which the DAE is expanded to SX before code generation (common subexpressions
@@ -29,6 +30,11 @@ from tethercontrol.system.actuator_declarations import Actuator
 # probe). Above, the MX form keeps the templates as functions: the 81-body DAE generates and compiles
 # in seconds instead of minutes (docs/decisions.md).
 EXPANDED_UP_TO = 200
+# Outside the structured route the library holds IDAS's Jacobian blocks by the name it asks for (jacF,
+# from the forward derivative): setting an integrator up no longer colours CasADi's own, 4.3 ms ->
+# 0.3 ms for TECS at every sample of a sampled loop (sim/jacobian_blocks.py). False: CasADi's own, as
+# before (another library; benchmarks/sampled_loop.py compares the two).
+JACOBIAN_BLOCKS = True
 
 
 @dataclass(frozen=True)
@@ -124,15 +130,12 @@ def dae_function(
         values_key = (values_key, perturbation_key(model)) + (() if load is None else (digest(perturbations),))
 
     structured = uses_structured(model, plain=not rows and not lagged and perturbations is None)
-    # Below the structured route's size, the library holds IDAS's Jacobian blocks by the name it asks
-    # for (jacF): setting an integrator up no longer colours CasADi's own (4.3 ms -> 0.3 ms for TECS, a
-    # sampled loop's every sample; docs/decisions.md). Above, its dense code would grow as n^2.
-    blocks = not structured and expanded and n < STRUCTURED_FROM
+    blocks = JACOBIAN_BLOCKS and not structured
 
     def build() -> tuple[ca.Function, ca.Function, ca.Function]:
         commanded = commanded_function()
         applied = applied_function(commanded)
-        extra = (lambda f: companions(model, f)) if structured else (lambda f: ([jacobian_blocks(f)], "")) if blocks else None
+        extra = (lambda f: companions(model, f)) if structured else jacobian_blocks if blocks else None
         dae = compiled(
             "tc_dae",
             (model.structure, key, rows, values_key, shape)
@@ -149,12 +152,6 @@ def dae_function(
     return Dae(
         dae, applied, commanded, values, bool(rows or lagged), lagged, actuator_parameters(actuators), limited, perturbations
     )
-
-
-def jacobian_blocks(dae: ca.Function) -> ca.Function:
-    """``jacF``: the blocks d[ode; alg]/d[x; z] of ``dae`` (t, x, z, p, u) -> (ode, alg, quad, zero),
-    named as CasADi's IDAS asks its DAE for them when an integrator is set up."""
-    return dae.factory("jacF", ["t", "x", "z", "p", "u"], ["jac:ode:x", "jac:alg:x", "jac:ode:z", "jac:alg:z"])
 
 
 class Integrator:
