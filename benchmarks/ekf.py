@@ -40,7 +40,8 @@ from tethercontrol.controllers.extended_kalman import DEFAULT_TOLERANCE
 def sensors(model: tc.Model, period: float) -> list[tc.Sensor]:
     names = sensor_names(model)
     noise = {"position": 0.05, "tension": 0.1, "los": 1e-4}  # m, N, rad
-    return [tc.Sensor(name, noise=noise[name.split("_")[0]], sample_period=period) for name in names]
+    kind = {name: name.split("_")[0] for name in names}  # positions, tensions, chord angles (no accelerometers)
+    return [tc.Sensor(name, noise=noise[kind[name]], sample_period=period) for name in names if kind[name] in noise]
 
 
 class Timed:

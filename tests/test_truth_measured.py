@@ -39,7 +39,7 @@ def test_the_beads_read_what_the_design_model_reads_at_the_same_state():
       K = 4 to 32 (bound 10x) to 1.6e-4 of the 3.4 N tension (bound 3e-4)."""
     system = soft_dumbbell()
     model = tc.Model(system)
-    names = sensor_names(model)
+    names = [name for name in sensor_names(model) if not name.startswith("specific_force")]  # design model only
     sensors = [tc.Sensor(name) for name in names]
     q = tc.equilibrium(model).state[: model.n_q] + np.array([0.05, -0.03, 2.0, 5.0, -3.0])
     qdot = np.array([1e-4, 2e-4, 0.01, 0.02, -0.03])

@@ -9,6 +9,15 @@ absolute inputs [N], frames orbital (docs/conventions.md):
 * ``reel_length_j`` [m], ``reel_rate_j`` [m/s]: tether j's unstretched length and its rate (tethers
   whose length is a degree of freedom or prescribed, ``length_control`` other than ``fixed``);
 * ``position_i_x|y|z`` [m]: body i relative to the centre of mass, orbital frame;
+* ``specific_force_i_x|y|z`` [m/s^2]: what an accelerometer on body i reads, its acceleration less
+  gravity, orbital frame: rho'' + 2 Omega x rho' + Omega' x rho + Omega x (Omega x rho) - alpha0
+  diag(2, -1, -1) rho + F / M, rho = ``position_i`` (derivatives in the orbital frame,
+  q'' = M^-1 f(q, q', u)), Omega = nu' Z, the model's own gravity gradient alpha0 = mu / R^3 and the
+  thrusts' resultant F over the system's mass M (the centre of mass's own acceleration less gravity,
+  which its prescribed orbit leaves out). m_i times it is the model's non-gravitational force on the
+  body: the tethers' pull and its thrust (the perturbations' drag is not in it);
+* ``crawler_i`` [m]: the distance crawler body i has travelled towards body i + 1 (its odometer),
+  l_i-1(q, t) - l_i-1(0);
 * ``los_theta_j`` / ``los_phi_j`` [rad]: the direction angles of tether j's chord (body j to body
   j + 1) as a line of sight sees them, atan2(d_y, d_x) and atan2(d_z, |(d_x, d_y)|).
 
@@ -66,11 +75,36 @@ def _as_sensors(sensors: object, model: Model, field: str = "sensors") -> tuple[
     return chosen  # type: ignore[return-value]
 
 
+def _specific_force(model: Model, i: int, x, a, u, t):
+    """Body i's (0-based) acceleration less gravity in the orbital frame (module docstring)."""
+    n = model.n_q
+    system = model.system
+    mass = sum(b.mass for b in system.bodies) + sum(tether.density * tether.length for tether in system.tethers)
+    thrust = [
+        [u[k] for k, name in enumerate(model.input_names) if name.startswith("thrust_") and name.endswith(axis)] for axis in "xyz"
+    ]
+    resultant = ca.vertcat(*[ca.sum1(ca.vertcat(*column)) if column else 0.0 for column in thrust]) / mass
+    v = x[n:]
+    rho = model.body_positions(x[:n], t)[:, i]
+    rate, alpha0, _ = model.orbit(t)
+    spin = ca.vertcat(0.0, 0.0, rate)
+    spin_rate = ca.vertcat(0.0, 0.0, ca.jacobian(rate, t))
+    # d/dt along the motion: x = [q; v] and t are the symbols, x' = [v; a]
+    velocity = ca.jtimes(rho, ca.vertcat(x, t), ca.vertcat(v, ca.MX.zeros(n), 1.0))
+    acceleration = ca.jtimes(velocity, ca.vertcat(x, t), ca.vertcat(v, a, 1.0))
+    relative = acceleration + 2.0 * ca.cross(spin, velocity) + ca.cross(spin_rate, rho) + ca.cross(spin, ca.cross(spin, rho))
+    return relative - alpha0 * ca.vertcat(2.0 * rho[0], -rho[1], -rho[2]) + resultant
+
+
 def _output(model: Model, name: str, x, a, u, t, c):
     """The MX expression of one sensor at the symbols x, u, t, c (q'' = a; names checked before)."""
     kind, number, rest = parse_sensor_name(name)  # type: ignore[misc]
     n = model.n_q
     q, v = x[:n], x[n:]
+    if kind == "specific_force":
+        return _specific_force(model, number - 1, x, a, u, t)["xyz".index(rest)]
+    if kind == "crawler":
+        return model.lengths(q, t)[number - 2] - model.system.tethers[number - 2].length
     if kind == "tension":
         # An elastic tether's tension is its strain (q alone); a rigid one's the constraint force (q'').
         rigid = number - 1 in rigid_tethers(model.structure)
@@ -115,15 +149,16 @@ def output_model(model: Model, sensors: Sequence[str | Sensor], *, jacobians: bo
     x, u, t, c = ca.MX.sym("x", 2 * n), ca.MX.sym("u", model.n_u), ca.MX.sym("t"), ca.MX.sym("c")
     q, v = x[:n], x[n:]
     rigid = rigid_tethers(model.structure)
-    a = (
-        ca.solve(model.mass_matrix(q, t), model.forces(q, v, u, t, c))
-        if any(s.name.startswith("tension") and parse_sensor_name(s.name)[1] - 1 in rigid for s in chosen)
-        else None
+    accelerated = any(
+        s.name.startswith("specific_force") or (s.name.startswith("tension") and parse_sensor_name(s.name)[1] - 1 in rigid)
+        for s in chosen
     )
+    a = ca.solve(model.mass_matrix(q, t), model.forces(q, v, u, t, c)) if accelerated else None
     y = ca.vertcat(*[_output(model, s.name, x, a, u, t, c) for s in chosen])
     outputs = [y, ca.jacobian(y, x), ca.jacobian(y, u)] if jacobians else [y]
     function = ca.Function("sensors", [x, u, t, c], outputs, ["x", "u", "t", "c"], ["y", "C", "D"][: len(outputs)])
-    # Without a rigid tether's tension (its linear solve) h expands to SX: 60x faster to call on TECS.
+    # Without q'' (a rigid tether's tension, an accelerometer: a linear solve) h expands to SX: 60x
+    # faster to call on TECS.
     return function if a is not None else function.expand()
 
 

@@ -4,8 +4,10 @@ latency) and the names a system offers, checked from its bodies and
 tethers alone, without a model (docs/sensors.md).
 
 Names: ``tension_j_lower|upper`` [N], ``reel_length_j`` [m] and ``reel_rate_j`` [m/s] (tether j's
-length varies: ``length_control`` other than ``fixed``), ``position_i_x|y|z`` [m], ``los_theta_j`` and
-``los_phi_j`` [rad]; j a tether and i a body of the system, 1-based, after any segmenting. The outputs
+length varies: ``length_control`` other than ``fixed``), ``position_i_x|y|z`` [m],
+``specific_force_i_x|y|z`` [m/s^2] (an accelerometer on body i), ``los_theta_j`` and ``los_phi_j``
+[rad], ``crawler_i`` [m] (the distance crawler body i has travelled); j a tether and i a body of the
+system, 1-based, after any segmenting. The outputs
 themselves, y = h(x, u, t) and their C and D, are ``tethercontrol.analysis.sensors``'.
 """
 
@@ -25,10 +27,15 @@ if TYPE_CHECKING:
 __all__ = ["UNITS", "Sensor", "available_sensors", "check_sensor_name", "parse_sensor_name"]
 
 _PATTERN = re.compile(
-    r"^(tension)_(\d+)_(lower|upper)$|^(reel_length|reel_rate)_(\d+)$|^(position)_(\d+)_([xyz])$|^(los_theta|los_phi)_(\d+)$"
+    r"^(tension)_(\d+)_(lower|upper)$|^(reel_length|reel_rate)_(\d+)$|^(position|specific_force)_(\d+)_([xyz])$"
+    r"|^(los_theta|los_phi)_(\d+)$|^(crawler)_(\d+)$"
 )
+BODY_KINDS = ("position", "specific_force", "crawler")  # numbered by body; the others by tether
 
-UNITS = {"tension": "N", "reel_length": "m", "reel_rate": "m/s", "position": "m", "los_theta": "rad", "los_phi": "rad"}
+UNITS = {
+    "tension": "N", "reel_length": "m", "reel_rate": "m/s", "position": "m", "specific_force": "m/s^2",
+    "los_theta": "rad", "los_phi": "rad", "crawler": "m",
+}  # fmt: skip
 """The SI unit of each kind of sensor (of its reading, noise and bias)."""
 
 
@@ -131,7 +138,8 @@ def available_sensors(system: TetheredSystem) -> tuple[str, ...]:
     -------
     tuple of str
         ``tension_j_lower``, ``tension_j_upper``, (``reel_length_j``, ``reel_rate_j``), ``los_theta_j``,
-        ``los_phi_j`` per tether, then ``position_i_x|y|z`` per body.
+        ``los_phi_j`` per tether, then ``position_i_x|y|z`` per body, ``specific_force_i_x|y|z`` per
+        body and ``crawler_i`` per crawler.
     """
     names = []
     for j, tether in enumerate(system.tethers, start=1):
@@ -139,7 +147,8 @@ def available_sensors(system: TetheredSystem) -> tuple[str, ...]:
         if tether.varies_in_length:
             names += [f"reel_length_{j}", f"reel_rate_{j}"]
         names += [f"los_theta_{j}", f"los_phi_{j}"]
-    names += [f"position_{i}_{axis}" for i in range(1, system.n_bodies + 1) for axis in "xyz"]
+    names += [f"{kind}_{i}_{axis}" for kind in BODY_KINDS[:2] for i in range(1, system.n_bodies + 1) for axis in "xyz"]
+    names += [f"crawler_{crawler.body}" for crawler in system.crawlers]
     return tuple(names)
 
 
@@ -150,7 +159,7 @@ def check_sensor_name(name: object, system: TetheredSystem, field: str) -> str:
     parsed = parse_sensor_name(name) if isinstance(name, str) else None
     if parsed is not None:
         kind, number, _ = parsed
-        body = kind == "position"
+        body = kind in BODY_KINDS
         count = system.n_bodies if body else system.n_tethers
         if not 1 <= number <= count:
             what = ("body", "bodies") if body else ("tether", "tethers")

@@ -56,16 +56,16 @@ def bead_outputs(
     Raises
     ------
     InputError
-        ``field[k]``: a sensor the bead model cannot read (a reel's on a chain without that reel).
+        ``field[k]``: a sensor the bead model cannot read (a reel's on a chain without that reel, an
+        accelerometer, a crawler's odometer).
     """
     reeled_tethers = set() if reeled is None else {reel.tether for reel in reeled.reeled.reels}
     plan = []
     for k, sensor in enumerate(sensors):
         kind, number, rest = parse_sensor_name(sensor.name)  # type: ignore[misc]
         if kind not in BEAD_KINDS and not (kind in REEL_KINDS and number - 1 in reeled_tethers):
-            raise InputError(
-                f"{field}[{k}]", f"{sensor.name!r} has no counterpart on the bead model (tether {number} has no reel there)"
-            )
+            why = f"tether {number} has no reel there" if kind in REEL_KINDS else "it is read on the design model only"
+            raise InputError(f"{field}[{k}]", f"{sensor.name!r} has no counterpart on the bead model ({why})")
         plan.append((kind, number - 1, rest))
     nodes, bodies = chain.n_nodes, chain.body_nodes
     fixed_ends = {}  # (tether, end) -> its segment
