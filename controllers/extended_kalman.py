@@ -20,9 +20,9 @@ The result is a ``MeasuredController``. Every T seconds (the wrapped controller'
 Sensor rates and latencies, as in ``with_estimator`` (``sim.reading_pattern``): at sample k the
 correction uses only the sensors with a fresh reading (for a period m T those whose m divides k; the
 others' repeated readings are not used), and a reading d samples old is read through
-h(x_k-d, u held before then, t - d T) on the state augmented with its D past values, z = [x_k; ...; x_k-D]: Phi_z = [[Phi, 0], [I, 0]] shifts the
-past states, H has the sensor's row in the block of its delay, and the correction updates the past
-states too (a fixed-lag smoother). An age d T - delta between samples reads the flow from
+h(x_k-d, u held before then, t - d T) on the state augmented with its D past values,
+z = [x_k; ...; x_k-D]: Phi_z = [[Phi, 0], [I, 0]] shifts the past states, H has the sensor's row in
+the block of its delay, and the correction updates the past states too (a fixed-lag smoother). An age d T - delta between samples reads the flow from
 x_k-d over delta under the input held from sample k - d (its sensitivity times dh/dx in block d):
 one more flow integration per such age and sample. Chosen over re-running the correction and re-prediction from the
 delayed time ("measurement reprocessing"): one flow integration per sample instead of D + 1, and in

@@ -14,6 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg
 
+from tethercontrol.errors import InputError
+
 
 @dataclass
 class PeriodicFilter:
@@ -89,6 +91,7 @@ def correction_gain(p: np.ndarray, c: np.ndarray, r: np.ndarray, fresh: np.ndarr
 
 
 REFINEMENTS = 200  # the most hyper-periods of the covariance recursion refining the lifted P[0]
+LIFTED_LIMIT = 4000  # the largest hyper-period times augmented state of the lifted equation (its matrices square it)
 
 
 def periodic_filter(
@@ -113,6 +116,12 @@ def periodic_filter(
         [delayed_rows(np.where(new[:, None], c, 0.0), d, extra) for c, new, d in zip(rows, fresh, delays, strict=True)]
     )
     n, size = a_d.shape[0], big_a.shape[0]
+    if hyper * size > LIFTED_LIMIT:
+        raise InputError(
+            "sensors",
+            f"their readings repeat only every {hyper} samples: the periodic filter's lifted equation ({hyper} x {size} "
+            f"states) is too large; choose periods with a shorter common multiple, or use with_ekf, which needs none",
+        )
     big_b = np.vstack([b_d, np.zeros((size - n, b_d.shape[1]))])
     big_q = np.zeros((size, size))
     big_q[:n, :n] = q_d

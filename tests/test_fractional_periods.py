@@ -169,3 +169,14 @@ def test_in_the_nonlinear_loop_the_readings_of_their_own_periods_are_followed(re
     late = aware.t >= 2000.0
     rms = [np.sqrt(np.mean(aware[f"estimation_error_{k}"][late] ** 2)) for k in ("theta_1", "phi_1")]
     assert max(rms) < 2.5e-4, rms
+
+
+def test_a_hyper_period_too_long_for_the_linear_filter_points_to_the_ekf(regulator):  # noqa: F811
+    """Periods 1.001 T and T: a hyper-period of 1001 samples; with_estimator refuses (naming
+    ``sensors``), with_ekf takes it."""
+    _, lin, feedback = regulator
+    sensors = _rated(((1.001, 0.0), (1.0, 0.0), (1.0, 0.0)))
+    with pytest.raises(tc.InputError) as error:
+        tc.controllers.with_estimator(feedback, lin, sensors)
+    assert error.value.field == "sensors" and "with_ekf" in str(error.value)
+    assert tc.controllers.with_ekf(feedback, lin, sensors).design.pattern.hyper_period == 1001

@@ -9,6 +9,7 @@ absolute inputs [N], frames orbital (docs/conventions.md):
 * ``reel_length_j`` [m], ``reel_rate_j`` [m/s]: tether j's unstretched length and its rate (tethers
   whose length is a degree of freedom or prescribed, ``length_control`` other than ``fixed``);
 * ``position_i_x|y|z`` [m]: body i relative to the centre of mass, orbital frame;
+* ``relative_i_k_x|y|z`` [m]: body i relative to body k (a relative GPS), orbital frame;
 * ``specific_force_i_x|y|z`` [m/s^2]: what an accelerometer on body i reads, its acceleration less
   gravity, orbital frame: rho'' + 2 Omega x rho' + Omega' x rho + Omega x (Omega x rho) - alpha0
   diag(2, -1, -1) rho + F / M, rho = ``position_i`` (derivatives in the orbital frame,
@@ -119,6 +120,9 @@ def _output(model: Model, name: str, x, a, u, t, c):
     positions = model.body_positions(q, t)
     if kind == "position":
         return positions["xyz".index(rest), number - 1]
+    if kind == "relative":
+        other, axis = rest.split("_")
+        return positions["xyz".index(axis), number - 1] - positions["xyz".index(axis), int(other) - 1]
     chord = positions[:, number] - positions[:, number - 1]
     if kind == "los_theta":
         return ca.atan2(chord[1], chord[0])

@@ -1,6 +1,6 @@
 """Which samples of a sampled controller get a fresh reading of each sensor, and how old it is: the
-:class:`ReadingPattern` of sensors with their own periods and latencies (docs/sensors.md, "Sample
-periods and latencies").
+:class:`ReadingPattern` of sensors with their own periods and latencies (docs/sensors.md, "Controllers
+that see only sensors" and "Periods between samples").
 
 A sensor of period P and latency L is read at the instants j P - L (j = 0, 1, ...) and each reading
 reaches the controller L after it is taken, so the sample t_k = k T is given the newest one, taken

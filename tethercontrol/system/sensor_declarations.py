@@ -5,7 +5,8 @@ tethers alone, without a model (docs/sensors.md).
 
 Names: ``tension_j_lower|upper`` [N], ``reel_length_j`` [m] and ``reel_rate_j`` [m/s] (tether j's
 length varies: ``length_control`` other than ``fixed``), ``position_i_x|y|z`` [m],
-``specific_force_i_x|y|z`` [m/s^2] (an accelerometer on body i), ``los_theta_j`` and ``los_phi_j``
+``relative_i_k_x|y|z`` [m] (body i relative to body k: a relative GPS), ``specific_force_i_x|y|z``
+[m/s^2] (an accelerometer on body i), ``los_theta_j`` and ``los_phi_j``
 [rad], ``crawler_i`` [m] (the distance crawler body i has travelled); j a tether and i a body of the
 system, 1-based, after any segmenting. The outputs
 themselves, y = h(x, u, t) and their C and D, are ``tethercontrol.analysis.sensors``'.
@@ -28,21 +29,22 @@ __all__ = ["UNITS", "Sensor", "available_sensors", "check_sensor_name", "parse_s
 
 _PATTERN = re.compile(
     r"^(tension)_(\d+)_(lower|upper)$|^(reel_length|reel_rate)_(\d+)$|^(position|specific_force)_(\d+)_([xyz])$"
-    r"|^(los_theta|los_phi)_(\d+)$|^(crawler)_(\d+)$"
+    r"|^(los_theta|los_phi)_(\d+)$|^(crawler)_(\d+)$|^(relative)_(\d+)_(\d+_[xyz])$"
 )
-BODY_KINDS = ("position", "specific_force", "crawler")  # numbered by body; the others by tether
+BODY_KINDS = ("position", "specific_force", "relative", "crawler")  # numbered by body; the others by tether
 
 UNITS = {
     "tension": "N", "reel_length": "m", "reel_rate": "m/s", "position": "m", "specific_force": "m/s^2",
-    "los_theta": "rad", "los_phi": "rad", "crawler": "m",
+    "los_theta": "rad", "los_phi": "rad", "crawler": "m", "relative": "m",
 }  # fmt: skip
 """The SI unit of each kind of sensor (of its reading, noise and bias)."""
 
 
 def parse_sensor_name(name: str) -> tuple[str, int, str] | None:
     """A sensor name's parts: (kind, tether or body number, end or axis; "" for the others), e.g.
-    ``("tension", 2, "lower")``, ``("position", 3, "x")``, ``("los_phi", 1, "")``; None when ``name``
-    is not of a sensor's form."""
+    ``("tension", 2, "lower")``, ``("position", 3, "x")``, ``("los_phi", 1, "")``, and for a relative
+    position the other body and the axis, ``("relative", 3, "1_x")``; None when ``name`` is not of a
+    sensor's form."""
     match = _PATTERN.match(name)
     if match is None:
         return None
@@ -139,7 +141,7 @@ def available_sensors(system: TetheredSystem) -> tuple[str, ...]:
     tuple of str
         ``tension_j_lower``, ``tension_j_upper``, (``reel_length_j``, ``reel_rate_j``), ``los_theta_j``,
         ``los_phi_j`` per tether, then ``position_i_x|y|z`` per body, ``specific_force_i_x|y|z`` per
-        body and ``crawler_i`` per crawler.
+        body, ``relative_i_k_x|y|z`` per ordered pair of bodies and ``crawler_i`` per crawler.
     """
     names = []
     for j, tether in enumerate(system.tethers, start=1):
@@ -147,7 +149,9 @@ def available_sensors(system: TetheredSystem) -> tuple[str, ...]:
         if tether.varies_in_length:
             names += [f"reel_length_{j}", f"reel_rate_{j}"]
         names += [f"los_theta_{j}", f"los_phi_{j}"]
-    names += [f"{kind}_{i}_{axis}" for kind in BODY_KINDS[:2] for i in range(1, system.n_bodies + 1) for axis in "xyz"]
+    bodies = range(1, system.n_bodies + 1)
+    names += [f"{kind}_{i}_{axis}" for kind in BODY_KINDS[:2] for i in bodies for axis in "xyz"]
+    names += [f"relative_{i}_{k}_{axis}" for i in bodies for k in bodies if k != i for axis in "xyz"]
     names += [f"crawler_{crawler.body}" for crawler in system.crawlers]
     return tuple(names)
 
@@ -158,14 +162,18 @@ def check_sensor_name(name: object, system: TetheredSystem, field: str) -> str:
     system does not have, or a reel sensor on a tether of fixed length."""
     parsed = parse_sensor_name(name) if isinstance(name, str) else None
     if parsed is not None:
-        kind, number, _ = parsed
+        kind, number, rest = parsed
         body = kind in BODY_KINDS
         count = system.n_bodies if body else system.n_tethers
-        if not 1 <= number <= count:
-            what = ("body", "bodies") if body else ("tether", "tethers")
-            raise SystemDefinitionError(
-                field, f"unknown sensor {name!r}: the system has no {what[0]} {number} ({what[1]} 1..{count})"
-            )
+        other = int(rest.split("_")[0]) if kind == "relative" else number
+        if kind == "relative" and other == number:
+            raise SystemDefinitionError(field, f"unknown sensor {name!r}: a body's position relative to another body")
+        for index in sorted({number, other}):
+            if not 1 <= index <= count:
+                what = ("body", "bodies") if body else ("tether", "tethers")
+                raise SystemDefinitionError(
+                    field, f"unknown sensor {name!r}: the system has no {what[0]} {index} ({what[1]} 1..{count})"
+                )
         if kind.startswith("reel") and not system.tethers[number - 1].varies_in_length:
             raise SystemDefinitionError(
                 field, f"unknown sensor {name!r}: tether {number} has a fixed length (length_control = 'fixed'), no reel"

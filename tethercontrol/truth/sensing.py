@@ -10,6 +10,7 @@ node-major, ``truth.dynamics``); the frame is the orbital frame of the nodes' ce
   body j + 1, EA (e + c e') where taut, else 0 (``dynamics``: a segment's tension is uniform along
   it, so the end's is that of a piece l / (K + 1) long);
 * ``position_i_x|y|z`` [m]: body i's node relative to the nodes' centre of mass;
+* ``relative_i_k_x|y|z`` [m]: body i's node relative to body k's;
 * ``los_theta_j`` / ``los_phi_j`` [rad]: atan2(d_y, d_x) and atan2(d_z, |(d_x, d_y)|) of the chord
   d from body j's node to body j + 1's.
 
@@ -31,7 +32,7 @@ from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.dynamics import chain_functions
 from tethercontrol.truth.frames import centre_of_mass, orbital_frame
 
-BEAD_KINDS = ("tension", "position", "los_theta", "los_phi")
+BEAD_KINDS = ("tension", "position", "relative", "los_theta", "los_phi")
 REEL_KINDS = ("reel_length", "reel_rate")
 
 
@@ -94,6 +95,9 @@ def bead_outputs(
                 y[k] = now["lengths" if kind == "reel_length" else "rates"][index]
             elif kind == "position":
                 y[k] = placed[index, "xyz".index(rest)]
+            elif kind == "relative":
+                other, axis = rest.split("_")
+                y[k] = placed[index, "xyz".index(axis)] - placed[int(other) - 1, "xyz".index(axis)]
             else:
                 d = placed[index + 1] - placed[index]
                 y[k] = np.arctan2(d[1], d[0]) if kind == "los_theta" else np.arctan2(d[2], np.hypot(d[0], d[1]))

@@ -1,9 +1,11 @@
-"""The accelerometer (``specific_force_i_x|y|z``) and the crawler odometer (``crawler_i``) sensors
-(tethercontrol.analysis.sensors): a body's acceleration less gravity against the forces on it (the
-tether's end tension along the chord, the thrust) on a rigid tether, where that tension is the
-constraint force, and on a nearly massless elastic one at equilibrium; the odometer against the
-crawler's coordinate and its law. Their C and D are checked with every sensor's in
-tests/test_sensors.py (central differences)."""
+"""The relative GPS (``relative_i_k_x|y|z``), accelerometer (``specific_force_i_x|y|z``) and crawler
+odometer (``crawler_i``) sensors (tethercontrol.analysis.sensors): a body's position relative to
+another, against the two positions, on the design model and the beads, and the names refused; a
+body's acceleration less gravity against the forces on it (the tether's end tension along the
+chord, the thrust) on a rigid tether, where that tension is the constraint force, and on a nearly
+massless elastic one at equilibrium; the odometer against the crawler's coordinate and its law.
+Their C and D are checked with every sensor's in tests/test_sensors.py (central differences), the
+relative positions on the beads with every bead sensor's in tests/test_truth_measured.py."""
 
 import numpy as np
 import pytest
@@ -69,3 +71,19 @@ def test_the_odometer_reads_the_distance_the_crawler_has_travelled():
             output_model(prescribed, ["crawler_3"])(np.zeros(2 * prescribed.n_q), np.zeros(prescribed.n_u), t, 0.0)[0]
         )
         assert reading == pytest.approx(s, abs=1e-9), t
+
+
+def test_a_relative_position_is_the_difference_of_the_two_bodies_positions():
+    """TECS off its equilibrium: ``relative_3_1_y`` is position_3_y - position_1_y to the bit, in
+    either order of the pair; a body against itself or a body the system lacks is refused, naming
+    the declaration."""
+    model = tc.Model(tc.presets.tecs(initial=None))
+    lin = tc.linearize(model)
+    x = lin.state + 1e-3 * np.arange(lin.state.size)
+    names = ["relative_3_1_y", "relative_1_3_y", "position_3_y", "position_1_y"]
+    a, b, three, one = np.array(output_model(model, names)(x, lin.inputs, 0.0, 0.0)[0]).ravel()
+    assert a == three - one and b == one - three
+    for name, words in (("relative_2_2_x", "relative to another body"), ("relative_2_7_x", "no body 7")):
+        with pytest.raises(tc.SystemDefinitionError) as error:
+            model.system.with_sensors([name])
+        assert error.value.field == "sensors[1].name" and words in str(error.value)
