@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import tethercontrol as tc
+from tethercontrol import solver_output
 from tethercontrol.solver_output import NativeError, captured
 
 NATIVE_TEXT = ("CasADi", "NaN detected", "IDAS", "IDA_", "SUNDIALS")
@@ -41,6 +42,31 @@ def test_c_and_python_level_writes_inside_the_block_are_captured(capfd):
     console = capfd.readouterr()
     assert console.out == "after\n" and console.err == ""
     assert {"fd 1", "fd 2", "python stdout"} <= set(text.getvalue().split("\n"))
+
+
+def test_a_capture_holds_its_own_text_only(capfd):
+    """The captures reuse their temporary file (emptied after each) and a forked child its own: a
+    second capture, a nested one and a child's hold only what was written inside them."""
+    with captured() as first:
+        os.write(1, b"first\n")
+    with captured() as second:
+        os.write(1, b"second\n")
+        with captured() as inner:
+            os.write(2, b"inner\n")
+    assert first.getvalue() == "first\n" and second.getvalue() == "second\n" and inner.getvalue() == "inner\n"
+    parent = os.getpid()
+    read, write = os.pipe()
+    child = os.fork()
+    if child == 0:  # the child captures into a file of its own and reports what it kept
+        with captured() as text:
+            os.write(1, b"child\n")
+        own = all(sink not in solver_output._SINKS[parent] for sink in solver_output._SINKS[os.getpid()])
+        os.write(write, text.getvalue().encode() + (b"own" if own else b"shared"))
+        os._exit(0)
+    os.close(write)
+    os.waitpid(child, 0)
+    assert os.read(read, 100) == b"child\nown"
+    assert capfd.readouterr().out == ""
 
 
 class NanThrust(tc.ContinuousController):

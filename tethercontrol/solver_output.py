@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import functools
 import io
 import logging
 import os
@@ -32,10 +33,39 @@ class NativeError(SolverError):
     """A native solver failed; the message is one line (see module docstring)."""
 
 
+@functools.cache
+def _c_library() -> ctypes.CDLL | None:
+    """The process's C library (loaded once: 20 us a load), None where there is none to reach."""
+    try:
+        return ctypes.CDLL(None)
+    except OSError:  # e.g. some Windows builds
+        return None
+
+
 def _flush_c_streams() -> None:
     """Flush C stdio buffers, so text a library printed inside the block lands in the capture."""
-    with contextlib.suppress(OSError, AttributeError):  # no C library to reach (e.g. some Windows builds)
-        ctypes.CDLL(None).fflush(None)
+    with contextlib.suppress(OSError, AttributeError):
+        library = _c_library()
+        if library is not None:
+            library.fflush(None)
+
+
+# Emptied temporary files for the captures to reuse (a sampled loop captures twice a sample), per
+# process: a forked worker must not write into its parent's file (they would share its offset).
+_SINKS: dict[int, list] = {}
+
+
+@contextlib.contextmanager
+def _sink() -> Iterator:
+    """A temporary file of this process to redirect into, emptied and kept for the next capture."""
+    free = _SINKS.setdefault(os.getpid(), [])
+    sink = free.pop() if free else tempfile.TemporaryFile()
+    try:
+        yield sink
+    finally:
+        sink.seek(0)
+        sink.truncate()
+        free.append(sink)
 
 
 def one_line(error: BaseException, captured: str) -> str:
@@ -57,7 +87,7 @@ def captured() -> Iterator[io.StringIO]:
             stream.flush()
     _flush_c_streams()
     saved = [os.dup(1), os.dup(2)]
-    with tempfile.TemporaryFile() as sink:
+    with _sink() as sink:
         os.dup2(sink.fileno(), 1)
         os.dup2(sink.fileno(), 2)
         python_streams = sys.stdout, sys.stderr
