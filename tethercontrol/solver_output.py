@@ -11,6 +11,7 @@ the captured output in parentheses.
 
 from __future__ import annotations
 
+import atexit
 import contextlib
 import ctypes
 import functools
@@ -53,6 +54,13 @@ def _flush_c_streams() -> None:
 # Emptied temporary files for the captures to reuse (a sampled loop captures twice a sample), per
 # process: a forked worker must not write into its parent's file (they would share its offset).
 _SINKS: dict[int, list] = {}
+
+
+@atexit.register
+def _close_sinks() -> None:
+    """Close this process's kept files at exit (else Python warns of them as unclosed)."""
+    for sink in _SINKS.pop(os.getpid(), []):
+        sink.close()
 
 
 @contextlib.contextmanager
