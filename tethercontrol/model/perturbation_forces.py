@@ -25,6 +25,7 @@ load by the digest of its Function's serialised form.
 from __future__ import annotations
 
 import math
+from collections.abc import Hashable
 
 import casadi as ca
 import numpy as np
@@ -127,8 +128,8 @@ def generalised_forces(model: Model, q: ca.SX, v: ca.SX, t: ca.SX, load: Distrib
 
 def perturbation_function(model: Model, load: DistributedLoad | None = None) -> ca.Function | None:
     """``perturbations(q, qdot, t) -> Q`` (SX) of the system's perturbations and ``load``, built once
-    per structure and perturbation numbers (with a load, at each call: key it by ``digest``); None
-    when there is neither."""
+    per structure, perturbation numbers and load object (a compiled form keys a load by ``digest``);
+    None when there is neither."""
     key = perturbation_key(model)
     if key is None and load is None:
         return None
@@ -138,4 +139,6 @@ def perturbation_function(model: Model, load: DistributedLoad | None = None) -> 
         forces = generalised_forces(model, q, v, t, load)
         return ca.Function("perturbations", [q, v, t], [forces], ["q", "qdot", "t"], ["Q"])
 
-    return build() if load is not None else model.functions.cached(("perturbations", key, tuple(model.p)), build)
+    if not isinstance(load, Hashable):  # e.g. a callable object that defines __eq__ only: built each call
+        return build()
+    return model.functions.cached(("perturbations", key, tuple(model.p), load), build)

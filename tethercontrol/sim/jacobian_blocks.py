@@ -21,9 +21,8 @@ _SOURCE = r"""
 /* jacF from fwd1_tc_dae, one unit seed per column of [x; z] (sim/jacobian_blocks.py). */
 #define TCJ_NX %(nx)d
 #define TCJ_NZ %(nz)d
-static const char* tcj_names_in[5] = {"t", "x", "z", "p", "u"};
-static const char* tcj_names_out[4] = {"jac_ode_x", "jac_alg_x", "jac_ode_z", "jac_alg_z"};
 static casadi_int tcj_sparsity[4][3] = {{TCJ_NX, TCJ_NX, 1}, {TCJ_NZ, TCJ_NX, 1}, {TCJ_NX, TCJ_NZ, 1}, {TCJ_NZ, TCJ_NZ, 1}};
+static const casadi_int* tcj_sparsity_out(casadi_int i) { return tcj_sparsity[i]; }
 static const casadi_real** tcj_arg;
 static casadi_real** tcj_res;
 static casadi_int* tcj_iw;
@@ -65,6 +64,13 @@ CASADI_SYMBOL_EXPORT int jacF(const casadi_real** arg, casadi_real** res, casadi
   }
   return 0;
 }
+%(interface)s
+"""
+
+
+_INTERFACE = r"""/* jacF's interface to CasADi, besides its evaluation: the DAE's inputs, the four blocks out. */
+static const char* tc_jacF_names_in[5] = {"t", "x", "z", "p", "u"};
+static const char* tc_jacF_names_out[4] = {"jac_ode_x", "jac_alg_x", "jac_ode_z", "jac_alg_z"};
 CASADI_SYMBOL_EXPORT int jacF_checkout(void) { return 0; }
 CASADI_SYMBOL_EXPORT void jacF_release(int mem) {}
 CASADI_SYMBOL_EXPORT void jacF_incref(void) {}
@@ -72,10 +78,10 @@ CASADI_SYMBOL_EXPORT void jacF_decref(void) {}
 CASADI_SYMBOL_EXPORT casadi_int jacF_n_in(void) { return 5; }
 CASADI_SYMBOL_EXPORT casadi_int jacF_n_out(void) { return 4; }
 CASADI_SYMBOL_EXPORT casadi_real jacF_default_in(casadi_int i) { return 0; }
-CASADI_SYMBOL_EXPORT const char* jacF_name_in(casadi_int i) { return i >= 0 && i < 5 ? tcj_names_in[i] : 0; }
-CASADI_SYMBOL_EXPORT const char* jacF_name_out(casadi_int i) { return i >= 0 && i < 4 ? tcj_names_out[i] : 0; }
-CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_in(casadi_int i) { return i >= 0 && i < 5 ? tc_dae_sparsity_in(i) : 0; }
-CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_out(casadi_int i) { return i >= 0 && i < 4 ? tcj_sparsity[i] : 0; }
+CASADI_SYMBOL_EXPORT const char* jacF_name_in(casadi_int i) { return i >= 0 && i < 5 ? tc_jacF_names_in[i] : 0; }
+CASADI_SYMBOL_EXPORT const char* jacF_name_out(casadi_int i) { return i >= 0 && i < 4 ? tc_jacF_names_out[i] : 0; }
+CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_in(casadi_int i) { return i >= 0 && i < 5 ? %(sparsity_in)s(i) : 0; }
+CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_out(casadi_int i) { return i >= 0 && i < 4 ? %(sparsity_out)s(i) : 0; }
 CASADI_SYMBOL_EXPORT int jacF_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
   if (sz_arg) *sz_arg = 5;
   if (sz_res) *sz_res = 4;
@@ -86,8 +92,16 @@ CASADI_SYMBOL_EXPORT int jacF_work(casadi_int *sz_arg, casadi_int* sz_res, casad
 """
 
 
+def jacobian_interface(sparsity_in: str, sparsity_out: str) -> str:
+    """The C of ``jacF``'s interface to CasADi (names, counts, work sizes) beside a library's own
+    ``jacF`` evaluation: ``sparsity_in`` and ``sparsity_out`` name C functions of the input and
+    output index giving the sparsity patterns (shared with ``sim/newton_matrix.py``'s library)."""
+    return _INTERFACE % {"sparsity_in": sparsity_in, "sparsity_out": sparsity_out}
+
+
 def jacobian_blocks(dae: ca.Function) -> tuple[list[ca.Function], str]:
     """(no more Functions, the C of ``jacF``) for the library of ``dae`` (t, x, z, p, u) -> (ode,
     alg, quad, zero), generated beside its forward derivative ``fwd1_tc_dae`` (``compiled.py``'s
     ``companions``)."""
-    return [], _SOURCE % {"nx": dae.numel_in(1), "nz": dae.numel_in(2)}
+    interface = jacobian_interface("tc_dae_sparsity_in", "tcj_sparsity_out")
+    return [], _SOURCE % {"nx": dae.numel_in(1), "nz": dae.numel_in(2), "interface": interface}

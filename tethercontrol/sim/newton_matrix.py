@@ -22,6 +22,7 @@ from __future__ import annotations
 import casadi as ca
 
 from tethercontrol.model.plant import Model
+from tethercontrol.sim.jacobian_blocks import jacobian_interface
 
 STRUCTURED_FROM = 40  # coordinates: below, the 3 n forward directions cost less than the structured blocks
 DIRECTIONS = 64  # the most CasADi asks for at a time (the rest of a Jacobian's columns: fewer)
@@ -138,8 +139,6 @@ static const casadi_int* tcw_sparsity_out(casadi_int i, casadi_int dirs) {
 /* jacF, the Jacobian blocks IDAS asks its DAE for by name (d ode/d x, d alg/d x, d ode/d z, d alg/d z):
    found in the library, CasADi takes it as it is instead of building it from forward derivatives,
    and colours no Jacobian pattern when it sets an integrator up. */
-static const char* tcw_jac_names_in[5] = {"t", "x", "z", "p", "u"};
-static const char* tcw_jac_names_out[4] = {"jac_ode_x", "jac_alg_x", "jac_ode_z", "jac_alg_z"};
 /* d ode/d x = [[0, I], [0, 0]] and d ode/d z = [[0], [I]] (ode = [v; a]) as their sparsity, so that a
    sparse solver sees the identity blocks; d alg/d[x; z] dense. Compressed columns, filled on first use. */
 #define TCW_NQ TCW_NZ
@@ -166,34 +165,16 @@ CASADI_SYMBOL_EXPORT int jacF(const casadi_real** arg, casadi_real** res, casadi
   if (res[3]) memcpy(res[3], tcw_jalg + TCW_NZ * TCW_NX, sizeof(casadi_real) * TCW_NZ * TCW_NZ);
   return 0;
 }
-CASADI_SYMBOL_EXPORT int jacF_checkout(void) { return 0; }
-CASADI_SYMBOL_EXPORT void jacF_release(int mem) {}
-CASADI_SYMBOL_EXPORT void jacF_incref(void) {}
-CASADI_SYMBOL_EXPORT void jacF_decref(void) {}
-CASADI_SYMBOL_EXPORT casadi_int jacF_n_in(void) { return 5; }
-CASADI_SYMBOL_EXPORT casadi_int jacF_n_out(void) { return 4; }
-CASADI_SYMBOL_EXPORT casadi_real jacF_default_in(casadi_int i) { return 0; }
-CASADI_SYMBOL_EXPORT const char* jacF_name_in(casadi_int i) { return i >= 0 && i < 5 ? tcw_jac_names_in[i] : 0; }
-CASADI_SYMBOL_EXPORT const char* jacF_name_out(casadi_int i) { return i >= 0 && i < 4 ? tcw_jac_names_out[i] : 0; }
-CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_in(casadi_int i) { return i >= 0 && i < 5 ? tc_dae_exact_fwd_sparsity_in(i) : 0; }
-CASADI_SYMBOL_EXPORT const casadi_int* jacF_sparsity_out(casadi_int i) {
+static const casadi_int* tcw_jac_sparsity_out(casadi_int i) {
   tcw_fill_sparsity();
   switch (i) {
     case 0: return tcw_sp_ode_x;
     case 1: return tcw_sp_dense[0];
     case 2: return tcw_sp_ode_z;
-    case 3: return tcw_sp_dense[1];
-    default: return 0;
+    default: return tcw_sp_dense[1];
   }
 }
-CASADI_SYMBOL_EXPORT int jacF_work(casadi_int *sz_arg, casadi_int* sz_res, casadi_int *sz_iw, casadi_int *sz_w) {
-  if (sz_arg) *sz_arg = 5;
-  if (sz_res) *sz_res = 4;
-  if (sz_iw) *sz_iw = 0;
-  if (sz_w) *sz_w = 0;
-  return 0;
-}
-
+%(interface)s
 #define TCW_EXPORT(K) \
 CASADI_SYMBOL_EXPORT int fwd##K##_tc_dae(const casadi_real** arg, casadi_real** res, casadi_int* iw, casadi_real* w, int mem) { return tcw_forward(arg, res, K); } \
 CASADI_SYMBOL_EXPORT int fwd##K##_tc_dae_checkout(void) { return 0; } \
@@ -240,5 +221,6 @@ def companions(model: Model, dae: ca.Function) -> tuple[list[ca.Function], str]:
     arguments = forward.mx_in()
     exact = ca.Function("tc_dae_exact_fwd", arguments, forward.call(arguments), forward.name_in(), forward.name_out())
     exports = "\n".join(f"TCW_EXPORT({k})" for k in range(1, DIRECTIONS + 1))  # whatever count CasADi asks for
-    source = WRAPPER % dict(sizes, npoint=sum(sizes.values()), dirs=DIRECTIONS, exports=exports)
+    interface = jacobian_interface("tc_dae_exact_fwd_sparsity_in", "tcw_jac_sparsity_out")
+    source = WRAPPER % dict(sizes, npoint=sum(sizes.values()), dirs=DIRECTIONS, exports=exports, interface=interface)
     return [blocks, exact], source
