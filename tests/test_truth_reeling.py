@@ -170,15 +170,6 @@ def test_an_lqr_on_the_reel_tension_runs_on_the_beads_alike():
     assert abs(beads.lengths[-1, 0] - 20000.0) < 0.1
 
 
-def test_what_a_reeled_chain_does_not_take_yet_is_refused_naming_it():
-    system = tc.presets.retrieval_two_body()
-    lqr = tc.controllers.lqr(tc.linearize(system), ["tension_1"], sample_time=10.0)
-    with pytest.raises(InputError) as error:
-        lagged = [tc.Actuator("tension_1", 1.0, acceleration_limit=0.1)]
-        tc.simulate(system, 100.0, controller=lqr, truth="beads", beads=2, actuators=lagged)
-    assert error.value.field == "actuators[0].acceleration_limit"
-
-
 def test_the_sensors_of_a_reeled_chain_read_its_reels():
     """On the retrieval system's beads at the start (K = 4, the reel holding the equilibrium's input):
     ``reel_length_1`` reads the chain's unstretched length, ``tension_1_lower`` the reel's input
@@ -248,23 +239,35 @@ class ReelSchedule(tc.SampledController):
         return np.array([44.94 + 2.0 * np.sin(2.0 * np.pi * t / 300.0), 0.2 * np.cos(t / 50.0)])
 
 
-def test_actuators_on_a_reeled_chain_give_the_forces_the_design_model_integrates():
+REEL_ACTUATORS = (tc.Actuator("tension_1", 0.5, rate_limit=0.02), tc.Actuator("thrust_2_y", 0.2, latency=5.0))
+SECOND_ORDER_REEL = (
+    tc.Actuator("tension_1", 0.5, rate_limit=0.02, acceleration_limit=2e-3),
+    tc.Actuator("thrust_2_y", 0.2, acceleration_limit=1e-3, latency=5.0),
+)
+
+
+@pytest.mark.parametrize(
+    "actuators, rtol, agreement", [(REEL_ACTUATORS, 1e-8, 1e-6), (SECOND_ORDER_REEL, 1e-10, 2e-8)], ids=["lags", "second_order"]
+)
+def test_actuators_on_a_reeled_chain_give_the_forces_the_design_model_integrates(actuators, rtol, agreement):
     """The retrieval system's reel behind a 0.5 rad/s lag limited to 0.02 N/s and thrust_2_y behind a
     5 s late 0.2 rad/s lag, a 600 s command schedule, outputs every 5 s (K = 2): the commands each
     actuator receives are the same to the bit, the forces equal the design simulator's integrated
     actuator states to 1e-6 N (measured 3.7e-7 N for the reel, 3.7e-8 N for the thruster), and the
     bead reel holds its segment at the lagged force to 1e-9 relative (measured 2.6e-12), up to
-    1.56 N from the command: the reel follows the actuator, not the command."""
+    1.56 N from the command: the reel follows the actuator, not the command. The same through
+    second-order elements (acceleration limits 2e-3 and 1e-3 N/s^2, which change the forces by up to
+    0.24 and 0.12 N against the lags), the design model at rtol 1e-10: forces within 2e-8 N (measured
+    4.3e-9 and 2.1e-9; at rtol 1e-8, 2.2e-7 and 1.9e-6, the design run's error)."""
     system = tc.presets.retrieval_two_body()
-    actuators = (tc.Actuator("tension_1", 0.5, rate_limit=0.02), tc.Actuator("thrust_2_y", 0.2, latency=5.0))
     times = np.linspace(0.0, 600.0, 121)
     options = {"initial": {"theta_1": 0.02}, "controller": ReelSchedule(), "t_eval": times, "actuators": actuators}
-    design = tc.simulate(system, 600.0, progress=False, **options)
+    design = tc.simulate(system, 600.0, progress=False, rtol=rtol, atol=rtol, **options)
     beads = tc.simulate(system, 600.0, truth="beads", beads=2, **options)
     for actuator in actuators:
         name, k = actuator.input, design.input_names.index(actuator.input)
         np.testing.assert_array_equal(beads[f"command_{name}"], design[f"command_{name}"])
-        assert np.max(np.abs(beads.inputs[:, k] - design.inputs[:, k])) < 1e-6, name
+        assert np.max(np.abs(beads.inputs[:, k] - design.inputs[:, k])) < agreement, name
     k = beads.input_names.index("tension_1")
     assert np.max(np.abs(beads["command_tension_1"] - beads.inputs[:, k])) > 1.0  # the rate limit holds it back
     np.testing.assert_allclose(beads.tension[:, 0, 0], beads.inputs[:, k], rtol=1e-9)

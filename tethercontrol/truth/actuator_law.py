@@ -1,18 +1,16 @@
-"""Actuators on the bead model (thrusters and reels): the design simulator's lag and rate limit
-(``sim.actuation``), w' = clip(omega (u_c - w), -R, R), solved in closed form over every interval in
-which the command u_c it receives is held, so that the force is an exact function of time inside the
-bead model's right-hand side (its integrators, Verlet included, need no extra states).
+"""Actuators on the bead model (thrusters and reels): the design simulator's element
+(``sim.actuation``: the rate-limited lag, with an acceleration limit the second-order element)
+solved exactly over every interval in which the command u_c it receives is held
+(``actuator_pieces``), so that the force is an exact function of time inside the bead model's
+right-hand side (its integrators, Verlet included, need no extra states).
 
-From w_0 at t_0, with e_0 = u_c - w_0: where omega |e_0| > R the force first ramps at the limit,
-w = w_0 + sign(e_0) R tau, until tau_r = (|e_0| - R / omega) / R, when the lag's own rate has fallen
-to R; from then on (from tau = 0 where omega |e_0| <= R) w = u_c - e exp(-omega (tau - tau_r)), with
-e = sign(e_0) R / omega after a ramp (else e_0). tau = t - t_0. Each input's law is seven
-numbers [t_0, tau_r, w_0, ramp rate, u_c, e, omega]; an input without an actuator has tau_r = e =
-omega = 0 and so w = u_c, the held input.
-
-An acceleration limit (the second-order element) has no such closed form and is refused on the
-beads, naming ``actuators[k].acceleration_limit``; latencies and impulse bits act on the commands
-before the lag (``sim.actuation.Delivery``, shared with the design simulator).
+Over a held command each input's force is a sequence of pieces, one per regime of its element's
+clips (a ramp, a parabola, exponentials); :meth:`ActuatorLaws.plan` cuts the interval where any
+input's piece changes, and in each cut every input's law is its piece's ``LAW_PARAMETERS`` numbers
+[t_0, p0, p1, p2, b1, mu1, b2, mu2]: w = p0 + p1 tau + p2 tau^2 + b1 exp(-mu1 tau) + b2 exp(-mu2 tau),
+tau = t - t_0. An input without an actuator is its held command (p0 = u_c, the rest 0). Latencies
+and impulse bits act on the commands before the element (``sim.actuation.Delivery``, shared with the
+design simulator).
 """
 
 from __future__ import annotations
@@ -20,10 +18,10 @@ from __future__ import annotations
 import casadi as ca
 import numpy as np
 
-from tethercontrol.errors import InputError
 from tethercontrol.system.actuator_declarations import Actuator
+from tethercontrol.truth.actuator_pieces import Curve, solve
 
-LAW_PARAMETERS = 7  # t_0, tau_r, w_0, ramp rate, u_c, e, omega
+LAW_PARAMETERS = 8  # t_0, p0, p1, p2, b1, mu1, b2, mu2
 
 
 def law_expression(t: ca.SX, law: ca.SX) -> ca.SX:
@@ -31,55 +29,66 @@ def law_expression(t: ca.SX, law: ca.SX) -> ca.SX:
     the inputs' order; module docstring): a column, one per input."""
     count = law.numel() // LAW_PARAMETERS
     p = ca.reshape(law, LAW_PARAMETERS, count)
-    start, ramp_end, w0, ramp, command, error, omega = (p[k, :].T for k in range(LAW_PARAMETERS))
+    start, p0, p1, p2, b1, mu1, b2, mu2 = (p[k, :].T for k in range(LAW_PARAMETERS))
     tau = t - start
-    settling = command - error * ca.exp(-omega * ca.fmax(tau - ramp_end, 0.0))  # no overflow during a ramp
-    return ca.if_else(tau < ramp_end, w0 + ramp * tau, settling)
+    return p0 + tau * (p1 + tau * p2) + b1 * ca.exp(-mu1 * tau) + b2 * ca.exp(-mu2 * tau)
 
 
 class ActuatorLaws:
-    """The force each input's actuator gives (``forces``), advanced interval by interval under held
-    commands (module docstring)."""
+    """The force each input's actuator gives (``forces``; ``rates``, the force's rate, is the
+    second-order element's other state), advanced interval by interval under held commands (module
+    docstring). Both start at rest: the held inputs and rate 0 before the run."""
 
     def __init__(self, actuators: tuple[Actuator, ...], input_names: tuple[str, ...], initial: np.ndarray):
-        for k, actuator in enumerate(actuators):
-            if actuator.acceleration_limit is not None:
-                raise InputError(
-                    f"actuators[{k}].acceleration_limit",
-                    "the bead model's actuators are lags with rate limits (no closed form for the second-order element)",
-                )
-        count = len(input_names)
-        self.omega, self.rate = np.zeros(count), np.full(count, np.inf)
-        for actuator in actuators:
-            row = input_names.index(actuator.input)
-            self.omega[row] = actuator.bandwidth
-            self.rate[row] = np.inf if actuator.rate_limit is None else actuator.rate_limit
-        self.lagged = self.omega > 0.0
-        self.forces = np.array(initial, float)  # the actuators at rest at the held inputs before the run
+        self.actuators = actuators
+        self.rows = tuple(input_names.index(a.input) for a in actuators)
+        self.lagged = np.zeros(len(input_names), bool)
+        self.lagged[list(self.rows)] = True
+        self.forces = np.array(initial, float)
+        self.rates = np.zeros(len(input_names))
+        self._pieces: list[list[tuple[float, Curve]]] = []
 
-    def law(self, start: float, command: np.ndarray) -> np.ndarray:
-        """The laws from ``start`` [s] of the forces under ``command`` [N] (one per input), flattened
-        input-major as ``law_expression`` reads them."""
+    def state(self) -> np.ndarray:
+        """The design simulator's actuator states (``sim.actuation``): every actuator's force, in
+        their order, then the rates of those with an acceleration limit."""
+        limited = [row for row, a in zip(self.rows, self.actuators, strict=True) if a.acceleration_limit is not None]
+        return np.concatenate([self.forces[list(self.rows)], self.rates[limited]])
+
+    def plan(self, start: float, end: float, command: np.ndarray) -> list[tuple[float, float, np.ndarray]]:
+        """The cuts (t_a, t_b, laws) of [``start``, ``end``] [s] under ``command`` [N] (one per
+        input): in each, every input's law flattened input-major as ``law_expression`` reads it."""
         command = np.asarray(command, float)
-        error0 = np.where(self.lagged, command - self.forces, 0.0)
-        ramped = self.lagged & (self.omega * np.abs(error0) > self.rate)
-        limit = np.where(ramped, self.rate, 1.0)  # finite wherever it is used
-        omega = np.where(self.lagged, self.omega, 1.0)
-        ramp_end = np.where(ramped, (np.abs(error0) - limit / omega) / limit, 0.0)
-        ramp = np.where(ramped, np.sign(error0) * limit, 0.0)
-        error = np.where(ramped, ramp / omega, error0)
-        w0 = np.where(self.lagged, self.forces, command)
-        columns = [np.full(len(command), start), ramp_end, w0, ramp, command, error, self.omega]
-        self._last = columns
-        return np.stack(columns).T.ravel()
+        self._pieces = [[(start, Curve((float(u), 0.0, 0.0)))] for u in command]
+        span = end - start
+        for row, actuator in zip(self.rows, self.actuators, strict=True):
+            pieces = solve(self.forces[row], self.rates[row], float(command[row]), actuator, span)
+            self._pieces[row] = [(start + offset, curve) for offset, curve in pieces]
+        cuts = sorted({t for pieces in self._pieces for t, _ in pieces if t < end} | {start})
+        plan = []
+        for t_a, t_b in zip(cuts, [*cuts[1:], end], strict=True):
+            laws = [self._active(row, t_a) for row in range(len(command))]
+            plan.append((t_a, t_b, np.concatenate([[t0, *curve.parameters] for t0, curve in laws])))
+        return plan
 
-    def at(self, t: np.ndarray) -> np.ndarray:
-        """The forces [N] at times ``t`` [s] (rows) of the laws made last (:meth:`law`)."""
-        start, ramp_end, w0, ramp, command, error, omega = self._last
-        tau = np.asarray(t, float)[:, None] - start
-        settling = command - error * np.exp(-omega * np.maximum(tau - ramp_end, 0.0))
-        return np.where(tau < ramp_end, w0 + ramp * tau, settling)
+    def _active(self, row: int, t: float) -> tuple[float, Curve]:
+        """Input ``row``'s piece (its start [s], its curve) at ``t`` [s], of the plan made last."""
+        pieces = self._pieces[row]
+        return pieces[max(np.searchsorted([t0 for t0, _ in pieces], t, side="right") - 1, 0)]
+
+    def at(self, t: np.ndarray, rate: bool = False) -> np.ndarray:
+        """The forces [N] (``rate``: their rates [N/s]) at times ``t`` [s] (rows) of the plan made
+        last (:meth:`plan`)."""
+        t = np.asarray(t, float)
+        columns = []
+        for row in range(len(self._pieces)):
+            values = np.empty(t.shape)
+            for k, moment in enumerate(t):
+                start, curve = self._active(row, moment)
+                values[k] = (curve.derivative() if rate else curve)(moment - start)
+            columns.append(values)
+        return np.stack(columns, axis=-1)
 
     def advance(self, end: float) -> None:
-        """The forces at ``end`` [s] under the laws made last: where the next interval starts."""
+        """The forces and rates at ``end`` [s] under the plan made last: where the next interval starts."""
         self.forces = self.at(np.array([end]))[0]
+        self.rates = self.at(np.array([end]), rate=True)[0]

@@ -88,13 +88,13 @@ class ReeledPlant:
 
     def advance(self, x: np.ndarray, grid: np.ndarray, u: np.ndarray, kept: set, lags=None) -> tuple[np.ndarray, str]:
         """:func:`advance` through ``grid`` under the inputs u (the design model's order) or, with
-        ``lags`` (``actuator_law.ActuatorLaws`` over the model's inputs), the forces their actuators
-        give from u."""
+        ``lags`` (``actuator_law.ActuatorLaws`` over the model's inputs), under the laws u of its
+        plan's cut that ``grid`` lies in (``LAW_PARAMETERS`` per input, the model's order)."""
         model, reeled = self.model, self.reeled
         if lags is None:
             thrust, tensions = reel_inputs(model, reeled, u)
             return advance(reeled, x, grid, np.concatenate([thrust, tensions]), lambda t: tensions, self.record, kept)
-        laws = lags.law(float(grid[0]), u).reshape(-1, LAW_PARAMETERS)  # one row per model input
+        laws = np.asarray(u, float).reshape(-1, LAW_PARAMETERS)  # one row per model input
         order = [model.input_names.index(f"thrust_{i}_{a}") for i in range(1, model.system.n_bodies + 1) for a in "xyz"]
         order += [model.input_names.index(f"tension_{r.tether + 1}") for r in reeled.tension_reels]
 

@@ -21,7 +21,7 @@ not set keep their ``thrust`` value (0 by default, the design model's nominal th
 reeled tethers runs its chain of ``reeled_run`` (``reeled_plant.ReeledPlant``), and a controller there may set
 the reel tensions ``tension_j`` too. Thruster
 ``actuators`` sit between the commands and the forces as in ``tc.simulate`` (``actuator_law``: the
-lag and rate limit in closed form; latencies and impulse bits through ``sim.actuation.Delivery``). A distributed
+element solved exactly, piece by piece; latencies and impulse bits through ``sim.actuation.Delivery``). A distributed
 ``load`` on the tethers (``loads.py``) acts with the thrust in the same right-hand side.
 """
 
@@ -36,7 +36,7 @@ import numpy as np
 from tethercontrol import checks
 from tethercontrol.errors import InputError, SolverError
 from tethercontrol.model.plant import Model, model_of
-from tethercontrol.sim.actuation import Delivery, lagged_rows
+from tethercontrol.sim.actuation import Delivery
 from tethercontrol.sim.contract import MeasuredController, SampledController, check_controller, checked_input
 from tethercontrol.sim.measurement import Readings
 from tethercontrol.sim.recording import latest_at, reading_signals
@@ -173,7 +173,7 @@ def simulate_beads_controlled(
         ``controller`` (not a SampledController, inputs other than thrust, designed on another model),
         ``controller.sample_time``, ``controller.sensors`` (as ``tc.simulate``; a reel's, which the
         beads lack), ``load`` (as ``simulate_beads``), ``seed``, ``actuators[k].*`` (as
-        ``tc.simulate``; an acceleration limit).
+        ``tc.simulate``).
     """
     seed = checks.integer(seed, "seed", 0)
     model = model_of(system)
@@ -197,7 +197,8 @@ def simulate_beads_controlled(
         integration = prepared.integration(method, rtol, atol)
         right_hand_side = _thrust_right_hand_side(chain, load, lagged=lags is not None)
         if load is not None:
-            check_finite_start(right_hand_side.build(), x, np.concatenate([base, held if lags is None else lags.law(0.0, held)]))
+            first = held if lags is None else lags.plan(0.0, duration, held)[0][2]
+            check_finite_start(right_hand_side.build(), x, np.concatenate([base, first]))
     samples = np.arange(0.0, duration, controller.sample_time) if controller is not None else np.zeros(1)
     measured = isinstance(controller, MeasuredController)
     readings = (
@@ -230,11 +231,7 @@ def simulate_beads_controlled(
                 status, message = "failed", f"at t = {start:.6g} s the design model's state of the beads: {exc}"
                 break
             guess = design[:n]
-            seen = (
-                design
-                if controller.actuators is None
-                else np.concatenate([design, lags.forces[list(lagged_rows(model, actuators))]])
-            )  # type: ignore[union-attr]
+            seen = design if controller.actuators is None else np.concatenate([design, lags.state()])  # type: ignore[union-attr]
             held = held.copy()
             held[rows] = checked_input(controller, start, seen, readings.at_sample(start) if measured else None)  # type: ignore[union-attr]
             estimate = controller.state_estimate() if measured else None
@@ -247,19 +244,22 @@ def simulate_beads_controlled(
             commands.append(command)
         inside = outputs[(outputs > start) & (outputs < end)]
         grid = np.concatenate([[start], inside, [end]])
-        if reeled is not None:  # its own record keeps the states
-            kept = grid[1:][np.isin(grid[1:], outputs)]
-            x, message = reeled.advance(x, grid, command, set(kept.tolist()), lags)
-        else:
-            given = command if lags is None else lags.law(start, command)
-            run = integrate(chain, x, grid, np.concatenate([base, given]), **integration,
-                            chunk=len(grid), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
-            for key in stats:
-                stats[key] += run.stats[key]
-            kept = run.times[1:][np.isin(run.times[1:], outputs)]
-            states += list(run.states[1:][np.isin(run.times[1:], outputs)])
-            times += list(kept)
-            x, message = run.states[-1], run.message if run.status == "failed" else ""
+        kept = grid[1:][np.isin(grid[1:], outputs)]
+        # an actuator's force changes its closed form where a clip engages or lets go: a cut each
+        for t_a, t_b, given in [(start, end, command)] if lags is None else lags.plan(start, end, command):
+            cut = np.concatenate([[t_a], grid[(grid > t_a) & (grid < t_b)], [t_b]])
+            if reeled is not None:  # its own record keeps the states
+                x, message = reeled.advance(x, cut, given, set(kept.tolist()), lags)
+            else:
+                run = integrate(chain, x, cut, np.concatenate([base, given]), **integration,
+                                chunk=len(cut), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
+                for key in stats:
+                    stats[key] += run.stats[key]
+                states += list(run.states[1:][np.isin(run.times[1:], outputs)])
+                times += list(run.times[1:][np.isin(run.times[1:], outputs)])
+                x, message = run.states[-1], run.message if run.status == "failed" else ""
+            if message:
+                break
         forces += [command] * len(kept) if lags is None else list(lags.at(kept))
         commands += [command] * len(kept)
         if lags is not None:
