@@ -3,6 +3,7 @@ tethercontrol.truth.thrust): the sensors read on the beads against the design mo
 state, and a Kalman-filtered LQR designed on the design model closed around the beads against the same
 loop in the design model. Tolerances stated next to the measured values."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -12,7 +13,9 @@ import tethercontrol as tc
 from tethercontrol import controllers
 from tethercontrol.analysis.sensors import output_model, sensor_names
 from tethercontrol.errors import InputError
+from tethercontrol.system.perturbations import EARTH_J2
 from tethercontrol.truth import bead_chain
+from tethercontrol.truth.frames import centre_of_mass, orbital_frame
 from tethercontrol.truth.initial import initial_state
 from tethercontrol.truth.sensing import bead_outputs
 from tethercontrol.truth.thrust import simulate_beads_controlled
@@ -39,7 +42,7 @@ def test_the_beads_read_what_the_design_model_reads_at_the_same_state():
       K = 4 to 32 (bound 10x) to 1.6e-4 of the 3.4 N tension (bound 3e-4)."""
     system = soft_dumbbell()
     model = tc.Model(system)
-    names = [name for name in sensor_names(model) if not name.startswith("specific_force")]  # design model only
+    names = [name for name in sensor_names(model) if not name.startswith("specific_force")]  # theirs: a test below
     sensors = [tc.Sensor(name) for name in names]
     q = tc.equilibrium(model).state[: model.n_q] + np.array([0.05, -0.03, 2.0, 5.0, -3.0])
     qdot = np.array([1e-4, 2e-4, 0.01, 0.02, -0.03])
@@ -116,12 +119,107 @@ def test_the_beads_readings_carry_the_same_seeded_noise(loops):
     assert np.all(other["measured_los_theta_1"][1:] != beads["measured_los_theta_1"][1:4])
 
 
+THRUSTS = {"thrust_2_y": 0.3, "thrust_2_x": -0.1, "thrust_1_z": 0.05}
+ACCELEROMETERS = [tc.Sensor(f"specific_force_{i}_{axis}") for i in (1, 2) for axis in "xyz"]
+
+
+def thrust_vector(model: tc.Model) -> np.ndarray:
+    u = np.zeros(model.n_u)
+    for name, value in THRUSTS.items():
+        u[model.input_names.index(name)] = value
+    return u
+
+
+def test_an_accelerometer_on_the_beads_reads_its_bodys_acceleration_less_gravity():
+    """The soft dumbbell on an inclined orbit (0.6 rad) under J2 and a rotating atmosphere (body 1
+    with 20 m^2 of drag area), thrust on both bodies, librating from theta_1 = 0.03, phi_1 = 0.02:
+    100 s on 4 beads by BDF at rtol 1e-11, outputs every 0.01 s. At ten outputs each body's
+    ``specific_force_i_*`` equals its node's acceleration (fourth-order central differences of the
+    recorded velocities) less the inverse-square gravity and J2 (written here from their formulas),
+    to 1e-9 m/s^2 (measured 1.0e-10) of readings up to 4.8e-3 m/s^2; leaving out J2 (1.1e-2 m/s^2),
+    the drag (2.5e-4) or the thrust (6.0e-4) would show."""
+    air = tc.Atmosphere(density=2.2e-10, altitude=ORBIT.radius - ORBIT.surface, scale_height=60e3)
+    base = tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, dataclasses.replace(ORBIT, inclination=0.6))
+    system = dataclasses.replace(
+        base,
+        bodies=(tc.Body(1000.0, drag_area=20.0), tc.Body(500.0)),
+        perturbations=tc.Perturbations(j2=EARTH_J2, atmosphere=air),
+    )
+    h = 0.01
+    times = np.arange(0.0, 100.0 + h / 2, h)
+    run = simulate_beads_controlled(
+        system, 100.0, 4, {"theta_1": 0.03, "phi_1": 0.02}, thrust=THRUSTS, t_eval=times, method="bdf", rtol=1e-11, atol=1e-11
+    )
+    model, chain = tc.Model(system), run.chain
+    read = bead_outputs(chain, ACCELEROMETERS, 0.0, input_names=model.input_names)
+    perturbation = chain.perturbation_parameters()
+    c_j2, pole, mu = perturbation[0], perturbation[1:4], system.orbit.mu
+    worst, largest = 0.0, 0.0
+    for j in range(200, len(times) - 200, 1000):
+        v, r = run.velocities, run.positions[j]
+        acceleration = (-v[j + 2] + 8.0 * v[j + 1] - 8.0 * v[j - 1] + v[j - 2]) / (12.0 * h)
+        radius, along = np.linalg.norm(r, axis=1)[:, None], (r @ pole)[:, None]
+        gravity = -mu * r / radius**3 - 1.5 * c_j2 / radius**5 * ((1.0 - 5.0 * along**2 / radius**2) * r + 2.0 * along * pole)
+        frame, _ = orbital_frame(*centre_of_mass(chain.masses, r, v[j]))
+        expected = (acceleration - gravity)[chain.body_nodes] @ frame
+        y = read(np.concatenate([r.ravel(), v[j].ravel()]), thrust_vector(model), times[j]).reshape(2, 3)
+        worst, largest = max(worst, np.max(np.abs(y - expected))), max(largest, np.max(np.abs(y)))
+    assert worst < 1e-9
+    assert largest > 4e-3
+
+
+def test_the_accelerometers_of_both_models_agree_as_the_design_model_takes_more_modes():
+    """At a shared state (the equilibrium, theta_1 + 0.05, phi_1 - 0.03, theta_1' = 1e-4 rad/s) with
+    thrust on both bodies, placed on 32 beads: the beads' accelerometers against the design model's
+    (``analysis.sensors``: q'' = M^-1 f). With one longitudinal mode they differ by 9.4e-4 of the
+    largest reading (the assumed mode's body acceleration is not its end tension over its mass
+    pointwise); with four, by 4.7e-5 (bound 1e-4, and a fall of at least 10x; measured 20x)."""
+    gaps = {}
+    for longitudinal in (1, 4):
+        system = tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, ORBIT, modes=tc.Modes(longitudinal, 1, 1))
+        model = tc.Model(system)
+        q = tc.equilibrium(model).state[: model.n_q].copy()
+        q[:2] += (0.05, -0.03)
+        qdot = np.zeros(model.n_q)
+        qdot[0] = 1e-4
+        u = thrust_vector(model)
+        design = np.array(output_model(model, ACCELEROMETERS)(np.concatenate([q, qdot]), u, 0.0, 0.0)[0]).ravel()
+        chain = bead_chain(system, 32)
+        beads = bead_outputs(chain, ACCELEROMETERS, 0.0, input_names=model.input_names)(
+            initial_state(model, chain, q, qdot), u, 0.0
+        )
+        gaps[longitudinal] = np.max(np.abs(beads - design)) / np.max(np.abs(design))
+    assert gaps[4] < 1e-4
+    assert gaps[1] / gaps[4] > 10.0
+
+
+def test_a_measured_loop_on_the_beads_reads_the_accelerometers_as_the_design_loop_does():
+    """A controller that reads body 2's accelerometer (noise 0) and pushes it along y with 0.3 N, then
+    -0.2 N from 300 s (T = 10 s), from theta_1 = 0.03 over 600 s, in both models (K = 4): the readings
+    agree to 2e-6 m/s^2 along y (measured 5.9e-7 of 6.0e-4, mostly the thrust over the mass) and
+    1e-5 along x (measured 3.3e-6 of 4.8e-3, the tension), the step of the thrust included."""
+    system = soft_dumbbell()
+    times = np.linspace(0.0, 600.0, 61)
+    design, beads = (
+        tc.simulate(system, 600.0, initial={"theta_1": 0.03}, controller=Push(), t_eval=times, **options)
+        for options in ({"progress": False}, {"truth": "beads", "beads": 4})
+    )
+    y, x = "measured_specific_force_2_y", "measured_specific_force_2_x"
+    assert np.max(np.abs(beads[y] - design[y])) < 2e-6
+    assert np.max(np.abs(beads[x] - design[x])) < 1e-5
+    assert beads[y][31] < -5e-4 < 4e-4 < beads[y][30]  # read at 300 s before the step acts, at 310 s after
+
+
 def test_a_sensor_the_beads_cannot_read_is_refused_naming_it():
     system = soft_dumbbell()
     chain = bead_chain(system, 2)
     with pytest.raises(InputError) as error:
         bead_outputs(chain, [tc.Sensor("los_theta_1"), tc.Sensor("reel_length_1")], 0.0)
     assert error.value.field == "controller.sensors[1]"
+    reeled = tc.presets.retrieval_two_body()
+    with pytest.raises(InputError) as error:
+        tc.simulate(reeled, 20.0, controller=Felt(), truth="beads", beads=2)
+    assert error.value.field == "controller.sensors[0]" and "without reels" in str(error.value)
     with pytest.raises(InputError) as error:
         tc.simulate(system, 10.0, controller=Unseen(), truth="beads", beads=1, seed=-1)
     assert error.value.field == "seed"
@@ -137,3 +235,16 @@ class Unseen(tc.MeasuredController):
 
     def update(self, t, y):
         return np.zeros(1)
+
+
+class Felt(Unseen):
+    input_names = ("tension_1",)
+    sensors = (tc.Sensor("specific_force_2_x"),)
+
+
+class Push(Unseen):
+    input_names = ("thrust_2_y",)
+    sensors = (tc.Sensor("specific_force_2_y"), tc.Sensor("specific_force_2_x"))
+
+    def update(self, t, y):
+        return np.array([0.3 if t < 300.0 else -0.2])

@@ -203,7 +203,8 @@ def simulate_beads_controlled(
     measured = isinstance(controller, MeasuredController)
     readings = (
         Readings(model, controller.sensors, seed, damping, controller.sample_time,
-                 output=bead_outputs(chain, controller.sensors, damping, reeled=reeled))
+                 output=bead_outputs(chain, controller.sensors, damping, reeled=reeled,
+                                     input_names=model.input_names, load=load))
         if measured else None
     )  # fmt: skip
     reading_times = set(readings.instants(samples)) if readings is not None else set()
