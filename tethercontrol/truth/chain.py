@@ -8,7 +8,7 @@ rho_j L0_j and body i weighs m_i + (rho_{i-1} L0_{i-1} + rho_i L0_i) / 2: the ch
 the system's, and its first moment is that of the continuous tether for any configuration linear in
 the unstretched coordinate (the trapezoid rule).
 
-Fixed-length tethers, finite masses and no crawlers; reeled tethers are ``truth.reeling``'s chain.
+Fixed-length tethers, finite masses and no crawlers; reeled tethers (and crawlers) are ``truth.reeling``'s chain.
 Crawlers and a body held at the centre of mass are later work, refused with an InputError naming
 the field.
 """
@@ -135,8 +135,8 @@ def beads_per_tether(system: TetheredSystem, beads: int | Sequence[int]) -> tupl
 
 def supported(system: TetheredSystem, reeling: bool = False) -> None:
     """Raise an InputError naming the field of anything the bead model does not (yet) model:
-    a tether that is not of fixed length (unless ``reeling``: ``truth.reeling`` checks its own), a
-    crawler, a body of infinite mass, a massless tether."""
+    a tether that is not of fixed length or a crawler (unless ``reeling``: ``truth.reeling`` checks
+    its own, ``truth.crawlers`` the crawlers), a body of infinite mass, a massless tether."""
     for j, tether in enumerate(system.tethers, start=1):
         if tether.density <= 0.0:
             raise InputError(
@@ -148,9 +148,11 @@ def supported(system: TetheredSystem, reeling: bool = False) -> None:
                 f"the bead model's equilibrium, modes and cross-check take fixed-length tethers (got {tether.length_control!r}); "
                 "a reeled one runs in simulate_beads",
             )
-    if system.crawlers:
+    if system.crawlers and not reeling:
         raise InputError(
-            "crawlers[1].body", f"the bead truth model has no crawlers yet (crawler on body {system.crawlers[0].body})"
+            "crawlers[1].body",
+            f"the bead model's equilibrium, modes and cross-check take no crawlers (crawler on body {system.crawlers[0].body}); "
+            "a crawler runs in simulate_beads",
         )
     held = system.infinite_body
     if held is not None:

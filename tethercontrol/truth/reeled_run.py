@@ -33,6 +33,7 @@ from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import _output_times, _setup
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
+from tethercontrol.truth.crawlers import check_crawlers, crawler_signals
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
 from tethercontrol.truth.integration import RightHandSide, integrate
@@ -341,6 +342,7 @@ def reeled_result(reeled: ReeledChain, recorded: ReeledRecord, message: str, wal
     momentum = np.einsum("sn,snk->sk", record["masses"], np.cross(r, v))
     signals = {f"angular_momentum_{a}": momentum[:, k] for k, a in enumerate("xyz")}
     signals |= {f"beads_out_{reel.tether + 1}": record["out"][:, k].astype(float) for k, reel in enumerate(reeled.reels)}
+    signals |= crawler_signals(system, t, reeled.owner, active, tension)
     names = tuple(f"{kind}_{j}" for j in range(1, system.n_tethers + 1) for kind in ("theta", "phi"))
     q = np.stack([theta, phi], axis=-1).reshape(count, -1)
     qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
@@ -383,6 +385,7 @@ def prepared_reels(model: Model, duration: float, beads, initial, damped, unused
         raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
     system = model.system
     supported(system, reeling=True)
+    check_crawlers(system)
     setup = _setup(model, initial, None, damped)
     integration = integration_options(unused.get("method"), unused.get("rtol"), unused.get("atol"), setup.damping)
     reeled = ReeledChain(system, beads_per_tether(system, beads))

@@ -18,8 +18,9 @@ node-major, ``truth.dynamics``); the frame is the orbital frame of the nodes' ce
   distributed load's share) over the node's mass, in orbital components. On a chain without reels.
 
 On a reeled chain (``reeled_run``) the tensions are those of the segments now at the ends (a tension
-reel's is its input), and ``reel_length_j`` / ``reel_rate_j`` read the reel's unstretched length
-[m] and its rate [m/s]; on a fixed tether a reel sensor has no counterpart.
+reel's is its input), ``reel_length_j`` / ``reel_rate_j`` read the reel's unstretched length
+[m] and its rate [m/s], and a crawler's odometer ``crawler_i`` [m] the length its tether below has
+grown by, l_(i-1) - l_(i-1)(0); on a fixed tether a reel sensor has no counterpart.
 """
 
 from __future__ import annotations
@@ -74,10 +75,16 @@ def bead_outputs(
         accelerometer on a reeled chain, a crawler's odometer).
     """
     reeled_tethers = set() if reeled is None else {reel.tether for reel in reeled.reeled.reels}
+    crawling = {c.body for c in chain.system.crawlers} if reeled is not None else set()
     plan = []
     for k, sensor in enumerate(sensors):
         kind, number, rest = parse_sensor_name(sensor.name)  # type: ignore[misc]
-        if kind not in BEAD_KINDS and not (kind in REEL_KINDS and number - 1 in reeled_tethers):
+        known = (
+            kind in BEAD_KINDS
+            or (kind in REEL_KINDS and number - 1 in reeled_tethers)
+            or (kind == "crawler" and number in crawling)
+        )
+        if not known:
             why = f"tether {number} has no reel there" if kind in REEL_KINDS else "it is read on the design model only"
             raise InputError(f"{field}[{k}]", f"{sensor.name!r} has no counterpart on the bead model ({why})")
         if kind == "specific_force" and reeled is not None:
@@ -111,6 +118,8 @@ def bead_outputs(
                 y[k] = segments[now["ends"][index, rest]]
             elif kind in REEL_KINDS:
                 y[k] = now["lengths" if kind == "reel_length" else "rates"][index]
+            elif kind == "crawler":  # body index + 1's tether below is index - 1 (0-based)
+                y[k] = now["lengths"][index - 1] - chain.system.tethers[index - 1].length
             elif kind == "specific_force":
                 y[k] = specific[index, "xyz".index(rest)]
             elif kind == "position":

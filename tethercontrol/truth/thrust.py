@@ -213,7 +213,8 @@ def simulate_beads_controlled(
     sample_set, estimates = set(samples), []
     states, times, forces, commands = [x], [0.0], [], []
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0, "wall_time": 0.0}
-    status, message, guess = "completed", "", None
+    # the design model's start fits the beads' first state (a crawler's system has no equilibrium to start from)
+    status, message, guess = "completed", "", None if reeled is None else reeled.setup.x0[:n]
     nodes, acting = chain.n_nodes, held  # acting: the forces on the plant up to the edge (a reel holds them)
     for start, end in zip(edges[:-1], edges[1:], strict=True):
         start = float(start)

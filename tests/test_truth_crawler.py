@@ -1,0 +1,114 @@
+"""Crawlers on the bead truth model (tethercontrol.truth.crawlers): TECS's elevator moved 1 km up
+its tether by Eq. (32) in 2000 s, on the beads against the design model (librations, lengths, the
+crawler's signals and odometer), the crawler's node keeping its mass, and what the beads refuse.
+Tolerances stated next to the measured values."""
+
+import numpy as np
+import pytest
+
+import tethercontrol as tc
+from tethercontrol.errors import InputError
+from tethercontrol.system.profiles import PaperEq32
+from tethercontrol.truth.crosscheck import crosscheck, rerun_beads
+
+LAW = PaperEq32(final_length=1000.0, duration=2000.0)
+START = {"theta_1": 0.01}
+TIMES = np.linspace(0.0, 3000.0, 121)
+
+
+def crawler_system() -> tc.TetheredSystem:
+    """TECS (fixed tethers, from its equilibrium) with the elevator (body 3) a crawler under LAW."""
+    return tc.crawling(tc.presets.tecs(initial=None), 3, LAW)
+
+
+@pytest.fixture(scope="module")
+def runs():
+    """(design, beads K = 4, beads K = 8, design without the crawl) over 3000 s from theta_1 = 0.01."""
+    system = crawler_system()
+    design = tc.simulate(system, 3000.0, initial=START, t_eval=TIMES, progress=False)
+    beads = {k: tc.simulate(system, 3000.0, initial=START, t_eval=TIMES, truth="beads", beads=k) for k in (4, 8)}
+    still = tc.simulate(tc.presets.tecs(initial=None), 3000.0, initial=START, t_eval=TIMES, progress=False)
+    return design, beads[4], beads[8], still
+
+
+def test_a_prescribed_crawler_on_the_beads_follows_the_design_model(runs):
+    """The crawl swings theta_2 by 0.025 rad (against the same start without it). On 4 beads per
+    tether the librations follow the design model within 1.5e-4 rad (measured theta_1 8.6e-5,
+    theta_2 5.0e-5, theta_3 4.1e-5; without the crawl the models differ by 8.0e-5, 1.2e-5, 1.3e-5:
+    the propagated orbit and the beads). The gap does not shrink with K (2 to 16) nor with the design
+    model's modes (1 to 3 per direction), as in the reeled deployment (docs/truth-model.md). The
+    lengths equal the laws (the reels' rest lengths, to 1e-9 m)."""
+    design, beads, _, still = runs
+    assert np.max(np.abs(design["theta_2"] - still["theta_2"])) > 0.02
+    for name in ("theta_1", "theta_2", "theta_3"):
+        assert np.max(np.abs(beads[name] - design[name])) < 1.5e-4, name
+    assert np.max(np.abs(beads.lengths - design.lengths)) < 1e-9
+
+
+def test_the_crawlers_signals_on_the_beads_are_the_design_models(runs):
+    """``crawler_3`` and its rate equal the design model's (the law's); the tensions on both sides
+    of the crawler agree within 2 % of their 420 N (measured 2.7 and 1.3 N at K = 4, at most 1.1 %: the beads' tensions carry
+    the small elastic transients of every birth and absorption); the drive that moves it (the jump
+    in tension across it) swings to 45 N and its work over the run, -2.83e4 J in the design model,
+    agrees within 1.5 % (measured 0.5 % at K = 4, 0.8 % at K = 8)."""
+    design, beads, finer, _ = runs
+    for name in ("crawler_3", "crawler_3_dot"):
+        np.testing.assert_allclose(beads[name], design[name], rtol=0, atol=1e-12)
+    for name in ("tension_below_3", "tension_above_3"):
+        assert np.max(np.abs(beads[name] - design[name])) < 0.02 * np.max(design[name]), name
+    work = {key: np.trapezoid(run["drive_power_3"], run.t) for key, run in (("design", design), (4, beads), (8, finer))}
+    assert work["design"] < -2e4
+    for k in (4, 8):
+        assert abs(work[k] / work["design"] - 1.0) < 0.015, k
+
+
+def test_the_crawlers_node_keeps_its_mass_and_the_chain_its_angular_momentum(runs):
+    """The two reels on the crawler's node pass the material through it: its mass at the end is
+    its mass at the start exactly, and so is the chain's; 4 beads are born below it and one is
+    absorbed from above (K = 4), and the
+    angular momentum drifts by 2.4e-9 at K = 4 and 1.6e-9 at K = 8 (bound 5e-9: first order in
+    L0, the lumping of the mass in transit, as in the reeled deployment)."""
+    _, beads, finer, _ = runs
+    system = crawler_system()
+    for run, k in ((beads, 4), (finer, 8)):
+        start = tc.simulate(system, 1.0, initial=START, truth="beads", beads=k)
+        node = run.chain.body_nodes[2]
+        assert run.chain.masses[node] == start.chain.masses[node]
+        assert run.chain.masses.sum() == start.chain.masses.sum()
+        drift = np.max(np.abs(run["angular_momentum_z"] / run["angular_momentum_z"][0] - 1.0))
+        assert drift < 5e-9, k
+    assert beads["beads_out_2"][-1] > beads["beads_out_2"][0] and beads["beads_out_3"][-1] < beads["beads_out_3"][0]
+
+
+def test_the_beads_read_the_crawlers_odometer():
+    """A measured controller reading ``crawler_3`` (noise 0) is given the distance the crawler has
+    covered, as in the design model: the readings agree to 1e-9 m over 600 s (measured 0)."""
+    system = crawler_system()
+    times = np.linspace(0.0, 600.0, 13)
+    design, beads = (
+        tc.simulate(system, 600.0, initial=START, controller=Odometer(), t_eval=times, **options)
+        for options in ({"progress": False}, {"truth": "beads", "beads": 2})
+    )
+    assert np.max(np.abs(beads["measured_crawler_3"] - design["measured_crawler_3"])) < 1e-9
+    assert design["measured_crawler_3"][-1] > 10.0
+
+
+def test_what_the_beads_do_not_take_of_crawlers_is_refused_naming_it():
+    driven = tc.crawling(tc.presets.tecs(initial=None), 3, driven=True)
+    with pytest.raises(InputError) as error:
+        tc.simulate(driven, 10.0, truth="beads", beads=2)
+    assert error.value.field == "crawlers[1].driven"
+    with pytest.raises(InputError) as error:
+        crosscheck(crawler_system(), beads=(2,), duration=10.0)
+    assert error.value.field == "tethers[2].length_control"  # its tethers vary: no equilibrium to cross-check about
+    assert rerun_beads(driven, 100.0) is None  # a slack run is not sent to the beads
+    assert rerun_beads(crawler_system(), 100.0) is not None
+
+
+class Odometer(tc.MeasuredController):
+    input_names = ("thrust_3_x",)
+    sample_time = 50.0
+    sensors = (tc.Sensor("crawler_3"),)
+
+    def update(self, t, y):
+        return np.zeros(1)
