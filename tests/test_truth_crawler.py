@@ -1,6 +1,7 @@
 """Crawlers on the bead truth model (tethercontrol.truth.crawlers): TECS's elevator moved 1 km up
 its tether by Eq. (32) in 2000 s, on the beads against the design model (librations, lengths, the
-crawler's signals and odometer), the crawler's node keeping its mass, and what the beads refuse.
+crawler's signals and odometer), the crawler's node keeping its mass; a driven elevator's response
+to a step of its drive in both models; and what the beads refuse.
 Tolerances stated next to the measured values."""
 
 import numpy as np
@@ -93,16 +94,45 @@ def test_the_beads_read_the_crawlers_odometer():
     assert design["measured_crawler_3"][-1] > 10.0
 
 
+def test_a_driven_crawler_on_the_beads_answers_its_drive_as_the_design_model_does():
+    """TECS with a driven elevator, its drive held at the stationkeeping equilibrium's (-19.0 N) and
+    stepped by +1 N at 50 s, 600 s (T = 10 s). The response (the stepped run less the held one) on
+    K = 2 and 4 beads: the crawler climbs 31.71 and 31.73 m against the design model's 31.57 m
+    (bound 1.5 %, measured 0.5 %) and theta_2 moves by -3.42e-3 against -3.40e-3 rad (bound 2 %,
+    measured 0.8 %). The grip holds the tension jump across the crawler at the drive to 1e-12 N
+    (measured 1.4e-14) and the angular momentum drifts by 1.3e-10 and 7.8e-11 (bound 1e-9). Held
+    alone, the beads' crawler drifts 2.5-3.1 m down: the design model's equilibrium drive is 0.09 N
+    off the beads' own balance, and the gravity gradient along the tether is a negative stiffness."""
+    system = tc.crawling(tc.presets.tecs(initial=None), 3, driven=True)
+    held = tc.linearize(system).inputs[tc.Model(system).input_names.index("drive_3")]
+    times = np.linspace(0.0, 600.0, 61)
+    runs = {}
+    for step in (0.0, 1.0):
+        law = DriveStep(held, step)
+        runs["design", step] = tc.simulate(system, 600.0, controller=law, t_eval=times, progress=False)
+        for k in (2, 4):
+            runs[k, step] = tc.simulate(system, 600.0, controller=law, t_eval=times, truth="beads", beads=k)
+    climb = {key: runs[key, 1.0]["crawler_3"][-1] - runs[key, 0.0]["crawler_3"][-1] for key in ("design", 2, 4)}
+    swing = {key: runs[key, 1.0]["theta_2"][-1] - runs[key, 0.0]["theta_2"][-1] for key in ("design", 2, 4)}
+    assert climb["design"] > 30.0
+    for k in (2, 4):
+        assert abs(climb[k] / climb["design"] - 1.0) < 0.015, k
+        assert abs(swing[k] / swing["design"] - 1.0) < 0.02, k
+        stepped = runs[k, 1.0]
+        drive = stepped.inputs[:, stepped.input_names.index("drive_3")]
+        assert np.max(np.abs(stepped["drive_3"] - drive)) < 1e-12
+        assert np.max(np.abs(stepped["angular_momentum_z"] / stepped["angular_momentum_z"][0] - 1.0)) < 1e-9
+
+
 def test_what_the_beads_do_not_take_of_crawlers_is_refused_naming_it():
     driven = tc.crawling(tc.presets.tecs(initial=None), 3, driven=True)
     with pytest.raises(InputError) as error:
-        tc.simulate(driven, 10.0, truth="beads", beads=2)
-    assert error.value.field == "crawlers[1].driven"
+        tc.simulate(driven, 10.0, initial={"crawler_3": 5.0}, truth="beads", beads=2)
+    assert error.value.field == "initial.crawler[3]"
     with pytest.raises(InputError) as error:
         crosscheck(crawler_system(), beads=(2,), duration=10.0)
     assert error.value.field == "tethers[2].length_control"  # its tethers vary: no equilibrium to cross-check about
-    assert rerun_beads(driven, 100.0) is None  # a slack run is not sent to the beads
-    assert rerun_beads(crawler_system(), 100.0) is not None
+    assert rerun_beads(driven, 100.0) is not None  # a slack run is sent to the beads
 
 
 class Odometer(tc.MeasuredController):
@@ -112,3 +142,16 @@ class Odometer(tc.MeasuredController):
 
     def update(self, t, y):
         return np.zeros(1)
+
+
+class DriveStep(tc.SampledController):
+    """The drive held at ``held`` [N], then ``step`` [N] more from 50 s."""
+
+    input_names = ("drive_3",)
+    sample_time = 10.0
+
+    def __init__(self, held: float, step: float):
+        self.held, self.step = held, step
+
+    def compute(self, t, x):
+        return np.array([self.held + (self.step if t >= 50.0 else 0.0)])

@@ -36,7 +36,6 @@ from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
 from tethercontrol.truth.chain import bead_chain, supported
-from tethercontrol.truth.crawlers import check_crawlers
 from tethercontrol.truth.equilibrium import bead_equilibrium
 from tethercontrol.truth.modes import bead_modes
 from tethercontrol.truth.reeled_run import ReeledChain
@@ -341,7 +340,6 @@ def rerun_beads(system: TetheredSystem, duration: float, preferred: int = 10) ->
     included, ``reeled_run``)."""
     try:
         supported(system, reeling=True)
-        check_crawlers(system)
         one = (1,) * system.n_tethers
         rate = ReeledChain(system, one).highest_rate() if has_reels(system) else bead_chain(system, one).highest_axial_rate()
     except InputError:

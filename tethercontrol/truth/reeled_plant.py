@@ -33,7 +33,8 @@ class ReeledPlant:
     def design(self, x: np.ndarray, t: float, u: np.ndarray, guess: np.ndarray | None) -> np.ndarray:
         """x = [q; q'] of the design model for the bead state x at ``t`` [s] under the inputs u (the
         design model's order): ``design_state`` with each paid-out bead at its material coordinate,
-        moving along the tether, and a tension reel's length coordinate fixed at the beads' own."""
+        moving along the tether, and a tension reel's length coordinate (a driven crawler's distance)
+        fixed at the beads' own."""
         reeled, model = self.reeled, self.model
         _, tensions = reel_inputs(model, reeled, u)
         reeled.update(t, x, tensions)
@@ -63,8 +64,11 @@ class ReeledPlant:
                 s_dot[index] = (alpha - s_j[index]) * rate / reel.current
             s_all.append(s_j)
             rates.append(s_dot)
-            if reel.profile is None:
+            if reel.profile is None and not reel.gripped:
                 held[model.coordinate_names.index(f"length_{j + 1}")] = (reel.current, rate)
+        for below, _ in reeled.grips:  # a driven crawler's distance: what its tether below has grown by
+            body = below.tether + 2
+            held[model.coordinate_names.index(f"crawler_{body}")] = (below.current - below.initial_length, below.rate)
         return design_state(model, chain, r, v, guess, t=t, s=s_all, s_rate=rates, held=held)
 
     def sensed(self, x: np.ndarray, u: np.ndarray, t: float) -> dict:

@@ -33,7 +33,7 @@ from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import _output_times, _setup
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
-from tethercontrol.truth.crawlers import check_crawlers, crawler_signals
+from tethercontrol.truth.crawlers import check_crawlers, crawler_signals, update_grip
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
 from tethercontrol.truth.integration import RightHandSide, integrate
@@ -54,6 +54,7 @@ class ReeledChain:
 
     def __init__(self, system: TetheredSystem, beads: tuple[int, ...]):
         plan = reels_of(system, beads)
+        gripped = {j for c in system.crawlers if c.driven for j in (c.below - 1, c.above - 1)}
         masses, stiffness, owner, body_nodes, self.reels = [0.0], [], [], [0], []
         for j, (tether, k) in enumerate(zip(system.tethers, beads, strict=True)):
             lower, extra = plan.get(j, (True, 0))
@@ -69,8 +70,10 @@ class ReeledChain:
                 segments = tuple(range(len(owner) - count - 1, len(owner)))
                 reel = Reel(j, lower, deployer, far, nodes if lower else nodes[::-1], tether.length / (k + 1), tether.density,
                             tether.axial_stiffness, tether.length, tether.profile, extra, segments if lower else segments[::-1],
-                            tether.length)  # fmt: skip
+                            tether.length, gripped=j in gripped)  # fmt: skip
                 self.reels.append(reel)
+        by_tether = {reel.tether: reel for reel in self.reels}
+        self.grips = [(by_tether[c.below - 1], by_tether[c.above - 1]) for c in system.crawlers if c.driven]
         self.system, self.beads = system, beads
         self.counts = tuple(k + plan.get(j, (True, 0))[1] for j, k in enumerate(beads))
         self.stiffness, self.owner = np.array(stiffness, float), np.array(owner, int)
@@ -82,17 +85,27 @@ class ReeledChain:
 
     @property
     def tension_reels(self) -> list[Reel]:
-        """The reels on a tension input (no law), in the tethers' order."""
-        return [reel for reel in self.reels if reel.profile is None]
+        """The reels on a tension input (no law, no grip), in the tethers' order."""
+        return [reel for reel in self.reels if reel.profile is None and not reel.gripped]
 
-    def update(self, t: float, x: np.ndarray, tensions: np.ndarray) -> None:
-        """Every reel's current length at ``t`` [s] for the state x under the reel ``tensions`` [N]
-        (one per :attr:`tension_reels`)."""
+    @property
+    def grip_indices(self) -> tuple[tuple[int, int], ...]:
+        """The driven crawlers' reels (below, above) as indices in :attr:`reels`."""
+        return tuple((self.reels.index(below), self.reels.index(above)) for below, above in self.grips)
+
+    def update(self, t: float, x: np.ndarray, inputs: np.ndarray) -> None:
+        """Every reel's current length at ``t`` [s] for the state x under the reels' ``inputs`` [N]:
+        the tensions of the :attr:`tension_reels`, then the drives of the :attr:`grips`
+        (``crawlers.update_grip``)."""
         n = self.n_nodes
         positions, velocities = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
-        held = dict(zip((id(reel) for reel in self.tension_reels), tensions, strict=True))
+        tensioned = len(self.tension_reels)
+        held = dict(zip((id(reel) for reel in self.tension_reels), inputs[:tensioned], strict=True))
         for reel in self.reels:
-            reel.update(t, positions, velocities, held.get(id(reel), 0.0))
+            if not reel.gripped:
+                reel.update(t, positions, velocities, held.get(id(reel), 0.0))
+        for (below, above), drive in zip(self.grips, inputs[tensioned:], strict=True):
+            update_grip(below, above, positions, velocities, float(drive))
 
     def configuration(self) -> tuple[np.ndarray, np.ndarray]:
         """(node masses [kg], 0 where stowed; rest lengths [m], 1 where on a reel) at the reels'
@@ -173,9 +186,14 @@ def initial_state(model, reeled: ReeledChain, q: np.ndarray, qdot: np.ndarray) -
 
 
 def _length_rate(model, tether, j: int, qdot: np.ndarray) -> float:
-    """l' [m/s] of tether j (0-based) at t = 0: its law's, or its length coordinate's rate."""
+    """l' [m/s] of tether j (0-based) at t = 0: its law's, its length coordinate's rate, or +- a
+    driven crawler's (below it, above it)."""
     if tether.profile is not None:
         return float(tether.profile.evaluate(0.0, tether.length)[1][0])
+    for crawler in model.system.crawlers:
+        if j + 1 in (crawler.below, crawler.above):
+            rate = float(qdot[model.coordinate_names.index(f"crawler_{crawler.body}")])
+            return rate if j + 1 == crawler.below else -rate
     return float(qdot[model.coordinate_names.index(f"length_{j + 1}")])
 
 
@@ -232,7 +250,8 @@ def reconfigure(reeled: ReeledChain, x: np.ndarray) -> str:
 def segment_tensions(reeled: ReeledChain, x: np.ndarray, tensions: np.ndarray) -> np.ndarray:
     """Every segment's tension [N] at the state x by ``reel_function``'s law, at the reels' current
     lengths: EA (e + c e') where the segment is out of the reel, taut and pulling (e' leaving a law's
-    payout out), and a reel's on a tension input its input (``tensions``, one per tension reel)."""
+    payout out), a reel's on a tension input its input and a grip's its pair (``tensions``: the
+    reels' inputs, ``ReeledChain.update``'s)."""
     _, rest = reeled.configuration()
     active = reeled.active_segments()
     n = reeled.n_nodes
@@ -248,17 +267,21 @@ def segment_tensions(reeled: ReeledChain, x: np.ndarray, tensions: np.ndarray) -
         strain + reeled.damping * (np.sum(d * d_dot, axis=1) / (length * rest) - length * rest_rate / rest**2)
     )
     out = np.where(active & (strain > 0.0) & (pull > 0.0), pull, 0.0)
-    for reel, u in zip(reeled.tension_reels, tensions, strict=True):
+    tensioned = len(reeled.tension_reels)
+    for reel, u in zip(reeled.tension_reels, tensions[:tensioned], strict=True):
         out[reel.reel_segment] = max(float(u), 0.0)
+    for (below, above), drive in zip(reeled.grips, tensions[tensioned:], strict=True):  # at the split the update set
+        pull = below.stiffness * (float(np.linalg.norm(r[below.first] - r[below.deployer])) / below.reel_length - 1.0)
+        out[below.reel_segment], out[above.reel_segment] = max(pull, 0.0), max(pull + float(drive), 0.0)
     return out
 
 
 class ReeledRecord:
     """The reeled chain's samples: times, states, masses, rest lengths, active segments, segment
-    tensions and beads out per reel, appended by :func:`advance`."""
+    tensions, and beads out and l' [m/s] per reel, appended by :func:`advance`."""
 
     def __init__(self, reeled: ReeledChain, x: np.ndarray, tensions: np.ndarray):
-        names = ("times", "states", "masses", "rest", "active", "tensions", "out")
+        names = ("times", "states", "masses", "rest", "active", "tensions", "out", "rates")
         self.rows: dict[str, list] = {name: [] for name in names}
         self.steps = 0
         self.add(reeled, 0.0, x, tensions)
@@ -267,7 +290,7 @@ class ReeledRecord:
         """The sample at ``t`` [s] of state x, the reels on tension inputs holding ``tensions`` [N]."""
         masses, rest = reeled.configuration()
         values = (t, x.copy(), masses, rest, reeled.active_segments(), segment_tensions(reeled, x, tensions),
-                  [reel.out for reel in reeled.reels])  # fmt: skip
+                  [reel.out for reel in reeled.reels], [reel.rate for reel in reeled.reels])  # fmt: skip
         for name, value in zip(self.rows, values, strict=True):
             self.rows[name].append(value)
 
@@ -285,8 +308,11 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
     key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
     body_nodes = tuple(int(k) for k in reeled.body_nodes)
     air, load = reeled.as_chain().air_points, reeled.load
-    function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air, load, tuple(int(j) + 1 for j in reeled.owner))
-    name = ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air) + ((digest(function),) if load is not None else ())
+    grips = reeled.grip_indices
+    function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air, load, tuple(int(j) + 1 for j in reeled.owner), grips)
+    name = ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air, grips) + (
+        (digest(function),) if load is not None else ()
+    )
     rhs = RightHandSide("tc_beads_reeled", name, lambda: function)
     rate, integration = reeled.highest_rate(), reeled.integration
     checks = check_times(reeled, grid)
@@ -342,7 +368,8 @@ def reeled_result(reeled: ReeledChain, recorded: ReeledRecord, message: str, wal
     momentum = np.einsum("sn,snk->sk", record["masses"], np.cross(r, v))
     signals = {f"angular_momentum_{a}": momentum[:, k] for k, a in enumerate("xyz")}
     signals |= {f"beads_out_{reel.tether + 1}": record["out"][:, k].astype(float) for k, reel in enumerate(reeled.reels)}
-    signals |= crawler_signals(system, t, reeled.owner, active, tension)
+    rates = {reel.tether: record["rates"][:, k] for k, reel in enumerate(reeled.reels)}
+    signals |= crawler_signals(system, reeled.owner, active, tension, lengths, rates)
     names = tuple(f"{kind}_{j}" for j in range(1, system.n_tethers + 1) for kind in ("theta", "phi"))
     q = np.stack([theta, phi], axis=-1).reshape(count, -1)
     qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
@@ -372,11 +399,13 @@ def _tension_points(reeled: ReeledChain, rest, active, tension, lengths) -> np.n
 
 
 def reel_inputs(model: Model, reeled: ReeledChain, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(thrust, reel tensions) [N] of the design model's input vector ``u`` (its order): 3 per body,
-    then one per reel on a tension input."""
+    """(thrust, the reels' inputs) [N] of the design model's input vector ``u`` (its order): 3 per
+    body; then one per reel on a tension input, then each driven crawler's drive."""
     names = model.input_names
     thrust = [u[names.index(f"thrust_{i}_{a}")] for i in range(1, model.system.n_bodies + 1) for a in "xyz"]
-    return np.array(thrust, float), np.array([u[names.index(f"tension_{r.tether + 1}")] for r in reeled.tension_reels], float)
+    reels = [u[names.index(f"tension_{r.tether + 1}")] for r in reeled.tension_reels]
+    drives = [u[names.index(f"drive_{c.body}")] for c in model.system.crawlers if c.driven]
+    return np.array(thrust, float), np.array(reels + drives, float)
 
 
 def prepared_reels(model: Model, duration: float, beads, initial, damped, unused: dict):
@@ -385,8 +414,8 @@ def prepared_reels(model: Model, duration: float, beads, initial, damped, unused
         raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
     system = model.system
     supported(system, reeling=True)
-    check_crawlers(system)
     setup = _setup(model, initial, None, damped)
+    check_crawlers(system, dict(zip(model.coordinate_names, setup.x0[: model.n_q], strict=True)))
     integration = integration_options(unused.get("method"), unused.get("rtol"), unused.get("atol"), setup.damping)
     reeled = ReeledChain(system, beads_per_tether(system, beads))
     reeled.damping, reeled.integration, reeled.load = setup.damping, integration, unused.get("load")

@@ -40,6 +40,7 @@ import numpy as np
 from tethercontrol.errors import InputError
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.truth.actuator_law import LAW_PARAMETERS, law_expression
+from tethercontrol.truth.crawlers import grip_rate, grip_split
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
 from tethercontrol.truth.loads import load_forces
 
@@ -57,7 +58,8 @@ class Reel:
     alpha = 1), ``deployer`` and ``far`` (node indices of its end bodies), ``nodes`` (its bead nodes
     from the deployer outwards), ``piece`` L0 [m], ``density`` rho [kg/m], ``stiffness`` EA [N],
     its law ``profile`` (None: a reel on the tension input ``tension_j``), ``stowed`` (how many of
-    ``nodes`` are still on the reel) and ``current``, its unstretched length l [m] now."""
+    ``nodes`` are still on the reel), ``current``, its unstretched length l [m] now, and
+    ``gripped``: one of a driven crawler's two reels (``truth.crawlers``: no input of its own)."""
 
     tether: int
     lower: bool
@@ -73,6 +75,7 @@ class Reel:
     segments: tuple[int, ...] = field(default=())  # its segments from the deployer outwards
     current: float = 0.0
     rate: float = 0.0  # l' [m/s] at the last update
+    gripped: bool = False
 
     @functools.cached_property
     def law(self) -> ca.Function:
@@ -120,6 +123,7 @@ def reels_of(system: TetheredSystem, beads: tuple[int, ...]) -> dict[int, tuple[
     an InputError naming the field the bead model cannot reel (an alpha other than 0 or 1, a law
     that goes below ABSORPTION + 1 pieces)."""
     found = {}
+    gripped = {j: c for c in system.crawlers if c.driven for j in (c.below - 1, c.above - 1)}
     for j, (tether, k) in enumerate(zip(system.tethers, beads, strict=True)):
         if not tether.varies_in_length:
             continue
@@ -127,6 +131,11 @@ def reels_of(system: TetheredSystem, beads: tuple[int, ...]) -> dict[int, tuple[
         if tether.reel_alpha not in (0.0, 1.0):
             raise InputError(f"{where}.alpha", f"the bead model reels from one end (alpha 1 or 0, got {tether.reel_alpha})")
         piece = tether.length / (k + 1)
+        if j in gripped:  # a driven crawler may take in the whole of its other tether
+            crawler = gripped[j]
+            other = system.tethers[crawler.above - 1 if j == crawler.below - 1 else crawler.below - 1]
+            found[j] = (tether.reel_alpha == 1.0, int(math.ceil(other.length / piece)) + 1)
+            continue
         if tether.profile is None:
             found[j] = (tether.reel_alpha == 1.0, int(math.ceil(TENSION_REEL_GROWTH * (k + 1))) + 1)
             continue
@@ -173,6 +182,7 @@ def reel_function(
     air_points: int = 0,
     load=None,
     owners: tuple[int, ...] = (),
+    grips: tuple[tuple[int, int], ...] = (),
 ) -> ca.Function:
     """``ode(t, x, z, p, u)`` of a chain with reeled tethers ``reels`` = ((deployer node, profile or
     None, initial length [m], rho [kg/m], EA [N]), ...): p is ``dynamics``' [mu, c, w, o, masses,
@@ -182,49 +192,70 @@ def reel_function(
     of time through its actuator's law (``actuator_law``, LAW_PARAMETERS numbers each, same order).
     ``air_points`` > 0: with J2 and drag (``dynamics``; their parameters after L0), a segment on the
     reel meeting no air; ``load``: a distributed load (``loads``) on the segments out of the reels,
-    ``owners`` every segment's tether (1-based).
+    ``owners`` every segment's tether (1-based); ``grips``: the driven crawlers' pairs of reels
+    (indices in ``reels``, below then above), whose inputs (the drive [N], one per pair) follow the
+    reel tensions and which hold no tension input of their own.
 
     A reel with a law (``profile``): between changes the deployer's mass follows
     -rho (l(t) - l_a) / 2, the first node's +rho (l(t) - l_a) / 2 and the reel segment's rest length
     l(t) - l_a. A reel on a tension input u holds its segment's tension at u (an ideal, massless
     reel): it has paid out lambda = |d| / (1 + u / EA), d the segment's chord, and the masses follow
-    lambda - lambda_a alike. Either way the mass in transit carries its source's velocity (module
+    lambda - lambda_a alike; a grip splits its material by :func:`crawlers.grip_split` and holds
+    its two segments at T_b and T_b + F. Either way the mass in transit carries its source's velocity (module
     docstring) and a stowed node moves with its deployer."""
     sym = ChainSymbols(n_nodes, air_points)
     s, block = n_nodes - 1, reel_block(n_nodes)
-    tensioned = sum(profile is None for _, profile, *_ in reels)
+    gripped = {index for pair in grips for index in pair}
+    tensioned = sum(profile is None and k not in gripped for k, (_, profile, *_) in enumerate(reels))
     width = LAW_PARAMETERS if lagged else 1
-    extra = ca.SX.sym("reels", len(reels) * block + s + width * (3 * len(body_nodes) + tensioned))
+    extra = ca.SX.sym("reels", len(reels) * block + s + width * (3 * len(body_nodes) + tensioned + len(grips)))
     given = extra[len(reels) * block + s :]
     applied = law_expression(sym.t, given) if lagged else given  # the inputs at t
     thrust, inputs = applied[: 3 * len(body_nodes)], applied[3 * len(body_nodes) :]
     masses, rest, flux = sym.masses, sym.rest, ca.SX.zeros(3, n_nodes)
     rest_rate = ca.SX.zeros(1, s)  # the rest lengths' rates (a law's reel segment)
-    held, stowed_of, offset, used = [], [], 0, 0
-    for deployer, profile, initial_length, density, stiffness in reels:
-        reference = extra[offset]
+    parts = []  # per reel: reference, flags, its reel segment's chord and the chord's rate
+    for k, (deployer, *_) in enumerate(reels):
+        offset = k * block
         coefficient, segment, stowed, first = (
             extra[offset + 1 + a : offset + 1 + b].T
             for a, b in ((0, n_nodes), (n_nodes, n_nodes + s), (n_nodes + s, 2 * n_nodes + s), (2 * n_nodes + s, 3 * n_nodes + s))
         )
-        offset += block
         r_first, v_first = ca.mtimes(sym.r, first.T), ca.mtimes(sym.v, first.T)  # 3 x 1
+        chord = r_first - sym.r[:, deployer]
+        distance = ca.norm_2(chord)
+        parts.append((extra[offset], coefficient, segment, stowed, first, v_first, chord, distance,
+                      ca.dot(chord, v_first - sym.v[:, deployer]) / distance))  # fmt: skip
+    changes, held, used = [None] * len(reels), [], 0  # (lambda - its reference, lambda') per reel
+    for k, (_, profile, initial_length, _, stiffness) in enumerate(reels):
+        reference, _, segment, _, _, _, _, distance, distance_rate = parts[k]
         if profile is not None:
             law = profile.expression(sym.t, initial_length)
-            change, rate = law - reference, ca.jacobian(law, sym.t)
-            rest = rest + segment * change
-            rest_rate = rest_rate + segment * rate
-        else:
+            changes[k] = (law - reference, ca.jacobian(law, sym.t))
+            rest = rest + segment * changes[k][0]
+            rest_rate = rest_rate + segment * changes[k][1]
+        elif k not in gripped:
             u = inputs[used]
             used += 1
-            chord = r_first - sym.r[:, deployer]
-            distance, stretched = ca.norm_2(chord), 1.0 + u / stiffness
+            stretched = 1.0 + u / stiffness
             # lambda = |d| / (1 + u / EA); lambda' = d.d' / (|d| (1 + u / EA)) - |d| u' / (EA (1 + u / EA)^2),
             # u' from a lagged input's law
-            rate = ca.dot(chord, v_first - sym.v[:, deployer]) / (distance * stretched)
-            rate -= distance * ca.jacobian(u, sym.t) / (stiffness * stretched**2)
-            change = distance / stretched - reference
+            rate = distance_rate / stretched - distance * ca.jacobian(u, sym.t) / (stiffness * stretched**2)
+            changes[k] = (distance / stretched - reference, rate)
             held.append((segment, ca.fmax(u, 0.0)))
+    for g, (below, above) in enumerate(grips):  # a driven crawler's grip: truth.crawlers
+        drive, stiffness = inputs[tensioned + g], reels[below][4]
+        total = parts[below][0] + parts[above][0]
+        split = grip_split(parts[below][7], parts[above][7], total, drive / stiffness)
+        rate = grip_rate(parts[below][7], parts[above][7], total, split, parts[below][8], parts[above][8],
+                         ca.jacobian(drive, sym.t) / stiffness)  # fmt: skip
+        changes[below], changes[above] = (split - parts[below][0], rate), (total - split - parts[above][0], -rate)
+        pull = stiffness * (parts[below][7] / split - 1.0)
+        held += [(parts[below][2], ca.fmax(pull, 0.0)), (parts[above][2], ca.fmax(pull + drive, 0.0))]
+    stowed_of = []
+    for k, (deployer, _, _, density, _) in enumerate(reels):
+        _, coefficient, _, stowed, first, v_first, *_ = parts[k]
+        change, rate = changes[k]
         masses = masses + coefficient * density * change / 2.0
         transit = density * rate / 2.0  # kg/s from the deployer to the first node (negative: back)
         flux = flux + ca.mtimes(ca.fmax(transit, 0.0) * (sym.v[:, deployer] - v_first), first)

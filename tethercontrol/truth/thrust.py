@@ -114,12 +114,14 @@ def _controlled(
     model: Model, controller: SampledController | None, actuators: tuple[Actuator, ...] = (), reeled: bool = False
 ) -> list[int]:
     """Indices in the model's inputs of the controller's (InputError naming ``controller``): thrust,
-    and on a reeled chain its reel tensions."""
+    and on a reeled chain its reel tensions and crawler drives."""
     if controller is None:
         return []
     if not isinstance(controller, SampledController):
         raise InputError("controller", "the bead model takes a SampledController (zero-order hold), e.g. lqr(..., sample_time=T)")
-    names = thrust_names(model.system) + tuple(name for name in model.input_names if reeled and name.startswith("tension_"))
+    names = thrust_names(model.system) + tuple(
+        name for name in model.input_names if reeled and name.startswith(("tension_", "drive_"))
+    )
     unknown = [name for name in controller.input_names if name not in names]
     if unknown:
         raise InputError("controller", f"sets {unknown[0]!r}: the bead model's inputs are {', '.join(names)}")
