@@ -416,6 +416,3 @@ def test_bad_input_names_the_argument():
     massless = tc.chain([1000.0, 500.0], [2000.0], 0.0, 1e3, ORBIT, modes=tc.Modes(0, 0, 0))
     with pytest.raises(InputError, match=r"tethers\[1\]\.density"):
         simulate_beads(massless, 10.0, beads=2)
-    held = tc.TetheredSystem((tc.Body(math.inf), tc.Body(100.0)), system.tethers, ORBIT)
-    with pytest.raises(InputError, match=r"bodies\[1\]\.mass"):
-        simulate_beads(held, 10.0, beads=2)

@@ -8,9 +8,9 @@ rho_j L0_j and body i weighs m_i + (rho_{i-1} L0_{i-1} + rho_i L0_i) / 2: the ch
 the system's, and its first moment is that of the continuous tether for any configuration linear in
 the unstretched coordinate (the trapezoid rule).
 
-Fixed-length tethers, finite masses and no crawlers; reeled tethers (and crawlers) are ``truth.reeling``'s chain.
-Crawlers and a body held at the centre of mass are later work, refused with an InputError naming
-the field.
+Fixed-length tethers and no crawlers; reeled tethers (and crawlers) are ``truth.reeling``'s chain.
+A body held at the centre of mass (infinite mass) weighs ``HELD`` times the rest of the system
+(:func:`body_masses`): the tethers move it by 1e-20 of what they move the rest, below round-off.
 """
 
 from __future__ import annotations
@@ -136,7 +136,8 @@ def beads_per_tether(system: TetheredSystem, beads: int | Sequence[int]) -> tupl
 def supported(system: TetheredSystem, reeling: bool = False) -> None:
     """Raise an InputError naming the field of anything the bead model does not (yet) model:
     a tether that is not of fixed length or a crawler (unless ``reeling``: ``truth.reeling`` checks
-    its own, ``truth.crawlers`` the crawlers), a body of infinite mass, a massless tether."""
+    its own, ``truth.crawlers`` the crawlers), a massless tether. A body of infinite mass (held at
+    the centre of mass) is a node of :func:`body_masses`'s mass."""
     for j, tether in enumerate(system.tethers, start=1):
         if tether.density <= 0.0:
             raise InputError(
@@ -154,11 +155,21 @@ def supported(system: TetheredSystem, reeling: bool = False) -> None:
             f"the bead model's equilibrium, modes and cross-check take no crawlers (crawler on body {system.crawlers[0].body}); "
             "a crawler runs in simulate_beads",
         )
-    held = system.infinite_body
-    if held is not None:
-        raise InputError(
-            f"bodies[{held}].mass", "the bead truth model needs finite masses (a body held at the centre of mass is later work)"
-        )
+
+
+HELD = 1e20  # a held body's node mass over the rest of the system's: its acceleration by the tethers is below round-off
+
+
+def body_masses(system: TetheredSystem) -> np.ndarray:
+    """The bodies' node masses [kg]: their own, a held body's (infinite mass, at the centre of mass)
+    ``HELD`` times the rest of the system's (bodies and tethers), so that the tethers move it by
+    1e-20 of what they move the others (below every state's round-off) and the centre of mass of
+    the nodes is its node."""
+    masses = np.array([b.mass for b in system.bodies], float)
+    held = ~np.isfinite(masses)
+    if held.any():
+        masses[held] = HELD * (masses[~held].sum() + sum(t.density * t.length for t in system.tethers))
+    return masses
 
 
 def bead_chain(system: TetheredSystem, beads: int | Sequence[int]) -> BeadChain:
@@ -172,13 +183,13 @@ def bead_chain(system: TetheredSystem, beads: int | Sequence[int]) -> BeadChain:
     """
     supported(system)
     counts = beads_per_tether(system, beads)
-    masses = [b.mass for b in system.bodies[:1]]
+    masses = [body_masses(system)[0]]
     rest, stiffness, owner, body_nodes = [], [], [], [0]
     for j, (tether, k) in enumerate(zip(system.tethers, counts, strict=True)):
         piece = tether.length / (k + 1)
         bead = tether.density * piece
         masses[-1] += 0.5 * bead
-        masses += [bead] * k + [system.bodies[j + 1].mass + 0.5 * bead]
+        masses += [bead] * k + [body_masses(system)[j + 1] + 0.5 * bead]
         rest += [piece] * (k + 1)
         stiffness += [tether.axial_stiffness] * (k + 1)
         owner += [j] * (k + 1)

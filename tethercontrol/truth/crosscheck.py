@@ -202,7 +202,7 @@ def crosscheck(
     Parameters
     ----------
     system
-        A system the bead model accepts (fixed lengths, finite masses, no crawlers), on a circular
+        A system the bead model accepts (fixed lengths, no crawlers), on a circular
         orbit (the modes are about the relative equilibrium), or its design model.
     beads
         Bead counts K per tether (each an int >= 1, or one per tether), at least one.

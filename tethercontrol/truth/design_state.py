@@ -59,11 +59,18 @@ def _residual_function(functions, counts: tuple[int, ...]) -> tuple[ca.Function,
 
 
 def _weights(chain: BeadChain) -> np.ndarray:
-    """sqrt(node mass) per residual row (3 per node), stacked like the residual."""
+    """sqrt(node mass) per residual row (3 per node), stacked like the residual; a held body's node
+    weighs as the rest of the system (its ``chain.HELD`` mass would leave the others' rows below
+    the least-squares solve's cut-off)."""
+    masses = np.array(chain.masses, float)
+    held = chain.system.infinite_body
+    if held is not None:
+        node = chain.body_nodes[held - 1]
+        masses[node] = masses.sum() - masses[node]
     parts = []
     for j, s_nodes in enumerate(chain.segment_s):
         low = chain.body_nodes[j]
-        parts.append(np.repeat(np.sqrt(chain.masses[low : low + len(s_nodes)]), 3))
+        parts.append(np.repeat(np.sqrt(masses[low : low + len(s_nodes)]), 3))
     return np.concatenate(parts)
 
 

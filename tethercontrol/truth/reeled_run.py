@@ -32,7 +32,7 @@ from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import _output_times, _setup
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
+from tethercontrol.truth.chain import BeadChain, beads_per_tether, body_masses, supported
 from tethercontrol.truth.crawlers import check_crawlers, crawler_signals, update_grip
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
@@ -113,7 +113,7 @@ class ReeledChain:
         the material their reels have paid out (Eq. 1)."""
         system = self.system
         masses = np.zeros(self.n_nodes)
-        masses[self.body_nodes] = [b.mass for b in system.bodies]
+        masses[self.body_nodes] = body_masses(system)
         rest = np.ones(self.n_segments)
         for j, tether in enumerate(system.tethers):
             rest[self.owner == j] = tether.length / (self.beads[j] + 1)

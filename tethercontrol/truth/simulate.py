@@ -101,8 +101,8 @@ def simulate_beads(
     Parameters
     ----------
     system
-        The system (finite masses; reeled tethers and crawlers moved by a law through
-        ``truth.reeled_run``), or its assumed-mode model.
+        The system (reeled tethers and crawlers through ``truth.reeled_run``; a held body, infinite
+        mass, ``chain.body_masses``), or its assumed-mode model.
     duration
         Simulated time [s], positive.
     beads
