@@ -218,11 +218,11 @@ def test_actuators_are_checked_against_the_model_and_by_the_bead_model(dumbbell_
         tc.simulate(dumbbell_model, 10.0, progress=False, actuators=[tc.Actuator("thrust_2_y", 1.0)] * 2)
     with pytest.raises(InputError, match="^actuators: must be a list of tc.Actuator"):
         tc.simulate(dumbbell_model, 10.0, progress=False, actuators=tc.Actuator("thrust_2_y", 1.0))
-    with pytest.raises(InputError, match=r"^actuators\[0\]\.acceleration_limit: the bead model's actuators are lags"):
+    with pytest.raises(InputError, match=r"^actuators\[0\]\.input: 'tension_1' is not an input of the model"):
         massive = tc.chain([1000.0, 500.0], [2000.0], 1e-3, 1e3, tc.Orbit(radius=7000e3))  # beads need a tether mass
         tc.simulate(
             massive, 10.0, controller=tc.controllers.lqr(tc.linearize(massive), ["thrust_2_y"], sample_time=5.0),
-            truth="beads", actuators=[tc.Actuator("thrust_2_y", 1.0, acceleration_limit=0.1)],
+            truth="beads", actuators=[tc.Actuator("tension_1", 1.0)],
         )  # fmt: skip
     with pytest.raises(InputError, match="^rate_limit: "):
         tc.Actuator("thrust_2_y", 1.0, rate_limit=0.0)

@@ -193,6 +193,33 @@ def test_the_accelerometers_of_both_models_agree_as_the_design_model_takes_more_
     assert gaps[1] / gaps[4] > 10.0
 
 
+def test_an_accelerometer_on_a_reeled_chain_reads_its_bodys_acceleration_less_gravity():
+    """The retrieval system (20 km on its tension reel, K = 2) from theta_1 = 0.05 with 0.05 N on
+    body 2, read every 20 s over 200 s while the reel takes in 14 m: at each sample the readings
+    equal the nodes' acceleration (fourth-order differences of the velocities at +-0.01 and 0.02 s)
+    less gravity to 1e-7 m/s^2 (measured 3.6e-8, the Verlet trajectory's) of readings up to
+    0.082 m/s^2. On a reeled chain they come from its own right-hand side, the reel's mass in
+    transit included."""
+    system = tc.presets.retrieval_two_body()
+    h = 0.01
+    samples = np.arange(20.0, 200.0, 20.0)
+    times = np.unique(np.concatenate([[0.0], *(sample + h * np.arange(-2, 3) for sample in samples)]))
+    run = tc.simulate(system, 200.0, initial={"theta_1": 0.05}, controller=Felt(), t_eval=times, truth="beads", beads=2)
+    worst, largest = 0.0, 0.0
+    for sample in samples:
+        j = int(np.argmin(np.abs(run.t - sample)))
+        v, r = run.velocities, run.positions[j]
+        acceleration = (-v[j + 2] + 8.0 * v[j + 1] - 8.0 * v[j - 1] + v[j - 2]) / (12.0 * h)
+        gravity = -system.orbit.mu * r / np.linalg.norm(r, axis=1)[:, None] ** 3
+        frame, _ = orbital_frame(*centre_of_mass(run.chain.masses, r, v[j]))
+        expected = (acceleration - gravity)[run.chain.body_nodes] @ frame
+        read = np.array([run[f"measured_{sensor.name}"][j] for sensor in ACCELEROMETERS]).reshape(2, 3)
+        worst, largest = max(worst, np.max(np.abs(read - expected))), max(largest, np.max(np.abs(read)))
+    assert worst < 1e-7
+    assert largest > 0.08
+    assert run.lengths[-1, 0] < run.lengths[0, 0] - 10.0  # the reel moved
+
+
 def test_a_measured_loop_on_the_beads_reads_the_accelerometers_as_the_design_loop_does():
     """A controller that reads body 2's accelerometer (noise 0) and pushes it along y with 0.3 N, then
     -0.2 N from 300 s (T = 10 s), from theta_1 = 0.03 over 600 s, in both models (K = 4): the readings
@@ -216,10 +243,6 @@ def test_a_sensor_the_beads_cannot_read_is_refused_naming_it():
     with pytest.raises(InputError) as error:
         bead_outputs(chain, [tc.Sensor("los_theta_1"), tc.Sensor("reel_length_1")], 0.0)
     assert error.value.field == "controller.sensors[1]"
-    reeled = tc.presets.retrieval_two_body()
-    with pytest.raises(InputError) as error:
-        tc.simulate(reeled, 20.0, controller=Felt(), truth="beads", beads=2)
-    assert error.value.field == "controller.sensors[0]" and "without reels" in str(error.value)
     with pytest.raises(InputError) as error:
         tc.simulate(system, 10.0, controller=Unseen(), truth="beads", beads=1, seed=-1)
     assert error.value.field == "seed"
@@ -238,8 +261,14 @@ class Unseen(tc.MeasuredController):
 
 
 class Felt(Unseen):
-    input_names = ("tension_1",)
-    sensors = (tc.Sensor("specific_force_2_x"),)
+    """Reads both bodies' accelerometers (noise 0) every 20 s and pushes body 2 along y by 0.05 N."""
+
+    input_names = ("thrust_2_y",)
+    sample_time = 20.0
+    sensors = tuple(ACCELEROMETERS)
+
+    def update(self, t, y):
+        return np.array([0.05])
 
 
 class Push(Unseen):

@@ -386,7 +386,7 @@ def test_the_forces_on_a_reeled_chain_add_up_with_its_stowed_beads():
     q times the active segments' length, to 1e-9 of it (measured 2.0e-12). The pulls are internal, the
     reel segment's on its stowed end included (it acts on the deployer), and the stowed segments
     carry no load."""
-    from tethercontrol.truth.reeled_run import _parameters, prepared_reels
+    from tethercontrol.truth.reeled_run import prepared_reels, reeled_parameters
 
     q = np.array([1e-3, -2e-3, 5e-4])
     system = reeled(3000.0)
@@ -400,7 +400,7 @@ def test_the_forces_on_a_reeled_chain_add_up_with_its_stowed_beads():
     owners = tuple(int(j) + 1 for j in reeled_chain.owner)
     body_nodes = tuple(int(k) for k in reeled_chain.body_nodes)
     function = reel_function(reeled_chain.n_nodes, body_nodes, key, False, 0, reeled_chain.load, owners)
-    p = np.concatenate([_parameters(reeled_chain), np.zeros(3 * system.n_bodies)])
+    p = np.concatenate([reeled_parameters(reeled_chain), np.zeros(3 * system.n_bodies)])
     n = reeled_chain.n_nodes
     acceleration = np.array(function(0.0, x, [], p, [])[0]).ravel()[3 * n :].reshape(n, 3)
     r = x[: 3 * n].reshape(n, 3)

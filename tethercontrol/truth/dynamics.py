@@ -100,14 +100,16 @@ class ChainSymbols:
     def acceleration_from(self, force: ca.SX) -> ca.SX:
         """3 x nodes [m/s^2]: ``force`` (3 x nodes [N]) over the node masses, with gravity (and J2)
         and, for w != 0, the frame's terms."""
-        gravity = -ca.repmat(self.mu / self.radius**3, 3, 1) * self.absolute
         axis = ca.vertcat(0.0, 0.0, self.w)
         frame = ca.SX.zeros(3, self.n_nodes)
         for k in range(self.n_nodes):
             frame[:, k] = -2.0 * ca.cross(axis, self.v[:, k]) - ca.cross(axis, ca.cross(axis, self.absolute[:, k]))
-        if self.perturbed:
-            gravity += self.j2_acceleration()
-        return force / ca.repmat(self.masses, 3, 1) + gravity + frame
+        return force / ca.repmat(self.masses, 3, 1) + self.gravity() + frame
+
+    def gravity(self) -> ca.SX:
+        """3 x nodes [m/s^2]: the inverse-square gravity at every node, and J2 where perturbed."""
+        gravity = -ca.repmat(self.mu / self.radius**3, 3, 1) * self.absolute
+        return gravity + self.j2_acceleration() if self.perturbed else gravity
 
     def _along_pole(self, r: ca.SX) -> ca.SX:
         return ca.mtimes(self.pole.T, r)  # 1 x columns: r . k
@@ -161,10 +163,12 @@ def chain_functions(n_nodes: int, air_points: int = 0) -> dict[str, ca.Function]
     and drag through a density table of that many points), built once per count:
     ``ode(t, x, z, p, u) -> ([v; a], alg, quad, zero)`` (CasADi's integrator form; z, u and the
     other outputs empty), ``tension(x, p)`` -> segment tensions [N]
-    (1 x segments), ``energy(x, p)`` [J]."""
+    (1 x segments), ``energy(x, p)`` [J], ``gravity(x, p)`` -> the gravity (and J2) at every node
+    [m/s^2] (3 x nodes)."""
     sym = ChainSymbols(n_nodes, air_points)
     return {
         "ode": ode_function("tc_beads", sym, sym.acceleration()),
+        "gravity": ca.Function("bead_gravity", [sym.x, sym.p], [sym.gravity()], ["x", "p"], ["gravity"]),
         "tension": ca.Function("bead_tension", [sym.x, sym.p], [sym.tension], ["x", "p"], ["tension"]),
         "energy": ca.Function("bead_energy", [sym.x, sym.p], [sym.energy()], ["x", "p"], ["energy"]),
     }

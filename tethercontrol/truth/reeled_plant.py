@@ -15,7 +15,17 @@ from tethercontrol.model.plant import Model
 from tethercontrol.truth.actuator_law import LAW_PARAMETERS
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
-from tethercontrol.truth.reeled_run import ReeledRecord, advance, prepared_reels, reel_inputs, reeled_result, segment_tensions
+from tethercontrol.truth.dynamics import chain_functions, parameter_count
+from tethercontrol.truth.reeled_run import (
+    ReeledRecord,
+    advance,
+    prepared_reels,
+    reel_inputs,
+    reeled_parameters,
+    reeled_result,
+    reeled_right_hand_side,
+    segment_tensions,
+)
 from tethercontrol.truth.result import BeadResult
 
 
@@ -106,6 +116,20 @@ class ReeledPlant:
             return reel_inputs(model, reeled, lags.at(np.array([t]))[0])[1]
 
         return advance(reeled, x, grid, laws[order].ravel(), tension_at, self.record, kept, lagged=True)
+
+    def felt(self, x: np.ndarray, u: np.ndarray, t: float) -> np.ndarray:
+        """bodies x 3 [m/s^2]: each body's node's acceleration less gravity and J2 at the bead state
+        x under the inputs u (the design model's order) at ``t`` [s], inertial components: the
+        chain's own right-hand side (its reels' mass in transit included) less ``dynamics``'
+        gravity."""
+        reeled, n = self.reeled, self.reeled.n_nodes
+        thrust, inputs = reel_inputs(self.model, reeled, u)
+        reeled.update(t, x, inputs)
+        p = np.concatenate([reeled_parameters(reeled), thrust, inputs])
+        rate = np.array(reeled_right_hand_side(reeled).build()(t, x, [], p, [])[0]).ravel()
+        air = reeled.as_chain().air_points
+        gravity = np.array(chain_functions(n, air)["gravity"](x, p[: parameter_count(n, air)])).T
+        return (rate[3 * n :].reshape(n, 3) - gravity)[reeled.body_nodes]
 
     def result(self, message: str) -> BeadResult:
         return reeled_result(self.reeled, self.record, message, time.perf_counter() - self.started)

@@ -305,20 +305,12 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
     tensions at t being ``tension_at(t)``, by ``reeled.integration`` (Verlet, or CVODES for a damped
     chain); the configuration checked at the grid's times and between them (:func:`check_times`),
     the times in ``kept`` recorded; (state at the end, "" or why it stopped)."""
-    key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
-    body_nodes = tuple(int(k) for k in reeled.body_nodes)
-    air, load = reeled.as_chain().air_points, reeled.load
-    grips = reeled.grip_indices
-    function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air, load, tuple(int(j) + 1 for j in reeled.owner), grips)
-    name = ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air, grips) + (
-        (digest(function),) if load is not None else ()
-    )
-    rhs = RightHandSide("tc_beads_reeled", name, lambda: function)
+    rhs = reeled_right_hand_side(reeled, lagged)
     rate, integration = reeled.highest_rate(), reeled.integration
     checks = check_times(reeled, grid)
     for t_a, t_b in zip(checks[:-1], checks[1:], strict=True):
         reeled.update(float(t_a), x, tension_at(float(t_a)))
-        p = np.concatenate([_parameters(reeled), inputs])
+        p = np.concatenate([reeled_parameters(reeled), inputs])
         if integration["method"] == "verlet":
             states, reached = verlet(rhs.name, rhs.key, rhs.build, x, p, np.array([t_a, t_b]), rate)
             record.steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
@@ -340,7 +332,21 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
     return x, ""
 
 
-def _parameters(reeled: ReeledChain) -> np.ndarray:
+def reeled_right_hand_side(reeled: ReeledChain, lagged: bool = False) -> RightHandSide:
+    """The right-hand side of ``reeled``'s chain (``reel_function``: its reels, grips, perturbations
+    and load; ``lagged``: the inputs through their actuators' laws), compiled once per its key."""
+    key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
+    body_nodes = tuple(int(k) for k in reeled.body_nodes)
+    air, load = reeled.as_chain().air_points, reeled.load
+    grips = reeled.grip_indices
+    function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air, load, tuple(int(j) + 1 for j in reeled.owner), grips)
+    name = ("beads_reeled", reeled.n_nodes, body_nodes, key, lagged, air, grips) + (
+        (digest(function),) if load is not None else ()
+    )
+    return RightHandSide("tc_beads_reeled", name, lambda: function)
+
+
+def reeled_parameters(reeled: ReeledChain) -> np.ndarray:
     """``reel_function``'s p at the current configuration: the chain's (its perturbations' too), then
     the reels'."""
     masses, rest = reeled.configuration()

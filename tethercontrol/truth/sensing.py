@@ -15,7 +15,9 @@ node-major, ``truth.dynamics``); the frame is the orbital frame of the nodes' ce
   d from body j's node to body j + 1's;
 * ``specific_force_i_x|y|z`` [m/s^2]: what an accelerometer on body i reads, its node's acceleration
   less gravity (and J2): every other force on the node (its segments' pulls, thrust, drag, a
-  distributed load's share) over the node's mass, in orbital components. On a chain without reels.
+  distributed load's share) over the node's mass, in orbital components; on a reeled chain its
+  acceleration from the chain's right-hand side (the mass in transit's momentum included) less
+  gravity and J2.
 
 On a reeled chain (``reeled_run``) the tensions are those of the segments now at the ends (a tension
 reel's is its input), ``reel_length_j`` / ``reel_rate_j`` read the reel's unstretched length
@@ -45,11 +47,13 @@ REEL_KINDS = ("reel_length", "reel_rate")
 
 class Sensed(Protocol):
     """What a reeled chain tells the sensors at a state (``reeled_plant.ReeledPlant``: its ``reeled``
-    chain and :meth:`sensed`)."""
+    chain, :meth:`sensed` and the accelerometers' :meth:`felt`)."""
 
     reeled: object
 
     def sensed(self, x: np.ndarray, u: np.ndarray, t: float) -> dict: ...
+
+    def felt(self, x: np.ndarray, u: np.ndarray, t: float) -> np.ndarray: ...
 
 
 def bead_outputs(
@@ -72,7 +76,7 @@ def bead_outputs(
     ------
     InputError
         ``field[k]``: a sensor the bead model cannot read (a reel's on a chain without that reel, an
-        accelerometer on a reeled chain, a crawler's odometer).
+        crawler's odometer where no crawler is).
     """
     reeled_tethers = set() if reeled is None else {reel.tether for reel in reeled.reeled.reels}
     crawling = {c.body for c in chain.system.crawlers} if reeled is not None else set()
@@ -87,8 +91,6 @@ def bead_outputs(
         if not known:
             why = f"tether {number} has no reel there" if kind in REEL_KINDS else "it is read on the design model only"
             raise InputError(f"{field}[{k}]", f"{sensor.name!r} has no counterpart on the bead model ({why})")
-        if kind == "specific_force" and reeled is not None:
-            raise InputError(f"{field}[{k}]", f"{sensor.name!r}: the bead model reads accelerometers on chains without reels")
         plan.append((kind, number - 1, rest))
     nodes, bodies = chain.n_nodes, chain.body_nodes
     fixed_ends = {}  # (tether, end) -> its segment
@@ -97,7 +99,9 @@ def bead_outputs(
         fixed_ends[j, "lower"], fixed_ends[j, "upper"] = int(segments[0]), int(segments[-1])
     tension = chain_functions(nodes)["tension"] if reeled is None and any(kind == "tension" for kind, _, _ in plan) else None
     parameters = chain.parameters(damping)
-    felt = _felt(chain, damping, input_names, load) if any(kind == "specific_force" for kind, _, _ in plan) else None
+    felt = None
+    if any(kind == "specific_force" for kind, _, _ in plan):
+        felt = reeled.felt if reeled is not None else _felt(chain, damping, input_names, load)
 
     def output(x, u, t) -> np.ndarray:
         x = np.asarray(x, float)
