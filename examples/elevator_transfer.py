@@ -5,7 +5,10 @@
 (b) the optimal law s(t) (CasADi/IPOPT on the rigid reduced model; residual libration at arrival),
     from the equilibrium;
 (c) transfer_lqr (the drive force and the reel of tether 1) holding the librations on (a), from
-    0.02 rad in-plane librations of every tether, beside (a) open loop from the same start.
+    0.02 rad in-plane librations of every tether, beside (a) open loop from the same start;
+(d) (a) again in the bead truth model (K = 4, 4, 14 beads per tether: tether 3 shrinks to 1 km),
+    its largest libration gap to (a) during the transfer and after it (docs/truth-model.md,
+    "Crawlers").
 
 Run: python examples/elevator_transfer.py [--out out/]
 Writes elevator_transfer.png (librations, s, drive force, tensions), coriolis_tilt.png (the chain's
@@ -46,6 +49,18 @@ def main() -> None:
         "(a) from 0.02 rad": SCENARIOS["tecs_transfer_open_loop"]().result,
         "(c) LQR from 0.02 rad": SCENARIOS["tecs_transfer_lqr"]().result,
     }
+    nominal = runs["(a) constant speed"]
+    beads = tc.simulate(nominal.system, nominal.t[-1], t_eval=nominal.t, truth="beads", beads=(4, 4, 14))
+    during = nominal.t <= TRANSFER_LAW.duration
+    gaps = {
+        when: max(float(np.abs(beads[f"theta_{j}"] - nominal[f"theta_{j}"])[part].max()) for j in (1, 2, 3))
+        for when, part in (("during", during), ("after", ~during))
+    }
+    print(
+        f"(d) (a) on the beads: librations within {gaps['during']:.2e} rad of (a) during the transfer, "
+        f"{gaps['after']:.2e} rad after it (the final 1 km tether's libration frequency differs by 7e-4)"
+    )
+    runs["(d) (a) on the beads"] = beads
     for label, run in runs.items():
         drive = run[f"drive_{TRANSFER_BODY}"]
         print(
@@ -55,7 +70,6 @@ def main() -> None:
     comparison = tc.controllers.ClosedLoopComparison(runs)
     plotting.save(comparison.plot(PANELS, "TECS elevator transfer, 8 km in 5,600 s"), args.out / "elevator_transfer.png")
 
-    nominal = runs["(a) constant speed"]
     tilt, inertia = chain_tilt(nominal)
     estimate = quasi_static_tilt(nominal.t, inertia, nominal.system.orbit.mean_motion)
     cruise = (nominal.t >= TRANSFER_LAW.ramp) & (nominal.t <= TRANSFER_LAW.duration - TRANSFER_LAW.ramp)

@@ -4,6 +4,8 @@ crawler's signals and odometer), the crawler's node keeping its mass; a driven e
 to a step of its drive in both models; and what the beads refuse.
 Tolerances stated next to the measured values."""
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -122,6 +124,46 @@ def test_a_driven_crawler_on_the_beads_answers_its_drive_as_the_design_model_doe
         drive = stepped.inputs[:, stepped.input_names.index("drive_3")]
         assert np.max(np.abs(stepped["drive_3"] - drive)) < 1e-12
         assert np.max(np.abs(stepped["angular_momentum_z"] / stepped["angular_momentum_z"][0] - 1.0)) < 1e-9
+
+
+@pytest.mark.slow
+def test_the_elevators_transfer_on_the_beads_follows_the_design_model():
+    """The README's elevator transfer (examples/elevator_transfer.py, (a)): 8 km in 5600 s at
+    constant speed with 560 s ramps, then an orbit at rest, on K = (4, 4, 14) beads (tether 3 shrinks
+    to 1 km, above the 1.5 pieces the beads keep out). During the transfer the librations follow the
+    design model within 1e-3 rad (measured 3.2e-5, 1.8e-4, 4.6e-4 of peaks 8.2e-3, 0.052, 0.063); the
+    drive's work agrees within 2 % (1.0 %) and the least tension within 2 % (335 against 338 N).
+    After the stop the gap grows to 2.0e-3 rad in theta_3 (bound 4e-3): the final chain's 1 km
+    tether librates at 9.77 Omega in the design model, 7e-4 (bound 1.5e-3) lower on the beads
+    (``crosscheck``, K = (4, 28, 4)), about 0.04 rad of phase over the orbit at rest."""
+    from tethercontrol.cases.circular import TRANSFER_BODY, TRANSFER_LAW, transfer_duration
+
+    system = tc.crawling(tc.presets.tecs(initial=None), TRANSFER_BODY, TRANSFER_LAW)
+    duration = transfer_duration(system)
+    times = np.linspace(0.0, duration, 121)
+    design = tc.simulate(system, duration, t_eval=times, progress=False)
+    beads = tc.simulate(system, duration, t_eval=times, truth="beads", beads=(4, 4, 14))
+    during = times <= TRANSFER_LAW.duration
+    for name in ("theta_1", "theta_2", "theta_3"):
+        assert np.max(np.abs(beads[name] - design[name])[during]) < 1e-3, name
+    assert np.max(np.abs(beads["theta_3"] - design["theta_3"])) < 4e-3
+    work = [np.trapezoid(run["drive_power_3"], run.t) for run in (design, beads)]
+    assert abs(work[1] / work[0] - 1.0) < 0.02
+    assert abs(beads.tension_min.min() / design.tension_min.min() - 1.0) < 0.02
+    final = dataclasses.replace(
+        system,
+        crawlers=(),
+        tethers=tuple(dataclasses.replace(t, length=length, length_control="fixed", profile=None, alpha=None)
+                      for t, length in zip(system.tethers, (10500.0, 9000.0, 1000.0), strict=True)),
+    )  # fmt: skip
+    check = crosscheck(final, beads=((4, 28, 4),)).to_dict()
+    beads_modes = check["beads"]["modes"]  # one bead count: one table
+    short = [
+        [m["frequency_ratio"] for m in modes if m["kind"] == "in-plane libration" and m["tether"] == 3][0]
+        for modes in (check["assumed_modes"]["modes"], beads_modes)
+    ]
+    assert 9.0 < short[0] < 10.5
+    assert abs(short[1] / short[0] - 1.0) < 1.5e-3
 
 
 def test_what_the_beads_do_not_take_of_crawlers_is_refused_naming_it():
