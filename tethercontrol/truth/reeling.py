@@ -33,6 +33,7 @@ from __future__ import annotations
 import functools
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
@@ -173,6 +174,21 @@ def reel_block(n_nodes: int) -> int:
     return 1 + 3 * n_nodes + n_nodes - 1
 
 
+class _ReelPart(NamedTuple):
+    """One reel's share of ``reel_function``'s symbols: its length reference and flags (as
+    ``reel_parameters`` lays them out), its first node's velocity, and its reel segment's chord
+    length [m] and that length's rate [m/s]."""
+
+    reference: ca.SX
+    coefficient: ca.SX
+    segment: ca.SX
+    stowed: ca.SX
+    first: ca.SX
+    v_first: ca.SX
+    distance: ca.SX
+    distance_rate: ca.SX
+
+
 @functools.cache
 def reel_function(
     n_nodes: int,
@@ -214,7 +230,7 @@ def reel_function(
     thrust, inputs = applied[: 3 * len(body_nodes)], applied[3 * len(body_nodes) :]
     masses, rest, flux = sym.masses, sym.rest, ca.SX.zeros(3, n_nodes)
     rest_rate = ca.SX.zeros(1, s)  # the rest lengths' rates (a law's reel segment)
-    parts = []  # per reel: reference, flags, its reel segment's chord and the chord's rate
+    parts = []
     for k, (deployer, *_) in enumerate(reels):
         offset = k * block
         coefficient, segment, stowed, first = (
@@ -224,11 +240,16 @@ def reel_function(
         r_first, v_first = ca.mtimes(sym.r, first.T), ca.mtimes(sym.v, first.T)  # 3 x 1
         chord = r_first - sym.r[:, deployer]
         distance = ca.norm_2(chord)
-        parts.append((extra[offset], coefficient, segment, stowed, first, v_first, chord, distance,
-                      ca.dot(chord, v_first - sym.v[:, deployer]) / distance))  # fmt: skip
+        rate = ca.dot(chord, v_first - sym.v[:, deployer]) / distance
+        parts.append(_ReelPart(extra[offset], coefficient, segment, stowed, first, v_first, distance, rate))
     changes, held, used = [None] * len(reels), [], 0  # (lambda - its reference, lambda') per reel
     for k, (_, profile, initial_length, _, stiffness) in enumerate(reels):
-        reference, _, segment, _, _, _, _, distance, distance_rate = parts[k]
+        reference, segment, distance, distance_rate = (
+            parts[k].reference,
+            parts[k].segment,
+            parts[k].distance,
+            parts[k].distance_rate,
+        )
         if profile is not None:
             law = profile.expression(sym.t, initial_length)
             changes[k] = (law - reference, ca.jacobian(law, sym.t))
@@ -243,18 +264,18 @@ def reel_function(
             rate = distance_rate / stretched - distance * ca.jacobian(u, sym.t) / (stiffness * stretched**2)
             changes[k] = (distance / stretched - reference, rate)
             held.append((segment, ca.fmax(u, 0.0)))
-    for g, (below, above) in enumerate(grips):  # a driven crawler's grip: truth.crawlers
-        drive, stiffness = inputs[tensioned + g], reels[below][4]
-        total = parts[below][0] + parts[above][0]
-        split = grip_split(parts[below][7], parts[above][7], total, drive / stiffness)
-        rate = grip_rate(parts[below][7], parts[above][7], total, split, parts[below][8], parts[above][8],
+    for g, (b, a) in enumerate(grips):  # a driven crawler's grip: truth.crawlers
+        below, above, drive, stiffness = parts[b], parts[a], inputs[tensioned + g], reels[b][4]
+        total = below.reference + above.reference
+        split = grip_split(below.distance, above.distance, total, drive / stiffness)
+        rate = grip_rate(below.distance, above.distance, total, split, below.distance_rate, above.distance_rate,
                          ca.jacobian(drive, sym.t) / stiffness)  # fmt: skip
-        changes[below], changes[above] = (split - parts[below][0], rate), (total - split - parts[above][0], -rate)
-        pull = stiffness * (parts[below][7] / split - 1.0)
-        held += [(parts[below][2], ca.fmax(pull, 0.0)), (parts[above][2], ca.fmax(pull + drive, 0.0))]
+        changes[b], changes[a] = (split - below.reference, rate), (total - split - above.reference, -rate)
+        pull = stiffness * (below.distance / split - 1.0)
+        held += [(below.segment, ca.fmax(pull, 0.0)), (above.segment, ca.fmax(pull + drive, 0.0))]
     stowed_of = []
     for k, (deployer, _, _, density, _) in enumerate(reels):
-        _, coefficient, _, stowed, first, v_first, *_ = parts[k]
+        coefficient, stowed, first, v_first = parts[k].coefficient, parts[k].stowed, parts[k].first, parts[k].v_first
         change, rate = changes[k]
         masses = masses + coefficient * density * change / 2.0
         transit = density * rate / 2.0  # kg/s from the deployer to the first node (negative: back)
