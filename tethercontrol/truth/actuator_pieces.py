@@ -21,6 +21,7 @@ state there.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,8 +45,10 @@ class Curve:
     mu: tuple[float, float] = (0.0, 0.0)
 
     def __call__(self, tau):
-        tau = np.asarray(tau, float)
         (p0, p1, p2), (b1, b2), (mu1, mu2) = self.p, self.b, self.mu
+        if isinstance(tau, float):  # the root finders' scalar calls: math is 10x faster than numpy here
+            return p0 + tau * (p1 + tau * p2) + b1 * math.exp(-mu1 * tau) + b2 * math.exp(-mu2 * tau)
+        tau = np.asarray(tau, float)
         return p0 + tau * (p1 + tau * p2) + b1 * np.exp(-mu1 * tau) + b2 * np.exp(-mu2 * tau)
 
     def derivative(self) -> Curve:
@@ -144,7 +147,8 @@ def solve(w0: float, r0: float, command: float, actuator: Actuator, span: float)
         candidates = [
             (min((first_exit(c, span - start, tolerance) for c, tolerance in conditions), default=span - start), w)
             for w, conditions in _regimes(w0, r0, command, actuator)
-        ]
+            if all(c(0.0) >= -tolerance for c, tolerance in conditions)  # the others leave at once
+        ] or [(0.0, None)]
         length, w = max(candidates, key=lambda candidate: candidate[0])
         if length <= 0.0 and start < span:
             raise SolverError(f"actuator on {actuator.input}: no regime holds at w = {w0!r}, r = {r0!r}, u_c = {command!r}")
