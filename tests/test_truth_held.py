@@ -4,6 +4,7 @@ system. The beads' librations about it carry exact gravity's octupole term, its 
 converge to the paper's table, and a sampled loop around a held middle body runs as around a very
 heavy one. Tolerances stated next to the measured values."""
 
+import dataclasses
 import math
 
 import numpy as np
@@ -81,3 +82,29 @@ def test_a_sampled_loop_around_a_held_middle_body_runs_as_around_a_heavy_one():
     beads = tc.simulate(system, 3000.0, initial=start, controller=lqr, t_eval=times, truth="beads", beads=4)
     assert np.max(np.abs(beads["theta_2"] - design["theta_2"])) < 2e-5
     assert abs(beads["theta_2"][-1]) < 0.1 * start["theta_2"]
+
+
+@pytest.mark.parametrize("case", [2, 3])
+def test_the_beads_continuum_string_harmonics_side_with_the_design_model_not_the_table(case):
+    """Table 2's held cases, where the design model's string harmonics lie below the paper's by a gap
+    growing with n (docs/validation.md): the bead model, an independent discretisation, converged in
+    K (Richardson on (K + 1)^-2 from K = 32 and 48) and with exact gravity's first-order term taken out
+    (the orbit radius at 4 and 16 times the paper's, extrapolated linearly in l/R to 0, the
+    quadrupole gravity of Eq. (12)), gives n = 1..4 within 5e-4 of the 20-segment design model
+    (measured at most 2.5e-4 and 2.7e-4 for cases 2 and 3, at n = 4, where the design model's 20 and
+    40 segments differ by 3.4e-4) and below the paper for n = 3, 4 by more than 6e-4 (measured
+    -9.3e-4 and -1.29e-3 in case 2, -7.2e-4 and -8.4e-4 in case 3)."""
+    base = tc.presets.table2_two_body(case=case, segments=1, modes=tc.Modes(1, 4, 4))
+    limits = {}
+    for scale in (4, 16):
+        system = dataclasses.replace(base, orbit=dataclasses.replace(base.orbit, radius=scale * base.orbit.radius))
+        check = crosscheck(system, beads=(32, 48)).to_dict()
+        coarse, fine = (np.array(kind_frequencies(b["modes"], "in-plane transverse", 4)) for b in check["beads"])
+        limits[scale] = fine + (fine - coarse) * 33**2 / (49**2 - 33**2)
+    quadrupole = (16.0 * limits[16] - 4.0 * limits[4]) / 12.0  # A l/R + B at l/R -> 0
+    segmented = tc.linearize(tc.Model(tc.presets.table2_two_body(case, segments=20)))
+    in_plane = [m.frequency_ratio for m in tc.modal_analysis(segmented) if m.kind == "in-plane libration"]
+    design = np.array(in_plane[1:5])  # the segments' librations: the string harmonics n = 1..4
+    paper = list(tc.presets.paper_tables()["table2_two_body_in_plane"]["cases"].values())[case - 1]["present"][1:5]
+    assert np.max(np.abs(quadrupole / design - 1.0)) < 5e-4
+    assert np.all(quadrupole[2:] / np.array(paper[2:]) - 1.0 < -6e-4)
