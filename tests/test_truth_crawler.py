@@ -126,6 +126,24 @@ def test_a_driven_crawler_on_the_beads_answers_its_drive_as_the_design_model_doe
         assert np.max(np.abs(stepped["angular_momentum_z"] / stepped["angular_momentum_z"][0] - 1.0)) < 1e-9
 
 
+def test_a_driven_crawlers_drive_through_its_actuator_is_the_design_models():
+    """The same drive step through a 0.01 rad/s lag limited to 0.005 N/s (the drive motor: a ramp for
+    100 s, then the lag's exponential) over 300 s, K = 2: the force the grip holds (the tension jump
+    across the crawler, to 1e-9 N; measured 2.8e-14) equals the design simulator's integrated
+    actuator state to 1e-6 N (measured 5.3e-10) and lags the command (by 0.11 N at 300 s)."""
+    system = tc.crawling(tc.presets.tecs(initial=None), 3, driven=True)
+    held = tc.linearize(system).inputs[tc.Model(system).input_names.index("drive_3")]
+    motor = (tc.Actuator("drive_3", 0.01, rate_limit=0.005),)
+    times = np.linspace(0.0, 300.0, 31)
+    options = {"controller": DriveStep(held, 1.0), "t_eval": times, "actuators": motor}
+    design = tc.simulate(system, 300.0, progress=False, **options)
+    beads = tc.simulate(system, 300.0, truth="beads", beads=2, **options)
+    k = design.input_names.index("drive_3")
+    assert np.max(np.abs(beads.inputs[:, k] - design.inputs[:, k])) < 1e-6
+    np.testing.assert_allclose(beads["drive_3"], beads.inputs[:, k], rtol=0, atol=1e-9)
+    assert beads["command_drive_3"][-1] - beads.inputs[-1, k] > 0.1
+
+
 @pytest.mark.slow
 def test_the_elevators_transfer_on_the_beads_follows_the_design_model():
     """The README's elevator transfer (examples/elevator_transfer.py, (a)): 8 km in 5600 s at

@@ -111,6 +111,7 @@ class ReeledPlant:
         laws = np.asarray(u, float).reshape(-1, LAW_PARAMETERS)  # one row per model input
         order = [model.input_names.index(f"thrust_{i}_{a}") for i in range(1, model.system.n_bodies + 1) for a in "xyz"]
         order += [model.input_names.index(f"tension_{r.tether + 1}") for r in reeled.tension_reels]
+        order += [model.input_names.index(f"drive_{c.body}") for c in model.system.crawlers if c.driven]
 
         def tension_at(t: float) -> np.ndarray:
             return reel_inputs(model, reeled, lags.at(np.array([t]))[0])[1]
