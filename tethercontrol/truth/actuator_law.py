@@ -80,11 +80,13 @@ class ActuatorLaws:
         last (:meth:`plan`)."""
         t = np.asarray(t, float)
         columns = []
-        for row in range(len(self._pieces)):
+        for pieces in self._pieces:
+            which = np.maximum(np.searchsorted([t0 for t0, _ in pieces], t, side="right") - 1, 0)
             values = np.empty(t.shape)
-            for k, moment in enumerate(t):
-                start, curve = self._active(row, moment)
-                values[k] = (curve.derivative() if rate else curve)(moment - start)
+            for k, (start, curve) in enumerate(pieces):  # each piece once, on all its times
+                inside = which == k
+                if inside.any():
+                    values[inside] = (curve.derivative() if rate else curve)(t[inside] - start)
             columns.append(values)
         return np.stack(columns, axis=-1)
 

@@ -17,9 +17,9 @@ import numpy as np
 from tethercontrol.errors import InputError
 from tethercontrol.model.distributed_load import DistributedLoad, digest, load_per_length
 from tethercontrol.truth.chain import BeadChain
-from tethercontrol.truth.dynamics import ChainSymbols, ode_function
+from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
 
-__all__ = ["DistributedLoad", "check_finite_start", "digest", "load_forces", "loaded_ode"]
+__all__ = ["DistributedLoad", "applied_forces", "check_finite_start", "digest", "load_forces", "loaded_ode"]
 
 
 def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.ndarray, active: ca.SX | None = None) -> ca.SX:
@@ -37,6 +37,13 @@ def load_forces(sym: ChainSymbols, load: DistributedLoad, segment_tethers: np.nd
         forces[:, m] += half
         forces[:, m + 1] += half
     return forces
+
+
+def applied_forces(sym: ChainSymbols, chain: BeadChain, thrust: ca.SX, load: DistributedLoad | None = None) -> ca.SX:
+    """3 x nodes [N]: the orbital-frame ``thrust`` of every body (``dynamics.thrust_forces``) on
+    ``chain``'s body nodes, and a distributed ``load`` on its segments if given."""
+    applied = thrust_forces(sym, tuple(int(k) for k in chain.body_nodes), thrust)
+    return applied if load is None else applied + load_forces(sym, load, chain.tether_of_segment + 1)
 
 
 def check_finite_start(function: ca.Function, x: np.ndarray, p: np.ndarray) -> None:

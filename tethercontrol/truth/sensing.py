@@ -37,9 +37,9 @@ from tethercontrol.errors import InputError
 from tethercontrol.model.distributed_load import DistributedLoad
 from tethercontrol.system.sensor_declarations import Sensor, parse_sensor_name
 from tethercontrol.truth.chain import BeadChain
-from tethercontrol.truth.dynamics import ChainSymbols, chain_functions, thrust_forces
+from tethercontrol.truth.dynamics import ChainSymbols, chain_functions
 from tethercontrol.truth.frames import centre_of_mass, orbital_frame
-from tethercontrol.truth.loads import load_forces
+from tethercontrol.truth.loads import applied_forces
 
 BEAD_KINDS = ("tension", "position", "relative", "los_theta", "los_phi", "specific_force")
 REEL_KINDS = ("reel_length", "reel_rate")
@@ -147,9 +147,7 @@ def _felt(chain: BeadChain, damping: float, input_names: Sequence[str], load: Di
     body_nodes = tuple(int(k) for k in chain.body_nodes)
     sym = ChainSymbols(chain.n_nodes, chain.air_points)
     thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
-    applied = thrust_forces(sym, body_nodes, thrust)
-    if load is not None:
-        applied += load_forces(sym, load, chain.tether_of_segment + 1)
+    applied = applied_forces(sym, chain, thrust, load)
     nodes = list(body_nodes)
     specific = sym.forces(applied)[:, nodes] / ca.repmat(sym.masses[nodes], 3, 1)
     function = ca.Function("tc_beads_felt", [sym.t, sym.x, sym.p, thrust], [specific.T])

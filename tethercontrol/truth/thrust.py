@@ -48,7 +48,7 @@ from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import ChainSymbols, ode_function, thrust_forces
 from tethercontrol.truth.integration import RightHandSide, Run, integrate
-from tethercontrol.truth.loads import DistributedLoad, check_finite_start, digest, load_forces
+from tethercontrol.truth.loads import DistributedLoad, applied_forces, check_finite_start, digest
 from tethercontrol.truth.reeled_plant import ReeledPlant
 from tethercontrol.truth.reeling import has_reels
 from tethercontrol.truth.result import BeadResult
@@ -89,9 +89,7 @@ def _thrust_right_hand_side(chain: BeadChain, load: DistributedLoad | None = Non
         thrust = law_expression(sym.t, extra)
     else:
         extra = thrust = ca.SX.sym("thrust", 3 * len(body_nodes))
-    applied = thrust_forces(sym, body_nodes, thrust)
-    if load is not None:
-        applied += load_forces(sym, load, chain.tether_of_segment + 1)
+    applied = applied_forces(sym, chain, thrust, load)
     name = "tc_beads_thrust" + ("_lagged" if lagged else "") + ("_loaded" if load is not None else "")
     function = ode_function(name, sym, sym.acceleration(applied), extra=extra)
     key = (name[3:], chain.n_nodes, body_nodes, digest(function)) + perturbed
