@@ -121,7 +121,7 @@ BAD_LINES = [
     ('scenario = "simulate"', 'scenario = "mpc"', "scenario: unknown scenario 'mpc' (scenarios: simulate, lqr"),
     ('scenario = "simulate"', 'scenario = "lqr"', "options.inputs: required: a list of input names"),
     ("runs = 6", "runs = 0", "runs: must be an integer >= 1 (got 0)"),
-    ("seed = 7", "seed = 7\ncolor = 1", "color: unknown key (allowed: atol, dispersions"),
+    ("seed = 7", "seed = 7\ncolor = 1", "color: unknown key (allowed: atol, beads, dispersions"),
     ('system = "dumbbell.toml"', 'system = "missing.toml"', "missing.toml: file: cannot be read"),
     (
         'system = "dumbbell.toml"',

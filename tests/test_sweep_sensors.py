@@ -102,3 +102,19 @@ def test_a_negative_noise_fails_that_run_naming_the_path(tmp_path):
     spec = tc.load_sweep(_write(tmp_path, sweep))
     with pytest.raises(tc.InputError, match=r"sensors\[1\]\.noise"):
         spec.run_system(spec.values(0))
+
+
+def test_an_lqg_sweep_runs_on_the_bead_model_through_the_same_sensors(tmp_path):
+    """With ``truth = "beads"`` the lqg scenario closes the same LQG on the beads (the sensors read
+    there, truth/sensing.py): the row is the metrics of ``rerun``'s BeadResult."""
+    from tethercontrol.sweeps.metrics import metrics
+    from tethercontrol.sweeps.runner import run_one
+    from tethercontrol.truth.result import BeadResult
+
+    spec = tc.load_sweep(_write(tmp_path, SWEEP.replace("duration = 600.0", 'duration = 600.0\ntruth = "beads"\nbeads = 2')))
+    row = run_one(spec, 0)
+    assert row["status"] == "ok", row["message"]
+    result = rerun(spec, 0)
+    assert isinstance(result, BeadResult)
+    for name, value in metrics(result, controlled=True).items():
+        assert row[name] == value or (math.isnan(row[name]) and math.isnan(value)), name

@@ -411,8 +411,8 @@ def test_bad_input_names_the_argument():
     reeled = dataclasses.replace(tc.presets.tecs_reeled(initial=None), structural_damping_ratio=0.012)
     with pytest.raises(InputError, match="^method"):  # damped: Verlet does not take it
         simulate_beads(reeled, 10.0, beads=2, method="verlet")
-    with pytest.raises(InputError, match=r"tethers\[1\]\.length_control"):
-        tc.truth.bead_equilibrium(reeled, 2)
+    with pytest.raises(InputError, match=r"tethers\[2\]\.profile"):  # a length law: no relative equilibrium
+        tc.truth.bead_equilibrium(tc.presets.tecs_deployment(initial=None), 2)
     massless = tc.chain([1000.0, 500.0], [2000.0], 0.0, 1e3, ORBIT, modes=tc.Modes(0, 0, 0))
     with pytest.raises(InputError, match=r"tethers\[1\]\.density"):
         simulate_beads(massless, 10.0, beads=2)

@@ -191,7 +191,7 @@ def test_what_the_beads_do_not_take_of_crawlers_is_refused_naming_it():
     assert error.value.field == "initial.crawler[3]"
     with pytest.raises(InputError) as error:
         crosscheck(crawler_system(), beads=(2,), duration=10.0)
-    assert error.value.field == "tethers[2].length_control"  # its tethers vary: no equilibrium to cross-check about
+    assert error.value.field == "crawlers[1].body"  # a crawler moves the chain: no equilibrium to cross-check about
     assert rerun_beads(driven, 100.0) is not None  # a slack run is sent to the beads
 
 

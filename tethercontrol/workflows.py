@@ -23,10 +23,10 @@ from tethercontrol.analysis.linear import LinearModel, linearize
 from tethercontrol.controllers.analysis import ClosedLoopComparison
 from tethercontrol.controllers.limits import Limits
 from tethercontrol.controllers.linear_quadratic import LQRController, LQRDesign, SampledLQRController, lqr
+from tethercontrol.dispatch import simulate
 from tethercontrol.errors import InputError
 from tethercontrol.model.plant import Model, model_of
 from tethercontrol.sim.result import SimulationError, SimulationResult
-from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.actuator_declarations import Actuator, checked_actuators
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.variants import passive_system
@@ -171,7 +171,8 @@ def design_lqr(
         instead of checking a design made without them: the loop through them is then the design's
         own (no ``actuator_check``; ``design.closed_loop_matrix``).
     **simulate_options
-        Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ...).
+        Passed to ``tc.simulate`` for every run (``t_eval``, ``rtol``, ``atol``, ``truth="beads"`` and
+        ``beads`` for the bead truth model, which takes a sampled design, ...).
 
     Returns
     -------

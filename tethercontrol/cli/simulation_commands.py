@@ -112,11 +112,11 @@ def _print_crosscheck(result) -> None:
     """The matched frequency ratios (beads / design - 1 per K) and the histories' largest differences."""
     counts = [table.per_tether for table in result.beads]
     print(f"{result.system.name}: frequency ratios, design model (omega / Omega_c) vs beads (omega / w)")
-    head = "".join(f"{'K = ' + str(k):>22}" for k in counts) + (f"{'K -> inf':>14}" if len(counts) > 1 else "")
+    head = "".join(f"{'K = ' + str(k):>23}" for k in counts) + (f"{'K -> inf':>14}" if len(counts) > 1 else "")
     print(f"{'kind':<24}{'tether':>6}{'design':>14}{head}")
     for pair in result.pairs:
         cells = "".join(
-            f"{'-':>22}" if r is None else f"{r:>12.7f} ({d:+.1e})"
+            f"{'-':>23}" if r is None else f" {r:>12.7f} ({d:+.1e})"
             for r, d in zip(pair["beads"], pair["difference"], strict=True)
         )
         if len(counts) > 1:

@@ -10,12 +10,16 @@ it (``metrics.py``). Registered scenarios (``SCENARIOS``):
   equilibrium (``tc.controllers.lqr``), its inputs clipped to bounds, in the nonlinear model.
   Options: ``inputs`` (required: input names, e.g. ``["tension_1", "tension_2", "tension_3"]``),
   ``tension_floor``, ``tension_ceiling``, ``thrust_limit`` [N] (the bounds of ``Limits``; default:
-  reel tensions >= 0, thrust unlimited). Every run's DAE has the same structure (the gains are parameters), so the
-  sweep compiles one library.
+  reel tensions >= 0, thrust unlimited), ``sample_time`` [s] (a discrete design held over samples;
+  default continuous, which the bead model does not take). Every run's DAE has the same structure
+  (the gains are parameters), so the sweep compiles one library.
 * ``lqg`` -- closed loop through the system's ``[[sensors]]`` (``tc.controllers.lqg``: LQR and a
   Kalman filter at the run's parameters and sensor noise), the noise drawn from the run's seed; the
   options of ``lqr``. Sensor values are dispersions by path: ``sensors[k].noise``, ``.bias``,
   ``.latency``, ``.noise_density``, ``.bias_walk``, ``.quantization``.
+
+A sweep file's ``truth = "beads"`` runs every scenario on the bead truth model (``tc.simulate(...,
+truth="beads", beads=K)``, ``SweepSpec.simulate_options``).
 
 Add a scenario with :func:`register_scenario`; its functions must be importable by the workers
 (module-level functions of an installed module), since each worker looks nothing up by name.
@@ -27,9 +31,9 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from tethercontrol.dispatch import simulate
 from tethercontrol.model.plant import Model
 from tethercontrol.sim.result import SimulationResult
-from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.definition import TetheredSystem
 from tethercontrol.system.validation import SystemDefinitionError
 
@@ -37,6 +41,7 @@ if TYPE_CHECKING:
     from tethercontrol.sweeps.spec import SweepSpec
 
 LQR_LIMITS = ("tension_floor", "tension_ceiling", "thrust_limit")
+LQR_OPTIONS = ("inputs", *LQR_LIMITS, "sample_time")
 
 
 @dataclass(frozen=True)
@@ -45,17 +50,19 @@ class Scenario:
     the message); ``check(options, system)`` validates the sweep file's ``[options]`` (raise
     SystemDefinitionError naming ``options.<key>``); ``controlled``: the run has a controller, so
     its metrics include settling times and control energy; ``seeded``: ``run`` also takes
-    ``seed=`` (the run's own seed, for its sensor noise)."""
+    ``seed=`` (the run's own seed, for its sensor noise); ``sampled_on_beads``: on the bead model
+    its design needs ``options.sample_time``."""
 
     name: str
     run: Callable[..., SimulationResult]
     check: Callable[[Mapping[str, Any], TetheredSystem], None]
     controlled: bool
     seeded: bool = False
+    sampled_on_beads: bool = False
 
 
 def open_loop(system: TetheredSystem, spec: SweepSpec) -> SimulationResult:
-    return simulate(system, spec.duration, rtol=spec.rtol, atol=spec.atol, progress=False)
+    return simulate(system, spec.duration, progress=False, **spec.simulate_options)
 
 
 def check_no_options(options: Mapping[str, Any], system: TetheredSystem) -> None:  # noqa: ARG001 (the check signature)
@@ -79,15 +86,20 @@ def lqr_limits(options: Mapping[str, Any]):
 def lqr_closed_loop(system: TetheredSystem, spec: SweepSpec) -> SimulationResult:
     from tethercontrol.workflows import design_lqr
 
-    inputs, limits = list(spec.options["inputs"]), lqr_limits(spec.options)
-    study = design_lqr(system, inputs, limits, duration=spec.duration, compare=False, rtol=spec.rtol, atol=spec.atol)
+    inputs, limits, sample_time = list(spec.options["inputs"]), lqr_limits(spec.options), spec.options.get("sample_time")
+    study = design_lqr(
+        system, inputs, limits, sample_time=sample_time, duration=spec.duration, compare=False, **spec.simulate_options
+    )
     return study.closed_loop
 
 
 def check_lqr_options(options: Mapping[str, Any], system: TetheredSystem) -> None:
     for key in options:
-        if key not in ("inputs", *LQR_LIMITS):
-            raise SystemDefinitionError(f"options.{key}", f"unknown key (allowed: inputs, {', '.join(LQR_LIMITS)})")
+        if key not in LQR_OPTIONS:
+            raise SystemDefinitionError(f"options.{key}", f"unknown key (allowed: {', '.join(LQR_OPTIONS)})")
+    step = options.get("sample_time", 1.0)
+    if isinstance(step, bool) or not isinstance(step, (int, float)) or not step > 0:
+        raise SystemDefinitionError("options.sample_time", f"must be a positive number of seconds (got {step!r})")
     inputs = options.get("inputs")
     available = Model(system).input_names
     if not isinstance(inputs, list) or not inputs:
@@ -109,7 +121,7 @@ def lqg_closed_loop(system: TetheredSystem, spec: SweepSpec, seed: int) -> Simul
 
     model = Model(system)
     controller = lqg(linearize(model), list(spec.options["inputs"]), system.sensors, limits=lqr_limits(spec.options))
-    return simulate(model, spec.duration, controller=controller, rtol=spec.rtol, atol=spec.atol, progress=False, seed=seed)
+    return simulate(model, spec.duration, controller=controller, progress=False, seed=seed, **spec.simulate_options)
 
 
 def check_lqg_options(options: Mapping[str, Any], system: TetheredSystem) -> None:
@@ -127,5 +139,5 @@ def register_scenario(scenario: Scenario) -> None:
 
 
 register_scenario(Scenario("simulate", open_loop, check_no_options, controlled=False))
-register_scenario(Scenario("lqr", lqr_closed_loop, check_lqr_options, controlled=True))
+register_scenario(Scenario("lqr", lqr_closed_loop, check_lqr_options, controlled=True, sampled_on_beads=True))
 register_scenario(Scenario("lqg", lqg_closed_loop, check_lqg_options, controlled=True, seeded=True))

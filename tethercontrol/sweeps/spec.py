@@ -2,7 +2,8 @@
 
 :func:`load_sweep` reads a file, :func:`loads_sweep` a string: the ``system`` (a system file, relative to the sweep
 file, or a preset name), the ``scenario`` (a name in the scenario registry, scenarios.py), ``duration`` [s], ``runs``
-(or a ``[grid]`` table: a full factorial), ``seed``, ``rtol`` and ``atol``; ``[dispersions]`` of system-file paths
+(or a ``[grid]`` table: a full factorial), ``seed``, ``rtol`` and ``atol``, ``truth`` and ``beads`` (the bead truth model instead of the design model);
+``[dispersions]`` of system-file paths
 (1-based, after segmenting) and initial conditions (``initial.theta[j]``, ..., absolute values over the system's own
 ``[initial]`` state), the scenario's ``[options]`` and the report's ``[limits]``. The format with an example, the
 paths and the errors: docs/sweeps.md, "The sweep file".
@@ -40,8 +41,23 @@ from tethercontrol.system.files import ConfigError
 from tethercontrol.system.parameters import parameter_names, with_parameters
 from tethercontrol.system.presets import resolve_system
 from tethercontrol.system.validation import SystemDefinitionError
+from tethercontrol.truth.chain import beads_per_tether
 
-TOP_KEYS = {"system", "scenario", "duration", "runs", "seed", "rtol", "atol", "dispersions", "grid", "options", "limits"}
+TOP_KEYS = {
+    "system",
+    "scenario",
+    "duration",
+    "runs",
+    "seed",
+    "rtol",
+    "atol",
+    "truth",
+    "beads",
+    "dispersions",
+    "grid",
+    "options",
+    "limits",
+}
 DISTRIBUTIONS = ("normal", "uniform", "list")
 DEFAULT_TOLERANCE = 1e-8  # tc.simulate's rtol and atol
 INITIAL = re.compile(r"^initial\.(theta|phi|length|xi|eta|nu)(_dot)?\[(\d+)\](?:\[(\d+)\])?$")
@@ -90,7 +106,10 @@ class Limit:
 @dataclass(frozen=True)
 class SweepSpec:
     """A loaded sweep file (module docstring). ``digest``: SHA-256 of the file's text; ``paths``: the
-    dispersed quantities (the result columns), in file order; ``metrics``: the scenario's metric names."""
+    dispersed quantities (the result columns), in file order; ``metrics``: the scenario's metric names.
+    ``truth``: None (the design model) or ``"beads"``, with ``beads`` (K, or one per tether; None:
+    the system's ``[truth] beads`` or the bead model's default); ``rtol`` and ``atol``: the design
+    model's tolerances, on the beads None unless the file gives them (CVODES Adams then, else Verlet)."""
 
     source: str
     digest: str
@@ -100,12 +119,25 @@ class SweepSpec:
     duration: float
     runs: int
     seed: int
-    rtol: float
-    atol: float
+    rtol: float | None
+    atol: float | None
     dispersions: tuple[Dispersion, ...] = ()
     grid: tuple[tuple[str, tuple[float, ...]], ...] = ()
     options: Mapping[str, Any] = field(default_factory=dict)
     limits: tuple[Limit, ...] = ()
+    truth: str | None = None
+    beads: int | tuple[int, ...] | None = None
+
+    @property
+    def simulate_options(self) -> dict[str, Any]:
+        """What every run passes to ``tc.simulate``: the tolerances given, and on the bead model
+        ``truth`` and ``beads``."""
+        options = {name: value for name, value in (("rtol", self.rtol), ("atol", self.atol)) if value is not None}
+        if self.truth is not None:
+            options["truth"] = self.truth
+            if self.beads is not None:
+                options["beads"] = self.beads
+        return options
 
     @property
     def paths(self) -> tuple[str, ...]:
@@ -237,7 +269,12 @@ def _spec(data: dict, source: str, digest: str, base: Path) -> SweepSpec:
     else:
         runs = _integer(data, "runs", None, minimum=1)
     options = _table(data, "options")
+    truth, beads = _truth(data, system)
     scenario.check(options, system)
+    if truth is not None and scenario.sampled_on_beads and "sample_time" not in options:
+        raise SystemDefinitionError(
+            "options.sample_time", f"the bead model takes a sampled controller: give the {scenario.name} design a sample time [s]"
+        )
     limits = tuple(
         _limit(name, value, metric_names(system, scenario.controlled)) for name, value in _table(data, "limits").items()
     )
@@ -250,13 +287,32 @@ def _spec(data: dict, source: str, digest: str, base: Path) -> SweepSpec:
         duration=duration,
         runs=runs,
         seed=_integer(data, "seed", 0, minimum=0),
-        rtol=_positive(data, "rtol", DEFAULT_TOLERANCE),
-        atol=_positive(data, "atol", DEFAULT_TOLERANCE),
+        rtol=_positive(data, "rtol", None if truth else DEFAULT_TOLERANCE),
+        atol=_positive(data, "atol", None if truth else DEFAULT_TOLERANCE),
         dispersions=dispersions,
         grid=grid,
         options=options,
         limits=limits,
+        truth=truth,
+        beads=beads,
     )
+
+
+def _truth(data: dict, system: TetheredSystem) -> tuple[str | None, int | tuple[int, ...] | None]:
+    """(``truth``, ``beads``) of a sweep file: ``truth = "beads"`` runs every run on the bead truth
+    model, with ``beads`` K >= 1 (or one per tether) if given."""
+    truth = data.get("truth")
+    if truth is not None and truth != "beads":
+        raise SystemDefinitionError("truth", f'must be "beads" (the bead truth model) or left out (got {truth!r})')
+    if "beads" not in data:
+        return truth, None
+    if truth is None:
+        raise SystemDefinitionError("beads", 'is the bead model\'s resolution: give it with truth = "beads"')
+    try:
+        counts = beads_per_tether(system, data["beads"])
+    except InputError as exc:
+        raise SystemDefinitionError(exc.field, exc.reason) from None
+    return truth, counts[0] if len(set(counts)) == 1 and not isinstance(data["beads"], list) else counts
 
 
 SENSOR_PATH = re.compile(r"^sensors\[(\d+)\]\.(noise|bias|latency|noise_density|bias_walk|quantization)$")

@@ -146,8 +146,8 @@ def supported(system: TetheredSystem, reeling: bool = False) -> None:
         if tether.varies_in_length and not reeling:
             raise InputError(
                 f"tethers[{j}].length_control",
-                f"the bead model's equilibrium, modes and cross-check take fixed-length tethers (got {tether.length_control!r}); "
-                "a reeled one runs in simulate_beads",
+                f"a chain of fixed segments takes fixed-length tethers (got {tether.length_control!r}); a reeled one runs in "
+                "simulate_beads, and one on a tension reel has its equilibrium and modes in bead_equilibrium and bead_modes",
             )
     if system.crawlers and not reeling:
         raise InputError(

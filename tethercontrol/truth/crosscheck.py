@@ -10,7 +10,10 @@
   that (kind, tether) with the n-th of the other's (the design model has fewer: one Ritz mode per
   direction where the beads have K), with the relative difference beads / design - 1 at each K and,
   with two K or more, the limit extrapolated from the two largest K at the bead model's second order,
-  f(K) = L - C / (K + 1)^2;
+  f(K) = L - C / (K + 1)^2. A real mode (a tension reel's length, statically unstable at +-lambda)
+  is matched by its kind alone, by its signed rate Re lambda over the frame rate: the reels' rates
+  lie close and their modes mix across tethers, so each model may name another tether for the same
+  rate;
 * one scenario's time histories in both models: the system's ``[initial]`` state, or, where it has
   none, a small in-plane libration of tether 1 (:data:`SMALL_LIBRATION` rad), over ``duration``
   seconds, compared on common output times (``theta_j``, ``phi_j`` [rad], ``stretch_j`` [m]) by their
@@ -35,8 +38,9 @@ from tethercontrol.model.plant import Model
 from tethercontrol.sim.result import SimulationResult
 from tethercontrol.sim.simulator import simulate
 from tethercontrol.system.definition import InitialConditions, TetheredSystem
+from tethercontrol.system.variants import passive_system
 from tethercontrol.truth.chain import bead_chain, supported
-from tethercontrol.truth.equilibrium import bead_equilibrium
+from tethercontrol.truth.equilibrium import bead_equilibrium, tension_reeled
 from tethercontrol.truth.modes import bead_modes
 from tethercontrol.truth.reeled_run import ReeledChain
 from tethercontrol.truth.reeling import has_reels
@@ -129,10 +133,11 @@ class CrossCheck:
     beads : list of BeadTable
         The bead model's modes, one table per K, in the order given.
     pairs : list of dict
-        ``kind``, ``tether``, ``order`` (1-based within that kind and tether), ``design`` (frequency
-        ratio), ``beads`` (one ratio per K, None where that K has no such mode), ``difference``
-        (beads / design - 1 per K), ``extrapolated`` (second-order limit from the two largest K, or
-        None), ``extrapolated_difference``.
+        ``kind``, ``tether``, ``order`` (1-based within that kind and tether), ``real`` (a real
+        mode: matched by kind alone, ``tether`` 0), ``design`` (frequency ratio, or a real mode's
+        Re lambda / Omega_c), ``beads`` (one such ratio per K, None where that K has no such mode),
+        ``difference`` (beads / design - 1 per K), ``extrapolated`` (second-order limit from the two
+        largest K, or None), ``extrapolated_difference``.
     histories : Histories or None
     """
 
@@ -165,11 +170,11 @@ class CrossCheck:
         fig, axes = plt.subplots(rows, 1, figsize=(8, 3.5 * rows), squeeze=False)
         ax = axes[0, 0]
         for k, table in enumerate(self.beads):
-            values = [(p["design"], abs(p["difference"][k])) for p in self.pairs if p["difference"][k] is not None]
+            values = [(abs(p["design"]), abs(p["difference"][k])) for p in self.pairs if p["difference"][k] is not None]
             if values:
                 x, y = zip(*values, strict=True)
                 ax.loglog(x, np.maximum(y, 1e-16), "o", label=f"K = {table.per_tether}")
-        ax.set_xlabel("design frequency ratio omega / Omega_c")
+        ax.set_xlabel("design frequency ratio omega / Omega_c (a real mode's |Re lambda| / Omega_c)")
         ax.set_ylabel("|beads / design - 1|")
         ax.legend()
         if self.histories is not None:
@@ -202,8 +207,9 @@ def crosscheck(
     Parameters
     ----------
     system
-        A system the bead model accepts (fixed lengths, no crawlers), on a circular
-        orbit (the modes are about the relative equilibrium), or its design model.
+        A system the bead model accepts (tethers of fixed length or on tension reels, no
+        crawlers), on a circular orbit (the modes are about the relative equilibrium), or its
+        design model.
     beads
         Bead counts K per tether (each an int >= 1, or one per tether), at least one.
     duration
@@ -225,7 +231,8 @@ def crosscheck(
     counts = list(beads)
     if not counts:
         raise InputError("beads", "needs at least one bead count")
-    chains = [bead_chain(system, k) for k in counts]  # checks every K and the system first
+    locked = system if tension_reeled(system) is None else passive_system(system)  # refuses laws and crawlers
+    chains = [bead_chain(locked, k) for k in counts]  # checks every K and the system first
     if duration is not None:
         if not (isinstance(duration, (int, float)) and math.isfinite(duration) and duration > 0):
             raise InputError("duration", f"must be a positive number of seconds (got {duration!r})")
@@ -247,12 +254,16 @@ def _plain(k) -> int | tuple[int, ...]:
 
 
 def _grouped(modes: ModalResult) -> dict[tuple[str, int], list[float]]:
-    """Frequency ratios by (kind, tether), lowest first (the damped pairs only: one per oscillation)."""
+    """Frequency ratios by (kind, tether), lowest first (the damped pairs only: one per oscillation);
+    real modes by (kind, 0), their Re lambda over the rate (module docstring)."""
     groups: dict[tuple[str, int], list[float]] = {}
     for mode in modes:
         if mode.eigenvalue.imag < 0.0:
             continue  # the conjugate of a listed pair
-        groups.setdefault((mode.kind, mode.tether), []).append(mode.frequency_ratio)
+        if mode.eigenvalue.imag == 0.0:
+            groups.setdefault((mode.kind, 0), []).append(mode.eigenvalue.real)
+        else:
+            groups.setdefault((mode.kind, mode.tether), []).append(mode.frequency_ratio)
     return {key: sorted(values) for key, values in groups.items()}
 
 
@@ -273,6 +284,7 @@ def match(design: ModalResult, tables: Sequence[BeadTable]) -> list[dict]:
                     "kind": kind,
                     "tether": tether,
                     "order": n + 1,
+                    "real": tether == 0,
                     "design": value,
                     "beads": ratios,
                     "difference": difference,

@@ -106,6 +106,12 @@ class ChainSymbols:
             frame[:, k] = -2.0 * ca.cross(axis, self.v[:, k]) - ca.cross(axis, ca.cross(axis, self.absolute[:, k]))
         return force / ca.repmat(self.masses, 3, 1) + self.gravity() + frame
 
+    def inertial_velocity(self) -> ca.SX:
+        """3 x nodes [m/s]: the node velocities in a non-rotating frame, v + w z x (o + r) (v itself
+        where the frame does not turn)."""
+        spin = ca.vertcat(-self.w * self.absolute[1, :], self.w * self.absolute[0, :], ca.SX.zeros(1, self.n_nodes))
+        return self.v + spin
+
     def gravity(self) -> ca.SX:
         """3 x nodes [m/s^2]: the inverse-square gravity at every node, and J2 where perturbed."""
         gravity = -ca.repmat(self.mu / self.radius**3, 3, 1) * self.absolute
@@ -198,7 +204,7 @@ def thrust_forces(sym: ChainSymbols, body_nodes: tuple[int, ...], thrust: ca.SX,
     masses = sym.masses if masses is None else masses
     total = ca.sum2(masses)
     position = ca.sum2(sym.absolute * ca.repmat(masses, 3, 1)) / total
-    velocity = ca.sum2(sym.v * ca.repmat(masses, 3, 1)) / total
+    velocity = ca.sum2(sym.inertial_velocity() * ca.repmat(masses, 3, 1)) / total  # the orbit's, in a turning frame too
     x_axis = position / ca.norm_2(position)
     normal = ca.cross(position, velocity)
     z_axis = normal / ca.norm_2(normal)

@@ -9,6 +9,12 @@ rotation about z is a symmetry, so one force equation, the total torque about z,
 The unknowns are the node positions and w, which differs from the mean motion sqrt(mu / R^3) of the
 centre of mass at O((l/R)^2) (the gravity-gradient force on the chain). Solved by Gauss-Newton on
 the exact (CasADi) Jacobian from the assumed-mode equilibrium mapped onto the beads.
+
+A tether on a tension reel (``length_control = "tension"``) is at rest at the equilibrium, so the
+chain is that of the system with every reel locked at its length (``variants.passive_system``): its
+reel segment holds the tension the reel then holds, its input u0 on the beads. The reels act in the
+linearisation (``truth.reel_linearisation``). A length law or a crawler moves the chain: no relative
+equilibrium (refused).
 """
 
 from __future__ import annotations
@@ -23,9 +29,11 @@ from tethercontrol.analysis.equilibrium import equilibrium as design_equilibrium
 from tethercontrol.errors import InputError, SolverError
 from tethercontrol.model.plant import Model
 from tethercontrol.system.definition import TetheredSystem
-from tethercontrol.truth.chain import BeadChain, bead_chain
+from tethercontrol.system.variants import passive_system
+from tethercontrol.truth.chain import BeadChain, bead_chain, supported
 from tethercontrol.truth.dynamics import ChainSymbols
 from tethercontrol.truth.initial import orbital_nodes
+from tethercontrol.truth.reeling import reels_of
 
 ROUND_OFF_STEPS = 16  # a Newton step below this many ulps of the node offsets ends the iteration
 
@@ -50,6 +58,9 @@ class BeadEquilibrium:
         Chord length minus unstretched length of every tether [m].
     residual : float
         The largest node acceleration left [m/s^2].
+    reeled : TetheredSystem or None
+        The system with its tension reels where it has any (``chain`` is then its locked form),
+        else None.
     """
 
     chain: BeadChain
@@ -59,6 +70,20 @@ class BeadEquilibrium:
     tension: np.ndarray
     stretch: np.ndarray
     residual: float
+    reeled: TetheredSystem | None = None
+
+    @property
+    def reel_tensions(self) -> dict[int, float]:
+        """The tension [N] each tension reel holds, by 0-based tether: its reel segment's (the
+        segment at the deployer), the reel's input u0 on the beads; empty without reels."""
+        if self.reeled is None:
+            return {}
+        held = {}
+        for j, tether in enumerate(self.reeled.tethers):
+            if tether.length_control == "tension":
+                segments = self.chain.tether_segments(j)
+                held[j] = float(self.tension[segments[0] if tether.reel_alpha == 1.0 else segments[-1]])
+        return held
 
     @property
     def state(self) -> np.ndarray:
@@ -91,7 +116,8 @@ def bead_equilibrium(
     Parameters
     ----------
     system
-        The system, or its assumed-mode model (whose equilibrium is the first guess).
+        The system, or its assumed-mode model (whose equilibrium is the first guess); its tethers of
+        fixed length or on tension reels (module docstring).
     beads
         Beads per tether (``bead_chain``).
     tolerance
@@ -103,8 +129,9 @@ def bead_equilibrium(
     Raises
     ------
     InputError
-        The orbit is not circular (``orbit.eccentricity``), or ``beads`` / the system as for
-        ``bead_chain``.
+        The orbit is not circular (``orbit.eccentricity``), a tether follows a length law
+        (``tethers[j].profile``), a crawler (``crawlers[k].body``), or ``beads`` / the system as for
+        ``bead_chain`` (a reel's ``alpha`` as for ``simulate_beads``).
     SolverError
         Gauss-Newton did not converge, or a segment is slack at the solution.
     """
@@ -112,6 +139,10 @@ def bead_equilibrium(
     system = model.system
     if not system.orbit.is_circular:
         raise InputError("orbit.eccentricity", "a relative equilibrium exists only on a circular orbit")
+    reeled = tension_reeled(system)
+    if reeled is not None:
+        system = passive_system(reeled)
+        model = Model(system)
     chain = bead_chain(system, beads)
     n = chain.n_nodes
     eq = design_equilibrium(model)
@@ -151,4 +182,25 @@ def bead_equilibrium(
         raise SolverError(f"bead equilibrium: segment {int(np.argmin(tension)) + 1} is slack at the solution")
     chords = np.linalg.norm(positions[chain.body_nodes[1:]] - positions[chain.body_nodes[:-1]], axis=1)
     stretch = chords - np.array([t.length for t in system.tethers])
-    return BeadEquilibrium(chain, positions, origin, rate, tension, stretch, worst)
+    return BeadEquilibrium(chain, positions, origin, rate, tension, stretch, worst, reeled)
+
+
+def tension_reeled(system: TetheredSystem) -> TetheredSystem | None:
+    """``system`` where some tether is on a tension reel (and none follows a law, no crawler),
+    None where every tether has a fixed length; an InputError naming the field that moves the chain
+    (module docstring)."""
+    if not any(tether.varies_in_length for tether in system.tethers):
+        return None
+    supported(system, reeling=True)
+    reels_of(system, (1,) * system.n_tethers)  # a reel's alpha the beads take
+    if system.crawlers:
+        raise InputError(
+            "crawlers[1].body",
+            f"a crawler moves the chain (body {system.crawlers[0].body}): no relative equilibrium; it runs in simulate_beads",
+        )
+    for j, tether in enumerate(system.tethers, start=1):
+        if tether.profile is not None:
+            raise InputError(
+                f"tethers[{j}].profile", "a length law moves the chain: no relative equilibrium; it runs in simulate_beads"
+            )
+    return system

@@ -2,7 +2,8 @@
 
 x = [r; v] in the rotating Earth-centred frame of :mod:`tethercontrol.truth.equilibrium`;
 dx/dt = A dx with A = [[0, I], [da/dr, da/dv]] the exact (CasADi) Jacobian at rest, Coriolis and
-damping included. Eigenvalues are reported over the frame rate w (``frequency_ratio`` = omega / w).
+damping included; with tension reels, that of the reeled chain (``truth.reel_linearisation``).
+Eigenvalues are reported over the frame rate w (``frequency_ratio`` = omega / w).
 
 Kinds (docs/conventions.md's vocabulary, plus ``orbit``): the three degrees of freedom of the centre
 of mass (the orbit's in-plane and out-of-plane oscillations at about w, and the pair at zero of the
@@ -11,9 +12,12 @@ motion, M |dR_c|^2 / sum m |dr|^2. The others are classified as the assumed-mode
 (``tethercontrol.analysis.mode_kinds``): the displacement of tether j's nodes relative to body j, w(s) in the
 tether frame (e1 along the equilibrium chord, e2 in the orbital plane, e3), as mean squares over s
 (trapezoid rule on the nodes): libration = w2(1)^2 / 3 (the arc s c dtheta), in-plane transverse =
-mean (w2 - s w2(1))^2, the same out of plane with w3, longitudinal = mean w1^2; kinds are then
-assigned (``kinds.assign``) so that each gets as many modes as it has degrees of freedom: N-1 in-plane
-and N-1 out-of-plane librations, K_j + 1 longitudinal and K_j transverse of each kind per tether.
+mean (w2 - s w2(1))^2, the same out of plane with w3, longitudinal = mean w1^2; on a tension reel
+w1 is taken from the deployer, u(s), and its mean, what the reel has paid out, is the ``length``
+share (mean u)^2, leaving the longitudinal mean (u - mean u)^2. Kinds are then assigned
+(``kinds.assign``) so that each gets as many modes as it has degrees of freedom: N-1 in-plane and N-1
+out-of-plane librations, K_j + 1 longitudinal (K_j on a tension reel, with one length) and K_j
+transverse of each kind per tether.
 """
 
 from __future__ import annotations
@@ -23,12 +27,15 @@ import numpy as np
 from tethercontrol.analysis.modal import ModalResult, Mode
 from tethercontrol.analysis.mode_kinds import VOCABULARY, assign, eigenmodes
 from tethercontrol.truth.equilibrium import BeadEquilibrium, static_functions
+from tethercontrol.truth.reel_linearisation import reeled_state_matrix
 
 ORBIT = "orbit"
 
 
 def bead_state_matrix(eq: BeadEquilibrium, damping: float = 0.0) -> np.ndarray:
     """A (6 nodes x 6 nodes) at the relative equilibrium; ``damping`` is c [s] (0: undamped)."""
+    if eq.reeled is not None:
+        return reeled_state_matrix(eq, damping)
     chain = eq.chain
     n = 3 * chain.n_nodes
     by_state = np.array(static_functions(chain.n_nodes)(eq.state, eq.parameters(damping))[1])
@@ -39,6 +46,7 @@ def _tether_weights(eq: BeadEquilibrium, displacement: np.ndarray) -> dict[tuple
     """Mean-square displacements [m^2] by (kind, 1-based tether) of one mode's node displacements
     (nodes, 3), relative to the centre of mass (module docstring)."""
     chain, positions = eq.chain, eq.positions
+    reels = {j: t.reel_alpha for j, t in enumerate(eq.reeled.tethers) if t.length_control == "tension"} if eq.reeled else {}
     weights = {}
     for j in range(chain.system.n_tethers):
         low, high = chain.body_nodes[j], chain.body_nodes[j + 1]
@@ -49,7 +57,10 @@ def _tether_weights(eq: BeadEquilibrium, displacement: np.ndarray) -> dict[tuple
         e3 = np.cross(e1, e2)
         w = (displacement[low : high + 1] - displacement[low]) @ np.column_stack([e1, e2, e3])
         s = chain.segment_s[j]
-        weights["longitudinal", j + 1] = _mean_square(w[:, 0], s)
+        along = w[:, 0] if reels.get(j, 1.0) == 1.0 else w[:, 0] - w[-1, 0]  # from the deployer
+        paid = complex(np.trapezoid(along, s)) if j in reels else 0.0
+        weights["length", j + 1] = abs(paid) ** 2
+        weights["longitudinal", j + 1] = _mean_square(along - paid, s)
         weights["in-plane libration", j + 1] = float(np.abs(w[-1, 1]) ** 2 / 3.0)
         weights["in-plane transverse", j + 1] = _mean_square(w[:, 1] - s * w[-1, 1], s)
         weights["out-of-plane libration", j + 1] = float(np.abs(w[-1, 2]) ** 2 / 3.0)
@@ -91,10 +102,12 @@ def bead_modes(eq: BeadEquilibrium, damping: float = 0.0) -> tuple[ModalResult, 
         shares.append({kind: sum(v for (kk, _), v in weights[k].items() if kk == kind) / total for kind in VOCABULARY})
     beads = sum(chain.beads)
     tethers = chain.system.n_tethers
+    reels = 0 if eq.reeled is None else sum(t.length_control == "tension" for t in eq.reeled.tethers)
     dofs = {
         "in-plane libration": tethers,
         "out-of-plane libration": tethers,
-        "longitudinal": beads + tethers,
+        "length": reels,
+        "longitudinal": beads + tethers - reels,
         "in-plane transverse": beads,
         "out-of-plane transverse": beads,
     }

@@ -335,8 +335,7 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
 def reeled_right_hand_side(reeled: ReeledChain, lagged: bool = False) -> RightHandSide:
     """The right-hand side of ``reeled``'s chain (``reel_function``: its reels, grips, perturbations
     and load; ``lagged``: the inputs through their actuators' laws), compiled once per its key."""
-    key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
-    body_nodes = tuple(int(k) for k in reeled.body_nodes)
+    body_nodes, key = reel_key(reeled)
     air, load = reeled.as_chain().air_points, reeled.load
     grips = reeled.grip_indices
     function = reel_function(reeled.n_nodes, body_nodes, key, lagged, air, load, tuple(int(j) + 1 for j in reeled.owner), grips)
@@ -344,6 +343,12 @@ def reeled_right_hand_side(reeled: ReeledChain, lagged: bool = False) -> RightHa
         (digest(function),) if load is not None else ()
     )
     return RightHandSide("tc_beads_reeled", name, lambda: function)
+
+
+def reel_key(reeled: ReeledChain) -> tuple[tuple[int, ...], tuple]:
+    """``reel_function``'s body nodes and reels for ``reeled``, in its arguments' order."""
+    key = tuple((r.deployer, r.profile, r.initial_length, r.density, r.stiffness) for r in reeled.reels)
+    return tuple(int(k) for k in reeled.body_nodes), key
 
 
 def reeled_parameters(reeled: ReeledChain) -> np.ndarray:

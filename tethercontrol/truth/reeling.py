@@ -176,15 +176,14 @@ def reel_block(n_nodes: int) -> int:
 
 class _ReelPart(NamedTuple):
     """One reel's share of ``reel_function``'s symbols: its length reference and flags (as
-    ``reel_parameters`` lays them out), its first node's velocity, and its reel segment's chord
-    length [m] and that length's rate [m/s]."""
+    ``reel_parameters`` lays them out), and its reel segment's chord length [m] and that length's
+    rate [m/s]."""
 
     reference: ca.SX
     coefficient: ca.SX
     segment: ca.SX
     stowed: ca.SX
     first: ca.SX
-    v_first: ca.SX
     distance: ca.SX
     distance_rate: ca.SX
 
@@ -241,7 +240,7 @@ def reel_function(
         chord = r_first - sym.r[:, deployer]
         distance = ca.norm_2(chord)
         rate = ca.dot(chord, v_first - sym.v[:, deployer]) / distance
-        parts.append(_ReelPart(extra[offset], coefficient, segment, stowed, first, v_first, distance, rate))
+        parts.append(_ReelPart(extra[offset], coefficient, segment, stowed, first, distance, rate))
     changes, held, used = [None] * len(reels), [], 0  # (lambda - its reference, lambda') per reel
     for k, (_, profile, initial_length, _, stiffness) in enumerate(reels):
         reference, segment, distance, distance_rate = (
@@ -273,14 +272,16 @@ def reel_function(
         changes[b], changes[a] = (split - below.reference, rate), (total - split - above.reference, -rate)
         pull = stiffness * (below.distance / split - 1.0)
         held += [(below.segment, ca.fmax(pull, 0.0)), (above.segment, ca.fmax(pull + drive, 0.0))]
+    moving = sym.inertial_velocity()  # the mass in transit carries its source's (in a turning frame too)
     stowed_of = []
     for k, (deployer, _, _, density, _) in enumerate(reels):
-        coefficient, stowed, first, v_first = parts[k].coefficient, parts[k].stowed, parts[k].first, parts[k].v_first
+        coefficient, stowed, first = parts[k].coefficient, parts[k].stowed, parts[k].first
         change, rate = changes[k]
         masses = masses + coefficient * density * change / 2.0
         transit = density * rate / 2.0  # kg/s from the deployer to the first node (negative: back)
-        flux = flux + ca.mtimes(ca.fmax(transit, 0.0) * (sym.v[:, deployer] - v_first), first)
-        flux[:, deployer] += ca.fmax(-transit, 0.0) * (v_first - sym.v[:, deployer])
+        jump = moving[:, deployer] - ca.mtimes(moving, first.T)  # source minus receiver, paying out
+        flux = flux + ca.mtimes(ca.fmax(transit, 0.0) * jump, first)
+        flux[:, deployer] -= ca.fmax(-transit, 0.0) * jump
         stowed_of.append((deployer, stowed))
     active = extra[len(reels) * block : len(reels) * block + s].T
     # the chain's segments with the varying rest lengths; a segment on the reel carries nothing
