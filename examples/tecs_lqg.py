@@ -2,7 +2,7 @@
 filter that reads only reel tensions, reel lengths and relative GPS of the platforms, from 0.02 rad
 librations, beside the full-state sampled LQR and the passive system (reels locked), 2 orbits.
 
-Run: python examples/tecs_lqg.py [--out out/] [--orbits 2] [--seed 0] [--process-noise-scale 1]
+Run: python examples/tecs_lqg.py [--out out/] [--orbits 2] [--seed 0] [--process-noise-scale 0.1]
 Prints the design (filter sigmas, the sensor set's observability), each run's libration residual over
 the second orbit (rms and max), the estimation error after one orbit and the wall times; writes
 tecs_lqg_estimates.png (true vs estimated librations), tecs_lqg_error.png (estimation error) and
@@ -30,15 +30,23 @@ Controller: ``tc.controllers.lqr(..., sample_time=1 s)`` (a discrete design) on 
 thrust_1_x|y|z, thrust_4_x|y|z, with the tension weights raised to 100 1/N^2 (default 0.01): the default
 weights put a 48.8 1/s reel pole, which a 1 s hold cannot follow; with 100 the continuous design's
 fastest pole is 5.55 1/s. Bounds: tensions in [1, 2000] N, thrust +-20 N (``cases.circular.TECS_LIMITS``).
-The filter: ``with_estimator`` (the steady-state discrete Kalman filter, default process noise).
+The filter: ``with_estimator`` (the steady-state discrete Kalman filter) with PROCESS_NOISE_SCALE =
+0.1 times the default process noise (``estimation.default_process_noise``: 0.01 rad at the orbital
+rate, a generic intensity). The simulated plant has no process disturbance; the filter's process
+noise only has to cover the nonlinearity at 0.02 rad, and over five seeds 0.1 is the knee of the
+trade: the largest estimation error after one orbit falls from 7.2e-4..1.04e-3 rad (the default)
+and 5.1e-4..7.4e-4 (0.3) to 3.6e-4..5.0e-4 rad with the residual unchanged (1.04x-1.09x the
+LQR's), while 0.03 lowers the error to 2.4e-4..3.2e-4 but raises the residual to 1.14x-1.22x
+(docs/validation.md).
 Not the EKF: at 0.02 rad the linear model holds (the estimation error below shows it), and
 ``with_ekf`` integrates the nonlinear flow and its sensitivity over every hold beside the plant's,
 a cost per sample that the 11,230 s run does not need.
 
-Measured (seed 0, default process noise; docs/validation.md, "TECS LQG through reel tensions, reel
-lengths and platform GPS"): over the second orbit the output feedback's residual is 1.035x the
-full-state LQR's in rms (goal <= 1.5x, met); the largest libration estimation error after one orbit
-is 1.04e-3 rad (phi_2, goal < 1e-3: missed by 4 %; seed 1: 7.2e-4; --process-noise-scale 0.1: 5.0e-4).
+Measured (seed 0; docs/validation.md, "TECS LQG through reel tensions, reel lengths and platform
+GPS"): over the second orbit the output feedback's residual is 1.03x the full-state LQR's in rms
+(goal <= 1.5x, met); the largest libration estimation error after one orbit is 5.0e-4 rad (phi_2,
+goal < 1e-3, met; seeds 1-4: 3.6e-4 to 4.7e-4; at the default process noise, --process-noise-scale 1,
+1.04e-3).
 """
 
 from __future__ import annotations
@@ -67,6 +75,7 @@ TENSION_WEIGHT = 100.0  # 1/N^2, on each reel tension input
 DAMPING = 0.012
 START = 0.02  # rad, every libration angle
 TOLERANCE = 1e-7
+PROCESS_NOISE_SCALE = 0.1  # the filter's process noise over the default (module docstring)
 ANGLES = [f"{kind}_{j}" for j in (1, 2, 3) for kind in ("theta", "phi")]
 INPUTS = TENSIONS + END_THRUSTERS
 END_GPS = [f"position_{i}_{axis}" for i in (1, 4) for axis in "xyz"]
@@ -88,7 +97,7 @@ def sensors(station: bool = True) -> list[tc.Sensor]:
     return [tc.Sensor(name, noise=noise, sample_period=SAMPLE_TIME) for name, noise in names]
 
 
-def design(lin: tc.LinearModel, process_noise_scale: float = 1.0):
+def design(lin: tc.LinearModel, process_noise_scale: float = PROCESS_NOISE_SCALE):
     """(the full-state sampled LQR, the same LQR behind the Kalman filter of :func:`sensors`, its
     process noise ``process_noise_scale`` times the default, ``estimation.default_process_noise``)."""
     feedback = tc.controllers.lqr(
@@ -104,7 +113,7 @@ def run(
     outputs_every: float = 10.0,
     passive: bool = True,
     full_state: bool = True,
-    process_noise_scale: float = 1.0,
+    process_noise_scale: float = PROCESS_NOISE_SCALE,
 ) -> dict:
     """The three runs over ``duration`` [s]: {"passive", "LQR (full state)", "LQG (output feedback)"}
     -> (SimulationResult, wall time [s]) (``passive``, ``full_state``: whether to run those), and
@@ -175,7 +184,10 @@ def main() -> None:
     parser.add_argument("--orbits", type=float, default=2.0)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument(
-        "--process-noise-scale", type=float, default=1.0, help="the filter's process noise over the default (default 1)"
+        "--process-noise-scale",
+        type=float,
+        default=PROCESS_NOISE_SCALE,
+        help=f"the filter's process noise over the default (default {PROCESS_NOISE_SCALE:g})",
     )
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)

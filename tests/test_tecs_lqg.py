@@ -5,10 +5,12 @@
   tether 2's out-of-plane transverse mode is unseen (observability ~1e-10) and neutrally stable, and
   ``with_estimator`` refuses it naming that mode; the station's GPS makes it seen (~2e-7) and the
   filter exists.
-* 600 s of the nonlinear loop from 0.02 rad (seed 0): the output-feedback run is completed, its
-  estimation error of the end tethers' librations (1 and 3) is below 1e-3 rad after 400 s and the
-  middle tether's below 5e-3 rad after 500 s, and its librations stay within 0.01 rad of the
-  full-state sampled LQR's (the same law). About 40 s: marked slow.
+* 600 s of the nonlinear loop from 0.02 rad (seed 0, the example's process noise, 0.1x the
+  default): the output-feedback run is completed; its estimation error of tether 1's librations is
+  below 1e-4 rad and tether 3's below 3e-3 after 400 s, the middle tether's below 1.5e-2 after 500 s
+  (the filter, told little process noise, converges over the first orbit; the goal, 1e-3 after one
+  orbit, is the example's two-orbit run, docs/validation.md), and its librations stay within 0.01
+  rad of the full-state sampled LQR's (the same law). About 40 s: marked slow.
 """
 
 import importlib.util
@@ -60,11 +62,13 @@ def test_output_feedback_follows_the_full_state_loop(case):
     runs = case.run(600.0, seed=0, passive=False)
     lqr, _ = runs["LQR (full state)"]
     lqg, _ = runs["LQG (output feedback)"]
-    late = lqg.t >= 400.0
-    for name in ("theta_1", "phi_1", "theta_3", "phi_3"):  # measured 1.9e-5, 3.2e-5, 5.5e-4, 1.5e-4
-        assert np.abs(lqg[f"estimation_error_{name}"][late]).max() < 1e-3, name
-    later = lqg.t >= 500.0
-    for name in ("theta_2", "phi_2"):  # the middle tether's converge slowest: measured 2.1e-3, 1.4e-3
-        assert np.abs(lqg[f"estimation_error_{name}"][later]).max() < 5e-3, name
-    for name in case.ANGLES:  # measured at most 5.7e-3 rad (phi_2)
+    for start, bound, names in (
+        (400.0, 1e-4, ("theta_1", "phi_1")),  # measured 2.6e-5, 3.8e-5
+        (400.0, 3e-3, ("theta_3", "phi_3")),  # measured 1.9e-3, 6.1e-4
+        (500.0, 1.5e-2, ("theta_2", "phi_2")),  # the middle tether's converge slowest: measured 9.8e-3, 5.2e-3
+    ):
+        late = lqg.t >= start
+        for name in names:
+            assert np.abs(lqg[f"estimation_error_{name}"][late]).max() < bound, name
+    for name in case.ANGLES:  # measured at most 6.0e-3 rad (phi_2)
         assert np.abs(lqg[name] - lqr[name]).max() < 0.01, name
