@@ -277,9 +277,11 @@ def test_a_payout_that_goes_slack_in_the_design_model_runs_through_on_the_beads(
     """Paying out 300 m in 100 s (Eq. 32) outruns what the gravity gradient separates the bodies by:
     the design model's tether goes slack at 5.5 s and its run stops there (status "slack"). On 8
     beads the run goes on through the slack phase: the segments go slack and taut again (measured
-    138 retightenings over 2000 s, undamped), each snap's peak far above the 1.59 N static tension
-    (the largest sampled one 122 N). Every recorded phase is a segment in the chain at the time,
-    slack at its ``slack_at`` sample and taut at its ``taut_at`` (segments on the reel are neither)."""
+    317 retightenings over 2000 s, undamped, 179 of them between two outputs 5 s apart at which the
+    segment is taut: the Verlet loop's watch), each snap's peak far above the 1.59 N static tension.
+    Every recorded phase is a segment in the chain at the time, slack at its ``slack_at`` sample (or
+    taut there, a phase between two outputs) and taut at its ``taut_at`` (segments on the reel are
+    neither)."""
     base = tc.chain([5000.0, 500.0], [1000.0], 5e-3, 5e3, ORBIT)
     profile = PaperEq32(final_length=1300.0, duration=100.0)
     system = dataclasses.replace(
@@ -295,11 +297,13 @@ def test_a_payout_that_goes_slack_in_the_design_model_runs_through_on_the_beads(
     assert len(beads.snap_loads) > 10
     assert max(snap["peak_tension"] for snap in beads.snap_loads) > 10.0 * static
     chain = beads.chain
+    between = [snap for snap in beads.snap_loads if snap.get("between_outputs")]
     for snap in beads.snap_loads:
         m = int(chain.tether_segments(snap["tether"] - 1)[snap["segment"] - 1])
-        assert beads.segment_tension[list(beads.t).index(snap["slack_at"]), m] == 0.0
+        seen = beads.segment_tension[list(beads.t).index(snap["slack_at"]), m]
+        assert seen > 0.0 if snap in between else seen == 0.0  # a phase between two taut outputs, or seen
         assert beads.segment_tension[list(beads.t).index(snap["taut_at"]), m] > 0.0
-    assert any("taut again" in text for _, text in beads.events)
+    assert between and any("taut again" in text for _, text in beads.events)
 
 
 def test_the_slack_message_of_a_reeled_system_points_to_the_beads(tmp_path, capsys):

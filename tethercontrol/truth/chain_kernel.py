@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from tethercontrol.model.compiled import compiled_source
-from tethercontrol.truth.explicit import VERLET_LOOP, Loop
+from tethercontrol.truth.explicit import Loop, loop_source
 
 NAME = "tc_chain"
 FLAGS = ("-O3", "-fno-math-errno")  # errno-free sqrt: the loops vectorise
@@ -180,7 +180,7 @@ def chain_kernel(nodes: int) -> ChainKernel | None:
     without a C compiler, or, with a RuntimeWarning, where it does not compile: the callers then use
     CasADi's code of the same equations)."""
     if nodes not in _KERNELS:
-        source = KERNEL % {"nodes": nodes} + VERLET_LOOP % {"name": NAME, "n": 3 * nodes, "watch": WATCH}
+        source = KERNEL % {"nodes": nodes} + loop_source(NAME, nodes, WATCH)
         try:
             library = compiled_source(NAME, ("chain kernel", nodes), lambda: source, FLAGS)
         except RuntimeError as error:  # e.g. a C library without target_clones' ifunc

@@ -17,6 +17,10 @@ segment, e <= 0, carries nothing, and a tether cannot push). Node m feels + T d 
 slack limit, its derivative jumps). Each node also feels - mu m r / |r|^3 and, for w != 0, the
 Coriolis and centrifugal forces - 2 m w x v - m w x (w x r).
 
+A segment is taut where e > 0 and e + c e' > 0: its *slack margin* min(e, e + c e') (``watched``, the
+right-hand side's ``zero`` output, one per segment) is what the integrators watch between outputs
+for slack phases too short to be seen at them (``explicit.py``, ``integration.py``).
+
 Perturbed chains (``air_points`` = M > 0; the inertial frame only, w = 0) append to p the
 perturbation parameters [C_J2 = mu J2 R^2, the pole k (3), the air's rate w_a, the density table's M
 radii r_i (increasing) and M values ln rho_i, the drag factors C_D A / 2 of the nodes, the drag
@@ -78,6 +82,7 @@ class ChainSymbols:
         pull = self.stiffness * (self.strain + self.c * strain_rate)
         taut = ca.logic_and(self.strain > 0.0, pull > 0.0)
         self.tension = ca.if_else(taut, pull, 0.0)
+        self.watched = ca.fmin(self.strain, self.strain + self.c * strain_rate)  # slack where <= 0
         self.absolute = self.r + ca.repmat(origin, 1, n)  # from the Earth's centre
         self.radius = ca.sqrt(ca.sum1(self.absolute * self.absolute))
 
@@ -181,16 +186,17 @@ def chain_functions(n_nodes: int, air_points: int = 0) -> dict[str, ca.Function]
 
 
 def ode_function(name: str, sym: ChainSymbols, acceleration: ca.SX, extra: ca.SX | None = None) -> ca.Function:
-    """``name(t, x, z, p, u) -> ([v; a], alg, quad, zero)`` (CasADi's integrator form; z, u and the
-    other outputs empty) for the node accelerations ``acceleration`` (3 x nodes) of ``sym``'s chain;
-    ``extra``: more parameters appended to p."""
+    """``name(t, x, z, p, u) -> ([v; a], alg, quad, zero)`` (CasADi's integrator form; z, u, alg and
+    quad empty) for the node accelerations ``acceleration`` (3 x nodes) of ``sym``'s chain, ``zero``
+    every segment's slack margin (``sym.watched``: module docstring); ``extra``: more parameters
+    appended to p."""
     empty = ca.SX(0, 1)
     derivative = ca.vertcat(sym.x[3 * sym.n_nodes :], ca.vec(acceleration))
     p = sym.p if extra is None else ca.vertcat(sym.p, extra)
     return ca.Function(
         name,
         [sym.t, sym.x, empty, p, empty],
-        [derivative, empty, empty, empty],
+        [derivative, empty, empty, ca.vec(sym.watched)],
         ["t", "x", "z", "p", "u"],
         ["ode", "alg", "quad", "zero"],
     )

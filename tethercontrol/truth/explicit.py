@@ -38,6 +38,7 @@ OPTIMISATION = "-O3"  # the loop runs 10^5 - 10^7 steps: worth the compiler's ti
 VERLET_LOOP = """
 #include <stdlib.h>
 #include <math.h>
+%(globals)s
 CASADI_SYMBOL_EXPORT casadi_int %(name)s_verlet(casadi_real* x, const casadi_real* p, const casadi_int* steps,
                                                const casadi_real* dt, casadi_int intervals, casadi_real* out,
                                                casadi_real start, casadi_real* watch) {
@@ -54,6 +55,7 @@ CASADI_SYMBOL_EXPORT casadi_int %(name)s_verlet(casadi_real* x, const casadi_rea
   for (i = 0; i < sz_arg; ++i) arg[i] = 0;
   for (i = 0; i < sz_res; ++i) res[i] = 0;
   arg[0] = &t; arg[1] = x; arg[3] = p; res[0] = derivative;
+  %(setup)s
   if (!flag) flag = %(name)s(arg, res, iw, w, 0);
   for (k = 0; k < intervals && !flag; ++k) {
     h = dt[k];
@@ -98,8 +100,9 @@ class Loop:
         self.n_states = n_states
 
     def __call__(self, x0, p, steps, h, start: float = 0.0, watch: np.ndarray | None = None) -> tuple[np.ndarray, int]:
-        """``watch``: a float64 C-ordered array, one row per interval, that a loop built with a watch
-        hook (``chain_kernel.py``) updates in place; None: none."""
+        """``watch``: a float64 C-ordered array, one row per interval, that the loop's watch hook
+        (the kernel's strains, ``chain_kernel.py``, or CasADi's slack margins) updates in place;
+        None: none."""
         x = np.array(x0, dtype=np.float64)
         p, steps, h = (np.ascontiguousarray(a, dtype=d) for a, d in ((p, np.float64), (steps, np.int64), (h, np.float64)))
         out = np.empty((len(steps), self.n_states))
@@ -135,11 +138,27 @@ def _interpreted(function: ca.Function, x0, p, steps, h, start: float = 0.0) -> 
 
 _LOOPS: dict[tuple, Loop | None] = {}
 
+# CasADi's loop: each step's slack margins (the right-hand side's ``zero`` output, one per segment),
+# the interval's least kept in its row of watch.
+MARGINS = "static casadi_real tcv_margin[%(segments)d];"
+MARGIN_OUTPUT = "res[3] = tcv_margin;"
+MARGIN_WATCH = """if (watch) {
+        casadi_real* least = watch + k * %(segments)d;
+        for (i = 0; i < %(segments)d; ++i) least[i] = tcv_margin[i] < least[i] ? tcv_margin[i] : least[i];
+      }"""
+
+
+def loop_source(name: str, nodes: int, watch: str = "", globals_: str = "", setup: str = "") -> str:
+    """The Verlet loop's C source for ``name`` over ``nodes`` nodes, with a ``watch`` hook after each
+    step (its declarations ``globals_`` and ``setup`` before the first step)."""
+    return VERLET_LOOP % {"name": name, "n": 3 * nodes, "watch": watch, "globals": globals_, "setup": setup}
+
 
 def _compiled_loop(name: str, key, build, n_states: int) -> Loop | None:
     """The loop of ``name`` for ``key``, loaded once per process (None without a C compiler)."""
     if (name, key) not in _LOOPS:
-        source = VERLET_LOOP % {"name": name, "n": n_states // 2, "watch": ""}
+        segments = {"segments": n_states // 6 - 1}
+        source = loop_source(name, n_states // 6, MARGIN_WATCH % segments, MARGINS % segments, MARGIN_OUTPUT)
         library = compiled_library(name, key, build, appended=source, optimisation=OPTIMISATION)
         _LOOPS[name, key] = None if library is None else Loop(library, name, n_states)
     return _LOOPS[name, key]
@@ -157,13 +176,16 @@ def verlet(
     watch: np.ndarray | None = None,
 ) -> tuple[np.ndarray, int]:
     """Integrate the right-hand side ``build()`` (the chain's ``ode(t, x, z, p, u)``, named ``name``,
-    compiled once per ``key``; or ``loop``, a compiled loop of the same equations, with its ``watch``
-    array) from ``x0`` at ``times[0]`` through ``times`` [s]: the states at ``times[1:]`` (rows) and
-    how many of them were reached with finite values."""
+    compiled once per ``key``; or ``loop``, a compiled loop of the same equations) from ``x0`` at
+    ``times[0]`` through ``times`` [s]: the states at ``times[1:]`` (rows) and how many of them were
+    reached with finite values. ``watch`` (intervals x segments, +inf): each interval's least slack
+    margin over its steps, in place (NaN where the steps ran interpreted, without a C compiler)."""
     if not math.isfinite(highest_rate) or highest_rate <= 0.0:
         raise ValueError(f"verlet: the highest rate must be positive (got {highest_rate})")
     steps, h = step_plan(times, highest_rate)
     loop = loop or _compiled_loop(name, key, build, len(x0))
     if loop is None:
+        if watch is not None:
+            watch[:] = np.nan
         return _interpreted(build(), x0, p, steps, h, float(times[0]))
     return loop(x0, p, steps, h, float(times[0]), watch)

@@ -24,6 +24,8 @@ from tethercontrol.truth.explicit import step_plan, verlet
 from tethercontrol.truth.loads import DistributedLoad, loaded_ode
 from tethercontrol.truth.result import METHODS
 
+CHECK_POINTS = 64  # times at which an interval that CVODES marks compressed between taut outputs is re-read
+
 
 @dataclass(frozen=True)
 class RightHandSide:
@@ -39,9 +41,21 @@ class RightHandSide:
     def for_cvodes(self, method: str) -> ca.Function:
         """Compiled with its forward derivative (Adams needs none, it is cheap to compile), and for BDF
         its exact sparse Jacobian too (CVODES's Newton iteration; from forward derivatives alone
-        CasADi would build it densely, one direction per state)."""
+        CasADi would build it densely, one direction per state); the slack margins as quadratures
+        (:func:`slack_quadratures`)."""
         derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
-        return compiled(self.name, self.key, self.build, derivatives)
+        return compiled(self.name, (self.key, "slack quadratures"), lambda: slack_quadratures(self.build()), derivatives)
+
+
+def slack_quadratures(function: ca.Function) -> ca.Function:
+    """A chain's ``ode(t, x, z, p, u)`` with ``quad`` max(-margin, 0) per segment in place of its
+    ``zero`` output, the slack margins (``dynamics.ode_function``): integrated by CVODES beside the
+    state (outside its error test), it grows over an output interval exactly where the segment was
+    slack in it."""
+    inputs = [ca.SX.sym(name, function.sparsity_in(k)) for k, name in enumerate(function.name_in())]
+    derivative, algebraic, _, margins = function.call(inputs)
+    outputs = [derivative, algebraic, ca.fmax(-margins, 0.0), ca.SX(0, 1)]
+    return ca.Function(function.name(), inputs, outputs, function.name_in(), function.name_out())
 
 
 def chain_right_hand_side(chain: BeadChain, load: DistributedLoad | None = None) -> RightHandSide:
@@ -66,9 +80,11 @@ def _options(method: str, rtol: float, atol: float, max_steps: int) -> dict:
 @dataclass
 class Run:
     """What :func:`integrate` computed: output ``times`` [s], ``states`` (times x 6 nodes, inertial
-    x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``, and where
-    the integrator watched it (Verlet through the kernel) ``least_strain``, every segment's least
-    strain over each output interval's steps (intervals x segments)."""
+    x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``, and
+    ``least_strain`` (intervals x segments), each output interval's least slack margin: Verlet's
+    over its steps (the kernel's strains, CasADi's margins; NaN interpreted), CVODES's the interval's
+    mean compression -integral(max(-margin, 0)) / span where it is positive, else +inf (``slack``
+    reads <= 0 as a slack phase in the interval)."""
 
     times: np.ndarray
     states: np.ndarray
@@ -103,9 +119,18 @@ def integrate(
         return _integrate_verlet(chain, x0, outputs, parameters, right_hand_side)
     function = right_hand_side.for_cvodes(method)
     options = _options(method, rtol, atol, max_steps)
+    begin = time.perf_counter()
+    run = _cvodes(function, x0, outputs, parameters, options, chunk)
+    run.least_strain = _confirmed(run, function, parameters, options)
+    run.stats["wall_time"] = time.perf_counter() - begin
+    return run
+
+
+def _cvodes(function: ca.Function, x0, outputs: np.ndarray, parameters: np.ndarray, options: dict, chunk: int) -> Run:
+    """CVODES through ``outputs``, ``chunk`` of them a call; ``least_strain`` the quadratures' proxy
+    (:class:`Run`)."""
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0}
-    start = time.perf_counter()
-    states, times = [np.asarray(x0, float)], [float(outputs[0])]
+    states, times, least = [np.asarray(x0, float)], [float(outputs[0])], []
     status, message = "completed", ""
     for first in range(1, len(outputs), chunk):
         grid = outputs[first : first + chunk]
@@ -121,16 +146,51 @@ def integrate(
         stats["residual_evaluations"] += int(counts.get("nfevals", 0))
         stats["integrator_calls"] += 1
         states += list(np.array(out["xf"]).T)
+        quadrature = np.array(out["qf"])  # segments x grid, from the call's start
+        slack = np.diff(np.hstack([np.zeros((len(quadrature), 1)), quadrature]), axis=1).T
+        spans = np.diff([times[-1], *grid])
+        least.append(np.where(slack > 0.0, -slack / spans[:, None], np.inf))
         times += list(grid)
-    stats["wall_time"] = time.perf_counter() - start
-    return Run(np.array(times), np.array(states), status, message, stats)
+    least_strain = np.vstack(least) if least else np.zeros((0, function.size1_out(2)))
+    return Run(np.array(times), np.array(states), status, message, stats, least_strain)
+
+
+def _compression(function: ca.Function, times: np.ndarray, states: np.ndarray, parameters: np.ndarray) -> np.ndarray:
+    """Every segment's compression max(-margin, 0) at each state (``function``'s quadrature
+    integrand, :func:`slack_quadratures`), times x segments: 0 where taut."""
+    count = len(states)
+    empty = np.zeros((0, count))
+    return np.array(function.map(count)(np.asarray(times)[None, :], states.T, empty, parameters, empty)[2]).T
+
+
+def _confirmed(run: Run, function: ca.Function, parameters: np.ndarray, options: dict) -> np.ndarray:
+    """``run``'s least margins: the quadratures' proxy, and for an interval they mark compressed
+    whose two outputs are taut, minus the largest compression re-read at ``CHECK_POINTS`` times of
+    its re-integration (+inf where there is none). A multistep formula carries a slack phase's
+    integrand into the steps after it, so a taut interval that follows one can read compressed; the
+    re-integration says whether it was."""
+    least = run.least_strain
+    if not len(least):
+        return least
+    taut = _compression(function, run.times, run.states, parameters) == 0.0
+    candidates = np.flatnonzero(((least <= 0.0) & taut[:-1] & taut[1:]).any(axis=1))
+    for i in candidates:
+        grid = np.linspace(run.times[i], run.times[i + 1], CHECK_POINTS + 1)
+        fine = _cvodes(function, run.states[i], grid, parameters, options, CHECK_POINTS)
+        for key, value in fine.stats.items():
+            run.stats[key] += value
+        if fine.status == "completed":
+            worst = _compression(function, fine.times[1:], fine.states[1:], parameters).max(axis=0)
+            least[i] = np.where(worst > 0.0, -worst, np.inf)
+    return least
 
 
 def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.ndarray, rhs: RightHandSide) -> Run:
     start = time.perf_counter()
     rate = chain.highest_axial_rate()
     kernel = chain_kernel(chain.n_nodes) if rhs.plain else None
-    loop, watch = (None, None) if kernel is None else (kernel.loop, np.full((len(outputs) - 1, chain.n_segments), np.inf))
+    watch = np.full((len(outputs) - 1, chain.n_segments), np.inf)
+    loop = None if kernel is None else kernel.loop
     states, reached = verlet(rhs.name, rhs.key, rhs.build, x0, parameters, outputs, rate, loop=loop, watch=watch)
     steps = int(step_plan(outputs[: reached + 1], rate)[0].sum())
     stats = {"steps": steps, "residual_evaluations": steps + 1, "integrator_calls": 1}
@@ -138,5 +198,4 @@ def _integrate_verlet(chain: BeadChain, x0, outputs: np.ndarray, parameters: np.
     if reached < len(outputs) - 1:
         status, message = "failed", f"Verlet: the state is not finite after t = {outputs[reached]:.6g} s"
     stats["wall_time"] = time.perf_counter() - start
-    least = None if watch is None else watch[:reached]
-    return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats, least)
+    return Run(outputs[: reached + 1], np.vstack([x0, states[:reached]]), status, message, stats, watch[:reached])

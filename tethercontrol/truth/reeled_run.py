@@ -278,20 +278,31 @@ def segment_tensions(reeled: ReeledChain, x: np.ndarray, tensions: np.ndarray) -
 
 class ReeledRecord:
     """The reeled chain's samples: times, states, masses, rest lengths, active segments, segment
-    tensions, and beads out and l' [m/s] per reel, appended by :func:`advance`."""
+    tensions, and beads out and l' [m/s] per reel, appended by :func:`advance`; ``least``: every
+    segment's least slack margin since the last sample (``integration.Run.least_strain``), one row
+    per interval between samples in ``rows["least"]``."""
 
     def __init__(self, reeled: ReeledChain, x: np.ndarray, tensions: np.ndarray):
-        names = ("times", "states", "masses", "rest", "active", "tensions", "out", "rates")
+        names = ("times", "states", "masses", "rest", "active", "tensions", "out", "rates", "least")
         self.rows: dict[str, list] = {name: [] for name in names}
         self.steps = 0
+        self.least = np.full(reeled.n_segments, np.inf)
         self.add(reeled, 0.0, x, tensions)
+
+    def watched(self, margins: np.ndarray | None) -> None:
+        """Fold the least slack margins of an integration (intervals x segments) into :attr:`least`."""
+        if margins is not None and len(margins):
+            self.least = np.fmin(self.least, np.nanmin(np.where(np.isnan(margins), np.inf, margins), axis=0))
 
     def add(self, reeled: ReeledChain, t: float, x: np.ndarray, tensions: np.ndarray) -> None:
         """The sample at ``t`` [s] of state x, the reels on tension inputs holding ``tensions`` [N]."""
+        if self.rows["times"]:
+            self.rows["least"].append(self.least)
+            self.least = np.full(reeled.n_segments, np.inf)
         masses, rest = reeled.configuration()
         values = (t, x.copy(), masses, rest, reeled.active_segments(), segment_tensions(reeled, x, tensions),
                   [reel.out for reel in reeled.reels], [reel.rate for reel in reeled.reels])  # fmt: skip
-        for name, value in zip(self.rows, values, strict=True):
+        for name, value in zip(self.rows, values, strict=False):  # "least" appended above
             self.rows[name].append(value)
 
     def arrays(self) -> dict[str, np.ndarray]:
@@ -312,13 +323,16 @@ def advance(reeled: ReeledChain, x: np.ndarray, grid: np.ndarray, inputs: np.nda
         reeled.update(float(t_a), x, tension_at(float(t_a)))
         p = np.concatenate([reeled_parameters(reeled), inputs])
         if integration["method"] == "verlet":
-            states, reached = verlet(rhs.name, rhs.key, rhs.build, x, p, np.array([t_a, t_b]), rate)
+            watch = np.full((1, reeled.n_segments), np.inf)
+            states, reached = verlet(rhs.name, rhs.key, rhs.build, x, p, np.array([t_a, t_b]), rate, watch=watch)
+            record.watched(watch)
             record.steps += int(np.ceil((t_b - t_a) / (VERLET_STABILITY * 2.0 / rate)))
             if reached < 1:
                 return x, f"Verlet: the state is not finite after t = {t_a:.6g} s"
             x = states[0]
         else:
             run = integrate(reeled.as_chain(), x, np.array([t_a, t_b]), p, **integration, right_hand_side=rhs)
+            record.watched(run.least_strain)
             record.steps += run.stats["steps"]
             if run.status == "failed":
                 return x, run.message
@@ -385,7 +399,8 @@ def reeled_result(reeled: ReeledChain, recorded: ReeledRecord, message: str, wal
     q = np.stack([theta, phi], axis=-1).reshape(count, -1)
     qdot = np.stack([theta_dot, phi_dot], axis=-1).reshape(count, -1)
     chain = reeled.as_chain()
-    phases = slack_history(chain, t, np.where(active, tension, np.nan))
+    least = record["least"].reshape(count - 1, reeled.n_segments)
+    phases = slack_history(chain, t, np.where(active, tension, np.nan), least)
     snaps = [{key: value for key, value in phase.items() if key != "peak_sample"} for phase in phases if "taut_at" in phase]
     return BeadResult(
         system, t, q, qdot, names, lengths, chord - lengths, points, None, np.zeros((count, 0)), (), status, message,

@@ -292,9 +292,12 @@ def reel_function(
     strain_rate = ca.sum1(sym.d * d_dot) / (length * rest) - length * rest_rate / rest**2
     pull = sym.stiffness * (strain + sym.c * strain_rate)
     tension = active * ca.if_else(ca.logic_and(strain > 0.0, pull > 0.0), pull, 0.0)
+    free = active  # the segments whose slack the integrators watch: out of the reel, not held
     for segment, u in held:  # a reel on a tension input holds its segment at it
         tension = tension * (1.0 - segment) + segment * u
+        free = free * (1.0 - segment)
     sym.length, sym.strain, sym.tension = length, strain, tension
+    sym.watched = free * ca.fmin(strain, strain + sym.c * strain_rate) + (1.0 - free)
     if sym.perturbed:
         sym.segment_drag = sym.segment_drag * active
     flux = flux + thrust_forces(sym, body_nodes, thrust, masses)

@@ -60,6 +60,16 @@ def _phases_between_outputs(chain: BeadChain, t, tension, slack, least_strain) -
     return phases
 
 
+def fold_margins(least: np.ndarray, outputs: np.ndarray, times: np.ndarray, margins: np.ndarray | None) -> None:
+    """Fold a run's least slack margins (``integration.Run.least_strain``: one row per interval of
+    its ``times`` [s]) into ``least`` (one row per interval of ``outputs`` [s]), in place: each of
+    the run's intervals lies in one output interval (NaN, not watched, leaves a row as it was)."""
+    if margins is None or not len(margins):
+        return
+    index = np.clip(np.searchsorted(outputs, times[: len(margins)], side="right") - 1, 0, len(least) - 1)
+    np.fmin.at(least, index, margins)
+
+
 def slack_events(phases: list[dict]) -> list[tuple[float, str]]:
     """(t [s], description) of every slack phase's start and end, in time order."""
     events = []

@@ -54,6 +54,7 @@ from tethercontrol.truth.reeling import has_reels
 from tethercontrol.truth.result import BeadResult
 from tethercontrol.truth.sensing import bead_outputs
 from tethercontrol.truth.simulate import _output_times, _result, prepared_run
+from tethercontrol.truth.slack import fold_margins
 
 AXES = "xyz"
 
@@ -212,6 +213,7 @@ def simulate_beads_controlled(
     edges = np.unique(np.concatenate([samples, list(reading_times), list(delivery.instants(duration)), [duration]]))
     sample_set, estimates = set(samples), []
     states, times, forces, commands = [x], [0.0], [], []
+    least = np.full((len(outputs) - 1, chain.n_segments), np.inf)  # each output interval's least slack margin
     stats = {"steps": 0, "residual_evaluations": 0, "integrator_calls": 0, "wall_time": 0.0}
     # the design model's start fits the beads' first state (a crawler's system has no equilibrium to start from)
     status, message, guess = "completed", "", None if reeled is None else reeled.setup.x0[:n]
@@ -257,6 +259,7 @@ def simulate_beads_controlled(
                                 chunk=len(cut), max_steps=max_steps, right_hand_side=right_hand_side)  # fmt: skip
                 for key in stats:
                     stats[key] += run.stats[key]
+                fold_margins(least, outputs, run.times, run.least_strain)
                 states += list(run.states[1:][np.isin(run.times[1:], outputs)])
                 times += list(run.times[1:][np.isin(run.times[1:], outputs)])
                 x, message = run.states[-1], run.message if run.status == "failed" else ""
@@ -271,7 +274,8 @@ def simulate_beads_controlled(
             status = "failed"
             break
     if reeled is None:
-        result = _result(chain, Run(np.array(times), np.array(states), status, message, stats), base, refine=False)
+        run = Run(np.array(times), np.array(states), status, message, stats, least[: len(times) - 1])
+        result = _result(chain, run, base, refine=False)
     else:
         result = reeled.result(message)
     result.inputs = np.array((forces or [held])[: len(result.t)])
