@@ -44,7 +44,21 @@ class RightHandSide:
         CasADi would build it densely, one direction per state); the slack margins as quadratures
         (:func:`slack_quadratures`)."""
         derivatives = ("forward", "jacobian") if method == "bdf" else ("forward",)
-        return compiled(self.name, (self.key, "slack quadratures"), lambda: slack_quadratures(self.build()), derivatives)
+        key = (self.key, "slack quadratures")
+        return compiled(self.name, key, lambda: slack_quadratures(self.build()), derivatives, companions=_integrator_parts)
+
+
+def _integrator_parts(function: ca.Function) -> tuple[list[ca.Function], str]:
+    """``daeF`` (ode, alg) and ``quadF`` (quad) of ``function``, each with its own instructions only:
+    CasADi's CVODES asks its right-hand side for these by name and takes a library's own, so a step
+    does not evaluate the quadratures with the state's derivative, nor the derivative with them."""
+    inputs = [ca.SX.sym(name, function.sparsity_in(k)) for k, name in enumerate(function.name_in())]
+    derivative, algebraic, quadrature, _ = function.call(inputs)
+    names = function.name_in()
+    return [
+        ca.Function("daeF", inputs, [derivative, algebraic], names, ["ode", "alg"]),
+        ca.Function("quadF", inputs, [quadrature], names, ["quad"]),
+    ], ""
 
 
 def slack_quadratures(function: ca.Function) -> ca.Function:
