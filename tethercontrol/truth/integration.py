@@ -97,8 +97,9 @@ class Run:
     x = [r; v] node-major), ``status`` ("completed" or "failed"), ``message``, ``stats``, and
     ``least_strain`` (intervals x segments), each output interval's least slack margin: Verlet's
     over its steps (the kernel's strains, CasADi's margins; NaN interpreted), CVODES's the interval's
-    mean compression -integral(max(-margin, 0)) / span where it is positive, else +inf (``slack``
-    reads <= 0 as a slack phase in the interval)."""
+    mean compression -integral(max(-margin, 0)) / span where it is positive, else +inf, and for an
+    interval re-read between taut outputs minus its largest compression there (``slack`` reads <= 0
+    as a slack phase in the interval)."""
 
     times: np.ndarray
     states: np.ndarray
