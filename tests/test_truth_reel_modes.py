@@ -17,7 +17,8 @@ from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.crosscheck import crosscheck
 from tethercontrol.truth.modes import bead_state_matrix
 from tethercontrol.truth.reel_linearisation import locked_nodes
-from tethercontrol.truth.reeled_run import ReeledChain, ReeledRecord, advance, reel_key
+from tethercontrol.truth.reeled_chain import ReeledChain
+from tethercontrol.truth.reeled_run import ReeledRecord, advance, reel_key
 from tethercontrol.truth.reeling import reel_function, reel_parameters
 from tethercontrol.truth.result import integration_options
 

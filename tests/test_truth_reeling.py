@@ -12,7 +12,8 @@ import tethercontrol as tc
 from tethercontrol.errors import InputError
 from tethercontrol.system.profiles import PaperEq32
 from tethercontrol.truth import simulate_beads
-from tethercontrol.truth.reeled_run import ReeledChain, reconfigure
+from tethercontrol.truth.reeled_chain import ReeledChain
+from tethercontrol.truth.reeled_run import reconfigure
 
 ORBIT = tc.Orbit(radius=7000e3)
 DURATION = 3500.0

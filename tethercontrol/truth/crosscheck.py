@@ -42,7 +42,7 @@ from tethercontrol.system.variants import passive_system
 from tethercontrol.truth.chain import bead_chain, supported
 from tethercontrol.truth.equilibrium import bead_equilibrium, tension_reeled
 from tethercontrol.truth.modes import bead_modes
-from tethercontrol.truth.reeled_run import ReeledChain
+from tethercontrol.truth.reeled_chain import ReeledChain
 from tethercontrol.truth.reeling import has_reels
 from tethercontrol.truth.result import MAX_AXIAL_PERIODS, check_axial_resolution
 from tethercontrol.truth.simulate import simulate_beads

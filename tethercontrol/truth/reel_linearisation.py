@@ -20,7 +20,8 @@ import numpy as np
 
 from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.equilibrium import BeadEquilibrium
-from tethercontrol.truth.reeled_run import ReeledChain, reel_key
+from tethercontrol.truth.reeled_chain import ReeledChain
+from tethercontrol.truth.reeled_run import reel_key
 from tethercontrol.truth.reeling import reel_function, reel_parameters
 
 
