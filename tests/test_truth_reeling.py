@@ -20,12 +20,12 @@ DURATION = 3500.0
 TIMES = np.linspace(0.0, DURATION, 251)
 
 
-def reeled(final_length: float, deployer: str = "lower") -> tc.TetheredSystem:
+def reeled(final_length: float, deployer: str = "lower", alpha: float | None = None) -> tc.TetheredSystem:
     """5000 kg and 500 kg on 1 km of 5 g/m tether, EA 5 kN, paid out (or in) to ``final_length`` by
-    Eq. (32) in 3000 s."""
+    Eq. (32) in 3000 s (by ``deployer``, or shared as ``alpha`` of Eq. 1)."""
     base = tc.chain([5000.0, 500.0], [1000.0], 5e-3, 5e3, ORBIT)
     profile = PaperEq32(final_length=final_length, duration=3000.0)
-    tether = dataclasses.replace(base.tethers[0], length_control="prescribed", profile=profile, deployer=deployer)
+    tether = dataclasses.replace(base.tethers[0], length_control="prescribed", profile=profile, deployer=deployer, alpha=alpha)
     return dataclasses.replace(base, tethers=(tether,))
 
 
@@ -88,6 +88,36 @@ def test_a_reeled_tether_on_beads_follows_the_design_model(final_length, deploye
     assert np.all(run.tension >= 0.0)
 
 
+@pytest.mark.parametrize(("final_length", "alpha", "bound"), [(3000.0, 0.5, 1e-3), (1500.0, 1.5, 3e-4)])
+def test_a_law_reeled_at_both_ends_follows_the_design_model(final_length, alpha, bound):
+    """Eq. (1) with alpha other than 0 or 1: body 1 pays out alpha l' and body 2 takes in (alpha - 1)
+    l'. The beads reel at both ends, the two parts meeting at the middle bead (K = 4). Paid out to
+    3 km by both bodies (alpha 0.5) and to 1.5 km by body 1 while body 2 takes in half as much
+    (alpha 1.5): theta_1 follows the design model within ``bound`` (measured 6.8e-4 and 1.3e-4 rad;
+    at alpha 1, 5.4e-4), the unstretched length is the law's (1e-12 relative), and at the end each
+    body has paid out its share: its node less its reel segment's half weighs m - rho share dl
+    (1e-12 relative). Against alpha = 1 the beads move theta_1 as the design model does: the two
+    models' changes differ by at most 2e-4 rad (measured 1.7e-4) of the 2.3e-3 the change reaches."""
+    system = reeled(final_length, alpha=alpha)
+    design = tc.simulate(system, DURATION, t_eval=TIMES, progress=False)
+    run = simulate_beads(system, DURATION, 4, t_eval=TIMES)
+    assert run.status == "completed"
+    assert np.max(np.abs(run["theta_1"] - design["theta_1"])) < bound
+    np.testing.assert_allclose(run.lengths[:, 0], system.tethers[0].profile.evaluate(TIMES, 1000.0)[0], rtol=1e-12)
+    chain = ReeledChain(system, (4,))
+    chain.update(3000.0, np.zeros(6 * chain.n_nodes), np.zeros(0))
+    masses, _ = chain.configuration()
+    paid = (final_length - 1000.0) * 5e-3
+    for reel, body, share in zip(chain.reels, system.bodies, (alpha, 1.0 - alpha), strict=True):
+        own = masses[reel.deployer] - 0.5 * 5e-3 * reel.reel_length
+        assert abs(own - (body.mass - share * paid)) < 1e-12 * body.mass
+    if alpha == 0.5:
+        whole = reeled(final_length)
+        change = run["theta_1"] - simulate_beads(whole, DURATION, 4, t_eval=TIMES)["theta_1"]
+        expected = design["theta_1"] - tc.simulate(whole, DURATION, t_eval=TIMES, progress=False)["theta_1"]
+        assert np.abs(change - expected).max() < 2e-4
+
+
 def test_the_lumped_angular_momentum_converges_at_first_order_in_the_beads():
     """Paying out, the mass in transit is lumped at the reel segment's ends, so the chain's angular
     momentum about the Earth's centre (conserved by the physics: central gravity, internal reel
@@ -105,7 +135,8 @@ def test_the_lumped_angular_momentum_converges_at_first_order_in_the_beads():
 @pytest.mark.parametrize(
     ("changes", "options", "field"),
     [
-        ({"alpha": 0.5}, {}, "tethers[1].alpha"),
+        ({"alpha": 0.5, "length_control": "tension", "profile": None}, {}, "tethers[1].alpha"),
+        ({"alpha": 3.0}, {}, "tethers[1].profile"),  # its part at body 2 would reel in 4 km of its 600 m
         ({"profile": PaperEq32(final_length=200.0, duration=3000.0)}, {}, "tethers[1].profile"),
         ({}, {"method": "rk4"}, "method"),
         ({}, {"method": "verlet"}, "method"),  # the system's damping ratio, below: Verlet is for undamped chains

@@ -15,7 +15,7 @@ from tethercontrol.truth.reeling import ABSORPTION, Reel, reels_of
 
 class ReeledChain:
     """A chain with stowed beads for its reels (``reeling.py``), nodes numbered as ``truth.chain``'s:
-    ``reels`` (one :class:`Reel` each), ``counts`` (bead nodes per tether, stowed ones included),
+    ``reels`` (:class:`Reel`, one per reeled tether, two where a law reels at both ends), ``counts`` (bead nodes per tether, stowed ones included),
     ``owner`` (each segment's tether, 0-based), ``stiffness`` (each segment's EA [N]),
     ``body_nodes``, ``masses`` and ``rest`` (at t = 0, :meth:`configuration`), and how it is
     integrated: ``damping`` c [s], ``integration`` (``result.integration_options``) and ``load``."""
@@ -25,31 +25,40 @@ class ReeledChain:
         gripped = {j for c in system.crawlers if c.driven for j in (c.below - 1, c.above - 1)}
         masses, stiffness, owner, body_nodes, self.reels = [0.0], [], [], [0], []
         for j, (tether, k) in enumerate(zip(system.tethers, beads, strict=True)):
-            lower, extra = plan.get(j, (True, 0))
-            count = k + extra
+            ends = plan.get(j, [])
+            count = k + sum(end.extra for end in ends)
             first_node = len(masses)
             masses += [0.0] * count + [0.0]
             stiffness += [tether.axial_stiffness] * (count + 1)
             owner += [j] * (count + 1)
             body_nodes.append(len(masses) - 1)
-            if j in plan:
-                nodes = tuple(range(first_node, first_node + count))
-                deployer, far = (body_nodes[j], body_nodes[j + 1]) if lower else (body_nodes[j + 1], body_nodes[j])
-                segments = tuple(range(len(owner) - count - 1, len(owner)))
-                reel = Reel(j, lower, deployer, far, nodes if lower else nodes[::-1], tether.length / (k + 1), tether.density,
-                            tether.axial_stiffness, tether.length, tether.profile, extra, segments if lower else segments[::-1],
-                            tether.length, gripped=j in gripped)  # fmt: skip
+            nodes, segments = tuple(range(first_node, first_node + count)), tuple(range(len(owner) - count - 1, len(owner)))
+            # one reel: every node and segment of the tether; two: those on either side of the bead
+            # that joins them (after the lower reel's stowed and own beads)
+            split = ends[0].extra + ends[0].own if len(ends) == 2 else count
+            sides = [(nodes[:split], segments[: split + 1]), (nodes[split + 1 :], segments[split + 1 :])]
+            for end, (own_nodes, own_segments) in zip(ends, sides[: len(ends)], strict=True):
+                far = nodes[split] if len(ends) == 2 else body_nodes[j + 1 if end.lower else j]
+                deployer = body_nodes[j] if end.lower else body_nodes[j + 1]
+                order = 1 if end.lower else -1
+                reel = Reel(j, end.lower, deployer, far, own_nodes[::order], tether.length / (k + 1), tether.density,
+                            tether.axial_stiffness, end.length, end.profile, end.extra, own_segments[::order], end.length,
+                            gripped=j in gripped)  # fmt: skip
                 self.reels.append(reel)
         by_tether = {reel.tether: reel for reel in self.reels}
         self.grips = [(by_tether[c.below - 1], by_tether[c.above - 1]) for c in system.crawlers if c.driven]
         self.system, self.beads = system, beads
-        self.counts = tuple(k + plan.get(j, (True, 0))[1] for j, k in enumerate(beads))
+        self.counts = tuple(k + sum(end.extra for end in plan.get(j, [])) for j, k in enumerate(beads))
         self.stiffness, self.owner = np.array(stiffness, float), np.array(owner, int)
         self.body_nodes = np.array(body_nodes, int)
         self.n_nodes, self.n_segments = len(masses), len(owner)
         self.masses, self.rest = self.configuration()
         # how it is integrated (``prepared_reels`` sets them from the run's arguments)
         self.damping, self.integration, self.load = 0.0, {"method": "verlet"}, None
+
+    def of_tether(self, j: int) -> list[Reel]:
+        """Tether j's (0-based) reels: none, one, or one at each end (lower first)."""
+        return [reel for reel in self.reels if reel.tether == j]
 
     @property
     def tension_reels(self) -> list[Reel]:

@@ -52,30 +52,35 @@ class ReeledPlant:
         chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
         n = reeled.n_nodes
         r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
-        by_tether = {reel.tether: reel for reel in reeled.reels}
         s_all, rates, held = [], [], {}
         for j, count in enumerate(reeled.counts):
-            reel = by_tether.get(j)
-            if reel is None:
+            reels = reeled.of_tether(j)
+            if not reels:
                 s_all.append(np.linspace(0.0, 1.0, count + 2))
                 rates.append(np.zeros(count + 2))
                 continue
-            rate = reel.rate  # l' [m/s], set by the update above
+            # l, l' [m, m/s] (the update above): one reel's, or two reels' parts together
+            length, rate = sum(reel.current for reel in reels), sum(reel.rate for reel in reels)
+            alpha = reeled.system.tethers[j].reel_alpha
             s_j, s_dot = np.zeros(count + 2), np.zeros(count + 2)
             s_j[-1] = 1.0
-            alpha = 1.0 if reel.lower else 0.0
-            for k, node in enumerate(reel.nodes):
-                index = node - reeled.body_nodes[j]
-                if k < reel.stowed:
-                    s_j[index] = 1.0 - alpha
-                    continue
-                along = (reel.reel_length + (k - reel.stowed) * reel.piece) / reel.current
-                s_j[index] = along if reel.lower else 1.0 - along
-                s_dot[index] = (alpha - s_j[index]) * rate / reel.current
+            if len(reels) == 2:  # the bead that joins the two reels' sides: the lower part's end
+                joint = reels[0].far - reeled.body_nodes[j]
+                s_j[joint] = reels[0].current / length
+                s_dot[joint] = (alpha - s_j[joint]) * rate / length
+            for reel in reels:
+                for k, node in enumerate(reel.nodes):
+                    index = node - reeled.body_nodes[j]
+                    if k < reel.stowed:
+                        s_j[index] = 0.0 if reel.lower else 1.0
+                        continue
+                    along = (reel.reel_length + (k - reel.stowed) * reel.piece) / length
+                    s_j[index] = along if reel.lower else 1.0 - along
+                    s_dot[index] = (alpha - s_j[index]) * rate / length
             s_all.append(s_j)
             rates.append(s_dot)
-            if reel.profile is None and not reel.gripped:
-                held[model.coordinate_names.index(f"length_{j + 1}")] = (reel.current, rate)
+            if reels[0].profile is None and not reels[0].gripped:
+                held[model.coordinate_names.index(f"length_{j + 1}")] = (length, rate)
         for below, _ in reeled.grips:  # a driven crawler's distance: what its tether below has grown by
             body = below.tether + 2
             held[model.coordinate_names.index(f"crawler_{body}")] = (below.current - below.initial_length, below.rate)
@@ -95,8 +100,10 @@ class ReeledPlant:
         for j in range(reeled.system.n_tethers):
             own = np.flatnonzero((reeled.owner == j) & active)
             ends[j, "lower"], ends[j, "upper"] = int(own[0]), int(own[-1])
-        lengths = {reel.tether: reel.current for reel in reeled.reels}
-        rates = {reel.tether: reel.rate for reel in reeled.reels}
+        lengths, rates = {}, {}  # a tether's l and l' [m, m/s]: its reels' parts together
+        for reel in reeled.reels:
+            lengths[reel.tether] = lengths.get(reel.tether, 0.0) + reel.current
+            rates[reel.tether] = rates.get(reel.tether, 0.0) + reel.rate
         return {"masses": masses, "tensions": segment_tensions(reeled, x, tensions), "ends": ends, "lengths": lengths,
                 "rates": rates}  # fmt: skip
 

@@ -14,8 +14,9 @@ deployer.
 The result is a ``BeadResult`` whose stretches are the chord minus l(t),
 whose tension points are those of the segment holding each s = x / l(t), with ``beads_out_j`` (the
 beads paid out) and the chain's ``angular_momentum_x|y|z`` in ``signals``; its slack events and
-snap loads are those seen at the output times (``truth.slack``; a segment on the reel is neither
-slack nor taut), not refined between them.
+snap loads are those seen at the output times and, through the integrators' slack margins,
+between them (``truth.slack``; a segment on the reel is neither slack nor taut), their peaks not
+refined between outputs.
 """
 
 from __future__ import annotations
@@ -54,20 +55,19 @@ def initial_state(model, reeled: ReeledChain, q: np.ndarray, qdot: np.ndarray) -
     point = model.functions.tether_point(qs, t, s, model.p)
     rate = ca.Function("rate", [qs, t, s, dq, ds], [point, ca.jtimes(point, ca.vertcat(qs, t, s), ca.vertcat(dq, 1.0, ds))])
     rho, rho_dot = np.zeros((reeled.n_nodes, 3)), np.zeros((reeled.n_nodes, 3))
-    by_tether = {r.tether: r for r in reeled.reels}
     system = reeled.system
     for j, tether in enumerate(system.tethers):
         low, high = reeled.body_nodes[j], reeled.body_nodes[j + 1]
-        reel = by_tether.get(j)
-        s_values = np.linspace(0.0, 1.0, reeled.beads[j] + 2)
+        reels = reeled.of_tether(j)
         nodes = [low, *range(low + 1, high), high]
-        if reel is not None:  # the stowed beads sit at the deployer's end
-            stowed = [0.0] * reel.stowed
-            s_values = np.concatenate([stowed, s_values]) if reel.lower else np.concatenate([s_values, [1.0] * reel.stowed])
-        rate_of_l = 0.0 if reel is None else _length_rate(model, tether, j, qdot)
+        # the stowed beads sit at their deployer's end
+        below, above = (sum(reel.stowed for reel in reels if reel.lower is side) for side in (True, False))
+        s_values = np.concatenate([[0.0] * below, np.linspace(0.0, 1.0, reeled.beads[j] + 2), [1.0] * above])
+        stowed = {node for reel in reels for node in reel.nodes[: reel.stowed]}
+        rate_of_l = _length_rate(model, tether, j, qdot) if reels else 0.0
         alpha = tether.reel_alpha
         for node, s_k in zip(nodes, s_values, strict=True):
-            material = 0 < s_k < 1 and node not in (reel.nodes[: reel.stowed] if reel else ())
+            material = 0 < s_k < 1 and node not in stowed
             s_rate = (alpha - s_k) * rate_of_l / tether.length if material else 0.0
             r, v = rate(q, 0.0, s_k, qdot, s_rate)
             rho[node], rho_dot[node] = np.array(r)[:, j], np.array(v)[:, j]
@@ -283,8 +283,8 @@ def reeled_result(reeled: ReeledChain, recorded: ReeledRecord, message: str, wal
     points = _tension_points(reeled, record["rest"], active, tension, lengths)
     momentum = np.einsum("sn,snk->sk", record["masses"], np.cross(r, v))
     signals = {f"angular_momentum_{a}": momentum[:, k] for k, a in enumerate("xyz")}
-    signals |= {f"beads_out_{reel.tether + 1}": record["out"][:, k].astype(float) for k, reel in enumerate(reeled.reels)}
-    rates = {reel.tether: record["rates"][:, k] for k, reel in enumerate(reeled.reels)}
+    signals |= {f"beads_out_{j + 1}": paid.astype(float) for j, paid in per_tether(reeled, record["out"], 1).items()}
+    rates = per_tether(reeled, record["rates"])
     signals |= crawler_signals(system, reeled.owner, active, tension, lengths, rates)
     names = tuple(f"{kind}_{j}" for j in range(1, system.n_tethers + 1) for kind in ("theta", "phi"))
     q = np.stack([theta, phi], axis=-1).reshape(count, -1)
@@ -313,6 +313,16 @@ def _tension_points(reeled: ReeledChain, rest, active, tension, lengths) -> np.n
             which = np.minimum(np.searchsorted(ends, s * lengths[k, j], side="right"), len(segments) - 1)
             out[k, j] = tension[k, segments[which]]
     return out
+
+
+def per_tether(reeled: ReeledChain, values: np.ndarray, joint: float = 0.0) -> dict[int, np.ndarray]:
+    """Each reeled tether's (0-based) sum of its reels' columns of ``values`` (samples x reels): its
+    l' from the reels' rates, its beads out from theirs, plus ``joint`` where two reels share it (the
+    bead that joins their sides)."""
+    columns = {}
+    for k, reel in enumerate(reeled.reels):
+        columns.setdefault(reel.tether, []).append(values[:, k])
+    return {j: sum(parts) + (joint if len(parts) == 2 else 0.0) for j, parts in columns.items()}
 
 
 def reel_inputs(model: Model, reeled: ReeledChain, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

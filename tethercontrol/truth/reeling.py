@@ -3,7 +3,9 @@ and absorbed into it (docs/truth-model.md, "Reeling").
 
 A tether with ``length_control = "prescribed"`` (a law l(t)) or ``"tension"`` (an ideal, massless
 reel on the input ``tension_j``) and its deployer at one end (alpha = 1: body j pays it out;
-alpha = 0: body j + 1) keeps its beads as material points of unstretched spacing L0 = l(0) / (K + 1).
+alpha = 0: body j + 1), or a law with another alpha reeled at both ends (:class:`SharedLaw`, each
+end's part a reeled tether of its own up to the bead in the middle), keeps its beads as material
+points of unstretched spacing L0 = l(0) / (K + 1).
 The segment that joins the deployer to the nearest bead, the *reel segment*, has the rest length
 lambda = l - A L0 (A beads out): l(t) of the law, so the tether's unstretched length is the law's;
 on a tension input u the reel holds that segment's tension at u and has paid out
@@ -118,35 +120,80 @@ class Reel:
         return self.segments[self.stowed]
 
 
-def reels_of(system: TetheredSystem, beads: tuple[int, ...]) -> dict[int, tuple[bool, int]]:
-    """For every reeled tether (0-based): (lower deployer, the beads it may need beyond its K: for a
-    law, up to its longest length; on a tension input, ``TENSION_REEL_GROWTH`` times its length), or
-    an InputError naming the field the bead model cannot reel (an alpha other than 0 or 1, a law
-    that goes below ABSORPTION + 1 pieces)."""
+@dataclass(frozen=True)
+class SharedLaw:
+    """One end's share of a length law reeled at both ends (alpha other than 0 or 1, Eq. 1): the part
+    of the tether on that end's side grows by ``share`` times the tether's, l_e(t) = l_e(0) + share
+    (l(t) - l(0)), ``law`` the tether's law from its length ``length`` [m] (share alpha at body j,
+    1 - alpha at body j + 1)."""
+
+    law: object
+    length: float
+    share: float
+
+    def expression(self, t, initial_length: float):
+        """l_e(t) [m] (CasADi) from the end's part ``initial_length`` [m] at t = 0."""
+        return initial_length + self.share * (self.law.expression(t, self.length) - self.length)
+
+
+class ReelPlan(NamedTuple):
+    """One reel of a tether: ``lower`` (at body j), ``extra`` (the beads it may need beyond its
+    own), ``own`` (the tether's beads on its side at t = 0), ``length`` [m] (its part of the tether
+    then: the whole with one reel) and ``profile`` (its law; None on a tension input)."""
+
+    lower: bool
+    extra: int
+    own: int
+    length: float
+    profile: object
+
+
+def reels_of(system: TetheredSystem, beads: tuple[int, ...]) -> dict[int, list[ReelPlan]]:
+    """The reels of every reeled tether (0-based): one at its deployer (alpha 1: body j, 0: body
+    j + 1), or for a law with another alpha one at each end, which share the tether's length change
+    as alpha and 1 - alpha (:class:`SharedLaw`) and meet at a bead in its middle (``reeled_chain``).
+    A reel's extra beads: for a law, up to its longest length; on a tension input,
+    ``TENSION_REEL_GROWTH`` times its length. An InputError names the field the bead model cannot
+    reel (alpha other than 0 or 1 on a tension input, a law that takes a reel's part below
+    ABSORPTION + 1 pieces)."""
     found = {}
     gripped = {j: c for c in system.crawlers if c.driven for j in (c.below - 1, c.above - 1)}
     for j, (tether, k) in enumerate(zip(system.tethers, beads, strict=True)):
         if not tether.varies_in_length:
             continue
-        where = f"tethers[{j + 1}]"
-        if tether.reel_alpha not in (0.0, 1.0):
-            raise InputError(f"{where}.alpha", f"the bead model reels from one end (alpha 1 or 0, got {tether.reel_alpha})")
-        piece = tether.length / (k + 1)
+        where, alpha, piece = f"tethers[{j + 1}]", tether.reel_alpha, tether.length / (k + 1)
+        if alpha not in (0.0, 1.0) and tether.profile is None:
+            raise InputError(f"{where}.alpha", f"a tension reel pays out from one end on the beads (alpha 1 or 0, got {alpha:g})")
         if j in gripped:  # a driven crawler may take in the whole of its other tether
             crawler = gripped[j]
             other = system.tethers[crawler.above - 1 if j == crawler.below - 1 else crawler.below - 1]
-            found[j] = (tether.reel_alpha == 1.0, int(math.ceil(other.length / piece)) + 1)
+            found[j] = [ReelPlan(alpha == 1.0, int(math.ceil(other.length / piece)) + 1, k, tether.length, None)]
             continue
         if tether.profile is None:
-            found[j] = (tether.reel_alpha == 1.0, int(math.ceil(TENSION_REEL_GROWTH * (k + 1))) + 1)
+            found[j] = [ReelPlan(alpha == 1.0, int(math.ceil(TENSION_REEL_GROWTH * (k + 1))) + 1, k, tether.length, None)]
             continue
-        shortest, longest = tether.profile.length_range(tether.length)
-        if shortest < (ABSORPTION + 1.0) * piece:
-            raise InputError(
-                f"{where}.profile",
-                f"reels in to {shortest:.6g} m, below the {ABSORPTION + 1.0:g} pieces of {piece:.6g} m the bead model keeps out",
+        if alpha in (0.0, 1.0):
+            ends = [(alpha == 1.0, k, tether.length, 1.0, tether.profile)]
+        else:  # a bead in the middle splits the tether: (k - 1) // 2 beads below it
+            below = (k - 1) // 2
+            ends = [
+                (True, below, (below + 1) * piece, alpha, None),
+                (False, k - 1 - below, (k - below) * piece, 1.0 - alpha, None),
+            ]
+        plans = []
+        for lower, own, length, share, law in ends:
+            law = law or SharedLaw(tether.profile, tether.length, share)
+            shortest, longest = sorted(
+                length + share * (value - tether.length) for value in tether.profile.length_range(tether.length)
             )
-        found[j] = (tether.reel_alpha == 1.0, int(math.ceil((longest - tether.length) / piece)) + 1)
+            if shortest < (ABSORPTION + 1.0) * piece:
+                side = "" if len(ends) == 1 else f" (its part at body {j + 1 if lower else j + 2}, alpha = {alpha:g})"
+                raise InputError(
+                    f"{where}.profile",
+                    f"reels in to {shortest:.6g} m{side}, below the {ABSORPTION + 1.0:g} pieces of {piece:.6g} m the bead model keeps out",
+                )
+            plans.append(ReelPlan(lower, int(math.ceil((longest - length) / piece)) + 1, own, length, law))
+        found[j] = plans
     return found
 
 
