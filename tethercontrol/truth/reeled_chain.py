@@ -15,10 +15,11 @@ from tethercontrol.truth.reeling import ABSORPTION, Reel, reels_of
 
 class ReeledChain:
     """A chain with stowed beads for its reels (``reeling.py``), nodes numbered as ``truth.chain``'s:
-    ``reels`` (:class:`Reel`, one per reeled tether, two where a law reels at both ends), ``counts`` (bead nodes per tether, stowed ones included),
-    ``owner`` (each segment's tether, 0-based), ``stiffness`` (each segment's EA [N]),
-    ``body_nodes``, ``masses`` and ``rest`` (at t = 0, :meth:`configuration`), and how it is
-    integrated: ``damping`` c [s], ``integration`` (``result.integration_options``) and ``load``."""
+    ``reels`` (:class:`Reel`, one per reeled tether, two where a law reels at both ends), ``counts``
+    (bead nodes per tether, stowed ones included), ``owner`` (each segment's tether, 0-based),
+    ``stiffness`` (each segment's EA [N]), ``body_nodes``, ``masses`` and ``rest`` (at t = 0,
+    :meth:`configuration`), and how it is integrated: ``damping`` c [s], ``integration``
+    (``result.integration_options``) and ``load``."""
 
     def __init__(self, system: TetheredSystem, beads: tuple[int, ...]):
         plan = reels_of(system, beads)
