@@ -22,7 +22,7 @@ import numpy as np
 
 import tethercontrol as tc
 from tethercontrol.model.compiled import compiled
-from tethercontrol.truth.integration import _cvodes, _options, chain_right_hand_side, integrate
+from tethercontrol.truth.integration import _cvodes, _options, chain_right_hand_side, integrate, symbolic_call
 from tethercontrol.truth.simulate import prepared_run
 
 
@@ -31,8 +31,7 @@ def unwatched(rhs, method: str) -> ca.Function:
 
     def build() -> ca.Function:
         function = rhs.build()
-        inputs = [ca.SX.sym(name, function.sparsity_in(k)) for k, name in enumerate(function.name_in())]
-        derivative, algebraic, quad, _ = function.call(inputs)
+        inputs, (derivative, algebraic, quad, _) = symbolic_call(function)
         return ca.Function(
             function.name(), inputs, [derivative, algebraic, quad, ca.SX(0, 1)], function.name_in(), function.name_out()
         )
@@ -68,6 +67,7 @@ def main() -> None:
         p = chain.parameters(damping)
         options = _options(method, 1e-12, 1e-9, 10**8)
         plain = unwatched(chain_right_hand_side(chain), method)
+        integrate(chain, x, outputs[:3], p, method=method)  # compiled before the timing, as the other route
         watched_time, watched = best(args.repeats, integrate, chain, x, outputs, p, method=method)
         plain_time, bare = best(args.repeats, _cvodes, plain, x, outputs, p, options, 400)
         print(

@@ -13,7 +13,6 @@ import tethercontrol as tc
 from tethercontrol.errors import InputError
 from tethercontrol.system.orbit import Orbit
 from tethercontrol.truth import bead_equilibrium, bead_modes
-from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.crosscheck import crosscheck
 from tethercontrol.truth.modes import bead_state_matrix
 from tethercontrol.truth.reel_linearisation import locked_nodes
@@ -36,8 +35,7 @@ def light_retrieval(radius: float) -> tc.TetheredSystem:
 def reeled_derivative(reeled: ReeledChain, x: np.ndarray, rate: float, origin, thrust, tensions) -> np.ndarray:
     """[v; a] of the reeled chain's right-hand side in a frame turning at ``rate`` about z with the
     Earth's centre at -``origin``."""
-    masses, rest = reeled.configuration()
-    chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
+    chain = reeled.current_chain()
     p = np.concatenate(
         [chain.parameters(0.0, rate, origin), reel_parameters(reeled.reels, reeled.n_nodes, reeled.n_segments), thrust, tensions]
     )

@@ -48,12 +48,17 @@ class RightHandSide:
         return compiled(self.name, key, lambda: slack_quadratures(self.build()), derivatives, companions=_integrator_parts)
 
 
+def symbolic_call(function: ca.Function) -> tuple[list[ca.SX], list[ca.SX]]:
+    """(SX symbols of ``function``'s inputs, named as they are, and its outputs at them)."""
+    inputs = [ca.SX.sym(name, function.sparsity_in(k)) for k, name in enumerate(function.name_in())]
+    return inputs, function.call(inputs)
+
+
 def _integrator_parts(function: ca.Function) -> tuple[list[ca.Function], str]:
     """``daeF`` (ode, alg) and ``quadF`` (quad) of ``function``, each with its own instructions only:
     CasADi's CVODES asks its right-hand side for these by name and takes a library's own, so a step
     does not evaluate the quadratures with the state's derivative, nor the derivative with them."""
-    inputs = [ca.SX.sym(name, function.sparsity_in(k)) for k, name in enumerate(function.name_in())]
-    derivative, algebraic, quadrature, _ = function.call(inputs)
+    inputs, (derivative, algebraic, quadrature, _) = symbolic_call(function)
     names = function.name_in()
     return [
         ca.Function("daeF", inputs, [derivative, algebraic], names, ["ode", "alg"]),
@@ -66,8 +71,7 @@ def slack_quadratures(function: ca.Function) -> ca.Function:
     ``zero`` output, the slack margins (``dynamics.ode_function``): integrated by CVODES beside the
     state (outside its error test), it grows over an output interval exactly where the segment was
     slack in it."""
-    inputs = [ca.SX.sym(name, function.sparsity_in(k)) for k, name in enumerate(function.name_in())]
-    derivative, algebraic, _, margins = function.call(inputs)
+    inputs, (derivative, algebraic, _, margins) = symbolic_call(function)
     outputs = [derivative, algebraic, ca.fmax(-margins, 0.0), ca.SX(0, 1)]
     return ca.Function(function.name(), inputs, outputs, function.name_in(), function.name_out())
 

@@ -31,8 +31,7 @@ def reeled_state_matrix(eq: BeadEquilibrium, damping: float = 0.0) -> np.ndarray
     reeled = ReeledChain(eq.reeled, eq.chain.beads)
     node_of = locked_nodes(reeled, eq.chain)
     n, n_locked = reeled.n_nodes, eq.chain.n_nodes
-    masses, rest = reeled.configuration()
-    chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
+    chain = reeled.current_chain()
     held = eq.reel_tensions
     p = np.concatenate(
         [

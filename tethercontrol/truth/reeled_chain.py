@@ -127,6 +127,11 @@ class ReeledChain:
             rates.append(2.0 * np.sqrt(k / min(m, *[b.mass for b in self.system.bodies])))
         return float(max(rates))
 
+    def current_chain(self) -> BeadChain:
+        """The configuration now (:meth:`configuration`, at the reels' current lengths) as a BeadChain."""
+        masses, rest = self.configuration()
+        return BeadChain(self.system, self.counts, masses, rest, self.stiffness, self.owner, self.body_nodes)
+
     def as_chain(self) -> BeadChain:
         """The configuration at t = 0 as a BeadChain (for the result)."""
         return BeadChain(self.system, self.counts, self.masses, self.rest, self.stiffness, self.owner, self.body_nodes)

@@ -13,7 +13,6 @@ import numpy as np
 
 from tethercontrol.model.plant import Model
 from tethercontrol.truth.actuator_law import LAW_PARAMETERS
-from tethercontrol.truth.chain import BeadChain
 from tethercontrol.truth.design_state import design_state
 from tethercontrol.truth.dynamics import chain_functions, parameter_count
 from tethercontrol.truth.reeled_run import (
@@ -48,8 +47,7 @@ class ReeledPlant:
         reeled, model = self.reeled, self.model
         _, tensions = reel_inputs(model, reeled, u)
         reeled.update(t, x, tensions)
-        masses, rest = reeled.configuration()
-        chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
+        chain = reeled.current_chain()
         n = reeled.n_nodes
         r, v = x[: 3 * n].reshape(n, 3), x[3 * n :].reshape(n, 3)
         s_all, rates, held = [], [], {}
@@ -100,10 +98,10 @@ class ReeledPlant:
         for j in range(reeled.system.n_tethers):
             own = np.flatnonzero((reeled.owner == j) & active)
             ends[j, "lower"], ends[j, "upper"] = int(own[0]), int(own[-1])
-        lengths, rates = {}, {}  # a tether's l and l' [m, m/s]: its reels' parts together
-        for reel in reeled.reels:
-            lengths[reel.tether] = lengths.get(reel.tether, 0.0) + reel.current
-            rates[reel.tether] = rates.get(reel.tether, 0.0) + reel.rate
+        # a tether's l and l' [m, m/s]: its reels' parts together
+        reels = {j: reeled.of_tether(j) for j in {reel.tether for reel in reeled.reels}}
+        lengths = {j: sum(reel.current for reel in own) for j, own in reels.items()}
+        rates = {j: sum(reel.rate for reel in own) for j, own in reels.items()}
         return {"masses": masses, "tensions": segment_tensions(reeled, x, tensions), "ends": ends, "lengths": lengths,
                 "rates": rates}  # fmt: skip
 

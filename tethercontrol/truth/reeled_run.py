@@ -32,7 +32,7 @@ from tethercontrol.model.plant import Model
 from tethercontrol.model.tether_templates import TENSION_POINTS
 from tethercontrol.sim.result import SimulationError
 from tethercontrol.sim.simulator import _output_times, _setup
-from tethercontrol.truth.chain import BeadChain, beads_per_tether, supported
+from tethercontrol.truth.chain import beads_per_tether, supported
 from tethercontrol.truth.crawlers import check_crawlers, crawler_signals
 from tethercontrol.truth.explicit import VERLET_STABILITY, verlet
 from tethercontrol.truth.frames import chord_coordinates, orbit_state, to_inertial
@@ -183,7 +183,7 @@ class ReeledRecord:
     def watched(self, margins: np.ndarray | None) -> None:
         """Fold the least slack margins of an integration (intervals x segments) into :attr:`least`."""
         if margins is not None and len(margins):
-            self.least = np.fmin(self.least, np.nanmin(np.where(np.isnan(margins), np.inf, margins), axis=0))
+            self.least = np.fmin(self.least, np.fmin.reduce(margins, axis=0))  # NaN: not watched
 
     def add(self, reeled: ReeledChain, t: float, x: np.ndarray, tensions: np.ndarray) -> None:
         """The sample at ``t`` [s] of state x, the reels on tension inputs holding ``tensions`` [N]."""
@@ -259,8 +259,7 @@ def reel_key(reeled: ReeledChain) -> tuple[tuple[int, ...], tuple]:
 def reeled_parameters(reeled: ReeledChain) -> np.ndarray:
     """``reel_function``'s p at the current configuration: the chain's (its perturbations' too), then
     the reels'."""
-    masses, rest = reeled.configuration()
-    chain = BeadChain(reeled.system, reeled.counts, masses, rest, reeled.stiffness, reeled.owner, reeled.body_nodes)
+    chain = reeled.current_chain()
     base = chain.parameters(reeled.damping, perturbed=bool(chain.air_points))
     return np.concatenate([base, reel_parameters(reeled.reels, reeled.n_nodes, reeled.n_segments)])
 
